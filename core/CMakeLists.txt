@@ -16,6 +16,8 @@ add_library(sltune_core
   src/evaluation.cc
   src/jacobian.cc
   src/tuning.cc
+  src/presets.cc
+  src/cost.cc
 )
 add_library(sltune::core ALIAS sltune_core)
 target_include_directories(sltune_core

@@ -4,6 +4,7 @@
 
 #include "commands.h"
 #include "sltune/client/exit_codes.h"
+#include "sweep.h"
 
 namespace sltune::client {
 
@@ -36,7 +37,9 @@ int RunCli(int argc, const char* const* argv) {
 
   AddSessionCommands(app, globals);
   AddResultCommands(app, globals);
+  AddRigCommands(app, globals);
   AddDemoCommand(app, globals);
+  sweep::AddSweepCommand(app, globals);
 
   try {
     app.parse(argc, argv);

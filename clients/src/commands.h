@@ -44,6 +44,8 @@ void MakeDirectory(const std::filesystem::path& dir);
 void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 // patterns get, decoder get, plot, eval, decode
 void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
+// rig check (commands_rigs.cc)
+void AddRigCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 // demo
 void AddDemoCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 

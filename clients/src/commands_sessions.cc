@@ -45,14 +45,13 @@ const std::map<std::string, std::string>& SpecFlagHelp() {
       {"eval_interval", "held-out metrics every E iterations, default 50, 0 = never"},
       {"seed", "default 1"},
       {"rmsprop_initial_mean_square", "default 1 (TensorFlow 1), [0, inf)"},
+      {"nonfinite_retries", "roll-backs of a non-finite step before the session fails, default 0, [0, 64]"},
+      {"preset", "fast, balanced (the defaults) or accurate (docs/presets.md); explicit flags win"},
+      {"max_captures", "budget: at most this many captures, [1, 1e15]; fewer iterations if needed"},
+      {"max_rig_minutes", "budget: at most this many rig minutes at --capture-rate, (0, 1e9]"},
+      {"capture_rate_hz", "frames per second the rig sustains, for rig minutes; default 15, (0, 1e5]"},
   };
   return help;
-}
-
-std::string FlagName(const std::string& field) {
-  std::string flag = "--" + field;
-  std::replace(flag.begin(), flag.end(), '_', '-');
-  return flag;
 }
 
 void PrintJson(const google::protobuf::Message& message) { std::printf("%s\n", ToJson(message, true).c_str()); }
@@ -111,6 +110,16 @@ void PrintSessionStatus(const v1::Session& s) {
     const v1::Metrics& m = s.last_metrics();
     rows.push_back({"held-out", Fixed("%.1f%% exact", 100 * m.exact()) + Fixed(", %.1f%% within 1", 100 * m.within1()) +
                                     Fixed(", mean error %.2f columns", m.mean_abs_error())});
+  }
+  if (s.capture_seconds() > 0)  // the rig's counters (Session.capture_rate_hz ...)
+    rows.push_back({"capture rate", Fixed("%.2f images/s", s.capture_rate_hz()) + Fixed(" over %.1f s capturing", s.capture_seconds()) +
+                                        ", " + std::to_string(s.dropped_frames()) + " frames dropped, " +
+                                        std::to_string(s.retried_frames()) + " captured again"});
+  if (s.expected_cost().captures() > 0) {  // docs/presets.md
+    const v1::CostEstimate& c = s.expected_cost();
+    rows.push_back({"expected", std::to_string(c.captures()) + " captures, " + Fixed("%.1f rig minutes", c.rig_s() / 60.0) +
+                                    Fixed(" at %g Hz", c.capture_rate_hz()) +
+                                    (c.budget_note().empty() ? std::string() : " (" + c.budget_note() + ")")});
   }
   if (s.state() == v1::SESSION_STATE_QUEUED) rows.push_back({"queue position", std::to_string(s.queue_position())});
   if (!s.error().empty()) rows.push_back({"error", s.error()});
@@ -206,7 +215,7 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
   struct StartOptions {
     std::string id, rig, name, spec_file;
     int checkpoint_interval = 0;
-    bool no_start = false, wait = false, wait_for_rig = false;
+    bool no_start = false, wait = false, wait_for_rig = false, dry_run = false;
     std::map<std::string, std::string> fields;  // TuningSpec field -> flag text
   };
   auto start_options = std::make_shared<StartOptions>();
@@ -226,18 +235,20 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
   start->add_flag("--wait", start_options->wait, "then watch it to the end; exit with its outcome (as `watch`)");
   start->add_flag("--wait-for-rig", start_options->wait_for_rig,
                   "queue when a physical rig is busy (default: refuse with FAILED_PRECONDITION)");
+  start->add_flag("--dry-run", start_options->dry_run,
+                  "only print the expected cost (captures, rig minutes, compute) and the resolved spec; create nothing");
   for (const std::string& field : TuningSpecFieldNames()) {
     const auto help = SpecFlagHelp().find(field);
     start->add_option_function<std::string>(
-        FlagName(field), [start_options, field](const std::string& value) { start_options->fields[field] = value; },
+        SpecFlagNames(field), [start_options, field](const std::string& value) { start_options->fields[field] = value; },
         "spec." + field + (help == SpecFlagHelp().end() ? std::string(" (see tuner.proto)") : ": " + help->second));
   }
   start->callback([globals, start_options] {
     const bool creates = !start_options->rig.empty() || !start_options->spec_file.empty() ||
                          !start_options->fields.empty() || !start_options->name.empty() || start_options->no_start ||
-                         start_options->checkpoint_interval > 0;
+                         start_options->checkpoint_interval > 0 || start_options->dry_run;
     if (!start_options->id.empty()) {
-      if (creates) throw CommandError(ExitCode::kUsage, "start ID takes no --rig, --spec or spec flags");
+      if (creates) throw CommandError(ExitCode::kUsage, "start ID takes no --rig, --spec, --dry-run or spec flags");
       auto connection = globals->Connect();
       const v1::Session session = CallSession(*connection, "StartSession", start_options->id);
       if (globals->json && !start_options->wait) {
@@ -262,6 +273,35 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     request.set_wait_for_rig(start_options->wait_for_rig);
     if (start_options->checkpoint_interval > 0) request.set_checkpoint_interval(start_options->checkpoint_interval);
     auto connection = globals->Connect();
+    // The expected cost, before anything starts (docs/presets.md). --json
+    // keeps stdout one object: the estimate for --dry-run, else the Session,
+    // whose expected_cost holds the same numbers.
+    if (start_options->dry_run || !globals->json) {
+      v1::EstimateCostRequest estimate_request;
+      estimate_request.set_rig(request.rig());
+      *estimate_request.mutable_spec() = request.spec();
+      v1::EstimateCostResponse estimate;
+      auto estimate_context = connection->NewContext(kUnaryTimeoutS);
+      const grpc::Status estimated = connection->stub().EstimateCost(estimate_context.get(), estimate_request, &estimate);
+      if (estimated.error_code() == grpc::StatusCode::UNIMPLEMENTED && !start_options->dry_run) {
+        std::fprintf(stderr, "sltune: warning: the daemon has no EstimateCost (an older sltuned): no expected cost\n");
+      } else {
+        connection->Check(estimated, "EstimateCost");
+        if (globals->json) {
+          PrintJson(estimate);
+        } else {
+          std::printf("%s\n", FormatCostEstimate(estimate.cost()).c_str());
+          if (start_options->dry_run) {
+            const v1::TuningSpec& r = estimate.resolved_spec();
+            std::printf("resolved: %d iterations + %d refinement, jacobian every %d, ground truth every %d (rig %s, N %d)\n",
+                        r.iterations(), r.refinement_iterations(), r.jacobian_interval(), r.ground_truth_interval(),
+                        estimate.rig().spec().c_str(), estimate.rig().projector_columns());
+          }
+        }
+        std::fflush(stdout);
+      }
+      if (start_options->dry_run) return;
+    }
     auto context = connection->NewContext(kUnaryTimeoutS);
     v1::Session session;
     connection->Check(connection->stub().CreateSession(context.get(), request, &session), "CreateSession");

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "private_daemon.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "sltune/client/process.h"
@@ -20,63 +21,6 @@
 
 namespace sltune::client {
 namespace {
-
-// A daemon of our own, on a temporary socket and state directory, for as long
-// as this object lives.
-class PrivateDaemon {
- public:
-  static std::unique_ptr<PrivateDaemon> Start(double timeout_s) {
-    const std::filesystem::path sltuned = SelfExecutableDir() / "sltuned";
-    if (!std::filesystem::exists(sltuned))
-      throw CommandError(ExitCode::kUnreachable,
-                         "no daemon answers and there is no " + sltuned.string() + " to start (build the sltuned target)");
-    std::string dir_template = (std::filesystem::temp_directory_path() / "sltune-demo-XXXXXX").string();
-    if (!::mkdtemp(dir_template.data()))
-      throw CommandError(ExitCode::kLocalIo, "cannot create a temporary directory for the daemon");
-    std::unique_ptr<PrivateDaemon> daemon(new PrivateDaemon());
-    daemon->dir_ = dir_template;
-    const auto ready = daemon->dir_ / "ready.json";
-    daemon->log_ = daemon->dir_ / "sltuned.log";
-    daemon->process_ = Subprocess::Spawn({sltuned.string(), "--listen", (daemon->dir_ / "sltuned.sock").string(),
-                                          "--state-dir", (daemon->dir_ / "state").string(), "--ready-file",
-                                          ready.string(), "--log-format", "plain"},
-                                         {}, daemon->log_);
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (!std::filesystem::exists(ready)) {
-      if (!daemon->process_->Running())
-        throw CommandError(ExitCode::kUnreachable, "the private sltuned exited at start; its log: " + daemon->log_.string());
-      if (std::chrono::steady_clock::now() > deadline)
-        throw CommandError(ExitCode::kUnreachable, "the private sltuned did not become ready; its log: " + daemon->log_.string());
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    try {
-      const nlohmann::json info = nlohmann::json::parse(ReadFile(ready));
-      daemon->address_ = info.at("addresses").at(0).get<std::string>();
-    } catch (const nlohmann::json::exception& e) {
-      throw CommandError(ExitCode::kUnreachable, "cannot read the daemon's ready file " + ready.string() + ": " + e.what());
-    }
-    return daemon;
-  }
-
-  // SIGTERM lets it checkpoint and stop; SIGKILL if it hangs.
-  ~PrivateDaemon() {
-    if (process_) {
-      process_->Signal(SIGTERM);
-      if (!process_->Wait(20)) process_->Signal(SIGKILL);
-      process_->Wait(-1);
-    }
-    std::error_code ignored;
-    std::filesystem::remove_all(dir_, ignored);
-  }
-
-  const std::string& address() const { return address_; }
-
- private:
-  PrivateDaemon() = default;
-  std::filesystem::path dir_, log_;
-  std::string address_;
-  std::unique_ptr<Subprocess> process_;
-};
 
 struct DemoOptions {
   bool quick = false;
@@ -130,7 +74,7 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
   std::unique_ptr<PrivateDaemon> daemon;
   if (!connection->Ping(2.0)) {
     std::printf("No sltuned answers at %s: starting a private one.\n", connection_options.server.c_str());
-    daemon = PrivateDaemon::Start(60.0);
+    daemon = PrivateDaemon::Start("demo", {}, 60.0);
     connection_options.server = daemon->address();
     connection = Connection::Open(connection_options);
   } else {

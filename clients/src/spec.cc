@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cstdio>
 #include <cstdlib>
 
 #include <google/protobuf/util/json_util.h>
@@ -117,6 +118,40 @@ void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const st
     case FieldDescriptor::CPPTYPE_MESSAGE:
       bad("(a message field has no flag)");
   }
+}
+
+std::string SpecFlagNames(const std::string& field) {
+  std::string flag = "--" + field;
+  std::replace(flag.begin(), flag.end(), '_', '-');
+  if (field == "capture_rate_hz") flag += ",--capture-rate";
+  return flag;
+}
+
+std::string FormatCostEstimate(const v1::CostEstimate& cost) {
+  auto number = [](const char* format, double value) {
+    char buffer[64];
+    std::snprintf(buffer, sizeof buffer, format, value);
+    return std::string(buffer);
+  };
+  const double compute_min = cost.compute_s() / 60.0;
+  // Appended piece by piece: one long operator+ chain trips GCC 12's -Wrestrict false positive.
+  std::string out = "expected: ";
+  out += std::to_string(cost.captures());
+  out += " captures (training ";
+  out += std::to_string(cost.training_captures());
+  out += ", Jacobian ";
+  out += std::to_string(cost.jacobian_captures());
+  out += ", ground truth ";
+  out += std::to_string(cost.ground_truth_captures());
+  out += "), ";
+  out += number("%.1f", cost.rig_s() / 60.0);
+  out += " rig minutes at ";
+  out += number("%g", cost.capture_rate_hz());
+  out += " Hz, ";
+  out += compute_min < 0.05 ? std::string("<0.1") : number("~%.1f", compute_min);
+  out += " min compute (estimate)";
+  if (!cost.budget_note().empty()) out += "\nbudget: " + cost.budget_note();
+  return out;
 }
 
 v1::TuningSpec ParseTuningSpecJson(const std::string& text, const std::string& source) {

@@ -1,6 +1,7 @@
 #include "rig_pool.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "sltune/devices/sim/virtual_rig.h"
 
@@ -131,6 +132,85 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     info.set_bit_depth(scene->camera.bits);
   }
   return info;
+}
+
+devices::hw::RigCheckOptions ToCheckOptions(const v1::CheckRigRequest& request, const std::string& owner) {
+  devices::hw::RigCheckOptions options;
+  options.owner = owner;
+  if (request.has_noise_frames()) options.noise_frames = request.noise_frames();
+  if (request.has_stride()) options.stride = request.stride();
+  if (request.has_measure_support()) options.measure_support = request.measure_support();
+  return options;
+}
+
+v1::RigCheckReport ToProto(const devices::hw::RigCheckReport& report, v1::RigInfo rig) {
+  v1::RigCheckReport out;
+  const devices::RigDescription& d = report.description;
+  rig.set_kind(d.kind);
+  rig.set_projector_columns(d.projector_columns);
+  rig.set_projector_rows(d.projector_rows);
+  rig.set_camera_width(d.camera_width);
+  rig.set_camera_height(d.camera_height);
+  rig.set_bit_depth(d.bit_depth);
+  *out.mutable_rig() = std::move(rig);
+  out.set_capture_rate_hz(report.capture_rate_hz);
+  out.set_captures(report.captures);
+  out.set_seconds(report.seconds);
+  out.set_latency_frames(report.latency_frames);
+  out.set_dropped_frames(report.dropped_frames);
+  out.set_retried_frames(report.retried_frames);
+  out.set_black_level(report.black_level);
+  out.set_white_level(report.white_level);
+  out.set_contrast(report.contrast);
+  out.set_lit_fraction(report.lit_fraction);
+  out.set_saturated_fraction(report.saturated_fraction);
+  out.set_noise(report.noise);
+  out.set_noise_counts(report.noise_counts);
+  out.set_support_measured(report.support_measured);
+  out.set_truth_pixels(report.truth_pixels);
+  out.set_stride(report.stride);
+  out.set_column_support(report.column_support);
+  out.set_jacobian_exact(report.jacobian_exact);
+  for (const std::string& warning : report.warnings) out.add_warnings(warning);
+  return out;
+}
+
+namespace {
+
+void SetTotals(const devices::CaptureStats& totals, v1::Session* info) {
+  info->set_capture_rate_hz(totals.rate_hz());
+  info->set_dropped_frames(totals.dropped);
+  info->set_retried_frames(totals.retried);
+  info->set_capture_seconds(totals.seconds);
+}
+
+}  // namespace
+
+CaptureAccounting::CaptureAccounting(const devices::Rig& rig, const v1::Session& prior)
+    : rig_(rig), start_(rig.capture_stats()), last_(start_) {
+  prior_.seconds = prior.capture_seconds();
+  // The session stores the rate and the seconds; the images are their product.
+  prior_.frames = std::llround(prior.capture_rate_hz() * prior.capture_seconds());
+  prior_.dropped = prior.dropped_frames();
+  prior_.retried = prior.retried_frames();
+}
+
+void CaptureAccounting::Update(v1::Session* info, v1::PhaseTimes* iteration) {
+  const devices::CaptureStats now = rig_.capture_stats();
+  const devices::CaptureStats run = now.Since(start_);
+  devices::CaptureStats totals = prior_;
+  totals.frames += run.frames;
+  totals.dropped += run.dropped;
+  totals.retried += run.retried;
+  totals.seconds += run.seconds;
+  SetTotals(totals, info);
+  if (iteration) {
+    const devices::CaptureStats step = now.Since(last_);
+    iteration->set_capture_rate_hz(step.rate_hz());
+    iteration->set_dropped_frames(step.dropped);
+    iteration->set_retried_frames(step.retried);
+  }
+  last_ = now;
 }
 
 }  // namespace sltune::server

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "sltune/core/status.h"
+#include "sltune/devices/hw/rig_check.h"
 #include "sltune/devices/rig.h"
 #include "sltune/v1/tuner.pb.h"
 
@@ -77,5 +78,31 @@ class RigPool {
 // rig is described from its scene (cheap, no rendering); another rig from the
 // opened object when there is one, else by its spec alone.
 core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices::Rig* opened);
+
+// A CheckRigRequest's options (unset fields: the engine's defaults) for a
+// check run under `owner`. Ranges are the engine's (hw::CheckRig refuses them).
+devices::hw::RigCheckOptions ToCheckOptions(const v1::CheckRigRequest& request, const std::string& owner);
+// The report for the wire; `rig` is the rig's RigInfo (spec, kind, state).
+v1::RigCheckReport ToProto(const devices::hw::RigCheckReport& report, v1::RigInfo rig);
+
+// A session's share of its rig's capture counters (Rig::capture_stats): made
+// when a run of the session has acquired the rig, it adds what the rig counts
+// from then on to the totals of the session's earlier runs (Session fields
+// capture_rate_hz, dropped_frames, retried_frames, capture_seconds), and gives each
+// iteration the counters since the previous one (PhaseTimes). Not
+// thread-safe: the manager calls it under its mutex; the rig must outlive it.
+class CaptureAccounting {
+ public:
+  CaptureAccounting(const devices::Rig& rig, const v1::Session& prior);
+  // Sets the session's totals to the earlier runs' plus this run's so far;
+  // with `iteration`, also that iteration's counters (since the last call).
+  void Update(v1::Session* info, v1::PhaseTimes* iteration);
+
+ private:
+  const devices::Rig& rig_;
+  devices::CaptureStats prior_;  // the earlier runs' totals
+  devices::CaptureStats start_;  // the rig's counters when this run took it
+  devices::CaptureStats last_;   // ... at the previous Update
+};
 
 }  // namespace sltune::server

@@ -2,7 +2,7 @@
 // directory, the rig pool and the watchers' queues (session_manager.h).
 //
 // Locking. One mutex (mutex_) guards every session's state, the rig pool and
-// the session map; each session's event history and watchers have their own
+// the session map; each session's event history and fan-out have their own
 // mutex (events_mutex), always taken after mutex_ when both are held. Worker
 // threads take mutex_ only briefly, once per iteration; checkpoints are
 // serialised and written outside it. Opening a rig, restoring a job and
@@ -127,6 +127,7 @@ struct Session {
   bool shutdown_requested = false;
   bool pause_requested = false;
   core::TuningJob* job = nullptr;  // the worker's job while it runs
+  CaptureAccounting* capture_accounting = nullptr;  // the worker's, while it holds the rig
   std::optional<core::PatternSet> patterns;  // the newest patterns and decoder of this process's jobs
   std::optional<core::Decoder> decoder;
   int snapshot_iteration = 0;
@@ -138,7 +139,7 @@ struct Session {
   std::deque<HistoryEntry> history;
   std::int64_t next_sequence = 1;
   int max_recorded_iteration = -1;
-  std::vector<std::shared_ptr<WatcherQueue>> watchers;
+  std::shared_ptr<EventFanout> fanout;  // made by the first Watch
 };
 
 // Appends to a session's history with the superseding rule of the file comment.
@@ -189,6 +190,27 @@ v1::FloatImage ToImage(int width, int height, const std::vector<float>& values) 
   return image;
 }
 
+// Forwards to another system and sums the seconds spent capturing, so that
+// Evaluate can report its decode time apart from its captures.
+class CaptureTimer final : public core::ImagingSystem {
+ public:
+  explicit CaptureTimer(core::ImagingSystem& inner) : inner_(inner) {}
+  int num_columns() const override { return inner_.num_columns(); }
+  int width() const override { return inner_.width(); }
+  int height() const override { return inner_.height(); }
+  core::Status Capture(const core::PatternSet& patterns, std::vector<float>* images) override {
+    const auto start = std::chrono::steady_clock::now();
+    core::Status status = inner_.Capture(patterns, images);
+    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return status;
+  }
+  double seconds() const { return seconds_; }
+
+ private:
+  core::ImagingSystem& inner_;
+  double seconds_ = 0;
+};
+
 // Runs `fn` when the scope ends (rig release on every path out of Evaluate).
 class ScopeExit {
  public:
@@ -230,6 +252,7 @@ class SessionManagerImpl final : public SessionManager {
   core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override;
   core::StatusOr<v1::EvaluateResponse> Evaluate(const v1::EvaluateRequest& request) override;
   core::StatusOr<v1::DecodeResponse> Decode(const v1::DecodeRequest& request) override;
+  core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) override;
 
  private:
   // All *Locked methods need mutex_ held.
@@ -252,6 +275,12 @@ class SessionManagerImpl final : public SessionManager {
   void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
   void WriteCheckpoint(Session& s, core::TuningJob& job);
   core::StatusOr<std::unique_ptr<devices::Rig>> OpenRig(const std::string& spec);
+  // A rig for a one-off use by `owner` (CheckRig): the pool's exclusive rig,
+  // held through the pool (FAILED_PRECONDITION naming its holder when busy;
+  // LetGoOfRig gives it back), or a fresh virtual one, owned by *own_rig.
+  core::StatusOr<devices::Rig*> HoldRig(const std::string& spec, const std::string& owner,
+                                        std::unique_ptr<devices::Rig>* own_rig);
+  void LetGoOfRig(const std::string& spec, const std::string& owner);
 
   // Results.
   static core::StatusOr<OfflineJob> RestoreOffline(const SessionMeta& meta, const core::SessionSpec& spec,
@@ -280,6 +309,7 @@ class SessionManagerImpl final : public SessionManager {
   std::mutex mutex_;
   std::condition_variable worker_ended_;
   RigPool pool_;
+  FanoutDispatcher fanout_dispatcher_;  // before sessions_: their fan-outs may use it until they go
   std::map<std::string, std::unique_ptr<Session>> sessions_;
   bool shutting_down_ = false;
   bool shut_down_ = false;
@@ -309,7 +339,8 @@ core::Status SessionManagerImpl::Load() {
       spdlog::error("skipping session folder '{}': {}", folder.string(), store.status().message());
       continue;
     }
-    auto spec = ResolveSpec(loaded.meta.spec);
+    auto spec = ResolveStoredSpec(loaded.meta.spec, loaded.meta.rig, loaded.meta.projector_columns,
+                                  loaded.meta.camera_width, loaded.meta.camera_height);  // presets, budget, cost
     if (!spec.ok()) {
       spdlog::error("skipping session folder '{}': its spec is refused: {}", folder.string(), spec.status().message());
       continue;
@@ -317,7 +348,7 @@ core::Status SessionManagerImpl::Load() {
     auto s = std::make_unique<Session>();
     s->meta = loaded.meta;
     s->meta.id = folder.filename().string();  // the folder is the id
-    s->spec = *spec;
+    s->spec = spec->spec;
     s->store = std::move(*store);
     if (loaded.status) s->info = *loaded.status;
     s->info.set_id(s->meta.id);
@@ -325,6 +356,7 @@ core::Status SessionManagerImpl::Load() {
     s->info.set_rig(s->meta.rig);
     *s->info.mutable_spec() = s->meta.spec;
     *s->info.mutable_resolved_spec() = ToProto(s->spec);
+    *s->info.mutable_expected_cost() = spec->cost;
     s->info.set_total_iterations(s->spec.total_iterations());
     s->info.set_created_unix_ms(s->meta.created_unix_ms);
     s->info.set_checkpoint_interval(s->meta.checkpoint_interval);
@@ -391,12 +423,8 @@ void SessionManagerImpl::Emit(Session& s, v1::SessionEvent event) {
   if (core::Status status = s.store->AppendEvent(event); !status.ok())
     spdlog::error("session {}: {}", s.meta.id, status.message());
   const bool ends = event.has_state() && IsEnded(event.state().state());
-  std::erase_if(s.watchers, [](const auto& watcher) { return watcher->cancelled(); });
-  for (const auto& watcher : s.watchers) {
-    watcher->Push(event);
-    if (ends) watcher->Finish();
-  }
-  if (ends) s.watchers.clear();
+  // O(1) here: the fan-out thread hands the event to every watcher.
+  if (s.fanout) s.fanout->Publish(event, ends);
   Record(s, HistoryEntry{iteration, std::move(event)}, options_.max_history_events);
 }
 
@@ -517,6 +545,62 @@ core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) 
   return RigStateLocked(*info);
 }
 
+core::StatusOr<devices::Rig*> SessionManagerImpl::HoldRig(const std::string& spec, const std::string& owner,
+                                                           std::unique_ptr<devices::Rig>* own_rig) {
+  if (!pool_.IsExclusive(spec)) {
+    auto opened = OpenRig(spec);
+    if (!opened.ok()) return opened.status();
+    *own_rig = std::move(*opened);
+    return own_rig->get();
+  }
+  devices::Rig* rig = nullptr;
+  {
+    std::lock_guard lock(mutex_);
+    if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
+    if (!pool_.TryHold(owner, spec)) return core::FailedPrecondition(BusyReasonLocked(spec));
+    rig = pool_.OpenedRig(spec);
+  }
+  if (rig) return rig;
+  auto opened = OpenRig(spec);
+  std::lock_guard lock(mutex_);
+  if (!opened.ok()) {
+    pool_.Release(owner, spec);
+    ScheduleLocked();
+    return opened.status();
+  }
+  rig = opened->get();
+  pool_.SetOpenedRig(spec, std::move(*opened));
+  return rig;
+}
+
+void SessionManagerImpl::LetGoOfRig(const std::string& spec, const std::string& owner) {
+  if (!pool_.IsExclusive(spec)) return;
+  std::lock_guard lock(mutex_);
+  pool_.Release(owner, spec);
+  ScheduleLocked();  // sessions waiting for the rig
+}
+
+core::StatusOr<v1::RigCheckReport> SessionManagerImpl::CheckRig(const v1::CheckRigRequest& request) {
+  const std::string& spec = request.spec();
+  if (spec.empty()) return core::InvalidArgument("spec is required (e.g. sim:board)");
+  const std::string owner = "rig-check-" + std::to_string(++evaluation_counter_);
+  std::unique_ptr<devices::Rig> own_rig;
+  auto rig = HoldRig(spec, owner, &own_rig);
+  if (!rig.ok()) return rig.status();
+  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });  // on every path (LetGoOfRig is idempotent)
+  auto report = devices::hw::CheckRig(**rig, ToCheckOptions(request, owner));
+  if (!report.ok()) return WithPrefix(report.status(), "rig '" + spec + "': ");
+  auto info = DescribeSpec(spec, *rig);
+  if (!info.ok()) return WithPrefix(info.status(), "rig '" + spec + "': ");
+  LetGoOfRig(spec, owner);  // first, so that the state reported is the rig's after the check
+  v1::RigInfo described;
+  {
+    std::lock_guard lock(mutex_);
+    described = RigStateLocked(*info);  // an exclusive virtual rig stands in for a physical one
+  }
+  return ToProto(*report, std::move(described));
+}
+
 // ---------------------------------------------------------------------------
 // Session lifecycle
 
@@ -545,6 +629,10 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
     return core::InvalidArgument("spec.num_patterns with rig '" + request.rig() + "': " + s.message());
   if (rig->camera_width() < 1 || rig->camera_height() < 2)
     return core::InvalidArgument("rig '" + request.rig() + "': the camera must be at least 1 x 2 pixels");
+  // The budget needs the rig's N; the cost is shown as expected_cost (spec_convert.h).
+  auto for_rig = ResolveSpecForRig(request.spec(), *rig);
+  if (!for_rig.ok()) return for_rig.status();
+  *spec = for_rig->spec;
 
   std::lock_guard lock(mutex_);
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
@@ -575,6 +663,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   s->info.set_rig(s->meta.rig);
   *s->info.mutable_spec() = s->meta.spec;
   *s->info.mutable_resolved_spec() = ToProto(s->spec);
+  *s->info.mutable_expected_cost() = for_rig->cost;
   s->info.set_total_iterations(s->spec.total_iterations());
   s->info.set_created_unix_ms(s->meta.created_unix_ms);
   s->info.set_checkpoint_interval(checkpoint_interval);
@@ -591,7 +680,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
 std::string SessionManagerImpl::BusyReasonLocked(const std::string& spec) const {
   if (!pool_.IsExclusive(spec)) return "";
   const std::string holder = pool_.Holder(spec);
-  if (!holder.empty()) return "rig '" + spec + "' is held by " + (holder.rfind("evaluate-", 0) == 0 ? "an evaluation (" + holder + ")" : "session " + holder);
+  if (!holder.empty()) return "rig '" + spec + "' is held by " + (holder.rfind("evaluate-", 0) == 0 ? "an evaluation (" + holder + ")" : holder.rfind("rig-check-", 0) == 0 ? "a rig check (" + holder + ")" : "session " + holder);
   const auto queued = pool_.Queued(spec);
   if (!queued.empty()) return "rig '" + spec + "' has " + std::to_string(queued.size()) + " session(s) waiting, first " + queued.front();
   return "";
@@ -745,8 +834,7 @@ core::Status SessionManagerImpl::Delete(const std::string& id) {
     JoinWorkerLocked(s);
     {
       std::lock_guard events_lock(s.events_mutex);
-      for (const auto& watcher : s.watchers) watcher->Finish();
-      s.watchers.clear();
+      if (s.fanout) s.fanout->FinishAll();
     }
     SLTUNE_RETURN_IF_ERROR(s.store->RemoveAll());
     removed = std::move(sessions_.at(id));
@@ -775,9 +863,9 @@ void SessionManagerImpl::Shutdown() {
   for (auto& [id, s] : sessions_) {
     JoinWorkerLocked(*s);
     std::lock_guard events_lock(s->events_mutex);
-    for (const auto& watcher : s->watchers) watcher->Finish();
-    s->watchers.clear();
+    if (s->fanout) s->fanout->FinishAll();
   }
+  fanout_dispatcher_.Stop();
   shut_down_ = true;
   spdlog::info("session manager shut down");
 }
@@ -823,6 +911,12 @@ void SessionManagerImpl::RunWorker(Session* s) {
       acquired = true;
     else
       failure = "rig '" + rig_spec + "': " + status.message();
+  }
+  std::optional<CaptureAccounting> capture_accounting;  // the rig's counters for Session and PhaseTimes
+  if (acquired) {
+    std::lock_guard lock(mutex_);
+    capture_accounting.emplace(*rig, s->info);
+    s->capture_accounting = &*capture_accounting;
   }
 
   // 2. The job: restored from the newest good checkpoint, else fresh.
@@ -930,6 +1024,11 @@ void SessionManagerImpl::RunWorker(Session* s) {
   }
   job.reset();
   system.reset();
+  if (capture_accounting) {
+    std::lock_guard lock(mutex_);
+    capture_accounting->Update(&s->info, nullptr);
+    s->capture_accounting = nullptr;
+  }
   if (acquired) (void)rig->Release(id);
   own_rig.reset();
 
@@ -980,6 +1079,7 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const cor
     s.snapshot_iteration = job.iteration();
     v1::SessionEvent iteration_event;
     *iteration_event.mutable_iteration() = ToIterationEvent(report);
+    if (s.capture_accounting) s.capture_accounting->Update(&s.info, iteration_event.mutable_iteration()->mutable_times());
     Emit(s, std::move(iteration_event));
     if (report.has_metrics) {
       *s.info.mutable_last_metrics() = ToProto(report.heldout);
@@ -1021,10 +1121,12 @@ core::StatusOr<std::shared_ptr<EventQueue>> SessionManagerImpl::Watch(const v1::
       queue->Push(event);
     }
   }
-  if (IsEnded(s.info.state()) || shut_down_)
+  if (IsEnded(s.info.state()) || shut_down_) {
     queue->Finish();
-  else
-    s.watchers.push_back(queue);
+  } else {
+    if (!s.fanout) s.fanout = std::make_shared<EventFanout>(&fanout_dispatcher_);
+    s.fanout->Add(queue);
+  }
   return std::shared_ptr<EventQueue>(queue);
 }
 
@@ -1349,8 +1451,13 @@ core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::Eval
     truth_column = rig_truth->column;
     response.set_truth("through-the-rig");
   }
-  auto result = core::Evaluate(system, patterns->patterns, *decoder, truth_column, *options);
+  CaptureTimer timed(system);
+  const auto evaluate_start = std::chrono::steady_clock::now();
+  auto result = core::Evaluate(timed, patterns->patterns, *decoder, truth_column, *options);
   if (!result.ok()) return WithPrefix(result.status(), "evaluation: ");
+  const double evaluate_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - evaluate_start).count();
+  response.set_capture_s(timed.seconds());
+  response.set_decode_s(std::max(0.0, evaluate_s - timed.seconds()));
   *response.mutable_metrics() = ToProto(result->metrics);
   if (request.return_maps()) {
     *response.mutable_error() = ToImage(system.width(), system.height(), result->error);

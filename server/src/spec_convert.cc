@@ -10,7 +10,10 @@
 #include <fstream>
 #include <sstream>
 
+#include "sltune/core/cost.h"
 #include "sltune/core/jacobian.h"
+#include "sltune/core/pattern_set.h"
+#include "sltune/core/presets.h"
 #include "sltune/server/session_manager.h"
 
 namespace sltune::server {
@@ -46,6 +49,19 @@ core::TextFileReader DaemonFileReader() {
 
 core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
   core::SessionSpec spec;  // its defaults are the paper's, as documented in the proto
+  // A preset first: every field set below (explicitly) overrides it.
+  if (in.has_preset()) {
+    auto preset = core::FindSessionPreset(in.preset());
+    if (!preset.ok())
+      return core::InvalidArgument(Field("preset") + " must be one of " + core::SessionPresetNames() + ", got '" +
+                                   in.preset() + "'");
+    preset->ApplyTo(&spec);
+  }
+  // The budget's fields; the budget itself needs the rig's N (ResolveSpecForRig).
+  if (in.has_max_captures()) SLTUNE_RETURN_IF_ERROR(CheckInt("max_captures", in.max_captures(), 1, 1000000000000000LL));
+  if (in.has_max_rig_minutes()) SLTUNE_RETURN_IF_ERROR(CheckReal("max_rig_minutes", in.max_rig_minutes(), 0, 1e9, true));
+  if (in.has_capture_rate_hz())
+    SLTUNE_RETURN_IF_ERROR(CheckReal("capture_rate_hz", in.capture_rate_hz(), 0, core::kMaxCaptureRateHz, true));
   if (in.has_num_patterns()) {
     SLTUNE_RETURN_IF_ERROR(CheckInt("num_patterns", in.num_patterns(), 2, core::kMaxPatterns));
     spec.num_patterns = in.num_patterns();
@@ -166,6 +182,81 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
   if (core::Status status = spec.Check(); !status.ok())
     return core::InvalidArgument("spec: " + status.message());
   return spec;
+}
+
+core::CaptureBudget BudgetOf(const v1::TuningSpec& in) {
+  core::CaptureBudget budget;
+  if (in.has_max_captures()) budget.max_captures = in.max_captures();
+  if (in.has_max_rig_minutes()) budget.max_rig_minutes = in.max_rig_minutes();
+  if (in.has_capture_rate_hz()) budget.capture_rate_hz = in.capture_rate_hz();
+  budget.fixed_jacobian_interval = in.has_jacobian_interval();
+  budget.fixed_ground_truth_interval = in.has_ground_truth_interval();
+  return budget;
+}
+
+core::StatusOr<SpecForRig> ResolveSpecForRig(const v1::TuningSpec& in, const v1::RigInfo& rig) {
+  auto spec = ResolveSpec(in);
+  if (!spec.ok()) return spec.status();
+  const core::CaptureBudget budget = BudgetOf(in);
+  auto fit = core::FitToBudget(*spec, rig.projector_columns(), budget);
+  if (!fit.ok()) {
+    if (!budget.active()) return core::InvalidArgument("spec with rig '" + rig.spec() + "': " + fit.status().message());
+    // Name the limit that binds.
+    const bool by_captures = budget.max_captures > 0 && budget.max_captures == budget.limit();
+    return core::InvalidArgument(Field(by_captures ? "max_captures" : "max_rig_minutes") + " with rig '" + rig.spec() +
+                                 "': " + fit.status().message());
+  }
+  // Captures need only N; without a usable camera size (a stored folder's) there is no compute estimate.
+  auto compute = core::EstimateComputeSeconds(fit->spec, rig.projector_columns(), rig.camera_width(), rig.camera_height());
+  SpecForRig out;
+  out.spec = fit->spec;
+  const core::CaptureCount& c = fit->captures;
+  v1::CostEstimate& cost = out.cost;
+  cost.set_captures(c.total());
+  cost.set_training_captures(c.training);
+  cost.set_jacobian_captures(c.jacobian);
+  cost.set_ground_truth_captures(c.ground_truth);
+  cost.set_jacobian_acquisitions(c.jacobian_acquisitions);
+  cost.set_ground_truth_acquisitions(c.ground_truth_acquisitions);
+  cost.set_iterations(c.iterations);
+  cost.set_capture_rate_hz(budget.capture_rate_hz);
+  cost.set_rig_s(static_cast<double>(c.total()) / budget.capture_rate_hz);
+  cost.set_compute_s(compute.ok() ? *compute : 0.0);
+  cost.set_compute_basis(compute.ok() ? core::ComputeEstimateBasis() : "no estimate: " + compute.status().message());
+  cost.set_budget_captures(fit->limit);
+  cost.set_budget_note(fit->note);
+  return out;
+}
+
+core::StatusOr<v1::EstimateCostResponse> EstimateCostFor(const v1::EstimateCostRequest& request, const v1::RigInfo& rig) {
+  auto spec = ResolveSpec(request.spec());  // the rig-independent errors first, as CreateSession
+  if (!spec.ok()) return spec.status();
+  if (core::Status s = core::PatternSet::Check(spec->num_patterns, rig.projector_columns()); !s.ok())
+    return core::InvalidArgument("spec.num_patterns with rig '" + rig.spec() + "': " + s.message());
+  auto for_rig = ResolveSpecForRig(request.spec(), rig);
+  if (!for_rig.ok()) return for_rig.status();
+  v1::EstimateCostResponse out;
+  *out.mutable_cost() = for_rig->cost;
+  *out.mutable_resolved_spec() = ToProto(for_rig->spec);
+  *out.mutable_rig() = rig;
+  return out;
+}
+
+core::StatusOr<SpecForRig> ResolveStoredSpec(const v1::TuningSpec& in, const std::string& rig, int projector_columns,
+                                             int camera_width, int camera_height) {
+  if (projector_columns <= 0 && !BudgetOf(in).active()) {
+    auto spec = ResolveSpec(in);
+    if (!spec.ok()) return spec.status();
+    SpecForRig out;
+    out.spec = *spec;
+    return out;
+  }
+  v1::RigInfo info;
+  info.set_spec(rig);
+  info.set_projector_columns(projector_columns);
+  info.set_camera_width(camera_width);
+  info.set_camera_height(camera_height);
+  return ResolveSpecForRig(in, info);
 }
 
 v1::TuningSpec ToProto(const core::SessionSpec& spec) {

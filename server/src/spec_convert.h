@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "sltune/core/cost.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/metrics.h"
 #include "sltune/core/penalty.h"
@@ -11,6 +12,31 @@
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server {
+
+// A spec resolved for a rig: presets (ResolveSpec), then the budget, which
+// needs the rig's N (the ground-truth pattern count depends on it), and the
+// predicted cost of the result. CreateSession, session loading and
+// EstimateCost all resolve through here, so they agree.
+struct SpecForRig {
+  core::SessionSpec spec;
+  v1::CostEstimate cost;
+};
+// Errors (INVALID_ARGUMENT): ResolveSpec's; a budget below the minimal
+// schedule names the binding field (spec.max_captures or spec.max_rig_minutes)
+// and states the minimum; a rig whose N or camera no session can use.
+core::StatusOr<SpecForRig> ResolveSpecForRig(const v1::TuningSpec& spec, const v1::RigInfo& rig);
+// EstimateCost's answer for a rig already looked up (tuner_service.cc): the
+// spec resolved as CreateSession resolves it (same errors, and K checked
+// against the rig's N), its cost, the resolved spec and the rig.
+core::StatusOr<v1::EstimateCostResponse> EstimateCostFor(const v1::EstimateCostRequest& request, const v1::RigInfo& rig);
+// A stored session's spec (session.json) with the rig shape recorded at
+// creation. Folders written before the shape was recorded (N = 0) resolve
+// without rig (no budget, an empty cost) unless they name a budget.
+core::StatusOr<SpecForRig> ResolveStoredSpec(const v1::TuningSpec& spec, const std::string& rig, int projector_columns,
+                                             int camera_width, int camera_height);
+// The budget fields of a TuningSpec (unset = no limit, 15 Hz), with the
+// intervals given explicitly marked fixed.
+core::CaptureBudget BudgetOf(const v1::TuningSpec& spec);
 
 // Reads a file on the daemon host (for "table:FILE.json" penalties).
 core::TextFileReader DaemonFileReader();

@@ -10,7 +10,9 @@
 #include <spdlog/spdlog.h>
 
 #include "event_queue.h"
+#include "spec_convert.h"
 #include "sltune/core/pattern_set.h"
+#include "sltune/devices/hw/rig_check.h"
 #include "sltune/server/version.h"
 
 namespace sltune::server {
@@ -182,6 +184,20 @@ core::Status CheckWatchRequest(const v1::WatchSessionRequest& request) {
   return core::Status::Ok();
 }
 
+// CheckRig: the options' ranges are the check engine's (devices/hw/rig_check.h).
+core::Status CheckRigCheckRequest(const v1::CheckRigRequest& request) {
+  SLTUNE_RETURN_IF_ERROR(CheckText("spec", request.spec(), /*required=*/true));
+  if (request.has_noise_frames()) {
+    SLTUNE_RETURN_IF_ERROR(CheckRange("noise_frames", request.noise_frames(), devices::hw::kMinCheckNoiseFrames,
+                                      devices::hw::kMaxCheckNoiseFrames));
+  }
+  if (request.has_stride()) {
+    SLTUNE_RETURN_IF_ERROR(
+        CheckRange("stride", request.stride(), devices::hw::kMinCheckStride, devices::hw::kMaxCheckStride));
+  }
+  return core::Status::Ok();
+}
+
 template <typename T>
 core::Status Reply(core::StatusOr<T> result, T* response) {
   if (!result.ok()) return result.status();
@@ -280,11 +296,12 @@ void WorkerPool::Loop() {
 
 // One stream. Exactly one party at a time may touch the writer: whoever set
 // `busy_` (the initial Watch call, a pump, or the write in flight). The queue's
-// notify, on the session's thread, never writes: when the stream is busy it
-// only leaves a note (`notified_`) for the current owner; when idle it claims
-// the stream and posts a pump to the stream thread. Finish is called once, by
-// the owner, or by OnCancel when nobody owns the stream.
-class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::SessionEvent> {
+// notify (on the fan-out's thread, or on whichever thread popped) never
+// writes: when the stream is busy it only leaves a note (`notified_`) for the
+// current owner; when idle it claims the stream and hands it to the stream
+// thread. Finish is called once, by the owner, or by OnCancel when nobody owns
+// the stream.
+class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::ByteBuffer> {
  public:
   WatchReactor(TunerService& service, const v1::WatchSessionRequest& request)
       : service_(service), request_(request), wake_(std::make_shared<Wake>()) {
@@ -307,6 +324,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
     {
       std::lock_guard lock(wake_->mutex);
       queue_ = *queue;
+      watcher_queue_ = std::dynamic_pointer_cast<WatcherQueue>(queue_);
     }
     queue_->SetNotify([wake = wake_] { OnQueueNotify(*wake); });
     // Headers now, before any event: a client that waits for them knows the
@@ -357,7 +375,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
     WatchReactor* reactor = nullptr;
   };
 
-  // On the session's thread: must not block and never writes.
+  // On the fan-out's thread (or a popping one): must not block and never writes.
   static void OnQueueNotify(Wake& wake) {
     WatchReactor* reactor = nullptr;
     {
@@ -371,7 +389,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
       reactor = wake.reactor;
     }
     // Alive until it finishes, and only its owner (now this pump) can finish it.
-    reactor->service_.stream_pool_.Post([reactor] { reactor->Pump(); });
+    reactor->service_.SchedulePump(reactor);
   }
 
   bool IsCancelled() {
@@ -379,6 +397,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
     return cancelled_;
   }
 
+ public:
   // Called by the owner of the stream: writes the next event, finishes, or
   // lets go of the stream when the queue is empty.
   void Pump() {
@@ -388,8 +407,8 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
         notified_ = false;
         if (cancelled_) break;
       }
-      if (queue_->TryPop(&event_)) {
-        StartWrite(&event_);  // OnWriteDone continues, on a gRPC thread
+      if (PopNext()) {
+        StartWrite(&write_);  // OnWriteDone continues, on a gRPC thread
         return;
       }
       if (queue_->Done()) {
@@ -406,6 +425,30 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
     FinishAsOwner(grpc::Status::CANCELLED);
   }
 
+ private:
+  // The next event into write_: the fan-out's bytes when they are this
+  // watcher's event exactly (the usual case), else serialized here (history,
+  // coalesced iterations). False when none is queued.
+  bool PopNext() {
+    if (watcher_queue_) {
+      WatcherEvent popped;
+      if (!watcher_queue_->TryPop(&popped)) return false;
+      if (popped.wire_is_exact()) {
+        // Copied into a slice of our own: events are small, and the slice then
+        // needs no tie to the shared event's lifetime.
+        grpc::Slice bytes(popped.shared->wire);
+        write_ = grpc::ByteBuffer(&bytes, 1);
+        return true;
+      }
+      popped.CopyTo(&event_);
+    } else if (!queue_->TryPop(&event_)) {
+      return false;
+    }
+    bool own_buffer = false;
+    write_.Clear();  // Serialize wants an empty buffer
+    return grpc::SerializationTraits<v1::SessionEvent>::Serialize(event_, &write_, &own_buffer).ok();
+  }
+
   void FinishAsOwner(const grpc::Status& status) {
     {
       std::lock_guard lock(wake_->mutex);
@@ -418,8 +461,10 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<v1::Ses
   TunerService& service_;
   v1::WatchSessionRequest request_;
   std::shared_ptr<Wake> wake_;
-  std::shared_ptr<EventQueue> queue_;  // set once by Begin, under wake_->mutex
-  v1::SessionEvent event_;             // the write in flight
+  std::shared_ptr<EventQueue> queue_;           // set once by Begin, under wake_->mutex
+  std::shared_ptr<WatcherQueue> watcher_queue_;  // the same, when it is one (always, from the manager)
+  v1::SessionEvent event_;                       // scratch for events serialized here
+  grpc::ByteBuffer write_;                       // the write in flight
   // Under wake_->mutex.
   bool busy_ = true;  // Begin owns the stream first
   bool notified_ = false;
@@ -438,6 +483,34 @@ TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
 TunerService::~TunerService() { StopWorkers(); }
 
 void TunerService::BeginShutdown() { shutting_down_ = true; }
+
+void TunerService::SchedulePump(WatchReactor* reactor) {
+  bool post = false;
+  {
+    std::lock_guard lock(pumps_mutex_);
+    pumps_.push_back(reactor);
+    post = !pumps_posted_;
+    pumps_posted_ = true;
+  }
+  // One task for every stream woken until it runs: one event wakes all the
+  // watchers of a session at once.
+  if (post) stream_pool_.Post([this] { RunPumps(); });
+}
+
+void TunerService::RunPumps() {
+  for (;;) {
+    std::vector<WatchReactor*> batch;
+    {
+      std::lock_guard lock(pumps_mutex_);
+      batch.swap(pumps_);
+      if (batch.empty()) {
+        pumps_posted_ = false;
+        return;
+      }
+    }
+    for (WatchReactor* reactor : batch) reactor->Pump();
+  }
+}
 
 void TunerService::StopWorkers() {
   io_pool_.Stop();
@@ -500,6 +573,14 @@ grpc::ServerUnaryReactor* TunerService::GetRig(grpc::CallbackServerContext* cont
   return Serve(
       context, "GetRig", Where::kIo, [request] { return CheckText("spec", request->spec(), /*required=*/true); },
       [this, request, response] { return Reply(manager_.GetRig(request->spec()), response); });
+}
+
+grpc::ServerUnaryReactor* TunerService::CheckRig(grpc::CallbackServerContext* context,
+                                                 const v1::CheckRigRequest* request, v1::RigCheckReport* response) {
+  // Seconds of captures and a ground truth: the compute pool, like Evaluate.
+  return Serve(
+      context, "CheckRig", Where::kCompute, [request] { return CheckRigCheckRequest(*request); },
+      [this, request, response] { return Reply(manager_.CheckRig(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::CreateSession(grpc::CallbackServerContext* context,
@@ -566,11 +647,19 @@ grpc::ServerUnaryReactor* TunerService::DeleteSession(grpc::CallbackServerContex
       [this, request] { return manager_.Delete(request->session_id()); });
 }
 
-grpc::ServerWriteReactor<v1::SessionEvent>* TunerService::WatchSession(grpc::CallbackServerContext* /*context*/,
-                                                                       const v1::WatchSessionRequest* request) {
+grpc::ServerWriteReactor<grpc::ByteBuffer>* TunerService::WatchSession(grpc::CallbackServerContext* /*context*/,
+                                                                       const grpc::ByteBuffer* raw_request) {
+  v1::WatchSessionRequest parsed;
+  grpc::ByteBuffer copy(*raw_request);  // Deserialize consumes its buffer
+  const bool parsed_ok = grpc::SerializationTraits<v1::WatchSessionRequest>::Deserialize(&copy, &parsed).ok();
+  const v1::WatchSessionRequest* request = &parsed;
   auto* reactor = new WatchReactor(*this, *request);
   if (shutting_down_.load()) {
     reactor->Finish(kShuttingDown);
+    return reactor;
+  }
+  if (!parsed_ok) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "WatchSessionRequest: not a valid message"));
     return reactor;
   }
   if (core::Status invalid = CheckWatchRequest(*request); !invalid.ok()) {
@@ -626,6 +715,29 @@ grpc::ServerUnaryReactor* TunerService::Decode(grpc::CallbackServerContext* cont
   return Serve(
       context, "Decode", Where::kCompute, [request] { return CheckDecodeRequest(*request); },
       [this, request, response] { return Reply(manager_.Decode(*request), response); });
+}
+
+grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext* context,
+                                                     const v1::EstimateCostRequest* request,
+                                                     v1::EstimateCostResponse* response) {
+  // The io pool: resolving may read a penalty table, and looking the rig up may open it.
+  return Serve(
+      context, "EstimateCost", Where::kIo,
+      [request] {
+        SLTUNE_RETURN_IF_ERROR(CheckText("rig", request->rig(), /*required=*/true));
+        auto resolved = ResolveSpec(request->spec());
+        return resolved.ok() ? core::Status::Ok() : resolved.status();
+      },
+      [this, request, response] {
+        auto rig = manager_.GetRig(request->rig());
+        if (!rig.ok()) {  // as CreateSession: an unusable rig is an invalid argument
+          const core::StatusCode code = rig.status().code() == core::StatusCode::kFailedPrecondition
+                                            ? core::StatusCode::kFailedPrecondition
+                                            : core::StatusCode::kInvalidArgument;
+          return core::Status(code, rig.status().message());
+        }
+        return Reply(EstimateCostFor(*request, *rig), response);
+      });
 }
 
 }  // namespace sltune::server

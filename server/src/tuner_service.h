@@ -10,9 +10,12 @@
 //   GetDecoder, ListCheckpoints) run on the "io" pool; Evaluate and Decode
 //   (seconds of capture and compute) on the "compute" pool, so that a long
 //   evaluation cannot hold up a StopSession;
-// - WatchSession is a write reactor with one write in flight. The session's
-//   thread only signals it (EventQueue notify); the reactor pops the next
-//   event when its write completes, or on the "stream" thread when it was idle.
+// - WatchSession is a write reactor with one write in flight, registered raw
+//   (ByteBuffer) so that it sends the bytes the fan-out serialized once for
+//   every watcher (event_queue.h). The queue's notify only signals it; the
+//   reactor pops the next event when its write completes, or on the "stream"
+//   thread when it was idle, where one task pumps every stream woken since the
+//   last one (a batch per event, not a task per watcher).
 #pragma once
 
 #include <atomic>
@@ -64,7 +67,7 @@ struct TunerServiceOptions {
   int compute_threads = 2;  // [1, 64]
 };
 
-class TunerService final : public v1::Tuner::CallbackService {
+class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<v1::Tuner::CallbackService> {
  public:
   // `manager` must outlive the service.
   explicit TunerService(SessionManager& manager, TunerServiceOptions options = {});
@@ -89,6 +92,8 @@ class TunerService final : public v1::Tuner::CallbackService {
                                      v1::ListRigsResponse* response) override;
   grpc::ServerUnaryReactor* GetRig(grpc::CallbackServerContext* context, const v1::GetRigRequest* request,
                                    v1::RigInfo* response) override;
+  grpc::ServerUnaryReactor* CheckRig(grpc::CallbackServerContext* context, const v1::CheckRigRequest* request,
+                                     v1::RigCheckReport* response) override;
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* context,
                                           const v1::CreateSessionRequest* request, v1::Session* response) override;
   grpc::ServerUnaryReactor* StartSession(grpc::CallbackServerContext* context, const v1::SessionRequest* request,
@@ -106,8 +111,9 @@ class TunerService final : public v1::Tuner::CallbackService {
                                          v1::ListSessionsResponse* response) override;
   grpc::ServerUnaryReactor* DeleteSession(grpc::CallbackServerContext* context, const v1::SessionRequest* request,
                                           v1::DeleteSessionResponse* response) override;
-  grpc::ServerWriteReactor<v1::SessionEvent>* WatchSession(grpc::CallbackServerContext* context,
-                                                           const v1::WatchSessionRequest* request) override;
+  // Raw: the request is a serialized WatchSessionRequest, the events are sent as bytes.
+  grpc::ServerWriteReactor<grpc::ByteBuffer>* WatchSession(grpc::CallbackServerContext* context,
+                                                           const grpc::ByteBuffer* request) override;
   grpc::ServerUnaryReactor* GetPatterns(grpc::CallbackServerContext* context, const v1::GetResultRequest* request,
                                         v1::PatternSet* response) override;
   grpc::ServerUnaryReactor* GetDecoder(grpc::CallbackServerContext* context, const v1::GetResultRequest* request,
@@ -118,6 +124,8 @@ class TunerService final : public v1::Tuner::CallbackService {
                                      v1::EvaluateResponse* response) override;
   grpc::ServerUnaryReactor* Decode(grpc::CallbackServerContext* context, const v1::DecodeRequest* request,
                                    v1::DecodeResponse* response) override;
+  grpc::ServerUnaryReactor* EstimateCost(grpc::CallbackServerContext* context, const v1::EstimateCostRequest* request,
+                                         v1::EstimateCostResponse* response) override;
 
  private:
   class WatchReactor;
@@ -129,10 +137,17 @@ class TunerService final : public v1::Tuner::CallbackService {
   grpc::ServerUnaryReactor* Serve(grpc::CallbackServerContext* context, const char* rpc, Where where,
                                   const std::function<core::Status()>& check, std::function<core::Status()> work);
 
+  // Pumps `reactor` (idle, claimed by the caller) on the stream thread.
+  void SchedulePump(WatchReactor* reactor);
+  void RunPumps();
+
   SessionManager& manager_;
   WorkerPool io_pool_;
   WorkerPool compute_pool_;
   WorkerPool stream_pool_;  // one thread: pops for watch streams that were idle
+  std::mutex pumps_mutex_;
+  std::vector<WatchReactor*> pumps_;  // waiting for the stream thread
+  bool pumps_posted_ = false;         // a RunPumps task is posted and has not emptied pumps_ yet
   std::atomic<int> open_watch_streams_{0};
   std::atomic<bool> shutting_down_{false};
 };

@@ -212,6 +212,96 @@ TEST_F(DaemonEndToEndTest, SessionResumesFromItsCheckpointAfterKillNine) {
   EXPECT_EQ(daemon.Kill(SIGTERM), 0) << ReadText(daemon.log());
 }
 
+// SIGTERM: the running session writes a checkpoint at the iteration it had
+// reached and stops INTERRUPTED ("daemon shutdown"), the daemon exits 0, and
+// the next start resumes the session from that checkpoint to the end. The
+// checkpoint interval is longer than the session, so the only checkpoint
+// there can be is the one the shutdown wrote.
+TEST_F(DaemonEndToEndTest, SigtermCheckpointsTheRunningSessionWhichResumesAfterARestart) {
+  constexpr int kIterations = 400;
+  Daemon daemon(dir_.path());
+  std::string why;
+  ASSERT_TRUE(daemon.Start(&why)) << why;
+  const std::string id = StartSession(daemon, {"--name", "sigterm", "--iterations", std::to_string(kIterations),
+                                               "--checkpoint-interval", "100000", "--eval-interval", "0"});
+  ASSERT_FALSE(id.empty());
+
+  const auto watch_out = dir_.path() / "watch.jsonl";
+  auto watcher = Subprocess::Spawn({(testing::BinDir() / "sltune").string(), "--server", daemon.socket_address(),
+                                    "--json", "watch", id},
+                                   watch_out, dir_.path() / "watch.err");
+  WatchLog seen;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(3);
+  while ((seen = ReadWatchLog(watch_out)).last_iteration < 5) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "no iterations seen; watch stderr: "
+                                                          << ReadText(dir_.path() / "watch.err");
+    ASSERT_TRUE(watcher->Running()) << "watch ended early: " << ReadText(dir_.path() / "watch.err");
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_LT(seen.last_iteration + 1, kIterations) << "the session finished before SIGTERM: make it longer";
+  const int done_before_signal = seen.last_iteration + 1;
+
+  // A clean shutdown exits 0 (the timeout only guards against a hang).
+  EXPECT_EQ(daemon.Kill(SIGTERM, 60), 0) << ReadText(daemon.log());
+  ASSERT_TRUE(watcher->Wait(30).has_value()) << "watch did not end with the daemon";
+  seen = ReadWatchLog(watch_out);
+
+  // What the daemon left on disk, read before any restart.
+  const auto folder = dir_.path() / "state" / "sessions" / id;
+  json status;
+  try {
+    status = json::parse(ReadText(folder / "status.json"));
+  } catch (const json::exception& e) {
+    FAIL() << "status.json: " << e.what();
+  }
+  EXPECT_EQ(status.value("state", ""), "SESSION_STATE_INTERRUPTED") << status.dump();
+  EXPECT_EQ(status.value("state_reason", ""), "daemon shutdown") << status.dump();
+  const int reached = status.value("iteration", -1);
+  // No iteration lost: the checkpoint is at the iteration reached, which is
+  // at least what the watcher saw before the signal (and every iteration the
+  // watcher saw at all, since its stream ended after them).
+  EXPECT_GE(reached, done_before_signal) << status.dump();
+  EXPECT_GE(reached, seen.last_iteration + 1) << status.dump();
+  EXPECT_LT(reached, kIterations) << status.dump();
+  EXPECT_EQ(status.value("last_checkpoint_iteration", -2), reached) << status.dump();
+  char checkpoint_name[32];
+  std::snprintf(checkpoint_name, sizeof checkpoint_name, "c-%08d.ckpt", reached);
+  EXPECT_TRUE(std::filesystem::exists(folder / "checkpoints" / checkpoint_name))
+      << (folder / "checkpoints" / checkpoint_name).string();
+  std::printf("SIGTERM after %d iterations seen: stopped at %d with checkpoint %s\n", done_before_signal, reached,
+              checkpoint_name);
+
+  // The restart resumes it from that checkpoint, and it finishes.
+  ASSERT_TRUE(daemon.Start(&why)) << why;
+  const json resumed = Status(daemon, id);
+  const std::string state = resumed.value("state", "");
+  EXPECT_TRUE(state == "SESSION_STATE_QUEUED" || state == "SESSION_STATE_RUNNING" || state == "SESSION_STATE_FINISHED")
+      << resumed.dump();
+  EXPECT_GE(resumed.value("iteration", -1), reached) << resumed.dump();
+  const CliResult watched = Cli(daemon, {"watch", id}, 600);
+  EXPECT_EQ(watched.exit_code, 0) << watched.out << watched.err;
+  const json finished = Status(daemon, id);
+  EXPECT_EQ(finished.value("state", ""), "SESSION_STATE_FINISHED") << finished.dump();
+  EXPECT_EQ(finished.value("iteration", -1), kIterations);
+
+  // The history: INTERRUPTED, then the first iteration run is the checkpoint's.
+  const CliResult history = Cli(daemon, {"--json", "watch", id, "--from", "0"});
+  ASSERT_EQ(history.exit_code, 0) << history.err;
+  std::istringstream events(history.out);
+  std::string line;
+  bool interrupted = false;
+  int resumed_at = -1;
+  while (std::getline(events, line) && resumed_at < 0) {
+    const json event = json::parse(line);
+    if (event.contains("state") && event["state"].value("state", "") == "SESSION_STATE_INTERRUPTED") interrupted = true;
+    if (interrupted && event.contains("iteration") && event["iteration"].is_object())
+      resumed_at = event["iteration"].value("iteration", -1);
+  }
+  ASSERT_TRUE(interrupted) << "no INTERRUPTED state in the history";
+  EXPECT_EQ(resumed_at, reached);
+  EXPECT_EQ(daemon.Kill(SIGTERM), 0) << ReadText(daemon.log());
+}
+
 TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   Daemon daemon(dir_.path());
   std::string why;

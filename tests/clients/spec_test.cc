@@ -91,6 +91,46 @@ TEST(SpecFlagTest, BadValuesNameTheFlag) {
   EXPECT_EQ(spec.iterations(), -5);
 }
 
+TEST(SpecFlagTest, PresetAndBudgetFlags) {
+  v1::TuningSpec spec;
+  SetTuningSpecField(&spec, "preset", "fast");
+  SetTuningSpecField(&spec, "max_captures", "5000");
+  SetTuningSpecField(&spec, "max_rig_minutes", "7.5");
+  SetTuningSpecField(&spec, "capture_rate_hz", "30");
+  EXPECT_EQ(spec.preset(), "fast");
+  EXPECT_EQ(spec.max_captures(), 5000);
+  EXPECT_DOUBLE_EQ(spec.max_rig_minutes(), 7.5);
+  EXPECT_DOUBLE_EQ(spec.capture_rate_hz(), 30.0);
+  EXPECT_NE(ErrorOf([&] { SetTuningSpecField(&spec, "max_captures", "lots"); }, ExitCode::kUsage).find("--max-captures"),
+            std::string::npos);
+  EXPECT_EQ(SpecFlagNames("max_rig_minutes"), "--max-rig-minutes");
+  EXPECT_EQ(SpecFlagNames("capture_rate_hz"), "--capture-rate-hz,--capture-rate");
+  const v1::TuningSpec from_file =
+      ParseTuningSpecJson(R"({"preset": "accurate", "max_captures": "9000", "captureRateHz": 12})", "p.json");
+  EXPECT_EQ(from_file.preset(), "accurate");
+  EXPECT_EQ(from_file.max_captures(), 9000);
+  EXPECT_DOUBLE_EQ(from_file.capture_rate_hz(), 12.0);
+}
+
+TEST(CostTest, FormatsTheExpectedCost) {
+  v1::CostEstimate cost;
+  cost.set_captures(6796);
+  cost.set_training_captures(4000);
+  cost.set_jacobian_captures(1876);
+  cost.set_ground_truth_captures(920);
+  cost.set_capture_rate_hz(15);
+  cost.set_rig_s(6796 / 15.0);
+  cost.set_compute_s(54.3);
+  EXPECT_EQ(FormatCostEstimate(cost),
+            "expected: 6796 captures (training 4000, Jacobian 1876, ground truth 920), 7.6 rig minutes at 15 Hz, "
+            "~0.9 min compute (estimate)");
+  cost.set_compute_s(1.0);
+  cost.set_budget_note("budget 3000 captures: 436 of 1000 iterations");
+  const std::string text = FormatCostEstimate(cost);
+  EXPECT_NE(text.find("<0.1 min compute"), std::string::npos) << text;
+  EXPECT_NE(text.find("\nbudget: budget 3000 captures: 436 of 1000 iterations"), std::string::npos) << text;
+}
+
 TEST(JsonTest, ToJsonUsesProtoNamesAndPrintsDefaults) {
   v1::Session session;
   session.set_id("s-1");

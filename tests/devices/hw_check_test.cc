@@ -20,6 +20,8 @@ TEST(HwCheckRig, MeasuresTheVirtualRig) {
   EXPECT_EQ(report->description.camera_height, 480);
   EXPECT_EQ(report->description.projector_columns, 1024);
   EXPECT_EQ(report->latency_frames, -1);  // not a projector-camera rig
+  EXPECT_EQ(report->dropped_frames, 0);   // the virtual rig drops nothing
+  EXPECT_EQ(report->retried_frames, 0);
   EXPECT_GT(report->captures, 2 + 8);
   EXPECT_GT(report->capture_rate_hz, 0);
   EXPECT_GT(report->contrast, 0.1) << report->ToString();

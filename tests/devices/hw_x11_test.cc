@@ -420,6 +420,12 @@ TEST_F(HwX11Test, FrameCodeCatchesAnUnderestimatedLatency) {
   // (the first pattern) the last calibration frame, which has no readable number.
   EXPECT_EQ(stats->dropped_frames, 3 * 3) << stats->ToString();
   EXPECT_EQ(stats->retried_patterns, 3) << stats->ToString();
+  // The same counters through the Rig interface (what sessions report).
+  const CaptureStats counted = rig.capture_stats();
+  EXPECT_EQ(counted.frames, 3);
+  EXPECT_EQ(counted.dropped, 3 * 3);
+  EXPECT_EQ(counted.retried, 3);
+  EXPECT_GT(counted.rate_hz(), 0);
   ASSERT_TRUE(rig.Release("t").ok());
 
   options.retries = 1;

@@ -354,8 +354,8 @@ TEST(RigAgentProtocol, RenewingKeepsALeaseBeyondItsTtl) {
   EXPECT_EQ(bob.Acquire("bob", 5, &b).code, RpcCode::kFailedPrecondition);
 }
 
-TEST(RemoteRig, HoldsTheAgentsLeaseWhileAcquiredAndReleasesIt) {
-  auto agent = StartAgent(SmallBoard(), /*ttl_s=*/0.3);
+TEST(RemoteRig, AcquireTakesTheAgentsLeaseAndASecondDaemonIsRefusedNamingTheHolder) {
+  auto agent = StartAgent(SmallBoard(), /*ttl_s=*/1.0);
   ASSERT_NE(agent, nullptr);
   AgentClient observer(PlainChannel(*agent));
   auto holder = [&] {
@@ -363,27 +363,55 @@ TEST(RemoteRig, HoldsTheAgentsLeaseWhileAcquiredAndReleasesIt) {
     return observer.Describe(5, false, &info).ok() ? info.holder : std::string("?");
   };
   auto first = MustCreate(SpecFor(*agent));
-  auto second = MustCreate(SpecFor(*agent, "retry_budget=0.5&backoff=0.05"));
+  // Another daemon's rig on the same agent; a budget far above the TTL, so
+  // that its refusal comes from the lease outliving a TTL, not from the budget.
+  auto second = MustCreate(SpecFor(*agent, "retry_budget=30&backoff=0.05"));
   ASSERT_NE(first, nullptr);
   ASSERT_NE(second, nullptr);
+  // The lease is taken by Acquire itself, before any capture ...
   ASSERT_TRUE(first->Acquire("session-a").ok());
-  // The keeper takes the lease without a capture, and renews it past its TTL.
-  EXPECT_TRUE(Eventually([&] { return Contains(holder(), "session-a"); })) << holder();
-  std::this_thread::sleep_for(1s);
   EXPECT_TRUE(Contains(holder(), "session-a")) << holder();
-  // Another client's rig (another daemon) cannot capture: FAILED_PRECONDITION naming the holder, after its budget.
-  ASSERT_TRUE(second->Acquire("session-b").ok());
-  auto refused = second->Capture("session-b", core::PatternSet(2, 256));
+  // ... and the keeper renews it past its TTL.
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_TRUE(Contains(holder(), "session-a")) << holder();
+  // The other daemon's Acquire fails: FAILED_PRECONDITION naming the holder; its rig stays available.
+  const core::Status refused = second->Acquire("session-b");
   ASSERT_FALSE(refused.ok());
-  EXPECT_EQ(refused.status().code(), core::StatusCode::kFailedPrecondition);
-  EXPECT_TRUE(Contains(refused.status().message(), "leased by 'session-a")) << refused.status().message();
-  EXPECT_TRUE(Contains(refused.status().message(), "retry_budget = 0.5 s")) << refused.status().message();
-  // Releasing the rig releases the lease; then the other rig captures.
+  EXPECT_EQ(refused.code(), core::StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(Contains(refused.message(), "leased by 'session-a")) << refused.message();
+  EXPECT_TRUE(Contains(refused.message(), "cannot take the agent's lease")) << refused.message();
+  EXPECT_EQ(second->state(), RigState::kAvailable);
+  EXPECT_EQ(second->owner(), "");
+  EXPECT_TRUE(Contains(holder(), "session-a")) << holder();
+  // Releasing the rig returns the lease at once; then the other rig acquires and captures.
   ASSERT_TRUE(first->Release("session-a").ok());
-  EXPECT_TRUE(Eventually([&] { return !Contains(holder(), "session-a"); })) << holder();
+  EXPECT_EQ(holder(), "");
+  ASSERT_TRUE(second->Acquire("session-b").ok());
+  EXPECT_TRUE(Contains(holder(), "session-b")) << holder();
   auto captured = second->Capture("session-b", core::PatternSet(2, 256));
   EXPECT_TRUE(captured.ok()) << captured.status().ToString();
-  EXPECT_TRUE(Contains(holder(), "session-b")) << holder();
+  // A successful remote capture drops nothing.
+  EXPECT_EQ(second->capture_stats().frames, 2);
+  EXPECT_EQ(second->capture_stats().dropped, 0);
+  EXPECT_EQ(second->capture_stats().retried, 0);
+}
+
+TEST(RemoteRig, AcquireWaitsForAHeldLeaseNoLongerThanItsRetryBudget) {
+  auto agent = StartAgent(SmallBoard(), /*ttl_s=*/10);
+  ASSERT_NE(agent, nullptr);
+  AgentClient other_daemon(PlainChannel(*agent));
+  LeaseGrant lease;
+  ASSERT_TRUE(other_daemon.Acquire("other daemon", 5, &lease).ok());
+  auto rig = MustCreate(SpecFor(*agent, "retry_budget=0.5&backoff=0.05"));
+  ASSERT_NE(rig, nullptr);
+  const core::Status refused = rig->Acquire("s");
+  EXPECT_EQ(refused.code(), core::StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(Contains(refused.message(), "leased by 'other daemon'")) << refused.message();
+  EXPECT_TRUE(Contains(refused.message(), "retry_budget = 0.5 s")) << refused.message();
+  EXPECT_EQ(rig->state(), RigState::kAvailable);
+  // Once the holder lets go, the same rig acquires.
+  ASSERT_TRUE(other_daemon.Release(lease.lease_id, 5).ok());
+  EXPECT_TRUE(rig->Acquire("s").ok());
 }
 
 TEST(RemoteRig, WaitsWithinItsBudgetForAVanishedHoldersLeaseToExpire) {
@@ -515,6 +543,13 @@ TEST(RemoteRig, AnAgentRestartedWithinTheBudgetIsReacquiredAndTheCaptureSucceeds
   ASSERT_NE(restarted, nullptr);
   EXPECT_NE(restarted->instance_id(), old_instance);
   EXPECT_TRUE(captured.ok()) << captured.status().ToString();
+  // The capture counters: the attempts that failed were repeated (K = 2
+  // patterns each); they delivered no frame, so none was dropped.
+  const CaptureStats stats = rig->capture_stats();
+  EXPECT_EQ(stats.frames, 4);
+  EXPECT_GE(stats.retried, 2);
+  EXPECT_EQ(stats.retried % 2, 0);
+  EXPECT_EQ(stats.dropped, 0);
   AgentClient observer(PlainChannel(*restarted));
   AgentInfo info;
   ASSERT_TRUE(observer.Describe(5, false, &info).ok());

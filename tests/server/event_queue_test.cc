@@ -1,7 +1,12 @@
 // The per-watcher queue: bounded, coalescing iteration events exactly as
-// session_manager.h / event_queue.h describe, never dropping other events.
+// session_manager.h / event_queue.h describe, never dropping other events;
+// and the fan-out that feeds those queues from a session.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
+#include <future>
+#include <thread>
 #include <vector>
 
 #include "event_queue.h"
@@ -152,6 +157,161 @@ TEST(WatcherQueue, CancelDropsEverythingAndStopsNotifying) {
   EXPECT_EQ(notified, 1);
   v1::SessionEvent e;
   EXPECT_FALSE(q.TryPop(&e));
+}
+
+
+// ---- EventFanout: the session's side ----------------------------------------
+
+std::vector<int> IterationsOf(const std::vector<v1::SessionEvent>& events) {
+  std::vector<int> out;
+  for (const auto& e : events)
+    if (e.has_iteration()) out.push_back(e.iteration().iteration());
+  return out;
+}
+
+// Blocks the dispatcher's thread (inside a notify it runs) until released, so
+// that a test can tell deliveries by the fan-out thread from pulls by TryPop.
+class BlockedDispatcher {
+ public:
+  BlockedDispatcher() : blocker_(std::make_shared<EventFanout>(&dispatcher_)), queue_(std::make_shared<WatcherQueue>(4)) {
+    blocker_->Add(queue_);
+    auto released = release_.get_future().share();
+    queue_->SetNotify([this, released] {
+      entered_.set_value();
+      released.wait();
+    });
+    blocker_->Publish(Iteration(0), false);
+    entered_.get_future().wait();  // the fan-out thread is stuck in that notify now
+  }
+  ~BlockedDispatcher() { Release(); }
+  void Release() {
+    if (!released_) release_.set_value();
+    released_ = true;
+  }
+  FanoutDispatcher* get() { return &dispatcher_; }
+
+ private:
+  FanoutDispatcher dispatcher_;
+  std::promise<void> entered_, release_;
+  bool released_ = false;
+  std::shared_ptr<EventFanout> blocker_;
+  std::shared_ptr<WatcherQueue> queue_;
+};
+
+TEST(EventFanout, WhatWasPublishedIsPoppedEvenBeforeTheFanoutThreadRuns) {
+  BlockedDispatcher blocked;
+  auto fanout = std::make_shared<EventFanout>(blocked.get());
+  auto queue = std::make_shared<WatcherQueue>(64);
+  fanout->Add(queue);
+  for (int i = 0; i < 5; ++i) fanout->Publish(Iteration(i), false);
+  EXPECT_EQ(queue->size(), 0u) << "the fan-out thread is blocked: nothing was pushed yet";
+  EXPECT_EQ(IterationsOf(Drain(*queue)), (std::vector<int>{0, 1, 2, 3, 4})) << "TryPop pulls them, in order";
+}
+
+TEST(EventFanout, TheFanoutThreadDeliversABatchWithOneNotificationPerQueue) {
+  std::vector<std::shared_ptr<WatcherQueue>> queues;
+  std::atomic<int> notified{0};
+  std::shared_ptr<EventFanout> fanout;
+  {
+    BlockedDispatcher blocked;
+    fanout = std::make_shared<EventFanout>(blocked.get());
+    for (int w = 0; w < 3; ++w) {
+      queues.push_back(std::make_shared<WatcherQueue>(64));
+      queues.back()->SetNotify([&] { ++notified; });
+      fanout->Add(queues.back());
+    }
+    for (int i = 0; i < 5; ++i) fanout->Publish(Iteration(i), false);
+    EXPECT_EQ(notified.load(), 0);
+    blocked.Release();
+    // A liveness bound only: the fan-out thread delivers as soon as it is free.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (notified.load() < 3 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }  // joins the fan-out thread: every notification it would make is made
+  EXPECT_EQ(notified.load(), 3) << "five events, one notification for each of the three queues";
+  std::vector<const SharedEvent*> first;
+  for (const auto& queue : queues) {
+    EXPECT_EQ(queue->size(), 5u) << "delivered by the fan-out thread, not pulled";
+    std::vector<WatcherEvent> popped;
+    WatcherEvent e;
+    while (queue->TryPop(&e)) popped.push_back(e);
+    ASSERT_EQ(popped.size(), 5u);
+    for (int i = 0; i < 5; ++i) {
+      if (first.size() < 5) first.push_back(popped[i].shared.get());
+      EXPECT_EQ(popped[i].shared.get(), first[i]) << "the same event object in every queue";
+      EXPECT_TRUE(popped[i].wire_is_exact());
+      EXPECT_EQ(popped[i].shared->wire, popped[i].shared->event.SerializeAsString());
+    }
+  }
+}
+
+TEST(EventFanout, EveryWatcherSharesOneSerializedEvent) {
+  auto fanout = std::make_shared<EventFanout>(nullptr);  // delivers on Publish's thread
+  auto a = std::make_shared<WatcherQueue>(8), b = std::make_shared<WatcherQueue>(8);
+  fanout->Add(a);
+  fanout->Add(b);
+  fanout->Publish(Iteration(7), false);
+  WatcherEvent from_a, from_b;
+  ASSERT_TRUE(a->TryPop(&from_a));
+  ASSERT_TRUE(b->TryPop(&from_b));
+  EXPECT_EQ(from_a.shared.get(), from_b.shared.get()) << "one event, not a copy per watcher";
+  EXPECT_TRUE(from_a.wire_is_exact());
+  v1::SessionEvent parsed;
+  ASSERT_TRUE(parsed.ParseFromString(from_a.shared->wire));
+  EXPECT_EQ(parsed.iteration().iteration(), 7);
+  EXPECT_TRUE(parsed.live());
+}
+
+TEST(EventFanout, ACoalescedEventIsNotSentAsTheSharedBytes) {
+  auto fanout = std::make_shared<EventFanout>(nullptr);
+  auto queue = std::make_shared<WatcherQueue>(1);
+  fanout->Add(queue);
+  fanout->Publish(Iteration(0), false);
+  fanout->Publish(Iteration(1), false);  // replaces 0
+  WatcherEvent e;
+  ASSERT_TRUE(queue->TryPop(&e));
+  EXPECT_EQ(e.coalesced, 1);
+  EXPECT_FALSE(e.wire_is_exact()) << "the shared bytes say coalesced = 0";
+  v1::SessionEvent copy;
+  e.CopyTo(&copy);
+  EXPECT_EQ(copy.iteration().iteration(), 1);
+  EXPECT_EQ(copy.coalesced(), 1);
+}
+
+TEST(EventFanout, AnEndingEventFinishesItsWatchersAndAddedOnesSeeOnlyLaterEvents) {
+  auto fanout = std::make_shared<EventFanout>(nullptr);
+  auto early = std::make_shared<WatcherQueue>(8);
+  fanout->Add(early);
+  fanout->Publish(Iteration(0), false);
+  auto late = std::make_shared<WatcherQueue>(8);
+  fanout->Add(late);  // iteration 0 is history for it: not live
+  fanout->Publish(State(v1::SESSION_STATE_FINISHED), true);
+  fanout->Publish(Iteration(1), false);  // nobody is watching any more
+  const auto early_events = Drain(*early);
+  ASSERT_EQ(early_events.size(), 2u);
+  EXPECT_EQ(early_events[0].iteration().iteration(), 0);
+  EXPECT_TRUE(early_events[1].has_state());
+  EXPECT_TRUE(early->Done());
+  const auto late_events = Drain(*late);
+  ASSERT_EQ(late_events.size(), 1u);
+  EXPECT_TRUE(late_events[0].has_state());
+  EXPECT_TRUE(late->Done());
+}
+
+TEST(EventFanout, FinishAllAndCancelledWatchers) {
+  BlockedDispatcher blocked;
+  auto fanout = std::make_shared<EventFanout>(blocked.get());
+  auto kept = std::make_shared<WatcherQueue>(8), gone = std::make_shared<WatcherQueue>(8);
+  fanout->Add(kept);
+  fanout->Add(gone);
+  gone->Cancel();
+  fanout->Publish(Iteration(0), false);
+  fanout->FinishAll();  // hands out iteration 0 first, synchronously
+  EXPECT_EQ(kept->size(), 1u);
+  EXPECT_EQ(gone->size(), 0u);
+  Drain(*kept);
+  EXPECT_TRUE(kept->Done());
+  EXPECT_TRUE(gone->Done());
 }
 
 }  // namespace

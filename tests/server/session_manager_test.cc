@@ -544,12 +544,20 @@ TEST_F(SessionManagerTest, AfterACrashInterruptedSessionsResumeFromTheirLastChec
     WaitFor(*manager, id, [](const v1::Session& s) { return s.last_checkpoint_iteration() >= 5 && s.iteration() >= 7; },
             "a checkpoint and two more iterations");
     // The copy is what a kill -9 leaves: status RUNNING/PAUSED, progress past the checkpoint.
-    auto paused = manager->Pause(id);
-    ASSERT_TRUE(paused.ok());
-    std::this_thread::sleep_for(200ms);  // the iteration in flight, if any, lands
-    const v1::Session frozen = *manager->Get(id);
-    checkpoint = frozen.last_checkpoint_iteration();
-    reached = frozen.iteration();
+    // The pause lands between iterations; when that happens to be right on a checkpoint
+    // (every 5), nothing is past it, so resume and pause again a little later.
+    for (int attempt = 0; attempt < 8; ++attempt) {
+      auto paused = manager->Pause(id);
+      ASSERT_TRUE(paused.ok());
+      std::this_thread::sleep_for(200ms);  // the iteration in flight, if any, lands
+      const v1::Session frozen = *manager->Get(id);
+      checkpoint = frozen.last_checkpoint_iteration();
+      reached = frozen.iteration();
+      if (reached > checkpoint || reached >= 14) break;
+      ASSERT_TRUE(manager->Resume(id).ok());
+      const int target = reached + 1;
+      WaitFor(*manager, id, [target](const v1::Session& s) { return s.iteration() >= target; }, "one more iteration");
+    }
     fs::copy(root_ / "state", crashed, fs::copy_options::recursive);
     std::ofstream(crashed / "sessions" / id / "progress.jsonl", std::ios::app) << "{\"sequence\":\"999\",\"iter";
   }

@@ -5,11 +5,14 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <set>
+#include <string>
 
 #include <google/protobuf/util/message_differencer.h>
 
 #include "sltune/server/session_manager.h"
 #include "spec_convert.h"
+#include "sltune/core/presets.h"
 
 namespace sltune::server {
 namespace {
@@ -30,8 +33,11 @@ TEST(SpecConvert, ToProtoSetsEveryField) {
   const v1::TuningSpec proto = ToProto(core::SessionSpec());
   const auto* descriptor = proto.GetDescriptor();
   const auto* reflection = proto.GetReflection();
+  // The planning inputs are expanded into the schedule fields, not carried on.
+  const std::set<std::string> inputs = {"preset", "max_captures", "max_rig_minutes", "capture_rate_hz"};
   for (int i = 0; i < descriptor->field_count(); ++i)
-    EXPECT_TRUE(reflection->HasField(proto, descriptor->field(i))) << descriptor->field(i)->name();
+    EXPECT_EQ(reflection->HasField(proto, descriptor->field(i)), !inputs.count(descriptor->field(i)->name()))
+        << descriptor->field(i)->name();
 }
 
 TEST(SpecConvert, RoundTripsANonDefaultSpec) {
@@ -123,6 +129,12 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
       {"spec.eval_interval", "[0, 1000000]", [](auto& s) { s.set_eval_interval(-1); }},
       {"spec.rmsprop_initial_mean_square", "[0, 1e+30]", [](auto& s) { s.set_rmsprop_initial_mean_square(-1); }},
       {"spec.nonfinite_retries", "[0, 64]", [](auto& s) { s.set_nonfinite_retries(65); }},
+      {"spec.preset", "fast, balanced, accurate", [](auto& s) { s.set_preset("quick"); }},
+      {"spec.preset", "got ''", [](auto& s) { s.set_preset(""); }},
+      {"spec.max_captures", "[1, 1000000000000000]", [](auto& s) { s.set_max_captures(0); }},
+      {"spec.max_rig_minutes", "(0, 1e+09]", [](auto& s) { s.set_max_rig_minutes(-2); }},
+      {"spec.max_rig_minutes", "(0, 1e+09]", [nan](auto& s) { s.set_max_rig_minutes(nan); }},
+      {"spec.capture_rate_hz", "(0, 1e+05]", [](auto& s) { s.set_capture_rate_hz(0); }},
   };
   for (const Case& c : cases) {
     v1::TuningSpec proto;
@@ -134,6 +146,124 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
     EXPECT_EQ(message.rfind(c.field, 0), 0u) << "message should start with the field: " << message;
     EXPECT_NE(message.find(c.range), std::string::npos) << message;
   }
+}
+
+TEST(SpecConvert, PresetsFillTheFieldsNotSetExplicitly) {
+  for (const core::SessionPreset& preset : core::SessionPresets()) {
+    v1::TuningSpec proto;
+    proto.set_preset(preset.name);
+    auto spec = ResolveSpec(proto);
+    ASSERT_TRUE(spec.ok()) << spec.status().ToString();
+    EXPECT_TRUE(MessageDifferencer::Equals(ToProto(*spec), ToProto(preset.Spec()))) << preset.name;
+  }
+  v1::TuningSpec proto;
+  proto.set_preset("accurate");
+  proto.set_iterations(77);             // explicit wins
+  proto.set_refinement_iterations(0);   // explicit 0 wins too
+  proto.set_learning_rate(0.004);       // not a preset field: untouched by it
+  auto spec = ResolveSpec(proto);
+  ASSERT_TRUE(spec.ok()) << spec.status().ToString();
+  const core::SessionSpec accurate = core::FindSessionPreset("accurate").value().Spec();
+  EXPECT_EQ(spec->iterations, 77);
+  EXPECT_EQ(spec->refinement_iterations, 0);
+  EXPECT_EQ(spec->jacobian_interval, accurate.jacobian_interval);
+  EXPECT_EQ(spec->ground_truth_interval, accurate.ground_truth_interval);
+  EXPECT_DOUBLE_EQ(spec->optimizer.learning_rate, 0.004);
+  // balanced changes nothing.
+  proto.Clear();
+  proto.set_preset("balanced");
+  EXPECT_TRUE(MessageDifferencer::Equals(ToProto(ResolveSpec(proto).value()), ToProto(core::SessionSpec())));
+}
+
+v1::RigInfo Rig(int columns, int width = 640, int height = 480) {
+  v1::RigInfo rig;
+  rig.set_spec("sim:test");
+  rig.set_projector_columns(columns);
+  rig.set_camera_width(width);
+  rig.set_camera_height(height);
+  return rig;
+}
+
+TEST(SpecConvert, ResolveForRigPredictsTheCost) {
+  v1::TuningSpec proto;
+  proto.set_preset("fast");
+  const SpecForRig r = ResolveSpecForRig(proto, Rig(1024)).value();
+  const core::CaptureCount c = core::PredictCaptures(r.spec, 1024).value();
+  EXPECT_EQ(r.spec.iterations, 300);
+  EXPECT_EQ(r.cost.captures(), c.total());
+  EXPECT_EQ(r.cost.training_captures(), 1200);
+  EXPECT_EQ(r.cost.jacobian_captures(), c.jacobian);
+  EXPECT_EQ(r.cost.ground_truth_captures(), c.ground_truth);
+  EXPECT_EQ(r.cost.iterations(), 300);
+  EXPECT_DOUBLE_EQ(r.cost.capture_rate_hz(), 15.0);
+  EXPECT_DOUBLE_EQ(r.cost.rig_s(), c.total() / 15.0);
+  EXPECT_NEAR(r.cost.compute_s(), core::EstimateComputeSeconds(r.spec, 1024, 640, 480).value(), 1e-12);
+  EXPECT_FALSE(r.cost.compute_basis().empty());
+  EXPECT_EQ(r.cost.budget_captures(), 0);
+  proto.set_capture_rate_hz(30);
+  EXPECT_DOUBLE_EQ(ResolveSpecForRig(proto, Rig(1024)).value().cost.rig_s(), c.total() / 30.0);
+}
+
+TEST(SpecConvert, ABudgetPicksTheSchedule) {
+  v1::TuningSpec proto;  // defaults: 6796 captures at N = 1024
+  proto.set_max_captures(3000);
+  const SpecForRig r = ResolveSpecForRig(proto, Rig(1024)).value();
+  EXPECT_LE(r.cost.captures(), 3000);
+  EXPECT_LT(r.spec.iterations, 1000);
+  const std::int64_t next =
+      core::PredictCaptures(core::SessionSpec{}, 1024, r.spec.iterations, r.spec.iterations + 1).value().total();
+  EXPECT_LT(3000 - r.cost.captures(), next);
+  EXPECT_EQ(r.cost.budget_captures(), 3000);
+  EXPECT_NE(r.cost.budget_note().find("of 1000 iterations"), std::string::npos) << r.cost.budget_note();
+  // The same in rig minutes: 3000 captures at 15 Hz = 200 s.
+  proto.Clear();
+  proto.set_max_rig_minutes(200.0 / 60.0);
+  EXPECT_EQ(ResolveSpecForRig(proto, Rig(1024)).value().spec.iterations, r.spec.iterations);
+  // At 30 Hz the same minutes buy twice the captures.
+  proto.set_capture_rate_hz(30);
+  EXPECT_EQ(ResolveSpecForRig(proto, Rig(1024)).value().cost.budget_captures(), 6000);
+  // A budget that fits changes nothing.
+  proto.Clear();
+  proto.set_preset("fast");
+  proto.set_max_captures(1000000);
+  EXPECT_EQ(ResolveSpecForRig(proto, Rig(1024)).value().spec.iterations, 300);
+}
+
+TEST(SpecConvert, ATooSmallBudgetStatesTheMinimum) {
+  v1::TuningSpec proto;
+  proto.set_max_captures(400);
+  auto r = ResolveSpecForRig(proto, Rig(1024));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_EQ(r.status().message().rfind("spec.max_captures", 0), 0u) << r.status().message();
+  EXPECT_NE(r.status().message().find("need 502 captures"), std::string::npos) << r.status().message();
+  proto.Clear();
+  proto.set_max_rig_minutes(0.1);
+  r = ResolveSpecForRig(proto, Rig(1024));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().message().rfind("spec.max_rig_minutes", 0), 0u) << r.status().message();
+  // Explicit intervals are kept: the minimum rises.
+  proto.Clear();
+  proto.set_max_captures(600);
+  EXPECT_TRUE(ResolveSpecForRig(proto, Rig(1024)).ok());
+  proto.set_jacobian_interval(15);
+  proto.set_ground_truth_interval(50);
+  r = ResolveSpecForRig(proto, Rig(1024));
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("need 688 captures"), std::string::npos) << r.status().message();
+}
+
+TEST(SpecConvert, StoredSpecsResolveLikeNewOnes) {
+  v1::TuningSpec proto;
+  proto.set_preset("accurate");
+  proto.set_max_captures(5000);
+  const SpecForRig fresh = ResolveSpecForRig(proto, Rig(1024, 320, 240)).value();
+  const SpecForRig stored = ResolveStoredSpec(proto, "sim:test", 1024, 320, 240).value();
+  EXPECT_TRUE(MessageDifferencer::Equals(ToProto(fresh.spec), ToProto(stored.spec)));
+  EXPECT_TRUE(MessageDifferencer::Equals(fresh.cost, stored.cost));
+  // An old folder without the rig's shape and without a budget still loads.
+  proto.clear_max_captures();
+  EXPECT_EQ(ResolveStoredSpec(proto, "sim:test", 0, 0, 0).value().spec.iterations, 1500);
 }
 
 TEST(SpecConvert, DecoderWeightsRoundTripAndRefuseMismatches) {

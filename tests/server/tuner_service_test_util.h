@@ -107,6 +107,13 @@ class FakeSessionManager final : public SessionManager {
     if (spec != "sim:board") return core::NotFound("rig '" + spec + "' is unknown");
     return ListRigs().front();
   }
+  core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) override {
+    Note("CheckRig");
+    if (request.spec() != "sim:board") return core::NotFound("rig '" + request.spec() + "' is unknown");
+    v1::RigCheckReport report;
+    *report.mutable_rig() = ListRigs().front();
+    return report;
+  }
 
   core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) override {
     Note("Create");

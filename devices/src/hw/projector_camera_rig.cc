@@ -145,6 +145,14 @@ class ProjectorCameraRig final : public Rig {
     return images;
   }
 
+  // Frames dropped by the frame-code check and patterns that needed a re-grab.
+  CaptureStats DoCaptureStats(CaptureStats counted) const override {
+    std::lock_guard lock(stats_mutex_);
+    counted.dropped = stats_.dropped_frames;
+    counted.retried = stats_.retried_patterns;
+    return counted;
+  }
+
  private:
   static constexpr int kIdleQueueFrames = 8;
 

@@ -3,7 +3,6 @@
 #include "sltune/devices/hw/rig_check.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 
@@ -15,8 +14,6 @@
 namespace sltune::devices::hw {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 // Releases the rig however the check ends.
 class ScopedRelease {
@@ -52,8 +49,8 @@ std::string RigCheckReport::ToString() const {
   add("camera         %d x %d, %d bit", description.camera_width, description.camera_height, description.bit_depth);
   add("projector      N = %d columns, %d rows", description.projector_columns, description.projector_rows);
   add("capture rate   %.2f patterns/s (%lld patterns in %.2f s)", capture_rate_hz, captures, seconds);
-  if (latency_frames >= 0) add("latency        %d frames; %lld frames dropped and re-grabbed", latency_frames,
-                               dropped_frames);
+  if (latency_frames >= 0) add("latency        %d frames", latency_frames);
+  add("dropped frames %lld dropped, %lld patterns captured again", dropped_frames, retried_frames);
   add("levels         black %.4f, white %.4f, contrast %.4f", black_level, white_level, contrast);
   add("lit pixels     %.1f %% (white - black > 10 %% of full scale); saturated %.2f %%", 100 * lit_fraction,
       100 * saturated_fraction);
@@ -68,9 +65,10 @@ std::string RigCheckReport::ToString() const {
 }
 
 core::StatusOr<RigCheckReport> CheckRig(Rig& rig, const RigCheckOptions& options) {
-  if (options.noise_frames < 2 || options.noise_frames > core::kMaxPatterns)
-    return core::InvalidArgument("noise_frames " + std::to_string(options.noise_frames) + " is outside [2, " +
-                                 std::to_string(core::kMaxPatterns) + "]");
+  if (options.noise_frames < kMinCheckNoiseFrames || options.noise_frames > kMaxCheckNoiseFrames)
+    return core::InvalidArgument("noise_frames " + std::to_string(options.noise_frames) + " is outside [" +
+                                 std::to_string(kMinCheckNoiseFrames) + ", " + std::to_string(kMaxCheckNoiseFrames) +
+                                 "]");
   core::JacobianSpec jacobian_spec;
   jacobian_spec.stride = options.stride;
   jacobian_spec.step = options.step;
@@ -81,14 +79,11 @@ core::StatusOr<RigCheckReport> CheckRig(Rig& rig, const RigCheckOptions& options
   const int n = report.description.projector_columns;
   SLTUNE_RETURN_IF_ERROR(rig.Acquire(options.owner));
   ScopedRelease release(rig, options.owner);
+  const CaptureStats before = rig.capture_stats();
 
-  auto timed_capture = [&](const core::PatternSet& patterns) -> core::StatusOr<std::vector<CameraImage>> {
-    const Clock::time_point start = Clock::now();
-    auto images = rig.Capture(options.owner, patterns);
-    report.seconds += std::chrono::duration<double>(Clock::now() - start).count();
-    if (images.ok()) report.captures += patterns.num_patterns();
-    return images;
-  };
+  // The capture rate comes from the rig's own counters (time inside captures
+  // only, not the decoding in between).
+  auto timed_capture = [&](const core::PatternSet& patterns) { return rig.Capture(options.owner, patterns); };
 
   // Levels: one black and one white frame.
   core::PatternSet levels(2, n, 0.0f);
@@ -127,7 +122,6 @@ core::StatusOr<RigCheckReport> CheckRig(Rig& rig, const RigCheckOptions& options
 
   // Column support of the Jacobian at mid-grey, at the ground truth's correspondences.
   if (options.measure_support) {
-    const Clock::time_point start = Clock::now();
     RigImagingSystem system(rig, options.owner);
     core::GroundTruthSpec truth_spec = core::GroundTruthSpec::Default(n);
     truth_spec.decode.saturation_level = options.saturation_level;
@@ -144,16 +138,16 @@ core::StatusOr<RigCheckReport> CheckRig(Rig& rig, const RigCheckOptions& options
       report.column_support = core::MeasureColumnSupport(*jacobian);
       report.jacobian_exact = report.column_support < options.stride;
     }
-    report.seconds += std::chrono::duration<double>(Clock::now() - start).count();
-    report.captures += system.captures() + core::GroundTruthSpec::Default(n).num_patterns();
   }
-  report.capture_rate_hz = report.seconds > 0 ? static_cast<double>(report.captures) / report.seconds : 0;
 
   auto stats = ProjectorCameraRigStatsOf(rig);
-  if (stats.ok()) {
-    report.latency_frames = stats->latency_frames;
-    report.dropped_frames = stats->dropped_frames;
-  }
+  if (stats.ok()) report.latency_frames = stats->latency_frames;
+  const CaptureStats during = rig.capture_stats().Since(before);
+  report.captures = during.frames;
+  report.seconds = during.seconds;
+  report.capture_rate_hz = during.rate_hz();
+  report.dropped_frames = during.dropped;
+  report.retried_frames = during.retried;
 
   if (report.contrast < 0.1)
     report.warnings.push_back("low contrast (" + core::FormatNumber(report.contrast) +

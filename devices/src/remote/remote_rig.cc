@@ -163,6 +163,60 @@ class RemoteRig final : public Rig {
  protected:
   RigDescription DoDescribe() const override { return description_; }
 
+  // Takes the agent's lease for `owner` now, so that a rig another daemon
+  // holds is refused here and not at the first capture. Reasons that can pass
+  // are retried within the retry budget, as a capture's are; a lease held by
+  // another holder is waited for at most about one lease TTL: a live holder
+  // renews every TTL / 3, so a lease still held a whole TTL after the first
+  // refusal is not a crashed daemon's.
+  core::Status DoAcquire(std::string_view owner) override {
+    const std::string rig_owner(owner);
+    const Clock::time_point start = Clock::now();
+    const Clock::time_point give_up = start + Seconds(options_.retry_budget_s);
+    std::optional<Clock::time_point> refused_since;
+    double backoff = options_.backoff_s;
+    int attempts = 0;
+    RpcStatus first_error, last_error;
+    for (;;) {
+      ++attempts;
+      RpcStatus status;
+      {
+        std::lock_guard lock(lease_mutex_);
+        std::string lease_id;
+        status = EnsureLeaseLocked(rig_owner, &lease_id);
+        if (status.ok()) {
+          held_by_ = rig_owner;  // the keeper renews it from now on
+          return core::Status::Ok();
+        }
+      }
+      if (first_error.ok()) first_error = status;
+      last_error = status;
+      Clock::time_point deadline = give_up;
+      if (status.code == RpcCode::kFailedPrecondition) {
+        if (!refused_since) refused_since = Clock::now();
+        deadline = std::min(deadline, *refused_since + Seconds(1.25 * ttl_s_ + options_.backoff_s));
+      }
+      const bool retryable = Retryable(status.code);
+      if (!retryable || Clock::now() >= deadline)
+        return Failure("cannot take the agent's lease", attempts, start, first_error, last_error, retryable);
+      std::this_thread::sleep_for(std::min(Seconds(backoff), deadline - Clock::now()));
+      backoff = std::min(2 * backoff, options_.max_backoff_s);
+    }
+  }
+
+  void DoRelease(std::string_view /*owner*/) override {
+    std::lock_guard lock(lease_mutex_);
+    held_by_.clear();
+    ReleaseLeaseLocked("the rig was released");
+  }
+
+  // Frames of failed attempts (thrown away) and the patterns captured again.
+  CaptureStats DoCaptureStats(CaptureStats counted) const override {
+    counted.dropped = dropped_frames_.load();
+    counted.retried = retried_patterns_.load();
+    return counted;
+  }
+
   core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
     const Clock::time_point start = Clock::now();
     const Clock::time_point give_up = start + Seconds(options_.retry_budget_s);
@@ -180,7 +234,9 @@ class RemoteRig final : public Rig {
       }
       if (status.ok()) {
         std::vector<CameraImage> images;
-        status = client_->Capture(lease_id, patterns, options_.capture_timeout_s, description_, &images);
+        std::vector<FrameInfo> frames;
+        status = client_->Capture(lease_id, patterns, options_.capture_timeout_s, description_, &images, &frames);
+        if (!status.ok()) dropped_frames_ += static_cast<long long>(frames.size());
         if (status.ok()) {
           if (attempts > 1)
             spdlog::info("remote rig '{}': capture succeeded on attempt {} after {:.3g} s", spec_, attempts,
@@ -199,7 +255,8 @@ class RemoteRig final : public Rig {
       last_error = status;
       const bool retryable = Retryable(status.code);
       if (!retryable || Clock::now() >= give_up)
-        return CaptureFailure(attempts, start, first_error, last_error, retryable);
+        return Failure("capture failed", attempts, start, first_error, last_error, retryable);
+      retried_patterns_ += patterns.num_patterns();
       spdlog::warn("remote rig '{}': capture attempt {} failed ({}); retrying", spec_, attempts, status.ToString());
       std::this_thread::sleep_for(std::min(Seconds(backoff), give_up - Clock::now()));
       backoff = std::min(2 * backoff, options_.max_backoff_s);
@@ -207,10 +264,10 @@ class RemoteRig final : public Rig {
   }
 
  private:
-  core::Status CaptureFailure(int attempts, Clock::time_point start, const RpcStatus& first_error,
-                              const RpcStatus& last_error, bool retryable) const {
+  core::Status Failure(const char* what, int attempts, Clock::time_point start, const RpcStatus& first_error,
+                       const RpcStatus& last_error, bool retryable) const {
     std::string message =
-        "remote rig '" + spec_ + "' (agent at " + client_->target() + " serving '" + agent_spec_ + "'): capture failed";
+        "remote rig '" + spec_ + "' (agent at " + client_->target() + " serving '" + agent_spec_ + "'): " + what;
     if (retryable)
       message += " after " + std::to_string(attempts) + " attempt" + (attempts == 1 ? "" : "s") + " in " +
                  core::FormatNumber(std::round(SecondsSince(start) * 1000) / 1000) +
@@ -218,6 +275,9 @@ class RemoteRig final : public Rig {
     message += ": " + last_error.ToString();
     if (last_error.code == RpcCode::kUnavailable)
       message += " (is sltune-agent running and reachable at " + client_->target() + "?)";
+    if (last_error.code == RpcCode::kFailedPrecondition && last_error.message.find("leased by") != std::string::npos)
+      message += " (a live holder keeps renewing its lease; a crashed one's expires within the agent's lease TTL = " +
+                 core::FormatNumber(ttl_s_) + " s)";
     if (last_error.code == RpcCode::kUnauthenticated)
       message += " (give the agent's bearer token with token_file=PATH in the rig spec)";
     if (first_error.code != last_error.code) message += "; first error: " + first_error.ToString();
@@ -272,7 +332,8 @@ class RemoteRig final : public Rig {
     lease_.reset();
   }
 
-  // Follows the rig's state: lease while held, renew, release when free.
+  // Follows Acquire/Release (held_by_): renews the lease while the rig is
+  // held, takes it again when it was lost, releases a lease nobody holds.
   void KeeperLoop() {
     double retry_backoff = options_.backoff_s;
     Clock::time_point retry_at = Clock::now();
@@ -282,12 +343,11 @@ class RemoteRig final : public Rig {
       keeper_cv_.wait_for(keeper_lock, Seconds(tick_s));
       if (stopping_) break;
       keeper_lock.unlock();
-      const RigState rig_state = state();
-      const std::string rig_owner = owner();
       {
         std::lock_guard lock(lease_mutex_);
         const Clock::time_point now = Clock::now();
-        if (rig_state == RigState::kAvailable) {
+        const std::string rig_owner = held_by_;
+        if (rig_owner.empty()) {
           ReleaseLeaseLocked("the rig was released");
         } else if (!lease_ || lease_owner_ != rig_owner) {
           if (now >= retry_at) {
@@ -327,11 +387,14 @@ class RemoteRig final : public Rig {
 
   std::mutex lease_mutex_;  // held across lease RPCs
   std::optional<LeaseGrant> lease_;
+  std::string held_by_;        // the owner a successful DoAcquire took the rig for, until DoRelease
   std::string lease_owner_;    // the rig owner the lease was taken for
   std::string instance_id_;    // the agent run we last saw
   std::atomic<double> ttl_s_;  // the agent's lease TTL (the keeper's tick reads it unlocked)
   Clock::time_point renew_due_;
   const std::string holder_suffix_;
+  std::atomic<long long> dropped_frames_{0};
+  std::atomic<long long> retried_patterns_{0};
 
   std::mutex keeper_mutex_;
   std::condition_variable keeper_cv_;

@@ -1,11 +1,13 @@
 // RemoteRig: a Rig served by sltune-agent (or any RigAgent implementation) on
 // another host, named "remote:HOST:PORT[?OPTIONS]" or "remote:unix:PATH[?OPTIONS]".
 //
-// Leases. The base class's Acquire/Release are not virtual, so the rig learns
-// of them by watching its own state: a keeper thread takes the agent's lease
-// soon after the rig is Acquired, renews it every TTL/3 while it is held, and
-// releases it soon after the rig is Released (docs/remote-rigs.md). A capture
-// never waits for the keeper: it takes the lease itself when there is none.
+// Leases. Acquire takes the agent's lease (Rig::DoAcquire): a rig another
+// holder leases is refused there, FAILED_PRECONDITION naming the holder, once
+// the lease has outlived one TTL (a crashed holder's lease expires first). A
+// keeper thread renews the lease every TTL/3 while the rig is held and takes
+// it again if it was lost; Release returns it (Rig::DoRelease). A capture
+// never waits for the keeper: it takes the lease itself when there is none
+// (docs/remote-rigs.md).
 //
 // Failures. A capture that fails for a reason that can pass (agent
 // unreachable, killed or restarted, lease lost, a capture over its deadline,

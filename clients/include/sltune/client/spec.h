@@ -24,6 +24,16 @@ std::vector<std::string> TuningSpecFieldNames();
 // Ranges are the daemon's to check (it names the field and range).
 void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const std::string& value);
 
+// The CLI11 option names of a field's flag: "--num-patterns"; a few fields
+// also answer to a shorter alias ("--capture-rate-hz,--capture-rate").
+std::string SpecFlagNames(const std::string& field);
+
+// The expected cost of a spec (EstimateCost, Session.expected_cost) on one line:
+// "expected: 6796 captures (training 4000, Jacobian 1876, ground truth 920),
+// 7.6 rig minutes at 15 Hz, ~0.9 min compute (estimate)", and, when the budget
+// changed the schedule, a second line "budget: ..." .
+std::string FormatCostEstimate(const v1::CostEstimate& cost);
+
 // A message as one JSON object in the proto3 mapping, with the proto's field
 // names and every field printed (so scripts can rely on the keys).
 std::string ToJson(const google::protobuf::Message& message, bool pretty = false);

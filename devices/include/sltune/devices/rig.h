@@ -14,6 +14,18 @@
 // holder. Capture needs the owner that acquired the rig; a capture that fails
 // returns the rig to Acquired, never leaves it Capturing.
 //
+// Hooks. The base class enforces the state machine; a rig whose device has a
+// notion of holding (a remote agent's lease) implements DoAcquire/DoRelease,
+// which run between the state checks and the state change, outside the rig's
+// mutex (state() and owner() stay prompt while a hook talks to a device).
+// While a hook runs the rig reports Acquired by the new owner, and Capture
+// and Release are refused (FAILED_PRECONDITION); a DoAcquire that fails
+// leaves the rig Available and Acquire returns its error.
+//
+// Capture statistics. capture_stats() counts what the base class sees (images
+// returned, seconds inside captures); DoCaptureStats adds what only the device
+// knows (frames it dropped and re-grabbed, patterns it captured again).
+//
 // Ownership: rigs are created by CreateRig() and owned through unique_ptr; the
 // tuning loop borrows a Rig& for the duration of a session.
 #pragma once
@@ -43,6 +55,19 @@ struct RigDescription {
   int bit_depth = 8;          // camera quantisation, bits per pixel
 };
 
+// Counters of a rig's captures since it was created. Deltas of two readings
+// (Since) give one session's or one iteration's share.
+struct CaptureStats {
+  long long frames = 0;   // camera images returned by captures that succeeded (one per pattern)
+  long long dropped = 0;  // frames the device received and threw away (stale, torn, a failed attempt's)
+  long long retried = 0;  // patterns the device had to capture again (after a dropped frame or a failed attempt)
+  double seconds = 0;     // time inside captures, failed ones included
+  // Achieved capture rate: frames / seconds, 0 before any capture.
+  double rate_hz() const { return seconds > 0 ? static_cast<double>(frames) / seconds : 0.0; }
+  // This reading minus an earlier one of the same rig.
+  CaptureStats Since(const CaptureStats& earlier) const;
+};
+
 // One camera frame: intensities normalised to [0, 1] (raw value / (2^bits - 1)),
 // row-major, width x height.
 struct CameraImage {
@@ -69,17 +94,31 @@ class Rig {
   // image per pattern. Patterns must have N = projector_columns columns and
   // values in [0, 1] (refused otherwise, naming the offending value).
   core::StatusOr<std::vector<CameraImage>> Capture(std::string_view owner, const core::PatternSet& patterns);
+  // Counters since creation (any state, any thread).
+  CaptureStats capture_stats() const;
 
  protected:
   Rig() = default;
   virtual RigDescription DoDescribe() const = 0;
   // Called with the rig in Capturing state and validated patterns.
   virtual core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) = 0;
+  // Called by Acquire once the checks passed (see "Hooks" above): take the
+  // device for `owner`. An error fails the Acquire and leaves the rig Available.
+  virtual core::Status DoAcquire(std::string_view /*owner*/) { return core::Status::Ok(); }
+  // Called by Release once the checks passed, before the rig is Available:
+  // let go of the device. Cannot refuse (a device that cannot be told is the
+  // device's problem, e.g. a lease that then expires).
+  virtual void DoRelease(std::string_view /*owner*/) {}
+  // `counted` is what the base class counted (frames, seconds); a rig adds
+  // its device's counters (dropped, retried). Must not block.
+  virtual CaptureStats DoCaptureStats(CaptureStats counted) const { return counted; }
 
  private:
   mutable std::mutex mutex_;
   RigState state_ = RigState::kAvailable;
   std::string owner_;
+  bool in_hook_ = false;  // DoAcquire or DoRelease is running
+  CaptureStats counted_;  // frames and seconds (under mutex_)
 };
 
 // Creates a rig from a spec: "sim:PRESET" (board, objects, corner, wax, models),

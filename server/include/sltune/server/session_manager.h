@@ -116,6 +116,9 @@ class SessionManager {
   // Blocking (capture, decode, maybe decoder tuning): call off callback threads.
   virtual core::StatusOr<v1::EvaluateResponse> Evaluate(const v1::EvaluateRequest& request) = 0;
   virtual core::StatusOr<v1::DecodeResponse> Decode(const v1::DecodeRequest& request) = 0;
+  // Measures a rig (devices::hw::CheckRig, docs/hardware.md), taking it as an
+  // evaluation does: FAILED_PRECONDITION naming the holder of a busy physical rig.
+  virtual core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) = 0;
 
  protected:
   SessionManager() = default;

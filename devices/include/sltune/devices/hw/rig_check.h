@@ -5,10 +5,17 @@
 #include <string>
 #include <vector>
 
+#include "sltune/core/pattern_set.h"
 #include "sltune/core/status.h"
 #include "sltune/devices/rig.h"
 
 namespace sltune::devices::hw {
+
+// Ranges of RigCheckOptions, for callers that check requests before the engine does.
+inline constexpr int kMinCheckNoiseFrames = 2;
+inline constexpr int kMaxCheckNoiseFrames = core::kMaxPatterns;  // one capture of K = 32
+inline constexpr int kMinCheckStride = 2;                        // core::JacobianSpec::stride's range
+inline constexpr int kMaxCheckStride = 64;
 
 struct RigCheckOptions {
   std::string owner = "rig-check";  // the rig is acquired under this name and released afterwards
@@ -24,13 +31,17 @@ struct RigCheckOptions {
 
 struct RigCheckReport {
   RigDescription description;   // resolution (camera_width x camera_height), bit depth, N
-  // Capture rate: patterns per second over the check's captures.
+  // Capture rate: patterns per second inside the check's captures (the rig's
+  // counters, Rig::capture_stats: the decoding between captures is not counted).
   double capture_rate_hz = 0;
   long long captures = 0;       // patterns captured by the check
-  double seconds = 0;
-  // Projector-camera rigs only (-1 / 0 otherwise): measured latency and frame losses.
+  double seconds = 0;           // time inside those captures
+  // Projector-camera rigs only (-1 otherwise): the latency measured at set-up.
   int latency_frames = -1;
+  // The rig's capture counters over the check (Rig::capture_stats): frames
+  // dropped (stale, torn, a failed remote attempt's) and patterns captured again.
   long long dropped_frames = 0;
+  long long retried_frames = 0;
   // Levels of a black and a white frame, median over the image, [0, 1] (the
   // median: a projector-camera rig's frame-code strip is neither black nor white).
   double black_level = 0;

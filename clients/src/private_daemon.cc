@@ -1,0 +1,63 @@
+#include "private_daemon.h"
+
+#include <stdlib.h>
+
+#include <chrono>
+#include <csignal>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "sltune/client/exit_codes.h"
+#include "sltune/client/formats.h"
+
+namespace sltune::client {
+
+std::unique_ptr<PrivateDaemon> PrivateDaemon::Start(const std::string& name,
+                                                    const std::vector<std::string>& extra_args, double timeout_s) {
+  const std::filesystem::path sltuned = SelfExecutableDir() / "sltuned";
+  if (!std::filesystem::exists(sltuned))
+    throw CommandError(ExitCode::kUnreachable,
+                       "no daemon answers and there is no " + sltuned.string() + " to start (build the sltuned target)");
+  std::string dir_template = (std::filesystem::temp_directory_path() / ("sltune-" + name + "-XXXXXX")).string();
+  if (!::mkdtemp(dir_template.data()))
+    throw CommandError(ExitCode::kLocalIo, "cannot create a temporary directory for the daemon");
+  std::unique_ptr<PrivateDaemon> daemon(new PrivateDaemon());
+  daemon->dir_ = dir_template;
+  const auto ready = daemon->dir_ / "ready.json";
+  daemon->log_ = daemon->dir_ / "sltuned.log";
+  std::vector<std::string> argv = {sltuned.string(),  "--listen",     (daemon->dir_ / "sltuned.sock").string(),
+                                   "--state-dir",     (daemon->dir_ / "state").string(),
+                                   "--ready-file",    ready.string(), "--log-format",
+                                   "plain"};
+  argv.insert(argv.end(), extra_args.begin(), extra_args.end());
+  daemon->process_ = Subprocess::Spawn(argv, {}, daemon->log_);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (!std::filesystem::exists(ready)) {
+    if (!daemon->process_->Running())
+      throw CommandError(ExitCode::kUnreachable, "the private sltuned exited at start; its log: " + daemon->log_.string());
+    if (std::chrono::steady_clock::now() > deadline)
+      throw CommandError(ExitCode::kUnreachable,
+                         "the private sltuned did not become ready; its log: " + daemon->log_.string());
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  try {
+    const nlohmann::json info = nlohmann::json::parse(ReadFile(ready));
+    daemon->address_ = info.at("addresses").at(0).get<std::string>();
+  } catch (const nlohmann::json::exception& e) {
+    throw CommandError(ExitCode::kUnreachable, "cannot read the daemon's ready file " + ready.string() + ": " + e.what());
+  }
+  return daemon;
+}
+
+PrivateDaemon::~PrivateDaemon() {
+  if (process_) {
+    process_->Signal(SIGTERM);
+    if (!process_->Wait(20)) process_->Signal(SIGKILL);
+    process_->Wait(-1);
+  }
+  std::error_code ignored;
+  std::filesystem::remove_all(dir_, ignored);
+}
+
+}  // namespace sltune::client

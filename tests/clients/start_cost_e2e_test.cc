@@ -1,0 +1,121 @@
+// `sltune start` and the expected cost (docs/presets.md), end to end: sltuned
+// as a process, the CLI as a process. --dry-run prints the estimate and
+// creates nothing; a real start prints it first; presets, budgets and the
+// capture rate reach the daemon through the flags; errors keep their exit codes.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "cli_process.h"
+
+namespace sltune::client {
+namespace {
+
+using json = nlohmann::json;
+using testing::CliResult;
+using testing::Daemon;
+using testing::RunSltune;
+using testing::TempDir;
+
+class StartCostTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    for (const char* program : {"sltuned", "sltune"})
+      if (!std::filesystem::exists(testing::BinDir() / program))
+        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
+    ASSERT_FALSE(dir_.path().empty());
+    daemon_ = std::make_unique<Daemon>(dir_.path());
+    std::string why;
+    ASSERT_TRUE(daemon_->Start(&why)) << why;
+  }
+
+  CliResult Cli(std::vector<std::string> args) {
+    args.insert(args.begin(), {"--server", daemon_->socket_address()});
+    return RunSltune(dir_.path(), args);
+  }
+  static json Json(const CliResult& result) {
+    try {
+      return json::parse(result.out);
+    } catch (const json::exception& e) {
+      ADD_FAILURE() << "not JSON (" << e.what() << "): " << result.out << "\nstderr: " << result.err;
+      return json::object();
+    }
+  }
+
+  TempDir dir_;
+  std::unique_ptr<Daemon> daemon_;
+};
+
+TEST_F(StartCostTest, DryRunPrintsTheEstimateAndCreatesNothing) {
+  const CliResult text = Cli({"start", "--rig", "sim:board", "--preset", "fast", "--dry-run"});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  // fast: 300 iterations of K = 4.
+  EXPECT_NE(text.out.find("expected: "), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("captures (training 1200, Jacobian "), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find(" rig minutes at 15 Hz, "), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("min compute (estimate)"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("resolved: 300 iterations + 0 refinement, jacobian every 30, ground truth every 100"),
+            std::string::npos)
+      << text.out;
+
+  const CliResult machine = Cli({"--json", "start", "--rig", "sim:board", "--preset", "fast", "--dry-run"});
+  ASSERT_EQ(machine.exit_code, 0) << machine.err;
+  const json estimate = Json(machine);
+  const json& cost = estimate["cost"];
+  const long long captures = std::stoll(cost.value("captures", std::string("0")));  // int64 prints as a string
+  EXPECT_EQ(captures, std::stoll(cost.value("training_captures", std::string("0"))) +
+                          std::stoll(cost.value("jacobian_captures", std::string("0"))) +
+                          std::stoll(cost.value("ground_truth_captures", std::string("0"))));
+  EXPECT_NE(text.out.find("expected: " + std::to_string(captures) + " captures"), std::string::npos) << text.out;
+  EXPECT_EQ(estimate["resolved_spec"].value("iterations", 0), 300);
+
+  const CliResult ls = Cli({"--json", "ls"});
+  ASSERT_EQ(ls.exit_code, 0) << ls.err;
+  EXPECT_TRUE(Json(ls).value("sessions", json::array()).empty()) << ls.out;
+}
+
+TEST_F(StartCostTest, BudgetAndCaptureRateFlagsReachTheDaemon) {
+  const CliResult budget =
+      Cli({"--json", "start", "--rig", "sim:board", "--max-rig-minutes", "2", "--capture-rate", "30", "--dry-run"});
+  ASSERT_EQ(budget.exit_code, 0) << budget.err;
+  const json cost = Json(budget)["cost"];
+  EXPECT_EQ(cost.value("budget_captures", std::string()), "3600");  // 2 minutes at 30 Hz
+  EXPECT_LE(std::stoll(cost.value("captures", std::string("0"))), 3600);
+  EXPECT_DOUBLE_EQ(cost.value("capture_rate_hz", 0.0), 30.0);
+  EXPECT_FALSE(cost.value("budget_note", std::string()).empty());
+
+  // A real start prints the estimate first, and the session keeps it.
+  const CliResult created = Cli({"start", "--rig", "sim:board", "--max-captures", "3000", "--no-start"});
+  ASSERT_EQ(created.exit_code, 0) << created.err;
+  const auto expected_at = created.out.find("expected: "), session_at = created.out.find("session ");
+  ASSERT_NE(expected_at, std::string::npos) << created.out;
+  ASSERT_NE(session_at, std::string::npos) << created.out;
+  EXPECT_LT(expected_at, session_at) << "the cost comes before the session is created: " << created.out;
+  EXPECT_NE(created.out.find("\nbudget: budget 3000 captures: "), std::string::npos) << created.out;
+  const CliResult listed = Cli({"--json", "ls"});
+  const json sessions = Json(listed).value("sessions", json::array());
+  ASSERT_EQ(sessions.size(), 1u) << listed.out;
+  EXPECT_LE(std::stoll(sessions[0]["expected_cost"].value("captures", std::string("0"))), 3000);
+  const CliResult status = Cli({"status", sessions[0].value("id", std::string())});
+  ASSERT_EQ(status.exit_code, 0) << status.err;
+  EXPECT_NE(status.out.find(sessions[0]["expected_cost"].value("captures", std::string("-")) + " captures, "),
+            std::string::npos)
+      << status.out;
+  EXPECT_NE(status.out.find("rig minutes at 15 Hz (budget 3000 captures: "), std::string::npos) << status.out;
+}
+
+TEST_F(StartCostTest, RefusedInputKeepsItsExitCode) {
+  const CliResult preset = Cli({"start", "--rig", "sim:board", "--preset", "quick", "--dry-run"});
+  EXPECT_EQ(preset.exit_code, 4) << preset.err;  // INVALID_ARGUMENT
+  EXPECT_NE(preset.err.find("spec.preset must be one of fast, balanced, accurate"), std::string::npos) << preset.err;
+  const CliResult small = Cli({"start", "--rig", "sim:board", "--max-captures", "10"});
+  EXPECT_EQ(small.exit_code, 4) << small.err;
+  EXPECT_NE(small.err.find("minimal schedule"), std::string::npos) << small.err;
+  const CliResult ls = Cli({"--json", "ls"});
+  EXPECT_TRUE(Json(ls).value("sessions", json::array()).empty()) << ls.out;
+  const CliResult with_id = Cli({"start", "s-20261213-000000-abcd", "--dry-run"});
+  EXPECT_EQ(with_id.exit_code, 1) << with_id.err;  // usage
+}
+
+}  // namespace
+}  // namespace sltune::client

@@ -1,0 +1,339 @@
+// sltune sweep: slices, plans and merging as functions; then end to end with
+// sltuned and sltune as processes: a tiny plan on a quarter-size board run as
+// two slices and merged gives exactly the metrics of the unsliced run (fixed
+// seeds, deterministic simulator), and merge refuses overlapping, missing
+// and foreign slices. The end-to-end part is skipped when build/bin lacks
+// sltuned or sltune.
+#include <algorithm>
+#include <fstream>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "cli_process.h"
+#include "sltune/client/exit_codes.h"
+#include "sltune/client/formats.h"
+#include "sweep.h"
+
+namespace sltune::client::sweep {
+namespace {
+
+using json = nlohmann::json;
+using testing::CliResult;
+using testing::Daemon;
+using testing::ReadText;
+using testing::RunSltune;
+using testing::TempDir;
+
+// The message and code of what `fn` throws (CommandError), or "" / kOk.
+template <typename Fn>
+std::pair<ExitCode, std::string> Thrown(Fn fn) {
+  try {
+    fn();
+  } catch (const CommandError& e) {
+    return {e.code(), e.what()};
+  }
+  return {ExitCode::kOk, ""};
+}
+
+TEST(SweepSliceTest, ParsesIOverN) {
+  const Slice a = ParseSlice("0/1");
+  EXPECT_EQ(a.index, 0);
+  EXPECT_EQ(a.count, 1);
+  const Slice b = ParseSlice("3/4");
+  EXPECT_EQ(b.index, 3);
+  EXPECT_EQ(b.count, 4);
+  EXPECT_EQ(b.ToString(), "3/4");
+  EXPECT_TRUE(b.Holds(7));
+  EXPECT_FALSE(b.Holds(8));
+}
+
+TEST(SweepSliceTest, BadSlicesNameTheFlagAndTheRange) {
+  auto [code, message] = Thrown([] { ParseSlice("0/0"); });
+  EXPECT_EQ(code, ExitCode::kUsage);
+  EXPECT_NE(message.find("--slice"), std::string::npos) << message;
+  EXPECT_NE(message.find("n must be in [1, 100000], got 0"), std::string::npos) << message;
+
+  std::tie(code, message) = Thrown([] { ParseSlice("3/2"); });
+  EXPECT_EQ(code, ExitCode::kUsage);
+  EXPECT_NE(message.find("--slice"), std::string::npos) << message;
+  EXPECT_NE(message.find("i must be in [0, 1], got 3"), std::string::npos) << message;
+
+  for (const char* junk : {"junk", "", "1", "1/", "/2", "-1/2", "1/2x", " 1/2", "1/-2", "1.0/2", "1//2"}) {
+    std::tie(code, message) = Thrown([&] { ParseSlice(junk); });
+    EXPECT_EQ(code, ExitCode::kUsage) << junk;
+    EXPECT_NE(message.find("--slice: expected i/n"), std::string::npos) << junk << ": " << message;
+  }
+  std::tie(code, message) = Thrown([] { ParseSlice("5/3", "slice.json: slice"); });
+  EXPECT_NE(message.find("slice.json: slice: 5/3: i must be in [0, 2], got 5"), std::string::npos) << message;
+}
+
+TEST(SweepPlanTest, DefaultPlanSharesTheBaseAndSlicesPartitionIt) {
+  const Plan plan = ParsePlan(DefaultPlanJson(false), "default");
+  // The values at the daemon's defaults are the base session, trained once.
+  const int base = plan.points[static_cast<std::size_t>(plan.FindPoint("window=full"))].group;
+  for (const char* id : {"K=4", "decoder=zncc-nn5", "B=7", "jacobian_interval=15", "jacobian_samples=1",
+                         "ground_truth_interval=50", "minibatch=0.15", "window=96-1007"})
+    EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint(id))].group, base) << id;
+  // The iteration curve's checkpoints come from one session.
+  const int curve = plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=100"))].group;
+  EXPECT_NE(curve, base);
+  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=1500"))].group, curve);
+  EXPECT_EQ(plan.groups[static_cast<std::size_t>(curve)].checkpoints, (std::vector<int>{100, 200, 400, 700, 1000, 1500}));
+  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=2000"))].checkpoint, -1);  // the end
+  EXPECT_LT(plan.groups.size(), plan.points.size());
+
+  for (int n = 1; n <= 5; ++n) {
+    std::multiset<std::string> seen;
+    for (int i = 0; i < n; ++i)
+      for (int p : plan.PointsOf(Slice{i, n})) seen.insert(plan.points[static_cast<std::size_t>(p)].id);
+    EXPECT_EQ(seen.size(), plan.points.size()) << n << " slices";
+    for (const sweep::Point& p : plan.points) EXPECT_EQ(seen.count(p.id), 1u) << p.id << ", " << n << " slices";
+  }
+  // Same JSON, same plan; the canonical form reads back to the same hash.
+  EXPECT_EQ(ParsePlan(DefaultPlanJson(false), "again").hash, plan.hash);
+  EXPECT_EQ(ParsePlan(PlanToJson(plan), "canonical").hash, plan.hash);
+  EXPECT_NE(ParsePlan(DefaultPlanJson(false), "scaled", 0.5).hash, plan.hash);
+}
+
+TEST(SweepPlanTest, BadPlansNameTheField) {
+  json plan = DefaultPlanJson(false);
+  plan["points"][0]["spec"] = {{"num_pattern", 3}};
+  auto [code, message] = Thrown([&] { ParsePlan(plan, "p.json"); });
+  EXPECT_EQ(code, ExitCode::kInvalid);
+  EXPECT_NE(message.find("p.json: points[0].spec"), std::string::npos) << message;
+  EXPECT_NE(message.find("num_pattern"), std::string::npos) << message;
+
+  plan = DefaultPlanJson(false);
+  const int curve = ParsePlan(plan, "p").FindPoint("iterations=100");
+  plan["points"][static_cast<std::size_t>(curve)]["checkpoint"] = 130;
+  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
+  EXPECT_NE(message.find("checkpoint must be a multiple of checkpoint_interval 50"), std::string::npos) << message;
+  plan["points"][static_cast<std::size_t>(curve)]["checkpoint"] = 2500;
+  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
+  EXPECT_NE(message.find("checkpoint must be in [1, 2000]"), std::string::npos) << message;
+
+  plan = DefaultPlanJson(false);
+  plan["points"][1]["id"] = plan["points"][0]["id"];
+  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
+  EXPECT_NE(message.find("points[1].id: \"K=3\" is used twice"), std::string::npos) << message;
+
+  std::tie(code, message) = Thrown([&] { ParsePlan(DefaultPlanJson(false), "p.json", 0); });
+  EXPECT_NE(message.find("iterations scale must be in (0, 100]"), std::string::npos) << message;
+}
+
+// ---- end to end --------------------------------------------------------------------------
+
+// The e2e tests' quarter-size board (160 x 120 camera, N = 256).
+constexpr const char* kSmallBoard = R"({
+  "description": "sweep test scene: the board preset at a quarter of the size",
+  "seed": 1,
+  "camera": {
+    "width": 160, "height": 120, "fx": 150, "fy": 150, "bits": 8,
+    "exposure": 1.0, "gain": 1.0, "gamma": 1.0,
+    "full_well": 10000, "shot_noise": true, "read_noise": 4.0
+  },
+  "projector": {
+    "columns": 256, "rows": 192, "fx": 212.5, "fy": 212.5,
+    "position": [0.1, 0.0, 0.0], "rotation_deg": [0.0, -5.710593, 0.0],
+    "power": 1.0, "bits": 8, "gamma": 2.2, "black_level": 0.01,
+    "defocus": 0.6, "focus_distance": 1.0
+  },
+  "ambient": 0.02,
+  "objects": [
+    {
+      "type": "heightfield", "name": "board",
+      "center": [0.0, 0.0, 1.0], "rotation_deg": [4.0, -10.0, 0.0],
+      "size": [1.6, 1.2], "amplitude": 0.003, "wavelength": 0.5, "resolution": [64, 48],
+      "material": {"albedo": {"type": "random", "low": 0.1, "high": 0.95, "cell": 0.004, "octaves": 2}}
+    }
+  ]
+})";
+
+json TinyPlan(const std::string& rig) {
+  auto point = [](const std::string& id, const std::string& factor, const json& value, const json& spec) {
+    return json{{"id", id}, {"factor", factor}, {"value", value}, {"spec", spec}};
+  };
+  json points = json::array();
+  points.push_back(point("K=3", "num_patterns", 3, {{"num_patterns", 3}}));
+  points.push_back(point("K=4", "num_patterns", 4, json::object()));
+  points.push_back(point("decoder=zncc3", "decoder", "zncc3", {{"decoder", "zncc3"}}));
+  points.push_back(point("iterations=0", "iterations", 0, {{"iterations", 0}}));
+  for (int c : {10, 20, 30}) {
+    json p = point("iterations=" + std::to_string(c), "iterations", c, {{"iterations", 30}});
+    p["checkpoint"] = c;
+    points.push_back(p);
+  }
+  json window = point("window=64-191", "column_window", "64-191", json::object());
+  window["min_column"] = 64;
+  window["max_column"] = 191;
+  points.push_back(window);
+  return {{"format", kPlanFormat},
+          {"version", 1},
+          {"name", "tiny"},
+          {"description", "sweep_test"},
+          {"train_rig", rig},
+          {"test_rig", rig},
+          {"capture_rate_hz", 15},
+          {"checkpoint_interval", 10},
+          {"base",
+           {{"iterations", 20}, {"learning_rate", 0.005}, {"eval_interval", 10}, {"ground_truth_interval", 10},
+            {"jacobian_interval", 5}, {"seed", 3}}},
+          {"points", points}};
+}
+
+class SweepEndToEndTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    for (const char* program : {"sltuned", "sltune"})
+      if (!std::filesystem::exists(testing::BinDir() / program))
+        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
+    ASSERT_FALSE(dir_.path().empty()) << "mkdtemp failed";
+    std::ofstream(dir_.path() / "board.json") << kSmallBoard;
+    plan_file_ = (dir_.path() / "tiny.json").string();
+    std::ofstream(plan_file_) << TinyPlan("sim:" + (dir_.path() / "board.json").string()).dump(2);
+  }
+
+  CliResult Sweep(const std::string& server, std::vector<std::string> args, double timeout_s = 300) {
+    args.insert(args.begin(), {"--server", server, "sweep"});
+    return RunSltune(dir_.path(), args, timeout_s);
+  }
+  std::string Dir(const std::string& name) const { return (dir_.path() / name).string(); }
+
+  // point id -> its result file's JSON
+  static std::map<std::string, json> Results(const std::filesystem::path& dir) {
+    std::map<std::string, json> out;
+    for (const auto& entry : std::filesystem::directory_iterator(dir / "points")) {
+      const json r = json::parse(ReadText(entry.path()));
+      out[r.at("id").get<std::string>()] = r;
+    }
+    return out;
+  }
+
+  TempDir dir_;
+  std::string plan_file_;
+};
+
+TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices) {
+  Daemon daemon(dir_.path(), {"--max-running-virtual", "2"});
+  std::string why;
+  ASSERT_TRUE(daemon.Start(&why)) << why;
+  const std::string server = daemon.socket_address();
+
+  // Unsliced, through a private daemon (nothing answers at --server).
+  const std::string nobody = "unix:" + Dir("nobody.sock");
+  const CliResult all = Sweep(nobody, {"run", "--plan", plan_file_, "--out", Dir("all"), "--parallel", "2"});
+  ASSERT_EQ(all.exit_code, 0) << all.out << all.err;
+  EXPECT_NE(all.out.find("starting a private one"), std::string::npos) << all.out;
+  // Two slices through the running daemon's queue.
+  for (const char* slice : {"0/2", "1/2"}) {
+    const CliResult run = Sweep(server, {"run", "--plan", plan_file_, "--slice", slice, "--out",
+                                         Dir(std::string("s") + slice[0]), "--parallel", "2"});
+    ASSERT_EQ(run.exit_code, 0) << slice << ": " << run.out << run.err;
+  }
+
+  const Plan plan = ParsePlan(json::parse(ReadText(plan_file_)), "tiny");
+  ASSERT_EQ(plan.groups.size(), 5u);  // K=3; base (K=4, window); zncc3; iterations 0; iterations 30
+  const auto unsliced = Results(Dir("all")), s0 = Results(Dir("s0")), s1 = Results(Dir("s1"));
+  ASSERT_EQ(unsliced.size(), plan.points.size());
+  EXPECT_EQ(s0.size() + s1.size(), plan.points.size());
+  for (const auto& [id, r] : s0) EXPECT_FALSE(s1.count(id)) << id << " in both slices";
+
+  const CliResult merge = Sweep(server, {"merge", Dir("s0"), Dir("s1"), "-o", Dir("merged.json")});
+  ASSERT_EQ(merge.exit_code, 0) << merge.out << merge.err;
+  const json merged = json::parse(ReadText(Dir("merged.json")));
+  ASSERT_EQ(merged.at("points").size(), plan.points.size());
+  EXPECT_TRUE(merged.at("missing").empty());
+  for (std::size_t i = 0; i < plan.points.size(); ++i) {
+    const json& r = merged["points"][i];
+    const std::string id = r.at("id").get<std::string>();
+    EXPECT_EQ(id, plan.points[i].id) << "plan order";
+    ASSERT_TRUE(unsliced.count(id)) << id;
+    const json& u = unsliced.at(id);
+    // Fixed seeds and a deterministic simulator: the same numbers, sliced or not.
+    EXPECT_EQ(r.at("metrics"), u.at("metrics")) << id;
+    EXPECT_EQ(r.at("cost").at("captures"), u.at("cost").at("captures")) << id;
+    EXPECT_EQ(r.at("iterations"), u.at("iterations")) << id;
+    EXPECT_GT(r.at("metrics").at("valid_pixels").get<long long>(), 0) << id;
+    EXPECT_GT(r.at("cost").at("decode_s_per_frame").get<double>(), 0) << id;
+  }
+  // What the plan says each point is.
+  auto result = [&](const std::string& id) { return unsliced.at(id); };
+  EXPECT_EQ(result("K=3").at("num_patterns"), 3);
+  EXPECT_EQ(result("K=4").at("num_patterns"), 4);
+  EXPECT_EQ(result("decoder=zncc3").at("decoder"), "zncc3");
+  EXPECT_EQ(result("iterations=0").at("iterations"), 0);
+  EXPECT_EQ(result("iterations=10").at("iterations"), 10);
+  EXPECT_EQ(result("iterations=30").at("iterations"), 30);
+  // Checkpoints of one session: same session, costs growing with iterations.
+  EXPECT_EQ(result("iterations=10").at("session_id"), result("iterations=30").at("session_id"));
+  EXPECT_LT(result("iterations=10").at("cost").at("captures").get<long long>(),
+            result("iterations=20").at("cost").at("captures").get<long long>());
+  EXPECT_LT(result("iterations=20").at("cost").at("captures").get<long long>(),
+            result("iterations=30").at("cost").at("captures").get<long long>());
+  // The window re-decodes the base session's patterns: same session and training cost.
+  EXPECT_EQ(result("window=64-191").at("session_id"), result("K=4").at("session_id"));
+  EXPECT_EQ(result("window=64-191").at("cost").at("captures"), result("K=4").at("cost").at("captures"));
+  EXPECT_NE(result("window=64-191").at("metrics"), result("K=4").at("metrics"));
+  // The first 20 iterations of the 30-iteration session are the base session's (same spec and seed).
+  EXPECT_EQ(result("iterations=20").at("metrics"), result("K=4").at("metrics"));
+  EXPECT_EQ(result("iterations=20").at("cost").at("captures"), result("K=4").at("cost").at("captures"));
+
+  // Resumable: a second run of a slice finds everything done.
+  const CliResult again = Sweep(server, {"run", "--plan", plan_file_, "--slice", "0/2", "--out", Dir("s0")});
+  ASSERT_EQ(again.exit_code, 0) << again.out << again.err;
+  EXPECT_NE(again.out.find("done before, skipped"), std::string::npos) << again.out;
+  // A directory belongs to one slice.
+  const CliResult other_slice = Sweep(server, {"run", "--plan", plan_file_, "--slice", "1/2", "--out", Dir("s0")});
+  EXPECT_EQ(other_slice.exit_code, 4) << other_slice.err;
+  EXPECT_NE(other_slice.err.find("holds slice 0/2, not 1/2"), std::string::npos) << other_slice.err;
+
+  // Missing: one slice alone.
+  CliResult bad = Sweep(server, {"merge", Dir("s0"), "-o", Dir("m.json")});
+  EXPECT_EQ(bad.exit_code, 4);
+  EXPECT_NE(bad.err.find("points have no result"), std::string::npos) << bad.err;
+  bad = Sweep(server, {"merge", Dir("s0"), "--allow-missing", "-o", Dir("partial.json")});
+  EXPECT_EQ(bad.exit_code, 0) << bad.err;
+  EXPECT_EQ(json::parse(ReadText(Dir("partial.json"))).at("missing").size(), s1.size());
+  // Overlap: the unsliced run and a slice hold the same points.
+  bad = Sweep(server, {"merge", Dir("all"), Dir("s0"), "-o", Dir("m.json")});
+  EXPECT_EQ(bad.exit_code, 4);
+  EXPECT_NE(bad.err.find("overlapping slices"), std::string::npos) << bad.err;
+  // The same slice twice.
+  std::filesystem::copy(Dir("s0"), Dir("s0copy"), std::filesystem::copy_options::recursive);
+  bad = Sweep(server, {"merge", Dir("s0"), Dir("s0copy"), Dir("s1"), "-o", Dir("m.json")});
+  EXPECT_EQ(bad.exit_code, 4);
+  EXPECT_NE(bad.err.find("slice 0/2 is given twice"), std::string::npos) << bad.err;
+  // A foreign plan: a slice of a plan that differs (here only in its name).
+  std::filesystem::copy(Dir("s1"), Dir("foreign"), std::filesystem::copy_options::recursive);
+  json foreign = json::parse(ReadText(Dir("foreign") + "/plan.json"));
+  foreign["name"] = "another";
+  std::ofstream(Dir("foreign") + "/plan.json") << foreign.dump(2);
+  bad = Sweep(server, {"merge", Dir("s0"), Dir("foreign"), "-o", Dir("m.json")});
+  EXPECT_EQ(bad.exit_code, 4);
+  EXPECT_NE(bad.err.find("slices of different plans cannot be merged"), std::string::npos) << bad.err;
+  // A run into a directory of another plan is refused too.
+  bad = Sweep(server, {"run", "--out", Dir("s1"), "--slice", "1/2"});
+  EXPECT_EQ(bad.exit_code, 4);
+  EXPECT_NE(bad.err.find("holds results of another plan"), std::string::npos) << bad.err;
+  // Slice errors on the command line name the flag and range (exit 1).
+  bad = Sweep(server, {"run", "--plan", plan_file_, "--slice", "3/2", "--out", Dir("x")});
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("--slice: 3/2: i must be in [0, 1], got 3"), std::string::npos) << bad.err;
+
+  // The report: the document names every point, and the plots are PNGs.
+  const CliResult report = Sweep(server, {"report", Dir("merged.json"), "--doc", Dir("doc/tradeoffs.md"),
+                                          "--figures", Dir("doc/tradeoffs")});
+  ASSERT_EQ(report.exit_code, 0) << report.out << report.err;
+  const std::string doc = ReadText(Dir("doc/tradeoffs.md"));
+  for (const sweep::Point& p : plan.points) EXPECT_NE(doc.find(p.value.is_string() ? p.value.get<std::string>() : p.value.dump()), std::string::npos) << p.id;
+  EXPECT_NE(doc.find("tradeoffs/accuracy_vs_captures.png"), std::string::npos);
+  for (const char* png : {"accuracy_vs_captures.png", "accuracy_vs_time.png", "iterations.png", "factors.png"}) {
+    const std::string bytes = ReadText(Dir("doc/tradeoffs/") + png);
+    ASSERT_GT(bytes.size(), 8u) << png;
+    EXPECT_EQ(bytes.substr(1, 3), "PNG") << png;
+  }
+}
+
+}  // namespace
+}  // namespace sltune::client::sweep
