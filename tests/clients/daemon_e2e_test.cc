@@ -23,35 +23,8 @@ using testing::Daemon;
 using testing::ReadText;
 using testing::RunSltune;
 using testing::TempDir;
+using testing::kSmallBoard;
 using json = nlohmann::json;
-
-// A quarter-size copy of the board preset (160 x 120 camera, N = 256), so
-// that an iteration takes milliseconds and a session of hundreds of
-// iterations a few seconds.
-constexpr const char* kSmallBoard = R"({
-  "description": "e2e test scene: the board preset at a quarter of the size",
-  "seed": 1,
-  "camera": {
-    "width": 160, "height": 120, "fx": 150, "fy": 150, "bits": 8,
-    "exposure": 1.0, "gain": 1.0, "gamma": 1.0,
-    "full_well": 10000, "shot_noise": true, "read_noise": 4.0
-  },
-  "projector": {
-    "columns": 256, "rows": 192, "fx": 212.5, "fy": 212.5,
-    "position": [0.1, 0.0, 0.0], "rotation_deg": [0.0, -5.710593, 0.0],
-    "power": 1.0, "bits": 8, "gamma": 2.2, "black_level": 0.01,
-    "defocus": 0.6, "focus_distance": 1.0
-  },
-  "ambient": 0.02,
-  "objects": [
-    {
-      "type": "heightfield", "name": "board",
-      "center": [0.0, 0.0, 1.0], "rotation_deg": [4.0, -10.0, 0.0],
-      "size": [1.6, 1.2], "amplitude": 0.003, "wavelength": 0.5, "resolution": [64, 48],
-      "material": {"albedo": {"type": "random", "low": 0.1, "high": 0.95, "cell": 0.004, "octaves": 2}}
-    }
-  ]
-})";
 
 class DaemonEndToEndTest : public ::testing::Test {
  protected:

@@ -24,6 +24,7 @@ using testing::Daemon;
 using testing::ReadText;
 using testing::RunSltune;
 using testing::TempDir;
+using testing::kSmallBoard;
 
 // The message and code of what `fn` throws (CommandError), or "" / kOk.
 template <typename Fn>
@@ -123,32 +124,6 @@ TEST(SweepPlanTest, BadPlansNameTheField) {
 }
 
 // ---- end to end --------------------------------------------------------------------------
-
-// The e2e tests' quarter-size board (160 x 120 camera, N = 256).
-constexpr const char* kSmallBoard = R"({
-  "description": "sweep test scene: the board preset at a quarter of the size",
-  "seed": 1,
-  "camera": {
-    "width": 160, "height": 120, "fx": 150, "fy": 150, "bits": 8,
-    "exposure": 1.0, "gain": 1.0, "gamma": 1.0,
-    "full_well": 10000, "shot_noise": true, "read_noise": 4.0
-  },
-  "projector": {
-    "columns": 256, "rows": 192, "fx": 212.5, "fy": 212.5,
-    "position": [0.1, 0.0, 0.0], "rotation_deg": [0.0, -5.710593, 0.0],
-    "power": 1.0, "bits": 8, "gamma": 2.2, "black_level": 0.01,
-    "defocus": 0.6, "focus_distance": 1.0
-  },
-  "ambient": 0.02,
-  "objects": [
-    {
-      "type": "heightfield", "name": "board",
-      "center": [0.0, 0.0, 1.0], "rotation_deg": [4.0, -10.0, 0.0],
-      "size": [1.6, 1.2], "amplitude": 0.003, "wavelength": 0.5, "resolution": [64, 48],
-      "material": {"albedo": {"type": "random", "low": 0.1, "high": 0.95, "cell": 0.004, "octaves": 2}}
-    }
-  ]
-})";
 
 json TinyPlan(const std::string& rig) {
   auto point = [](const std::string& id, const std::string& factor, const json& value, const json& spec) {
