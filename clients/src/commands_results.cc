@@ -16,12 +16,6 @@
 namespace sltune::client {
 namespace {
 
-std::string Fixed(const char* format, double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, format, value);
-  return buffer;
-}
-
 bool EndsWith(const std::string& text, const std::string& suffix) {
   return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
@@ -144,6 +138,12 @@ void PrintWritten(const std::vector<std::filesystem::path>& paths) {
 }
 
 }  // namespace
+
+std::string Fixed(const char* format, double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, format, value);
+  return buffer;
+}
 
 void MakeDirectory(const std::filesystem::path& dir) {
   std::error_code error;

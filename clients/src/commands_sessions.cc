@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <ctime>
 #include <map>
+#include <optional>
 
 #include "commands.h"
 #include "sltune/client/exit_codes.h"
@@ -55,12 +56,6 @@ const std::map<std::string, std::string>& SpecFlagHelp() {
 }
 
 void PrintJson(const google::protobuf::Message& message) { std::printf("%s\n", ToJson(message, true).c_str()); }
-
-std::string Fixed(const char* format, double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, format, value);
-  return buffer;
-}
 
 std::string LocalTime(std::int64_t unix_ms) {
   if (unix_ms <= 0) return "-";
@@ -132,9 +127,11 @@ void PrintSessionStatus(const v1::Session& s) {
 
 // Watches to the end and turns the outcome into the exit: FINISHED returns,
 // FAILED / STOPPED throw with the daemon's reason.
-void WatchToEnd(Connection& connection, const std::string& id, int from_iteration, bool json) {
+void WatchToEnd(Connection& connection, const std::string& id, int from_iteration, bool json,
+                std::optional<double> max_iteration_rate_hz = std::nullopt) {
   WatchOptions options;
   options.from_iteration = from_iteration;
+  options.max_iteration_rate_hz = max_iteration_rate_hz;
   options.style = json ? WatchStyle::kJson : StdoutIsTerminal() ? WatchStyle::kLive : WatchStyle::kLines;
   if (options.style == WatchStyle::kLive && from_iteration < 0) options.from_iteration = 0;  // the plot's history
   const WatchResult result = WatchSession(connection, id, options, stdout);
@@ -388,6 +385,7 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     std::string id;
     int from = -1;
     bool from_given = false;
+    double max_rate_hz = 0;
   };
   auto watch_options = std::make_shared<WatchCommandOptions>();
   CLI::App* watch = app.add_subcommand(
@@ -397,9 +395,15 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
   CLI::Option* from = watch->add_option("--from", watch_options->from,
                                         "replay the history from this iteration first (default: 0 on a terminal, for "
                                         "the plot; live events only otherwise)");
-  watch->callback([globals, watch_options, from] {
+  CLI::Option* max_rate =
+      watch->add_option("--max-rate", watch_options->max_rate_hz,
+                        "live iteration events per second at most, the ones in between coalesced (default: the "
+                        "daemon's, 10; 0 = every iteration)")
+          ->check(CLI::Range(0.0, 1000.0));
+  watch->callback([globals, watch_options, from, max_rate] {
     auto connection = globals->Connect();
-    WatchToEnd(*connection, watch_options->id, from->count() ? watch_options->from : -1, globals->json);
+    WatchToEnd(*connection, watch_options->id, from->count() ? watch_options->from : -1, globals->json,
+               max_rate->count() ? std::optional<double>(watch_options->max_rate_hz) : std::nullopt);
   });
 
   // ---- checkpoints ----

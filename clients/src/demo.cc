@@ -36,12 +36,6 @@ struct Row {
   v1::EvaluateResponse result;
 };
 
-std::string Fixed(const char* format, double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, format, value);
-  return buffer;
-}
-
 v1::EvaluateResponse Evaluate(Connection& connection, const std::string& rig, const v1::PatternSource& patterns,
                               const v1::DecoderSource& decoder, bool maps) {
   v1::EvaluateRequest request;
@@ -109,6 +103,7 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
   watch.style = StdoutIsTerminal() ? WatchStyle::kLive : WatchStyle::kLines;
   watch.from_iteration = 0;
   watch.line_every = std::max(1, iterations / 20);
+  watch.max_iteration_rate_hz = 0;  // every iteration: the loss figure is drawn from them
   const auto tuning_start = std::chrono::steady_clock::now();
   const WatchResult tuned = WatchSession(*connection, session.id(), watch, stdout);
   const double tuning_s = seconds_since(tuning_start);

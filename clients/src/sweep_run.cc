@@ -143,6 +143,7 @@ class Runner {
     request.set_session_id(id);
     request.set_from_iteration(0);
     request.set_max_queue(65536);
+    request.set_max_iteration_rate_hz(0);  // every iteration: the sweep records the ones it wants
     auto reader = connection_.stub().WatchSession(context.get(), request);
     std::map<int, v1::IterationEvent> iterations;
     v1::SessionEvent event;

@@ -145,6 +145,7 @@ WatchResult WatchSession(Connection& connection, const std::string& session_id, 
   v1::WatchSessionRequest request;
   request.set_session_id(session_id);
   request.set_from_iteration(options.from_iteration);
+  if (options.max_iteration_rate_hz) request.set_max_iteration_rate_hz(*options.max_iteration_rate_hz);
   std::unique_ptr<grpc::ClientReader<v1::SessionEvent>> reader = connection.stub().WatchSession(context.get(), request);
 
   // History only (plot): a session that is not running sends no live event,

@@ -3,6 +3,7 @@
 #include <pthread.h>
 
 #include <algorithm>
+#include <functional>
 #include <iterator>
 #include <utility>
 
@@ -16,7 +17,11 @@ void WatcherEvent::CopyTo(v1::SessionEvent* out) const {
 
 // ---- WatcherQueue ---------------------------------------------------------------
 
-WatcherQueue::WatcherQueue(int max_queue) : max_queue_(max_queue) {}
+WatcherQueue::WatcherQueue(int max_queue, Clock::duration min_iteration_interval,
+                           std::function<Clock::time_point()> clock)
+    : max_queue_(max_queue),
+      min_iteration_interval_(min_iteration_interval),
+      clock_(clock ? std::move(clock) : [] { return Clock::now(); }) {}
 
 void WatcherQueue::Push(const v1::SessionEvent& event) {
   auto shared = std::make_shared<SharedEvent>();
@@ -24,23 +29,62 @@ void WatcherQueue::Push(const v1::SessionEvent& event) {
   {
     std::lock_guard lock(mutex_);
     if (cancelled_ || finished_) return;
-    if (!PushLocked(std::move(shared), event.live(), event.coalesced())) return;
+    // A hold made here is released by TryPop once due (no dispatcher to wake).
+    if (!PushLocked(std::move(shared), event.live(), event.coalesced()).notify) return;
   }
   Notify();
 }
 
-bool WatcherQueue::PushLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced) {
+WatcherQueue::Added WatcherQueue::PushLocked(std::shared_ptr<const SharedEvent> shared, bool live,
+                                             std::int64_t coalesced) {
+  Added added;
+  const bool rated =
+      live && shared->event.has_iteration() && min_iteration_interval_ > Clock::duration::zero();
+  if (!rated) {
+    // Another event is never delayed: a held iteration goes first, so the order is kept.
+    added.notify = FlushHeldLocked();
+    added.notify |= QueueLocked(std::move(shared), live, coalesced);
+    return added;
+  }
+  if (held_) {  // the newest replaces the held one and inherits its count
+    held_->coalesced += 1 + coalesced;
+    held_->shared = std::move(shared);
+    return added;
+  }
+  const Clock::time_point now = clock_();
+  if (last_iteration_ && now - *last_iteration_ < min_iteration_interval_) {
+    // Too soon: replace the iteration still waiting to be written, else hold this one.
+    if (ReplaceNewestIterationLocked(shared, coalesced)) return added;
+    held_ = WatcherEvent{std::move(shared), coalesced, true};
+    held_until_ = *last_iteration_ + min_iteration_interval_;
+    added.hold = held_until_;
+    return added;
+  }
+  last_iteration_ = now;
+  added.notify = QueueLocked(std::move(shared), live, coalesced);
+  return added;
+}
+
+bool WatcherQueue::ReplaceNewestIterationLocked(std::shared_ptr<const SharedEvent>& shared,
+                                                std::int64_t coalesced) {
+  // The replaced event is removed and the new one appended, so events stay in
+  // the order they happened (a metrics event queued after it is not overtaken).
+  for (auto it = events_.rbegin(); it != events_.rend() && it->live; ++it) {
+    if (!it->shared->event.has_iteration()) continue;
+    const std::int64_t total = it->coalesced + 1 + coalesced;
+    events_.erase(std::next(it).base());
+    events_.push_back(WatcherEvent{std::move(shared), total, true});
+    return true;
+  }
+  return false;
+}
+
+bool WatcherQueue::QueueLocked(std::shared_ptr<const SharedEvent> shared, bool live,
+                               std::int64_t coalesced) {
   if (live && shared->event.has_iteration() && live_queued_ >= max_queue_) {
-    // Full: coalesce into the newest queued live iteration event. It is
-    // removed and the new one appended, so events stay in the order they
-    // happened (a metrics event queued after it is not overtaken).
-    for (auto it = events_.rbegin(); it != events_.rend() && it->live; ++it) {
-      if (!it->shared->event.has_iteration()) continue;
-      const std::int64_t total = it->coalesced + 1 + coalesced;
-      events_.erase(std::next(it).base());
-      events_.push_back(WatcherEvent{std::move(shared), total, true});
-      return false;  // as many events to pop as before: no notification needed
-    }
+    // Full: coalesce into the newest queued live iteration event; as many
+    // events to pop as before, so no notification is needed.
+    if (ReplaceNewestIterationLocked(shared, coalesced)) return false;
     // Full of other events: this iteration is queued beyond the bound, and
     // the next ones coalesce into it.
   }
@@ -49,19 +93,57 @@ bool WatcherQueue::PushLocked(std::shared_ptr<const SharedEvent> shared, bool li
   return true;
 }
 
-bool WatcherQueue::Append(const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish) {
-  std::lock_guard lock(mutex_);
-  if (cancelled_ || finished_) return false;
+bool WatcherQueue::FlushHeldLocked() {
+  if (!held_) return false;
+  WatcherEvent held = std::move(*held_);
+  held_.reset();
+  last_iteration_ = clock_();
+  return QueueLocked(std::move(held.shared), true, held.coalesced);
+}
+
+std::optional<WatcherQueue::Clock::time_point> WatcherQueue::ReleaseHeld() {
   bool added = false;
-  for (const auto& shared : events) added |= PushLocked(shared, shared->event.live(), shared->event.coalesced());
-  if (finish) finished_ = true;
-  return added || finish;
+  {
+    std::lock_guard lock(mutex_);
+    if (!held_ || cancelled_) return std::nullopt;
+    if (clock_() < held_until_) return held_until_;  // early (the clock is the queue's)
+    added = FlushHeldLocked();
+  }
+  if (added) Notify();
+  return std::nullopt;
+}
+
+bool WatcherQueue::holding() const {
+  std::lock_guard lock(mutex_);
+  return held_.has_value();
+}
+
+WatcherQueue::Added WatcherQueue::Append(
+    const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish) {
+  std::lock_guard lock(mutex_);
+  Added added;
+  if (cancelled_ || finished_) return added;
+  for (const auto& shared : events) {
+    const Added one = PushLocked(shared, shared->event.live(), shared->event.coalesced());
+    added.notify |= one.notify;
+    if (one.hold) added.hold = one.hold;
+  }
+  if (finish) {
+    FlushHeldLocked();  // the newest iteration is not lost at the end
+    added.hold.reset();
+    finished_ = true;
+    added.notify = true;
+  } else if (!held_) {
+    added.hold.reset();  // held, then flushed by a later event of the batch
+  }
+  return added;
 }
 
 void WatcherQueue::Finish() {
   {
     std::lock_guard lock(mutex_);
     if (finished_) return;
+    FlushHeldLocked();
     finished_ = true;
   }
   Notify();
@@ -74,6 +156,8 @@ bool WatcherQueue::cancelled() const {
 
 bool WatcherQueue::PopLocal(WatcherEvent* event) {
   std::lock_guard lock(mutex_);
+  // A held iteration that is due goes out even if its timer has not fired yet.
+  if (events_.empty() && held_ && !cancelled_ && clock_() >= held_until_) FlushHeldLocked();
   if (events_.empty()) return false;
   *event = std::move(events_.front());
   events_.pop_front();
@@ -117,6 +201,7 @@ void WatcherQueue::Cancel() {
   std::lock_guard lock(mutex_);
   cancelled_ = true;
   events_.clear();
+  held_.reset();
   live_queued_ = 0;
   notify_ = nullptr;  // the stream is going away: never call into it again
 }
@@ -160,6 +245,17 @@ void FanoutDispatcher::Schedule(std::shared_ptr<EventFanout> fanout) {
     fanout->Deliver();
 }
 
+void FanoutDispatcher::WakeAt(WatcherQueue::Clock::time_point when,
+                              std::weak_ptr<WatcherQueue> queue) {
+  {
+    std::lock_guard lock(mutex_);
+    if (stopping_) return;
+    timers_.push_back(Timer{when, std::move(queue)});
+    std::push_heap(timers_.begin(), timers_.end(), std::greater<>{});
+  }
+  wake_.notify_one();  // it may be sooner than what the thread waits for
+}
+
 void FanoutDispatcher::Stop() {
   {
     std::lock_guard lock(mutex_);
@@ -172,14 +268,40 @@ void FanoutDispatcher::Stop() {
 void FanoutDispatcher::Loop() {
   std::unique_lock lock(mutex_);
   for (;;) {
-    wake_.wait(lock, [this] { return stopping_ || !scheduled_.empty(); });
-    if (scheduled_.empty()) return;  // stopping, and nothing left to run
+    const auto ready = [this] { return stopping_ || !scheduled_.empty(); };
+    if (timers_.empty())
+      wake_.wait(lock, ready);
+    else
+      wake_.wait_until(lock, timers_.front().when, ready);
+    if (stopping_ && scheduled_.empty()) return;  // nothing left to run; timers are dropped
     std::vector<std::shared_ptr<EventFanout>> batch;
     batch.swap(scheduled_);
+    std::vector<std::weak_ptr<WatcherQueue>> due;
+    const auto now = WatcherQueue::Clock::now();
+    while (!timers_.empty() && timers_.front().when <= now) {
+      std::pop_heap(timers_.begin(), timers_.end(), std::greater<>{});
+      due.push_back(std::move(timers_.back().queue));
+      timers_.pop_back();
+    }
     lock.unlock();
+    // Deliveries first: a held iteration they flush needs no release.
     for (const auto& fanout : batch) fanout->Deliver();
     batch.clear();  // a fan-out may die here: not under our lock
+    std::vector<Timer> again;
+    for (const auto& weak : due) {
+      const std::shared_ptr<WatcherQueue> queue = weak.lock();
+      if (!queue) continue;
+      // Still early by the queue's clock: try again then, and not sooner than
+      // a millisecond from now, so that a clock behind ours cannot make us spin.
+      if (const auto when = queue->ReleaseHeld())
+        again.push_back(Timer{std::max(*when, now + std::chrono::milliseconds(1)), weak});
+    }
+    due.clear();
     lock.lock();
+    for (Timer& timer : again) {
+      timers_.push_back(std::move(timer));
+      std::push_heap(timers_.begin(), timers_.end(), std::greater<>{});
+    }
   }
 }
 
@@ -254,8 +376,12 @@ std::vector<std::shared_ptr<WatcherQueue>> EventFanout::DeliverLocked(bool finis
   std::erase_if(watchers_, [](const auto& queue) { return queue->cancelled(); });
   std::vector<std::shared_ptr<WatcherQueue>> to_notify;
   auto hand_out = [&](const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish) {
-    for (const auto& queue : watchers_)
-      if (queue->Append(events, finish)) to_notify.push_back(queue);
+    for (const auto& queue : watchers_) {
+      const WatcherQueue::Added added = queue->Append(events, finish);
+      if (added.notify) to_notify.push_back(queue);
+      // Without a dispatcher a held iteration goes out at the next TryPop once due.
+      if (added.hold && dispatcher_ != nullptr) dispatcher_->WakeAt(*added.hold, queue);
+    }
     if (finish) watchers_.clear();
   };
   std::vector<std::shared_ptr<const SharedEvent>> events;

@@ -23,15 +23,27 @@
 // ones coalesce into it, so a stalled watcher holds at most one iteration event
 // more than max_queue events, and the newest iteration always reaches it.
 // State, metrics, checkpoint and warning events are always queued.
+//
+// Rate. A queue with a minimum iteration interval (WatchSessionRequest's
+// max_iteration_rate_hz) takes at most one live iteration event per interval.
+// One that comes sooner replaces the live iteration event still queued, if
+// any, or else is held; later ones coalesce into the held one, which is queued
+// when its interval is over (the fan-out thread wakes for it: FanoutDispatcher
+// ::WakeAt), or just before the next other event, or at Finish, whichever
+// comes first. So a watcher sees the newest iteration at most one interval
+// late, never an event out of order, and a fast session costs it a bounded
+// number of writes per second.
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -58,17 +70,27 @@ struct WatcherEvent {
 
   // The shared bytes are this watcher's event exactly.
   bool wire_is_exact() const {
-    return !shared->wire.empty() && coalesced == shared->event.coalesced() && live == shared->event.live();
+    return !shared->wire.empty() && coalesced == shared->event.coalesced() &&
+           live == shared->event.live();
   }
   void CopyTo(v1::SessionEvent* out) const;
 };
 
 class WatcherQueue final : public EventQueue {
  public:
+  using Clock = std::chrono::steady_clock;
   static constexpr int kDefaultMaxQueue = 256;
   static constexpr int kMaxMaxQueue = 65536;
+  // WatchSessionRequest.max_iteration_rate_hz: unset, and its range when set (0 = no limit).
+  static constexpr double kDefaultMaxIterationRateHz = 10;
+  static constexpr double kMinMaxIterationRateHz = 0.1;
+  static constexpr double kMaxMaxIterationRateHz = 1000;
 
-  explicit WatcherQueue(int max_queue);
+  // `min_iteration_interval` zero: every live iteration is queued (up to the
+  // bound). `clock`: for tests; steady_clock by default.
+  explicit WatcherQueue(int max_queue,
+                        Clock::duration min_iteration_interval = Clock::duration::zero(),
+                        std::function<Clock::time_point()> clock = {});
 
   // Producer side (history replay, tests; live events come through an
   // EventFanout). Never blocks beyond the queue's own mutex; notifies.
@@ -85,23 +107,45 @@ class WatcherQueue final : public EventQueue {
   // As TryPop, without copying the event: for the streams.
   bool TryPop(WatcherEvent* event);
 
-  // For tests: events waiting now.
+  // For tests: events waiting now (a held iteration is not counted), and
+  // whether an iteration is held back by the rate.
   std::size_t size() const;
+  bool holding() const;
+
+  // The dispatcher's timer: queues the held iteration if its time has come
+  // (then notifies). Returns when to try again if one is still held early.
+  std::optional<Clock::time_point> ReleaseHeld();
 
  private:
   friend class EventFanout;
 
-  // True when an entry was added (coalescing leaves as many to pop as before).
-  bool PushLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced);
-  // From the fan-out: a batch in order, then maybe the end. True: notify.
-  bool Append(const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish);
+  // What handing events to the queue did.
+  struct Added {
+    bool notify = false;                    // an entry was added (coalescing adds none)
+    std::optional<Clock::time_point> hold;  // an iteration is held until then
+  };
+  Added PushLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced);
+  // The bound's part of PushLocked. True when an entry was added.
+  bool QueueLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced);
+  // Replaces the newest queued live iteration event; false when there is none.
+  bool ReplaceNewestIterationLocked(std::shared_ptr<const SharedEvent>& shared,
+                                    std::int64_t coalesced);
+  // Queues the held iteration, if any. True when an entry was added.
+  bool FlushHeldLocked();
+  // From the fan-out: a batch in order, then maybe the end.
+  Added Append(const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish);
   bool PopLocal(WatcherEvent* event);
   void Notify();
 
   const int max_queue_;
+  const Clock::duration min_iteration_interval_;
+  const std::function<Clock::time_point()> clock_;
   mutable std::mutex mutex_;
   std::deque<WatcherEvent> events_;
   int live_queued_ = 0;
+  std::optional<WatcherEvent> held_;  // a live iteration waiting for its interval
+  Clock::time_point held_until_{};
+  std::optional<Clock::time_point> last_iteration_;  // when the last live iteration was queued
   bool finished_ = false;
   bool cancelled_ = false;
   std::function<void()> notify_;
@@ -119,15 +163,24 @@ class FanoutDispatcher {
 
   // Runs fanout->Deliver() on the fan-out thread; after Stop(), at once.
   void Schedule(std::shared_ptr<EventFanout> fanout);
+  // Runs queue->ReleaseHeld() on the fan-out thread at `when` (if the queue
+  // still exists then); after Stop(), never (FinishAll flushes held events).
+  void WakeAt(WatcherQueue::Clock::time_point when, std::weak_ptr<WatcherQueue> queue);
   // Runs what is scheduled, then joins the thread. Idempotent.
   void Stop();
 
  private:
+  struct Timer {
+    WatcherQueue::Clock::time_point when;
+    std::weak_ptr<WatcherQueue> queue;
+    bool operator>(const Timer& other) const { return when > other.when; }
+  };
   void Loop();
 
   std::mutex mutex_;
   std::condition_variable wake_;
   std::vector<std::shared_ptr<EventFanout>> scheduled_;
+  std::vector<Timer> timers_;  // a min-heap on `when`
   bool stopping_ = false;
   std::thread thread_;
 };

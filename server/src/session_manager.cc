@@ -61,7 +61,6 @@ namespace {
 constexpr int kKeptCheckpoints = 3;
 constexpr int kMaxNameLength = 128;
 constexpr int kMaxCheckpointInterval = 1000000;
-constexpr int kMaxTuneIterations = 100000;
 constexpr int kMaxImageSide = 16384;
 constexpr std::size_t kMaxDecodeValues = std::size_t(1) << 28;  // 1 GiB of floats
 constexpr const char* kShutdownReason = "daemon shutdown";
@@ -725,7 +724,10 @@ void SessionManagerImpl::ScheduleLocked() {
     }
     JoinWorkerLocked(*s);
     s->worker_active = true;
-    SetStateLocked(*s, v1::SESSION_STATE_RUNNING, pool_.IsExclusive(s->meta.rig) ? "rig acquired" : "worker slot acquired");
+    // The device itself is opened and acquired by the worker next; if that
+    // fails the session goes on to FAILED naming the device's error.
+    SetStateLocked(*s, v1::SESSION_STATE_RUNNING,
+                   pool_.IsExclusive(s->meta.rig) ? "rig reserved for this session" : "worker slot granted");
     try {
       s->worker = std::thread([this, s] { RunWorker(s); });
     } catch (const std::system_error& error) {  // out of threads: this session fails, the daemon goes on
@@ -1107,11 +1109,21 @@ core::StatusOr<std::shared_ptr<EventQueue>> SessionManagerImpl::Watch(const v1::
                                  std::to_string(request.max_queue()));
   if (request.from_iteration() < -1)
     return core::InvalidArgument("from_iteration must be -1 (live only) or >= 0, got " + std::to_string(request.from_iteration()));
+  const double rate_hz =
+      request.has_max_iteration_rate_hz() ? request.max_iteration_rate_hz() : WatcherQueue::kDefaultMaxIterationRateHz;
+  if (rate_hz != 0 && !(rate_hz >= WatcherQueue::kMinMaxIterationRateHz && rate_hz <= WatcherQueue::kMaxMaxIterationRateHz))
+    return core::InvalidArgument("max_iteration_rate_hz must be 0 (every iteration) or in [" +
+                                 core::FormatNumber(WatcherQueue::kMinMaxIterationRateHz) + ", " +
+                                 core::FormatNumber(WatcherQueue::kMaxMaxIterationRateHz) + "] Hz, got " +
+                                 core::FormatNumber(rate_hz));
+  const auto min_interval = rate_hz == 0 ? WatcherQueue::Clock::duration::zero()
+                                         : std::chrono::duration_cast<WatcherQueue::Clock::duration>(
+                                               std::chrono::duration<double>(1.0 / rate_hz));
   std::lock_guard lock(mutex_);
   auto found = RequireLocked(request.session_id());
   if (!found.ok()) return found.status();
   Session& s = **found;
-  auto queue = std::make_shared<WatcherQueue>(max_queue);
+  auto queue = std::make_shared<WatcherQueue>(max_queue, min_interval);
   std::lock_guard events_lock(s.events_mutex);
   if (request.from_iteration() >= 0) {
     for (const HistoryEntry& entry : s.history) {

@@ -318,6 +318,7 @@ v1::IterationEvent ToIterationEvent(const core::IterationReport& r) {
   out.mutable_times()->set_ground_truth_s(r.times.ground_truth);
   out.mutable_times()->set_compute_s(r.times.compute);
   out.set_captures(r.captures);
+  out.set_rollbacks(r.rollbacks);
   return out;
 }
 

@@ -13,6 +13,10 @@
 
 namespace sltune::server {
 
+// DecoderSource.tune_iterations at most: one limit for the service's checks
+// and the manager's.
+inline constexpr int kMaxTuneIterations = 100000;
+
 // A spec resolved for a rig: presets (ResolveSpec), then the budget, which
 // needs the rig's N (the ground-truth pattern count depends on it), and the
 // predicted cost of the result. CreateSession, session loading and

@@ -25,7 +25,6 @@ namespace {
 constexpr std::size_t kMaxIdBytes = 128;
 constexpr std::size_t kMaxNameCharacters = 128;  // the proto's limit on Session.name
 constexpr std::size_t kMaxSpecBytes = 4096;      // rig specs, decoder specs, code names
-constexpr int kMaxTuneIterations = 100000;
 // The watcher queue's own bounds, so the two layers cannot disagree.
 constexpr int kMaxWatchQueue = WatcherQueue::kMaxMaxQueue;
 constexpr int kDefaultWatchQueue = WatcherQueue::kDefaultMaxQueue;
@@ -180,6 +179,17 @@ core::Status CheckWatchRequest(const v1::WatchSessionRequest& request) {
   }
   if (request.max_queue() != 0) {  // 0: unset, the default
     SLTUNE_RETURN_IF_ERROR(CheckRange("max_queue", request.max_queue(), 1, kMaxWatchQueue));
+  }
+  if (request.has_max_iteration_rate_hz()) {
+    const double rate = request.max_iteration_rate_hz();
+    // Written so that NaN fails too.
+    if (rate != 0 && !(rate >= WatcherQueue::kMinMaxIterationRateHz && rate <= WatcherQueue::kMaxMaxIterationRateHz)) {
+      return Invalid("max_iteration_rate_hz",
+                     "must be 0 (every iteration) or in [" + core::FormatNumber(WatcherQueue::kMinMaxIterationRateHz) +
+                         ", " + core::FormatNumber(WatcherQueue::kMaxMaxIterationRateHz) + "] Hz (unset: " +
+                         core::FormatNumber(WatcherQueue::kDefaultMaxIterationRateHz) + "), got " +
+                         core::FormatNumber(rate));
+    }
   }
   return core::Status::Ok();
 }

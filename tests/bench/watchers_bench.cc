@@ -27,9 +27,14 @@
 // is reported split into the daemon (job + server) and the watch clients, and
 // the daemon's extra CPU per event delivered to one watcher is the server-side
 // fan-out cost. Prints JSON with every repeat, medians and ratios (target >= 0.90).
+// The watchers ask for what `sltune watch` asks for: the daemon's default
+// iteration rate (10 Hz), unless --watch-rate HZ says otherwise (0: every
+// iteration, the most a watcher can cost). Every watcher must also account for
+// every iteration (sent, or counted in a later event's `coalesced`).
 //
 //   sltune_watchers_bench [--repeats R] [--iterations I] [--default-iterations J]
 //                         [--watchers W] [--slow S] [--variants LIST] [--child-nice N]
+//                         [--watch-rate HZ]
 //   LIST: comma-separated of fast/in-process, fast/child, default/in-process, default/child (default: all)
 #include <signal.h>
 #include <spawn.h>
@@ -78,6 +83,7 @@ struct Settings {
   int slow = 5;
   int slow_delay_ms = 250;  // several iterations per event: these readers fall behind and coalesce
   int child_nice = 0;
+  double watch_rate_hz = -1;  // < 0: unset, the daemon's default
   std::vector<std::string> variants = {"fast/in-process", "fast/child", "default/in-process", "default/child"};
 };
 
@@ -138,6 +144,7 @@ struct WatchTally {
   std::atomic<long long> slow_events{0};
   std::atomic<long long> slow_coalesced{0};
   std::atomic<int> final_state{0};  // watchers whose last event was the FINISHED state
+  std::atomic<long long> min_iterations_represented{-1};  // over watchers: iterations sent + coalesced
   std::atomic<int> not_ok{0};
   std::atomic<double> cpu_s{0};     // the client threads' own CPU time
 
@@ -145,13 +152,14 @@ struct WatchTally {
     return {{"fast_events", fast_events.load()},  {"min_fast_events", min_fast_events.load()},
             {"slow_events", slow_events.load()},  {"slow_coalesced", slow_coalesced.load()},
             {"final_state", final_state.load()},  {"not_ok", not_ok.load()},
+            {"min_iterations_represented", min_iterations_represented.load()},
             {"cpu_s", cpu_s.load()}};
   }
 };
 
 // Reads one watch stream to its end (sleeping `delay_ms` after each event).
-void Watch(const std::string& address, const std::string& session_id, int delay_ms, std::atomic<int>* opened,
-           WatchTally* tally) {
+void Watch(const std::string& address, const std::string& session_id, int delay_ms, double rate_hz,
+           std::atomic<int>* opened, WatchTally* tally) {
   const double cpu_start = ThreadCpuSeconds();
   // Its own connection, as each CLI would have.
   grpc::ChannelArguments arguments;
@@ -163,20 +171,26 @@ void Watch(const std::string& address, const std::string& session_id, int delay_
   request.set_session_id(session_id);
   request.set_from_iteration(-1);
   if (delay_ms > 0) request.set_max_queue(4);  // a small bound: this reader will lag
+  if (rate_hz >= 0) request.set_max_iteration_rate_hz(rate_hz);
   auto reader = stub->WatchSession(&context, request);
   reader->WaitForInitialMetadata();
   ++*opened;
-  long long events = 0, coalesced = 0;
+  long long events = 0, coalesced = 0, represented = 0;
   bool last_is_finished = false;
   v1::SessionEvent event;
   while (reader->Read(&event)) {
     ++events;
     coalesced += event.coalesced();
+    if (event.has_iteration()) represented += 1 + event.coalesced();
     last_is_finished = event.has_state() && event.state().state() == v1::SESSION_STATE_FINISHED;
     if (delay_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
   }
   if (!reader->Finish().ok()) ++tally->not_ok;
   if (last_is_finished) ++tally->final_state;
+  long long fewest = tally->min_iterations_represented.load();
+  while ((fewest < 0 || represented < fewest) &&
+         !tally->min_iterations_represented.compare_exchange_weak(fewest, represented)) {
+  }
   if (delay_ms > 0) {
     tally->slow_events += events;
     tally->slow_coalesced += coalesced;
@@ -198,7 +212,8 @@ class Watchers {
   Watchers(const std::string& address, const std::string& id, const Settings& settings) {
     const int slow = std::min(settings.slow, settings.watchers);
     for (int w = 0; w < settings.watchers; ++w)
-      threads_.emplace_back(Watch, address, id, w < slow ? settings.slow_delay_ms : 0, &opened_, &tally_);
+      threads_.emplace_back(Watch, address, id, w < slow ? settings.slow_delay_ms : 0, settings.watch_rate_hz, &opened_,
+                            &tally_);
   }
   void WaitOpened(int watchers) {
     while (opened_.load() < watchers) std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -215,7 +230,7 @@ class Watchers {
   std::vector<std::thread> threads_;
 };
 
-// --client ADDRESS SESSION W S DELAY_MS NICE: the watch clients as a child
+// --client ADDRESS SESSION W S DELAY_MS NICE RATE: the watch clients as a child
 // process. Prints "ready" once every stream is open, then a JSON line with
 // the tally and the process's CPU time.
 int ClientMain(char** argv) {
@@ -225,6 +240,7 @@ int ClientMain(char** argv) {
   settings.slow = std::atoi(argv[3]);
   settings.slow_delay_ms = std::atoi(argv[4]);
   const int nice_level = std::atoi(argv[5]);
+  settings.watch_rate_hz = std::atof(argv[6]);
   // Before any thread exists, so that all of them (gRPC's too) inherit it.
   if (nice_level != 0 && ::setpriority(PRIO_PROCESS, 0, nice_level) != 0) std::perror("setpriority");
   Watchers watchers(address, id, settings);
@@ -244,7 +260,8 @@ class ChildWatchers {
     if (::pipe(pipe_fds) != 0) std::exit(1);
     const std::vector<std::string> args = {"sltune_watchers_bench", "--client", address, id,
                                            std::to_string(settings.watchers), std::to_string(settings.slow),
-                                           std::to_string(settings.slow_delay_ms), std::to_string(settings.child_nice)};
+                                           std::to_string(settings.slow_delay_ms), std::to_string(settings.child_nice),
+                                           std::to_string(settings.watch_rate_hz)};
     std::vector<char*> argv;
     for (const auto& arg : args) argv.push_back(const_cast<char*>(arg.c_str()));
     argv.push_back(nullptr);
@@ -324,6 +341,7 @@ struct RunResult {
   long long events_delivered = 0;  // summed over watchers
   long long min_fast_events = 0;
   long long slow_coalesced = 0;
+  long long min_iterations_represented = 0;
   int final_state = 0;
   int streams_not_ok = 0;
 };
@@ -394,6 +412,7 @@ RunResult RunOnce(SessionManager& manager, sltune::server::TunerServer& server, 
     result.min_fast_events = tally.value("min_fast_events", 0LL);
     result.slow_coalesced = tally.value("slow_coalesced", 0LL);
     result.final_state = tally.value("final_state", 0);
+    result.min_iterations_represented = tally.value("min_iterations_represented", 0LL);
     result.streams_not_ok = tally.value("not_ok", 0);
     // Child: its whole process; in-process: the client threads' own time
     // (gRPC's shared threads serve both sides here and count as the daemon's).
@@ -416,7 +435,7 @@ json RunVariant(SessionManager& manager, sltune::server::TunerServer& server, co
   std::vector<double> unwatched, watched, ratios, loads;
   std::vector<double> unwatched_daemon_ms, watched_daemon_ms, watched_client_ms, fanout_us;
   std::vector<double> unwatched_process_ms, watched_process_ms;
-  std::vector<long long> min_fast_events, slow_coalesced, delivered;
+  std::vector<long long> min_fast_events, slow_coalesced, delivered, represented;
   std::vector<int> final_states;
   int streams_not_ok = 0;
   for (int r = 0; r < settings.repeats; ++r) {
@@ -446,9 +465,13 @@ json RunVariant(SessionManager& manager, sltune::server::TunerServer& server, co
     min_fast_events.push_back(observed.min_fast_events);
     slow_coalesced.push_back(observed.slow_coalesced);
     delivered.push_back(observed.events_delivered);
+    represented.push_back(observed.min_iterations_represented);
     final_states.push_back(observed.final_state);
     streams_not_ok += observed.streams_not_ok;
-    if (observed.final_state != settings.watchers || observed.streams_not_ok != 0) *all_delivered = false;
+    // Watchers open before the start, so each must account for every iteration.
+    if (observed.final_state != settings.watchers || observed.streams_not_ok != 0 ||
+        observed.min_iterations_represented != observed.iterations)
+      *all_delivered = false;
     std::cerr << variant << " run " << r + 1 << "/" << settings.repeats << ": unwatched " << alone.iterations_per_s
               << " it/s, watched " << observed.iterations_per_s << " it/s, final state at "
               << observed.final_state << "/" << settings.watchers << " watchers (load " << loads.back() << ")\n";
@@ -479,6 +502,7 @@ json RunVariant(SessionManager& manager, sltune::server::TunerServer& server, co
       {"events_delivered", delivered},
       {"min_events_per_fast_watcher", min_fast_events},
       {"slow_watchers_coalesced_events", slow_coalesced},
+      {"min_iterations_accounted_per_watcher", represented},
       {"watchers_with_final_state", final_states},
       {"streams_not_ok", streams_not_ok},
       {"load_average_1min", loads},
@@ -496,7 +520,7 @@ int ParseInt(int argc, char** argv, int& i) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc == 8 && std::string(argv[1]) == "--client") return ClientMain(argv + 2);
+  if (argc == 9 && std::string(argv[1]) == "--client") return ClientMain(argv + 2);
   Settings settings;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -510,6 +534,8 @@ int main(int argc, char** argv) {
       settings.watchers = std::max(1, ParseInt(argc, argv, i));
     } else if (arg == "--slow") {
       settings.slow = std::max(0, ParseInt(argc, argv, i));
+    } else if (arg == "--watch-rate" && i + 1 < argc) {
+      settings.watch_rate_hz = std::atof(argv[++i]);
     } else if (arg == "--child-nice") {
       settings.child_nice = std::clamp(ParseInt(argc, argv, i), 0, 19);
     } else if (arg == "--variants" && i + 1 < argc) {
@@ -524,7 +550,7 @@ int main(int argc, char** argv) {
       }
     } else {
       std::cerr << "usage: sltune_watchers_bench [--repeats R] [--iterations I] [--default-iterations J] "
-                   "[--watchers W] [--slow S] [--variants LIST] [--child-nice N]\n";
+                   "[--watchers W] [--slow S] [--variants LIST] [--child-nice N] [--watch-rate HZ]\n";
       return 2;
     }
   }
@@ -566,6 +592,7 @@ int main(int argc, char** argv) {
       {"watchers", settings.watchers},
       {"slow_watchers", std::min(settings.slow, settings.watchers)},
       {"slow_watcher_delay_ms", settings.slow_delay_ms},
+      {"watch_rate_hz", settings.watch_rate_hz < 0 ? json("daemon default (10)") : json(settings.watch_rate_hz)},
       {"repeats", settings.repeats},
       {"target_ratio", 0.90},
       {"ratios", ratios},

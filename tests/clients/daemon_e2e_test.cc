@@ -106,9 +106,11 @@ TEST_F(DaemonEndToEndTest, SessionResumesFromItsCheckpointAfterKillNine) {
 
   // Watch it (the CLI as a process) until it has passed a checkpoint and is
   // between two: the kill then loses the iterations since the checkpoint.
+  // Every iteration (--max-rate 0): at the default 10 Hz a fast session can
+  // pass the whole window between two events.
   const auto watch_out = dir_.path() / "watch.jsonl";
   auto watcher = Subprocess::Spawn({(testing::BinDir() / "sltune").string(), "--server", daemon.socket_address(),
-                                    "--json", "watch", id},
+                                    "--json", "watch", id, "--max-rate", "0"},
                                    watch_out, dir_.path() / "watch.err");
   WatchLog seen;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(3);

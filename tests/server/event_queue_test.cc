@@ -1,15 +1,16 @@
 // The per-watcher queue: bounded, coalescing iteration events exactly as
 // session_manager.h / event_queue.h describe, never dropping other events;
 // and the fan-out that feeds those queues from a session.
+#include "event_queue.h"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <future>
 #include <thread>
 #include <vector>
-
-#include "event_queue.h"
 
 namespace sltune::server {
 namespace {
@@ -80,8 +81,8 @@ TEST(WatcherQueue, StateAndMetricsEventsAreNeverDroppedAndOrderIsKept) {
   WatcherQueue q(2);
   q.Push(Iteration(0));
   q.Push(Iteration(1));
-  q.Push(Metrics(1));                            // beyond the bound, still queued
-  q.Push(State(v1::SESSION_STATE_PAUSED));       // likewise
+  q.Push(Metrics(1));                       // beyond the bound, still queued
+  q.Push(State(v1::SESSION_STATE_PAUSED));  // likewise
   EXPECT_EQ(q.size(), 4u);
   q.Push(Iteration(2));  // replaces iteration 1, appended after the state event
   const auto events = Drain(q);
@@ -159,7 +160,6 @@ TEST(WatcherQueue, CancelDropsEverythingAndStopsNotifying) {
   EXPECT_FALSE(q.TryPop(&e));
 }
 
-
 // ---- EventFanout: the session's side ----------------------------------------
 
 std::vector<int> IterationsOf(const std::vector<v1::SessionEvent>& events) {
@@ -173,7 +173,9 @@ std::vector<int> IterationsOf(const std::vector<v1::SessionEvent>& events) {
 // that a test can tell deliveries by the fan-out thread from pulls by TryPop.
 class BlockedDispatcher {
  public:
-  BlockedDispatcher() : blocker_(std::make_shared<EventFanout>(&dispatcher_)), queue_(std::make_shared<WatcherQueue>(4)) {
+  BlockedDispatcher()
+      : blocker_(std::make_shared<EventFanout>(&dispatcher_)),
+        queue_(std::make_shared<WatcherQueue>(4)) {
     blocker_->Add(queue_);
     auto released = release_.get_future().share();
     queue_->SetNotify([this, released] {
@@ -205,7 +207,8 @@ TEST(EventFanout, WhatWasPublishedIsPoppedEvenBeforeTheFanoutThreadRuns) {
   fanout->Add(queue);
   for (int i = 0; i < 5; ++i) fanout->Publish(Iteration(i), false);
   EXPECT_EQ(queue->size(), 0u) << "the fan-out thread is blocked: nothing was pushed yet";
-  EXPECT_EQ(IterationsOf(Drain(*queue)), (std::vector<int>{0, 1, 2, 3, 4})) << "TryPop pulls them, in order";
+  EXPECT_EQ(IterationsOf(Drain(*queue)), (std::vector<int>{0, 1, 2, 3, 4}))
+      << "TryPop pulls them, in order";
 }
 
 TEST(EventFanout, TheFanoutThreadDeliversABatchWithOneNotificationPerQueue) {
@@ -312,6 +315,175 @@ TEST(EventFanout, FinishAllAndCancelledWatchers) {
   Drain(*kept);
   EXPECT_TRUE(kept->Done());
   EXPECT_TRUE(gone->Done());
+}
+
+// ---- the per-watcher rate (WatchSessionRequest.max_iteration_rate_hz) ----------
+
+// A clock the test moves by hand.
+struct ManualClock {
+  WatcherQueue::Clock::time_point now{};
+  void Advance(int ms) { now += std::chrono::milliseconds(ms); }
+  std::function<WatcherQueue::Clock::time_point()> fn() {
+    return [this] { return now; };
+  }
+};
+
+// Every iteration published is represented exactly once: sent, or counted in
+// the `coalesced` of a later one sent.
+std::int64_t Represented(const std::vector<v1::SessionEvent>& events) {
+  std::int64_t total = 0;
+  for (const auto& e : events)
+    if (e.has_iteration()) total += 1 + e.coalesced();
+  return total;
+}
+
+TEST(WatcherQueueRate, AtMostOneIterationPerIntervalTheRestCoalesceIntoTheNextOneSent) {
+  ManualClock clock;
+  WatcherQueue q(256, std::chrono::milliseconds(100), clock.fn());
+  v1::SessionEvent e;
+  q.Push(Iteration(0));  // the first one goes at once
+  ASSERT_TRUE(q.TryPop(&e));
+  EXPECT_EQ(e.iteration().iteration(), 0);
+  clock.Advance(10);
+  q.Push(Iteration(1));  // too soon, and nothing queued to replace: held
+  EXPECT_TRUE(q.holding());
+  EXPECT_EQ(q.size(), 0u);
+  clock.Advance(10);
+  q.Push(Iteration(2));  // replaces the held one
+  EXPECT_FALSE(q.TryPop(&e)) << "20 ms after the last one: still held";
+  clock.Advance(79);
+  EXPECT_FALSE(q.TryPop(&e)) << "99 ms: still held";
+  clock.Advance(1);
+  ASSERT_TRUE(q.TryPop(&e)) << "100 ms after the last one sent";
+  EXPECT_EQ(e.iteration().iteration(), 2);
+  EXPECT_EQ(e.coalesced(), 1) << "iteration 1 was skipped";
+  EXPECT_FALSE(q.holding());
+  // 100 ms later the next one goes at once again.
+  clock.Advance(100);
+  q.Push(Iteration(3));
+  ASSERT_TRUE(q.TryPop(&e));
+  EXPECT_EQ(e.iteration().iteration(), 3);
+  EXPECT_EQ(e.coalesced(), 0);
+}
+
+TEST(WatcherQueueRate, ASoonerIterationReplacesTheOneStillQueued) {
+  ManualClock clock;
+  WatcherQueue q(256, std::chrono::milliseconds(100), clock.fn());
+  q.Push(Iteration(0));
+  for (int i = 1; i < 5; ++i) {
+    clock.Advance(5);
+    q.Push(Iteration(i));
+  }
+  EXPECT_FALSE(q.holding()) << "iteration 0 was not written yet, so each newer one took its place";
+  const auto events = Drain(q);
+  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(events[0].iteration().iteration(), 4);
+  EXPECT_EQ(events[0].coalesced(), 4);
+}
+
+TEST(WatcherQueueRate, OtherEventsAreNeverDelayedAndAHeldIterationGoesJustBeforeThem) {
+  ManualClock clock;
+  WatcherQueue q(256, std::chrono::milliseconds(100), clock.fn());
+  v1::SessionEvent e;
+  q.Push(Iteration(0));
+  ASSERT_TRUE(q.TryPop(&e));
+  clock.Advance(1);
+  q.Push(Iteration(1));
+  q.Push(Iteration(2));
+  ASSERT_TRUE(q.holding());
+  q.Push(Metrics(2));  // at once, with the held iteration ahead of it
+  q.Push(State(v1::SESSION_STATE_PAUSED));
+  const auto events = Drain(q);
+  ASSERT_EQ(events.size(), 3u);
+  EXPECT_EQ(events[0].iteration().iteration(), 2);
+  EXPECT_EQ(events[0].coalesced(), 1);
+  EXPECT_TRUE(events[1].has_metrics());
+  EXPECT_TRUE(events[2].has_state());
+  // The flushed iteration counts as sent: the next one waits its interval.
+  clock.Advance(50);
+  q.Push(Iteration(3));
+  EXPECT_TRUE(q.holding());
+}
+
+TEST(WatcherQueueRate, FinishSendsTheHeldIterationAndHistoryIsNeverThinned) {
+  ManualClock clock;
+  WatcherQueue q(256, std::chrono::milliseconds(100), clock.fn());
+  for (int i = 0; i < 50; ++i) q.Push(Iteration(i, /*live=*/false));
+  q.Push(Iteration(50));
+  for (int i = 51; i < 60; ++i) q.Push(Iteration(i));  // no time passes
+  q.Finish();
+  EXPECT_FALSE(q.holding());
+  const auto events = Drain(q);
+  EXPECT_TRUE(q.Done());
+  ASSERT_EQ(events.size(), 51u) << "all 50 history events, then one live one";
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(events[i].iteration().iteration(), i);
+  EXPECT_EQ(events[50].iteration().iteration(), 59);
+  EXPECT_EQ(Represented(events), 60);
+}
+
+TEST(WatcherQueueRate, AThousandIterationsInTenSecondsReachAWatcherAsAHundredAndOne) {
+  // 100 it/s for 10 s, at 10 Hz, read as fast as it comes: one event per
+  // 100 ms interval (plus the very first), every iteration represented once.
+  ManualClock clock;
+  WatcherQueue q(256, std::chrono::milliseconds(100), clock.fn());
+  std::vector<v1::SessionEvent> events;
+  v1::SessionEvent e;
+  for (int i = 0; i <= 1000; ++i) {
+    q.Push(Iteration(i));
+    while (q.TryPop(&e)) events.push_back(e);
+    clock.Advance(10);
+  }
+  q.Finish();
+  while (q.TryPop(&e)) events.push_back(e);
+  EXPECT_EQ(events.size(), 101u);
+  EXPECT_EQ(Represented(events), 1001);
+  EXPECT_EQ(events.back().iteration().iteration(), 1000);
+  for (std::size_t k = 1; k < events.size(); ++k)
+    EXPECT_GT(events[k].iteration().iteration(), events[k - 1].iteration().iteration());
+}
+
+TEST(WatcherQueueRate, ZeroIntervalQueuesEveryIteration) {
+  ManualClock clock;
+  WatcherQueue q(256, WatcherQueue::Clock::duration::zero(), clock.fn());
+  for (int i = 0; i < 100; ++i) q.Push(Iteration(i));
+  EXPECT_EQ(Drain(q).size(), 100u);
+}
+
+TEST(EventFanoutRate, TheFanoutThreadSendsAHeldIterationWhenItsIntervalIsOver) {
+  // The real clock and dispatcher: nobody pops or publishes after the burst,
+  // so only the dispatcher's timer can queue the newest iteration.
+  FanoutDispatcher dispatcher;
+  auto fanout = std::make_shared<EventFanout>(&dispatcher);
+  auto queue = std::make_shared<WatcherQueue>(256, std::chrono::milliseconds(20));
+  std::atomic<int> notified{0};
+  queue->SetNotify([&] { ++notified; });
+  fanout->Add(queue);
+  fanout->Publish(Iteration(0), false);
+  // A liveness bound only: the fan-out thread delivers when it gets the CPU.
+  const auto wait_for = [](const std::function<bool()>& condition) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (!condition() && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    return condition();
+  };
+  ASSERT_TRUE(wait_for([&] { return queue->size() == 1u; }));
+  v1::SessionEvent e;
+  ASSERT_TRUE(queue->TryPop(&e));
+  for (int i = 1; i < 10; ++i) fanout->Publish(Iteration(i), false);
+  // The burst takes far less than 20 ms, so some are held or coalesced; in
+  // the end the newest is queued by the timer without anyone asking.
+  ASSERT_TRUE(wait_for([&] { return queue->size() >= 1u && !queue->holding(); }));
+  std::vector<v1::SessionEvent> events{e};
+  WatcherEvent popped;
+  while (queue->TryPop(&popped)) {
+    v1::SessionEvent copy;
+    popped.CopyTo(&copy);
+    events.push_back(copy);
+  }
+  EXPECT_EQ(events.back().iteration().iteration(), 9);
+  EXPECT_EQ(Represented(events), 10);
+  EXPECT_GE(notified.load(), 2);
+  dispatcher.Stop();
 }
 
 }  // namespace

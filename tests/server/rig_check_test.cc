@@ -93,6 +93,7 @@ std::vector<v1::SessionEvent> History(SessionManager& manager, const std::string
   request.set_session_id(id);
   request.set_from_iteration(0);
   request.set_max_queue(65536);
+  request.set_max_iteration_rate_hz(0);  // every iteration
   auto queue = manager.Watch(request);
   EXPECT_TRUE(queue.ok()) << queue.status().ToString();
   std::vector<v1::SessionEvent> events;

@@ -402,6 +402,10 @@ TEST_F(SessionManagerTest, BadArgumentsNameTheFieldAndUnknownSessionsAreNotFound
   watch.set_max_queue(70000);
   EXPECT_NE(manager->Watch(watch).status().message().find("max_queue must be in [1, 65536]"), std::string::npos);
   watch.set_max_queue(0);
+  watch.set_max_iteration_rate_hz(0.01);
+  EXPECT_NE(manager->Watch(watch).status().message().find("max_iteration_rate_hz must be 0 (every iteration) or in [0.1, 1000] Hz, got 0.01"),
+            std::string::npos);
+  watch.clear_max_iteration_rate_hz();
   watch.set_from_iteration(-2);
   EXPECT_EQ(manager->Watch(watch).status().code(), core::StatusCode::kInvalidArgument);
   EXPECT_EQ(manager->Pause(created->id()).status().code(), core::StatusCode::kFailedPrecondition);
@@ -725,6 +729,7 @@ TEST_F(SessionManagerTest, ALateWatcherGetsHistoryThenLiveEventsUntilTheEnd) {
   request.set_session_id(id);
   request.set_from_iteration(3);
   request.set_max_queue(65536);  // no coalescing: every event must arrive
+  request.set_max_iteration_rate_hz(0);
   auto queue = manager->Watch(request);
   ASSERT_TRUE(queue.ok());
   std::atomic<int> notified{0};

@@ -13,6 +13,7 @@
 #include "sltune/server/session_manager.h"
 #include "spec_convert.h"
 #include "sltune/core/presets.h"
+#include "sltune/core/tuning.h"
 
 namespace sltune::server {
 namespace {
@@ -264,6 +265,33 @@ TEST(SpecConvert, StoredSpecsResolveLikeNewOnes) {
   // An old folder without the rig's shape and without a budget still loads.
   proto.clear_max_captures();
   EXPECT_EQ(ResolveStoredSpec(proto, "sim:test", 0, 0, 0).value().spec.iterations, 1500);
+}
+
+TEST(SpecConvert, AnIterationReportBecomesAnIterationEventFieldForField) {
+  core::IterationReport report;
+  report.iteration = 41;
+  report.loss = 0.125;
+  report.learning_rate = 5e-4;
+  report.tau = 250;
+  report.shift = -3;
+  report.times.capture = 0.5;
+  report.times.jacobian = 1.5;
+  report.times.ground_truth = 2.5;
+  report.times.compute = 0.25;
+  report.captures = 1234;
+  report.rollbacks = 2;
+  const v1::IterationEvent event = ToIterationEvent(report);
+  EXPECT_EQ(event.iteration(), 41);
+  EXPECT_EQ(event.loss(), 0.125);
+  EXPECT_EQ(event.learning_rate(), 5e-4);
+  EXPECT_EQ(event.tau(), 250);
+  EXPECT_EQ(event.shift(), -3);
+  EXPECT_EQ(event.times().capture_s(), 0.5);
+  EXPECT_EQ(event.times().jacobian_s(), 1.5);
+  EXPECT_EQ(event.times().ground_truth_s(), 2.5);
+  EXPECT_EQ(event.times().compute_s(), 0.25);
+  EXPECT_EQ(event.captures(), 1234);
+  EXPECT_EQ(event.rollbacks(), 2) << "the guard's roll-backs reach watchers";
 }
 
 TEST(SpecConvert, DecoderWeightsRoundTripAndRefuseMismatches) {

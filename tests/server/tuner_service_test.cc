@@ -13,8 +13,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <thread>
 
 #include "tuner_server.h"
@@ -222,8 +224,16 @@ TEST_F(FakeServiceTest, WatchSessionArgumentsAreChecked) {
   EXPECT_STATUS(watch_status(request), INVALID_ARGUMENT, "max_queue: must be in [1, 65536], got -1");
   request.set_max_queue(65537);
   EXPECT_STATUS(watch_status(request), INVALID_ARGUMENT, "max_queue: must be in [1, 65536], got 65537");
-  EXPECT_EQ(manager_.Calls(), 0);
   request.set_max_queue(0);
+  for (const double rate : {-1.0, 0.05, 1000.5, std::numeric_limits<double>::quiet_NaN(),
+                            std::numeric_limits<double>::infinity()}) {
+    request.set_max_iteration_rate_hz(rate);
+    EXPECT_STATUS(watch_status(request), INVALID_ARGUMENT,
+                  "max_iteration_rate_hz: must be 0 (every iteration) or in [0.1, 1000] Hz (unset: 10), got " +
+                      core::FormatNumber(rate));
+  }
+  EXPECT_EQ(manager_.Calls(), 0);
+  request.set_max_iteration_rate_hz(0);  // every iteration: allowed
   EXPECT_STATUS(watch_status(request), NOT_FOUND, "s-1");  // the manager's answer
   EXPECT_EQ(manager_.last_watch_request().max_queue(), 256);  // 0 = the documented default
   EXPECT_TRUE(testing::Eventually([&] { return server_->service().open_watch_streams() == 0; }));
@@ -534,6 +544,7 @@ class EngineTest : public ::testing::Test {
     request.set_session_id(id);
     request.set_from_iteration(from_iteration);
     request.set_max_queue(65536);
+    request.set_max_iteration_rate_hz(0);  // every iteration
     auto reader = stub_->WatchSession(&context, request);
     std::vector<v1::SessionEvent> events;
     v1::SessionEvent event;
@@ -737,6 +748,7 @@ TEST_F(EngineTest, LateWatcherGetsHistoryThenLiveEvents) {
   request.set_session_id(created.id());
   request.set_from_iteration(2);
   request.set_max_queue(65536);
+  request.set_max_iteration_rate_hz(0);  // every iteration
   auto reader = stub_->WatchSession(&context, request);
   v1::SessionEvent event;
   std::vector<int> history;
@@ -774,6 +786,61 @@ TEST_F(EngineTest, LateWatcherGetsHistoryThenLiveEvents) {
   while (live->Read(&event)) {
   }
   live->Finish();
+}
+
+TEST_F(EngineTest, ARateLimitedWatcherGetsEveryIterationCountedAndEveryOtherEventInOrder) {
+  constexpr int kIterations = 40;
+  const v1::Session created = Create(kIterations, /*start=*/false);
+  v1::WatchSessionRequest request;
+  request.set_session_id(created.id());
+  request.set_from_iteration(-1);
+  request.set_max_queue(65536);
+  request.set_max_iteration_rate_hz(2);  // far below the tiny session's rate
+  grpc::ClientContext limited_context, every_context;
+  auto limited = stub_->WatchSession(&limited_context, request);
+  request.set_max_iteration_rate_hz(0);
+  auto every = stub_->WatchSession(&every_context, request);
+  limited->WaitForInitialMetadata();  // both registered before the first event
+  every->WaitForInitialMetadata();
+  v1::Session session;
+  ASSERT_TRUE(Call(*stub_, &v1::Tuner::Stub::StartSession, Id(created.id()), &session).ok());
+  const auto read_all = [](grpc::ClientReader<v1::SessionEvent>& reader) {
+    std::vector<v1::SessionEvent> events;
+    v1::SessionEvent event;
+    while (reader.Read(&event)) events.push_back(event);
+    EXPECT_TRUE(reader.Finish().ok());
+    return events;
+  };
+  const auto limited_events = read_all(*limited);
+  const auto every_events = read_all(*every);
+  // Everything but the iterations, in order: identical for both.
+  const auto others = [](const std::vector<v1::SessionEvent>& events) {
+    std::vector<std::string> out;
+    for (const auto& e : events)
+      if (!e.has_iteration()) out.push_back(e.SerializeAsString());
+    return out;
+  };
+  EXPECT_EQ(others(limited_events), others(every_events));
+  std::vector<int> every_iterations, limited_iterations;
+  std::int64_t represented = 0;
+  for (const auto& e : every_events) {
+    if (!e.has_iteration()) continue;
+    every_iterations.push_back(e.iteration().iteration());
+    EXPECT_EQ(e.coalesced(), 0);
+  }
+  for (const auto& e : limited_events) {
+    if (!e.has_iteration()) continue;
+    limited_iterations.push_back(e.iteration().iteration());
+    represented += 1 + e.coalesced();
+  }
+  ASSERT_EQ(every_iterations.size(), static_cast<std::size_t>(kIterations));
+  for (int i = 0; i < kIterations; ++i) EXPECT_EQ(every_iterations[i], i);
+  EXPECT_EQ(represented, kIterations) << "each iteration sent or counted once";
+  ASSERT_FALSE(limited_iterations.empty());
+  EXPECT_EQ(limited_iterations.back(), kIterations - 1) << "the last iteration is never lost";
+  EXPECT_TRUE(std::is_sorted(limited_iterations.begin(), limited_iterations.end()));
+  ASSERT_FALSE(limited_events.empty());
+  EXPECT_EQ(limited_events.back().state().state(), v1::SESSION_STATE_FINISHED);
 }
 
 TEST_F(EngineTest, CancelledWatchersAreDroppedWhileTheSessionRunsOn) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdio>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,9 @@ struct WatchOptions {
   WatchStyle style = WatchStyle::kLines;
   bool stop_at_live = false;   // return at the first live event (history only), or after 2 s idle
   int line_every = 1;          // kLines: print every n-th iteration (other events always)
+  // Live iteration events per second at most (WatchSessionRequest.max_iteration_rate_hz):
+  // unset = the daemon's default (10 Hz), 0 = every iteration.
+  std::optional<double> max_iteration_rate_hz;
 };
 
 struct WatchResult {
