@@ -14,6 +14,19 @@ endif()
 option(SLTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SLTUNE_BUILD_TESTS "Build the unit tests" ON)
 option(SLTUNE_BUILD_BENCH "Build the benchmarks in tests/bench" ON)
+option(SLTUNE_UNITY_BUILD "Compile each library as one unity source (faster clean builds)" ON)
+
+# A library's sources compiled as one translation unit: the gRPC, protobuf,
+# CLI11 and OpenCV headers that every file of it includes are parsed, and
+# their inline functions compiled, once instead of once per file. The price:
+# file-local names must be unique within the library (a clash is a compile
+# error, never a silent merge). Files whose headers leak macros (Xlib,
+# libcamera) are left out with SKIP_UNITY_BUILD_INCLUSION.
+function(sltune_unity_build target)
+  if(SLTUNE_UNITY_BUILD)
+    set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
+  endif()
+endfunction()
 
 # Warnings for our own targets only (third-party headers come in as system includes).
 add_library(sltune_warnings INTERFACE)

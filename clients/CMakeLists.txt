@@ -7,6 +7,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
 file(GLOB SLTUNE_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 add_library(sltune_client ${SLTUNE_CLIENT_SOURCES})
 add_library(sltune::client ALIAS sltune_client)
+sltune_unity_build(sltune_client)
 target_include_directories(sltune_client
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

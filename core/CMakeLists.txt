@@ -20,6 +20,7 @@ add_library(sltune_core
   src/cost.cc
 )
 add_library(sltune::core ALIAS sltune_core)
+sltune_unity_build(sltune_core)
 target_include_directories(sltune_core
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

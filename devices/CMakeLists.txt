@@ -46,6 +46,12 @@ add_library(sltune_devices
   ${SLTUNE_REMOTE_SOURCES}
 )
 add_library(sltune::devices ALIAS sltune_devices)
+sltune_unity_build(sltune_devices)
+# Left out of the unity source: Xlib and libcamera headers define macros (None,
+# Bool, Status, ...) that must not reach other files; the agent's server keeps
+# a file-local service type in its Impl (-Wsubobject-linkage when included).
+set_source_files_properties(src/hw/libcamera_camera.cc src/hw/screen_camera.cc src/hw/x11_display.cc
+  src/hw/x11_projector.cc src/remote/agent_service.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_include_directories(sltune_devices
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/src/sim)
@@ -70,9 +76,6 @@ if(SLTUNE_AGENT_SOURCES)
   install(TARGETS sltune-agent RUNTIME DESTINATION bin)
 endif()
 
-# The README's main job: a tuning session on the virtual rig ending in a results table.
-add_executable(sltune-demo demo/sltune_demo.cc)
-target_link_libraries(sltune-demo PRIVATE sltune::devices sltune::core sltune_warnings)
 
 # --- Hardware rigs (issue 6, devices/src/hw/): libcamera (pkg-config only on
 # Debian), Xlib for the projector window and screen read-back, OpenCV videoio

@@ -42,3 +42,5 @@ add_library(sltune::proto ALIAS sltune_proto)
 # Include as "sltune/v1/version.pb.h".
 target_include_directories(sltune_proto SYSTEM PUBLIC $<BUILD_INTERFACE:${SLTUNE_PROTO_OUT}>)
 target_link_libraries(sltune_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+# Generated files define the same file-local tables: never batched into one unity source.
+set_target_properties(sltune_proto PROPERTIES UNITY_BUILD OFF)

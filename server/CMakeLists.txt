@@ -10,6 +10,7 @@ find_package(OpenSSL REQUIRED)   # SHA-256 of checkpoints (libssl-dev, a gRPC de
 file(GLOB SLTUNE_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 add_library(sltune_server ${SLTUNE_SERVER_SOURCES})
 add_library(sltune::server ALIAS sltune_server)
+sltune_unity_build(sltune_server)
 target_include_directories(sltune_server
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

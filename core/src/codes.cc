@@ -11,11 +11,12 @@
 #include <utility>
 #include <vector>
 
+#include "numbers.h"
+
 namespace sltune::core {
 namespace {
 
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr float kMaxFloat = std::numeric_limits<float>::max();
 constexpr int kMinSteps = 3;
 constexpr int kMaxSteps = kMaxPatterns;

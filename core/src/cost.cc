@@ -31,7 +31,7 @@ std::int64_t Multiples(int begin, int end, int interval) {
   return up_to(end) - up_to(begin);
 }
 
-Status CheckColumns(int num_columns) {
+Status CheckProjectorColumns(int num_columns) {
   if (num_columns < kMinColumns || num_columns > kMaxColumns)
     return InvalidArgument("projector columns N must be in [" + std::to_string(kMinColumns) + ", " +
                            std::to_string(kMaxColumns) + "], got " + std::to_string(num_columns));
@@ -53,7 +53,7 @@ std::string Minutes(double seconds) { return FormatNumber(std::round(seconds / 6
 }  // namespace
 
 StatusOr<int> GroundTruthCaptures(int num_columns) {
-  SLTUNE_RETURN_IF_ERROR(CheckColumns(num_columns));
+  SLTUNE_RETURN_IF_ERROR(CheckProjectorColumns(num_columns));
   const GroundTruthSpec gt = GroundTruthSpec::Default(num_columns);
   if (Status s = gt.Check(); !s.ok())
     return InvalidArgument("no ground truth for N = " + std::to_string(num_columns) + " columns: " + s.message());
@@ -85,7 +85,7 @@ StatusOr<CaptureCount> PredictCaptures(const SessionSpec& spec, int num_columns)
 
 StatusOr<double> EstimateComputeSeconds(const SessionSpec& spec, int num_columns, int width, int height) {
   SLTUNE_RETURN_IF_ERROR(spec.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckColumns(num_columns));
+  SLTUNE_RETURN_IF_ERROR(CheckProjectorColumns(num_columns));
   if (width < 1 || height < 2)
     return InvalidArgument("the camera must be at least 1 x 2 pixels, got " + std::to_string(width) + " x " +
                            std::to_string(height));

@@ -13,7 +13,7 @@ namespace sltune::core {
 
 namespace {
 
-constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
 bool HasTruth(float g) { return std::isfinite(g) && g >= 0.0f; }
 
@@ -106,9 +106,9 @@ StatusOr<EvaluationResult> Evaluate(ImagingSystem& system, const PatternSet& pat
   result.decoded.width = width;
   result.decoded.height = height;
   result.decoded.column.assign(pixels, -1);
-  result.decoded.score.assign(pixels, kNaN);
-  result.error.assign(pixels, kNaN);
-  result.disparity.assign(pixels, kNaN);
+  result.decoded.score.assign(pixels, kNaNf);
+  result.error.assign(pixels, kNaNf);
+  result.disparity.assign(pixels, kNaNf);
   std::vector<std::int32_t> sub_decoded(static_cast<std::size_t>(rows_count) * width);
   std::vector<float> sub_truth(sub_decoded.size());
   for (int r = 0; r < rows_count; ++r) {
@@ -195,7 +195,7 @@ StatusOr<Decoder> TuneDecoder(ImagingSystem& system, const PatternSet& patterns,
     const int shift = (spec.circular_shifts && c > 0) ? rng.Below(n_cols) : 0;
     SLTUNE_RETURN_IF_ERROR(CaptureInto(system, shift == 0 ? patterns : CircularlyShifted(patterns, shift), &captures[c]));
     std::vector<float>& t = truths[c];
-    t.assign(pixels, kNaN);
+    t.assign(pixels, kNaNf);
     for (std::size_t i = 0; i < pixels; ++i) {
       const float g = truth_column[i];
       if (!HasTruth(g)) continue;

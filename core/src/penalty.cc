@@ -13,6 +13,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "numbers.h"
 #include "sltune/core/pattern_set.h"
 
 namespace sltune::core {
@@ -22,7 +23,6 @@ static_assert(kMaxPenaltyTableOffset == kMaxColumns,
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // ---- Per-kind formulas, shared by operator() (T = double) and Fill<T>, so
 // that Fill<double> reproduces operator() bit for bit. Written so that a NaN

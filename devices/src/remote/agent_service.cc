@@ -25,6 +25,7 @@
 #include <thread>
 
 #include "frame_codec.h"
+#include "remote_common.h"
 #include "sltune/v1/rig.grpc.pb.h"
 
 #ifndef SLTUNE_AGENT_VERSION
@@ -90,14 +91,6 @@ bool ConstantTimeEquals(std::string_view a, std::string_view b) {
   return diff == 0;
 }
 
-core::StatusOr<std::string> ReadWholeFile(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return core::NotFound(std::string(what) + " '" + path + "' cannot be read");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 bool IsUnixAddress(std::string_view address) { return address.starts_with("unix:"); }
 
 // "HOST:PORT" or "[V6]:PORT" -> HOST / V6 ("" when there is no port).
@@ -109,8 +102,6 @@ std::string HostOf(std::string_view address) {
   const auto colon = address.rfind(':');
   return colon == std::string_view::npos ? "" : std::string(address.substr(0, colon));
 }
-
-bool IsLoopbackHost(std::string_view host) { return host == "localhost" || host == "::1" || host.starts_with("127."); }
 
 class CaptureReactor;
 

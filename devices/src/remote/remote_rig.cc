@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "agent_client.h"
+#include "remote_common.h"
 #include "rig_factories.h"
 
 namespace sltune::devices {
@@ -41,17 +42,7 @@ std::string Trimmed(const std::string& text) {
   return text.substr(first, last - first + 1);
 }
 
-core::StatusOr<std::string> ReadWholeFile(const std::string& path, const std::string& what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return core::NotFound(what + " '" + path + "' cannot be read");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 bool IsUnixTarget(std::string_view target) { return target.starts_with("unix:"); }
-
-bool IsLoopbackHost(std::string_view host) { return host == "localhost" || host == "::1" || host.starts_with("127."); }
 
 // HOST of "HOST:PORT" / "[V6]:PORT"; validates the port.
 core::StatusOr<std::string> HostOfTarget(std::string_view spec, std::string_view target) {

@@ -1,0 +1,11 @@
+// Internal: numeric constants shared by core's sources.
+#pragma once
+
+#include <limits>
+
+namespace sltune::core {
+
+// The "no value" of columns and scores (undecided, no ground truth).
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+}  // namespace sltune::core

@@ -1,0 +1,28 @@
+// Internal helpers shared by the agent (agent_service.cc) and the remote rig
+// (remote_rig.cc).
+#pragma once
+
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <string_view>
+
+#include "sltune/core/status.h"
+
+namespace sltune::devices::remote {
+
+// True for names that reach only this host: localhost, ::1 and 127.0.0.0/8.
+inline bool IsLoopbackHost(std::string_view host) {
+  return host == "localhost" || host == "::1" || host.starts_with("127.");
+}
+
+// A whole file (a token, a certificate, a key); NOT_FOUND naming `what` and the path.
+inline core::StatusOr<std::string> ReadWholeFile(const std::string& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return core::NotFound(what + " '" + path + "' cannot be read");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+}  // namespace sltune::devices::remote
