@@ -19,8 +19,10 @@ option(SLTUNE_UNITY_BUILD "Compile each library as one unity source (faster clea
 # A library's sources compiled as one translation unit: the gRPC, protobuf,
 # CLI11 and OpenCV headers that every file of it includes are parsed, and
 # their inline functions compiled, once instead of once per file. The price:
-# file-local names must be unique within the library (a clash is a compile
-# error, never a silent merge). Files whose headers leak macros (Xlib,
+# file-local names must be unique within the library: the same signature twice
+# fails to compile, but a different one joins the overload set and may change
+# which function a call picks (-Wunused-function then usually tells), so shared
+# helpers go in one internal header. Files whose headers leak macros (Xlib,
 # libcamera) are left out with SKIP_UNITY_BUILD_INCLUSION.
 function(sltune_unity_build target)
   if(SLTUNE_UNITY_BUILD)

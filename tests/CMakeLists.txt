@@ -4,12 +4,14 @@ add_executable(sltune_core_tests ${SLTUNE_CORE_TEST_SOURCES})
 target_link_libraries(sltune_core_tests PRIVATE sltune::core sltune_warnings GTest::gtest_main nlohmann_json::nlohmann_json)
 # White-box kernel tests read core's internal headers.
 target_include_directories(sltune_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
+sltune_unity_build(sltune_core_tests)
 gtest_discover_tests(sltune_core_tests DISCOVERY_TIMEOUT 60)
 
 file(GLOB SLTUNE_DEVICES_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/devices/*.cc)
 if(SLTUNE_DEVICES_TEST_SOURCES)
   add_executable(sltune_devices_tests ${SLTUNE_DEVICES_TEST_SOURCES})
   target_link_libraries(sltune_devices_tests PRIVATE sltune::devices sltune::core sltune_warnings GTest::gtest_main)
+  sltune_unity_build(sltune_devices_tests)
   gtest_discover_tests(sltune_devices_tests DISCOVERY_TIMEOUT 60)
 endif()
 
@@ -19,6 +21,7 @@ if(SLTUNE_SERVER_TEST_SOURCES)
   target_link_libraries(sltune_server_tests PRIVATE sltune::server sltune_warnings GTest::gtest_main GTest::gmock
     nlohmann_json::nlohmann_json)
   target_include_directories(sltune_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+  sltune_unity_build(sltune_server_tests)
   gtest_discover_tests(sltune_server_tests DISCOVERY_TIMEOUT 60)
 endif()
 
@@ -31,6 +34,7 @@ if(SLTUNE_CLIENT_TEST_SOURCES)
   target_include_directories(sltune_client_tests PRIVATE ${PROJECT_SOURCE_DIR}/clients/src)
   target_compile_definitions(sltune_client_tests PRIVATE
     SLTUNE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  sltune_unity_build(sltune_client_tests)
   gtest_discover_tests(sltune_client_tests DISCOVERY_TIMEOUT 60)
 endif()
 

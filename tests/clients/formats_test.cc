@@ -9,6 +9,8 @@
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 
+#include "command_error.h"
+
 namespace sltune::client {
 namespace {
 
@@ -32,19 +34,6 @@ void ExpectSameValues(const v1::PatternSet& a, const v1::PatternSet& b) {
   ASSERT_EQ(a.num_columns(), b.num_columns());
   ASSERT_EQ(a.values_size(), b.values_size());
   for (int i = 0; i < a.values_size(); ++i) ASSERT_EQ(a.values(i), b.values(i)) << "value " << i;
-}
-
-// Throws a CommandError; returns its message and checks the exit code.
-template <typename F>
-std::string ErrorOf(F&& f, ExitCode expected = ExitCode::kInvalid) {
-  try {
-    f();
-  } catch (const CommandError& e) {
-    EXPECT_EQ(e.code(), expected) << e.what();
-    return e.what();
-  }
-  ADD_FAILURE() << "no CommandError";
-  return "";
 }
 
 TEST(NpyTest, HeaderBytesFollowTheSpecExactly) {
@@ -127,8 +116,8 @@ TEST(CsvTest, RoundTripIsExact) {
 
 TEST(JsonTest, RoundTripIsExactWithProvenance) {
   const v1::PatternSet patterns = MakePatterns(4, 64);
-  const std::string json = PatternsToJson(patterns);
-  const v1::PatternSet back = PatternsFromJson(json);
+  const std::string text = PatternsToJson(patterns);
+  const v1::PatternSet back = PatternsFromJson(text);
   ExpectSameValues(back, patterns);
   EXPECT_EQ(back.session_id(), patterns.session_id());
   EXPECT_EQ(back.iteration(), 250);

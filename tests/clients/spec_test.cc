@@ -5,19 +5,10 @@
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/spec.h"
 
+#include "command_error.h"
+
 namespace sltune::client {
 namespace {
-
-std::string ErrorOf(const std::function<void()>& f, ExitCode expected) {
-  try {
-    f();
-  } catch (const CommandError& e) {
-    EXPECT_EQ(e.code(), expected) << e.what();
-    return e.what();
-  }
-  ADD_FAILURE() << "no CommandError";
-  return "";
-}
 
 TEST(SpecJsonTest, ProtoNamesAndCamelCase) {
   const v1::TuningSpec spec = ParseTuningSpecJson(
@@ -134,11 +125,11 @@ TEST(CostTest, FormatsTheExpectedCost) {
 TEST(JsonTest, ToJsonUsesProtoNamesAndPrintsDefaults) {
   v1::Session session;
   session.set_id("s-1");
-  const std::string json = ToJson(session);
-  EXPECT_NE(json.find("\"id\":\"s-1\""), std::string::npos) << json;
-  EXPECT_NE(json.find("\"last_checkpoint_iteration\":0"), std::string::npos) << json;
+  const std::string text = ToJson(session);
+  EXPECT_NE(text.find("\"id\":\"s-1\""), std::string::npos) << text;
+  EXPECT_NE(text.find("\"last_checkpoint_iteration\":0"), std::string::npos) << text;
   v1::Session back;
-  FromJson(json, "session", &back);
+  FromJson(text, "session", &back);
   EXPECT_EQ(back.id(), "s-1");
 }
 

@@ -9,8 +9,8 @@
 namespace sltune::core {
 namespace {
 
-constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
+constexpr float kInff = std::numeric_limits<float>::infinity();
 
 TEST(MetricsTest, HandMadeMap) {
   // pixel:           0     1     2     3     4      5     6     7     8      9
@@ -20,7 +20,7 @@ TEST(MetricsTest, HandMadeMap) {
   // |d - g|:       0.2  0.5   1.0   1.6   -      -     -     3.0   0.4    -
   const std::vector<int32_t> decoded = {10, 11, 19, 32, -1, 5, 5, 53, 61, 7};
   const std::vector<float> truth = {10.2f, 10.5f, 20.0f, 30.4f, 40.0f,
-                                    kNaN,  -1.0f, 50.0f, 60.6f, kInf};
+                                    kNaNf,  -1.0f, 50.0f, 60.6f, kInff};
   StatusOr<CorrespondenceMetrics> metrics = ComputeMetrics(decoded, truth);
   ASSERT_TRUE(metrics.ok()) << metrics.status().ToString();
   EXPECT_EQ(metrics->valid_pixels, 7);
@@ -65,7 +65,7 @@ TEST(MetricsTest, RoundingOfGroundTruthIsHalfAwayFromZero) {
 }
 
 TEST(MetricsTest, NoValidPixelsGivesZerosAndSaysSo) {
-  const std::vector<float> truth = {kNaN, -0.5f, kInf, -kInf};
+  const std::vector<float> truth = {kNaNf, -0.5f, kInff, -kInff};
   const CorrespondenceMetrics metrics = *ComputeMetrics(std::vector<int32_t>{1, 2, 3, 4}, truth);
   EXPECT_EQ(metrics.valid_pixels, 0);
   EXPECT_EQ(metrics.decided_pixels, 0);

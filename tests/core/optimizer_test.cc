@@ -9,13 +9,12 @@
 #include <string>
 #include <vector>
 
+#include "numbers.h"  // core/src: kNaN, kInf
+
 namespace sltune::core {
 namespace {
 
 using Kind = OptimizerOptions::Kind;
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 OptimizerOptions Options(Kind kind) {
   OptimizerOptions options;
@@ -233,7 +232,7 @@ TEST(OptimizerTest, HugeFiniteGradientsKeepEverythingFinite) {
 
 template <typename T>
 void ExpectRestoreContinuesBitIdentically(Kind kind) {
-  SCOPED_TRACE(testing::Message() << OptimizerKindName(kind) << " sizeof(T)=" << sizeof(T));
+  SCOPED_TRACE(::testing::Message() << OptimizerKindName(kind) << " sizeof(T)=" << sizeof(T));
   constexpr std::size_t kParams = 257;
   std::mt19937_64 rng(42);
   std::normal_distribution<double> normal(0.0, 1.0);

@@ -9,11 +9,10 @@
 #include <random>
 #include <vector>
 
+#include "numbers.h"  // core/src: kNaN, kInf
+
 namespace sltune::core {
 namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Reference DFT, independent of OpenCV, normalised by N so that bins of
 // patterns in [0, 1] are at most 1. Twiddles are indexed by (k n) mod N to
@@ -86,7 +85,7 @@ TEST(PatternConstraintsTest, CheckBandLimitRange) {
 
 // The core property: bins above the cut-off vanish, all others are kept.
 void ExpectExactBandLimit(int num_columns, double band_limit) {
-  SCOPED_TRACE(testing::Message() << "N = " << num_columns << ", band_limit = " << band_limit);
+  SCOPED_TRACE(::testing::Message() << "N = " << num_columns << ", band_limit = " << band_limit);
   const PatternSetD before = RandomPatterns(2, num_columns, 1000 + num_columns);
   PatternSetD after = before;
   ASSERT_TRUE(BandLimit(after, band_limit).ok());

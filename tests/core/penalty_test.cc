@@ -11,11 +11,10 @@
 #include <utility>
 #include <vector>
 
+#include "numbers.h"  // core/src: kNaN, kInf
+
 namespace sltune::core {
 namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Offsets covering negative, zero, the rounding ties and far values.
 const std::vector<double> kProbeOffsets = {-1e6,  -250.0, -7.5,  -4.0, -2.5,  -1.5, -1.2, -0.5,
@@ -149,7 +148,7 @@ std::vector<Penalty> AllKinds() {
 
 template <typename T>
 void ExpectFillMatchesOperator(const Penalty& penalty, T g, int first, int count) {
-  SCOPED_TRACE(testing::Message() << penalty.ToString() << " g=" << g << " first=" << first
+  SCOPED_TRACE(::testing::Message() << penalty.ToString() << " g=" << g << " first=" << first
                                   << " count=" << count);
   std::vector<T> out(count + 1, T(-12345));  // sentinel past the end
   penalty.Fill<T>(g, first, count, out.data());

@@ -20,13 +20,6 @@ namespace {
 using ::testing::HasSubstr;
 using google::protobuf::util::MessageDifferencer;
 
-template <typename Request, typename Response, typename Method>
-grpc::Status Call(v1::Tuner::Stub& stub, Method method, const Request& request, Response* response) {
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
-  return (stub.*method)(&context, request, response);
-}
-
 class EstimateCostTest : public ::testing::Test {
  protected:
   void SetUp() override { Start(); }

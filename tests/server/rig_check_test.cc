@@ -63,7 +63,7 @@ class SceneFile {
   fs::path path_;
 };
 
-v1::TuningSpec TinySpec(int iterations) {
+v1::TuningSpec TinyCheckSpec(int iterations) {
   v1::TuningSpec spec;
   spec.set_num_patterns(3);
   spec.set_decoder("zncc3");
@@ -73,13 +73,6 @@ v1::TuningSpec TinySpec(int iterations) {
   spec.set_jacobian_interval(1000);
   spec.set_eval_interval(0);
   return spec;
-}
-
-template <typename Request, typename Response, typename Method>
-grpc::Status Call(v1::Tuner::Stub& stub, Method method, const Request& request, Response* response) {
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
-  return (stub.*method)(&context, request, response);
 }
 
 v1::CheckRigRequest CheckRequest(const std::string& spec) {
@@ -296,7 +289,7 @@ TEST_F(CheckRigApiTest, BadArgumentsNameTheFieldAndRange) {
 TEST_F(CheckRigApiTest, ABusyPhysicalRigIsFailedPreconditionNamingItsHolder) {
   v1::CreateSessionRequest create;
   create.set_rig(exclusive_.spec());
-  *create.mutable_spec() = TinySpec(1000000);
+  *create.mutable_spec() = TinyCheckSpec(1000000);
   create.set_start(true);
   v1::Session session;
   ASSERT_TRUE(Call(*stub_, &v1::Tuner::Stub::CreateSession, create, &session).ok());
@@ -370,7 +363,7 @@ TEST_F(CaptureStatsTest, AVirtualSessionReportsAPositiveRateAndNothingDropped) {
   ASSERT_TRUE(manager.ok()) << manager.status().ToString();
   v1::CreateSessionRequest create;
   create.set_rig(board_.spec());
-  *create.mutable_spec() = TinySpec(6);
+  *create.mutable_spec() = TinyCheckSpec(6);
   create.set_start(true);
   auto created = (*manager)->Create(create);
   ASSERT_TRUE(created.ok()) << created.status().ToString();
@@ -408,7 +401,7 @@ TEST_F(CaptureStatsTest, DroppedFramesAddUpOverIterationsAndRuns) {
   ASSERT_TRUE(manager.ok()) << manager.status().ToString();
   v1::CreateSessionRequest create;
   create.set_rig(board_.spec());
-  *create.mutable_spec() = TinySpec(1000000);
+  *create.mutable_spec() = TinyCheckSpec(1000000);
   create.set_start(true);
   auto created = (*manager)->Create(create);
   ASSERT_TRUE(created.ok()) << created.status().ToString();
@@ -474,7 +467,7 @@ TEST(RemoteRigSession, AnotherDaemonsLeaseFailsTheSessionAtAcquireNamingTheHolde
   ASSERT_TRUE(manager.ok()) << manager.status().ToString();
   v1::CreateSessionRequest create;
   create.set_rig(spec);
-  *create.mutable_spec() = TinySpec(5);
+  *create.mutable_spec() = TinyCheckSpec(5);
   create.set_start(true);
   create.set_wait_for_rig(true);
   auto created = (*manager)->Create(create);

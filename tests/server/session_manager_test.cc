@@ -37,16 +37,16 @@ constexpr auto kTimeout = 180s;  // generous: the test machine is shared
 
 // The board preset at a quarter of its size, as a scene file ("sim:PATH"),
 // removed when the test program ends.
-struct SceneFile {
+struct SmallBoardFile {
   fs::path path = fs::temp_directory_path() / ("sltune-small-board-" + std::to_string(::getpid()) + ".json");
-  ~SceneFile() {
+  ~SmallBoardFile() {
     std::error_code ignored;
     fs::remove(path, ignored);
   }
 };
 
 std::string SmallBoardSpec() {
-  static const SceneFile file;
+  static const SmallBoardFile file;
   static const std::string spec = [] {
     const fs::path& path = file.path;
     auto text = devices::sim::PresetText("board");
@@ -66,7 +66,7 @@ std::string SmallBoardSpec() {
   return spec;
 }
 
-v1::TuningSpec TinySpec(int iterations) {
+v1::TuningSpec TinyManagerSpec(int iterations) {
   v1::TuningSpec spec;
   spec.set_num_patterns(3);
   spec.set_decoder("zncc-nn3");
@@ -129,7 +129,7 @@ class SessionManagerTest : public ::testing::Test {
     v1::CreateSessionRequest request;
     request.set_name("test session");
     request.set_rig(rig_);
-    *request.mutable_spec() = TinySpec(iterations);
+    *request.mutable_spec() = TinyManagerSpec(iterations);
     request.set_start(start);
     request.set_wait_for_rig(true);
     request.set_checkpoint_interval(checkpoint_interval);

@@ -185,7 +185,11 @@ TEST_F(StateStoreTest, CheckpointsAreChecksummedAndACorruptOneIsRefusedWithItsPa
 TEST_F(StateStoreTest, PruningKeepsTheNewest) {
   auto store = SessionStore::Create(root_ / "s", Meta());
   ASSERT_TRUE(store.ok());
-  for (int i : {5, 10, 15, 20, 25}) ASSERT_TRUE((*store)->WriteCheckpoint(i, "c" + std::to_string(i)).ok());
+  for (int i : {5, 10, 15, 20, 25}) {
+    std::string bytes = "c";
+    bytes += std::to_string(i);  // not "c" + to_string(i): GCC 12's false -Wrestrict
+    ASSERT_TRUE((*store)->WriteCheckpoint(i, bytes).ok());
+  }
   (*store)->PruneCheckpoints(3);
   const auto listed = (*store)->ListCheckpoints();
   ASSERT_EQ(listed.size(), 3u);

@@ -34,14 +34,6 @@ std::shared_ptr<grpc::Channel> ChannelTo(const TunerServer& server) {
   return grpc::CreateChannel(server.addresses().front(), grpc::InsecureChannelCredentials());
 }
 
-// One unary call with a deadline that only stops a broken build from hanging.
-template <typename Request, typename Response, typename Method>
-grpc::Status Call(v1::Tuner::Stub& stub, Method method, const Request& request, Response* response) {
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
-  return (stub.*method)(&context, request, response);
-}
-
 v1::SessionRequest Id(const std::string& id) {
   v1::SessionRequest request;
   request.set_session_id(id);

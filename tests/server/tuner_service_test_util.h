@@ -31,6 +31,7 @@
 
 #include "event_queue.h"
 #include "sltune/server/session_manager.h"
+#include "sltune/v1/tuner.grpc.pb.h"
 
 namespace sltune::server::testing {
 
@@ -391,3 +392,15 @@ inline bool MakeSelfSignedCert(const std::filesystem::path& dir, const std::stri
 }
 
 }  // namespace sltune::server::testing
+
+namespace sltune::server {
+
+// One unary call with a deadline that only stops a broken build from hanging.
+template <typename Request, typename Response, typename Method>
+grpc::Status Call(v1::Tuner::Stub& stub, Method method, const Request& request, Response* response) {
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
+  return (stub.*method)(&context, request, response);
+}
+
+}  // namespace sltune::server
