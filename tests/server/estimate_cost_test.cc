@@ -28,24 +28,14 @@ class EstimateCostTest : public ::testing::Test {
   void Start() {
     DaemonOptions options;
     options.state_dir = dir_.path() / "state";
-    auto manager = SessionManager::Open(options);
-    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
-    manager_ = std::move(*manager);
-    ServerOptions server_options;
-    server_options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(*manager_, server_options);
-    ASSERT_TRUE(server.ok()) << server.status().ToString();
-    server_ = std::move(*server);
+    StartRealDaemon(dir_.path(), options, &manager_, &server_);
+    if (HasFatalFailure()) return;
     stub_ = v1::Tuner::NewStub(
         grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials()));
   }
   void Stop() {
-    if (server_) server_->BeginShutdown();
-    if (manager_) manager_->Shutdown();
-    if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
     stub_.reset();
-    server_.reset();
-    manager_.reset();
+    StopRealDaemon(manager_, server_);
   }
 
   grpc::Status Estimate(const v1::TuningSpec& spec, v1::EstimateCostResponse* response,

@@ -122,22 +122,12 @@ class CheckRigApiTest : public ::testing::Test {
     DaemonOptions options;
     options.state_dir = dir_.path() / "state";
     options.exclusive_rigs = {exclusive_.spec()};  // stands in for a physical rig
-    auto manager = SessionManager::Open(options);
-    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
-    manager_ = std::move(*manager);
-    ServerOptions server_options;
-    server_options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(*manager_, server_options);
-    ASSERT_TRUE(server.ok()) << server.status().ToString();
-    server_ = std::move(*server);
+    StartRealDaemon(dir_.path(), options, &manager_, &server_);
+    if (HasFatalFailure()) return;
     stub_ = v1::Tuner::NewStub(
         grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials()));
   }
-  void TearDown() override {
-    if (server_) server_->BeginShutdown();
-    if (manager_) manager_->Shutdown();
-    if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
-  }
+  void TearDown() override { StopRealDaemon(manager_, server_); }
 
   grpc::Status Check(const v1::CheckRigRequest& request, v1::RigCheckReport* report) {
     return Call(*stub_, &v1::Tuner::Stub::CheckRig, request, report);

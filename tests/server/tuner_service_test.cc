@@ -485,25 +485,13 @@ class EngineTest : public ::testing::Test {
     DaemonOptions options;
     options.state_dir = dir_.path() / "state";
     options.exclusive_rigs = std::move(exclusive_rigs);
-    auto manager = SessionManager::Open(options);
-    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
-    manager_ = std::move(*manager);
-    ServerOptions server_options;
-    server_options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(*manager_, server_options);
-    ASSERT_TRUE(server.ok()) << server.status().ToString();
-    server_ = std::move(*server);
+    StartRealDaemon(dir_.path(), options, &manager_, &server_);
+    if (HasFatalFailure()) return;
     channel_ = ChannelTo(*server_);
     stub_ = v1::Tuner::NewStub(channel_);
   }
 
-  void TearDown() override {
-    if (server_) server_->BeginShutdown();
-    if (manager_) manager_->Shutdown();
-    if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
-    server_.reset();
-    manager_.reset();
-  }
+  void TearDown() override { StopRealDaemon(manager_, server_); }
 
   v1::Session Create(int iterations, bool start, const std::string& rig = "sim:board") {
     v1::CreateSessionRequest request;

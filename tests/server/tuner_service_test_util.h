@@ -31,6 +31,7 @@
 
 #include "event_queue.h"
 #include "sltune/server/session_manager.h"
+#include "tuner_server.h"
 #include "sltune/v1/tuner.grpc.pb.h"
 
 namespace sltune::server::testing {
@@ -394,6 +395,31 @@ inline bool MakeSelfSignedCert(const std::filesystem::path& dir, const std::stri
 }  // namespace sltune::server::testing
 
 namespace sltune::server {
+
+// The real session manager and Tuner server in this process, the server on a
+// unix socket in `dir` (options.state_dir is the caller's). gtest ASSERTs:
+// check HasFatalFailure() after.
+inline void StartRealDaemon(const std::filesystem::path& dir, const DaemonOptions& options,
+                            std::unique_ptr<SessionManager>* manager, std::unique_ptr<TunerServer>* server) {
+  auto opened = SessionManager::Open(options);
+  ASSERT_TRUE(opened.ok()) << opened.status().ToString();
+  *manager = std::move(*opened);
+  ServerOptions server_options;
+  server_options.unix_socket = (dir / "sltuned.sock").string();
+  auto started = TunerServer::Start(**manager, server_options);
+  ASSERT_TRUE(started.ok()) << started.status().ToString();
+  *server = std::move(*started);
+}
+
+// Shuts both down in sltuned's order (the server stops taking calls, the
+// sessions stop, open calls get 30 s) and destroys them.
+inline void StopRealDaemon(std::unique_ptr<SessionManager>& manager, std::unique_ptr<TunerServer>& server) {
+  if (server) server->BeginShutdown();
+  if (manager) manager->Shutdown();
+  if (server) server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  server.reset();
+  manager.reset();
+}
 
 // One unary call with a deadline that only stops a broken build from hanging.
 template <typename Request, typename Response, typename Method>
