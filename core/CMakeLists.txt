@@ -1,6 +1,7 @@
 # sltune_core: pure computation. No I/O, no gRPC, no threads of its own.
 add_library(sltune_core
   src/status.cc
+  src/float_environment.cc
   src/pattern_set.cc
   src/penalty.cc
   src/zncc_features.cc

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "numbers.h"
+#include "sltune/core/parallel.h"
 
 namespace sltune::core {
 namespace {
@@ -151,7 +152,7 @@ CodeDecode DecodePixels(const ImageStack& images, const CodeDecodeOptions& optio
       }
     }
   };
-  cv::parallel_for_(cv::Range(0, images.height), rows, std::min(images.height, 64));
+  ParallelFor(cv::Range(0, images.height), rows, std::min(images.height, 64));
   return out;
 }
 

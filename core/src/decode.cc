@@ -4,7 +4,7 @@
 #include <limits>
 #include <string>
 
-#include <opencv2/core/utility.hpp>
+#include "sltune/core/parallel.h"
 
 #include "gemm.h"
 #include "zncc_features.h"
@@ -50,6 +50,7 @@ Status DecodeOptions::Check(int num_columns) const {
 
 StatusOr<CorrespondenceMap> Decode(const Decoder& decoder, const PatternSet& patterns, const ImageStack& images,
                                    const DecodeOptions& options) {
+  const ScopedDenormalFlush flush;  // the column side runs here, the rows on ParallelFor's workers
   SLTUNE_RETURN_IF_ERROR(images.Check());
   SLTUNE_RETURN_IF_ERROR(PatternSet::Check(patterns.num_patterns(), patterns.num_columns()));
   SLTUNE_RETURN_IF_ERROR(patterns.CheckFinite());
@@ -144,7 +145,7 @@ StatusOr<CorrespondenceMap> Decode(const Decoder& decoder, const PatternSet& pat
       }
     }
   };
-  cv::parallel_for_(cv::Range(0, images.height), decode_rows, std::min(images.height, 64));
+  ParallelFor(cv::Range(0, images.height), decode_rows, std::min(images.height, 64));
   return map;
 }
 

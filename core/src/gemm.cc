@@ -1,5 +1,7 @@
 #include "gemm.h"
 
+#include <atomic>
+
 #include <Eigen/Core>
 
 namespace sltune::core::internal {
@@ -31,11 +33,17 @@ void GemmImpl(bool trans_a, bool trans_b, int m, int n, int k, T alpha, const T*
   else cm.noalias() += alpha * am.transpose() * bm.transpose();
 }
 
+std::atomic<GemmProbe> gemm_probe{nullptr};
+
 }  // namespace
+
+void SetGemmProbe(GemmProbe probe) { gemm_probe.store(probe); }
 
 void Gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda, const float* b,
           int ldb, float beta, float* c, int ldc) {
   GemmImpl(trans_a, trans_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+  if (const GemmProbe probe = gemm_probe.load(std::memory_order_relaxed))
+    probe(GemmCall{trans_a, trans_b, m, n, k, a, lda, b, ldb, c, ldc});
 }
 
 void Gemm(bool trans_a, bool trans_b, int m, int n, int k, double alpha, const double* a, int lda,

@@ -7,7 +7,7 @@
 #include <string>
 
 #include <Eigen/Dense>
-#include <opencv2/core/utility.hpp>
+#include "sltune/core/parallel.h"
 
 namespace sltune::core {
 namespace {
@@ -264,7 +264,7 @@ Status AcquireJacobianInto(ImagingSystem& system, const PatternSet& projected, s
       const int fed = static_cast<int>(classes.size());
       const std::int32_t* first = jac.first.data();
       float* values = jac.values.data();
-      cv::parallel_for_(
+      ParallelFor(
           cv::Range(0, height),
           [&](const cv::Range& range) {
             for (int k = 0; k < k_count; ++k)
@@ -290,7 +290,7 @@ Status AcquireJacobianInto(ImagingSystem& system, const PatternSet& projected, s
   }
 
   // Differences -> derivatives: divide by the step each column received.
-  cv::parallel_for_(
+  ParallelFor(
       cv::Range(0, height),
       [&](const cv::Range& range) {
         for (int k = 0; k < k_count; ++k)

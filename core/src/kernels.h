@@ -26,11 +26,26 @@ inline F8 Load8(const float* p) {
 inline void Store8(float* p, F8 v) { std::memcpy(p, &v, sizeof v); }
 inline F8 Splat8(float x) { return F8{} + x; }
 
-// exp(x) for x <= 0, relative error < 2e-7; inputs below -87 give ~1.6e-38
-// (never 0, never denormal). Branch-free so it runs 8 lanes at a time.
+// Terms smaller than this are exactly 0 in the float kernels: probabilities
+// exp(tau (s - max)) and the row's gradient terms p_n (r_n - L) (docs/numerics.md,
+// "Subnormals"). 2^-64 is 40 binades below float's resolution against the
+// row's largest term (exp(0) = 1, so z >= 1 and one ulp of z is 2^-23): such a
+// term cannot change any sum it enters. It is also 62 binades above FLT_MIN
+// (2^-126), so the products each kept term meets on its way to the gradients
+// (the tile's coefficient tau / (V z), a feature entry, a decoder weight, a
+// 1/norm) stay normal: no subnormal reaches the matrix products, where Intel
+// cores would take a microcode assist per operation. The old floor, exp(-87)
+// ~ 1.6e-38, was just above FLT_MIN, and any product of it was subnormal.
+inline constexpr float kNegligibleTerm = 0x1p-64f;
+inline constexpr float kExpFlushBelow = -44.3614195558365f;  // ln(2^-64), rounded to float
+
+// exp(x) for x <= 0, relative error < 2e-7 down to ln(2^-64); below that (and
+// for -inf) exactly 0, so the result is 0 or in [2^-64, 1], never subnormal.
+// Branch-free so it runs 8 lanes at a time.
 inline F8 ExpNonPositive8(F8 x) {
-  x = x < Splat8(-87.0f) ? Splat8(-87.0f) : x;
-  const F8 round = Splat8(12582912.0f);  // 1.5 * 2^23: adding it rounds to an integer
+  const auto negligible = x < Splat8(kExpFlushBelow);
+  x = negligible ? Splat8(kExpFlushBelow) : x;  // keeps the exponent bits below in range
+  const F8 round = Splat8(12582912.0f);         // 1.5 * 2^23: adding it rounds to an integer
   const F8 k = (x * 1.44269504088896341f + round) - round;
   const F8 r = (x - k * 0.693145751953125f) - k * 1.428606765330187045e-6f;
   F8 p = Splat8(1.0f / 5040.0f);
@@ -42,8 +57,15 @@ inline F8 ExpNonPositive8(F8 x) {
   p = p * r + 1.0f;
   p = p * r + 1.0f;
   const I8 bits = (__builtin_convertvector(k, I8) + 127) << 23;
-  return p * std::bit_cast<F8>(bits);
+  return negligible ? F8{} : p * std::bit_cast<F8>(bits);
 }
+
+// t, or 0 when |t| < kNegligibleTerm (lane-wise).
+inline F8 FlushNegligible8(F8 t) {
+  const F8 magnitude = t < F8{} ? -t : t;
+  return magnitude < Splat8(kNegligibleTerm) ? F8{} : t;
+}
+inline float FlushNegligible(float t) { return std::abs(t) < kNegligibleTerm ? 0.0f : t; }
 
 inline float ExpNonPositive(float x) {
   float lanes[kLanes] = {x};
@@ -87,6 +109,8 @@ inline double RowMax(const double* s, int n) {
 // Row of scores s (in) -> s := weight * dL_row/ds (out); r[n] = rho(n - g).
 // Returns the row's expected penalty L = softmax(tau s) . r, using
 //   p = softmax(tau s) (max-subtracted), dL/ds_n = tau p_n (r_n - L).
+// The float version drops negligible terms (kNegligibleTerm); the double one,
+// the reference of the gradient checks, keeps every term.
 inline float SoftmaxPenaltyRow(float* s, const float* r, int n, float tau, float weight) {
   const float smax = RowMax(s, n);
   const F8 vmax = Splat8(smax);
@@ -110,8 +134,11 @@ inline float SoftmaxPenaltyRow(float* s, const float* r, int n, float tau, float
   const float coef = tau * weight / z;
   const F8 c8 = Splat8(coef), e8 = Splat8(expected);
   i = 0;
-  for (; i + kLanes <= n; i += kLanes) Store8(s + i, c8 * Load8(s + i) * (Load8(r + i) - e8));
-  for (; i < n; ++i) s[i] = coef * s[i] * (r[i] - expected);
+  // Each term p_n (r_n - L) relative to the row's largest probability (1)
+  // below kNegligibleTerm is 0 before it is scaled: see kNegligibleTerm.
+  for (; i + kLanes <= n; i += kLanes)
+    Store8(s + i, c8 * FlushNegligible8(Load8(s + i) * (Load8(r + i) - e8)));
+  for (; i < n; ++i) s[i] = coef * FlushNegligible(s[i] * (r[i] - expected));
   return expected;
 }
 

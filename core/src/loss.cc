@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include <opencv2/core/utility.hpp>
+#include "sltune/core/parallel.h"
 
 #include "gemm.h"
 #include "zncc_features.h"
@@ -52,6 +52,9 @@ StatusOr<LossGradientsT<T>> ComputeLossAndGradients(const DecoderT<T>& decoder, 
                                                    const Penalty& penalty, const TrainingBatchT<T>& batch,
                                                    const LossOptions& options) {
   using internal::Gemm;
+  // The column side and the merges run on the caller's thread, the tiles on
+  // ParallelFor's workers: both with denormals flushed (float_environment.h).
+  const ScopedDenormalFlush flush;
   SLTUNE_RETURN_IF_ERROR(options.Check());
   SLTUNE_RETURN_IF_ERROR(batch.Check());
   SLTUNE_RETURN_IF_ERROR(PatternSetT<T>::Check(patterns.num_patterns(), patterns.num_columns()));
@@ -169,7 +172,7 @@ StatusOr<LossGradientsT<T>> ComputeLossAndGradients(const DecoderT<T>& decoder, 
     }
     stripe_loss[stripe] = loss;
   };
-  cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+  ParallelFor(cv::Range(0, stripes), [&](const cv::Range& range) {
     for (int s = range.start; s < range.end; ++s) run_stripe(s);
   }, stripes);
 

@@ -9,6 +9,7 @@
 
 #include "binary_io.h"
 #include "sltune/core/decode.h"
+#include "sltune/core/float_environment.h"
 #include "sltune/core/loss.h"
 
 namespace sltune::core {
@@ -282,6 +283,9 @@ bool TuningJob::WaitWhilePaused() {
 }
 
 Status TuningJob::RunIterations(int count) {
+  // The optimiser's squared gradients and the chained image gradients run on
+  // this (the caller's) thread: no subnormal there either.
+  const ScopedDenormalFlush flush;
   for (int i = 0; i < count && !finished(); ++i) {
     if (!WaitWhilePaused()) return Status::Ok();
     SLTUNE_RETURN_IF_ERROR(StepGuarded());

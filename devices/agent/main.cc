@@ -13,6 +13,7 @@
 
 #include "../src/remote/agent_service.h"
 #include "sltune/devices/rig.h"
+#include "sltune/core/float_environment.h"
 
 namespace {
 
@@ -26,6 +27,8 @@ std::string Trimmed(const std::string& text) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First, so that every thread this program starts inherits it (float_environment.h).
+  sltune::core::FlushDenormals();
   namespace remote = sltune::devices::remote;
   CLI::App app{
       "sltune-agent: serves a projector-camera rig of this host to sltuned on another (RigAgent protocol, "

@@ -33,6 +33,7 @@
 #include "sltune/server/session_manager.h"
 #include "sltune/server/version.h"
 #include "tuner_server.h"
+#include "sltune/core/float_environment.h"
 
 namespace {
 
@@ -302,6 +303,8 @@ int Run(const DaemonConfig& config, const Flags& flags) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First, so that every thread this program starts inherits it (float_environment.h).
+  sltune::core::FlushDenormals();
   CLI::App app{"sltuned: the sltune daemon. Runs tuning sessions as jobs and serves the sltune.v1.Tuner gRPC API."};
   app.set_version_flag("--version", "sltuned " + sltune::server::Version() + " (api " + sltune::server::ApiName() + ")");
   Flags flags;

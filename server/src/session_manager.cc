@@ -50,6 +50,7 @@
 #include "sltune/core/codes.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/evaluation.h"
+#include "sltune/core/float_environment.h"
 #include "sltune/core/ground_truth.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/sim/virtual_rig.h"
@@ -876,6 +877,7 @@ void SessionManagerImpl::Shutdown() {
 // The worker
 
 void SessionManagerImpl::RunWorker(Session* s) {
+  core::FlushDenormals();  // this thread renders, probes and trains (float_environment.h)
   const std::string id = s->meta.id;
   const std::string rig_spec = s->meta.rig;
   const bool exclusive = pool_.IsExclusive(rig_spec);  // fixed at construction: no lock needed

@@ -11,6 +11,7 @@
 
 #include "event_queue.h"
 #include "spec_convert.h"
+#include "sltune/core/float_environment.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/devices/hw/rig_check.h"
 #include "sltune/server/version.h"
@@ -289,6 +290,7 @@ void WorkerPool::Stop() {
 }
 
 void WorkerPool::Loop() {
+  core::FlushDenormals();  // decode and evaluation requests compute here
   for (;;) {
     std::function<void()> task;
     {

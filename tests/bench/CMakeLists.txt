@@ -2,6 +2,8 @@
 # the same run (machines here are shared and noisy). Not part of ctest.
 add_executable(sltune_core_bench core_bench.cc)
 target_include_directories(sltune_core_bench SYSTEM PRIVATE ${OpenBLAS_INCLUDE_DIRS})
+# The GemmProbe (core/src/gemm.h) measures how sharp each state's softmax is.
+target_include_directories(sltune_core_bench PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 target_link_libraries(sltune_core_bench PRIVATE sltune::core sltune_warnings ${OpenBLAS_LIBRARIES}
                       Eigen3::Eigen nlohmann_json::nlohmann_json)
 
@@ -23,4 +25,10 @@ find_package(spdlog CONFIG REQUIRED)
 add_executable(sltune_watchers_bench watchers_bench.cc)
 target_include_directories(sltune_watchers_bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(sltune_watchers_bench PRIVATE sltune::server sltune_warnings spdlog::spdlog
+                      nlohmann_json::nlohmann_json)
+
+# Issue 13: whole sessions through the daemon's engine, their phase times, and
+# whether a session is as fast at its end (a trained, sharp softmax) as at its start.
+add_executable(sltune_session_bench session_bench.cc)
+target_link_libraries(sltune_session_bench PRIVATE sltune::server sltune_warnings spdlog::spdlog
                       nlohmann_json::nlohmann_json)

@@ -48,6 +48,7 @@
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/core/float_environment.h"
 
 namespace {
 
@@ -285,6 +286,8 @@ nlohmann::json PatternRange(const core::PatternSet& p) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First, so that every thread this program starts inherits it (float_environment.h).
+  sltune::core::FlushDenormals();
   int iterations = 1000;
   std::string out_dir = "fig9-out";
   bool oracle = true;

@@ -24,6 +24,7 @@
 
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/core/float_environment.h"
 
 namespace {
 
@@ -73,6 +74,8 @@ double Median(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First, so that every thread this program starts inherits it (float_environment.h).
+  sltune::core::FlushDenormals();
   int reps = 7, captures = 10, k = 4;
   for (int i = 1; i < argc; ++i) {
     auto value = [&](const char* flag) {

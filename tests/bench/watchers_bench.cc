@@ -65,6 +65,7 @@
 #include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.grpc.pb.h"
 #include "tuner_server.h"
+#include "sltune/core/float_environment.h"
 
 extern char** environ;
 
@@ -520,6 +521,8 @@ int ParseInt(int argc, char** argv, int& i) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First, so that every thread this program starts inherits it (float_environment.h).
+  sltune::core::FlushDenormals();
   if (argc == 9 && std::string(argv[1]) == "--client") return ClientMain(argv + 2);
   Settings settings;
   for (int i = 1; i < argc; ++i) {

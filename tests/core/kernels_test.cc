@@ -15,19 +15,16 @@ using namespace core::internal;
 TEST(Kernels, ExpNonPositiveIsAccurateOverItsDomain) {
   double worst = 0;
   for (int i = 0; i <= 1000000; ++i) {
-    const float x = -87.0f * static_cast<float>(i) / 1000000.0f;
+    const float x = kExpFlushBelow * static_cast<float>(i) / 1000000.0f;
     const double ref = std::exp(static_cast<double>(x));
     worst = std::max(worst, std::abs(ExpNonPositive(x) - ref) / ref);
   }
   EXPECT_LT(worst, 2e-7);
   EXPECT_EQ(ExpNonPositive(0.0f), 1.0f);
-  // Far below the domain: tiny, positive, finite (never 0, NaN or denormal).
-  for (float x : {-88.0f, -1e4f, -1e30f, -std::numeric_limits<float>::infinity()}) {
-    const float e = ExpNonPositive(x);
-    EXPECT_GT(e, 0.0f);
-    EXPECT_LT(e, 2e-38f);
-    EXPECT_TRUE(std::isnormal(e));
-  }
+  // Below the domain: exactly 0 (never NaN or subnormal; subnormal_test.cc).
+  for (float x : {-45.0f, -88.0f, -1e4f, -1e30f, -std::numeric_limits<float>::infinity()})
+    EXPECT_EQ(ExpNonPositive(x), 0.0f);
+  EXPECT_TRUE(std::isnan(ExpNonPositive(std::numeric_limits<float>::quiet_NaN())));
 }
 
 TEST(Kernels, ArgmaxFindsTheFirstMaximumForEveryLengthAndPosition) {

@@ -26,6 +26,7 @@
 
 #include "frame_codec.h"
 #include "remote_common.h"
+#include "sltune/core/float_environment.h"
 #include "sltune/v1/rig.grpc.pb.h"
 
 #ifndef SLTUNE_AGENT_VERSION
@@ -176,7 +177,10 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
         lease_ttl_(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(lease_ttl_s))),
         lease_ttl_s_(lease_ttl_s),
         instance_id_(std::move(instance_id)),
-        worker_([this] { WorkerLoop(); }) {}
+        worker_([this] {
+          core::FlushDenormals();  // the served rig renders on this thread
+          WorkerLoop();
+        }) {}
 
   ~RigAgentService() override {
     {

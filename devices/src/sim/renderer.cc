@@ -9,6 +9,7 @@
 
 #include "geometry.h"
 #include "noise.h"
+#include "sltune/core/parallel.h"
 
 namespace sltune::devices::sim::internal {
 
@@ -172,7 +173,7 @@ void Renderer::BuildStatic(const World& world) {
   }
   const double gain = cam.exposure * cam.gain;
 
-  cv::parallel_for_(cv::Range(0, h_), [&](const cv::Range& rows) {
+  core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& rows) {
     for (int y = rows.start; y < rows.end; ++y)
       for (int x = 0; x < w_; ++x) {
         const std::size_t i = static_cast<std::size_t>(y) * w_ + x;
@@ -355,7 +356,7 @@ void Renderer::RenderFused(const core::PatternSet& patterns, std::uint64_t captu
 #undef SLTUNE_FUSED
   };
   const int total = k * h_;
-  cv::parallel_for_(cv::Range(0, total), body, std::max(1, total / 8));
+  core::ParallelFor(cv::Range(0, total), body, std::max(1, total / 8));
 }
 
 void Renderer::Indirect() {
@@ -365,7 +366,7 @@ void Renderer::Indirect() {
   float* f = srcf_.data();
   if (ind.radius_x > 0.0) {
     const float al = static_cast<float>(std::exp(-1.0 / ind.radius_x)), g = 1.0f - al;
-    cv::parallel_for_(cv::Range(0, h_), [&](const cv::Range& rows) {
+    core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& rows) {
       for (int y = rows.start; y < rows.end; ++y) {
         float* row = f + static_cast<std::size_t>(y) * w_;
         float acc = 0;
@@ -379,7 +380,7 @@ void Renderer::Indirect() {
     const float al = static_cast<float>(std::exp(-1.0 / ind.radius_y)), g = 1.0f - al;
     constexpr int kBlock = 64;
     const int blocks = (w_ + kBlock - 1) / kBlock;
-    cv::parallel_for_(cv::Range(0, blocks), [&](const cv::Range& br) {
+    core::ParallelFor(cv::Range(0, blocks), [&](const cv::Range& br) {
       float acc[kBlock];
       for (int bi = br.start; bi < br.end; ++bi) {
         const int x0 = bi * kBlock, x1 = std::min(w_, x0 + kBlock), nb = x1 - x0;
@@ -396,7 +397,7 @@ void Renderer::Indirect() {
       }
     });
   }
-  cv::parallel_for_(cv::Range(0, h_), [&](const cv::Range& rows) {
+  core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& rows) {
     const std::size_t end = static_cast<std::size_t>(rows.end) * w_;
     for (std::size_t i = static_cast<std::size_t>(rows.start) * w_; i < end; ++i) mean_[i] += recv_[i] * f[i];
   });
@@ -415,7 +416,7 @@ void Renderer::RenderStaged(const core::PatternSet& patterns, std::uint64_t capt
   for (int p = 0; p < k; ++p) {
     const float* rad = radiance_.data() + static_cast<std::ptrdiff_t>(p) * num_levels_ * stride;
     float* srcf = has_indirect_ ? srcf_.data() : nullptr;
-    cv::parallel_for_(cv::Range(0, h_), [&](const cv::Range& r) {
+    core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& r) {
       if (levels)
         MeanRows<true>(r, w_, stride, rad, col_.data(), a_.data(), b_.data(), lvl_.data(), lvlw_.data(),
                        src_.data(), mean_.data(), srcf);
@@ -431,7 +432,7 @@ void Renderer::RenderStaged(const core::PatternSet& patterns, std::uint64_t capt
     }
     float* dst = (*out)[p].pixels.data();
     const std::uint64_t seed = scene_.seed;
-    cv::parallel_for_(cv::Range(0, h_), [&](const cv::Range& r) {
+    core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& r) {
       if (noise_) {
         if (response_) FinishRows<true, true>(r, w_, p, mean_.data(), fp, seed, capture_index, dst);
         else FinishRows<true, false>(r, w_, p, mean_.data(), fp, seed, capture_index, dst);
