@@ -20,7 +20,8 @@ if(SLTUNE_SERVER_TEST_SOURCES)
   add_executable(sltune_server_tests ${SLTUNE_SERVER_TEST_SOURCES})
   target_link_libraries(sltune_server_tests PRIVATE sltune::server sltune_warnings GTest::gtest_main GTest::gmock
     nlohmann_json::nlohmann_json)
-  target_include_directories(sltune_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+  # core/src: the GemmProbe of the session denormals test.
+  target_include_directories(sltune_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src ${PROJECT_SOURCE_DIR}/core/src)
   sltune_unity_build(sltune_server_tests)
   gtest_discover_tests(sltune_server_tests DISCOVERY_TIMEOUT 60)
 endif()

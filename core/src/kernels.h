@@ -60,12 +60,12 @@ inline F8 ExpNonPositive8(F8 x) {
   return negligible ? F8{} : p * std::bit_cast<F8>(bits);
 }
 
-// t, or 0 when |t| < kNegligibleTerm (lane-wise).
-inline F8 FlushNegligible8(F8 t) {
+// t, or 0 when |t| < floor (lane-wise).
+inline F8 FlushBelow8(F8 t, F8 floor) {
   const F8 magnitude = t < F8{} ? -t : t;
-  return magnitude < Splat8(kNegligibleTerm) ? F8{} : t;
+  return magnitude < floor ? F8{} : t;
 }
-inline float FlushNegligible(float t) { return std::abs(t) < kNegligibleTerm ? 0.0f : t; }
+inline float FlushBelow(float t, float floor) { return std::abs(t) < floor ? 0.0f : t; }
 
 inline float ExpNonPositive(float x) {
   float lanes[kLanes] = {x};
@@ -133,12 +133,15 @@ inline float SoftmaxPenaltyRow(float* s, const float* r, int n, float tau, float
   const float expected = l / z;
   const float coef = tau * weight / z;
   const F8 c8 = Splat8(coef), e8 = Splat8(expected);
+  // Each term p_n (r_n - L), relative to the row's largest probability (1),
+  // below kNegligibleTerm is 0: the scaled term below coef * kNegligibleTerm.
+  // (The product keeps its old order, (coef p_n) (r_n - L): results are the
+  // old ones bit for bit wherever no term is dropped.)
+  const F8 floor8 = Splat8(coef * kNegligibleTerm);
   i = 0;
-  // Each term p_n (r_n - L) relative to the row's largest probability (1)
-  // below kNegligibleTerm is 0 before it is scaled: see kNegligibleTerm.
   for (; i + kLanes <= n; i += kLanes)
-    Store8(s + i, c8 * FlushNegligible8(Load8(s + i) * (Load8(r + i) - e8)));
-  for (; i < n; ++i) s[i] = coef * FlushNegligible(s[i] * (r[i] - expected));
+    Store8(s + i, FlushBelow8(c8 * Load8(s + i) * (Load8(r + i) - e8), floor8));
+  for (; i < n; ++i) s[i] = FlushBelow(coef * s[i] * (r[i] - expected), coef * kNegligibleTerm);
   return expected;
 }
 

@@ -301,6 +301,23 @@ int main(int argc, char** argv) {
   out["openblas_threads"] = openblas_get_num_threads();
   out["openblas_config"] = openblas_get_config();
 
+  const int rows = static_cast<int>(height * 0.15);
+  // The step's own peak memory, measured first (before this process has run
+  // and freed any step, or tuned) in a child process: see PeakRssIncreaseKb.
+  long peak_kb = -1;
+  {
+    std::vector<float> imgs, gt;
+    MakeBatch(plane, frame, k, rows, &imgs, &gt);
+    auto dec = Decoder::Create(DecoderSpec{DecoderKind::kZnccNN, p}, k);
+    Require(dec);
+    StatusOr<LossGradients> g = Status(StatusCode::kInternal, "not run");
+    peak_kb = PeakRssIncreaseKb([&] { g = Status(StatusCode::kInternal, "not run"); }, [&] {
+      for (int i = 0; i < 2; ++i)
+        g = ComputeLossAndGradients(*dec, pats, Penalty::L1(),
+                                    TrainingBatch{k, rows, width, imgs, gt}, LossOptions{});
+    });
+  }
+
   // Trained state: optical SGD through the plane for a few iterations (the
   // default session spec but a shorter run, learning rate 0.01, tau 200).
   std::vector<State> states;
@@ -332,7 +349,6 @@ int main(int argc, char** argv) {
 
   // Training steps: 15% of the rows, ZNCC-NN_5 + L1, forward + backward, at
   // each state and temperature.
-  const int rows = static_cast<int>(height * 0.15);
   const long long step_pixels = static_cast<long long>(rows) * width;
   const double step_flops = 3 * 2.0 * step_pixels * n_cols * dim;
   nlohmann::json step_results;
@@ -353,16 +369,6 @@ int main(int argc, char** argv) {
         g = ComputeLossAndGradients(st.decoder, st.patterns, rho,
                                     TrainingBatch{k, rows, width, imgs, gt}, opt);
       };
-      long peak_kb = -1;
-      if (st.name == "random" && tau == 200.0) {
-        // The step's own peak memory, measured first (before this process has
-        // run and freed any step) in a child process: see PeakRssIncreaseKb.
-        peak_kb = PeakRssIncreaseKb([&] { g = Status(StatusCode::kInternal, "not run"); },
-                                    [&] {
-                                      step();
-                                      step();
-                                    });
-      }
       probe_tau = tau;
       probe_entries = 0;
       probe_below = 0;

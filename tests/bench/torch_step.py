@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The PyTorch yardstick of the training step (issue 13, docs/performance.md).
 
 The same ZNCC-NN_5 + L1 step as sltune_core_bench's: 46,080 pixels x 1024 columns
@@ -8,9 +8,9 @@ after a warm-up. It reads the trained state the bench wrote, so both programs
 compute the same numbers (the loss is printed beside the bench's):
 
     ./build/bin/sltune_core_bench --save-state /tmp/sltune-state > /tmp/core.json
-    python3 tests/bench/torch_step.py /tmp/sltune-state --tau 200 --tau 1000
+    /usr/bin/python3 tests/bench/torch_step.py /tmp/sltune-state --tau 200 --tau 1000
 
-Needs Debian's python3-torch (CPU); not part of the build or of CI. Prints JSON.
+Needs Debian's python3-torch (CPU), so Debian's /usr/bin/python3; not part of the build or of CI. Prints JSON.
 """
 import argparse
 import json

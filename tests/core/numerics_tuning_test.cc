@@ -19,56 +19,11 @@ namespace sltune {
 namespace {
 
 using core::ImagingSystem;
+using testing::PlaneSystem;
 using core::PatternSet;
 using core::SessionSpec;
 using core::Status;
 using core::TuningJob;
-
-// A plane seen by a linear camera: pixel (x, y) sees sub-column
-// u = 0.6 + slope x + 0.37 y and reads albedo * lerp(c, u) + 0.05, optionally
-// quantised to `bits`, or a constant level (black / saturated rig). A NaN or
-// Inf can be injected into one pixel of the Capture call number `poison_call`.
-class PlaneSystem final : public ImagingSystem {
- public:
-  PlaneSystem(int width, int height, int columns) : w_(width), h_(height), n_(columns) {
-    slope_ = (columns - 2.5 - 0.37 * (height - 1)) / width;
-  }
-  int num_columns() const override { return n_; }
-  int width() const override { return w_; }
-  int height() const override { return h_; }
-  Status Capture(const PatternSet& pats, std::vector<float>* images) override {
-    const std::size_t plane = static_cast<std::size_t>(w_) * h_;
-    images->resize(plane * pats.num_patterns());
-    for (int k = 0; k < pats.num_patterns(); ++k)
-      for (int y = 0; y < h_; ++y)
-        for (int x = 0; x < w_; ++x) {
-          const double u = 0.6 + slope_ * x + 0.37 * y;
-          const int n0 = static_cast<int>(std::floor(u));
-          const double f = u - n0;
-          const double albedo = 0.55 + 0.4 * std::abs(std::sin(1.3 * x + 2.1 * y));
-          double v = albedo * ((1 - f) * pats.at(k, n0) + f * pats.at(k, n0 + 1)) + 0.05;
-          if (constant >= 0) v = constant;
-          if (bits > 0) {
-            const double levels = std::ldexp(1.0, bits) - 1;
-            v = std::round(std::clamp(v, 0.0, 1.0) * levels) / levels;
-          }
-          (*images)[k * plane + static_cast<std::size_t>(y) * w_ + x] = static_cast<float>(v);
-        }
-    if (calls_++ == poison_call) (*images)[images->size() / 2] = poison;
-    return Status::Ok();
-  }
-  int calls() const { return calls_; }
-
-  double constant = -1;  // >= 0: every pixel reads this
-  int bits = 0;          // > 0: quantise to 2^bits - 1 levels
-  int poison_call = -1;
-  float poison = std::numeric_limits<float>::quiet_NaN();
-
- private:
-  int w_, h_, n_;
-  double slope_;
-  int calls_ = 0;
-};
 
 SessionSpec SmallSpec(int k = 4) {
   SessionSpec spec;

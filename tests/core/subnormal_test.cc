@@ -31,6 +31,7 @@
 #include "sltune/core/loss.h"
 #include "sltune/core/penalty.h"
 #include "sltune/core/tuning.h"
+#include "test_world.h"
 
 namespace sltune {
 namespace {
@@ -189,40 +190,6 @@ TEST(Subnormals, TheFlushChangesNothingBeyondFloatRoundingOnANormalRow) {
 
 // ---- A trained state, the whole loss and gradient step ----------------------
 
-// A textured plane seen by a linear camera (sub-column u = 0.6 + slope x +
-// 0.37 y), with a little camera noise so the decoder has something to learn.
-class TexturedPlaneSystem final : public core::ImagingSystem {
- public:
-  TexturedPlaneSystem(int width, int height, int columns) : w_(width), h_(height), n_(columns) {
-    slope_ = (columns - 2.5 - 0.37 * (height - 1)) / width;
-  }
-  int num_columns() const override { return n_; }
-  int width() const override { return w_; }
-  int height() const override { return h_; }
-  core::Status Capture(const core::PatternSet& pats, std::vector<float>* images) override {
-    const std::size_t plane = static_cast<std::size_t>(w_) * h_;
-    images->resize(plane * pats.num_patterns());
-    std::normal_distribution<double> noise(0.0, 0.005);
-    for (int k = 0; k < pats.num_patterns(); ++k)
-      for (int y = 0; y < h_; ++y)
-        for (int x = 0; x < w_; ++x) {
-          const double c = 0.6 + slope_ * x + 0.37 * y;
-          const int n0 = static_cast<int>(std::floor(c));
-          const double f = c - n0;
-          const double albedo = 0.55 + 0.4 * std::abs(std::sin(1.3 * x + 2.1 * y));
-          const double v =
-              albedo * ((1 - f) * pats.at(k, n0) + f * pats.at(k, n0 + 1)) + 0.05 + noise(rng_);
-          (*images)[k * plane + static_cast<std::size_t>(y) * w_ + x] = static_cast<float>(v);
-        }
-    return core::Status::Ok();
-  }
-
- private:
-  int w_, h_, n_;
-  double slope_;
-  std::mt19937_64 rng_{5};
-};
-
 // What the probe saw (it is a plain function: state in statics).
 struct ProbeCounts {
   std::atomic<std::int64_t> calls{0}, subnormal_inputs{0}, subnormal_outputs{0}, unflushed_calls{0};
@@ -269,7 +236,8 @@ TEST(Subnormals,
   const HardwareFlushOff
       off;  // the library must set the modes itself, on every thread it computes on
   const int width = 160, height = 24, columns = 128;
-  TexturedPlaneSystem system(width, height, columns);
+  testing::PlaneSystem system(width, height, columns);
+  system.noise = 0.005;  // so the decoder has something to learn
   core::SessionSpec spec;
   spec.num_patterns = 4;
   spec.decoder = core::DecoderSpec{core::DecoderKind::kZnccNN, 5};

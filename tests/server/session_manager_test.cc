@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "session_manager_testing.h"
+#include "small_sessions.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/server/session_manager.h"
@@ -32,53 +33,10 @@ namespace sltune::server {
 namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
+using test_sessions::SmallBoardSpec;
+using test_sessions::TinyManagerSpec;
 
 constexpr auto kTimeout = 180s;  // generous: the test machine is shared
-
-// The board preset at a quarter of its size, as a scene file ("sim:PATH"),
-// removed when the test program ends.
-struct SmallBoardFile {
-  fs::path path = fs::temp_directory_path() / ("sltune-small-board-" + std::to_string(::getpid()) + ".json");
-  ~SmallBoardFile() {
-    std::error_code ignored;
-    fs::remove(path, ignored);
-  }
-};
-
-std::string SmallBoardSpec() {
-  static const SmallBoardFile file;
-  static const std::string spec = [] {
-    const fs::path& path = file.path;
-    auto text = devices::sim::PresetText("board");
-    if (!text.ok()) return std::string("sim:board");
-    auto scene = nlohmann::json::parse(*text);
-    scene["camera"]["width"] = 160;
-    scene["camera"]["height"] = 120;
-    scene["camera"]["fx"] = 150;
-    scene["camera"]["fy"] = 150;
-    scene["projector"]["columns"] = 256;
-    scene["projector"]["rows"] = 192;
-    scene["projector"]["fx"] = 212.5;
-    scene["projector"]["fy"] = 212.5;
-    std::ofstream(path) << scene.dump(2);
-    return "sim:" + path.string();
-  }();
-  return spec;
-}
-
-v1::TuningSpec TinyManagerSpec(int iterations) {
-  v1::TuningSpec spec;
-  spec.set_num_patterns(3);
-  spec.set_decoder("zncc-nn3");
-  spec.set_iterations(iterations);
-  spec.set_learning_rate(0.01);
-  spec.set_minibatch_fraction(0.3);
-  spec.set_ground_truth_interval(1000);  // ground truth and Jacobian once: cheap iterations
-  spec.set_jacobian_interval(1000);
-  spec.set_shift_interval(3);
-  spec.set_eval_interval(4);
-  return spec;
-}
 
 // A device that dies after a number of captures (a camera unplugged mid session).
 class DyingRig final : public devices::Rig {

@@ -1,0 +1,63 @@
+// A quarter-size board scene and a tiny tuning spec for the session manager's
+// tests (test-only).
+#pragma once
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/v1/tuner.pb.h"
+
+namespace sltune::server::test_sessions {
+
+// The board preset at a quarter of its size, as a scene file ("sim:PATH"),
+// removed when the test program ends.
+struct SmallBoardFile {
+  std::filesystem::path path = std::filesystem::temp_directory_path() /
+                               ("sltune-small-board-" + std::to_string(::getpid()) + ".json");
+  ~SmallBoardFile() {
+    std::error_code ignored;
+    std::filesystem::remove(path, ignored);
+  }
+};
+
+inline std::string SmallBoardSpec() {
+  static const SmallBoardFile file;
+  static const std::string spec = [] {
+    const std::filesystem::path& path = file.path;
+    auto text = devices::sim::PresetText("board");
+    if (!text.ok()) return std::string("sim:board");
+    auto scene = nlohmann::json::parse(*text);
+    scene["camera"]["width"] = 160;
+    scene["camera"]["height"] = 120;
+    scene["camera"]["fx"] = 150;
+    scene["camera"]["fy"] = 150;
+    scene["projector"]["columns"] = 256;
+    scene["projector"]["rows"] = 192;
+    scene["projector"]["fx"] = 212.5;
+    scene["projector"]["fy"] = 212.5;
+    std::ofstream(path) << scene.dump(2);
+    return "sim:" + path.string();
+  }();
+  return spec;
+}
+
+inline sltune::v1::TuningSpec TinyManagerSpec(int iterations) {
+  sltune::v1::TuningSpec spec;
+  spec.set_num_patterns(3);
+  spec.set_decoder("zncc-nn3");
+  spec.set_iterations(iterations);
+  spec.set_learning_rate(0.01);
+  spec.set_minibatch_fraction(0.3);
+  spec.set_ground_truth_interval(1000);  // ground truth and Jacobian once: cheap iterations
+  spec.set_jacobian_interval(1000);
+  spec.set_shift_interval(3);
+  spec.set_eval_interval(4);
+  return spec;
+}
+
+}  // namespace sltune::server::test_sessions
