@@ -1,6 +1,6 @@
-# sltune_devices: Rig implementations (the virtual rig now; camera + projector
-# and remote rigs arrive with issue 6). May depend on core; only devices/remote
-# may include gRPC headers.
+# sltune_devices: every Rig implementation: the virtual rig (src/sim), camera +
+# projector rigs (src/hw) and remote rigs with the agent service (src/remote).
+# May depend on core; only src/remote may include gRPC headers.
 find_package(assimp CONFIG REQUIRED)  # Debian 12 libassimp-dev: target assimp::assimp
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 
@@ -70,6 +70,8 @@ file(GLOB SLTUNE_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/age
 if(SLTUNE_AGENT_SOURCES)
   add_executable(sltune-agent ${SLTUNE_AGENT_SOURCES})
   target_link_libraries(sltune-agent PRIVATE sltune::devices sltune::core sltune_warnings)
+  # The agent service is internal to devices (src/remote/), not a public header.
+  target_include_directories(sltune-agent PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   find_package(CLI11 CONFIG REQUIRED)
   target_link_libraries(sltune-agent PRIVATE CLI11::CLI11 spdlog::spdlog)  # sltune-agent's flags and logs (issue 6)
   target_compile_definitions(sltune-agent PRIVATE SLTUNE_AGENT_VERSION="${PROJECT_VERSION}")  # (issue 6)

@@ -37,9 +37,6 @@ std::vector<std::filesystem::path> WriteSessionFigures(const std::filesystem::pa
 // PREFIXerror.{png,npy} and PREFIXdisparity.{png,npy} of an evaluation with maps.
 std::vector<std::filesystem::path> WriteEvaluationMaps(const std::filesystem::path& dir, const std::string& prefix,
                                                        const v1::EvaluateResponse& response);
-// `value` printed with a printf format for one double, e.g. Fixed("%.1f", x).
-std::string Fixed(const char* format, double value);
-
 // Creates `dir` (and parents) or throws CommandError(kLocalIo).
 void MakeDirectory(const std::filesystem::path& dir);
 

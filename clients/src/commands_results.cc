@@ -12,6 +12,7 @@
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
+#include "printed.h"
 
 namespace sltune::client {
 namespace {
@@ -97,12 +98,12 @@ struct DecodeFlags {
 void PrintMetrics(const v1::Metrics& m) {
   std::printf("%s", RenderTable({{"valid pixels", std::to_string(m.valid_pixels())},
                                  {"decided pixels", std::to_string(m.decided_pixels())},
-                                 {"no error", Fixed("%.1f%%", 100 * m.exact())},
-                                 {"error <= 1", Fixed("%.1f%%", 100 * m.within1())},
-                                 {"error <= 2", Fixed("%.1f%%", 100 * m.within2())},
-                                 {"mean error", Fixed("%.2f columns", m.mean_abs_error())},
-                                 {"rms error", Fixed("%.2f columns", m.rms_error())},
-                                 {"undecided", Fixed("%.1f%%", 100 * m.undecided())}})
+                                 {"no error", Printed("%.1f%%", 100 * m.exact())},
+                                 {"error <= 1", Printed("%.1f%%", 100 * m.within1())},
+                                 {"error <= 2", Printed("%.1f%%", 100 * m.within2())},
+                                 {"mean error", Printed("%.2f columns", m.mean_abs_error())},
+                                 {"rms error", Printed("%.2f columns", m.rms_error())},
+                                 {"undecided", Printed("%.1f%%", 100 * m.undecided())}})
                         .c_str());
 }
 
@@ -139,11 +140,6 @@ void PrintWritten(const std::vector<std::filesystem::path>& paths) {
 
 }  // namespace
 
-std::string Fixed(const char* format, double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, format, value);
-  return buffer;
-}
 
 void MakeDirectory(const std::filesystem::path& dir) {
   std::error_code error;

@@ -4,16 +4,11 @@
 #include <vector>
 
 #include "commands.h"
+#include "printed.h"
 #include "sltune/client/spec.h"
 
 namespace sltune::client {
 namespace {
-
-std::string Printed(const char* format, auto... values) {
-  char buffer[512];
-  std::snprintf(buffer, sizeof buffer, format, values...);
-  return buffer;
-}
 
 // The readable report: one line per measurement, then the warnings.
 std::string RenderRigCheck(const v1::RigCheckReport& r) {

@@ -12,6 +12,7 @@
 #include "sltune/client/terminal.h"
 #include "sltune/client/version.h"
 #include "sltune/client/watch.h"
+#include "printed.h"
 
 namespace sltune::client {
 namespace {
@@ -90,7 +91,7 @@ void PrintSessionStatus(const v1::Session& s) {
       {"rig", s.rig()},
       {"state", StateName(s.state())},
       {"iteration", std::to_string(s.iteration()) + " of " + std::to_string(s.total_iterations())},
-      {"loss", s.iteration() > 0 ? Fixed("%.5f", s.last_loss()) : "-"},
+      {"loss", s.iteration() > 0 ? Printed("%.5f", s.last_loss()) : "-"},
       {"elapsed", FormatDuration(s.elapsed_s())},
       {"eta", FormatDuration(s.eta_s())},
       {"captures", std::to_string(s.captures())},
@@ -103,17 +104,17 @@ void PrintSessionStatus(const v1::Session& s) {
   };
   if (s.has_last_metrics() && s.last_metrics().valid_pixels() > 0) {
     const v1::Metrics& m = s.last_metrics();
-    rows.push_back({"held-out", Fixed("%.1f%% exact", 100 * m.exact()) + Fixed(", %.1f%% within 1", 100 * m.within1()) +
-                                    Fixed(", mean error %.2f columns", m.mean_abs_error())});
+    rows.push_back({"held-out", Printed("%.1f%% exact", 100 * m.exact()) + Printed(", %.1f%% within 1", 100 * m.within1()) +
+                                    Printed(", mean error %.2f columns", m.mean_abs_error())});
   }
   if (s.capture_seconds() > 0)  // the rig's counters (Session.capture_rate_hz ...)
-    rows.push_back({"capture rate", Fixed("%.2f images/s", s.capture_rate_hz()) + Fixed(" over %.1f s capturing", s.capture_seconds()) +
+    rows.push_back({"capture rate", Printed("%.2f images/s", s.capture_rate_hz()) + Printed(" over %.1f s capturing", s.capture_seconds()) +
                                         ", " + std::to_string(s.dropped_frames()) + " frames dropped, " +
                                         std::to_string(s.retried_frames()) + " captured again"});
   if (s.expected_cost().captures() > 0) {  // docs/presets.md
     const v1::CostEstimate& c = s.expected_cost();
-    rows.push_back({"expected", std::to_string(c.captures()) + " captures, " + Fixed("%.1f rig minutes", c.rig_s() / 60.0) +
-                                    Fixed(" at %g Hz", c.capture_rate_hz()) +
+    rows.push_back({"expected", std::to_string(c.captures()) + " captures, " + Printed("%.1f rig minutes", c.rig_s() / 60.0) +
+                                    Printed(" at %g Hz", c.capture_rate_hz()) +
                                     (c.budget_note().empty() ? std::string() : " (" + c.budget_note() + ")")});
   }
   if (s.state() == v1::SESSION_STATE_QUEUED) rows.push_back({"queue position", std::to_string(s.queue_position())});
@@ -121,7 +122,7 @@ void PrintSessionStatus(const v1::Session& s) {
   if (!s.warning().empty()) rows.push_back({"warning", s.warning()});
   const v1::TuningSpec& spec = s.resolved_spec();
   rows.push_back({"spec", "K " + std::to_string(spec.num_patterns()) + ", " + spec.penalty() + ", " + spec.decoder() +
-                              ", lr " + Fixed("%g", spec.learning_rate()) + ", tau " + Fixed("%g", spec.tau())});
+                              ", lr " + Printed("%g", spec.learning_rate()) + ", tau " + Printed("%g", spec.tau())});
   std::printf("%s", RenderTable(rows).c_str());
 }
 
@@ -375,7 +376,7 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     for (const v1::Session& s : response.sessions())
       rows.push_back({s.id(), s.name(), s.rig(), StateName(s.state()),
                       std::to_string(s.iteration()) + "/" + std::to_string(s.total_iterations()),
-                      s.iteration() > 0 ? Fixed("%.4f", s.last_loss()) : "-", FormatDuration(s.eta_s()),
+                      s.iteration() > 0 ? Printed("%.4f", s.last_loss()) : "-", FormatDuration(s.eta_s()),
                       LocalTime(s.updated_unix_ms())});
     std::printf("%s", RenderTable(rows).c_str());
   });

@@ -18,6 +18,7 @@
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
+#include "printed.h"
 
 namespace sltune::client {
 namespace {
@@ -75,8 +76,9 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
     std::printf("Using sltuned at %s.\n", connection_options.server.c_str());
   }
 
-  // The session: the paper's settings, shortened (devices/demo/sltune_demo.cc):
-  // a larger learning rate, decayed three times, metrics six times.
+  // The session: the paper's settings, shortened: a larger learning rate,
+  // decayed three times, metrics six times (tests/bench/session_bench.cc runs
+  // the same spec to measure its speed).
   v1::CreateSessionRequest create;
   create.set_name("demo");
   create.set_rig(options.train_rig);
@@ -151,8 +153,8 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
       {"patterns (K = 4)", "decoder", "no error", "error <= 1", "mean error (columns)"}};
   for (const Row& row : rows) {
     const v1::Metrics& m = row.result.metrics();
-    table.push_back({row.patterns, row.decoder, Fixed("%.1f%%", 100 * m.exact()), Fixed("%.1f%%", 100 * m.within1()),
-                     Fixed("%.2f", m.mean_abs_error())});
+    table.push_back({row.patterns, row.decoder, Printed("%.1f%%", 100 * m.exact()), Printed("%.1f%%", 100 * m.within1()),
+                     Printed("%.2f", m.mean_abs_error())});
   }
   std::printf("\n%s\n", RenderMarkdownTable(table).c_str());
 

@@ -5,25 +5,24 @@
 #include <cstdio>
 
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "drawing.h"
+#include "printed.h"
 
 namespace sltune::client {
 namespace {
 
-const cv::Scalar kBlack(0, 0, 0), kGrey(200, 200, 200), kWhite(255, 255, 255);
+using drawing::kBlack;
+const cv::Scalar kGrey(200, 200, 200);
 const cv::Scalar kSeriesColours[] = {{180, 80, 20}, {40, 120, 230}, {60, 160, 60}, {40, 40, 200},
                                      {160, 90, 150}, {60, 100, 140}, {180, 110, 220}, {128, 128, 128}};
 
-std::string Number(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.4g", value);
-  return buffer;
-}
+std::string Number(double value) { return Printed("%.4g", value); }
 
 void Text(cv::Mat& canvas, const std::string& text, cv::Point at, double scale = 0.45,
           const cv::Scalar& colour = kBlack) {
-  cv::putText(canvas, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv::LINE_AA);
+  drawing::Text(canvas, text, at, scale, colour);
 }
 
 // A rectangle of the canvas with data ranges: maps data to pixels and draws
@@ -67,16 +66,9 @@ std::vector<float> PatternRow(const v1::PatternSet& patterns, int k) {
 }
 
 cv::Mat Canvas(int width, int height, const std::string& title) {
-  cv::Mat canvas(height, width, CV_8UC3, kWhite);
-  Text(canvas, title, {70, 22}, 0.6);
-  return canvas;
+  return drawing::Canvas(width, height, title, {70, 22}, 0.6);
 }
 
-std::string EncodeBgrPng(const cv::Mat& image) {
-  std::vector<unsigned char> bytes;
-  cv::imencode(".png", image, bytes);
-  return std::string(bytes.begin(), bytes.end());
-}
 
 cv::Mat DrawLossCurve(const Curve& loss, const Curve& heldout_exact, const std::string& title) {
   cv::Mat canvas = Canvas(900, 420, title);
@@ -171,15 +163,15 @@ std::vector<double> MagnitudeSpectrum(const std::vector<float>& pattern) {
 }
 
 std::string LossCurvePng(const Curve& loss, const Curve& heldout_exact, const std::string& title) {
-  return EncodeBgrPng(DrawLossCurve(loss, heldout_exact, title));
+  return drawing::EncodePng(DrawLossCurve(loss, heldout_exact, title));
 }
 
 std::string PatternsPlotPng(const v1::PatternSet& patterns, const std::string& title) {
-  return EncodeBgrPng(DrawPatterns(patterns, title));
+  return drawing::EncodePng(DrawPatterns(patterns, title));
 }
 
 std::string SpectraPng(const v1::PatternSet& patterns, const std::string& title) {
-  return EncodeBgrPng(DrawSpectra(patterns, title));
+  return drawing::EncodePng(DrawSpectra(patterns, title));
 }
 
 }  // namespace sltune::client

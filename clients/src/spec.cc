@@ -9,6 +9,7 @@
 #include <google/protobuf/util/json_util.h>
 
 #include "sltune/client/exit_codes.h"
+#include "printed.h"
 
 namespace sltune::client {
 
@@ -128,11 +129,6 @@ std::string SpecFlagNames(const std::string& field) {
 }
 
 std::string FormatCostEstimate(const v1::CostEstimate& cost) {
-  auto number = [](const char* format, double value) {
-    char buffer[64];
-    std::snprintf(buffer, sizeof buffer, format, value);
-    return std::string(buffer);
-  };
   const double compute_min = cost.compute_s() / 60.0;
   // Appended piece by piece: one long operator+ chain trips GCC 12's -Wrestrict false positive.
   std::string out = "expected: ";
@@ -144,11 +140,11 @@ std::string FormatCostEstimate(const v1::CostEstimate& cost) {
   out += ", ground truth ";
   out += std::to_string(cost.ground_truth_captures());
   out += "), ";
-  out += number("%.1f", cost.rig_s() / 60.0);
+  out += Printed("%.1f", cost.rig_s() / 60.0);
   out += " rig minutes at ";
-  out += number("%g", cost.capture_rate_hz());
+  out += Printed("%g", cost.capture_rate_hz());
   out += " Hz, ";
-  out += compute_min < 0.05 ? std::string("<0.1") : number("~%.1f", compute_min);
+  out += compute_min < 0.05 ? std::string("<0.1") : Printed("~%.1f", compute_min);
   out += " min compute (estimate)";
   if (!cost.budget_note().empty()) out += "\nbudget: " + cost.budget_note();
   return out;

@@ -13,10 +13,12 @@
 #include <opencv2/imgproc.hpp>
 
 #include "commands.h"
+#include "drawing.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "sltune/client/terminal.h"
 #include "sweep.h"
+#include "printed.h"
 
 namespace sltune::client::sweep {
 namespace {
@@ -25,23 +27,18 @@ using json = nlohmann::json;
 
 // ---- numbers as text ----------------------------------------------------------------
 
-std::string Format(const char* format, double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, format, value);
-  return buffer;
-}
-std::string Percent(double fraction) { return Format("%.1f%%", 100 * fraction); }
+std::string Percent(double fraction) { return Printed("%.1f%%", 100 * fraction); }
 std::string Seconds(double s) {
   if (!std::isfinite(s)) return "-";
-  if (s < 1) return Format("%.3f s", s);
-  if (s < 120) return Format("%.1f s", s);
-  if (s < 7200) return Format("%.1f min", s / 60);
-  return Format("%.2f h", s / 3600);
+  if (s < 1) return Printed("%.3f s", s);
+  if (s < 120) return Printed("%.1f s", s);
+  if (s < 7200) return Printed("%.1f min", s / 60);
+  return Printed("%.2f h", s / 3600);
 }
 std::string ValueText(const json& value) {
   if (value.is_string()) return value.get<std::string>();
   if (value.is_number_integer()) return std::to_string(value.get<long long>());
-  if (value.is_number()) return Format("%g", value.get<double>());
+  if (value.is_number()) return Printed("%g", value.get<double>());
   return value.dump();
 }
 std::string UtcDate(long long unix_ms) {
@@ -112,12 +109,13 @@ double TimeCost(const Row& r) { return r.time_s(); }
 
 // ---- plots ------------------------------------------------------------------------
 
-const cv::Scalar kBlack(0, 0, 0), kGrey(190, 190, 190), kLightGrey(235, 235, 235), kWhite(255, 255, 255);
+using drawing::kBlack;
+const cv::Scalar kGrey(190, 190, 190), kLightGrey(235, 235, 235);
 const cv::Scalar kPalette[] = {{180, 80, 20},  {40, 120, 230}, {60, 160, 60},  {40, 40, 200},  {160, 90, 150},
                                {60, 100, 140}, {180, 110, 220}, {128, 128, 128}, {20, 170, 190}, {170, 170, 0}};
 
 void Text(cv::Mat& canvas, const std::string& text, cv::Point at, double scale = 0.42, const cv::Scalar& colour = kBlack) {
-  cv::putText(canvas, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv::LINE_AA);
+  drawing::Text(canvas, text, at, scale, colour);
 }
 int TextWidth(const std::string& text, double scale = 0.42) {
   int baseline = 0;
@@ -126,8 +124,8 @@ int TextWidth(const std::string& text, double scale = 0.42) {
 
 std::string TickText(double v) {
   if (v == 0) return "0";
-  if (std::fabs(v) >= 10000) return Format("%.0e", v);
-  return Format("%g", v);
+  if (std::fabs(v) >= 10000) return Printed("%.0e", v);
+  return Printed("%g", v);
 }
 
 struct Axes {
@@ -185,15 +183,7 @@ struct Axes {
 };
 
 cv::Mat Canvas(int width, int height, const std::string& title) {
-  cv::Mat canvas(height, width, CV_8UC3, kWhite);
-  Text(canvas, title, {20, 24}, 0.58);
-  return canvas;
-}
-
-std::string Png(const cv::Mat& image) {
-  std::vector<unsigned char> bytes;
-  cv::imencode(".png", image, bytes);
-  return std::string(bytes.begin(), bytes.end());
+  return drawing::Canvas(width, height, title, {20, 24}, 0.58);
 }
 
 void Range(const std::vector<double>& values, double* lo, double* hi, bool log) {
@@ -258,7 +248,7 @@ std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::stri
   y += 22;
   cv::line(canvas, {797, y - 4}, {813, y - 4}, kGrey, 2);
   Text(canvas, "Pareto front", {818, y});
-  return Png(canvas);
+  return drawing::EncodePng(canvas);
 }
 
 // Accuracy against iterations (the iteration factor): no error and within 1.
@@ -285,7 +275,7 @@ std::string IterationsPng(const std::vector<Row>& rows) {
     cv::line(canvas, {820, 70 + 22 * series}, {840, 70 + 22 * series}, colours[series], 2);
     Text(canvas, names[series], {848, 74 + 22 * series});
   }
-  return Png(canvas);
+  return drawing::EncodePng(canvas);
 }
 
 // Small multiples: exact (%) per value of each factor, the base value ringed.
@@ -336,7 +326,7 @@ std::string FactorsPng(const std::vector<Row>& rows, const std::vector<std::stri
       if (values[i]->is_base) cv::circle(canvas, points[i], 7, kBlack, 1, cv::LINE_AA);
     }
   }
-  return Png(canvas);
+  return drawing::EncodePng(canvas);
 }
 
 // ---- the document -----------------------------------------------------------------------
@@ -352,11 +342,11 @@ std::vector<std::string> TableRow(const Row& r) {
           std::to_string(r.iterations),
           Percent(r.exact),
           Percent(r.within1),
-          Format("%.2f", r.mean_error),
+          Printed("%.2f", r.mean_error),
           std::to_string(r.captures),
           Seconds(r.rig_s),
           Seconds(r.compute_s),
-          Format("%.3f s", r.decode_s)};
+          Printed("%.3f s", r.decode_s)};
 }
 
 const std::vector<std::string> kHeader = {"value", "iterations", "no error", "within 1", "mean error (columns)",
@@ -404,7 +394,7 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     WriteFile(figures / name, bytes);
     written.push_back(figures / name);
   };
-  const std::string rate = Format("%g", plan.capture_rate_hz);
+  const std::string rate = Printed("%g", plan.capture_rate_hz);
   write("results.json", merged.dump(2) + "\n");
   write("accuracy_vs_captures.png", ScatterPng(rows, factors, CapturesCost, "captures during tuning",
                                                "accuracy against captures (each point one setting; grey: Pareto front)"));
@@ -430,8 +420,8 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     slice_names.push_back(s.value("slice", "?"));
     all_finished = all_finished && s.contains("finished_unix_ms");
     if (s.contains("load_start") || s.contains("load_end"))
-      load_text += (load_text.empty() ? "" : ", ") + Format("%.1f", s.value("load_start", 0.0)) + " at the start and " +
-                   Format("%.1f", s.value("load_end", 0.0)) + " at the end of slice " + s.value("slice", "?");
+      load_text += (load_text.empty() ? "" : ", ") + Printed("%.1f", s.value("load_start", 0.0)) + " at the start and " +
+                   Printed("%.1f", s.value("load_end", 0.0)) + " at the end of slice " + s.value("slice", "?");
     const long long start = s.value("started_unix_ms", 0LL), end = s.value("finished_unix_ms", 0LL);
     if (start && (!first_start || start < first_start)) first_start = start;
     last_end = std::max(last_end, end);
@@ -475,7 +465,7 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
         "RMSprop lr 1e-3 halved every 350 iterations, B = 7, Jacobian every 15 and ground truth every 50 "
         "iterations, one capture per probe, 15% minibatch, seed 1. Points marked (base) are that session.\n";
   if (plan.iterations_scale != 1)
-    md += "- **Iterations scaled** by " + Format("%g", plan.iterations_scale) + " (`--iterations-scale`).\n";
+    md += "- **Iterations scaled** by " + Printed("%g", plan.iterations_scale) + " (`--iterations-scale`).\n";
   md += "- **Accuracy**: on `" + plan.test_rig + "`, the fraction of valid pixels decoded with no error, within 1 "
         "column, and the mean absolute error in columns over decided pixels (`sltune eval`'s metrics).\n";
   md += "- **Captures**: camera images the session took (training images, Jacobian probes, ground truth), "
@@ -531,7 +521,7 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
   md += "Computed from the tables below (best value by pixels with no error; changes against the base):\n\n";
   if (base)
     md += "- The base: " + Percent(base->exact) + " no error, " + Percent(base->within1) + " within 1, mean error " +
-          Format("%.2f", base->mean_error) + " columns, from " + std::to_string(base->captures) + " captures (" +
+          Printed("%.2f", base->mean_error) + " columns, from " + std::to_string(base->captures) + " captures (" +
           Seconds(base->rig_s) + " at " + rate + " Hz) and " + Seconds(base->compute_s) + " of compute.\n";
   const auto titles = FactorTitles();
   for (const std::string& factor : factors) {
@@ -545,13 +535,13 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     if (!best || count < 2) continue;
     std::string line = "- **" + factor + "**: best " + best->value + " with " + Percent(best->exact) + " no error";
     if (base && !best->is_base) {
-      line += " (" + Format("%+.1f", 100 * (best->exact - base->exact)) + " points against the base";
+      line += " (" + Printed("%+.1f", 100 * (best->exact - base->exact)) + " points against the base";
       if (base->captures > 0 && best->captures != base->captures)
-        line += ", " + Format("%.2fx", static_cast<double>(best->captures) / base->captures) + " the captures";
+        line += ", " + Printed("%.2fx", static_cast<double>(best->captures) / base->captures) + " the captures";
       if (base->compute_s > 0 && factor != "column_window")
-        line += ", " + Format("%.2fx", best->compute_s / base->compute_s) + " the compute";
+        line += ", " + Printed("%.2fx", best->compute_s / base->compute_s) + " the compute";
       if (base->decode_s > 0 && factor == "column_window")
-        line += ", " + Format("%.2fx", best->decode_s / base->decode_s) + " the decode time";
+        line += ", " + Printed("%.2fx", best->decode_s / base->decode_s) + " the decode time";
       line += ")";
     } else if (best->is_base) {
       line += " (the base itself)";
@@ -585,7 +575,7 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     for (int i : ParetoFront(rows, TimeCost)) {
       const Row& r = rows[static_cast<std::size_t>(i)];
       table.push_back({"`" + r.id + "`" + (r.is_base ? " (base)" : ""), Percent(r.exact), Percent(r.within1),
-                       Format("%.2f", r.mean_error), std::to_string(r.captures), Seconds(r.rig_s), Seconds(r.compute_s),
+                       Printed("%.2f", r.mean_error), std::to_string(r.captures), Seconds(r.rig_s), Seconds(r.compute_s),
                        Seconds(r.time_s())});
     }
     md += RenderMarkdownTable(table) + "\n";

@@ -1,4 +1,5 @@
 #include "sltune/client/terminal.h"
+#include "printed.h"
 
 #include <algorithm>
 #include <cmath>
@@ -16,14 +17,9 @@ std::string Utf8(char32_t code_point) {
   return out;
 }
 
-std::string Printf(const char* format, double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, format, value);
-  return buffer;
-}
 
 // A loss label of fixed width: 4 significant digits.
-std::string AxisLabel(double value) { return Printf("%10.4g", value); }
+std::string AxisLabel(double value) { return Printed("%10.4g", value); }
 
 }  // namespace
 
@@ -73,7 +69,7 @@ std::string RenderProgress(const ProgressLine& progress, int bar_width) {
     std::snprintf(buffer, sizeof buffer, "  %d", progress.iteration);
   }
   out += buffer;
-  if (progress.has_loss) out += Printf("  loss %.4f", progress.loss);
+  if (progress.has_loss) out += Printed("  loss %.4f", progress.loss);
   out += "  ETA ";
   out += FormatDuration(progress.eta_s);
   return out;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "numbers.h"
+#include "split_rng.h"
 #include "sltune/core/parallel.h"
 
 namespace sltune::core {
@@ -203,13 +204,6 @@ Status CheckPeriodList(const std::vector<double>& periods, const char* field, do
     }
   }
   return Status::Ok();
-}
-
-std::uint64_t SplitMix64(std::uint64_t& state) {
-  std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
 }
 
 // Hamiltonian coding curves: vertex cycles, bit k = pattern k (leftmost = 0).
@@ -849,8 +843,8 @@ Status RandomCodeSpec::Check() const {
 StatusOr<PatternSet> MakeRandomBandLimited(const RandomCodeSpec& spec) {
   SLTUNE_RETURN_IF_ERROR(spec.Check());
   PatternSetD work(spec.num_patterns, spec.num_columns);
-  std::uint64_t state = spec.seed;
-  for (double& v : work.values()) v = static_cast<double>(SplitMix64(state) >> 11) * 0x1p-53;
+  internal::SplitRng rng(spec.seed);  // the same stream as before: splitmix64 from the seed
+  for (double& v : work.values()) v = rng.Uniform();
   SLTUNE_RETURN_IF_ERROR(BandLimit(work, spec.band_limit));
   PatternSet pats(spec.num_patterns, spec.num_columns);
   for (int k = 0; k < spec.num_patterns; ++k) {

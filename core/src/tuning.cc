@@ -26,7 +26,7 @@ Status CheckRange(const char* field, double value, double lo, double hi, bool lo
   const bool ok = (lo_open ? value > lo : value >= lo) && value <= hi;
   if (ok) return Status::Ok();
   return InvalidArgument(std::string("session ") + field + " must be in " + (lo_open ? "(" : "[") +
-                         std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(value));
+                         FormatNumber(lo) + ", " + FormatNumber(hi) + "], got " + FormatNumber(value));
 }
 
 bool AllFinite(const std::vector<float>& v) {

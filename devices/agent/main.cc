@@ -11,20 +11,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "../src/remote/agent_service.h"
-#include "sltune/devices/rig.h"
+#include "remote/agent_service.h"
+#include "remote/remote_common.h"
 #include "sltune/core/float_environment.h"
-
-namespace {
-
-std::string Trimmed(const std::string& text) {
-  const auto first = text.find_first_not_of(" \t\r\n");
-  if (first == std::string::npos) return "";
-  const auto last = text.find_last_not_of(" \t\r\n");
-  return text.substr(first, last - first + 1);
-}
-
-}  // namespace
+#include "sltune/devices/rig.h"
 
 int main(int argc, char** argv) {
   // First, so that every thread this program starts inherits it (float_environment.h).
@@ -67,7 +57,7 @@ int main(int argc, char** argv) {
     std::ifstream in(token_file);
     std::ostringstream text;
     text << in.rdbuf();
-    options.token = Trimmed(text.str());
+    options.token = remote::Trimmed(text.str());
     if (options.token.empty()) {
       spdlog::critical("token file '{}' is empty", token_file);
       return 2;

@@ -12,8 +12,8 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec) {
   if (spec.starts_with(kSim)) {
     const std::string_view what = spec.substr(kSim.size());
     if (what.empty())
-      return core::InvalidArgument("rig spec 'sim:' names no scene: use sim:PRESET (board, objects, corner, wax, "
-                                   "models) or sim:PATH.json");
+      return core::InvalidArgument("rig spec 'sim:' names no scene: use sim:PRESET (" + sim::PresetNameList() +
+                                   ") or sim:PATH.json");
     return sim::CreateVirtualRig(what);
   }
   constexpr std::array<std::string_view, 3> kHardware = {"libcamera:", "v4l2:", "replay:"};
@@ -21,8 +21,8 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec) {
     if (spec.starts_with(kind)) return internal::CreateHardwareRig(spec);
   if (spec.starts_with("remote:")) return internal::CreateRemoteRig(spec);
   return core::InvalidArgument("unknown rig spec '" + std::string(spec) +
-                               "'; accepted: sim:PRESET (board, objects, corner, wax, models), sim:PATH.json, "
-                               "libcamera:CAMERA, v4l2:DEVICE, replay:FOLDER, remote:HOST:PORT");
+                               "'; accepted: sim:PRESET (" + sim::PresetNameList() +
+                               "), sim:PATH.json, libcamera:CAMERA, v4l2:DEVICE, replay:FOLDER, remote:HOST:PORT");
 }
 
 }  // namespace sltune::devices

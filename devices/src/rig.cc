@@ -85,7 +85,7 @@ core::StatusOr<std::vector<CameraImage>> Rig::Capture(std::string_view owner, co
       const float v = patterns.at(k, n);
       if (!(v >= 0.0f && v <= 1.0f))
         return core::InvalidArgument("pattern " + std::to_string(k) + " column " + std::to_string(n) + " is " +
-                                     std::to_string(v) + "; values must be in [0, 1]");
+                                     core::FormatNumber(v) + "; values must be in [0, 1]");
     }
   {
     std::lock_guard lock(mutex_);

@@ -44,6 +44,7 @@
 #include "event_queue.h"
 #include "rig_pool.h"
 #include "session_manager_testing.h"
+#include "session_name.h"
 #include "spec_convert.h"
 #include "state_store.h"
 #include "sltune/core/alacarte.h"
@@ -52,6 +53,7 @@
 #include "sltune/core/evaluation.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/ground_truth.h"
+#include "sltune/devices/frame_codec.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/sim/virtual_rig.h"
 
@@ -60,7 +62,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kKeptCheckpoints = 3;
-constexpr int kMaxNameLength = 128;
 constexpr int kMaxCheckpointInterval = 1000000;
 constexpr int kMaxImageSide = 16384;
 constexpr std::size_t kMaxDecodeValues = std::size_t(1) << 28;  // 1 GiB of floats
@@ -605,9 +606,7 @@ core::StatusOr<v1::RigCheckReport> SessionManagerImpl::CheckRig(const v1::CheckR
 // Session lifecycle
 
 core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRequest& request) {
-  if (static_cast<int>(request.name().size()) > kMaxNameLength)
-    return core::InvalidArgument("name must be at most " + std::to_string(kMaxNameLength) + " characters, got " +
-                                 std::to_string(request.name().size()));
+  SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
   if (request.rig().empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
   auto spec = ResolveSpec(request.spec());
   if (!spec.ok()) return spec.status();
@@ -1491,8 +1490,9 @@ core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRe
                                  std::to_string(request.decoder().tune_iterations()));
   // A named code needs N, which a Decode request (no rig) states in num_columns.
   const bool from_code = request.patterns().source_case() == v1::PatternSource::kCode;
-  if (from_code && (request.num_columns() < 2 || request.num_columns() > 65536))
-    return core::InvalidArgument("num_columns must be in [2, 65536] when patterns.code is given, got " +
+  if (from_code && (request.num_columns() < core::kMinColumns || request.num_columns() > core::kMaxColumns))
+    return core::InvalidArgument("num_columns must be in [" + std::to_string(core::kMinColumns) + ", " +
+                                 std::to_string(core::kMaxColumns) + "] when patterns.code is given, got " +
                                  std::to_string(request.num_columns()));
   auto patterns = ResolvePatterns(request.patterns(), from_code ? request.num_columns() : 0);
   if (!patterns.ok()) return patterns.status();
@@ -1519,51 +1519,35 @@ core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRe
     if (frame.width() != width || frame.height() != height)
       return core::InvalidArgument(field + " must be " + std::to_string(width) + " x " + std::to_string(height) +
                                    " like images[0], got " + std::to_string(frame.width()) + " x " + std::to_string(frame.height()));
-    std::size_t bytes_per_pixel = 0;
+    // The API's own rules first (bit_depth 0 = the format's width, GRAY16 uses
+    // at least 8 bits, tuner.proto), then the one frame codec, which checks the
+    // size and every value (levels within 2^bit_depth - 1, floats in [0, 1]).
     int bits = frame.bit_depth();
     switch (frame.format()) {
       case v1::PIXEL_FORMAT_GRAY8:
-        bytes_per_pixel = 1;
         if (bits == 0) bits = 8;
         if (bits < 1 || bits > 8)
           return core::InvalidArgument(field + ".bit_depth must be in [1, 8] for GRAY8 (0 = 8), got " + std::to_string(frame.bit_depth()));
         break;
       case v1::PIXEL_FORMAT_GRAY16_LE:
-        bytes_per_pixel = 2;
         if (bits == 0) bits = 16;
         if (bits < 8 || bits > 16)
           return core::InvalidArgument(field + ".bit_depth must be in [8, 16] for GRAY16_LE (0 = 16), got " +
                                        std::to_string(frame.bit_depth()));
         break;
-      case v1::PIXEL_FORMAT_GRAY32F_LE: bytes_per_pixel = 4; break;
+      case v1::PIXEL_FORMAT_GRAY32F_LE: bits = 32; break;  // ignored for float (tuner.proto)
       default:
         return core::InvalidArgument(field + ".format must be PIXEL_FORMAT_GRAY8, PIXEL_FORMAT_GRAY16_LE or "
                                      "PIXEL_FORMAT_GRAY32F_LE, got " + std::to_string(static_cast<int>(frame.format())));
     }
+    const auto format = static_cast<devices::FrameFormat>(frame.format());
+    const std::size_t bytes_per_pixel = static_cast<std::size_t>(devices::BytesPerPixel(format));
     if (frame.data().size() != plane * bytes_per_pixel)
       return core::InvalidArgument(field + ".data must hold width x height x " + std::to_string(bytes_per_pixel) + " = " +
                                    std::to_string(plane * bytes_per_pixel) + " bytes, got " + std::to_string(frame.data().size()));
-    const auto* bytes = reinterpret_cast<const unsigned char*>(frame.data().data());
-    float* out = data.data() + plane * i;
-    const float scale = bits > 0 ? 1.0f / static_cast<float>((1u << bits) - 1) : 1.0f;
-    for (std::size_t p = 0; p < plane; ++p) {
-      switch (frame.format()) {
-        case v1::PIXEL_FORMAT_GRAY8: out[p] = static_cast<float>(bytes[p]) * scale; break;
-        case v1::PIXEL_FORMAT_GRAY16_LE:
-          out[p] = static_cast<float>(bytes[2 * p] | (bytes[2 * p + 1] << 8)) * scale;
-          break;
-        default: {
-          const std::uint32_t word = static_cast<std::uint32_t>(bytes[4 * p]) | (static_cast<std::uint32_t>(bytes[4 * p + 1]) << 8) |
-                                     (static_cast<std::uint32_t>(bytes[4 * p + 2]) << 16) |
-                                     (static_cast<std::uint32_t>(bytes[4 * p + 3]) << 24);
-          float value;
-          std::memcpy(&value, &word, sizeof value);
-          if (!std::isfinite(value))
-            return core::InvalidArgument(field + ".data holds a non-finite value at pixel " + std::to_string(p));
-          out[p] = value;
-        }
-      }
-    }
+    auto image = devices::DecodeFrame(format, width, height, bits, frame.data());
+    if (!image.ok()) return WithPrefix(image.status(), field + ".data: ");
+    std::copy(image->pixels.begin(), image->pixels.end(), data.begin() + static_cast<std::ptrdiff_t>(plane * i));
   }
   auto map = core::Decode(*decoder, patterns->patterns, core::ImageStack{k, height, width, data}, *options);
   if (!map.ok()) return WithPrefix(map.status(), "decode: ");

@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "event_queue.h"
+#include "session_name.h"
 #include "spec_convert.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/pattern_set.h"
@@ -24,7 +25,6 @@ namespace {
 // field path, so a client can point at its own mistake.
 
 constexpr std::size_t kMaxIdBytes = 128;
-constexpr std::size_t kMaxNameCharacters = 128;  // the proto's limit on Session.name
 constexpr std::size_t kMaxSpecBytes = 4096;      // rig specs, decoder specs, code names
 // The watcher queue's own bounds, so the two layers cannot disagree.
 constexpr int kMaxWatchQueue = WatcherQueue::kMaxMaxQueue;
@@ -88,12 +88,6 @@ core::Status CheckRange(const std::string& field, long long value, long long low
                             std::to_string(value));
 }
 
-std::size_t CountCharacters(const std::string& utf8) {
-  // Continuation bytes are 10xxxxxx (protobuf has already refused invalid UTF-8).
-  return static_cast<std::size_t>(
-      std::count_if(utf8.begin(), utf8.end(), [](char c) { return (static_cast<unsigned char>(c) & 0xC0) != 0x80; }));
-}
-
 core::Status CheckResultRequest(const std::string& field, const v1::GetResultRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckId(field + ".session_id", request.session_id(), /*required=*/true));
   return CheckId(field + ".checkpoint_id", request.checkpoint_id(), /*required=*/false);
@@ -145,11 +139,7 @@ core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
 }
 
 core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
-  const std::size_t name_characters = CountCharacters(request.name());
-  if (name_characters > kMaxNameCharacters) {
-    return Invalid("name", "at most " + std::to_string(kMaxNameCharacters) + " characters, got " +
-                               std::to_string(name_characters));
-  }
+  SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
   SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
   if (request.has_checkpoint_interval()) {
     SLTUNE_RETURN_IF_ERROR(CheckRange("checkpoint_interval", request.checkpoint_interval(), 1, 1000000));

@@ -323,5 +323,19 @@ TEST(NumericsGuard, RetryLimitIsChecked) {
   EXPECT_FALSE(spec.Check().ok());
 }
 
+// Range messages use FormatNumber, the convention of status.h (issue 14): not
+// std::to_string's "(0.000000, 1000000.000000], got -1.000000".
+TEST(SessionSpecCheck, RangeMessagesPrintNumbersInTheirShortestForm) {
+  SessionSpec spec;
+  spec.tau = -1;
+  EXPECT_EQ(spec.Check().message(), "session tau must be in (0, 1e+06], got -1");
+  spec = SessionSpec{};
+  spec.minibatch_fraction = 1.25;
+  EXPECT_EQ(spec.Check().message(), "session minibatch_fraction must be in (0, 1], got 1.25");
+  spec = SessionSpec{};
+  spec.iterations = -3;
+  EXPECT_EQ(spec.Check().message(), "session iterations must be in [0, 1e+06], got -3");
+}
+
 }  // namespace
 }  // namespace sltune

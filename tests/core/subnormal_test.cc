@@ -50,7 +50,10 @@ class HardwareFlushOff {
  public:
   HardwareFlushOff() : was_on_(core::DenormalsFlushed()) { core::KeepDenormals(); }
   ~HardwareFlushOff() {
-    if (was_on_) core::FlushDenormals();
+    if (was_on_)
+      core::FlushDenormals();
+    else
+      core::KeepDenormals();  // also when the test turned them on
   }
 
  private:

@@ -21,7 +21,7 @@
 
 #include "../../devices/src/remote/agent_client.h"
 #include "../../devices/src/remote/agent_service.h"
-#include "../../devices/src/remote/frame_codec.h"
+#include "sltune/devices/frame_codec.h"
 #include "sltune/core/tuning.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/rig.h"

@@ -885,5 +885,17 @@ TEST(SimPresets, BoardIsNearlyPlanarAndTilted) {
   EXPECT_GT(cmax - cmin, 700.0f);
 }
 
+// A pattern value outside [0, 1] is named with FormatNumber, the convention of
+// status.h (issue 14): "is 1.5", not std::to_string's "is 1.500000".
+TEST(RigCapture, APatternValueOutsideTheUnitRangeIsNamedInItsShortestForm) {
+  auto rig = MakeRig(PlaneScene());
+  ASSERT_NE(rig, nullptr);
+  PatternSet pats(2, rig->Describe().projector_columns);
+  pats.at(1, 3) = 1.5f;
+  auto refused = rig->Capture("test", pats);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().message(), "pattern 1 column 3 is 1.5; values must be in [0, 1]");
+}
+
 }  // namespace
 }  // namespace sltune::devices::sim

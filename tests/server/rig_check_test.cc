@@ -26,6 +26,7 @@
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/server/session_manager.h"
 #include "tuner_server.h"
+#include "small_sessions.h"
 #include "tuner_service_test_util.h"
 
 namespace sltune::server {
@@ -39,17 +40,7 @@ class SceneFile {
  public:
   explicit SceneFile(const std::string& name, const std::function<void(nlohmann::json&)>& change = {})
       : path_(fs::temp_directory_path() / ("sltune-check-" + name + "-" + std::to_string(::getpid()) + ".json")) {
-    auto text = devices::sim::PresetText("board");
-    EXPECT_TRUE(text.ok()) << text.status().ToString();
-    auto scene = nlohmann::json::parse(text.ok() ? *text : std::string("{}"));
-    scene["camera"]["width"] = 160;
-    scene["camera"]["height"] = 120;
-    scene["camera"]["fx"] = 150;
-    scene["camera"]["fy"] = 150;
-    scene["projector"]["columns"] = 256;
-    scene["projector"]["rows"] = 192;
-    scene["projector"]["fx"] = 212.5;
-    scene["projector"]["fy"] = 212.5;
+    nlohmann::json scene = test_sessions::QuarterBoardScene();
     if (change) change(scene);
     std::ofstream(path_) << scene.dump(2);
   }

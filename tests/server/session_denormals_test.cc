@@ -4,7 +4,6 @@
 // sets the modes: the session's worker thread, the virtual rig's parallel
 // loops and core's entry points must.
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <atomic>
@@ -29,15 +28,16 @@ void CountProducts(const core::internal::GemmCall& call) {
   long long subnormal = 0;
   for (int r = 0; r < call.m; ++r)
     for (int c = 0; c < call.n; ++c)
-      subnormal += std::fpclassify(call.c[static_cast<std::size_t>(r) * call.ldc + c]) == FP_SUBNORMAL;
+      subnormal +=
+          std::fpclassify(call.c[static_cast<std::size_t>(r) * call.ldc + c]) == FP_SUBNORMAL;
   subnormal_results += subnormal;
 }
 
 TEST(SessionDenormals, EveryProductOfASessionRunsFlushedAndMeetsNoSubnormal) {
   if (!core::CanFlushDenormals()) GTEST_SKIP() << "this platform has no flush-to-zero mode";
   core::KeepDenormals();  // as a test program's threads start: the daemon's code must set them
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                    ("sltune-denormals-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("sltune-denormals-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   {
     DaemonOptions options;
@@ -56,7 +56,9 @@ TEST(SessionDenormals, EveryProductOfASessionRunsFlushedAndMeetsNoSubnormal) {
     v1::Session session;
     while (std::chrono::steady_clock::now() < deadline) {
       session = (*manager)->Get(created->id()).value();
-      if (session.state() == v1::SESSION_STATE_FINISHED || session.state() == v1::SESSION_STATE_FAILED) break;
+      if (session.state() == v1::SESSION_STATE_FINISHED ||
+          session.state() == v1::SESSION_STATE_FAILED)
+        break;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
     core::internal::SetGemmProbe(nullptr);

@@ -324,7 +324,7 @@ TEST_F(SessionManagerTest, BadArgumentsNameTheFieldAndUnknownSessionsAreNotFound
 
   request = Request(5, false);
   request.set_name(std::string(129, 'x'));
-  EXPECT_NE(manager->Create(request).status().message().find("name must be at most 128"), std::string::npos);
+  EXPECT_NE(manager->Create(request).status().message().find("name: at most 128 characters, got 129"), std::string::npos);
 
   request = Request(5, false);
   request.clear_rig();
@@ -990,6 +990,25 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
   auto decoded_16 = manager->Decode(as_16);
   ASSERT_TRUE(decoded_16.ok()) << decoded_16.status().ToString();
   EXPECT_GT(decoded_16->decided_pixels(), 160 * 120 / 2);
+  // The one frame codec's value checks (tuner.proto): a 12-bit frame's level
+  // above 4095, a float outside [0, 1]. Both passed before (issue 14).
+  v1::DecodeRequest above_depth = as_16;
+  above_depth.mutable_images(1)->set_bit_depth(12);  // levels v * 256 reach 65280
+  auto refused_level = manager->Decode(above_depth);
+  ASSERT_FALSE(refused_level.ok());
+  EXPECT_NE(refused_level.status().message().find("images[1].data: GRAY16_LE pixel"), std::string::npos)
+      << refused_level.status().message();
+  EXPECT_NE(refused_level.status().message().find("above 2^12 - 1"), std::string::npos) << refused_level.status().message();
+  v1::DecodeRequest above_one = as_float;
+  {
+    const float v = 1.5f;
+    std::memcpy(above_one.mutable_images(2)->mutable_data()->data() + 4 * 7, &v, 4);
+  }
+  auto refused_float = manager->Decode(above_one);
+  ASSERT_FALSE(refused_float.ok());
+  EXPECT_NE(refused_float.status().message().find("images[2].data: FLOAT32_LE pixel 7 is 1.5; values must be in [0, 1]"),
+            std::string::npos)
+      << refused_float.status().message();
 
   // Naming the code with the projector's N instead of uploading the patterns decodes identically.
   v1::DecodeRequest by_code = request;
@@ -1010,7 +1029,11 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
       {"images[0].format must be", [](auto& r) { r.mutable_images(0)->set_format(v1::PIXEL_FORMAT_UNSPECIFIED); }},
       {"images[3].bit_depth must be in [1, 8]", [](auto& r) { r.mutable_images(3)->set_bit_depth(12); }},
       {"decoder.tune_iterations must be 0", [](auto& r) { r.mutable_decoder()->set_tune_iterations(5); }},
-      {"num_columns must be in [2, 65536] when patterns.code is given", [](auto& r) { r.mutable_patterns()->set_code("mps16"); }},
+      {"num_columns must be in [8, 8192] when patterns.code is given", [](auto& r) { r.mutable_patterns()->set_code("mps16"); }},
+      {"num_columns must be in [8, 8192] when patterns.code is given", [](auto& r) {
+         r.mutable_patterns()->set_code("mps16");
+         r.set_num_columns(4);  // core's kMinColumns is 8: 4 passed the old [2, 65536] and failed later
+       }},
   };
   for (const Case& c : cases) {
     v1::DecodeRequest bad = request;
@@ -1021,6 +1044,24 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
     EXPECT_NE(refused.status().message().find(c.expected), std::string::npos)
         << "expected '" << c.expected << "' in: " << refused.status().message();
   }
+}
+
+// Session names count code points, as the Tuner service does (issue 14): 128 x
+// "e-acute" (256 bytes) was refused by the daemon after the service let it pass.
+TEST_F(SessionManagerTest, SessionNamesCountCharactersNotBytes) {
+  auto manager = Open(Options());
+  ASSERT_NE(manager, nullptr);
+  std::string accented;
+  for (int i = 0; i < 128; ++i) accented += "\xC3\xA9";
+  v1::CreateSessionRequest request = Request(5, false);
+  request.set_name(accented);
+  auto created = manager->Create(request);
+  ASSERT_TRUE(created.ok()) << created.status().ToString();
+  EXPECT_EQ(created->name(), accented);
+  request.set_name(accented + "\xC3\xA9");
+  auto refused = manager->Create(request);
+  EXPECT_EQ(refused.status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_EQ(refused.status().message(), "name: at most 128 characters, got 129");
 }
 
 TEST_F(SessionManagerTest, AnUnreadableSessionFolderIsSkippedNotFatal) {

@@ -14,6 +14,21 @@
 
 namespace sltune::server::test_sessions {
 
+// The board preset at a quarter of its size (160 x 120 camera, N = 256).
+inline nlohmann::json QuarterBoardScene() {
+  auto text = devices::sim::PresetText("board");
+  auto scene = nlohmann::json::parse(text.ok() ? *text : std::string("{}"));
+  scene["camera"]["width"] = 160;
+  scene["camera"]["height"] = 120;
+  scene["camera"]["fx"] = 150;
+  scene["camera"]["fy"] = 150;
+  scene["projector"]["columns"] = 256;
+  scene["projector"]["rows"] = 192;
+  scene["projector"]["fx"] = 212.5;
+  scene["projector"]["fy"] = 212.5;
+  return scene;
+}
+
 // The board preset at a quarter of its size, as a scene file ("sim:PATH"),
 // removed when the test program ends.
 struct SmallBoardFile {
@@ -29,17 +44,7 @@ inline std::string SmallBoardSpec() {
   static const SmallBoardFile file;
   static const std::string spec = [] {
     const std::filesystem::path& path = file.path;
-    auto text = devices::sim::PresetText("board");
-    if (!text.ok()) return std::string("sim:board");
-    auto scene = nlohmann::json::parse(*text);
-    scene["camera"]["width"] = 160;
-    scene["camera"]["height"] = 120;
-    scene["camera"]["fx"] = 150;
-    scene["camera"]["fy"] = 150;
-    scene["projector"]["columns"] = 256;
-    scene["projector"]["rows"] = 192;
-    scene["projector"]["fx"] = 212.5;
-    scene["projector"]["fy"] = 212.5;
+    const nlohmann::json scene = QuarterBoardScene();
     std::ofstream(path) << scene.dump(2);
     return "sim:" + path.string();
   }();

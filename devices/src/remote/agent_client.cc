@@ -6,7 +6,7 @@
 #include <chrono>
 #include <future>
 
-#include "frame_codec.h"
+#include "sltune/devices/frame_codec.h"
 #include "sltune/v1/rig.grpc.pb.h"
 
 namespace sltune::devices::remote {

@@ -24,7 +24,7 @@
 #include <sstream>
 #include <thread>
 
-#include "frame_codec.h"
+#include "sltune/devices/frame_codec.h"
 #include "remote_common.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/v1/rig.grpc.pb.h"

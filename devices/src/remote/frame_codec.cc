@@ -1,11 +1,11 @@
-#include "frame_codec.h"
+#include "sltune/devices/frame_codec.h"
 
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
-namespace sltune::devices::remote {
+namespace sltune::devices {
 namespace {
 
 constexpr int kMaxIntegerBits = 16;
@@ -149,4 +149,4 @@ core::StatusOr<CameraImage> DecodeFrame(FrameFormat format, int width, int heigh
   return image;
 }
 
-}  // namespace sltune::devices::remote
+}  // namespace sltune::devices

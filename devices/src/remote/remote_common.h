@@ -1,5 +1,5 @@
-// Internal helpers shared by the agent (agent_service.cc) and the remote rig
-// (remote_rig.cc).
+// Internal helpers shared by the agent (agent_service.cc, devices/agent/main.cc)
+// and the remote rig (remote_rig.cc).
 #pragma once
 
 #include <fstream>
@@ -14,6 +14,14 @@ namespace sltune::devices::remote {
 // True for names that reach only this host: localhost, ::1 and 127.0.0.0/8.
 inline bool IsLoopbackHost(std::string_view host) {
   return host == "localhost" || host == "::1" || host.starts_with("127.");
+}
+
+// `text` without leading and trailing blanks (spaces, tabs, CR, LF): a token file's content.
+inline std::string Trimmed(const std::string& text) {
+  const auto first = text.find_first_not_of(" \t\r\n");
+  if (first == std::string::npos) return "";
+  const auto last = text.find_last_not_of(" \t\r\n");
+  return text.substr(first, last - first + 1);
 }
 
 // A whole file (a token, a certificate, a key); NOT_FOUND naming `what` and the path.

@@ -422,12 +422,16 @@ std::vector<std::string> PresetNames() {
   return names;
 }
 
+std::string PresetNameList() {
+  std::string list;
+  for (const std::string& n : PresetNames()) list += (list.empty() ? "" : ", ") + n;
+  return list;
+}
+
 core::StatusOr<std::string> PresetText(std::string_view name) {
   for (int i = 0; i < internal::kNumEmbeddedPresets; ++i)
     if (name == internal::kEmbeddedPresets[i].name) return std::string(internal::kEmbeddedPresets[i].text);
-  std::string list;
-  for (const std::string& n : PresetNames()) list += (list.empty() ? "" : ", ") + n;
-  return core::NotFound("no preset '" + std::string(name) + "' (presets: " + list + ")");
+  return core::NotFound("no preset '" + std::string(name) + "' (presets: " + PresetNameList() + ")");
 }
 
 core::StatusOr<Scene> LoadScene(std::string_view what) {
@@ -441,8 +445,7 @@ core::StatusOr<Scene> LoadScene(std::string_view what) {
   std::error_code ec;
   const fs::path path(w);
   if (!fs::is_regular_file(path, ec)) {
-    std::string list;
-    for (const std::string& n : PresetNames()) list += (list.empty() ? "" : ", ") + n;
+    const std::string list = PresetNameList();
     if (w.find('/') != std::string::npos || path.extension() == ".json")
       return core::NotFound("scene file '" + w + "' does not exist or is not a file");
     return core::InvalidArgument("'" + w + "' is neither a preset (" + list + ") nor a scene file (path to a .json)");

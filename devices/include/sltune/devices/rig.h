@@ -121,8 +121,11 @@ class Rig {
   CaptureStats counted_;  // frames and seconds (under mutex_)
 };
 
-// Creates a rig from a spec: "sim:PRESET" (board, objects, corner, wax, models),
-// "sim:PATH.json" (a scene file). Unknown kinds are refused naming the spec.
+// Creates a rig from a spec: the virtual rig, "sim:PRESET" (sim::PresetNames())
+// or "sim:PATH.json" (a scene file); a camera with the projector window,
+// "v4l2:...", "libcamera:..." or "replay:..." (docs/hardware.md); or a rig that
+// sltune-agent serves on another host, "remote:HOST:PORT[?options]"
+// (docs/remote-rigs.md). Unknown kinds are refused naming the spec.
 core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec);
 
 }  // namespace sltune::devices

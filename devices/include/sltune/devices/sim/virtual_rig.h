@@ -154,8 +154,11 @@ core::StatusOr<SimTruth> TruthOf(const Rig& rig);
 // The scene a virtual rig renders (FAILED_PRECONDITION for other rigs).
 core::StatusOr<Scene> SceneOf(const Rig& rig);
 
-// The preset names: board, objects, corner, wax, models.
+// The preset names, those embedded from devices/sim/presets/*.json (board,
+// board_real, corner, models, models_real, objects, objects_real, wax).
 std::vector<std::string> PresetNames();
+// The same, comma-separated, for messages and help: "board, board_real, ...".
+std::string PresetNameList();
 // The JSON text of a preset (embedded at build time from devices/sim/presets).
 core::StatusOr<std::string> PresetText(std::string_view name);
 

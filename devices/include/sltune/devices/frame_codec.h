@@ -1,7 +1,9 @@
-// Camera frames on the wire (rig.proto, FrameFormat): the agent encodes each
-// CameraImage in the most compact format that reproduces every pixel bit for
-// bit, the client decodes with the same arithmetic. No gRPC or protobuf here,
-// so both sides and the tests share one definition of the pixel mapping.
+// Camera frames as bytes: the one codec of every frame that crosses a wire.
+// The RigAgent protocol (rig.proto, FrameFormat) sends each CameraImage in the
+// most compact format that reproduces every pixel bit for bit, and the Tuner
+// API's Frame (tuner.proto, PixelFormat, same numbers) is decoded by the same
+// function. No gRPC or protobuf here, so both protocols, both sides and the
+// tests share one definition of the pixel mapping and of what is refused.
 #pragma once
 
 #include <string>
@@ -10,9 +12,9 @@
 #include "sltune/core/status.h"
 #include "sltune/devices/rig.h"
 
-namespace sltune::devices::remote {
+namespace sltune::devices {
 
-// Numerically equal to sltune.v1.FrameFormat.
+// Numerically equal to sltune.v1.FrameFormat and to sltune.v1.PixelFormat.
 enum class FrameFormat { kUnspecified = 0, kGray8 = 1, kGray16Le = 2, kFloat32Le = 3 };
 const char* FrameFormatName(FrameFormat format);
 int BytesPerPixel(FrameFormat format);  // 0 for kUnspecified
@@ -40,4 +42,4 @@ EncodedFrame EncodeFrame(const CameraImage& image);
 core::StatusOr<CameraImage> DecodeFrame(FrameFormat format, int width, int height, int bit_depth,
                                         std::string_view data);
 
-}  // namespace sltune::devices::remote
+}  // namespace sltune::devices
