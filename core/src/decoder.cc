@@ -5,6 +5,7 @@
 #include <random>
 
 #include "response.h"
+#include "split_rng.h"
 #include "sltune/core/pattern_set.h"
 
 namespace sltune::core {
@@ -80,10 +81,10 @@ StatusOr<DecoderT<T>> DecoderT<T>::Create(const DecoderSpec& spec, int num_patte
     d.params_.assign(off, T(0));
     for (int s = 0; s < kResponseSegments; ++s) d.params_[d.layout_.response + s] = internal::IdentityRawSlope<T>();
     // W1 ~ N(0, 2/P) (He); W2 = 0 keeps each residual branch exactly zero at the start.
-    std::mt19937_64 rng(seed);
-    std::normal_distribution<double> normal(0.0, std::sqrt(2.0 / dim));
-    for (std::size_t i = 0; i < pp; ++i) d.params_[d.layout_.pixel_w1 + i] = static_cast<T>(normal(rng));
-    for (std::size_t i = 0; i < pp; ++i) d.params_[d.layout_.column_w1 + i] = static_cast<T>(normal(rng));
+    internal::SplitRng rng(seed);  // portable draws (split_rng.h)
+    const double sigma = std::sqrt(2.0 / dim);
+    for (std::size_t i = 0; i < pp; ++i) d.params_[d.layout_.pixel_w1 + i] = static_cast<T>(sigma * rng.Normal());
+    for (std::size_t i = 0; i < pp; ++i) d.params_[d.layout_.column_w1 + i] = static_cast<T>(sigma * rng.Normal());
   }
   return d;
 }

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "binary_io.h"
+#include "split_rng.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/loss.h"
@@ -92,15 +93,14 @@ StatusOr<std::unique_ptr<TuningJob>> TuningJob::Restore(const SessionSpec& spec,
 }
 
 Status TuningJob::Init() {
-  std::uniform_real_distribution<double> init(spec_.init_low, spec_.init_high);
-  for (float& v : patterns_.values()) v = static_cast<float>(init(rng_));
+  for (float& v : patterns_.values()) v = static_cast<float>(internal::UniformReal(rng_, spec_.init_low, spec_.init_high));
   SLTUNE_RETURN_IF_ERROR(ApplyConstraints(patterns_, PatternConstraints{spec_.band_limit}));
   // Held-out rows come from their own generator: they are part of the spec,
   // not of the optimisation state.
   std::vector<int> rows(system_.height());
   std::iota(rows.begin(), rows.end(), 0);
   std::mt19937_64 split_rng(spec_.seed ^ 0x5eed5eed5eedull);
-  std::shuffle(rows.begin(), rows.end(), split_rng);
+  internal::Shuffle(rows, split_rng);
   const int holdout = std::min(system_.height() - 1, static_cast<int>(std::lround(spec_.holdout_fraction * rows.size())));
   holdout_rows_.assign(rows.begin(), rows.begin() + holdout);
   train_rows_.assign(rows.begin() + holdout, rows.end());
@@ -138,7 +138,7 @@ Status TuningJob::Step() {
     report.times.ground_truth = SecondsSince(t);
   }
   if (spec_.circular_shifts && it % spec_.shift_interval == 0)
-    shift_ = std::uniform_int_distribution<int>(0, n_cols - 1)(rng_);
+    shift_ = internal::UniformInt(rng_, 0, n_cols - 1);
   const PatternSet projected = CircularlyShifted(patterns_, shift_);
 
   auto t = Clock::now();
@@ -196,7 +196,7 @@ Status TuningJob::Step() {
   std::vector<int> pool = train_rows_;
   const int count = std::max(1, static_cast<int>(std::lround(spec_.minibatch_fraction * pool.size())));
   for (int i = 0; i < count; ++i) {
-    const int j = std::uniform_int_distribution<int>(i, static_cast<int>(pool.size()) - 1)(rng_);
+    const int j = internal::UniformInt(rng_, i, static_cast<int>(pool.size()) - 1);
     std::swap(pool[i], pool[j]);
   }
   std::vector<int> rows(pool.begin(), pool.begin() + count);
