@@ -3,12 +3,11 @@
 // and the font, canvas and PNG encoding are written once.
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
 
 namespace sltune::client::drawing {
 
@@ -21,7 +20,8 @@ inline void Text(cv::Mat& canvas, const std::string& text, cv::Point at, double 
 }
 
 // A white BGR canvas with its title drawn at `title_at`.
-inline cv::Mat Canvas(int width, int height, const std::string& title, cv::Point title_at, double title_scale) {
+inline cv::Mat Canvas(int width, int height, const std::string& title, cv::Point title_at,
+                      double title_scale) {
   cv::Mat canvas(height, width, CV_8UC3, kWhite);
   Text(canvas, title, title_at, title_scale);
   return canvas;

@@ -1385,40 +1385,11 @@ core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::Eval
     return core::InvalidArgument("decoder.tune_iterations must be in [0, " + std::to_string(kMaxTuneIterations) + "], got " +
                                  std::to_string(tune_iterations));
   const std::string owner = "evaluate-" + std::to_string(++evaluation_counter_);
-  const bool exclusive = pool_.IsExclusive(spec);
   std::unique_ptr<devices::Rig> own_rig;
-  devices::Rig* rig = nullptr;
-  if (exclusive) {
-    {
-      std::lock_guard lock(mutex_);
-      if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
-      if (!pool_.TryHold(owner, spec)) return core::FailedPrecondition(BusyReasonLocked(spec));
-      rig = pool_.OpenedRig(spec);
-    }
-    if (!rig) {
-      auto opened = OpenRig(spec);
-      if (!opened.ok()) {
-        std::lock_guard lock(mutex_);
-        pool_.Release(owner, spec);
-        ScheduleLocked();
-        return opened.status();
-      }
-      std::lock_guard lock(mutex_);
-      rig = opened->get();
-      pool_.SetOpenedRig(spec, std::move(*opened));
-    }
-  } else {
-    auto opened = OpenRig(spec);
-    if (!opened.ok()) return opened.status();
-    own_rig = std::move(*opened);
-    rig = own_rig.get();
-  }
-  ScopeExit release([&] {
-    if (!exclusive) return;
-    std::lock_guard lock(mutex_);
-    pool_.Release(owner, spec);
-    ScheduleLocked();  // sessions waiting for the rig
-  });
+  auto held = HoldRig(spec, owner, &own_rig);
+  if (!held.ok()) return held.status();
+  devices::Rig* rig = *held;
+  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });  // sessions waiting for the rig go on
   SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), "rig '" + spec + "': "));
   ScopeExit release_rig([&] { (void)rig->Release(owner); });
   devices::RigImagingSystem system(*rig, owner);

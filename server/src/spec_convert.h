@@ -1,5 +1,5 @@
-// Conversions between the API's messages and core's types that the session
-// manager needs beyond ResolveSpec/ToProto (declared in session_manager.h).
+// Conversions between the API's messages and core's types (internal to the
+// server): tuning specs, metrics and decoder weights.
 #pragma once
 
 #include <string>
@@ -12,6 +12,12 @@
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server {
+
+// TuningSpec (all fields optional) -> core::SessionSpec with defaults filled,
+// checked: INVALID_ARGUMENT names the field ("spec.learning_rate") and range.
+core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& spec);
+// core::SessionSpec -> TuningSpec with every field set.
+v1::TuningSpec ToProto(const core::SessionSpec& spec);
 
 // DecoderSource.tune_iterations at most: one limit for the service's checks
 // and the manager's.

@@ -10,7 +10,7 @@
 
 #include "presets.h"
 #include "sltune/core/pattern_set.h"
-#include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/devices/sim/scene.h"
 
 namespace sltune::devices::sim {
 

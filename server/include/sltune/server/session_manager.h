@@ -124,10 +124,4 @@ class SessionManager {
   SessionManager() = default;
 };
 
-// TuningSpec (all fields optional) -> core::SessionSpec with defaults filled,
-// checked: INVALID_ARGUMENT names the field ("spec.learning_rate") and range.
-core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& spec);
-// core::SessionSpec -> TuningSpec with every field set.
-v1::TuningSpec ToProto(const core::SessionSpec& spec);
-
 }  // namespace sltune::server
