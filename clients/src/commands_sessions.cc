@@ -159,10 +159,8 @@ std::vector<v1::SessionState> ParseStates(const std::vector<std::string>& names)
   return states;
 }
 
-}  // namespace
-
-void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
-  // ---- version ----
+// `sltune version`: the daemon's release and API.
+void AddVersionCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   CLI::App* version = app.add_subcommand("version", "the daemon's release and API");
   version->callback([globals] {
     auto connection = globals->Connect();
@@ -176,8 +174,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
                   connection->address().c_str());
     }
   });
+}
 
-  // ---- rigs ----
+// `sltune rigs [SPEC]`: the rigs the daemon can use, or one described.
+void AddRigsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   CLI::App* rigs = app.add_subcommand("rigs", "list the rigs the daemon can use, or describe one");
   auto rig_spec = std::make_shared<std::string>();
   rigs->add_option("spec", *rig_spec, "describe this rig (e.g. sim:board); opens it if the daemon has not yet");
@@ -208,8 +208,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     }
     std::printf("%s", RenderTable(rows).c_str());
   });
+}
 
-  // ---- start ----
+// `sltune start`: create a session and start it, or start an existing one again.
+void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   struct StartOptions {
     std::string id, rig, name, spec_file;
     int checkpoint_interval = 0;
@@ -314,8 +316,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     std::fflush(stdout);
     if (start_options->wait) WatchToEnd(*connection, session.id(), -1, globals->json);
   });
+}
 
-  // The verbs that take a session id and return it.
+// `sltune status|pause|resume|stop ID`: the verbs that take a session id and return the session.
+void AddSessionVerbCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   struct VerbOptions {
     std::string id;
   };
@@ -341,8 +345,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
   add_verb("pause", "PauseSession", "pause a running session between iterations (it keeps its rig)");
   add_verb("resume", "ResumeSession", "resume a paused session");
   add_verb("stop", "StopSession", "stop a session after writing a checkpoint (start it again with `start ID`)");
+}
 
-  // ---- rm ----
+// `sltune rm ID`: delete a finished session with its files.
+void AddRmCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   auto rm_id = std::make_shared<std::string>();
   CLI::App* rm = app.add_subcommand("rm", "delete a session that is not queued, running or paused, with its files");
   rm->add_option("id", *rm_id, "session id")->required();
@@ -356,8 +362,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     if (globals->json) std::printf("{\"deleted\": \"%s\"}\n", rm_id->c_str());
     else std::printf("removed %s\n", rm_id->c_str());
   });
+}
 
-  // ---- ls ----
+// `sltune ls`: the sessions, newest first.
+void AddLsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   auto ls_states = std::make_shared<std::vector<std::string>>();
   CLI::App* ls = app.add_subcommand("ls", "list sessions, newest first");
   ls->add_option("--state", *ls_states, "only sessions in these states (running, finished, ...); repeatable");
@@ -380,8 +388,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
                       LocalTime(s.updated_unix_ms())});
     std::printf("%s", RenderTable(rows).c_str());
   });
+}
 
-  // ---- watch ----
+// `sltune watch ID`: follow a session to its end.
+void AddWatchCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   struct WatchCommandOptions {
     std::string id;
     int from = -1;
@@ -406,8 +416,10 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
     WatchToEnd(*connection, watch_options->id, from->count() ? watch_options->from : -1, globals->json,
                max_rate->count() ? std::optional<double>(watch_options->max_rate_hz) : std::nullopt);
   });
+}
 
-  // ---- checkpoints ----
+// `sltune checkpoints ID`: a session's checkpoints.
+void AddCheckpointsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   auto checkpoints_id = std::make_shared<std::string>();
   CLI::App* checkpoints = app.add_subcommand("checkpoints", "a session's checkpoints, oldest first");
   checkpoints->add_option("id", *checkpoints_id, "session id")->required();
@@ -429,6 +441,19 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
                       std::to_string(c.size_bytes()), c.checksum()});
     std::printf("%s", RenderTable(rows).c_str());
   });
+}
+
+}  // namespace
+
+void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
+  AddVersionCommand(app, globals);
+  AddRigsCommand(app, globals);
+  AddStartCommand(app, globals);
+  AddSessionVerbCommands(app, globals);
+  AddRmCommand(app, globals);
+  AddLsCommand(app, globals);
+  AddWatchCommand(app, globals);
+  AddCheckpointsCommand(app, globals);
 }
 
 }  // namespace sltune::client
