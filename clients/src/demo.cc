@@ -21,6 +21,18 @@
 #include "printed.h"
 
 namespace sltune::client {
+
+v1::TuningSpec DemoTuningSpec(int iterations, std::uint64_t seed) {
+  v1::TuningSpec spec;
+  spec.set_num_patterns(4);
+  spec.set_iterations(iterations);
+  spec.set_learning_rate(0.005);
+  spec.set_lr_decay_every(std::max(1, iterations / 3));
+  spec.set_eval_interval(std::max(1, iterations / 6));
+  spec.set_seed(seed);
+  return spec;
+}
+
 namespace {
 
 struct DemoOptions {
@@ -76,21 +88,12 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
     std::printf("Using sltuned at %s.\n", connection_options.server.c_str());
   }
 
-  // The session: the paper's settings, shortened: a larger learning rate,
-  // decayed three times, metrics six times (tests/bench/session_bench.cc runs
-  // the same spec to measure its speed).
   v1::CreateSessionRequest create;
   create.set_name("demo");
   create.set_rig(options.train_rig);
   create.set_start(true);
   create.set_wait_for_rig(true);
-  v1::TuningSpec& spec = *create.mutable_spec();
-  spec.set_num_patterns(4);
-  spec.set_iterations(iterations);
-  spec.set_learning_rate(0.005);
-  spec.set_lr_decay_every(std::max(1, iterations / 3));
-  spec.set_eval_interval(std::max(1, iterations / 6));
-  spec.set_seed(options.seed);
+  *create.mutable_spec() = DemoTuningSpec(iterations, options.seed);
   v1::Session session;
   {
     auto context = connection->NewContext(kUnaryTimeoutS);

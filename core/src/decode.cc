@@ -4,9 +4,8 @@
 #include <limits>
 #include <string>
 
-#include "sltune/core/parallel.h"
-
 #include "gemm.h"
+#include "sltune/core/parallel.h"
 #include "zncc_features.h"
 #include "kernels.h"
 

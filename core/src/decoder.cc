@@ -2,7 +2,6 @@
 
 #include <charconv>
 #include <cmath>
-#include <random>
 
 #include "response.h"
 #include "split_rng.h"

@@ -7,6 +7,7 @@
 #include <string>
 
 #include <Eigen/Dense>
+
 #include "sltune/core/parallel.h"
 
 namespace sltune::core {

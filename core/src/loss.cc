@@ -3,9 +3,8 @@
 #include <cmath>
 #include <string>
 
-#include "sltune/core/parallel.h"
-
 #include "gemm.h"
+#include "sltune/core/parallel.h"
 #include "zncc_features.h"
 #include "kernels.h"
 

@@ -49,6 +49,7 @@
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/penalty.h"
 #include "sltune/core/tuning.h"
+#include "cpu_model.h"
 
 namespace {
 
@@ -66,13 +67,6 @@ double MedianSeconds(int reps, const std::function<void()>& fn) {
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];
-}
-
-std::string CpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
 }
 
 long MaxRssKb() {
@@ -547,7 +541,7 @@ int main(int argc, char** argv) {
   out["floors"] = {{"training_step_to_square_sgemm", kStepFloor},
                    {"trained_vs_random", kTrainedFloor}};
   out["failures"] = failures;
-  out["cpu"] = CpuModel();
+  out["cpu"] = sltune::bench::CpuModel();
   out["denormals_flushed_in_main"] = DenormalsFlushed();
   out["config"] = {{"width", width}, {"height", height}, {"N", n_cols},
                    {"K", k},         {"p", p},           {"reps", reps}};

@@ -35,9 +35,11 @@
 #include <thread>
 #include <vector>
 
+#include "sltune/client/spec.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.grpc.pb.h"
+#include "cpu_model.h"
 
 namespace {
 
@@ -48,13 +50,6 @@ using json = nlohmann::json;
 constexpr double kLateFloor = 0.75;     // late / early iterations per second
 constexpr double kComputeFloor = 0.75;  // late / early compute rate
 constexpr double kRigRateHz = 15.0;     // a real projector-camera rig
-
-std::string CpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
 
 struct Iteration {
   int index = 0;
@@ -218,13 +213,7 @@ int main(int argc, char** argv) {
     auto manager = SessionManager::Open(options);
     if (!manager.ok()) Die(manager.status().ToString());
 
-    v1::TuningSpec demo;  // as clients/src/demo.cc
-    demo.set_num_patterns(4);
-    demo.set_iterations(demo_iterations);
-    demo.set_learning_rate(0.005);
-    demo.set_lr_decay_every(std::max(1, demo_iterations / 3));
-    demo.set_eval_interval(std::max(1, demo_iterations / 6));
-    demo.set_seed(1);
+    const v1::TuningSpec demo = sltune::client::DemoTuningSpec(demo_iterations, 1);  // `sltune demo`'s
     double wall = 0;
     auto its = RunSession(**manager, "demo", demo, &wall);
     sessions.push_back(Report("demo", its, demo_iterations, window, 50, wall, &failures));
@@ -240,7 +229,7 @@ int main(int argc, char** argv) {
   const json report = {
       {"bench", "session"},
       {"rig", "sim:board"},
-      {"cpu", CpuModel()},
+      {"cpu", sltune::bench::CpuModel()},
       {"hardware_threads", std::thread::hardware_concurrency()},
       {"rig_rate_hz_for_share", kRigRateHz},
       {"floors",

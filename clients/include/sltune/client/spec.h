@@ -3,6 +3,7 @@
 // the API and an error names the field.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,11 @@ void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const st
 // The CLI11 option names of a field's flag: "--num-patterns"; a few fields
 // also answer to a shorter alias ("--capture-rate-hz,--capture-rate").
 std::string SpecFlagNames(const std::string& field);
+
+// The spec of the session `sltune demo` tunes: the paper's settings shortened
+// to `iterations`, a larger learning rate (0.005) decayed three times, held-out
+// metrics six times. tests/bench/session_bench.cc measures the same session.
+v1::TuningSpec DemoTuningSpec(int iterations, std::uint64_t seed);
 
 // The expected cost of a spec (EstimateCost, Session.expected_cost) on one line:
 // "expected: 6796 captures (training 4000, Jacobian 1876, ground truth 920),

@@ -15,10 +15,8 @@
 // is at sub-column coordinate n.
 #pragma once
 
-#include <array>
 #include <cstdint>
 #include <memory>
-#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
