@@ -1,6 +1,7 @@
 # sltune_client: the sltune CLI's library (commands, output formats, plots). It
-# talks to sltuned only through the generated API (sltune_proto) and depends on
-# nothing else of ours. Sources are globbed so that new files need no edit here.
+# talks to sltuned only through the generated API (sltune_proto); of ours it
+# uses only core's header-only limits (sltune_core_limits), for its help text
+# and checks. Sources are globbed so that new files need no edit here.
 find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
 
@@ -14,7 +15,7 @@ target_include_directories(sltune_client
 target_compile_definitions(sltune_client PRIVATE SLTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(sltune_client
   PUBLIC sltune_proto CLI11::CLI11
-  PRIVATE sltune_warnings nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc)
+  PRIVATE sltune_warnings sltune_core_limits nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc)
 
 file(GLOB SLTUNE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sltune/*.cc)
 if(SLTUNE_CLI_SOURCES)

@@ -1,6 +1,7 @@
 # sltune_core: pure computation. No I/O, no gRPC, no threads of its own.
 add_library(sltune_core
   src/status.cc
+  src/range_check.cc
   src/float_environment.cc
   src/pattern_set.cc
   src/penalty.cc
@@ -29,3 +30,8 @@ target_link_libraries(sltune_core
   PUBLIC opencv_core
   PRIVATE sltune_warnings Eigen3::Eigen nlohmann_json::nlohmann_json)
 
+
+# The API's limits (limits.h, format_number.h) without the library: the
+# clients link only the API and derive their help text from these.
+add_library(sltune_core_limits INTERFACE)
+target_include_directories(sltune_core_limits INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

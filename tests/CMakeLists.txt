@@ -31,11 +31,12 @@ endif()
 file(GLOB SLTUNE_CLIENT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/clients/*.cc)
 if(SLTUNE_CLIENT_TEST_SOURCES)
   add_executable(sltune_client_tests ${SLTUNE_CLIENT_TEST_SOURCES})
-  target_link_libraries(sltune_client_tests PRIVATE sltune::client sltune_warnings GTest::gtest_main
+  # sltune::core for the defaults and limits that spec_limits_test compares the help and the proto with.
+  target_link_libraries(sltune_client_tests PRIVATE sltune::client sltune::core sltune_warnings GTest::gtest_main
     nlohmann_json::nlohmann_json)
   target_include_directories(sltune_client_tests PRIVATE ${PROJECT_SOURCE_DIR}/clients/src)
   target_compile_definitions(sltune_client_tests PRIVATE
-    SLTUNE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+    SLTUNE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" SLTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   sltune_unity_build(sltune_client_tests)
   gtest_discover_tests(sltune_client_tests DISCOVERY_TIMEOUT 60)
 endif()

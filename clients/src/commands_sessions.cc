@@ -13,48 +13,10 @@
 #include "sltune/client/version.h"
 #include "sltune/client/watch.h"
 #include "printed.h"
+#include "sltune/core/limits.h"
 
 namespace sltune::client {
 namespace {
-
-// Help of the spec flags, from tuner.proto's comments: default, range.
-const std::map<std::string, std::string>& SpecFlagHelp() {
-  static const std::map<std::string, std::string> help = {
-      {"num_patterns", "K, default 4, [2, 32]"},
-      {"penalty", "tol:0 (default), tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C], table:FILE.json (on the daemon host)"},
-      {"decoder", "zncc-nn5 (default), zncc, zncc3, ..., zncc-nn9; p odd in [1, 9]"},
-      {"tau", "softmax temperature, default 200, (0, 1e6]"},
-      {"optimizer", "rmsprop (default) or adam"},
-      {"learning_rate", "default 1e-3, (0, 1]"},
-      {"lr_decay_every", "iterations, default 350, [1, inf)"},
-      {"lr_decay_factor", "default 0.5, (0, 1]"},
-      {"iterations", "default 1000, [0, 1e6]"},
-      {"minibatch_fraction", "of the training rows, default 0.15, (0, 1]"},
-      {"holdout_fraction", "rows never trained on, default 0.1, [0, 0.5]"},
-      {"jacobian_stride", "B, default 7, [2, 64]"},
-      {"jacobian_step", "h, default 0.1, [1e-4, 0.5]"},
-      {"jacobian_samples", "captures per probe, default 1, [1, 16]"},
-      {"jacobian_hadamard", "multiplexed probes, true/false, default false"},
-      {"jacobian_interval", "iterations, default 15, [1, 1e6]"},
-      {"ground_truth_interval", "iterations, default 50, [1, 1e6]"},
-      {"shift_interval", "iterations, default 5, [1, 1e6]"},
-      {"circular_shifts", "true/false, default true"},
-      {"band_limit", "fraction of Nyquist, default 0.5, (0, 1]"},
-      {"init_low", "initial patterns U[low, high], default 0.45, [0, 1]"},
-      {"init_high", "default 0.55, [init_low, 1]"},
-      {"refinement_iterations", "extra iterations at refinement_tau, default 0, [0, 1e6]"},
-      {"refinement_tau", "default 1000, (0, 1e6]"},
-      {"eval_interval", "held-out metrics every E iterations, default 50, 0 = never"},
-      {"seed", "default 1"},
-      {"rmsprop_initial_mean_square", "default 1 (TensorFlow 1), [0, inf)"},
-      {"nonfinite_retries", "roll-backs of a non-finite step before the session fails, default 0, [0, 64]"},
-      {"preset", "fast, balanced (the defaults) or accurate (docs/presets.md); explicit flags win"},
-      {"max_captures", "budget: at most this many captures, [1, 1e15]; fewer iterations if needed"},
-      {"max_rig_minutes", "budget: at most this many rig minutes at --capture-rate, (0, 1e9]"},
-      {"capture_rate_hz", "frames per second the rig sustains, for rig minutes; default 15, (0, 1e5]"},
-  };
-  return help;
-}
 
 void PrintJson(const google::protobuf::Message& message) { std::printf("%s\n", ToJson(message, true).c_str()); }
 
@@ -230,7 +192,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       ->check(CLI::ExistingFile);
   start->add_option("--checkpoint-interval", start_options->checkpoint_interval,
                     "checkpoint every N iterations (daemon default 50); a crash loses at most N")
-      ->check(CLI::Range(1, 1000000));
+      ->check(CLI::Range(core::kIntervalRange.lo, core::kIntervalRange.hi));
   start->add_flag("--no-start", start_options->no_start, "only create it (state CREATED); start it later with `start ID`");
   start->add_flag("--wait", start_options->wait, "then watch it to the end; exit with its outcome (as `watch`)");
   start->add_flag("--wait-for-rig", start_options->wait_for_rig,

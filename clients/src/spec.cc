@@ -10,6 +10,7 @@
 
 #include "sltune/client/exit_codes.h"
 #include "printed.h"
+#include "sltune/core/limits.h"
 
 namespace sltune::client {
 
@@ -165,6 +166,49 @@ std::string ToJson(const google::protobuf::Message& message, bool pretty) {
   const auto status = google::protobuf::util::MessageToJsonString(message, &out, options);
   if (!status.ok()) throw CommandError(ExitCode::kServerError, "cannot print JSON: " + std::string(status.message()));
   return out;
+}
+
+// Help of the spec flags: what and default as tuner.proto's comments say, each
+// range from core's limits (tests/server/spec_limits_test.cc keeps the three agreeing).
+const std::map<std::string, std::string>& SpecFlagHelp() {
+  using namespace core;  // the ranges of limits.h
+  const auto in = [](const std::string& what, const auto& range) { return what + ", " + range.Text(); };
+  static const std::map<std::string, std::string> help = {
+      {"num_patterns", in("K, default 4", kSessionPatternsRange)},
+      {"penalty", "tol:0 (default), tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C], table:FILE.json (on the daemon host)"},
+      {"decoder", "zncc-nn5 (default), zncc, zncc3, ..., zncc-nn9; p odd in " +
+                      IntRange{kMinNeighborhood, kMaxNeighborhood}.Text()},
+      {"tau", in("softmax temperature, default 200", kTauRange)},
+      {"optimizer", "rmsprop (default) or adam"},
+      {"learning_rate", in("default 1e-3", kLearningRateRange)},
+      {"lr_decay_every", in("iterations, default 350", kLearningRateDecayEveryRange)},
+      {"lr_decay_factor", in("default 0.5", kLearningRateDecayFactorRange)},
+      {"iterations", in("default 1000", kIterationsRange)},
+      {"minibatch_fraction", in("of the training rows, default 0.15", kMinibatchFractionRange)},
+      {"holdout_fraction", in("rows never trained on, default 0.1", kHoldoutFractionRange)},
+      {"jacobian_stride", in("B, default 7", kJacobianStrideRange)},
+      {"jacobian_step", in("h, default 0.1", kJacobianStepRange)},
+      {"jacobian_samples", in("captures per probe, default 1", kJacobianSamplesRange)},
+      {"jacobian_hadamard", "multiplexed probes, true/false, default false"},
+      {"jacobian_interval", in("iterations, default 15", kIntervalRange)},
+      {"ground_truth_interval", in("iterations, default 50", kIntervalRange)},
+      {"shift_interval", in("iterations, default 5", kIntervalRange)},
+      {"circular_shifts", "true/false, default true"},
+      {"band_limit", in("fraction of Nyquist, default 0.5", kBandLimitRange)},
+      {"init_low", in("initial patterns U[low, high], default 0.45", kInitialPatternRange)},
+      {"init_high", "default 0.55, [init_low, " + FormatNumber(kInitialPatternRange.hi) + "]"},
+      {"refinement_iterations", in("extra iterations at refinement_tau, default 0", kIterationsRange)},
+      {"refinement_tau", in("default 1000", kTauRange)},
+      {"eval_interval", in("held-out metrics every E iterations, 0 = never, default 50", kEvalIntervalRange)},
+      {"seed", "default 1"},
+      {"rmsprop_initial_mean_square", in("default 1 (TensorFlow 1)", kRmspropInitialMeanSquareRange)},
+      {"nonfinite_retries", in("roll-backs of a non-finite step before the session fails, default 0", kNonfiniteRetriesRange)},
+      {"preset", "fast, balanced (the defaults) or accurate (docs/presets.md); explicit flags win"},
+      {"max_captures", in("budget: at most this many captures; fewer iterations if needed", kMaxCapturesRange)},
+      {"max_rig_minutes", in("budget: at most this many rig minutes at --capture-rate", kMaxRigMinutesRange)},
+      {"capture_rate_hz", in("frames per second the rig sustains, for rig minutes; default 15", kCaptureRateRange)},
+  };
+  return help;
 }
 
 }  // namespace sltune::client

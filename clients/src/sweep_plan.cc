@@ -11,6 +11,7 @@
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "sltune/client/spec.h"
+#include "sltune/core/limits.h"
 #include "sweep.h"
 
 namespace sltune::client::sweep {
@@ -209,10 +210,12 @@ Plan ParsePlan(const json& in, const std::string& source, double iterations_scal
   plan.checkpoint_interval = ScaleCount(Get<int>(in, "checkpoint_interval", plan.checkpoint_interval, source), iterations_scale);
   plan.iterations_scale = Get<double>(in, "iterations_scale", 1.0, source) * iterations_scale;
   if (plan.train_rig.empty() || plan.test_rig.empty()) Invalid(source + ": train_rig and test_rig are required");
-  if (!(plan.capture_rate_hz > 0 && plan.capture_rate_hz <= 1e6))
-    Invalid(source + ": capture_rate_hz must be in (0, 1e6], got " + std::to_string(plan.capture_rate_hz));
-  if (plan.checkpoint_interval < 1 || plan.checkpoint_interval > 1000000)
-    Invalid(source + ": checkpoint_interval must be in [1, 1000000], got " + std::to_string(plan.checkpoint_interval));
+  if (!core::kCaptureRateRange.Contains(plan.capture_rate_hz))
+    Invalid(source + ": capture_rate_hz must be in " + core::kCaptureRateRange.Text() + ", got " +
+            core::FormatNumber(plan.capture_rate_hz));
+  if (!core::kIntervalRange.Contains(plan.checkpoint_interval))
+    Invalid(source + ": checkpoint_interval must be in " + core::kIntervalRange.Text() + ", got " +
+            std::to_string(plan.checkpoint_interval));
   plan.base = Get<json>(in, "base", json::object(), source);
   if (!plan.base.is_object()) Invalid(source + ": base must be an object of TuningSpec fields");
   ScaleSpec(plan.base, iterations_scale);

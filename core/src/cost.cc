@@ -5,6 +5,7 @@
 
 #include "sltune/core/ground_truth.h"
 #include "sltune/core/pattern_set.h"
+#include "sltune/core/range_check.h"
 
 namespace sltune::core {
 namespace {
@@ -106,14 +107,13 @@ std::string ComputeEstimateBasis() {
 }
 
 Status CaptureBudget::Check() const {
-  if (max_captures < 0 || max_captures > 1000000000000000LL)
-    return InvalidArgument("max_captures must be 0 (no limit) or in [1, 1e15], got " + std::to_string(max_captures));
-  if (!(max_rig_minutes >= 0.0 && max_rig_minutes <= 1e9))
-    return InvalidArgument("max_rig_minutes must be 0 (no limit) or in (0, 1e9], got " + FormatNumber(max_rig_minutes));
-  if (!(capture_rate_hz > 0.0 && capture_rate_hz <= kMaxCaptureRateHz))
-    return InvalidArgument("capture_rate_hz must be in (0, " + FormatNumber(kMaxCaptureRateHz) + "], got " +
-                           FormatNumber(capture_rate_hz));
-  return Status::Ok();
+  if (max_captures != 0 && !kMaxCapturesRange.Contains(max_captures))
+    return InvalidArgument("max_captures must be 0 (no limit) or in " + kMaxCapturesRange.Text() + ", got " +
+                           std::to_string(max_captures));
+  if (max_rig_minutes != 0.0 && !kMaxRigMinutesRange.Contains(max_rig_minutes))
+    return InvalidArgument("max_rig_minutes must be 0 (no limit) or in " + kMaxRigMinutesRange.Text() + ", got " +
+                           FormatNumber(max_rig_minutes));
+  return CheckInRange("capture_rate_hz", capture_rate_hz, kCaptureRateRange);
 }
 
 std::int64_t CaptureBudget::limit() const {

@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 
 #include "sltune/core/parallel.h"
+#include "sltune/core/range_check.h"
 
 namespace sltune::core {
 namespace {
@@ -100,16 +101,9 @@ Status CheckJacobianShape(const SparseJacobian& jac) {
 }  // namespace
 
 Status JacobianSpec::Check() const {
-  if (stride < kMinJacobianStride || stride > kMaxJacobianStride)
-    return InvalidArgument("jacobian stride (B) must be in [" + std::to_string(kMinJacobianStride) + ", " +
-                           std::to_string(kMaxJacobianStride) + "], got " + std::to_string(stride));
-  if (!(step >= kMinJacobianStep && step <= kMaxJacobianStep))
-    return InvalidArgument("jacobian step (h) must be in [" + FormatNumber(kMinJacobianStep) + ", " + FormatNumber(kMaxJacobianStep) +
-                           "], got " + FormatNumber(step));
-  if (samples < 1 || samples > kMaxJacobianSamples)
-    return InvalidArgument("jacobian samples must be in [1, " + std::to_string(kMaxJacobianSamples) + "], got " +
-                           std::to_string(samples));
-  return Status::Ok();
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("jacobian stride (B)", stride, kJacobianStrideRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("jacobian step (h)", step, kJacobianStepRange));
+  return CheckInRange("jacobian samples", samples, kJacobianSamplesRange);
 }
 
 int JacobianSpec::ProbesPerPattern() const { return hadamard ? HadamardOrder(stride) : stride; }

@@ -7,6 +7,7 @@
 #include <type_traits>
 
 #include "binary_io.h"
+#include "sltune/core/range_check.h"
 
 namespace sltune::core {
 namespace {
@@ -70,26 +71,15 @@ Status OptimizerOptions::Check() const {
                            std::to_string(static_cast<int>(kind)));
   }
   // Each test is written so that NaN fails it.
-  if (!(learning_rate > 0.0 && learning_rate <= 1.0)) {
-    return InvalidArgument("optimizer learning_rate must be in (0, 1], got " +
-                           FormatNumber(learning_rate));
-  }
-  if (decay_every < 1) {
-    return InvalidArgument("optimizer decay_every must be >= 1, got " +
-                           std::to_string(decay_every));
-  }
-  if (!(decay_factor > 0.0 && decay_factor <= 1.0)) {
-    return InvalidArgument("optimizer decay_factor must be in (0, 1], got " +
-                           FormatNumber(decay_factor));
-  }
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("optimizer learning_rate", learning_rate, kLearningRateRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("optimizer decay_every", decay_every, kLearningRateDecayEveryRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("optimizer decay_factor", decay_factor, kLearningRateDecayFactorRange));
   if (!(rmsprop_decay >= 0.0 && rmsprop_decay < 1.0)) {
     return InvalidArgument("optimizer rmsprop_decay must be in [0, 1), got " +
                            FormatNumber(rmsprop_decay));
   }
-  if (!(rmsprop_initial_mean_square >= 0.0 && rmsprop_initial_mean_square <= 1e30)) {
-    return InvalidArgument("optimizer rmsprop_initial_mean_square must be in [0, 1e30], got " +
-                           FormatNumber(rmsprop_initial_mean_square));
-  }
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("optimizer rmsprop_initial_mean_square", rmsprop_initial_mean_square,
+                                      kRmspropInitialMeanSquareRange));
   if (!(beta1 >= 0.0 && beta1 < 1.0)) {
     return InvalidArgument("optimizer beta1 must be in [0, 1), got " + FormatNumber(beta1));
   }

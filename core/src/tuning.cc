@@ -12,6 +12,7 @@
 #include "sltune/core/decode.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/loss.h"
+#include "sltune/core/range_check.h"
 
 namespace sltune::core {
 namespace {
@@ -23,13 +24,6 @@ constexpr std::uint32_t kCheckpointVersion = 2;
 using Clock = std::chrono::steady_clock;
 double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-Status CheckRange(const char* field, double value, double lo, double hi, bool lo_open = false) {
-  const bool ok = (lo_open ? value > lo : value >= lo) && value <= hi;
-  if (ok) return Status::Ok();
-  return InvalidArgument(std::string("session ") + field + " must be in " + (lo_open ? "(" : "[") +
-                         FormatNumber(lo) + ", " + FormatNumber(hi) + "], got " + FormatNumber(value));
-}
-
 bool AllFinite(const std::vector<float>& v) {
   return std::all_of(v.begin(), v.end(), [](float x) { return std::isfinite(x); });
 }
@@ -37,24 +31,24 @@ bool AllFinite(const std::vector<float>& v) {
 }  // namespace
 
 Status SessionSpec::Check() const {
-  SLTUNE_RETURN_IF_ERROR(CheckRange("num_patterns", num_patterns, 2, kMaxPatterns));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session num_patterns", num_patterns, kSessionPatternsRange));
   SLTUNE_RETURN_IF_ERROR(decoder.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckRange("tau", tau, 0, 1e6, true));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session tau", tau, kTauRange));
   SLTUNE_RETURN_IF_ERROR(optimizer.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckRange("iterations", iterations, 0, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("minibatch_fraction", minibatch_fraction, 0, 1, true));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("holdout_fraction", holdout_fraction, 0, 0.5));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session iterations", iterations, kIterationsRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session minibatch_fraction", minibatch_fraction, kMinibatchFractionRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session holdout_fraction", holdout_fraction, kHoldoutFractionRange));
   SLTUNE_RETURN_IF_ERROR(jacobian.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckRange("jacobian_interval", jacobian_interval, 1, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("ground_truth_interval", ground_truth_interval, 1, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("shift_interval", shift_interval, 1, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("band_limit", band_limit, 0, 1, true));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("init_low", init_low, 0, 1));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("init_high", init_high, init_low, 1));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("refinement_iterations", refinement_iterations, 0, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("refinement_tau", refinement_tau, 0, 1e6, true));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("eval_interval", eval_interval, 0, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckRange("nonfinite_retries", nonfinite_retries, 0, 64));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session jacobian_interval", jacobian_interval, kIntervalRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session ground_truth_interval", ground_truth_interval, kIntervalRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session shift_interval", shift_interval, kIntervalRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session band_limit", band_limit, kBandLimitRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session init_low", init_low, kInitialPatternRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session init_high", init_high, Closed(init_low, kInitialPatternRange.hi)));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session refinement_iterations", refinement_iterations, kIterationsRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session refinement_tau", refinement_tau, kTauRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session eval_interval", eval_interval, kEvalIntervalRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session nonfinite_retries", nonfinite_retries, kNonfiniteRetriesRange));
   return Status::Ok();
 }
 

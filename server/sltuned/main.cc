@@ -192,13 +192,13 @@ void AddFlags(CLI::App& app, Flags& flags) {
   AddOverride(app, "--token-file", flags.overrides.token_file,
               "File holding the bearer token TCP clients must send (never put a token on a command line)");
   AddOverride(app, "--max-running-virtual", flags.overrides.max_running_virtual,
-              "Virtual-rig sessions running at once [1, 64]");
+              "Virtual-rig sessions running at once " + sltune::server::kMaxRunningVirtualRange.Text());
   app.add_flag_function(
       "--resume-interrupted,!--no-resume-interrupted",
       [&flags](std::int64_t count) { flags.overrides.resume_interrupted = count > 0; },
       "After a restart, resume sessions that were running (default yes)");
   AddOverride(app, "--checkpoint-interval", flags.overrides.checkpoint_interval,
-              "Default iterations between checkpoints [1, 1000000]");
+              "Default iterations between checkpoints " + sltune::core::kIntervalRange.Text());
   app.add_option_function<std::vector<std::string>>(
       "--rig", [&flags](const std::vector<std::string>& rigs) { flags.overrides.rigs = rigs; },
       "Physical rig spec to offer (repeatable; replaces the config's rigs)");

@@ -67,12 +67,13 @@ std::size_t EditDistance(std::string_view a, std::string_view b) {
   return row[b.size()];
 }
 
+// The configuration file's "key: ..." form of core's range check.
+core::Status CheckIntRange(const char* key, long long value, const core::IntRange& range) {
+  if (range.Contains(value)) return core::Status::Ok();
+  return core::InvalidArgument(std::string(key) + ": must be in " + range.Text() + ", got " + std::to_string(value));
+}
 core::Status CheckIntRange(const char* key, long long value, long long low, long long high) {
-  if (value < low || value > high) {
-    return core::InvalidArgument(std::string(key) + ": must be in [" + std::to_string(low) + ", " +
-                                 std::to_string(high) + "], got " + std::to_string(value));
-  }
-  return core::Status::Ok();
+  return CheckIntRange(key, value, core::IntRange{low, high});
 }
 
 // "HOST:PORT", HOST may be "[v6]"; PORT in [0, 65535].
@@ -274,9 +275,9 @@ std::string StripUnixScheme(const std::string& listen) {
 
 core::Status DaemonConfig::Check() const {
   if (state_dir.empty()) return core::InvalidArgument("state_dir: required (a directory path), got \"\"");
-  SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_running_virtual", max_running_virtual, 1, 64));
-  SLTUNE_RETURN_IF_ERROR(CheckIntRange("checkpoint_interval", checkpoint_interval, 1, 1000000));
-  SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_history_events", max_history_events, 1000, 100000000));
+  SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_running_virtual", max_running_virtual, kMaxRunningVirtualRange));
+  SLTUNE_RETURN_IF_ERROR(CheckIntRange("checkpoint_interval", checkpoint_interval, core::kIntervalRange));
+  SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
   SLTUNE_RETURN_IF_ERROR(CheckSpecList("rigs", rigs));
   SLTUNE_RETURN_IF_ERROR(CheckSpecList("exclusive_rigs", exclusive_rigs));
   SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_message_mb", max_message_mb, 1, 2047));

@@ -37,10 +37,10 @@ std::filesystem::path DefaultSocketPath(const ConfigEnvironment& env);
 struct DaemonConfig {
   // Engine (DaemonOptions).
   std::filesystem::path state_dir;
-  int max_running_virtual = 2;           // [1, 64]
+  int max_running_virtual = 2;           // kMaxRunningVirtualRange (session_manager.h)
   bool resume_interrupted = true;
-  int checkpoint_interval = 50;          // iterations, [1, 1000000]
-  int max_history_events = 1000000;      // per session, [1000, 100000000]
+  int checkpoint_interval = 50;          // iterations, core::kIntervalRange
+  int max_history_events = 1000000;      // per session, kMaxHistoryEventsRange
   std::vector<std::string> rigs;         // physical rig specs to list
   std::vector<std::string> exclusive_rigs;
 

@@ -1,5 +1,5 @@
 // Event fan-out to watchers: the per-watcher bounded queue behind
-// SessionManager::Watch (the contract is EventQueue in session_manager.h), the
+// SessionManager::Watch (WatcherQueue, which Watch returns), the
 // per-session fan-out that feeds those queues, and the thread that runs it.
 //
 // Cost on the session's thread. Emit hands one event to the session's
@@ -76,7 +76,11 @@ struct WatcherEvent {
   void CopyTo(v1::SessionEvent* out) const;
 };
 
-class WatcherQueue final : public EventQueue {
+// One watcher's bounded event queue. The session pushes (never blocks); the
+// stream pops. When the queue is full, an iteration event replaces the newest
+// queued iteration event and bumps its `coalesced` count instead of growing the
+// queue; other events are always queued.
+class WatcherQueue final {
  public:
   using Clock = std::chrono::steady_clock;
   static constexpr int kDefaultMaxQueue = 256;
@@ -99,11 +103,17 @@ class WatcherQueue final : public EventQueue {
   void Finish();
   bool cancelled() const;
 
-  // Consumer side (EventQueue).
-  bool TryPop(v1::SessionEvent* event) override;
-  bool Done() const override;
-  void SetNotify(std::function<void()> notify) override;
-  void Cancel() override;
+  // Consumer side (the stream).
+  // Next event, or false when none is queued right now.
+  bool TryPop(v1::SessionEvent* event);
+  // True when the session has ended (FINISHED, STOPPED, FAILED, deleted) and
+  // every event has been popped: the stream can finish.
+  bool Done() const;
+  // Called (on the session's thread, so it must not block) whenever an event
+  // is queued or the queue becomes Done. Set before the first TryPop.
+  void SetNotify(std::function<void()> notify);
+  // The watcher has gone: the session drops this queue.
+  void Cancel();
   // As TryPop, without copying the event: for the streams.
   bool TryPop(WatcherEvent* event);
 

@@ -53,6 +53,7 @@
 #include "sltune/core/evaluation.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/ground_truth.h"
+#include "sltune/core/range_check.h"
 #include "sltune/devices/frame_codec.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/sim/virtual_rig.h"
@@ -62,7 +63,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kKeptCheckpoints = 3;
-constexpr int kMaxCheckpointInterval = 1000000;
 constexpr int kMaxImageSide = 16384;
 constexpr std::size_t kMaxDecodeValues = std::size_t(1) << 28;  // 1 GiB of floats
 constexpr const char* kShutdownReason = "daemon shutdown";
@@ -247,7 +247,7 @@ class SessionManagerImpl final : public SessionManager {
   core::StatusOr<v1::Session> Get(const std::string& id) override;
   std::vector<v1::Session> List(const v1::ListSessionsRequest& request) override;
   core::Status Delete(const std::string& id) override;
-  core::StatusOr<std::shared_ptr<EventQueue>> Watch(const v1::WatchSessionRequest& request) override;
+  core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(const v1::WatchSessionRequest& request) override;
   core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override;
   core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) override;
   core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override;
@@ -608,30 +608,22 @@ core::StatusOr<v1::RigCheckReport> SessionManagerImpl::CheckRig(const v1::CheckR
 core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
   if (request.rig().empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
-  auto spec = ResolveSpec(request.spec());
-  if (!spec.ok()) return spec.status();
   int checkpoint_interval = options_.default_checkpoint_interval;
   if (request.has_checkpoint_interval()) {
-    if (request.checkpoint_interval() < 1 || request.checkpoint_interval() > kMaxCheckpointInterval)
-      return core::InvalidArgument("checkpoint_interval must be in [1, " + std::to_string(kMaxCheckpointInterval) +
-                                   "], got " + std::to_string(request.checkpoint_interval()));
+    SLTUNE_RETURN_IF_ERROR(core::CheckInRange("checkpoint_interval", request.checkpoint_interval(), core::kIntervalRange));
     checkpoint_interval = request.checkpoint_interval();
   }
+  // The one resolution of the spec (it may read a penalty table).
+  auto resolved = ResolveSpec(request.spec());
+  if (!resolved.ok()) return resolved.status();
   auto rig = GetRig(request.rig());
-  if (!rig.ok()) {
-    const core::StatusCode code = rig.status().code() == core::StatusCode::kFailedPrecondition
-                                      ? core::StatusCode::kFailedPrecondition
-                                      : core::StatusCode::kInvalidArgument;
-    return core::Status(code, rig.status().message());
-  }
-  if (core::Status s = core::PatternSet::Check(spec->num_patterns, rig->projector_columns()); !s.ok())
-    return core::InvalidArgument("spec.num_patterns with rig '" + request.rig() + "': " + s.message());
+  if (!rig.ok()) return RigArgumentError(rig.status());
   if (rig->camera_width() < 1 || rig->camera_height() < 2)
     return core::InvalidArgument("rig '" + request.rig() + "': the camera must be at least 1 x 2 pixels");
   // The budget needs the rig's N; the cost is shown as expected_cost (spec_convert.h).
-  auto for_rig = ResolveSpecForRig(request.spec(), *rig);
+  auto for_rig = FitSpecToRig(*resolved, BudgetOf(request.spec()), *rig);
   if (!for_rig.ok()) return for_rig.status();
-  *spec = for_rig->spec;
+  const core::SessionSpec* spec = &for_rig->spec;
 
   std::lock_guard lock(mutex_);
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
@@ -1102,7 +1094,7 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const cor
 // ---------------------------------------------------------------------------
 // Watching
 
-core::StatusOr<std::shared_ptr<EventQueue>> SessionManagerImpl::Watch(const v1::WatchSessionRequest& request) {
+core::StatusOr<std::shared_ptr<WatcherQueue>> SessionManagerImpl::Watch(const v1::WatchSessionRequest& request) {
   int max_queue = request.max_queue() == 0 ? WatcherQueue::kDefaultMaxQueue : request.max_queue();
   if (max_queue < 1 || max_queue > WatcherQueue::kMaxMaxQueue)
     return core::InvalidArgument("max_queue must be in [1, " + std::to_string(WatcherQueue::kMaxMaxQueue) +
@@ -1140,7 +1132,7 @@ core::StatusOr<std::shared_ptr<EventQueue>> SessionManagerImpl::Watch(const v1::
     if (!s.fanout) s.fanout = std::make_shared<EventFanout>(&fanout_dispatcher_);
     s.fanout->Add(queue);
   }
-  return std::shared_ptr<EventQueue>(queue);
+  return queue;
 }
 
 // ---------------------------------------------------------------------------
@@ -1543,13 +1535,10 @@ core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRe
 
 core::Status DaemonOptions::Check() const {
   if (state_dir.empty()) return core::InvalidArgument("state_dir is required");
-  if (max_running_virtual < 1 || max_running_virtual > 64)
-    return core::InvalidArgument("max_running_virtual must be in [1, 64], got " + std::to_string(max_running_virtual));
-  if (default_checkpoint_interval < 1 || default_checkpoint_interval > kMaxCheckpointInterval)
-    return core::InvalidArgument("default_checkpoint_interval must be in [1, 1000000], got " +
-                                 std::to_string(default_checkpoint_interval));
-  if (max_history_events < 1000 || max_history_events > 100000000)
-    return core::InvalidArgument("max_history_events must be in [1000, 1e8], got " + std::to_string(max_history_events));
+  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_running_virtual", max_running_virtual, kMaxRunningVirtualRange));
+  SLTUNE_RETURN_IF_ERROR(
+      core::CheckInRange("default_checkpoint_interval", default_checkpoint_interval, core::kIntervalRange));
+  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
   for (std::size_t i = 0; i < rigs.size(); ++i)
     if (rigs[i].empty()) return core::InvalidArgument("rigs[" + std::to_string(i) + "] is empty");
   for (std::size_t i = 0; i < exclusive_rigs.size(); ++i)

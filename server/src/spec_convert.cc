@@ -1,9 +1,9 @@
 // TuningSpec <-> core::SessionSpec and the other message conversions.
 //
-// ResolveSpec checks each field itself, against the ranges the proto documents
-// (the same numbers core enforces), so that the message names the API's field
-// ("spec.lr_decay_every") rather than core's ("optimizer decay_every"); core's
-// own Check() then runs as a backstop.
+// ResolveSpec checks each field itself, against core's named ranges
+// (sltune/core/limits.h, which the proto's comments state), so that the
+// message names the API's field ("spec.lr_decay_every") rather than core's
+// ("optimizer decay_every"); core's own Check() then runs as a backstop.
 #include "spec_convert.h"
 
 #include <cmath>
@@ -14,6 +14,7 @@
 #include "sltune/core/jacobian.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/presets.h"
+#include "sltune/core/range_check.h"
 #include "sltune/server/session_manager.h"
 
 namespace sltune::server {
@@ -21,18 +22,12 @@ namespace {
 
 std::string Field(const char* name) { return std::string("spec.") + name; }
 
-// "spec.tau must be in (0, 1e6], got -1". Every comparison is written so that NaN fails it.
-core::Status CheckReal(const char* name, double value, double lo, double hi, bool lo_open, bool hi_open = false) {
-  const bool ok = (lo_open ? value > lo : value >= lo) && (hi_open ? value < hi : value <= hi) && std::isfinite(value);
-  if (ok) return core::Status::Ok();
-  return core::InvalidArgument(Field(name) + " must be in " + (lo_open ? "(" : "[") + core::FormatNumber(lo) + ", " +
-                               core::FormatNumber(hi) + (hi_open ? ")" : "]") + ", got " + core::FormatNumber(value));
+// "spec.tau must be in (0, 1e+06], got -1": core's one range check, with the API's field name.
+core::Status CheckField(const char* name, long long value, const core::IntRange& range) {
+  return core::CheckInRange(Field(name), value, range);
 }
-
-core::Status CheckInt(const char* name, long long value, long long lo, long long hi) {
-  if (value >= lo && value <= hi) return core::Status::Ok();
-  return core::InvalidArgument(Field(name) + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                               "], got " + std::to_string(value));
+core::Status CheckField(const char* name, double value, const core::RealRange& range) {
+  return core::CheckInRange(Field(name), value, range);
 }
 
 }  // namespace
@@ -58,12 +53,12 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
     preset->ApplyTo(&spec);
   }
   // The budget's fields; the budget itself needs the rig's N (ResolveSpecForRig).
-  if (in.has_max_captures()) SLTUNE_RETURN_IF_ERROR(CheckInt("max_captures", in.max_captures(), 1, 1000000000000000LL));
-  if (in.has_max_rig_minutes()) SLTUNE_RETURN_IF_ERROR(CheckReal("max_rig_minutes", in.max_rig_minutes(), 0, 1e9, true));
+  if (in.has_max_captures()) SLTUNE_RETURN_IF_ERROR(CheckField("max_captures", in.max_captures(), core::kMaxCapturesRange));
+  if (in.has_max_rig_minutes()) SLTUNE_RETURN_IF_ERROR(CheckField("max_rig_minutes", in.max_rig_minutes(), core::kMaxRigMinutesRange));
   if (in.has_capture_rate_hz())
-    SLTUNE_RETURN_IF_ERROR(CheckReal("capture_rate_hz", in.capture_rate_hz(), 0, core::kMaxCaptureRateHz, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("capture_rate_hz", in.capture_rate_hz(), core::kCaptureRateRange));
   if (in.has_num_patterns()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("num_patterns", in.num_patterns(), 2, core::kMaxPatterns));
+    SLTUNE_RETURN_IF_ERROR(CheckField("num_patterns", in.num_patterns(), core::kSessionPatternsRange));
     spec.num_patterns = in.num_patterns();
   }
   if (in.has_penalty()) {
@@ -79,7 +74,7 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
     spec.decoder = *decoder;
   }
   if (in.has_tau()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("tau", in.tau(), 0, 1e6, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("tau", in.tau(), core::kTauRange));
     spec.tau = in.tau();
   }
   if (in.has_optimizer()) {
@@ -93,89 +88,89 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
     }
   }
   if (in.has_learning_rate()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("learning_rate", in.learning_rate(), 0, 1, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("learning_rate", in.learning_rate(), core::kLearningRateRange));
     spec.optimizer.learning_rate = in.learning_rate();
   }
   if (in.has_lr_decay_every()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("lr_decay_every", in.lr_decay_every(), 1, INT32_MAX));
+    SLTUNE_RETURN_IF_ERROR(CheckField("lr_decay_every", in.lr_decay_every(), core::kLearningRateDecayEveryRange));
     spec.optimizer.decay_every = in.lr_decay_every();
   }
   if (in.has_lr_decay_factor()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("lr_decay_factor", in.lr_decay_factor(), 0, 1, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("lr_decay_factor", in.lr_decay_factor(), core::kLearningRateDecayFactorRange));
     spec.optimizer.decay_factor = in.lr_decay_factor();
   }
   if (in.has_iterations()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("iterations", in.iterations(), 0, 1000000));
+    SLTUNE_RETURN_IF_ERROR(CheckField("iterations", in.iterations(), core::kIterationsRange));
     spec.iterations = in.iterations();
   }
   if (in.has_minibatch_fraction()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("minibatch_fraction", in.minibatch_fraction(), 0, 1, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("minibatch_fraction", in.minibatch_fraction(), core::kMinibatchFractionRange));
     spec.minibatch_fraction = in.minibatch_fraction();
   }
   if (in.has_holdout_fraction()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("holdout_fraction", in.holdout_fraction(), 0, 0.5, false));
+    SLTUNE_RETURN_IF_ERROR(CheckField("holdout_fraction", in.holdout_fraction(), core::kHoldoutFractionRange));
     spec.holdout_fraction = in.holdout_fraction();
   }
   if (in.has_jacobian_stride()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("jacobian_stride", in.jacobian_stride(), core::kMinJacobianStride, core::kMaxJacobianStride));
+    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_stride", in.jacobian_stride(), core::kJacobianStrideRange));
     spec.jacobian.stride = in.jacobian_stride();
   }
   if (in.has_jacobian_step()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("jacobian_step", in.jacobian_step(), core::kMinJacobianStep, core::kMaxJacobianStep, false));
+    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_step", in.jacobian_step(), core::kJacobianStepRange));
     spec.jacobian.step = in.jacobian_step();
   }
   if (in.has_jacobian_samples()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("jacobian_samples", in.jacobian_samples(), 1, core::kMaxJacobianSamples));
+    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_samples", in.jacobian_samples(), core::kJacobianSamplesRange));
     spec.jacobian.samples = in.jacobian_samples();
   }
   if (in.has_jacobian_hadamard()) spec.jacobian.hadamard = in.jacobian_hadamard();
   if (in.has_jacobian_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("jacobian_interval", in.jacobian_interval(), 1, 1000000));
+    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_interval", in.jacobian_interval(), core::kIntervalRange));
     spec.jacobian_interval = in.jacobian_interval();
   }
   if (in.has_ground_truth_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("ground_truth_interval", in.ground_truth_interval(), 1, 1000000));
+    SLTUNE_RETURN_IF_ERROR(CheckField("ground_truth_interval", in.ground_truth_interval(), core::kIntervalRange));
     spec.ground_truth_interval = in.ground_truth_interval();
   }
   if (in.has_shift_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("shift_interval", in.shift_interval(), 1, 1000000));
+    SLTUNE_RETURN_IF_ERROR(CheckField("shift_interval", in.shift_interval(), core::kIntervalRange));
     spec.shift_interval = in.shift_interval();
   }
   if (in.has_circular_shifts()) spec.circular_shifts = in.circular_shifts();
   if (in.has_band_limit()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("band_limit", in.band_limit(), 0, 1, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("band_limit", in.band_limit(), core::kBandLimitRange));
     spec.band_limit = in.band_limit();
   }
   if (in.has_init_low()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("init_low", in.init_low(), 0, 1, false));
+    SLTUNE_RETURN_IF_ERROR(CheckField("init_low", in.init_low(), core::kInitialPatternRange));
     spec.init_low = in.init_low();
   }
   if (in.has_init_high()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("init_high", in.init_high(), spec.init_low, 1, false));
+    SLTUNE_RETURN_IF_ERROR(CheckField("init_high", in.init_high(), core::Closed(spec.init_low, core::kInitialPatternRange.hi)));
     spec.init_high = in.init_high();
   } else if (spec.init_low > spec.init_high) {
     return core::InvalidArgument(Field("init_low") + " must be <= spec.init_high (default " +
                                  core::FormatNumber(spec.init_high) + "), got " + core::FormatNumber(spec.init_low));
   }
   if (in.has_refinement_iterations()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("refinement_iterations", in.refinement_iterations(), 0, 1000000));
+    SLTUNE_RETURN_IF_ERROR(CheckField("refinement_iterations", in.refinement_iterations(), core::kIterationsRange));
     spec.refinement_iterations = in.refinement_iterations();
   }
   if (in.has_refinement_tau()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("refinement_tau", in.refinement_tau(), 0, 1e6, true));
+    SLTUNE_RETURN_IF_ERROR(CheckField("refinement_tau", in.refinement_tau(), core::kTauRange));
     spec.refinement_tau = in.refinement_tau();
   }
   if (in.has_eval_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("eval_interval", in.eval_interval(), 0, 1000000));
+    SLTUNE_RETURN_IF_ERROR(CheckField("eval_interval", in.eval_interval(), core::kEvalIntervalRange));
     spec.eval_interval = in.eval_interval();
   }
   if (in.has_seed()) spec.seed = in.seed();
   if (in.has_nonfinite_retries()) {
-    SLTUNE_RETURN_IF_ERROR(CheckInt("nonfinite_retries", in.nonfinite_retries(), 0, 64));
+    SLTUNE_RETURN_IF_ERROR(CheckField("nonfinite_retries", in.nonfinite_retries(), core::kNonfiniteRetriesRange));
     spec.nonfinite_retries = in.nonfinite_retries();
   }
   if (in.has_rmsprop_initial_mean_square()) {
-    SLTUNE_RETURN_IF_ERROR(CheckReal("rmsprop_initial_mean_square", in.rmsprop_initial_mean_square(), 0, 1e30, false));
+    SLTUNE_RETURN_IF_ERROR(CheckField("rmsprop_initial_mean_square", in.rmsprop_initial_mean_square(), core::kRmspropInitialMeanSquareRange));
     spec.optimizer.rmsprop_initial_mean_square = in.rmsprop_initial_mean_square();
   }
   // Backstop: anything core refuses that the checks above did not name.
@@ -194,11 +189,16 @@ core::CaptureBudget BudgetOf(const v1::TuningSpec& in) {
   return budget;
 }
 
-core::StatusOr<SpecForRig> ResolveSpecForRig(const v1::TuningSpec& in, const v1::RigInfo& rig) {
-  auto spec = ResolveSpec(in);
-  if (!spec.ok()) return spec.status();
-  const core::CaptureBudget budget = BudgetOf(in);
-  auto fit = core::FitToBudget(*spec, rig.projector_columns(), budget);
+core::Status RigArgumentError(const core::Status& lookup) {
+  if (lookup.ok() || lookup.code() == core::StatusCode::kFailedPrecondition) return lookup;
+  return core::Status(core::StatusCode::kInvalidArgument, lookup.message());
+}
+
+core::StatusOr<SpecForRig> FitSpecToRig(const core::SessionSpec& spec, const core::CaptureBudget& budget,
+                                        const v1::RigInfo& rig) {
+  if (core::Status s = core::PatternSet::Check(spec.num_patterns, rig.projector_columns()); !s.ok())
+    return core::InvalidArgument(Field("num_patterns") + " with rig '" + rig.spec() + "': " + s.message());
+  auto fit = core::FitToBudget(spec, rig.projector_columns(), budget);
   if (!fit.ok()) {
     if (!budget.active()) return core::InvalidArgument("spec with rig '" + rig.spec() + "': " + fit.status().message());
     // Name the limit that binds.
@@ -228,25 +228,19 @@ core::StatusOr<SpecForRig> ResolveSpecForRig(const v1::TuningSpec& in, const v1:
   return out;
 }
 
-core::StatusOr<v1::EstimateCostResponse> EstimateCostFor(const v1::EstimateCostRequest& request, const v1::RigInfo& rig) {
-  auto spec = ResolveSpec(request.spec());  // the rig-independent errors first, as CreateSession
-  if (!spec.ok()) return spec.status();
-  if (core::Status s = core::PatternSet::Check(spec->num_patterns, rig.projector_columns()); !s.ok())
-    return core::InvalidArgument("spec.num_patterns with rig '" + rig.spec() + "': " + s.message());
-  auto for_rig = ResolveSpecForRig(request.spec(), rig);
-  if (!for_rig.ok()) return for_rig.status();
+v1::EstimateCostResponse EstimateCostResponseFor(const SpecForRig& fitted, const v1::RigInfo& rig) {
   v1::EstimateCostResponse out;
-  *out.mutable_cost() = for_rig->cost;
-  *out.mutable_resolved_spec() = ToProto(for_rig->spec);
+  *out.mutable_cost() = fitted.cost;
+  *out.mutable_resolved_spec() = ToProto(fitted.spec);
   *out.mutable_rig() = rig;
   return out;
 }
 
 core::StatusOr<SpecForRig> ResolveStoredSpec(const v1::TuningSpec& in, const std::string& rig, int projector_columns,
                                              int camera_width, int camera_height) {
+  auto spec = ResolveSpec(in);
+  if (!spec.ok()) return spec.status();
   if (projector_columns <= 0 && !BudgetOf(in).active()) {
-    auto spec = ResolveSpec(in);
-    if (!spec.ok()) return spec.status();
     SpecForRig out;
     out.spec = *spec;
     return out;
@@ -256,7 +250,7 @@ core::StatusOr<SpecForRig> ResolveStoredSpec(const v1::TuningSpec& in, const std
   info.set_projector_columns(projector_columns);
   info.set_camera_width(camera_width);
   info.set_camera_height(camera_height);
-  return ResolveSpecForRig(in, info);
+  return FitSpecToRig(*spec, BudgetOf(in), info);
 }
 
 v1::TuningSpec ToProto(const core::SessionSpec& spec) {

@@ -23,22 +23,26 @@ v1::TuningSpec ToProto(const core::SessionSpec& spec);
 // and the manager's.
 inline constexpr int kMaxTuneIterations = 100000;
 
-// A spec resolved for a rig: presets (ResolveSpec), then the budget, which
-// needs the rig's N (the ground-truth pattern count depends on it), and the
-// predicted cost of the result. CreateSession, session loading and
-// EstimateCost all resolve through here, so they agree.
+// A spec fitted to a rig: a resolved spec (ResolveSpec), then the budget,
+// which needs the rig's N (the ground-truth pattern count depends on it), and
+// the predicted cost of the result. CreateSession, session loading and
+// EstimateCost each resolve once and fit through here, so they agree.
 struct SpecForRig {
   core::SessionSpec spec;
   v1::CostEstimate cost;
 };
-// Errors (INVALID_ARGUMENT): ResolveSpec's; a budget below the minimal
-// schedule names the binding field (spec.max_captures or spec.max_rig_minutes)
-// and states the minimum; a rig whose N or camera no session can use.
-core::StatusOr<SpecForRig> ResolveSpecForRig(const v1::TuningSpec& spec, const v1::RigInfo& rig);
-// EstimateCost's answer for a rig already looked up (tuner_service.cc): the
-// spec resolved as CreateSession resolves it (same errors, and K checked
-// against the rig's N), its cost, the resolved spec and the rig.
-core::StatusOr<v1::EstimateCostResponse> EstimateCostFor(const v1::EstimateCostRequest& request, const v1::RigInfo& rig);
+// Errors (INVALID_ARGUMENT): K that the rig's N cannot take
+// (spec.num_patterns); a budget below the minimal schedule names the binding
+// field (spec.max_captures or spec.max_rig_minutes) and states the minimum; a
+// rig whose N no session can use.
+core::StatusOr<SpecForRig> FitSpecToRig(const core::SessionSpec& resolved, const core::CaptureBudget& budget,
+                                        const v1::RigInfo& rig);
+// EstimateCost's answer: the fitted spec's cost, the resolved spec and the rig.
+v1::EstimateCostResponse EstimateCostResponseFor(const SpecForRig& fitted, const v1::RigInfo& rig);
+// A rig lookup's failure as the error of a request that names the rig:
+// INVALID_ARGUMENT (an unknown or unusable spec), except FAILED_PRECONDITION
+// (the rig exists but cannot serve now), which stays. OK stays OK.
+core::Status RigArgumentError(const core::Status& lookup);
 // A stored session's spec (session.json) with the rig shape recorded at
 // creation. Folders written before the shape was recorded (N = 0) resolve
 // without rig (no budget, an empty cost) unless they name a budget.

@@ -138,16 +138,11 @@ core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
   return core::Status::Ok();
 }
 
+// The request's shape only. Its values (checkpoint_interval, the spec, K
+// against the rig) are the manager's to check, once: it resolves the spec.
 core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
-  SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
-  if (request.has_checkpoint_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckRange("checkpoint_interval", request.checkpoint_interval(), 1, 1000000));
-  }
-  // Names the field ("spec.tau") and its range. May read a penalty table file:
-  // that is why CreateSession's checks run on the io pool.
-  auto resolved = ResolveSpec(request.spec());
-  return resolved.ok() ? core::Status::Ok() : resolved.status();
+  return CheckText("rig", request.rig(), /*required=*/true);
 }
 
 core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request) {
@@ -315,7 +310,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
   // On the io pool: Watch() copies the history asked for, which can be long.
   void Begin() {
     if (IsCancelled()) return FinishAsOwner(grpc::Status::CANCELLED);
-    auto queue = [&]() -> core::StatusOr<std::shared_ptr<EventQueue>> {
+    auto queue = [&]() -> core::StatusOr<std::shared_ptr<WatcherQueue>> {
       try {
         return service_.manager_.Watch(request_);
       } catch (const std::exception& error) {
@@ -326,7 +321,6 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
     {
       std::lock_guard lock(wake_->mutex);
       queue_ = *queue;
-      watcher_queue_ = std::dynamic_pointer_cast<WatcherQueue>(queue_);
     }
     queue_->SetNotify([wake = wake_] { OnQueueNotify(*wake); });
     // Headers now, before any event: a client that waits for them knows the
@@ -342,7 +336,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
   }
 
   void OnCancel() override {
-    std::shared_ptr<EventQueue> queue;
+    std::shared_ptr<WatcherQueue> queue;
     bool finish_now = false;
     {
       std::lock_guard lock(wake_->mutex);
@@ -359,7 +353,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
   }
 
   void OnDone() override {
-    std::shared_ptr<EventQueue> queue;
+    std::shared_ptr<WatcherQueue> queue;
     {
       std::lock_guard lock(wake_->mutex);
       wake_->reactor = nullptr;  // a late notify finds nobody
@@ -432,20 +426,16 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
   // watcher's event exactly (the usual case), else serialized here (history,
   // coalesced iterations). False when none is queued.
   bool PopNext() {
-    if (watcher_queue_) {
-      WatcherEvent popped;
-      if (!watcher_queue_->TryPop(&popped)) return false;
-      if (popped.wire_is_exact()) {
-        // Copied into a slice of our own: events are small, and the slice then
-        // needs no tie to the shared event's lifetime.
-        grpc::Slice bytes(popped.shared->wire);
-        write_ = grpc::ByteBuffer(&bytes, 1);
-        return true;
-      }
-      popped.CopyTo(&event_);
-    } else if (!queue_->TryPop(&event_)) {
-      return false;
+    WatcherEvent popped;
+    if (!queue_->TryPop(&popped)) return false;
+    if (popped.wire_is_exact()) {
+      // Copied into a slice of our own: events are small, and the slice then
+      // needs no tie to the shared event's lifetime.
+      grpc::Slice bytes(popped.shared->wire);
+      write_ = grpc::ByteBuffer(&bytes, 1);
+      return true;
     }
+    popped.CopyTo(&event_);
     bool own_buffer = false;
     write_.Clear();  // Serialize wants an empty buffer
     return grpc::SerializationTraits<v1::SessionEvent>::Serialize(event_, &write_, &own_buffer).ok();
@@ -463,8 +453,7 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
   TunerService& service_;
   v1::WatchSessionRequest request_;
   std::shared_ptr<Wake> wake_;
-  std::shared_ptr<EventQueue> queue_;           // set once by Begin, under wake_->mutex
-  std::shared_ptr<WatcherQueue> watcher_queue_;  // the same, when it is one (always, from the manager)
+  std::shared_ptr<WatcherQueue> queue_;          // set once by Begin, under wake_->mutex
   v1::SessionEvent event_;                       // scratch for events serialized here
   grpc::ByteBuffer write_;                       // the write in flight
   // Under wake_->mutex.
@@ -588,10 +577,10 @@ grpc::ServerUnaryReactor* TunerService::CheckRig(grpc::CallbackServerContext* co
 grpc::ServerUnaryReactor* TunerService::CreateSession(grpc::CallbackServerContext* context,
                                                       const v1::CreateSessionRequest* request,
                                                       v1::Session* response) {
-  return Serve(context, "CreateSession", Where::kIo, nullptr, [this, request, response] {
-    SLTUNE_RETURN_IF_ERROR(CheckCreateRequest(*request));
-    return Reply(manager_.Create(*request), response);
-  });
+  // The io pool: resolving the spec may read a penalty table, and looking the rig up may open it.
+  return Serve(
+      context, "CreateSession", Where::kIo, [request] { return CheckCreateRequest(*request); },
+      [this, request, response] { return Reply(manager_.Create(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::StartSession(grpc::CallbackServerContext* context,
@@ -725,20 +714,17 @@ grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext
   // The io pool: resolving may read a penalty table, and looking the rig up may open it.
   return Serve(
       context, "EstimateCost", Where::kIo,
-      [request] {
-        SLTUNE_RETURN_IF_ERROR(CheckText("rig", request->rig(), /*required=*/true));
-        auto resolved = ResolveSpec(request->spec());
-        return resolved.ok() ? core::Status::Ok() : resolved.status();
-      },
+      [request] { return CheckText("rig", request->rig(), /*required=*/true); },
       [this, request, response] {
+        // As CreateSession: the rig-independent errors first, one resolution.
+        auto spec = ResolveSpec(request->spec());
+        if (!spec.ok()) return spec.status();
         auto rig = manager_.GetRig(request->rig());
-        if (!rig.ok()) {  // as CreateSession: an unusable rig is an invalid argument
-          const core::StatusCode code = rig.status().code() == core::StatusCode::kFailedPrecondition
-                                            ? core::StatusCode::kFailedPrecondition
-                                            : core::StatusCode::kInvalidArgument;
-          return core::Status(code, rig.status().message());
-        }
-        return Reply(EstimateCostFor(*request, *rig), response);
+        if (!rig.ok()) return RigArgumentError(rig.status());
+        auto fitted = FitSpecToRig(*spec, BudgetOf(request->spec()), *rig);
+        if (!fitted.ok()) return fitted.status();
+        *response = EstimateCostResponseFor(*fitted, *rig);
+        return core::Status::Ok();
       });
 }
 

@@ -30,5 +30,6 @@ target_link_libraries(sltune_watchers_bench PRIVATE sltune::server sltune_warnin
 # Issue 13: whole sessions through the daemon's engine, their phase times, and
 # whether a session is as fast at its end (a trained, sharp softmax) as at its start.
 add_executable(sltune_session_bench session_bench.cc)
+target_include_directories(sltune_session_bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(sltune_session_bench PRIVATE sltune::server sltune::client sltune_warnings spdlog::spdlog
                       nlohmann_json::nlohmann_json)

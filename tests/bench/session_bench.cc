@@ -35,6 +35,7 @@
 #include <thread>
 #include <vector>
 
+#include "event_queue.h"
 #include "sltune/client/spec.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/server/session_manager.h"

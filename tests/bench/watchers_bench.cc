@@ -62,6 +62,7 @@
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "event_queue.h"
 #include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.grpc.pb.h"
 #include "tuner_server.h"

@@ -334,7 +334,7 @@ TEST(SessionSpecCheck, RangeMessagesPrintNumbersInTheirShortestForm) {
   EXPECT_EQ(spec.Check().message(), "session minibatch_fraction must be in (0, 1], got 1.25");
   spec = SessionSpec{};
   spec.iterations = -3;
-  EXPECT_EQ(spec.Check().message(), "session iterations must be in [0, 1e+06], got -3");
+  EXPECT_EQ(spec.Check().message(), "session iterations must be in [0, 1000000], got -3");
 }
 
 }  // namespace

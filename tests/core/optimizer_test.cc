@@ -48,7 +48,7 @@ TEST(OptimizerOptionsTest, CheckRefusesEachBadFieldByName) {
       {"learning_rate must be in (0, 1]", [](OptimizerOptions& o) { o.learning_rate = 0; }},
       {"learning_rate must be in (0, 1]", [](OptimizerOptions& o) { o.learning_rate = kNaN; }},
       {"learning_rate must be in (0, 1]", [](OptimizerOptions& o) { o.learning_rate = 2; }},
-      {"decay_every must be >= 1", [](OptimizerOptions& o) { o.decay_every = 0; }},
+      {"decay_every must be in [1, 2147483647], got 0", [](OptimizerOptions& o) { o.decay_every = 0; }},
       {"decay_factor must be in (0, 1]", [](OptimizerOptions& o) { o.decay_factor = 0; }},
       {"decay_factor must be in (0, 1]", [](OptimizerOptions& o) { o.decay_factor = 1.5; }},
       {"rmsprop_decay must be in [0, 1)", [](OptimizerOptions& o) { o.rmsprop_decay = 1; }},

@@ -313,6 +313,10 @@ TEST_F(SessionManagerTest, BadArgumentsNameTheFieldAndUnknownSessionsAreNotFound
   EXPECT_EQ(bad_tau.status().message().rfind("spec.tau must be in (0, 1e+06]", 0), 0u) << bad_tau.status().message();
 
   request = Request(5, false);
+  request.mutable_spec()->set_num_patterns(33);
+  EXPECT_EQ(manager->Create(request).status().message(), "spec.num_patterns must be in [2, 32], got 33");
+
+  request = Request(5, false);
   request.mutable_spec()->set_decoder("zncc-nn2");
   EXPECT_NE(manager->Create(request).status().message().find("spec.decoder"), std::string::npos);
 

@@ -176,6 +176,13 @@ TEST(SpecConvert, PresetsFillTheFieldsNotSetExplicitly) {
   EXPECT_TRUE(MessageDifferencer::Equals(ToProto(ResolveSpec(proto).value()), ToProto(core::SessionSpec())));
 }
 
+// CreateSession's path: one resolution, then the fit to the rig.
+core::StatusOr<SpecForRig> ResolveAndFit(const v1::TuningSpec& proto, const v1::RigInfo& rig) {
+  auto spec = ResolveSpec(proto);
+  if (!spec.ok()) return spec.status();
+  return FitSpecToRig(*spec, BudgetOf(proto), rig);
+}
+
 v1::RigInfo Rig(int columns, int width = 640, int height = 480) {
   v1::RigInfo rig;
   rig.set_spec("sim:test");
@@ -188,7 +195,7 @@ v1::RigInfo Rig(int columns, int width = 640, int height = 480) {
 TEST(SpecConvert, ResolveForRigPredictsTheCost) {
   v1::TuningSpec proto;
   proto.set_preset("fast");
-  const SpecForRig r = ResolveSpecForRig(proto, Rig(1024)).value();
+  const SpecForRig r = ResolveAndFit(proto, Rig(1024)).value();
   const core::CaptureCount c = core::PredictCaptures(r.spec, 1024).value();
   EXPECT_EQ(r.spec.iterations, 300);
   EXPECT_EQ(r.cost.captures(), c.total());
@@ -202,13 +209,13 @@ TEST(SpecConvert, ResolveForRigPredictsTheCost) {
   EXPECT_FALSE(r.cost.compute_basis().empty());
   EXPECT_EQ(r.cost.budget_captures(), 0);
   proto.set_capture_rate_hz(30);
-  EXPECT_DOUBLE_EQ(ResolveSpecForRig(proto, Rig(1024)).value().cost.rig_s(), c.total() / 30.0);
+  EXPECT_DOUBLE_EQ(ResolveAndFit(proto, Rig(1024)).value().cost.rig_s(), c.total() / 30.0);
 }
 
 TEST(SpecConvert, ABudgetPicksTheSchedule) {
   v1::TuningSpec proto;  // defaults: 6796 captures at N = 1024
   proto.set_max_captures(3000);
-  const SpecForRig r = ResolveSpecForRig(proto, Rig(1024)).value();
+  const SpecForRig r = ResolveAndFit(proto, Rig(1024)).value();
   EXPECT_LE(r.cost.captures(), 3000);
   EXPECT_LT(r.spec.iterations, 1000);
   const std::int64_t next =
@@ -219,37 +226,37 @@ TEST(SpecConvert, ABudgetPicksTheSchedule) {
   // The same in rig minutes: 3000 captures at 15 Hz = 200 s.
   proto.Clear();
   proto.set_max_rig_minutes(200.0 / 60.0);
-  EXPECT_EQ(ResolveSpecForRig(proto, Rig(1024)).value().spec.iterations, r.spec.iterations);
+  EXPECT_EQ(ResolveAndFit(proto, Rig(1024)).value().spec.iterations, r.spec.iterations);
   // At 30 Hz the same minutes buy twice the captures.
   proto.set_capture_rate_hz(30);
-  EXPECT_EQ(ResolveSpecForRig(proto, Rig(1024)).value().cost.budget_captures(), 6000);
+  EXPECT_EQ(ResolveAndFit(proto, Rig(1024)).value().cost.budget_captures(), 6000);
   // A budget that fits changes nothing.
   proto.Clear();
   proto.set_preset("fast");
   proto.set_max_captures(1000000);
-  EXPECT_EQ(ResolveSpecForRig(proto, Rig(1024)).value().spec.iterations, 300);
+  EXPECT_EQ(ResolveAndFit(proto, Rig(1024)).value().spec.iterations, 300);
 }
 
 TEST(SpecConvert, ATooSmallBudgetStatesTheMinimum) {
   v1::TuningSpec proto;
   proto.set_max_captures(400);
-  auto r = ResolveSpecForRig(proto, Rig(1024));
+  auto r = ResolveAndFit(proto, Rig(1024));
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), core::StatusCode::kInvalidArgument);
   EXPECT_EQ(r.status().message().rfind("spec.max_captures", 0), 0u) << r.status().message();
   EXPECT_NE(r.status().message().find("need 502 captures"), std::string::npos) << r.status().message();
   proto.Clear();
   proto.set_max_rig_minutes(0.1);
-  r = ResolveSpecForRig(proto, Rig(1024));
+  r = ResolveAndFit(proto, Rig(1024));
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().message().rfind("spec.max_rig_minutes", 0), 0u) << r.status().message();
   // Explicit intervals are kept: the minimum rises.
   proto.Clear();
   proto.set_max_captures(600);
-  EXPECT_TRUE(ResolveSpecForRig(proto, Rig(1024)).ok());
+  EXPECT_TRUE(ResolveAndFit(proto, Rig(1024)).ok());
   proto.set_jacobian_interval(15);
   proto.set_ground_truth_interval(50);
-  r = ResolveSpecForRig(proto, Rig(1024));
+  r = ResolveAndFit(proto, Rig(1024));
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("need 688 captures"), std::string::npos) << r.status().message();
 }
@@ -258,7 +265,7 @@ TEST(SpecConvert, StoredSpecsResolveLikeNewOnes) {
   v1::TuningSpec proto;
   proto.set_preset("accurate");
   proto.set_max_captures(5000);
-  const SpecForRig fresh = ResolveSpecForRig(proto, Rig(1024, 320, 240)).value();
+  const SpecForRig fresh = ResolveAndFit(proto, Rig(1024, 320, 240)).value();
   const SpecForRig stored = ResolveStoredSpec(proto, "sim:test", 1024, 320, 240).value();
   EXPECT_TRUE(MessageDifferencer::Equals(ToProto(fresh.spec), ToProto(stored.spec)));
   EXPECT_TRUE(MessageDifferencer::Equals(fresh.cost, stored.cost));

@@ -127,7 +127,9 @@ TEST_F(FakeServiceTest, SessionIdIsRequiredAndWellFormedForEveryRpcThatTakesOne)
   EXPECT_EQ(manager_.Calls(), 0);  // refused before the manager
 }
 
-TEST_F(FakeServiceTest, CreateSessionChecksNameRigIntervalAndSpec) {
+// The request's shape only: its values (checkpoint_interval, the spec) are the
+// manager's to check, once (session_manager_test: BadArgumentsNameTheField...).
+TEST_F(FakeServiceTest, CreateSessionChecksNameAndRig) {
   v1::CreateSessionRequest request;
   v1::Session session;
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT, "rig: required");
@@ -139,18 +141,11 @@ TEST_F(FakeServiceTest, CreateSessionChecksNameRigIntervalAndSpec) {
   std::string accented;
   for (int i = 0; i < 128; ++i) accented += "\xc3\xa9";
   request.set_name(accented);
-  request.set_checkpoint_interval(0);
+  request.set_rig(std::string(5000, 'r'));
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT,
-                "checkpoint_interval: must be in [1, 1000000], got 0");
-  request.set_checkpoint_interval(10);
-  request.mutable_spec()->set_tau(-1);
-  EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT, "spec.tau");
-  request.mutable_spec()->clear_tau();
-  request.mutable_spec()->set_num_patterns(33);
-  EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT,
-                "spec.num_patterns");
+                "rig: at most 4096 bytes, got 5000");
   EXPECT_EQ(manager_.Calls(), 0);
-  request.mutable_spec()->clear_num_patterns();
+  request.set_rig("sim:board");
   EXPECT_TRUE(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session).ok());
 }
 

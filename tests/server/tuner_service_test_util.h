@@ -153,7 +153,7 @@ class FakeSessionManager final : public SessionManager {
     return core::Status::Ok();
   }
 
-  core::StatusOr<std::shared_ptr<EventQueue>> Watch(const v1::WatchSessionRequest& request) override {
+  core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(const v1::WatchSessionRequest& request) override {
     Note("Watch");
     std::lock_guard lock(mutex_);
     last_watch_request_ = request;
@@ -163,7 +163,7 @@ class FakeSessionManager final : public SessionManager {
     auto queue = std::make_shared<WatcherQueue>(request.max_queue());
     queues_.push_back(queue);
     watch_ready_.notify_all();
-    return std::shared_ptr<EventQueue>(queue);
+    return queue;
   }
 
   core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,9 @@ void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const st
 // The CLI11 option names of a field's flag: "--num-patterns"; a few fields
 // also answer to a shorter alias ("--capture-rate-hz,--capture-rate").
 std::string SpecFlagNames(const std::string& field);
+// Help of each TuningSpec field's flag ("K, default 4, [2, 32]"): the ranges
+// are core's (sltune/core/limits.h), the rest as tuner.proto's comments say.
+const std::map<std::string, std::string>& SpecFlagHelp();
 
 // The spec of the session `sltune demo` tunes: the paper's settings shortened
 // to `iterations`, a larger learning rate (0.005) decayed three times, held-out

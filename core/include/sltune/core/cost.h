@@ -38,13 +38,11 @@
 #include <cstdint>
 #include <string>
 
+#include "sltune/core/limits.h"  // kDefaultCaptureRateHz, the budget ranges
 #include "sltune/core/status.h"
 #include "sltune/core/tuning.h"
 
 namespace sltune::core {
-
-inline constexpr double kDefaultCaptureRateHz = 15.0;
-inline constexpr double kMaxCaptureRateHz = 100000.0;
 
 struct CaptureCount {
   std::int64_t training = 0;      // K per iteration

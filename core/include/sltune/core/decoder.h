@@ -27,12 +27,11 @@
 #include <string_view>
 #include <vector>
 
+#include "sltune/core/limits.h"  // kMin/kMaxNeighborhood
 #include "sltune/core/status.h"
 
 namespace sltune::core {
 
-inline constexpr int kMinNeighborhood = 1;
-inline constexpr int kMaxNeighborhood = 9;
 inline constexpr int kResponseSegments = 32;
 inline constexpr double kZnccEpsilon = 1e-8;
 

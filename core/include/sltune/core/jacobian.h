@@ -42,16 +42,11 @@
 #include <vector>
 
 #include "sltune/core/imaging.h"
+#include "sltune/core/limits.h"  // the stride, step and samples ranges
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/status.h"
 
 namespace sltune::core {
-
-inline constexpr int kMinJacobianStride = 2;
-inline constexpr int kMaxJacobianStride = 64;
-inline constexpr double kMinJacobianStep = 1e-4;
-inline constexpr double kMaxJacobianStep = 0.5;
-inline constexpr int kMaxJacobianSamples = 16;
 
 struct JacobianSpec {
   int stride = 7;          // B, in [2, 64] (and <= N)

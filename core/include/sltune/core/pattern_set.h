@@ -7,15 +7,10 @@
 #include <span>
 #include <vector>
 
+#include "sltune/core/limits.h"  // kMin/kMaxPatterns, kMin/kMaxColumns
 #include "sltune/core/status.h"
 
 namespace sltune::core {
-
-// Limits shared by every module (the API validates against the same numbers).
-inline constexpr int kMinPatterns = 1;
-inline constexpr int kMaxPatterns = 32;
-inline constexpr int kMinColumns = 8;
-inline constexpr int kMaxColumns = 8192;
 
 template <typename T>
 class PatternSetT {

@@ -8,6 +8,8 @@
 #include <string>
 #include <utility>
 
+#include "sltune/core/format_number.h"  // FormatNumber, the messages' number format
+
 namespace sltune::core {
 
 enum class StatusCode {
@@ -37,11 +39,6 @@ class [[nodiscard]] Status {
   StatusCode code_ = StatusCode::kOk;
   std::string message_;
 };
-
-// A number for an error message: the shortest text that reads back as the
-// same double ("0.3", "1e-06", "nan", "inf"), so a message shows exactly the
-// value that was refused.
-std::string FormatNumber(double value);
 
 Status InvalidArgument(std::string message);
 Status OutOfRange(std::string message);

@@ -38,45 +38,32 @@
 #include <string>
 #include <vector>
 
+#include "sltune/core/limits.h"
 #include "sltune/core/status.h"
 #include "sltune/core/tuning.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server {
 
+// The daemon's own limits (its configuration file checks the same ones).
+inline constexpr core::IntRange kMaxRunningVirtualRange{1, 64};
+inline constexpr core::IntRange kMaxHistoryEventsRange{1000, 100000000};
+
 struct DaemonOptions {
   std::filesystem::path state_dir;       // created when missing (mode 0750)
-  int max_running_virtual = 2;           // virtual-rig sessions running at once, [1, 64]
+  int max_running_virtual = 2;           // virtual-rig sessions running at once, kMaxRunningVirtualRange
   bool resume_interrupted = true;        // after a restart, requeue INTERRUPTED sessions
-  int default_checkpoint_interval = 50;  // iterations, [1, 1000000]
-  int max_history_events = 1000000;      // progress events kept in memory per session, [1000, 1e8]
+  int default_checkpoint_interval = 50;  // iterations, core::kIntervalRange
+  int max_history_events = 1000000;      // progress events kept in memory per session, kMaxHistoryEventsRange
   std::vector<std::string> rigs;         // physical rig specs to list (opened on first use)
   std::vector<std::string> exclusive_rigs;  // extra specs treated as physical (one session at a time)
 
   core::Status Check() const;
 };
 
-// One watcher's bounded event queue. The session pushes (never blocks); the
-// stream pops. When the queue is full, an iteration event replaces the newest
-// queued iteration event and bumps its `coalesced` count instead of growing the
-// queue; other events are always queued.
-class EventQueue {
- public:
-  virtual ~EventQueue() = default;
-  // Next event, or false when none is queued right now.
-  virtual bool TryPop(v1::SessionEvent* event) = 0;
-  // True when the session has ended (FINISHED, STOPPED, FAILED, deleted) and
-  // every event has been popped: the stream can finish.
-  virtual bool Done() const = 0;
-  // Called (on the session's thread, so it must not block) whenever an event
-  // is queued or the queue becomes Done. Set before the first TryPop.
-  virtual void SetNotify(std::function<void()> notify) = 0;
-  // The watcher has gone: the session drops this queue.
-  virtual void Cancel() = 0;
-
- protected:
-  EventQueue() = default;
-};
+// One watcher's bounded event queue (server/src/event_queue.h, internal):
+// the session pushes, never blocking; the stream pops.
+class WatcherQueue;
 
 class SessionManager {
  public:
@@ -107,7 +94,7 @@ class SessionManager {
   virtual core::Status Delete(const std::string& id) = 0;
 
   // History from `from_iteration` (-1: none), then live events.
-  virtual core::StatusOr<std::shared_ptr<EventQueue>> Watch(const v1::WatchSessionRequest& request) = 0;
+  virtual core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(const v1::WatchSessionRequest& request) = 0;
 
   virtual core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) = 0;
   virtual core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) = 0;
