@@ -4,6 +4,7 @@
 
 #include "commands.h"
 #include "sltune/client/exit_codes.h"
+#include "sltune/client/terminal.h"
 #include "sweep.h"
 
 namespace sltune::client {
@@ -48,7 +49,7 @@ int RunCli(int argc, const char* const* argv) {
     return printed == 0 ? ToInt(ExitCode::kOk) : ToInt(ExitCode::kUsage);
   } catch (const CommandError& e) {
     std::fflush(stdout);
-    std::fprintf(stderr, "sltune: %s\n", e.what());
+    std::fprintf(stderr, "sltune: %s\n", TerminalSafe(e.what()).c_str());
     return ToInt(e.code());
   }
   return ToInt(ExitCode::kOk);

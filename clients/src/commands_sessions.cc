@@ -21,13 +21,7 @@ namespace {
 void PrintJson(const google::protobuf::Message& message) { std::printf("%s\n", ToJson(message, true).c_str()); }
 
 std::string LocalTime(std::int64_t unix_ms) {
-  if (unix_ms <= 0) return "-";
-  const std::time_t seconds = static_cast<std::time_t>(unix_ms / 1000);
-  std::tm local{};
-  localtime_r(&seconds, &local);
-  char buffer[32];
-  std::strftime(buffer, sizeof buffer, "%Y-%m-%d %H:%M:%S", &local);
-  return buffer;
+  return unix_ms <= 0 ? "-" : PrintedTime(unix_ms, "%Y-%m-%d %H:%M:%S", /*utc=*/false);
 }
 
 v1::Session CallSession(Connection& connection, const std::string& rpc, const std::string& id) {
@@ -274,7 +268,8 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     if (!globals->json)
       std::printf("session %s on %s: %s, %d iterations\n", session.id().c_str(), session.rig().c_str(),
                   StateName(session.state()).c_str(), session.total_iterations());
-    if (!session.warning().empty()) std::fprintf(stderr, "sltune: warning: %s\n", session.warning().c_str());
+    if (!session.warning().empty())
+      std::fprintf(stderr, "sltune: warning: %s\n", TerminalSafe(session.warning()).c_str());
     std::fflush(stdout);
     if (start_options->wait) WatchToEnd(*connection, session.id(), -1, globals->json);
   });

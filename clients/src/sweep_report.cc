@@ -41,14 +41,7 @@ std::string ValueText(const json& value) {
   if (value.is_number()) return Printed("%g", value.get<double>());
   return value.dump();
 }
-std::string UtcDate(long long unix_ms) {
-  const std::time_t t = static_cast<std::time_t>(unix_ms / 1000);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buffer[64];
-  std::strftime(buffer, sizeof buffer, "%Y-%m-%d %H:%M UTC", &tm);
-  return buffer;
-}
+std::string UtcDate(long long unix_ms) { return PrintedTime(unix_ms, "%Y-%m-%d %H:%M UTC", /*utc=*/true); }
 
 // One result, flattened for tables and plots.
 struct Row {

@@ -212,7 +212,13 @@ std::string RenderMarkdownTable(const std::vector<std::vector<std::string>>& row
   return out;
 }
 
-std::string RenderTable(const std::vector<std::vector<std::string>>& rows) {
+std::string RenderTable(const std::vector<std::vector<std::string>>& unsafe_rows) {
+  std::vector<std::vector<std::string>> rows;
+  rows.reserve(unsafe_rows.size());
+  for (const auto& row : unsafe_rows) {
+    rows.emplace_back();
+    for (const std::string& cell : row) rows.back().push_back(TerminalSafe(cell));
+  }
   std::vector<int> widths;
   for (const auto& row : rows)
     for (std::size_t c = 0; c < row.size(); ++c) {
@@ -227,6 +233,29 @@ std::string RenderTable(const std::vector<std::vector<std::string>>& rows) {
       if (c + 1 < row.size()) line += std::string(static_cast<std::size_t>(widths[c] - DisplayWidth(row[c]) + 2), ' ');
     }
     out += line + "\n";
+  }
+  return out;
+}
+
+std::string TerminalSafe(std::string_view text) {
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const auto byte = static_cast<unsigned char>(text[i]);
+    if ((byte < 0x20 && byte != '\t' && byte != '\n') || byte == 0x7F) {
+      out += "\\x";
+      out += hex[byte >> 4];
+      out += hex[byte & 15];
+    } else if (byte == 0xC2 && i + 1 < text.size() && static_cast<unsigned char>(text[i + 1]) >= 0x80 &&
+               static_cast<unsigned char>(text[i + 1]) <= 0x9F) {
+      const auto code = static_cast<unsigned char>(text[++i]);  // C1: U+0080-U+009F
+      out += "\\u00";
+      out += hex[code >> 4];
+      out += hex[code & 15];
+    } else {
+      out += static_cast<char>(byte);
+    }
   }
   return out;
 }

@@ -56,7 +56,7 @@ class LiveView {
   explicit LiveView(std::FILE* out) : out_(out) {}
   void Draw(const std::vector<std::string>& lines) {
     if (drawn_ > 0) std::fprintf(out_, "\x1b[%dF", drawn_);
-    for (const std::string& line : lines) std::fprintf(out_, "\x1b[2K%s\n", line.c_str());
+    for (const std::string& line : lines) std::fprintf(out_, "\x1b[2K%s\n", TerminalSafe(line).c_str());
     // A shorter frame leaves no stale lines below it.
     for (int extra = static_cast<int>(lines.size()); extra < drawn_; ++extra) std::fprintf(out_, "\x1b[2K\n");
     drawn_ = std::max(drawn_, static_cast<int>(lines.size()));
@@ -251,7 +251,7 @@ WatchResult WatchSession(Connection& connection, const std::string& session_id, 
         break;
     }
     if (options.style == WatchStyle::kLines && !line.empty()) {
-      std::fprintf(out, "%s\n", line.c_str());
+      std::fprintf(out, "%s\n", TerminalSafe(line).c_str());
       std::fflush(out);
     }
     draw(important);

@@ -114,79 +114,113 @@ Status TuningJob::Capture(const PatternSet& patterns, std::vector<float>* images
   return Status::Ok();
 }
 
+// One iteration, in the order of the file comment of tuning.h. The random
+// draws (shift, then minibatch) keep their order: a seed and a checkpoint
+// mean the same run.
 Status TuningJob::Step() {
   const int it = iteration_;
-  const int n_cols = patterns_.num_columns();
-  const int width = system_.width(), height = system_.height(), kp = spec_.num_patterns;
-  const std::size_t plane = static_cast<std::size_t>(width) * height;
   IterationReport report;
   report.iteration = it;
-
-  if (it % spec_.ground_truth_interval == 0 || ground_truth_.column.empty()) {
-    const auto t = Clock::now();
-    const GroundTruthSpec gt_spec = GroundTruthSpec::Default(n_cols);
-    auto gt = AcquireGroundTruth(system_, gt_spec);
-    if (!gt.ok()) return Status(gt.status().code(), "ground truth at iteration " + std::to_string(it) + ": " + gt.status().message());
-    captures_ += gt_spec.num_patterns();
-    ground_truth_ = std::move(*gt);
-    report.times.ground_truth = SecondsSince(t);
-  }
+  SLTUNE_RETURN_IF_ERROR(RefreshGroundTruth(&report));
   if (spec_.circular_shifts && it % spec_.shift_interval == 0)
-    shift_ = internal::UniformInt(rng_, 0, n_cols - 1);
+    shift_ = internal::UniformInt(rng_, 0, patterns_.num_columns() - 1);
   const PatternSet projected = CircularlyShifted(patterns_, shift_);
-
-  auto t = Clock::now();
   std::vector<float> images;
-  SLTUNE_RETURN_IF_ERROR(Capture(projected, &images));
-  report.times.capture = SecondsSince(t);
+  SLTUNE_RETURN_IF_ERROR(CaptureTraining(projected, &images, &report));
+  SLTUNE_RETURN_IF_ERROR(RefreshJacobian(projected, images, &report));
+
+  const auto t = Clock::now();
+  const std::vector<int> rows = DrawMinibatch();
+  const double tau = it < spec_.iterations ? spec_.tau : spec_.refinement_tau;
+  auto gradients = ComputeGradients(images, rows, tau);
+  if (!gradients.ok()) return gradients.status();
+  // Held-out metrics on this iteration's images, before the update.
+  SLTUNE_RETURN_IF_ERROR(EvaluateHeldOut(images, &report));
+  SLTUNE_RETURN_IF_ERROR(CheckGradientsFinite(*gradients));
+  report.learning_rate = pattern_optimizer_.current_learning_rate();
+  SLTUNE_RETURN_IF_ERROR(Update(*gradients));
+  report.times.compute = SecondsSince(t);
+
+  report.loss = gradients->loss;
+  report.tau = tau;
+  NoteStateAndRollbacks(&report);
+  ++iteration_;
+  if (callback_) callback_(report);
+  return Status::Ok();
+}
+
+Status TuningJob::RefreshGroundTruth(IterationReport* report) {
+  const int it = iteration_;
+  if (it % spec_.ground_truth_interval != 0 && !ground_truth_.column.empty()) return Status::Ok();
+  const auto t = Clock::now();
+  const GroundTruthSpec gt_spec = GroundTruthSpec::Default(patterns_.num_columns());
+  auto gt = AcquireGroundTruth(system_, gt_spec);
+  if (!gt.ok()) return Status(gt.status().code(), "ground truth at iteration " + std::to_string(it) + ": " + gt.status().message());
+  captures_ += gt_spec.num_patterns();
+  ground_truth_ = std::move(*gt);
+  report->times.ground_truth = SecondsSince(t);
+  return Status::Ok();
+}
+
+Status TuningJob::CaptureTraining(const PatternSet& projected, std::vector<float>* images, IterationReport* report) {
+  const auto t = Clock::now();
+  SLTUNE_RETURN_IF_ERROR(Capture(projected, images));
+  report->times.capture = SecondsSince(t);
   // The guard, first gate: a non-finite pixel from the rig (a driver glitch)
   // is a non-finite event (rolled back or stopped), not a malformed batch.
-  for (std::size_t i = 0; i < images.size(); ++i)
-    if (!std::isfinite(images[i])) {
+  const int width = system_.width();
+  const std::size_t plane = static_cast<std::size_t>(width) * system_.height();
+  for (std::size_t i = 0; i < images->size(); ++i)
+    if (!std::isfinite((*images)[i])) {
       nonfinite_ = true;
       const std::size_t pix = i % plane;
-      return FailedPrecondition("iteration " + std::to_string(it) + ": the rig returned a non-finite pixel (" +
-                                FormatNumber(images[i]) + " in image " + std::to_string(i / plane) + " at x=" +
+      return FailedPrecondition("iteration " + std::to_string(iteration_) + ": the rig returned a non-finite pixel (" +
+                                FormatNumber((*images)[i]) + " in image " + std::to_string(i / plane) + " at x=" +
                                 std::to_string(pix % width) + ", y=" + std::to_string(pix / width) + ")");
     }
+  return Status::Ok();
+}
 
-  if (it % spec_.jacobian_interval == 0 || jacobian_.first.empty()) {
-    t = Clock::now();
-    const bool first_probe = jacobian_.first.empty();
-    Status jac_status;
-    if (jacobian_source_) {
-      auto jac = jacobian_source_(projected, ground_truth_.column);
-      jac_status = jac.status();
-      if (jac.ok()) jacobian_ = std::move(*jac);
-    } else {
-      // This iteration's own capture is the probes' base image: K captures saved.
-      jac_status = AcquireJacobianInto(system_, projected, ground_truth_.column, spec_.jacobian, images, &jacobian_);
-      if (jac_status.ok()) captures_ += spec_.jacobian.CapturesFor(kp, /*reuse_base=*/true);
-    }
-    if (!jac_status.ok())
-      return Status(jac_status.code(), "Jacobian at iteration " + std::to_string(it) + ": " + jac_status.message());
-    // Second gate: the Jacobian is checkpointed and chained into every
-    // gradient until the next refresh, so a non-finite entry (even of a pixel
-    // outside this minibatch) must not be kept.
-    if (!AllFinite(jacobian_.values)) {
-      nonfinite_ = true;
-      jacobian_ = SparseJacobian{};
-      return FailedPrecondition("iteration " + std::to_string(it) +
-                                ": the measured Jacobian holds a non-finite value (a non-finite probe image)");
-    }
-    // Auto stride check: the strided recovery is exact only while each pixel
-    // responds to fewer than B columns.
-    if (first_probe) {
-      const int support = MeasureColumnSupport(jacobian_);
-      if (support >= spec_.jacobian.stride)
-        report.warning = "the rig's column support (" + std::to_string(support) + " columns) reaches the Jacobian stride B = " +
-                         std::to_string(spec_.jacobian.stride) + ": the strided Jacobian is no longer exact; use a larger stride";
-    }
-    report.times.jacobian = SecondsSince(t);
+Status TuningJob::RefreshJacobian(const PatternSet& projected, const std::vector<float>& images, IterationReport* report) {
+  const int it = iteration_;
+  if (it % spec_.jacobian_interval != 0 && !jacobian_.first.empty()) return Status::Ok();
+  const auto t = Clock::now();
+  const bool first_probe = jacobian_.first.empty();
+  Status jac_status;
+  if (jacobian_source_) {
+    auto jac = jacobian_source_(projected, ground_truth_.column);
+    jac_status = jac.status();
+    if (jac.ok()) jacobian_ = std::move(*jac);
+  } else {
+    // This iteration's own capture is the probes' base image: K captures saved.
+    jac_status = AcquireJacobianInto(system_, projected, ground_truth_.column, spec_.jacobian, images, &jacobian_);
+    if (jac_status.ok()) captures_ += spec_.jacobian.CapturesFor(spec_.num_patterns, /*reuse_base=*/true);
   }
+  if (!jac_status.ok())
+    return Status(jac_status.code(), "Jacobian at iteration " + std::to_string(it) + ": " + jac_status.message());
+  // Second gate: the Jacobian is checkpointed and chained into every
+  // gradient until the next refresh, so a non-finite entry (even of a pixel
+  // outside this minibatch) must not be kept.
+  if (!AllFinite(jacobian_.values)) {
+    nonfinite_ = true;
+    jacobian_ = SparseJacobian{};
+    return FailedPrecondition("iteration " + std::to_string(it) +
+                              ": the measured Jacobian holds a non-finite value (a non-finite probe image)");
+  }
+  // Auto stride check: the strided recovery is exact only while each pixel
+  // responds to fewer than B columns.
+  if (first_probe) {
+    const int support = MeasureColumnSupport(jacobian_);
+    if (support >= spec_.jacobian.stride)
+      report->warning = "the rig's column support (" + std::to_string(support) + " columns) reaches the Jacobian stride B = " +
+                        std::to_string(spec_.jacobian.stride) + ": the strided Jacobian is no longer exact; use a larger stride";
+  }
+  report->times.jacobian = SecondsSince(t);
+  return Status::Ok();
+}
 
-  t = Clock::now();
-  // Minibatch: a random subset of the training rows (partial Fisher-Yates).
+std::vector<int> TuningJob::DrawMinibatch() {
+  // A random subset of the training rows (partial Fisher-Yates), sorted.
   std::vector<int> pool = train_rows_;
   const int count = std::max(1, static_cast<int>(std::lround(spec_.minibatch_fraction * pool.size())));
   for (int i = 0; i < count; ++i) {
@@ -195,79 +229,98 @@ Status TuningJob::Step() {
   }
   std::vector<int> rows(pool.begin(), pool.begin() + count);
   std::sort(rows.begin(), rows.end());
-  // The K images and the shifted ground truth of some camera rows, laid out
-  // [k][r][x] and [r][x] (the minibatch, or the held-out rows).
-  auto gather_rows = [&](const std::vector<int>& which, std::vector<float>* rows_images, std::vector<float>* rows_truth) {
-    const std::size_t n_rows = which.size();
-    rows_images->resize(static_cast<std::size_t>(kp) * n_rows * width);
-    rows_truth->resize(n_rows * width);
-    for (std::size_t r = 0; r < n_rows; ++r) {
-      const std::size_t src = static_cast<std::size_t>(which[r]) * width;
-      for (int k = 0; k < kp; ++k)
-        std::copy_n(images.begin() + k * plane + src, width, rows_images->begin() + (k * n_rows + r) * width);
-      for (int x = 0; x < width; ++x)
-        (*rows_truth)[r * width + x] = ShiftedCorrespondence(ground_truth_.column[src + x], shift_, n_cols);
-    }
-  };
+  return rows;
+}
+
+void TuningJob::GatherRows(const std::vector<float>& images, const std::vector<int>& which,
+                           std::vector<float>* rows_images, std::vector<float>* rows_truth) const {
+  const int width = system_.width(), kp = spec_.num_patterns, n_cols = patterns_.num_columns();
+  const std::size_t plane = static_cast<std::size_t>(width) * system_.height();
+  const std::size_t n_rows = which.size();
+  rows_images->resize(static_cast<std::size_t>(kp) * n_rows * width);
+  rows_truth->resize(n_rows * width);
+  for (std::size_t r = 0; r < n_rows; ++r) {
+    const std::size_t src = static_cast<std::size_t>(which[r]) * width;
+    for (int k = 0; k < kp; ++k)
+      std::copy_n(images.begin() + k * plane + src, width, rows_images->begin() + (k * n_rows + r) * width);
+    for (int x = 0; x < width; ++x)
+      (*rows_truth)[r * width + x] = ShiftedCorrespondence(ground_truth_.column[src + x], shift_, n_cols);
+  }
+}
+
+StatusOr<TuningJob::StepGradients> TuningJob::ComputeGradients(const std::vector<float>& images,
+                                                               const std::vector<int>& rows, double tau) {
   std::vector<float> batch_images, batch_truth;
-  gather_rows(rows, &batch_images, &batch_truth);
-  const double tau = it < spec_.iterations ? spec_.tau : spec_.refinement_tau;
+  GatherRows(images, rows, &batch_images, &batch_truth);
   LossOptions loss_options;
   loss_options.tau = tau;
-  auto grads = ComputeLossAndGradients(decoder_, patterns_, penalty_, TrainingBatch{kp, count, width, batch_images, batch_truth},
+  const int count = static_cast<int>(rows.size());
+  auto grads = ComputeLossAndGradients(decoder_, patterns_, penalty_,
+                                       TrainingBatch{spec_.num_patterns, count, system_.width(), batch_images, batch_truth},
                                        loss_options);
   if (!grads.ok()) return grads.status();
-  std::vector<float> d_patterns = std::move(grads->d_patterns);
-  SLTUNE_RETURN_IF_ERROR(ChainImageGradient(jacobian_, rows, grads->d_images, shift_, d_patterns));
+  StepGradients out;
+  out.loss = grads->loss;
+  out.d_patterns = std::move(grads->d_patterns);
+  out.d_params = std::move(grads->d_params);
+  // Pattern gradient = direct term + image gradient chained with the measured Jacobian.
+  SLTUNE_RETURN_IF_ERROR(ChainImageGradient(jacobian_, rows, grads->d_images, shift_, out.d_patterns));
+  return out;
+}
 
-  // Held-out metrics on this iteration's images, before the update.
-  if (spec_.eval_interval > 0 && !holdout_rows_.empty() &&
-      (it % spec_.eval_interval == 0 || it + 1 == spec_.total_iterations())) {
-    const int hr = static_cast<int>(holdout_rows_.size());
-    std::vector<float> held, held_truth;
-    gather_rows(holdout_rows_, &held, &held_truth);
-    auto map = Decode(decoder_, patterns_, ImageStack{kp, hr, width, held}, DecodeOptions{});
-    if (!map.ok()) return map.status();
-    auto metrics = ComputeMetrics(map->column, held_truth);
-    if (!metrics.ok()) return metrics.status();
-    report.has_metrics = true;
-    report.heldout = *metrics;
-  }
+Status TuningJob::EvaluateHeldOut(const std::vector<float>& images, IterationReport* report) {
+  const int it = iteration_;
+  if (spec_.eval_interval <= 0 || holdout_rows_.empty() ||
+      (it % spec_.eval_interval != 0 && it + 1 != spec_.total_iterations()))
+    return Status::Ok();
+  const int hr = static_cast<int>(holdout_rows_.size());
+  std::vector<float> held, held_truth;
+  GatherRows(images, holdout_rows_, &held, &held_truth);
+  auto map = Decode(decoder_, patterns_, ImageStack{spec_.num_patterns, hr, system_.width(), held}, DecodeOptions{});
+  if (!map.ok()) return map.status();
+  auto metrics = ComputeMetrics(map->column, held_truth);
+  if (!metrics.ok()) return metrics.status();
+  report->has_metrics = true;
+  report->heldout = *metrics;
+  return Status::Ok();
+}
 
-  // The guard: nothing non-finite may reach the patterns or the weights.
-  if (!std::isfinite(grads->loss) || !AllFinite(d_patterns) || !AllFinite(grads->d_params)) {
-    nonfinite_ = true;
-    return FailedPrecondition("iteration " + std::to_string(it) + ": the " +
-                              (!std::isfinite(grads->loss) ? "loss" : !AllFinite(grads->d_params) ? "decoder gradient"
-                                                                                                  : "pattern gradient") +
-                              " is not finite; it never reaches the patterns or the decoder weights");
-  }
-  report.learning_rate = pattern_optimizer_.current_learning_rate();
-  SLTUNE_RETURN_IF_ERROR(pattern_optimizer_.Step(patterns_.values(), d_patterns));
+// The guard: nothing non-finite may reach the patterns or the weights.
+Status TuningJob::CheckGradientsFinite(const StepGradients& gradients) {
+  if (std::isfinite(gradients.loss) && AllFinite(gradients.d_patterns) && AllFinite(gradients.d_params))
+    return Status::Ok();
+  nonfinite_ = true;
+  const char* what = !std::isfinite(gradients.loss)        ? "loss"
+                     : !AllFinite(gradients.d_params)      ? "decoder gradient"
+                                                           : "pattern gradient";
+  return FailedPrecondition("iteration " + std::to_string(iteration_) + ": the " + what +
+                            " is not finite; it never reaches the patterns or the decoder weights");
+}
+
+// Optimiser steps and constraints (band limit, clamp).
+Status TuningJob::Update(const StepGradients& gradients) {
+  SLTUNE_RETURN_IF_ERROR(pattern_optimizer_.Step(patterns_.values(), gradients.d_patterns));
   SLTUNE_RETURN_IF_ERROR(ApplyConstraints(patterns_, PatternConstraints{spec_.band_limit}));
   if (decoder_.learnable()) {
     std::vector<float> params(decoder_.params().begin(), decoder_.params().end());
-    SLTUNE_RETURN_IF_ERROR(decoder_optimizer_.Step(params, grads->d_params));
+    SLTUNE_RETURN_IF_ERROR(decoder_optimizer_.Step(params, gradients.d_params));
     SLTUNE_RETURN_IF_ERROR(decoder_.SetParams(params));
   }
-  report.times.compute = SecondsSince(t);
+  return Status::Ok();
+}
 
-  report.loss = grads->loss;
-  report.tau = tau;
-  report.shift = shift_;
-  report.captures = captures_;
-  report.ground_truth_pixels = ground_truth_.valid_pixels;
+void TuningJob::NoteStateAndRollbacks(IterationReport* report) {
+  report->shift = shift_;
+  report->captures = captures_;
+  report->ground_truth_pixels = ground_truth_.valid_pixels;
   if (rollbacks_ > 0) {
-    report.rollbacks = rollbacks_;
+    report->rollbacks = rollbacks_;
     const std::string note = "non-finite guard: " + std::to_string(rollbacks_) +
                              " attempt(s) of this iteration rolled back, learning rates now x" +
                              FormatNumber(std::ldexp(1.0, -lr_halvings_)) + " (" + rollback_reason_ + ")";
-    report.warning = report.warning.empty() ? note : report.warning + "; " + note;
+    report->warning = report->warning.empty() ? note : report->warning + "; " + note;
     rollbacks_ = 0;
   }
-  ++iteration_;
-  if (callback_) callback_(report);
-  return Status::Ok();
 }
 
 bool TuningJob::WaitWhilePaused() {

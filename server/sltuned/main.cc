@@ -124,10 +124,15 @@ bool WriteReadyFile(const std::string& path, const std::vector<std::string>& add
                                 {"version", sltune::server::Version()},
                                 {"addresses", addresses}};
   const std::string temporary = path + ".tmp";
-  {
-    std::ofstream out(temporary, std::ios::trunc);
-    out << ready.dump() << "\n";
-    if (!out) return false;
+  const std::string text = ready.dump() + "\n";
+  // 0640 like the rest of the daemon's files, whatever the umask says wider.
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
+  if (fd < 0) return false;
+  const bool written = ::fchmod(fd, 0640) == 0 &&
+                       ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
+  if (::close(fd) != 0 || !written) {
+    ::unlink(temporary.c_str());
+    return false;
   }
   return std::rename(temporary.c_str(), path.c_str()) == 0;
 }

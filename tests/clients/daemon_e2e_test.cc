@@ -277,6 +277,25 @@ TEST_F(DaemonEndToEndTest, SigtermCheckpointsTheRunningSessionWhichResumesAfterA
   EXPECT_EQ(daemon.Kill(SIGTERM), 0) << ReadText(daemon.log());
 }
 
+// Issue 15, section 4: the ready file is 0640 whatever the umask, and a name
+// with a terminal escape is refused (the CLI prints what it gets escaped).
+TEST_F(DaemonEndToEndTest, ReadyFileIsPrivateAndControlCharactersInNamesAreRefused) {
+  Daemon daemon(dir_.path());
+  std::string why;
+  const mode_t old_umask = ::umask(0);
+  const bool started = daemon.Start(&why);
+  ::umask(old_umask);
+  ASSERT_TRUE(started) << why;
+  struct stat ready {};
+  ASSERT_EQ(::stat((dir_.path() / "ready.json").c_str(), &ready), 0);
+  EXPECT_EQ(ready.st_mode & 0777, 0640u);
+
+  const CliResult refused = Cli(daemon, {"start", "--no-start", "--rig", rig_, "--name", "\x1b]0;pwned\x07"});
+  EXPECT_NE(refused.exit_code, 0);
+  EXPECT_NE(refused.err.find("name: control characters"), std::string::npos) << refused.err;
+  EXPECT_EQ(refused.err.find('\x1b'), std::string::npos) << "the CLI echoed an escape raw";
+}
+
 TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   Daemon daemon(dir_.path());
   std::string why;

@@ -114,6 +114,12 @@ TEST(SweepPlanTest, BadPlansNameTheField) {
   std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
   EXPECT_NE(message.find("checkpoint must be in [1, 2000]"), std::string::npos) << message;
 
+  // The plan's rate is the API's (0, 1e+05]: the plan once allowed 1e6, which every session then refused.
+  plan = DefaultPlanJson(false);
+  plan["capture_rate_hz"] = 5e5;
+  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
+  EXPECT_NE(message.find("p.json: capture_rate_hz must be in (0, 1e+05], got 5e+05"), std::string::npos) << message;
+
   plan = DefaultPlanJson(false);
   plan["points"][1]["id"] = plan["points"][0]["id"];
   std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });

@@ -8,6 +8,23 @@
 namespace sltune::client {
 namespace {
 
+TEST(TerminalSafeTest, EscapesWhatATerminalWouldActOn) {
+  // ESC (a colour, a title), BEL, CR, backspace, DEL and the C1 CSI are shown, not obeyed.
+  EXPECT_EQ(TerminalSafe("\x1b[31mred\x1b]0;title\x07"), "\\x1b[31mred\\x1b]0;title\\x07");
+  EXPECT_EQ(TerminalSafe(std::string("a\0b", 3)), "a\\x00b");
+  EXPECT_EQ(TerminalSafe("over\rwrite\b\x7f"), "over\\x0dwrite\\x08\\x7f");
+  EXPECT_EQ(TerminalSafe("\xc2\x9b" "2J"), "\\u009b2J");
+  // Text, tabs, newlines and other UTF-8 pass untouched.
+  EXPECT_EQ(TerminalSafe("caf\xc3\xa9\tK = 4\n"), "caf\xc3\xa9\tK = 4\n");
+  EXPECT_EQ(TerminalSafe("\xc2\xa0nbsp"), "\xc2\xa0nbsp");
+}
+
+TEST(TerminalSafeTest, TablesPrintCellsSafely) {
+  const std::string table = RenderTable({{"id", "name"}, {"s-1", "\x1b[2Jevil"}});
+  EXPECT_EQ(table.find('\x1b'), std::string::npos) << table;
+  EXPECT_NE(table.find("\\x1b[2Jevil"), std::string::npos) << table;
+}
+
 TEST(DurationTest, Formats) {
   EXPECT_EQ(FormatDuration(0), "--");
   EXPECT_EQ(FormatDuration(-3), "--");

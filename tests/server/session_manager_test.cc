@@ -331,6 +331,13 @@ TEST_F(SessionManagerTest, BadArgumentsNameTheFieldAndUnknownSessionsAreNotFound
   EXPECT_NE(manager->Create(request).status().message().find("name: at most 128 characters, got 129"), std::string::npos);
 
   request = Request(5, false);
+  request.set_name("\x1b[31mred");
+  EXPECT_EQ(manager->Create(request).status().message(),
+            "name: control characters (U+0000-U+001F, U+007F-U+009F) are not allowed, got U+001B at character 1");
+  request.set_name("ok \xc2\x9b" "2J");
+  EXPECT_NE(manager->Create(request).status().message().find("got U+009B at character 4"), std::string::npos);
+
+  request = Request(5, false);
   request.clear_rig();
   EXPECT_NE(manager->Create(request).status().message().find("rig is required"), std::string::npos);
   request.set_rig("sim:nosuchpreset");

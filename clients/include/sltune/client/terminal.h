@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace sltune::client {
@@ -45,6 +46,14 @@ std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int f
 // A left-aligned text table, columns separated by two spaces, widths from
 // the longest cell (in UTF-8 code points).
 std::string RenderTable(const std::vector<std::vector<std::string>>& rows);
+
+// Text from the daemon (names, reasons, errors, warnings) made safe to print:
+// every control character a terminal would act on (C0 but tab and newline,
+// DEL, C1) is
+// written as a visible escape ("\x1b", "\u009b"), so a name or a rig's
+// message cannot move the cursor, recolour or retitle the terminal. The
+// tables, the watch view and the error lines all print through it.
+std::string TerminalSafe(std::string_view text);
 
 // A Markdown table: rows[0] is the header, then a |---| rule; cells padded
 // to the column's width so that it also reads aligned in a terminal.

@@ -156,8 +156,26 @@ class TuningJob {
   TuningJob(const SessionSpec& spec, ImagingSystem& system, Penalty penalty, Decoder decoder);
   Status Init();
   Status RestoreFrom(std::string_view checkpoint);
+  // One iteration (Step), in named phases.
   Status Step();
   Status StepGuarded();
+  struct StepGradients {
+    double loss = 0.0;
+    std::vector<float> d_patterns, d_params;  // the pattern gradient with the image term chained in
+  };
+  Status RefreshGroundTruth(IterationReport* report);
+  Status CaptureTraining(const PatternSet& projected, std::vector<float>* images, IterationReport* report);
+  Status RefreshJacobian(const PatternSet& projected, const std::vector<float>& images, IterationReport* report);
+  std::vector<int> DrawMinibatch();
+  // The K images and the shifted ground truth of some camera rows, laid out
+  // [k][r][x] and [r][x] (the minibatch, or the held-out rows).
+  void GatherRows(const std::vector<float>& images, const std::vector<int>& which, std::vector<float>* rows_images,
+                  std::vector<float>* rows_truth) const;
+  StatusOr<StepGradients> ComputeGradients(const std::vector<float>& images, const std::vector<int>& rows, double tau);
+  Status EvaluateHeldOut(const std::vector<float>& images, IterationReport* report);
+  Status CheckGradientsFinite(const StepGradients& gradients);
+  Status Update(const StepGradients& gradients);
+  void NoteStateAndRollbacks(IterationReport* report);
   Status Capture(const PatternSet& patterns, std::vector<float>* images);
   bool WaitWhilePaused();
 

@@ -1,0 +1,361 @@
+// Evaluate and Decode: patterns and a decoder scored on a rig, or applied
+// to a client's images (session_manager_impl.h).
+#include "session_manager_impl.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "spec_convert.h"
+#include "sltune/core/alacarte.h"
+#include "sltune/core/codes.h"
+#include "sltune/core/evaluation.h"
+#include "sltune/core/ground_truth.h"
+#include "sltune/devices/frame_codec.h"
+#include "sltune/devices/imaging_adapter.h"
+#include "sltune/devices/sim/virtual_rig.h"
+
+namespace sltune::server::manager_internal {
+namespace {
+
+constexpr int kMaxImageSide = 16384;
+constexpr std::size_t kMaxDecodeValues = std::size_t(1) << 28;  // 1 GiB of floats
+
+v1::FloatImage ToImage(int width, int height, const std::vector<float>& values) {
+  v1::FloatImage image;
+  image.set_width(width);
+  image.set_height(height);
+  image.mutable_values()->Assign(values.begin(), values.end());
+  return image;
+}
+
+// Forwards to another system and sums the seconds spent capturing, so that
+// Evaluate can report its decode time apart from its captures.
+class CaptureTimer final : public core::ImagingSystem {
+ public:
+  explicit CaptureTimer(core::ImagingSystem& inner) : inner_(inner) {}
+  int num_columns() const override { return inner_.num_columns(); }
+  int width() const override { return inner_.width(); }
+  int height() const override { return inner_.height(); }
+  core::Status Capture(const core::PatternSet& patterns, std::vector<float>* images) override {
+    const auto start = std::chrono::steady_clock::now();
+    core::Status status = inner_.Capture(patterns, images);
+    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return status;
+  }
+  double seconds() const { return seconds_; }
+
+ private:
+  core::ImagingSystem& inner_;
+  double seconds_ = 0;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Evaluation and decoding
+
+core::StatusOr<SessionManagerImpl::ResolvedPatterns> SessionManagerImpl::ResolvePatterns(const v1::PatternSource& source,
+                                                                                         int num_columns) {
+  ResolvedPatterns out;
+  switch (source.source_case()) {
+    case v1::PatternSource::kPatterns: {
+      const v1::PatternSet& in = source.patterns();
+      const int k = in.num_patterns(), n = in.num_columns();
+      if (k < 2 || k > core::kMaxPatterns)
+        return core::InvalidArgument("patterns.patterns.num_patterns must be in [2, " + std::to_string(core::kMaxPatterns) +
+                                     "], got " + std::to_string(k));
+      if (num_columns > 0 && n != num_columns)
+        return core::InvalidArgument("patterns.patterns.num_columns must equal the rig's N = " + std::to_string(num_columns) +
+                                     ", got " + std::to_string(n));
+      if (n < core::kMinColumns || n > core::kMaxColumns)
+        return core::InvalidArgument("patterns.patterns.num_columns must be in [" + std::to_string(core::kMinColumns) +
+                                     ", " + std::to_string(core::kMaxColumns) + "], got " + std::to_string(n));
+      if (in.values_size() != k * n)
+        return core::InvalidArgument("patterns.patterns.values must hold K x N = " + std::to_string(k * n) +
+                                     " values, got " + std::to_string(in.values_size()));
+      for (int i = 0; i < in.values_size(); ++i) {
+        const float v = in.values(i);
+        if (!(v >= 0.0f && v <= 1.0f))
+          return core::InvalidArgument("patterns.patterns.values[" + std::to_string(i) + "] must be in [0, 1], got " +
+                                       core::FormatNumber(v));
+      }
+      out.patterns = core::PatternSet(k, n);
+      std::copy(in.values().begin(), in.values().end(), out.patterns.values().begin());
+      out.proto = in;
+      break;
+    }
+    case v1::PatternSource::kSession: {
+      auto patterns = GetPatterns(source.session());
+      if (!patterns.ok()) return WithPrefix(patterns.status(), "patterns.session: ");
+      if (num_columns > 0 && patterns->num_columns() != num_columns)
+        return core::InvalidArgument("patterns.session: the session's patterns have N = " +
+                                     std::to_string(patterns->num_columns()) + " columns, the rig " +
+                                     std::to_string(num_columns));
+      out.patterns = core::PatternSet(patterns->num_patterns(), patterns->num_columns());
+      std::copy(patterns->values().begin(), patterns->values().end(), out.patterns.values().begin());
+      out.proto = std::move(*patterns);
+      break;
+    }
+    case v1::PatternSource::kCode: {
+      const std::string& code = source.code();
+      if (num_columns <= 0)
+        return core::InvalidArgument("patterns.code needs N: from the rig (Evaluate) or num_columns (Decode)");
+      const int k = source.num_patterns() == 0 ? 4 : source.num_patterns();
+      if (k < 2 || k > core::kMaxPatterns)
+        return core::InvalidArgument("patterns.num_patterns must be in [2, " + std::to_string(core::kMaxPatterns) +
+                                     "] (0 = 4), got " + std::to_string(source.num_patterns()));
+      core::StatusOr<core::PatternSet> made = core::InvalidArgument("");
+      if (code == "mps16") {
+        if (k != 4) return core::InvalidArgument("patterns.num_patterns must be 4 for mps16, got " + std::to_string(k));
+        made = core::MakeMicroPhaseShift(core::MicroPhaseShiftSpec::Mps16(num_columns));
+      } else if (code == "hamiltonian") {
+        if (k < 3 || k > 5)
+          return core::InvalidArgument("patterns.num_patterns must be in [3, 5] for hamiltonian, got " + std::to_string(k));
+        made = core::MakeHamiltonian({num_columns, k});
+      } else if (code == "gray") {
+        // A Gray code's K follows from N: without inverses B + 2, with 2B.
+        core::GrayCodeSpec plain{num_columns, false}, inverse{num_columns, true};
+        if (source.num_patterns() == 0 || k == plain.num_patterns()) {
+          made = core::MakeGrayCode(plain);
+        } else if (k == inverse.num_patterns()) {
+          made = core::MakeGrayCode(inverse);
+        } else {
+          return core::InvalidArgument("patterns.num_patterns for gray with N = " + std::to_string(num_columns) +
+                                       " must be 0 or " + std::to_string(plain.num_patterns()) + " (no inverses) or " +
+                                       std::to_string(inverse.num_patterns()) + " (with inverses), got " + std::to_string(k));
+        }
+      } else if (code == "alacarte") {
+        core::AlaCarteSpec spec;
+        spec.num_patterns = k;
+        spec.num_columns = num_columns;
+        made = core::MakeAlaCarte(spec);
+      } else {
+        return core::InvalidArgument("patterns.code must be one of mps16, hamiltonian, gray, alacarte, got '" + code + "'");
+      }
+      if (!made.ok()) return WithPrefix(made.status(), "patterns.code " + code + ": ");
+      out.patterns = std::move(*made);
+      out.proto = PatternsToProto(out.patterns);
+      break;
+    }
+    default:
+      return core::InvalidArgument("patterns: one of patterns, session or code is required");
+  }
+  return out;
+}
+
+core::StatusOr<core::Decoder> SessionManagerImpl::ResolveDecoder(const v1::DecoderSource& source, int num_patterns) {
+  switch (source.source_case()) {
+    case v1::DecoderSource::kWeights:
+      return FromProto(source.weights(), num_patterns, "decoder.weights");
+    case v1::DecoderSource::kSession: {
+      auto weights = GetDecoder(source.session());
+      if (!weights.ok()) return WithPrefix(weights.status(), "decoder.session: ");
+      return FromProto(*weights, num_patterns, "decoder.session");
+    }
+    case v1::DecoderSource::kSpec: {
+      auto spec = core::DecoderSpec::Parse(source.spec());
+      if (!spec.ok()) return core::InvalidArgument("decoder.spec: " + spec.status().message());
+      auto decoder = core::Decoder::Create(*spec, num_patterns);
+      if (!decoder.ok()) return core::InvalidArgument("decoder.spec: " + decoder.status().message());
+      return decoder;
+    }
+    default:
+      return core::InvalidArgument("decoder: one of weights, session or spec is required");
+  }
+}
+
+core::StatusOr<core::DecodeOptions> SessionManagerImpl::ResolveOptions(bool present, const v1::DecodeOptions& in,
+                                                                       int num_columns) {
+  core::DecodeOptions options;
+  if (!present) return options;
+  // The fields are proto3 `optional`: unset ones keep core's defaults.
+  if (in.has_min_column()) options.min_column = in.min_column();
+  if (in.has_max_column()) options.max_column = in.max_column();
+  for (const auto& [name, value] : {std::pair{"min_column", options.min_column}, std::pair{"max_column", options.max_column}})
+    if (value != -1 && (value < 0 || value >= num_columns))
+      return core::InvalidArgument(std::string("options.") + name + " must be -1 (the projector's end) or in [0, " +
+                                   std::to_string(num_columns - 1) + "], got " + std::to_string(value));
+  if (options.min_column >= 0 && options.max_column >= 0 && options.min_column > options.max_column)
+    return core::InvalidArgument("options.min_column must be <= options.max_column, got " +
+                                 std::to_string(options.min_column) + " > " + std::to_string(options.max_column));
+  if (in.has_min_feature_std()) {
+    if (!(in.min_feature_std() > 0.0 && std::isfinite(in.min_feature_std())))
+      return core::InvalidArgument("options.min_feature_std must be finite and > 0 (default 1e-06), got " +
+                                   core::FormatNumber(in.min_feature_std()));
+    options.min_feature_std = in.min_feature_std();
+  }
+  if (in.has_min_score()) {
+    if (!(in.min_score() >= -1.0 && in.min_score() <= 1.0))
+      return core::InvalidArgument("options.min_score must be in [-1, 1], got " + core::FormatNumber(in.min_score()));
+    options.min_score = in.min_score();
+  }
+  if (core::Status s = options.Check(num_columns); !s.ok()) return core::InvalidArgument("options: " + s.message());
+  return options;
+}
+
+core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::EvaluateRequest& request) {
+  const std::string& spec = request.rig();
+  if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
+  const int tune_iterations = request.decoder().tune_iterations();
+  if (tune_iterations < 0 || tune_iterations > kMaxTuneIterations)
+    return core::InvalidArgument("decoder.tune_iterations must be in [0, " + std::to_string(kMaxTuneIterations) + "], got " +
+                                 std::to_string(tune_iterations));
+  const std::string owner = "evaluate-" + std::to_string(++evaluation_counter_);
+  std::unique_ptr<devices::Rig> own_rig;
+  auto held = HoldRig(spec, owner, &own_rig);
+  if (!held.ok()) return held.status();
+  devices::Rig* rig = *held;
+  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });  // sessions waiting for the rig go on
+  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), "rig '" + spec + "': "));
+  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+  devices::RigImagingSystem system(*rig, owner);
+  const int n = system.num_columns();
+
+  auto patterns = ResolvePatterns(request.patterns(), n);
+  if (!patterns.ok()) return patterns.status();
+  const int k = patterns->patterns.num_patterns();
+  auto decoder = ResolveDecoder(request.decoder(), k);
+  if (!decoder.ok()) return decoder.status();
+  auto options = ResolveOptions(request.has_options(), request.options(), n);
+  if (!options.ok()) return options.status();
+
+  std::optional<core::GroundTruth> rig_truth;
+  auto acquire_truth = [&]() -> core::Status {
+    if (rig_truth) return core::Status::Ok();
+    auto truth = core::AcquireGroundTruth(system, core::GroundTruthSpec::Default(n));
+    if (!truth.ok()) return WithPrefix(truth.status(), "ground truth through rig '" + spec + "': ");
+    rig_truth = std::move(*truth);
+    return core::Status::Ok();
+  };
+  if (tune_iterations > 0) {
+    if (!decoder->learnable())
+      return core::InvalidArgument("decoder.tune_iterations needs a zncc-nn decoder, got " + decoder->spec().ToString());
+    SLTUNE_RETURN_IF_ERROR(acquire_truth());
+    core::DecoderTuningSpec tuning;
+    tuning.decoder = decoder->spec();
+    tuning.iterations = tune_iterations;
+    auto tuned = core::TuneDecoder(system, patterns->patterns, rig_truth->column, tuning);
+    if (!tuned.ok()) return WithPrefix(tuned.status(), "decoder tuning: ");
+    decoder = std::move(*tuned);
+  }
+
+  v1::EvaluateResponse response;
+  std::vector<float> truth_column;
+  if (auto sim_truth = devices::sim::TruthOf(*rig); sim_truth.ok()) {
+    truth_column = sim_truth->column;
+    for (std::size_t i = 0; i < truth_column.size(); ++i)
+      if (!sim_truth->valid[i]) truth_column[i] = std::numeric_limits<float>::quiet_NaN();
+    response.set_truth("simulator");
+  } else {
+    SLTUNE_RETURN_IF_ERROR(acquire_truth());
+    truth_column = rig_truth->column;
+    response.set_truth("through-the-rig");
+  }
+  CaptureTimer timed(system);
+  const auto evaluate_start = std::chrono::steady_clock::now();
+  auto result = core::Evaluate(timed, patterns->patterns, *decoder, truth_column, *options);
+  if (!result.ok()) return WithPrefix(result.status(), "evaluation: ");
+  const double evaluate_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - evaluate_start).count();
+  response.set_capture_s(timed.seconds());
+  response.set_decode_s(std::max(0.0, evaluate_s - timed.seconds()));
+  *response.mutable_metrics() = ToProto(result->metrics);
+  if (request.return_maps()) {
+    *response.mutable_error() = ToImage(system.width(), system.height(), result->error);
+    *response.mutable_disparity() = ToImage(system.width(), system.height(), result->disparity);
+  }
+  v1::PatternSet projected = patterns->proto;
+  projected.set_rig(spec);
+  projected.set_decoder(decoder->spec().ToString());
+  *response.mutable_patterns() = std::move(projected);
+  *response.mutable_decoder() = ToProto(*decoder);
+  return response;
+}
+
+core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRequest& request) {
+  if (request.decoder().tune_iterations() != 0)
+    return core::InvalidArgument("decoder.tune_iterations must be 0 for Decode (tuning needs a rig: use Evaluate), got " +
+                                 std::to_string(request.decoder().tune_iterations()));
+  // A named code needs N, which a Decode request (no rig) states in num_columns.
+  const bool from_code = request.patterns().source_case() == v1::PatternSource::kCode;
+  if (from_code && (request.num_columns() < core::kMinColumns || request.num_columns() > core::kMaxColumns))
+    return core::InvalidArgument("num_columns must be in [" + std::to_string(core::kMinColumns) + ", " +
+                                 std::to_string(core::kMaxColumns) + "] when patterns.code is given, got " +
+                                 std::to_string(request.num_columns()));
+  auto patterns = ResolvePatterns(request.patterns(), from_code ? request.num_columns() : 0);
+  if (!patterns.ok()) return patterns.status();
+  const int k = patterns->patterns.num_patterns(), n = patterns->patterns.num_columns();
+  auto decoder = ResolveDecoder(request.decoder(), k);
+  if (!decoder.ok()) return decoder.status();
+  auto options = ResolveOptions(request.has_options(), request.options(), n);
+  if (!options.ok()) return options.status();
+  if (request.images_size() != k)
+    return core::InvalidArgument("images must hold K = " + std::to_string(k) + " frames (one per pattern), got " +
+                                 std::to_string(request.images_size()));
+  const int width = request.images(0).width(), height = request.images(0).height();
+  if (width < 1 || width > kMaxImageSide || height < 1 || height > kMaxImageSide)
+    return core::InvalidArgument("images[0] must be 1 to " + std::to_string(kMaxImageSide) + " pixels on each side, got " +
+                                 std::to_string(width) + " x " + std::to_string(height));
+  const std::size_t plane = static_cast<std::size_t>(width) * height;
+  if (plane * k > kMaxDecodeValues)
+    return core::InvalidArgument("images: K x width x height must be at most " + std::to_string(kMaxDecodeValues) +
+                                 " values, got " + std::to_string(plane * k));
+  std::vector<float> data(plane * k);
+  for (int i = 0; i < k; ++i) {
+    const v1::Frame& frame = request.images(i);
+    const std::string field = "images[" + std::to_string(i) + "]";
+    if (frame.width() != width || frame.height() != height)
+      return core::InvalidArgument(field + " must be " + std::to_string(width) + " x " + std::to_string(height) +
+                                   " like images[0], got " + std::to_string(frame.width()) + " x " + std::to_string(frame.height()));
+    // The API's own rules first (bit_depth 0 = the format's width, GRAY16 uses
+    // at least 8 bits, tuner.proto), then the one frame codec, which checks the
+    // size and every value (levels within 2^bit_depth - 1, floats in [0, 1]).
+    int bits = frame.bit_depth();
+    switch (frame.format()) {
+      case v1::PIXEL_FORMAT_GRAY8:
+        if (bits == 0) bits = 8;
+        if (bits < 1 || bits > 8)
+          return core::InvalidArgument(field + ".bit_depth must be in [1, 8] for GRAY8 (0 = 8), got " + std::to_string(frame.bit_depth()));
+        break;
+      case v1::PIXEL_FORMAT_GRAY16_LE:
+        if (bits == 0) bits = 16;
+        if (bits < 8 || bits > 16)
+          return core::InvalidArgument(field + ".bit_depth must be in [8, 16] for GRAY16_LE (0 = 16), got " +
+                                       std::to_string(frame.bit_depth()));
+        break;
+      case v1::PIXEL_FORMAT_GRAY32F_LE: bits = 32; break;  // ignored for float (tuner.proto)
+      default:
+        return core::InvalidArgument(field + ".format must be PIXEL_FORMAT_GRAY8, PIXEL_FORMAT_GRAY16_LE or "
+                                     "PIXEL_FORMAT_GRAY32F_LE, got " + std::to_string(static_cast<int>(frame.format())));
+    }
+    const auto format = static_cast<devices::FrameFormat>(frame.format());
+    const std::size_t bytes_per_pixel = static_cast<std::size_t>(devices::BytesPerPixel(format));
+    if (frame.data().size() != plane * bytes_per_pixel)
+      return core::InvalidArgument(field + ".data must hold width x height x " + std::to_string(bytes_per_pixel) + " = " +
+                                   std::to_string(plane * bytes_per_pixel) + " bytes, got " + std::to_string(frame.data().size()));
+    auto image = devices::DecodeFrame(format, width, height, bits, frame.data());
+    if (!image.ok()) return WithPrefix(image.status(), field + ".data: ");
+    std::copy(image->pixels.begin(), image->pixels.end(), data.begin() + static_cast<std::ptrdiff_t>(plane * i));
+  }
+  auto map = core::Decode(*decoder, patterns->patterns, core::ImageStack{k, height, width, data}, *options);
+  if (!map.ok()) return WithPrefix(map.status(), "decode: ");
+  v1::DecodeResponse response;
+  response.set_width(width);
+  response.set_height(height);
+  response.mutable_column()->Assign(map->column.begin(), map->column.end());
+  std::vector<float> disparity(plane, std::numeric_limits<float>::quiet_NaN());
+  std::int64_t decided = 0;
+  for (std::size_t p = 0; p < plane; ++p) {
+    if (map->column[p] < 0) continue;
+    ++decided;
+    disparity[p] = static_cast<float>(map->column[p] - static_cast<int>(p % width));
+  }
+  *response.mutable_score() = ToImage(width, height, map->score);
+  *response.mutable_disparity() = ToImage(width, height, disparity);
+  response.set_decided_pixels(decided);
+  return response;
+}
+
+}  // namespace sltune::server::manager_internal

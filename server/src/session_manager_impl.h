@@ -1,0 +1,226 @@
+// The session manager's internals (session_manager.h is its contract): the
+// Session record and the SessionManagerImpl class, whose methods live in
+//   session_manager.cc     loading, events and state, rigs, lifecycle, watching
+//   session_worker.cc      the worker thread of one run, in named phases
+//   session_results.cc     patterns, decoders and checkpoints of a session
+//   session_evaluation.cc  Evaluate and Decode
+// Locking, history and checkpoint rules: session_manager.cc's file comment.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "event_queue.h"
+#include "rig_pool.h"
+#include "state_store.h"
+#include "sltune/core/decode.h"
+#include "sltune/core/decoder.h"
+#include "sltune/core/imaging.h"
+#include "sltune/core/pattern_set.h"
+#include "sltune/core/tuning.h"
+#include "sltune/server/session_manager.h"
+
+// A named namespace, not an anonymous one: four files share these.
+namespace sltune::server::manager_internal {
+
+namespace fs = std::filesystem;
+
+inline constexpr const char* kShutdownReason = "daemon shutdown";
+
+inline std::int64_t NowUnixMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// core's view of a rig for reading a checkpoint without one: the geometry
+// Restore checks, and no captures.
+class OfflineSystem final : public core::ImagingSystem {
+ public:
+  OfflineSystem(int columns, int width, int height) : columns_(columns), width_(width), height_(height) {}
+  int num_columns() const override { return columns_; }
+  int width() const override { return width_; }
+  int height() const override { return height_; }
+  core::Status Capture(const core::PatternSet&, std::vector<float>*) override {
+    return core::FailedPrecondition("an offline checkpoint reader cannot capture");
+  }
+
+ private:
+  int columns_, width_, height_;
+};
+
+struct OfflineJob {
+  std::unique_ptr<OfflineSystem> system;
+  std::unique_ptr<core::TuningJob> job;
+};
+
+inline core::Status WithPrefix(const core::Status& status, const std::string& prefix) {
+  return core::Status(status.code(), prefix + status.message());
+}
+
+// One history record: the event and the iteration it belongs to (iteration
+// and metrics events: theirs; others: the iterations done when it happened),
+// which WatchSessionRequest.from_iteration selects on.
+struct HistoryEntry {
+  int iteration = 0;
+  v1::SessionEvent event;
+};
+
+struct Session {
+  SessionMeta meta;
+  core::SessionSpec spec;
+  std::unique_ptr<SessionStore> store;
+
+  // Guarded by the manager's mutex_.
+  v1::Session info;
+  std::thread worker;
+  bool worker_active = false;  // from launch until the worker's last locked section
+  bool stop_requested = false;
+  bool shutdown_requested = false;
+  bool pause_requested = false;
+  core::TuningJob* job = nullptr;  // the worker's job while it runs
+  CaptureAccounting* capture_accounting = nullptr;  // the worker's, while it holds the rig
+  std::optional<core::PatternSet> patterns;  // the newest patterns and decoder of this process's jobs
+  std::optional<core::Decoder> decoder;
+  int snapshot_iteration = 0;
+  std::chrono::steady_clock::time_point last_tick;
+  double seconds_per_iteration = 0.0;  // moving average, for the ETA
+
+  // Guarded by events_mutex.
+  std::mutex events_mutex;
+  std::deque<HistoryEntry> history;
+  std::int64_t next_sequence = 1;
+  int max_recorded_iteration = -1;
+  std::shared_ptr<EventFanout> fanout;  // made by the first Watch
+};
+
+inline v1::PatternSet PatternsToProto(const core::PatternSet& patterns) {
+  v1::PatternSet out;
+  out.set_num_patterns(patterns.num_patterns());
+  out.set_num_columns(patterns.num_columns());
+  out.mutable_values()->Assign(patterns.values().begin(), patterns.values().end());
+  return out;
+}
+
+// Runs `fn` when the scope ends (rig release on every path out of Evaluate).
+class ScopeExit {
+ public:
+  explicit ScopeExit(std::function<void()> fn) : fn_(std::move(fn)) {}
+  ~ScopeExit() {
+    if (fn_) fn_();
+  }
+  ScopeExit(const ScopeExit&) = delete;
+  ScopeExit& operator=(const ScopeExit&) = delete;
+
+ private:
+  std::function<void()> fn_;
+};
+
+class SessionManagerImpl final : public SessionManager {
+ public:
+  SessionManagerImpl(const DaemonOptions& options, RigFactory factory)
+      : options_(options),
+        factory_(std::move(factory)),
+        pool_(options.rigs, options.exclusive_rigs, options.max_running_virtual) {}
+  ~SessionManagerImpl() override { Shutdown(); }
+
+  core::Status Load();
+
+  void Shutdown() override;
+  std::vector<v1::RigInfo> ListRigs() override;
+  core::StatusOr<v1::RigInfo> GetRig(const std::string& spec) override;
+  core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) override;
+  core::StatusOr<v1::Session> Start(const std::string& id) override;
+  core::StatusOr<v1::Session> Pause(const std::string& id) override;
+  core::StatusOr<v1::Session> Resume(const std::string& id) override;
+  core::StatusOr<v1::Session> Stop(const std::string& id) override;
+  core::StatusOr<v1::Session> Get(const std::string& id) override;
+  std::vector<v1::Session> List(const v1::ListSessionsRequest& request) override;
+  core::Status Delete(const std::string& id) override;
+  core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(const v1::WatchSessionRequest& request) override;
+  core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override;
+  core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) override;
+  core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override;
+  core::StatusOr<v1::EvaluateResponse> Evaluate(const v1::EvaluateRequest& request) override;
+  core::StatusOr<v1::DecodeResponse> Decode(const v1::DecodeRequest& request) override;
+  core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) override;
+
+ private:
+  // All *Locked methods need mutex_ held.
+  Session* FindLocked(const std::string& id);
+  core::StatusOr<Session*> RequireLocked(const std::string& id);
+  v1::Session SnapshotLocked(const Session& s) const;
+  v1::RigInfo RigStateLocked(v1::RigInfo info) const;
+  void Emit(Session& s, v1::SessionEvent event);
+  void EmitState(Session& s, v1::SessionState state, const std::string& reason);
+  void EmitWarning(Session& s, const std::string& warning);
+  void SetStateLocked(Session& s, v1::SessionState state, const std::string& reason);
+  void WriteStatusLocked(Session& s);
+  core::Status StartLocked(Session& s, bool check_rig_busy);
+  std::string BusyReasonLocked(const std::string& spec) const;
+  void ScheduleLocked();
+  void JoinWorkerLocked(Session& s);
+
+  // The worker thread of one run of a session (session_worker.cc), in phases.
+  struct WorkerRun;
+  void RunWorker(Session* s);
+  bool TakeRig(WorkerRun& run);
+  bool MakeJob(WorkerRun& run);
+  std::string RestoreNewestCheckpoint(WorkerRun& run);
+  void RunJob(WorkerRun& run);
+  void EndRun(WorkerRun& run);
+  void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
+  void WriteCheckpoint(Session& s, core::TuningJob& job);
+  core::StatusOr<std::unique_ptr<devices::Rig>> OpenRig(const std::string& spec);
+  // A rig for a one-off use by `owner` (CheckRig): the pool's exclusive rig,
+  // held through the pool (FAILED_PRECONDITION naming its holder when busy;
+  // LetGoOfRig gives it back), or a fresh virtual one, owned by *own_rig.
+  core::StatusOr<devices::Rig*> HoldRig(const std::string& spec, const std::string& owner,
+                                        std::unique_ptr<devices::Rig>* own_rig);
+  void LetGoOfRig(const std::string& spec, const std::string& owner);
+
+  // Results.
+  static core::StatusOr<OfflineJob> RestoreOffline(const SessionMeta& meta, const core::SessionSpec& spec,
+                                                   const std::string& bytes);
+  struct Result {
+    core::PatternSet patterns;
+    core::Decoder decoder;
+    int iteration = 0;
+    std::string checkpoint_id;
+    std::string rig;
+  };
+  core::StatusOr<Result> LoadResult(const v1::GetResultRequest& request);
+
+  // Evaluation and decoding inputs. num_columns 0 = no rig to take N from.
+  struct ResolvedPatterns {
+    core::PatternSet patterns;
+    v1::PatternSet proto;
+  };
+  core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source, int num_columns);
+  core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, int num_patterns);
+  static core::StatusOr<core::DecodeOptions> ResolveOptions(bool present, const v1::DecodeOptions& options,
+                                                            int num_columns);
+
+  const DaemonOptions options_;
+  const RigFactory factory_;
+  std::mutex mutex_;
+  std::condition_variable worker_ended_;
+  RigPool pool_;
+  FanoutDispatcher fanout_dispatcher_;  // before sessions_: their fan-outs may use it until they go
+  std::map<std::string, std::unique_ptr<Session>> sessions_;
+  bool shutting_down_ = false;
+  bool shut_down_ = false;
+  std::atomic<long long> evaluation_counter_{0};
+};
+
+}  // namespace sltune::server::manager_internal

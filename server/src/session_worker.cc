@@ -1,0 +1,273 @@
+// The worker thread of one run of a session (session_manager_impl.h).
+#include "session_manager_impl.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <exception>
+#include <optional>
+
+#include "spec_convert.h"
+#include "sltune/core/float_environment.h"
+#include "sltune/devices/imaging_adapter.h"
+
+namespace sltune::server::manager_internal {
+namespace {
+
+constexpr int kKeptCheckpoints = 3;
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// The worker
+
+// What one run's phases share. Destroyed in EndRun's order: the job, its
+// imaging system, the capture counters, then the rig.
+struct SessionManagerImpl::WorkerRun {
+  Session* s = nullptr;
+  std::string id, rig_spec;
+  std::unique_ptr<devices::Rig> own_rig;  // a virtual rig of this run's own
+  devices::Rig* rig = nullptr;            // own_rig's, or the pool's exclusive one
+  bool acquired = false;
+  std::optional<CaptureAccounting> capture_accounting;  // the rig's counters for Session and PhaseTimes
+  std::unique_ptr<devices::RigImagingSystem> system;
+  std::unique_ptr<core::TuningJob> job;
+  std::string failure;  // "" while nothing failed
+};
+
+void SessionManagerImpl::RunWorker(Session* s) {
+  core::FlushDenormals();  // this thread renders, probes and trains (float_environment.h)
+  WorkerRun run;
+  run.s = s;
+  run.id = s->meta.id;
+  run.rig_spec = s->meta.rig;
+  if (TakeRig(run) && MakeJob(run)) RunJob(run);
+  EndRun(run);
+}
+
+// 1. The rig: a fresh virtual one, or the pool's exclusive one (which this
+// session holds, so nobody else touches it), acquired for the session.
+bool SessionManagerImpl::TakeRig(WorkerRun& run) {
+  if (pool_.IsExclusive(run.rig_spec)) {  // fixed at construction: no lock needed
+    {
+      std::lock_guard lock(mutex_);
+      run.rig = pool_.OpenedRig(run.rig_spec);
+    }
+    if (!run.rig) {
+      auto opened = OpenRig(run.rig_spec);
+      if (!opened.ok()) {
+        run.failure = opened.status().message();
+        return false;
+      }
+      std::lock_guard lock(mutex_);
+      run.rig = opened->get();
+      pool_.SetOpenedRig(run.rig_spec, std::move(*opened));
+    }
+  } else {
+    auto opened = OpenRig(run.rig_spec);
+    if (!opened.ok()) {
+      run.failure = opened.status().message();
+      return false;
+    }
+    run.own_rig = std::move(*opened);
+    run.rig = run.own_rig.get();
+  }
+  if (core::Status status = run.rig->Acquire(run.id); !status.ok()) {
+    run.failure = "rig '" + run.rig_spec + "': " + status.message();
+    return false;
+  }
+  run.acquired = true;
+  std::lock_guard lock(mutex_);
+  run.capture_accounting.emplace(*run.rig, run.s->info);
+  run.s->capture_accounting = &*run.capture_accounting;
+  return true;
+}
+
+// 2. The job: restored from the newest good checkpoint, else fresh.
+bool SessionManagerImpl::MakeJob(WorkerRun& run) {
+  Session* s = run.s;
+  run.system = std::make_unique<devices::RigImagingSystem>(*run.rig, run.id);
+  const std::string restored_from = RestoreNewestCheckpoint(run);
+  if (!run.job) {
+    auto created = core::TuningJob::Create(s->spec, *run.system, DaemonFileReader());
+    if (!created.ok()) {
+      run.failure = created.status().message();
+      return false;
+    }
+    run.job = std::move(*created);
+  }
+  core::TuningJob& job = *run.job;
+  std::lock_guard lock(mutex_);
+  s->info.set_iteration(job.iteration());
+  s->info.set_captures(job.captures());
+  s->patterns = job.patterns();
+  s->decoder = job.decoder();
+  s->snapshot_iteration = job.iteration();
+  if (!restored_from.empty())
+    EmitState(*s, s->info.state(), "resumed from checkpoint " + restored_from + " at iteration " + std::to_string(job.iteration()));
+  s->job = &job;
+  s->last_tick = std::chrono::steady_clock::now();
+  if (s->stop_requested || s->shutdown_requested) job.Stop();
+  if (s->pause_requested) job.Pause();
+  return true;
+}
+
+// Sets run.job from the newest checkpoint that restores, warning about each
+// one refused; returns its id ("" when none did).
+std::string SessionManagerImpl::RestoreNewestCheckpoint(WorkerRun& run) {
+  Session* s = run.s;
+  auto checkpoints = s->store->ListCheckpoints();
+  for (auto it = checkpoints.rbegin(); it != checkpoints.rend(); ++it) {
+    auto bytes = s->store->ReadCheckpoint(it->checkpoint_id());
+    core::Status refused = bytes.status();
+    if (bytes.ok()) {
+      auto restored = core::TuningJob::Restore(s->spec, *run.system, *bytes, DaemonFileReader());
+      if (restored.ok()) {
+        run.job = std::move(*restored);
+        return it->checkpoint_id();
+      }
+      refused = WithPrefix(restored.status(), "checkpoint '" + s->store->CheckpointPath(it->checkpoint_id()).string() + "': ");
+    }
+    const bool older = std::next(it) != checkpoints.rend();
+    const std::string warning = refused.message() + (older ? "; falling back to the previous checkpoint " + std::next(it)->checkpoint_id()
+                                                           : "; no older checkpoint: starting from iteration 0");
+    spdlog::warn("session {}: {}", run.id, warning);
+    std::lock_guard lock(mutex_);
+    s->info.set_warning(warning);
+    EmitWarning(*s, warning);
+  }
+  if (checkpoints.empty()) {
+    std::lock_guard lock(mutex_);
+    if (s->info.iteration() > 0) {
+      // E.g. a crash before the first checkpoint.
+      const std::string warning = "no checkpoint to resume iteration " + std::to_string(s->info.iteration()) +
+                                  " from: starting from iteration 0";
+      spdlog::warn("session {}: {}", run.id, warning);
+      s->info.set_warning(warning);
+      EmitWarning(*s, warning);
+    }
+  }
+  return "";
+}
+
+// 3. Run, until finished, stopped, or an error.
+void SessionManagerImpl::RunJob(WorkerRun& run) {
+  core::TuningJob& job = *run.job;
+  Session* s = run.s;
+  job.SetCallback([this, s, &job](const core::IterationReport& report) { OnIteration(*s, job, report); });
+  core::Status run_status;
+  try {
+    run_status = job.Run();
+  } catch (const std::exception& error) {  // e.g. out of memory: this session fails, the daemon goes on
+    run_status = core::Internal(std::string("internal error: ") + error.what());
+  }
+  if (!run_status.ok()) run.failure = run_status.message();
+}
+
+// 4. End: checkpoint unless failed, let go of the rig, record the outcome.
+void SessionManagerImpl::EndRun(WorkerRun& run) {
+  Session* s = run.s;
+  bool stop = false, shutdown = false;
+  {
+    std::lock_guard lock(mutex_);
+    s->job = nullptr;
+    stop = s->stop_requested;
+    shutdown = s->shutdown_requested;
+  }
+  v1::SessionState outcome = v1::SESSION_STATE_FAILED;
+  std::string reason = run.failure;
+  if (run.failure.empty() && run.job) {
+    if (run.job->finished()) {
+      outcome = v1::SESSION_STATE_FINISHED;
+      reason = "all " + std::to_string(s->spec.total_iterations()) + " iterations done";
+    } else if (shutdown) {
+      outcome = v1::SESSION_STATE_INTERRUPTED;
+      reason = kShutdownReason;
+    } else {
+      outcome = v1::SESSION_STATE_STOPPED;
+      reason = stop ? "stopped by a client" : "stopped";
+    }
+    int last_checkpoint = -1;
+    {
+      std::lock_guard lock(mutex_);
+      last_checkpoint = s->info.last_checkpoint_iteration();
+    }
+    // Iteration 0 has nothing worth keeping.
+    if (run.job->iteration() != last_checkpoint && run.job->iteration() > 0) WriteCheckpoint(*s, *run.job);
+  }
+  run.job.reset();
+  run.system.reset();
+  if (run.capture_accounting) {
+    std::lock_guard lock(mutex_);
+    run.capture_accounting->Update(&s->info, nullptr);
+    s->capture_accounting = nullptr;
+  }
+  if (run.acquired) (void)run.rig->Release(run.id);
+  run.own_rig.reset();
+
+  std::lock_guard lock(mutex_);
+  pool_.Release(run.id, run.rig_spec);
+  s->worker_active = false;
+  s->pause_requested = false;
+  SetStateLocked(*s, outcome, reason);
+  if (outcome == v1::SESSION_STATE_FAILED) spdlog::error("session {} failed: {}", run.id, reason);
+  ScheduleLocked();
+  worker_ended_.notify_all();
+}
+
+void SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& job) {
+  const int iteration = job.iteration();
+  auto info = s.store->WriteCheckpoint(iteration, job.Checkpoint());
+  std::lock_guard lock(mutex_);
+  if (!info.ok()) {
+    spdlog::error("session {}: checkpoint at iteration {} failed: {}", s.meta.id, iteration, info.status().message());
+    EmitWarning(s, "checkpoint at iteration " + std::to_string(iteration) + " failed: " + info.status().message());
+    return;
+  }
+  s.store->PruneCheckpoints(kKeptCheckpoints);
+  s.info.set_last_checkpoint_iteration(iteration);
+  v1::SessionEvent event;
+  event.mutable_checkpoint()->set_iteration(iteration);
+  event.mutable_checkpoint()->set_checkpoint_id(info->checkpoint_id());
+  Emit(s, std::move(event));
+  WriteStatusLocked(s);
+  if (core::Status status = s.store->SyncProgress(); !status.ok()) spdlog::error("session {}: {}", s.meta.id, status.message());
+}
+
+void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report) {
+  {
+    std::lock_guard lock(mutex_);
+    const auto now = std::chrono::steady_clock::now();
+    const double seconds = std::chrono::duration<double>(now - s.last_tick).count();
+    s.last_tick = now;
+    s.seconds_per_iteration = s.seconds_per_iteration <= 0 ? seconds : 0.8 * s.seconds_per_iteration + 0.2 * seconds;
+    s.info.set_elapsed_s(s.info.elapsed_s() + seconds);
+    s.info.set_iteration(job.iteration());
+    s.info.set_last_loss(report.loss);
+    s.info.set_captures(report.captures);
+    s.info.set_eta_s(s.seconds_per_iteration * std::max(0, s.spec.total_iterations() - job.iteration()));
+    s.info.set_updated_unix_ms(NowUnixMs());
+    s.patterns = job.patterns();
+    s.decoder = job.decoder();
+    s.snapshot_iteration = job.iteration();
+    v1::SessionEvent iteration_event;
+    *iteration_event.mutable_iteration() = ToIterationEvent(report);
+    if (s.capture_accounting) s.capture_accounting->Update(&s.info, iteration_event.mutable_iteration()->mutable_times());
+    Emit(s, std::move(iteration_event));
+    if (report.has_metrics) {
+      *s.info.mutable_last_metrics() = ToProto(report.heldout);
+      v1::SessionEvent metrics_event;
+      metrics_event.mutable_metrics()->set_iteration(report.iteration);
+      *metrics_event.mutable_metrics()->mutable_heldout() = ToProto(report.heldout);
+      Emit(s, std::move(metrics_event));
+    }
+    if (!report.warning.empty()) {
+      s.info.set_warning(report.warning);
+      EmitWarning(s, report.warning);
+    }
+  }
+  if (job.iteration() % s.meta.checkpoint_interval == 0) WriteCheckpoint(s, job);
+}
+
+}  // namespace sltune::server::manager_internal
