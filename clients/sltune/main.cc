@@ -1,4 +1,7 @@
 // sltune: the command-line client of sltuned (docs/cli.md).
 #include "sltune/client/cli.h"
 
-int main(int argc, char** argv) { return sltune::client::RunCli(argc, argv); }
+int main(int argc, char** argv) {
+  sltune::client::InstallTerminationHandler();
+  return sltune::client::RunCli(argc, argv);
+}

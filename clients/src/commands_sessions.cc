@@ -74,6 +74,12 @@ void PrintSessionStatus(const v1::Session& s) {
                                     (c.budget_note().empty() ? std::string() : " (" + c.budget_note() + ")")});
   }
   if (s.state() == v1::SESSION_STATE_QUEUED) rows.push_back({"queue position", std::to_string(s.queue_position())});
+  if (s.checkpoint_failures() > 0)
+    rows.push_back({"checkpoint failures", std::to_string(s.checkpoint_failures()) + " in a row"});
+  if (s.state_dir_free_bytes() > 0)  // 0: an older daemon, which does not say
+    rows.push_back({"disk free", Printed("%.1f MiB", static_cast<double>(s.state_dir_free_bytes()) / (1 << 20)) +
+                                     " in the state directory's file system"});
+  if (!s.state_reason().empty()) rows.push_back({"state reason", s.state_reason()});
   if (!s.error().empty()) rows.push_back({"error", s.error()});
   if (!s.warning().empty()) rows.push_back({"warning", s.warning()});
   const v1::TuningSpec& spec = s.resolved_spec();
@@ -225,6 +231,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     if (!start_options->spec_file.empty())
       *request.mutable_spec() = ParseTuningSpecJson(ReadFile(start_options->spec_file), start_options->spec_file);
     for (const auto& [field, value] : start_options->fields) SetTuningSpecField(request.mutable_spec(), field, value);
+    ReadLocalPenaltyTable(request.mutable_spec());  // a --spec file's "table:FILE" too
     request.set_start(!start_options->no_start);
     request.set_wait_for_rig(start_options->wait_for_rig);
     if (start_options->checkpoint_interval > 0) request.set_checkpoint_interval(start_options->checkpoint_interval);

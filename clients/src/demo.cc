@@ -66,8 +66,12 @@ v1::EvaluateResponse Evaluate(Connection& connection, const std::string& rig, co
   return response;
 }
 
-void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
+void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
   const auto t0 = std::chrono::steady_clock::now();
+  // Scene files by absolute path: the daemon opens no relative path a client names.
+  DemoOptions options = given;
+  options.train_rig = PrivateDaemon::AbsoluteRigSpec(options.train_rig);
+  options.test_rig = PrivateDaemon::AbsoluteRigSpec(options.test_rig);
   auto seconds_since = [](std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   };
@@ -81,7 +85,7 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& options) {
   std::unique_ptr<PrivateDaemon> daemon;
   if (!connection->Ping(2.0)) {
     std::printf("No sltuned answers at %s: starting a private one.\n", connection_options.server.c_str());
-    daemon = PrivateDaemon::Start("demo", {}, 60.0);
+    daemon = PrivateDaemon::Start("demo", PrivateDaemon::SceneDirFlags({options.train_rig, options.test_rig}), 60.0);
     connection_options.server = daemon->address();
     connection = Connection::Open(connection_options);
   } else {

@@ -32,6 +32,8 @@ std::unique_ptr<PrivateDaemon> PrivateDaemon::Start(const std::string& name,
                                    "plain"};
   argv.insert(argv.end(), extra_args.begin(), extra_args.end());
   daemon->process_ = Subprocess::Spawn(argv, {}, daemon->log_);
+  PrivateDaemon* raw = daemon.get();
+  daemon->on_termination_ = std::make_unique<TerminationCleanup>([raw] { raw->StopOnce(); });
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   while (!std::filesystem::exists(ready)) {
     if (!daemon->process_->Running())
@@ -51,13 +53,54 @@ std::unique_ptr<PrivateDaemon> PrivateDaemon::Start(const std::string& name,
 }
 
 PrivateDaemon::~PrivateDaemon() {
-  if (process_) {
-    process_->Signal(SIGTERM);
-    if (!process_->Wait(20)) process_->Signal(SIGKILL);
-    process_->Wait(-1);
+  StopOnce();
+  on_termination_.reset();  // waits for a termination cleanup that is running
+}
+
+void PrivateDaemon::StopOnce() {
+  std::call_once(stopped_, [this] {
+    if (process_) {
+      process_->Signal(SIGTERM);
+      if (!process_->Wait(20)) process_->Signal(SIGKILL);
+      process_->Wait(-1);
+    }
+    std::error_code ignored;
+    std::filesystem::remove_all(dir_, ignored);
+  });
+}
+
+namespace {
+
+// The path of a rig spec that names one (sim:FILE.json, replay:FOLDER); "" otherwise.
+std::string PathOf(const std::string& spec) {
+  if (spec.rfind("replay:", 0) == 0) return spec.substr(7);
+  if (spec.rfind("sim:", 0) != 0) return "";
+  const std::string rest = spec.substr(4);
+  // A preset is a bare name; a scene file has a folder or a .json ending (as the factory tells them apart).
+  const bool file = rest.find('/') != std::string::npos || std::filesystem::path(rest).extension() == ".json";
+  return file ? rest : "";
+}
+
+}  // namespace
+
+std::string PrivateDaemon::AbsoluteRigSpec(const std::string& spec) {
+  const std::string path = PathOf(spec);
+  if (path.empty() || std::filesystem::path(path).is_absolute()) return spec;
+  std::error_code error;
+  const std::filesystem::path absolute = std::filesystem::absolute(path, error);
+  if (error) return spec;
+  return spec.substr(0, spec.find(':') + 1) + absolute.lexically_normal().string();
+}
+
+std::vector<std::string> PrivateDaemon::SceneDirFlags(const std::vector<std::string>& rig_specs) {
+  std::vector<std::string> flags;
+  for (const std::string& spec : rig_specs) {
+    const std::string path = PathOf(AbsoluteRigSpec(spec));
+    if (path.empty()) continue;
+    flags.push_back("--scene-dir");
+    flags.push_back(std::filesystem::path(path).parent_path().string());
   }
-  std::error_code ignored;
-  std::filesystem::remove_all(dir_, ignored);
+  return flags;
 }
 
 }  // namespace sltune::client

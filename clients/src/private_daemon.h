@@ -5,10 +5,12 @@
 
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include "sltune/client/process.h"
+#include "termination.h"
 
 namespace sltune::client {
 
@@ -26,14 +28,27 @@ class PrivateDaemon {
   PrivateDaemon(const PrivateDaemon&) = delete;
   PrivateDaemon& operator=(const PrivateDaemon&) = delete;
 
+  // The client's own rigs for its own daemon: a sim:PATH or replay:PATH with
+  // a relative PATH made absolute (the daemon opens files only by absolute
+  // path), and the --scene-dir flags that let a private daemon open them.
+  static std::string AbsoluteRigSpec(const std::string& spec);
+  static std::vector<std::string> SceneDirFlags(const std::vector<std::string>& rig_specs);
+
   const std::string& address() const { return address_; }
   const std::filesystem::path& log() const { return log_; }
 
  private:
   PrivateDaemon() = default;
+  // Stops the daemon (SIGTERM: it checkpoints; SIGKILL if it hangs) and
+  // removes the folder, once, whoever calls first: the destructor or the
+  // termination handler (the other waits for it).
+  void StopOnce();
+
   std::filesystem::path dir_, log_;
   std::string address_;
   std::unique_ptr<Subprocess> process_;
+  std::once_flag stopped_;
+  std::unique_ptr<TerminationCleanup> on_termination_;  // last: unregistered before the rest goes
 };
 
 }  // namespace sltune::client

@@ -9,6 +9,7 @@
 #include <google/protobuf/util/json_util.h>
 
 #include "sltune/client/exit_codes.h"
+#include "sltune/client/formats.h"
 #include "printed.h"
 #include "sltune/core/limits.h"
 
@@ -26,8 +27,20 @@ void FromJson(const std::string& text, const std::string& source, google::protob
 std::vector<std::string> TuningSpecFieldNames() {
   std::vector<std::string> names;
   const auto* descriptor = v1::TuningSpec::descriptor();
-  for (int i = 0; i < descriptor->field_count(); ++i) names.push_back(descriptor->field(i)->name());
+  for (int i = 0; i < descriptor->field_count(); ++i)
+    // A message field (penalty_table) has no flag of its own: --penalty table:FILE fills it.
+    if (descriptor->field(i)->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE)
+      names.push_back(descriptor->field(i)->name());
   return names;
+}
+
+void ReadLocalPenaltyTable(v1::TuningSpec* spec) {
+  constexpr std::string_view kTable = "table:";
+  if (spec->penalty().rfind(kTable, 0) != 0) return;
+  const std::string path = spec->penalty().substr(kTable.size());
+  if (path.empty()) throw CommandError(ExitCode::kUsage, "--penalty table:FILE.json: FILE is missing");
+  FromJson(ReadFile(path), path, spec->mutable_penalty_table());
+  spec->set_penalty("table");
 }
 
 void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const std::string& value) {
@@ -94,6 +107,7 @@ void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const st
     }
     case FieldDescriptor::CPPTYPE_STRING:
       reflection->SetString(spec, descriptor, value);
+      if (field == "penalty") ReadLocalPenaltyTable(spec);
       break;
     case FieldDescriptor::CPPTYPE_ENUM: {
       // "adam" -> OPTIMIZER_KIND_ADAM: the enum's values share the prefix of
@@ -175,7 +189,7 @@ const std::map<std::string, std::string>& SpecFlagHelp() {
   const auto in = [](const std::string& what, const auto& range) { return what + ", " + range.Text(); };
   static const std::map<std::string, std::string> help = {
       {"num_patterns", in("K, default 4", kSessionPatternsRange)},
-      {"penalty", "tol:0 (default), tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C], table:FILE.json (on the daemon host)"},
+      {"penalty", "tol:0 (default), tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C], table:FILE.json (read here, sent by value)"},
       {"decoder", "zncc-nn5 (default), zncc, zncc3, ..., zncc-nn9; p odd in " +
                       IntRange{kMinNeighborhood, kMaxNeighborhood}.Text()},
       {"tau", in("softmax temperature, default 200", kTauRange)},

@@ -166,7 +166,7 @@ class Runner {
   v1::EvaluateResponse Evaluate(const v1::PatternSet& patterns, const v1::DecoderWeights& decoder, int min_column,
                                 int max_column) {
     v1::EvaluateRequest request;
-    request.set_rig(plan_.test_rig);
+    request.set_rig(PrivateDaemon::AbsoluteRigSpec(plan_.test_rig));
     *request.mutable_patterns()->mutable_patterns() = patterns;
     *request.mutable_decoder()->mutable_weights() = decoder;
     request.mutable_options()->set_min_column(min_column);
@@ -199,8 +199,9 @@ class Runner {
 
     v1::CreateSessionRequest create;
     create.set_name(("sweep " + plan_.name + " " + plan_.points[static_cast<std::size_t>(group.points[0])].id).substr(0, 128));
-    create.set_rig(plan_.train_rig);
+    create.set_rig(PrivateDaemon::AbsoluteRigSpec(plan_.train_rig));
     *create.mutable_spec() = ParseTuningSpecJson(group.spec.dump(), "plan group " + std::to_string(group_index));
+    ReadLocalPenaltyTable(create.mutable_spec());
     create.set_start(true);
     create.set_wait_for_rig(true);
     create.set_checkpoint_interval(plan_.checkpoint_interval);
@@ -405,7 +406,9 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   if (!connection->Ping(2.0)) {
     std::printf("No sltuned answers at %s: starting a private one (max_running_virtual %d).\n",
                 connection_options.server.c_str(), options.parallel);
-    daemon = PrivateDaemon::Start("sweep", {"--max-running-virtual", std::to_string(options.parallel)}, 60.0);
+    std::vector<std::string> flags = {"--max-running-virtual", std::to_string(options.parallel)};
+    for (std::string& flag : PrivateDaemon::SceneDirFlags({plan.train_rig, plan.test_rig})) flags.push_back(std::move(flag));
+    daemon = PrivateDaemon::Start("sweep", flags, 60.0);
     connection_options.server = daemon->address();
     connection = Connection::Open(connection_options);
   } else {

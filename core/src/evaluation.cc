@@ -7,6 +7,7 @@
 
 #include "sltune/core/loss.h"
 #include "sltune/core/penalty.h"
+#include "sltune/core/range_check.h"
 #include "split_rng.h"
 
 namespace sltune::core {
@@ -152,11 +153,9 @@ Status DecoderTuningSpec::Check() const {
                            decoder.ToString());
   auto rho = ParsePenalty(penalty);
   if (!rho.ok()) return InvalidArgument("penalty: " + rho.status().message());
-  if (!(tau > 0.0 && tau <= 1e6)) return InvalidArgument("tau must be in (0, 1e6], got " + FormatNumber(tau));
-  if (iterations < 1 || iterations > 1000000)
-    return InvalidArgument("iterations must be in [1, 1000000], got " + std::to_string(iterations));
-  if (!(minibatch_fraction > 0.0 && minibatch_fraction <= 1.0))
-    return InvalidArgument("minibatch_fraction must be in (0, 1], got " + FormatNumber(minibatch_fraction));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("tau", tau, kTauRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("iterations", iterations, kIntervalRange));  // [1, kMaxIterations]
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("minibatch_fraction", minibatch_fraction, kMinibatchFractionRange));
   SLTUNE_RETURN_IF_ERROR(optimizer.Check());
   if (num_captures < 1 || num_captures > 64)
     return InvalidArgument("num_captures must be in [1, 64], got " + std::to_string(num_captures));

@@ -52,6 +52,18 @@ Status SessionSpec::Check() const {
   return Status::Ok();
 }
 
+StatusOr<Penalty> MakeSessionPenalty(const SessionSpec& spec, const TextFileReader& reader) {
+  if (spec.penalty == "table") {
+    if (!spec.penalty_table) return InvalidArgument("session penalty \"table\" needs its penalty_table");
+    const PenaltyTableValues& t = *spec.penalty_table;
+    return Penalty::Table(t.offsets, t.values, t.default_value);
+  }
+  if (spec.penalty_table)
+    return InvalidArgument("session penalty_table is set, so the penalty must be \"table\", got '" +
+                           spec.penalty.substr(0, 64) + "'");
+  return ParsePenalty(spec.penalty, reader);
+}
+
 TuningJob::TuningJob(const SessionSpec& spec, ImagingSystem& system, Penalty penalty, Decoder decoder)
     : spec_(spec),
       system_(system),
@@ -69,7 +81,7 @@ StatusOr<std::unique_ptr<TuningJob>> TuningJob::Create(const SessionSpec& spec, 
   if (system.width() < 1 || system.height() < 2)
     return InvalidArgument("the rig's camera must be at least 1 x 2 pixels, got " + std::to_string(system.width()) +
                            " x " + std::to_string(system.height()));
-  auto penalty = ParsePenalty(spec.penalty, reader);
+  auto penalty = MakeSessionPenalty(spec, reader);
   if (!penalty.ok()) return penalty.status();
   auto decoder = Decoder::Create(spec.decoder, spec.num_patterns, spec.seed);
   if (!decoder.ok()) return decoder.status();

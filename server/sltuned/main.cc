@@ -207,6 +207,10 @@ void AddFlags(CLI::App& app, Flags& flags) {
   app.add_option_function<std::vector<std::string>>(
       "--rig", [&flags](const std::vector<std::string>& rigs) { flags.overrides.rigs = rigs; },
       "Physical rig spec to offer (repeatable; replaces the config's rigs)");
+  app.add_option_function<std::vector<std::string>>(
+      "--scene-dir", [&flags](const std::vector<std::string>& dirs) { flags.overrides.scene_dirs = dirs; },
+      "Absolute folder whose scene files (sim:PATH) and replays (replay:PATH) clients may name (repeatable; "
+      "replaces the config's scene_dirs)");
   AddOverride(app, "--log-level", flags.overrides.log_level, "trace, debug, info, warn, error, critical or off");
   AddOverride(app, "--log-format", flags.overrides.log_format,
               "auto (journald under systemd, color on a terminal, else plain), color, plain or journald");

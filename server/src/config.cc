@@ -169,8 +169,10 @@ const std::vector<KeyReader>& KeyReaders() {
        }},
       IntKey("checkpoint_interval", &DaemonConfig::checkpoint_interval),
       IntKey("max_history_events", &DaemonConfig::max_history_events),
+      IntKey("max_checkpoint_failures", &DaemonConfig::max_checkpoint_failures),
       StringListKey("rigs", &DaemonConfig::rigs),
       StringListKey("exclusive_rigs", &DaemonConfig::exclusive_rigs),
+      StringListKey("scene_dirs", &DaemonConfig::scene_dirs),
       {"listen",
        [](const json& value, const std::string& where, DaemonConfig* config) {
          if (!value.is_string()) return TypeError(where, "a string", value);
@@ -278,6 +280,8 @@ core::Status DaemonConfig::Check() const {
   SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_running_virtual", max_running_virtual, kMaxRunningVirtualRange));
   SLTUNE_RETURN_IF_ERROR(CheckIntRange("checkpoint_interval", checkpoint_interval, core::kIntervalRange));
   SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckIntRange("max_checkpoint_failures", max_checkpoint_failures, kMaxCheckpointFailuresRange));
   SLTUNE_RETURN_IF_ERROR(CheckSpecList("rigs", rigs));
   SLTUNE_RETURN_IF_ERROR(CheckSpecList("exclusive_rigs", exclusive_rigs));
   SLTUNE_RETURN_IF_ERROR(CheckIntRange("max_message_mb", max_message_mb, 1, 2047));
@@ -330,8 +334,10 @@ DaemonOptions DaemonConfig::ToDaemonOptions() const {
   options.resume_interrupted = resume_interrupted;
   options.default_checkpoint_interval = checkpoint_interval;
   options.max_history_events = max_history_events;
+  options.max_checkpoint_failures = max_checkpoint_failures;
   options.rigs = rigs;
   options.exclusive_rigs = exclusive_rigs;
+  options.scene_dirs.assign(scene_dirs.begin(), scene_dirs.end());
   return options;
 }
 
@@ -381,6 +387,7 @@ void ApplyOverrides(const ConfigOverrides& overrides, DaemonConfig* config) {
   if (overrides.log_level) config->log_level = *overrides.log_level;
   if (overrides.log_format) config->log_format = *overrides.log_format;
   if (overrides.rigs) config->rigs = *overrides.rigs;
+  if (overrides.scene_dirs) config->scene_dirs = *overrides.scene_dirs;
 }
 
 std::string ConfigToJson(const DaemonConfig& config) {
@@ -390,8 +397,10 @@ std::string ConfigToJson(const DaemonConfig& config) {
       {"resume_interrupted", config.resume_interrupted},
       {"checkpoint_interval", config.checkpoint_interval},
       {"max_history_events", config.max_history_events},
+      {"max_checkpoint_failures", config.max_checkpoint_failures},
       {"rigs", config.rigs},
       {"exclusive_rigs", config.exclusive_rigs},
+      {"scene_dirs", config.scene_dirs},
       {"listen", config.listen},
       {"tcp", config.tcp},
       {"tls_cert", config.tls_cert},

@@ -41,8 +41,10 @@ struct DaemonConfig {
   bool resume_interrupted = true;
   int checkpoint_interval = 50;          // iterations, core::kIntervalRange
   int max_history_events = 1000000;      // per session, kMaxHistoryEventsRange
+  int max_checkpoint_failures = 3;       // in a row before a session pauses, kMaxCheckpointFailuresRange
   std::vector<std::string> rigs;         // physical rig specs to list
   std::vector<std::string> exclusive_rigs;
+  std::vector<std::string> scene_dirs;   // folders of scene files and replays clients may name (rig_access.h)
 
   // Listening.
   std::string listen;       // unix socket path ("unix:" prefix accepted); "" = no unix socket
@@ -95,6 +97,7 @@ struct ConfigOverrides {
   std::optional<std::string> log_level;
   std::optional<std::string> log_format;
   std::optional<std::vector<std::string>> rigs;
+  std::optional<std::vector<std::string>> scene_dirs;
 };
 
 void ApplyOverrides(const ConfigOverrides& overrides, DaemonConfig* config);

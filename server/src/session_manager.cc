@@ -36,6 +36,7 @@
 
 #include "session_manager_impl.h"
 #include "session_manager_testing.h"
+#include "rig_access.h"
 #include "session_name.h"
 #include "spec_convert.h"
 #include "sltune/core/range_check.h"
@@ -289,7 +290,14 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
   return out;
 }
 
+core::Status SessionManagerImpl::CheckRigAllowed(const std::string& spec) const {
+  std::vector<std::string> configured = options_.rigs;
+  configured.insert(configured.end(), options_.exclusive_rigs.begin(), options_.exclusive_rigs.end());
+  return CheckRigSpecAllowed(spec, configured, options_.scene_dirs);
+}
+
 core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const std::string& spec) {
+  SLTUNE_RETURN_IF_ERROR(CheckRigAllowed(spec));
   auto rig = factory_(spec);
   if (!rig.ok()) return WithPrefix(rig.status(), "rig '" + spec + "': ");
   return std::move(*rig);
@@ -297,6 +305,7 @@ core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const 
 
 core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) {
   if (spec.empty()) return core::InvalidArgument("spec is required (e.g. sim:board)");
+  SLTUNE_RETURN_IF_ERROR(CheckRigAllowed(spec));  // before DescribeSpec reads a scene file
   if (pool_.IsExclusive(spec) && !RigPool::IsVirtualSpec(spec)) {
     bool opened = false;
     {
@@ -383,7 +392,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
     SLTUNE_RETURN_IF_ERROR(core::CheckInRange("checkpoint_interval", request.checkpoint_interval(), core::kIntervalRange));
     checkpoint_interval = request.checkpoint_interval();
   }
-  // The one resolution of the spec (it may read a penalty table).
+  // The one resolution of the spec.
   auto resolved = ResolveSpec(request.spec());
   if (!resolved.ok()) return resolved.status();
   auto rig = GetRig(request.rig());
@@ -417,7 +426,15 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   s->meta.camera_height = rig->camera_height();
   s->spec = *spec;
   auto store = SessionStore::Create(options_.state_dir / "sessions" / id, s->meta);
-  if (!store.ok()) return store.status();
+  if (!store.ok()) {
+    // The store removed what it had made; the client hears the cause without our paths.
+    spdlog::error("CreateSession: session {}: {}", id, store.status().message());
+    return core::Status(store.status().code(),
+                        store.status().code() == core::StatusCode::kResourceExhausted
+                            ? "cannot create the session: the state directory's disk is full"
+                            : "cannot create the session: its folder in the state directory cannot be written (the "
+                              "daemon's log says why)");
+  }
   s->store = std::move(*store);
   s->info.set_id(id);
   s->info.set_name(s->meta.name);
@@ -691,10 +708,16 @@ core::Status DaemonOptions::Check() const {
   SLTUNE_RETURN_IF_ERROR(
       core::CheckInRange("default_checkpoint_interval", default_checkpoint_interval, core::kIntervalRange));
   SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
+  SLTUNE_RETURN_IF_ERROR(
+      core::CheckInRange("max_checkpoint_failures", max_checkpoint_failures, kMaxCheckpointFailuresRange));
   for (std::size_t i = 0; i < rigs.size(); ++i)
     if (rigs[i].empty()) return core::InvalidArgument("rigs[" + std::to_string(i) + "] is empty");
   for (std::size_t i = 0; i < exclusive_rigs.size(); ++i)
     if (exclusive_rigs[i].empty()) return core::InvalidArgument("exclusive_rigs[" + std::to_string(i) + "] is empty");
+  for (std::size_t i = 0; i < scene_dirs.size(); ++i)
+    if (!scene_dirs[i].is_absolute())
+      return core::InvalidArgument("scene_dirs[" + std::to_string(i) + "] must be an absolute folder, got '" +
+                                   scene_dirs[i].string() + "'");
   return core::Status::Ok();
 }
 

@@ -180,7 +180,10 @@ class SessionManagerImpl final : public SessionManager {
   void RunJob(WorkerRun& run);
   void EndRun(WorkerRun& run);
   void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
-  void WriteCheckpoint(Session& s, core::TuningJob& job);
+  core::Status WriteCheckpoint(Session& s, core::TuningJob& job);
+  void NoteCheckpointFailureLocked(Session& s, core::TuningJob& job, int iteration, const core::Status& failure);
+  // Every rig spec a client names passes here before it is opened or described (rig_access.h).
+  core::Status CheckRigAllowed(const std::string& spec) const;
   core::StatusOr<std::unique_ptr<devices::Rig>> OpenRig(const std::string& spec);
   // A rig for a one-off use by `owner` (CheckRig): the pool's exclusive rig,
   // held through the pool (FAILED_PRECONDITION naming its holder when busy;

@@ -13,7 +13,7 @@ core::StatusOr<OfflineJob> SessionManagerImpl::RestoreOffline(const SessionMeta&
                                                               const std::string& bytes) {
   OfflineJob offline;
   offline.system = std::make_unique<OfflineSystem>(meta.projector_columns, meta.camera_width, meta.camera_height);
-  auto job = core::TuningJob::Restore(spec, *offline.system, bytes, DaemonFileReader());
+  auto job = core::TuningJob::Restore(spec, *offline.system, bytes);
   if (!job.ok()) return job.status();
   offline.job = std::move(*job);
   return offline;
@@ -58,8 +58,7 @@ core::StatusOr<SessionManagerImpl::Result> SessionManagerImpl::LoadResult(const 
     }
     auto offline = RestoreOffline(meta, spec, *bytes);
     if (!offline.ok()) {
-      last_error = core::FailedPrecondition("checkpoint '" + (dir / "checkpoints" / (id + ".ckpt")).string() +
-                                            "' refused: " + offline.status().message());
+      last_error = core::FailedPrecondition("checkpoint " + id + " refused: " + offline.status().message());
       if (!request.checkpoint_id().empty()) return last_error;
       continue;
     }

@@ -17,6 +17,23 @@ namespace {
 
 constexpr int kKeptCheckpoints = 3;
 
+// A store error without the absolute paths in it ("cannot create '/var/...': No
+// space left on device (errno 28)" -> "cannot create: No space left on device
+// (errno 28)"), for messages that clients see.
+std::string StrippedOfPaths(const std::string& message) {
+  std::string out;
+  bool quoted = false;
+  for (std::size_t i = 0; i < message.size(); ++i) {
+    if (message[i] == '\'') {
+      quoted = !quoted;
+      if (!quoted && !out.empty() && out.back() == ' ') out.pop_back();
+      continue;
+    }
+    if (!quoted) out += message[i];
+  }
+  return out;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -90,7 +107,7 @@ bool SessionManagerImpl::MakeJob(WorkerRun& run) {
   run.system = std::make_unique<devices::RigImagingSystem>(*run.rig, run.id);
   const std::string restored_from = RestoreNewestCheckpoint(run);
   if (!run.job) {
-    auto created = core::TuningJob::Create(s->spec, *run.system, DaemonFileReader());
+    auto created = core::TuningJob::Create(s->spec, *run.system);
     if (!created.ok()) {
       run.failure = created.status().message();
       return false;
@@ -122,12 +139,12 @@ std::string SessionManagerImpl::RestoreNewestCheckpoint(WorkerRun& run) {
     auto bytes = s->store->ReadCheckpoint(it->checkpoint_id());
     core::Status refused = bytes.status();
     if (bytes.ok()) {
-      auto restored = core::TuningJob::Restore(s->spec, *run.system, *bytes, DaemonFileReader());
+      auto restored = core::TuningJob::Restore(s->spec, *run.system, *bytes);
       if (restored.ok()) {
         run.job = std::move(*restored);
         return it->checkpoint_id();
       }
-      refused = WithPrefix(restored.status(), "checkpoint '" + s->store->CheckpointPath(it->checkpoint_id()).string() + "': ");
+      refused = WithPrefix(restored.status(), "checkpoint " + it->checkpoint_id() + ": ");
     }
     const bool older = std::next(it) != checkpoints.rend();
     const std::string warning = refused.message() + (older ? "; falling back to the previous checkpoint " + std::next(it)->checkpoint_id()
@@ -194,7 +211,23 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
       last_checkpoint = s->info.last_checkpoint_iteration();
     }
     // Iteration 0 has nothing worth keeping.
-    if (run.job->iteration() != last_checkpoint && run.job->iteration() > 0) WriteCheckpoint(*s, *run.job);
+    if (run.job->iteration() != last_checkpoint && run.job->iteration() > 0) {
+      // The result must be on disk (written and fsynced) before FINISHED is reported.
+      if (core::Status written = WriteCheckpoint(*s, *run.job); !written.ok()) {
+        const std::string lost = "its checkpoint at iteration " + std::to_string(run.job->iteration()) +
+                                 " could not be written (" +
+                                 (written.code() == core::StatusCode::kResourceExhausted ? "the disk is full"
+                                                                                         : "see the warning") +
+                                 ")" + (last_checkpoint >= 0 ? "; the last one kept is at iteration " + std::to_string(last_checkpoint)
+                                                     : std::string("; no checkpoint of it is kept"));
+        if (outcome == v1::SESSION_STATE_FINISHED) {
+          outcome = v1::SESSION_STATE_FAILED;
+          reason = "all iterations done, but " + lost;
+        } else {
+          reason += "; " + lost;
+        }
+      }
+    }
   }
   run.job.reset();
   run.system.reset();
@@ -216,15 +249,17 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   worker_ended_.notify_all();
 }
 
-void SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& job) {
+core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& job) {
   const int iteration = job.iteration();
   auto info = s.store->WriteCheckpoint(iteration, job.Checkpoint());
+  const std::int64_t free_bytes = s.store->FreeBytes();  // on this thread: GetSession does no I/O
   std::lock_guard lock(mutex_);
+  s.info.set_state_dir_free_bytes(free_bytes);
   if (!info.ok()) {
-    spdlog::error("session {}: checkpoint at iteration {} failed: {}", s.meta.id, iteration, info.status().message());
-    EmitWarning(s, "checkpoint at iteration " + std::to_string(iteration) + " failed: " + info.status().message());
-    return;
+    NoteCheckpointFailureLocked(s, job, iteration, info.status());
+    return info.status();
   }
+  s.info.set_checkpoint_failures(0);
   s.store->PruneCheckpoints(kKeptCheckpoints);
   s.info.set_last_checkpoint_iteration(iteration);
   v1::SessionEvent event;
@@ -233,6 +268,34 @@ void SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& job) {
   Emit(s, std::move(event));
   WriteStatusLocked(s);
   if (core::Status status = s.store->SyncProgress(); !status.ok()) spdlog::error("session {}: {}", s.meta.id, status.message());
+  return core::Status::Ok();
+}
+
+// A failed checkpoint is loud: a warning event and Session.warning at once,
+// counted in Session.checkpoint_failures; at max_checkpoint_failures in a row
+// the running session pauses, so no rig time goes to work that cannot be kept.
+// The message names the session's folder relative to the state directory.
+void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, core::TuningJob& job, int iteration,
+                                                     const core::Status& failure) {
+  spdlog::error("session {}: checkpoint at iteration {} failed: {}", s.meta.id, iteration, failure.message());
+  const int failures = s.info.checkpoint_failures() + 1;
+  s.info.set_checkpoint_failures(failures);
+  const std::string where = "sessions/" + s.meta.id + "/checkpoints";
+  const std::string why = failure.code() == core::StatusCode::kResourceExhausted ? "the disk is full"
+                                                                                : "it cannot be written";
+  const std::string warning = "checkpoint at iteration " + std::to_string(iteration) + " failed: " + why + " (" +
+                              where + " in the state directory; " + std::to_string(failures) + " in a row; " +
+                              StrippedOfPaths(failure.message()) + ")";
+  s.info.set_warning(warning);
+  EmitWarning(s, warning);
+  if (failures >= options_.max_checkpoint_failures && s.info.state() == v1::SESSION_STATE_RUNNING &&
+      !s.stop_requested && !s.shutdown_requested) {
+    s.pause_requested = true;
+    job.Pause();
+    SetStateLocked(s, v1::SESSION_STATE_PAUSED,
+                   "paused: " + std::to_string(failures) + " checkpoints in a row could not be written to " + where +
+                       " in the state directory (" + why + "); free space, then resume");
+  }
 }
 
 void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report) {
@@ -267,7 +330,7 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const cor
       EmitWarning(s, report.warning);
     }
   }
-  if (job.iteration() % s.meta.checkpoint_interval == 0) WriteCheckpoint(s, job);
+  if (job.iteration() % s.meta.checkpoint_interval == 0) (void)WriteCheckpoint(s, job);  // failures: NoteCheckpointFailureLocked
 }
 
 }  // namespace sltune::server::manager_internal

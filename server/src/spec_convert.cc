@@ -7,8 +7,6 @@
 #include "spec_convert.h"
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 #include "sltune/core/cost.h"
 #include "sltune/core/jacobian.h"
@@ -32,15 +30,54 @@ core::Status CheckField(const char* name, double value, const core::RealRange& r
 
 }  // namespace
 
-core::TextFileReader DaemonFileReader() {
-  return [](const std::string& path) -> core::StatusOr<std::string> {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return core::NotFound("cannot read '" + path + "' on the daemon host");
-    std::ostringstream text;
-    text << in.rdbuf();
-    return text.str();
-  };
+namespace {
+
+// At most this much of a client's text goes back into a message.
+constexpr std::size_t kMaxEchoed = 64;
+std::string Echoed(const std::string& text) {
+  return text.size() <= kMaxEchoed ? text : text.substr(0, kMaxEchoed) + "... (" + std::to_string(text.size()) + " bytes)";
 }
+
+// spec.penalty and spec.penalty_table. The daemon never opens a file that a
+// client names: a table comes by value (docs/daemon.md, "What a client may name").
+core::Status ResolvePenalty(const v1::TuningSpec& in, core::SessionSpec* spec) {
+  if (in.has_penalty_table()) {
+    if (in.penalty() != "table")
+      return core::InvalidArgument(Field("penalty_table") + " is given, so " + Field("penalty") +
+                                   " must be \"table\", got '" + Echoed(in.penalty()) + "'");
+    const v1::PenaltyTable& table = in.penalty_table();
+    if (table.offsets_size() != table.values_size())
+      return core::InvalidArgument(Field("penalty_table") + ": offsets and values must have the same length, got " +
+                                   std::to_string(table.offsets_size()) + " and " + std::to_string(table.values_size()));
+    core::PenaltyTableValues values;
+    values.offsets.assign(table.offsets().begin(), table.offsets().end());
+    values.values.assign(table.values().begin(), table.values().end());
+    if (table.has_default_()) values.default_value = table.default_();
+    // Penalty::Table bounds every entry (offsets in [-8192, 8192], distinct: at most 16385 of them).
+    if (auto penalty = core::Penalty::Table(values.offsets, values.values, values.default_value); !penalty.ok())
+      return core::InvalidArgument(Field("penalty_table") + ": " + penalty.status().message());
+    spec->penalty = "table";
+    spec->penalty_table = std::move(values);
+    return core::Status::Ok();
+  }
+  if (!in.has_penalty()) return core::Status::Ok();
+  if (in.penalty() == "table")
+    return core::InvalidArgument(Field("penalty") + " \"table\" needs " + Field("penalty_table") +
+                                 " (the table by value)");
+  if (in.penalty().rfind("table:", 0) == 0)
+    return core::InvalidArgument(Field("penalty") +
+                                 ": the daemon never opens a file that a client names; send the table by value in " +
+                                 Field("penalty_table") + " with penalty \"table\" (`sltune start --penalty "
+                                 "table:FILE.json` reads FILE on your side and does this)");
+  auto penalty = core::ParsePenalty(in.penalty());  // no reader: no file is ever read
+  if (!penalty.ok())
+    return core::InvalidArgument(Field("penalty") + " must be one of tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C] "
+                                 "or table (with penalty_table), got '" + Echoed(in.penalty()) + "'");
+  spec->penalty = in.penalty();
+  return core::Status::Ok();
+}
+
+}  // namespace
 
 core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
   core::SessionSpec spec;  // its defaults are the paper's, as documented in the proto
@@ -61,13 +98,7 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
     SLTUNE_RETURN_IF_ERROR(CheckField("num_patterns", in.num_patterns(), core::kSessionPatternsRange));
     spec.num_patterns = in.num_patterns();
   }
-  if (in.has_penalty()) {
-    auto penalty = core::ParsePenalty(in.penalty(), DaemonFileReader());
-    if (!penalty.ok())
-      return core::InvalidArgument(Field("penalty") + ": " + penalty.status().message() +
-                                   " (accepted: tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C], table:FILE.json)");
-    spec.penalty = in.penalty();
-  }
+  SLTUNE_RETURN_IF_ERROR(ResolvePenalty(in, &spec));
   if (in.has_decoder()) {
     auto decoder = core::DecoderSpec::Parse(in.decoder());
     if (!decoder.ok()) return core::InvalidArgument(Field("decoder") + ": " + decoder.status().message());
@@ -257,6 +288,12 @@ v1::TuningSpec ToProto(const core::SessionSpec& spec) {
   v1::TuningSpec out;
   out.set_num_patterns(spec.num_patterns);
   out.set_penalty(spec.penalty);
+  if (spec.penalty_table) {
+    v1::PenaltyTable& table = *out.mutable_penalty_table();
+    table.mutable_offsets()->Assign(spec.penalty_table->offsets.begin(), spec.penalty_table->offsets.end());
+    table.mutable_values()->Assign(spec.penalty_table->values.begin(), spec.penalty_table->values.end());
+    table.set_default_(spec.penalty_table->default_value);
+  }
   out.set_decoder(spec.decoder.ToString());
   out.set_tau(spec.tau);
   out.set_optimizer(spec.optimizer.kind == core::OptimizerOptions::Kind::kAdam ? v1::OPTIMIZER_KIND_ADAM

@@ -52,9 +52,6 @@ core::StatusOr<SpecForRig> ResolveStoredSpec(const v1::TuningSpec& spec, const s
 // intervals given explicitly marked fixed.
 core::CaptureBudget BudgetOf(const v1::TuningSpec& spec);
 
-// Reads a file on the daemon host (for "table:FILE.json" penalties).
-core::TextFileReader DaemonFileReader();
-
 v1::Metrics ToProto(const core::CorrespondenceMetrics& metrics);
 v1::IterationEvent ToIterationEvent(const core::IterationReport& report);
 

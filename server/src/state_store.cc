@@ -1,8 +1,11 @@
 #include "state_store.h"
 
+#include <spdlog/spdlog.h>
+
 #include <fcntl.h>
 #include <openssl/evp.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -27,8 +30,12 @@ constexpr const char* kProgressFile = "progress.jsonl";
 constexpr const char* kCheckpointDir = "checkpoints";
 constexpr int kSessionFormat = 1;
 
+// A full disk is RESOURCE_EXHAUSTED (a client can tell it from our bugs); other errors are INTERNAL.
 core::Status ErrnoStatus(const std::string& what, const fs::path& path) {
-  return core::Internal(what + " '" + path.string() + "': " + std::strerror(errno));
+  const int error = errno;
+  const std::string message = what + " '" + path.string() + "': " + std::strerror(error) + " (errno " +
+                              std::to_string(error) + ")";
+  return error == ENOSPC || error == EDQUOT ? core::ResourceExhausted(message) : core::Internal(message);
 }
 
 core::Status WriteAll(int fd, std::string_view bytes, const fs::path& path) {
@@ -198,14 +205,19 @@ SessionStore::~SessionStore() {
 core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const fs::path& dir, const SessionMeta& meta) {
   std::error_code error;
   if (fs::exists(dir, error)) return core::Internal("session folder '" + dir.string() + "' exists already");
-  SLTUNE_RETURN_IF_ERROR(MakeDirectory(dir / kCheckpointDir));
-  auto json = MetaToJson(meta);
-  if (!json.ok()) return json.status();
-  SLTUNE_RETURN_IF_ERROR(WriteFileAtomically(dir / kSessionFile, *json));
-  SLTUNE_RETURN_IF_ERROR(SyncDirectory(dir.parent_path()));
-  std::unique_ptr<SessionStore> store(new SessionStore(dir));
-  SLTUNE_RETURN_IF_ERROR(store->OpenProgress());
-  return store;
+  // A half-made folder (a full disk) is removed: the next load must not find it.
+  auto made = [&]() -> core::StatusOr<std::unique_ptr<SessionStore>> {
+    SLTUNE_RETURN_IF_ERROR(MakeDirectory(dir / kCheckpointDir));
+    auto json = MetaToJson(meta);
+    if (!json.ok()) return json.status();
+    SLTUNE_RETURN_IF_ERROR(WriteFileAtomically(dir / kSessionFile, *json));
+    SLTUNE_RETURN_IF_ERROR(SyncDirectory(dir.parent_path()));
+    std::unique_ptr<SessionStore> store(new SessionStore(dir));
+    SLTUNE_RETURN_IF_ERROR(store->OpenProgress());
+    return store;
+  }();
+  if (!made.ok()) fs::remove_all(dir, error);
+  return made;
 }
 
 core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path& dir, Loaded* loaded) {
@@ -301,9 +313,21 @@ core::Status SessionStore::SyncProgress() {
 
 fs::path SessionStore::CheckpointPath(const std::string& id) const { return dir_ / kCheckpointDir / (id + ".ckpt"); }
 
+std::int64_t SessionStore::FreeBytes() const {
+  struct statvfs fs_info {};
+  if (::statvfs(dir_.c_str(), &fs_info) != 0) return -1;
+  return static_cast<std::int64_t>(fs_info.f_bavail) * static_cast<std::int64_t>(fs_info.f_frsize);
+}
+
 core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration, std::string_view bytes) {
   const std::string id = CheckpointId(iteration);
   const fs::path path = CheckpointPath(id);
+  // The size is known: a disk that cannot hold it is refused before a byte is written.
+  const std::int64_t needed = static_cast<std::int64_t>(bytes.size()) + kCheckpointSpaceMargin;
+  if (const std::int64_t free = FreeBytes(); free >= 0 && free < needed)
+    return core::ResourceExhausted("cannot write checkpoint " + id + ": it needs " + std::to_string(needed) +
+                                   " bytes, the state directory's file system has " + std::to_string(free) +
+                                   " free (ENOSPC)");
   const std::string hex = Sha256Hex(bytes);
   // The checkpoint first, then its checksum: a crash between the two leaves a
   // mismatch, which refuses the new file and falls back to the previous one.
@@ -347,16 +371,26 @@ core::StatusOr<std::string> ReadCheckpointFile(const fs::path& session_dir, cons
   if (!ParseCheckpointId(id)) return core::InvalidArgument("checkpoint_id must be of the form c-IIIIIIII, got '" + id + "'");
   const fs::path path = session_dir / kCheckpointDir / (id + ".ckpt");
   std::error_code error;
-  if (!fs::exists(path, error)) return core::NotFound("checkpoint " + id + " not found (no '" + path.string() + "')");
+  // Messages go to clients: they name the checkpoint, never a path on the
+  // daemon host; the log has the path and the checksums.
+  if (!fs::exists(path, error)) return core::NotFound("checkpoint " + id + " not found");
   auto bytes = ReadFile(path);
-  if (!bytes.ok()) return bytes.status();
+  if (!bytes.ok()) {
+    spdlog::warn("checkpoint {}: {}", path.string(), bytes.status().message());
+    return core::NotFound("checkpoint " + id + " cannot be read (the daemon's log says why)");
+  }
   auto stored = ReadFile(path.string() + ".sha256");
-  if (!stored.ok()) return core::FailedPrecondition("checkpoint '" + path.string() + "' refused: its checksum file is missing");
+  if (!stored.ok()) {
+    spdlog::warn("checkpoint {} refused: its checksum file is missing", path.string());
+    return core::FailedPrecondition("checkpoint " + id + " refused: its checksum file is missing");
+  }
   const std::string expected = stored->substr(0, stored->find_first_of(" \n"));
   const std::string actual = Sha256Hex(*bytes);
-  if (expected != actual)
-    return core::FailedPrecondition("checkpoint '" + path.string() + "' refused: checksum mismatch (stored sha256:" +
-                                    expected + ", file sha256:" + actual + ")");
+  if (expected != actual) {
+    spdlog::warn("checkpoint {} refused: checksum mismatch (stored sha256:{}, file sha256:{})", path.string(), expected,
+                 actual);
+    return core::FailedPrecondition("checkpoint " + id + " refused: checksum mismatch (the file is corrupted)");
+  }
   return std::move(*bytes);
 }
 

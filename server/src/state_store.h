@@ -59,6 +59,9 @@ core::Status MakeDirectory(const std::filesystem::path& path, int mode = 0750);
 core::StatusOr<std::string> ReadCheckpointFile(const std::filesystem::path& session_dir, const std::string& id);
 
 // One session's folder. Thread-safe.
+// Room kept beyond a checkpoint's own size (its checksum file, status.json, the progress log).
+inline constexpr std::int64_t kCheckpointSpaceMargin = 1 << 20;
+
 class SessionStore {
  public:
   struct Loaded {
@@ -84,7 +87,11 @@ class SessionStore {
   core::Status SyncProgress();
 
   // Writes c-IIIIIIII.ckpt and its .sha256 atomically.
+  // Refused with RESOURCE_EXHAUSTED, before writing, when the file system has
+  // less than the checkpoint's size plus kCheckpointSpaceMargin free.
   core::StatusOr<v1::CheckpointInfo> WriteCheckpoint(int iteration, std::string_view bytes);
+  // Bytes free for us in the file system of the session's folder; -1 unknown.
+  std::int64_t FreeBytes() const;
   // Oldest first.
   std::vector<v1::CheckpointInfo> ListCheckpoints() const;
   // The bytes of a checkpoint whose checksum matches. InvalidArgument for a

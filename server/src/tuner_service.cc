@@ -14,6 +14,7 @@
 #include "spec_convert.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/pattern_set.h"
+#include "sltune/core/penalty.h"
 #include "sltune/devices/hw/rig_check.h"
 #include "sltune/server/version.h"
 
@@ -138,11 +139,26 @@ core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
   return core::Status::Ok();
 }
 
+// A TuningSpec's sizes, before anything reads it: strings at most
+// kMaxSpecBytes, a penalty table at most one entry per column offset.
+core::Status CheckTuningSpecSizes(const v1::TuningSpec& spec) {
+  SLTUNE_RETURN_IF_ERROR(CheckText("spec.penalty", spec.penalty(), /*required=*/false));
+  SLTUNE_RETURN_IF_ERROR(CheckText("spec.decoder", spec.decoder(), /*required=*/false));
+  SLTUNE_RETURN_IF_ERROR(CheckText("spec.preset", spec.preset(), /*required=*/false));
+  constexpr int kMaxTableEntries = 2 * core::kMaxPenaltyTableOffset + 1;
+  const v1::PenaltyTable& table = spec.penalty_table();
+  if (table.offsets_size() > kMaxTableEntries || table.values_size() > kMaxTableEntries)
+    return Invalid("spec.penalty_table", "at most " + std::to_string(kMaxTableEntries) + " entries, got " +
+                                             std::to_string(std::max(table.offsets_size(), table.values_size())));
+  return core::Status::Ok();
+}
+
 // The request's shape only. Its values (checkpoint_interval, the spec, K
 // against the rig) are the manager's to check, once: it resolves the spec.
 core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
-  return CheckText("rig", request.rig(), /*required=*/true);
+  SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
+  return CheckTuningSpecSizes(request.spec());
 }
 
 core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request) {
@@ -226,16 +242,26 @@ const grpc::Status kShuttingDown(grpc::StatusCode::UNAVAILABLE, "sltuned is shut
 
 }  // namespace
 
+std::string BoundedMessage(const std::string& message) {
+  if (message.size() <= kMaxStatusMessageBytes) return message;
+  std::size_t cut = kMaxStatusMessageBytes - 64;
+  while (cut > 0 && (static_cast<unsigned char>(message[cut]) & 0xC0) == 0x80) --cut;  // a whole UTF-8 character
+  return message.substr(0, cut) + "... (message cut at " + std::to_string(cut) + " of " +
+         std::to_string(message.size()) + " bytes)";
+}
+
 grpc::Status ToGrpcStatus(const core::Status& status) {
+  const std::string message = BoundedMessage(status.message());
   switch (status.code()) {
     case core::StatusCode::kOk: return grpc::Status::OK;
-    case core::StatusCode::kInvalidArgument: return {grpc::StatusCode::INVALID_ARGUMENT, status.message()};
-    case core::StatusCode::kOutOfRange: return {grpc::StatusCode::OUT_OF_RANGE, status.message()};
-    case core::StatusCode::kFailedPrecondition: return {grpc::StatusCode::FAILED_PRECONDITION, status.message()};
-    case core::StatusCode::kNotFound: return {grpc::StatusCode::NOT_FOUND, status.message()};
-    case core::StatusCode::kInternal: return {grpc::StatusCode::INTERNAL, status.message()};
+    case core::StatusCode::kInvalidArgument: return {grpc::StatusCode::INVALID_ARGUMENT, message};
+    case core::StatusCode::kOutOfRange: return {grpc::StatusCode::OUT_OF_RANGE, message};
+    case core::StatusCode::kFailedPrecondition: return {grpc::StatusCode::FAILED_PRECONDITION, message};
+    case core::StatusCode::kNotFound: return {grpc::StatusCode::NOT_FOUND, message};
+    case core::StatusCode::kInternal: return {grpc::StatusCode::INTERNAL, message};
+    case core::StatusCode::kResourceExhausted: return {grpc::StatusCode::RESOURCE_EXHAUSTED, message};
   }
-  return {grpc::StatusCode::UNKNOWN, status.message()};
+  return {grpc::StatusCode::UNKNOWN, message};
 }
 
 // ---- WorkerPool ----------------------------------------------------------------
@@ -552,7 +578,8 @@ grpc::ServerUnaryReactor* TunerService::GetVersion(grpc::CallbackServerContext* 
 grpc::ServerUnaryReactor* TunerService::ListRigs(grpc::CallbackServerContext* context,
                                                  const v1::ListRigsRequest* /*request*/,
                                                  v1::ListRigsResponse* response) {
-  return Serve(context, "ListRigs", Where::kInline, nullptr, [this, response] {
+  // The io pool: describing a rig may read its scene file.
+  return Serve(context, "ListRigs", Where::kIo, nullptr, [this, response] {
     for (auto& rig : manager_.ListRigs()) *response->add_rigs() = std::move(rig);
     return core::Status::Ok();
   });
@@ -577,7 +604,7 @@ grpc::ServerUnaryReactor* TunerService::CheckRig(grpc::CallbackServerContext* co
 grpc::ServerUnaryReactor* TunerService::CreateSession(grpc::CallbackServerContext* context,
                                                       const v1::CreateSessionRequest* request,
                                                       v1::Session* response) {
-  // The io pool: resolving the spec may read a penalty table, and looking the rig up may open it.
+  // The io pool: looking the rig up may open it (a device, a remote agent).
   return Serve(
       context, "CreateSession", Where::kIo, [request] { return CheckCreateRequest(*request); },
       [this, request, response] { return Reply(manager_.Create(*request), response); });
@@ -711,10 +738,13 @@ grpc::ServerUnaryReactor* TunerService::Decode(grpc::CallbackServerContext* cont
 grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext* context,
                                                      const v1::EstimateCostRequest* request,
                                                      v1::EstimateCostResponse* response) {
-  // The io pool: resolving may read a penalty table, and looking the rig up may open it.
+  // The io pool: looking the rig up may open it (a device, a remote agent).
   return Serve(
       context, "EstimateCost", Where::kIo,
-      [request] { return CheckText("rig", request->rig(), /*required=*/true); },
+      [request] {
+        SLTUNE_RETURN_IF_ERROR(CheckText("rig", request->rig(), /*required=*/true));
+        return CheckTuningSpecSizes(request->spec());
+      },
       [this, request, response] {
         // As CreateSession: the rig-independent errors first, one resolution.
         auto spec = ResolveSpec(request->spec());

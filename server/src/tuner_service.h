@@ -35,7 +35,13 @@
 
 namespace sltune::server {
 
-// core::StatusCode -> grpc::StatusCode, message kept.
+// Longest status message a client gets. The message travels percent-encoded
+// in a trailer (up to 3 bytes per byte), and a default client refuses
+// metadata past 8 KiB with RESOURCE_EXHAUSTED instead of showing the error.
+inline constexpr std::size_t kMaxStatusMessageBytes = 1024;
+// A message cut to kMaxStatusMessageBytes at a character boundary, saying so.
+std::string BoundedMessage(const std::string& message);
+// core::StatusCode -> grpc::StatusCode, message kept (BoundedMessage).
 grpc::Status ToGrpcStatus(const core::Status& status);
 
 // A fixed set of threads running posted tasks in order.

@@ -88,7 +88,7 @@ class Daemon {
     ++starts_;
     std::vector<std::string> argv = {(BinDir() / "sltuned").string(), "--listen", (dir_ / "sltuned.sock").string(),
                                      "--state-dir", (dir_ / "state").string(), "--ready-file", ready.string(),
-                                     "--log-format", "plain"};
+                                     "--log-format", "plain", "--scene-dir", dir_.string()};
     argv.insert(argv.end(), extra_.begin(), extra_.end());
     process_ = Subprocess::Spawn(argv, {}, log());
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);

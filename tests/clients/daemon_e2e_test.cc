@@ -2,13 +2,16 @@
 // the daemon and resumes from its checkpoint; the CLI's commands work against
 // a live daemon with the documented exit codes; TCP needs TLS and the token.
 // Skipped (with the reason) when build/bin has no sltuned.
+#include <signal.h>
 #include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -430,6 +433,46 @@ TEST_F(DaemonEndToEndTest, DemoStartsAPrivateDaemonWhenNoneAnswers) {
                            "maps/tuned_zncc-nn5_error.png", "maps/mps16_zncc5_disparity.npy"})
     EXPECT_TRUE(std::filesystem::exists(out / file)) << file;
   EXPECT_EQ(PatternsFromJson(ReadFile(out / "patterns.json")).num_patterns(), 4);
+}
+
+// Issue 15, section 5: told to stop, `sltune demo` stops its private daemon
+// and removes what it made, for each of SIGINT, SIGTERM and SIGHUP.
+TEST_F(DaemonEndToEndTest, DemoCleansUpItsPrivateDaemonOnEachTerminationSignal) {
+  for (const int signal_number : {SIGINT, SIGTERM, SIGHUP}) {
+    SCOPED_TRACE(strsignal(signal_number));
+    const std::filesystem::path tmp = dir_.path() / ("tmp-" + std::to_string(signal_number));
+    std::filesystem::create_directories(tmp);
+    // The private daemon's folder lands in $TMPDIR.
+    const char* old_tmpdir = std::getenv("TMPDIR");
+    const std::string saved = old_tmpdir ? old_tmpdir : "";
+    ::setenv("TMPDIR", tmp.c_str(), 1);
+    auto client = Subprocess::Spawn({(testing::BinDir() / "sltune").string(), "--server",
+                                     "unix:" + (dir_.path() / "nobody.sock").string(), "demo", "--iterations", "100000",
+                                     "--decoder-iterations", "0", "--train-rig", rig_, "--test-rig", rig_, "-o",
+                                     (tmp / "out").string()},
+                                    tmp / "client.out", tmp / "client.err");
+    if (old_tmpdir) ::setenv("TMPDIR", saved.c_str(), 1); else ::unsetenv("TMPDIR");
+    // Wait until the private daemon is up and tuning.
+    std::filesystem::path daemon_dir;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    while (std::chrono::steady_clock::now() < deadline && daemon_dir.empty()) {
+      for (const auto& entry : std::filesystem::directory_iterator(tmp))
+        if (entry.path().filename().string().rfind("sltune-demo-", 0) == 0 && std::filesystem::exists(entry.path() / "ready.json"))
+          daemon_dir = entry.path();
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ASSERT_FALSE(daemon_dir.empty()) << ReadText(tmp / "client.out") << ReadText(tmp / "client.err");
+    const json ready = json::parse(ReadText(daemon_dir / "ready.json"));
+    const pid_t daemon_pid = ready.at("pid").get<pid_t>();
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // a session running
+    client->Signal(signal_number);
+    const auto status = client->Wait(60);
+    ASSERT_TRUE(status.has_value()) << "the client did not stop";
+    EXPECT_EQ(*status, 128 + signal_number) << "it ends as the signal says";
+    EXPECT_FALSE(std::filesystem::exists(daemon_dir)) << "the private daemon's folder is left: " << daemon_dir;
+    // The daemon is gone (reaped by the client, so not even a zombie).
+    EXPECT_NE(::kill(daemon_pid, 0), 0) << "the private daemon (pid " << daemon_pid << ") still runs";
+  }
 }
 
 TEST_F(DaemonEndToEndTest, TcpNeedsTheBearerToken) {

@@ -2,6 +2,9 @@
 // name the field.
 #include <gtest/gtest.h>
 
+#include <stdlib.h>
+#include <unistd.h>
+
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/spec.h"
 
@@ -40,9 +43,31 @@ TEST(SpecJsonTest, ErrorsNameTheFileAndField) {
 
 TEST(SpecFlagTest, OneFlagPerField) {
   const std::vector<std::string> names = TuningSpecFieldNames();
-  ASSERT_EQ(names.size(), static_cast<std::size_t>(v1::TuningSpec::descriptor()->field_count()));
+  // Every field but the message penalty_table (filled by --penalty table:FILE).
+  ASSERT_EQ(names.size(), static_cast<std::size_t>(v1::TuningSpec::descriptor()->field_count()) - 1);
   EXPECT_EQ(names.front(), "num_patterns");
   EXPECT_NE(std::find(names.begin(), names.end(), "rmsprop_initial_mean_square"), names.end());
+}
+
+// The client reads a table file on its own side and sends it by value.
+TEST(SpecFlagTest, PenaltyTableFileIsReadHereAndSentByValue) {
+  char path[] = "/tmp/sltune-table-XXXXXX";
+  const int fd = ::mkstemp(path);
+  ASSERT_GE(fd, 0);
+  const std::string text = R"({"offsets": [-1, 0, 1], "values": [0.5, 0, 0.5], "default": 2})";
+  ASSERT_EQ(::write(fd, text.data(), text.size()), static_cast<ssize_t>(text.size()));
+  ::close(fd);
+  v1::TuningSpec spec;
+  SetTuningSpecField(&spec, "penalty", std::string("table:") + path);
+  EXPECT_EQ(spec.penalty(), "table");
+  ASSERT_TRUE(spec.has_penalty_table());
+  EXPECT_EQ(spec.penalty_table().offsets_size(), 3);
+  EXPECT_EQ(spec.penalty_table().values(0), 0.5);
+  EXPECT_EQ(spec.penalty_table().default_(), 2.0);
+  ::unlink(path);
+  const std::string message =
+      ErrorOf([&] { SetTuningSpecField(&spec, "penalty", "table:/no/such/file.json"); }, ExitCode::kLocalIo);
+  EXPECT_NE(message.find("/no/such/file.json"), std::string::npos) << message;
 }
 
 TEST(SpecFlagTest, SetsEachKind) {

@@ -333,6 +333,7 @@ class CaptureStatsTest : public ::testing::Test {
     DaemonOptions options;
     options.state_dir = dir_.path() / "state";
     options.default_checkpoint_interval = 5;
+    options.scene_dirs = test_sessions::TestSceneDirs();
     return options;
   }
   SceneFile board_{"stats"};
@@ -444,6 +445,7 @@ TEST(RemoteRigSession, AnotherDaemonsLeaseFailsTheSessionAtAcquireNamingTheHolde
   testing::TempDir dir;
   DaemonOptions options;
   options.state_dir = dir.path() / "state";
+  options.scene_dirs = test_sessions::TestSceneDirs();
   auto manager = SessionManager::Open(options);
   ASSERT_TRUE(manager.ok()) << manager.status().ToString();
   v1::CreateSessionRequest create;

@@ -42,6 +42,7 @@ TEST(SessionDenormals, EveryProductOfASessionRunsFlushedAndMeetsNoSubnormal) {
   {
     DaemonOptions options;
     options.state_dir = dir / "state";
+    options.scene_dirs = test_sessions::TestSceneDirs();
     auto manager = SessionManager::Open(options);
     ASSERT_TRUE(manager.ok()) << manager.status().ToString();
     v1::CreateSessionRequest request;

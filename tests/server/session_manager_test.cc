@@ -73,6 +73,7 @@ class SessionManagerTest : public ::testing::Test {
     options.max_running_virtual = 2;
     options.default_checkpoint_interval = 5;
     options.max_history_events = 1000;
+    options.scene_dirs = test_sessions::TestSceneDirs();
     return options;
   }
   DaemonOptions Options() const { return Options(root_ / "state"); }
@@ -641,7 +642,7 @@ TEST_F(SessionManagerTest, WithoutResumeInterruptedSessionsWaitForAStart) {
   EXPECT_EQ(WaitForState(*manager, id, v1::SESSION_STATE_FINISHED).iteration(), 12);
 }
 
-TEST_F(SessionManagerTest, ACorruptedCheckpointIsRefusedWithItsPathAndTheResumeFallsBack) {
+TEST_F(SessionManagerTest, ACorruptedCheckpointIsRefusedByItsIdAndTheResumeFallsBack) {
   auto manager = Open(Options());
   ASSERT_NE(manager, nullptr);
   auto created = manager->Create(Request(1000, true, 5));
@@ -667,7 +668,10 @@ TEST_F(SessionManagerTest, ACorruptedCheckpointIsRefusedWithItsPathAndTheResumeF
   request.set_checkpoint_id(newest.checkpoint_id());
   auto refused = manager->GetPatterns(request);
   ASSERT_EQ(refused.status().code(), core::StatusCode::kFailedPrecondition);
-  EXPECT_NE(refused.status().message().find(path.string()), std::string::npos) << refused.status().message();
+  // Named by its id: clients never see the state directory's paths (issue 15).
+  EXPECT_NE(refused.status().message().find("checkpoint " + newest.checkpoint_id() + " refused"), std::string::npos)
+      << refused.status().message();
+  EXPECT_EQ(refused.status().message().find(root_.string()), std::string::npos) << refused.status().message();
   EXPECT_NE(refused.status().message().find("checksum mismatch"), std::string::npos);
 
   // Started again, it skips the corrupted checkpoint (with a warning naming it) and resumes from the previous one.
@@ -677,9 +681,10 @@ TEST_F(SessionManagerTest, ACorruptedCheckpointIsRefusedWithItsPathAndTheResumeF
   const auto events = History(*manager, id, 0);
   bool warned = false;
   for (const auto& e : events)
-    warned |= e.has_warning() && e.warning().find(path.string()) != std::string::npos &&
+    warned |= e.has_warning() && e.warning().find("checkpoint " + newest.checkpoint_id()) != std::string::npos &&
+              e.warning().find(root_.string()) == std::string::npos &&
               e.warning().find("falling back to the previous checkpoint " + previous.checkpoint_id()) != std::string::npos;
-  EXPECT_TRUE(warned) << "a warning names the refused file and the fallback";
+  EXPECT_TRUE(warned) << "a warning names the refused checkpoint (not its path) and the fallback";
   const auto states = StateReasons(events);
   EXPECT_TRUE(std::any_of(states.begin(), states.end(), [&](const std::string& s) {
     return s.find("resumed from checkpoint " + previous.checkpoint_id()) != std::string::npos;

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/v1/tuner.pb.h"
@@ -28,6 +29,10 @@ inline nlohmann::json QuarterBoardScene() {
   scene["projector"]["fy"] = 212.5;
   return scene;
 }
+
+// Where the server tests write their scene files (the temporary folder): the
+// daemons they start let clients name scenes there (DaemonOptions::scene_dirs).
+inline std::vector<std::filesystem::path> TestSceneDirs() { return {std::filesystem::temp_directory_path()}; }
 
 // The board preset at a quarter of its size, as a scene file ("sim:PATH"),
 // removed when the test program ends.

@@ -2,7 +2,14 @@
 // refused naming its field ("spec.tau") and range.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <limits>
 #include <set>
@@ -34,8 +41,9 @@ TEST(SpecConvert, ToProtoSetsEveryField) {
   const v1::TuningSpec proto = ToProto(core::SessionSpec());
   const auto* descriptor = proto.GetDescriptor();
   const auto* reflection = proto.GetReflection();
-  // The planning inputs are expanded into the schedule fields, not carried on.
-  const std::set<std::string> inputs = {"preset", "max_captures", "max_rig_minutes", "capture_rate_hz"};
+  // The planning inputs are expanded into the schedule fields, not carried on;
+  // penalty_table is set with penalty "table" only (PenaltyTablesComeByValueAndRoundTrip).
+  const std::set<std::string> inputs = {"preset", "max_captures", "max_rig_minutes", "capture_rate_hz", "penalty_table"};
   for (int i = 0; i < descriptor->field_count(); ++i)
     EXPECT_EQ(reflection->HasField(proto, descriptor->field(i)), !inputs.count(descriptor->field(i)->name()))
         << descriptor->field(i)->name();
@@ -91,6 +99,78 @@ TEST(SpecConvert, UnsetFieldsKeepDefaultsNextToSetOnes) {
   EXPECT_EQ(spec->jacobian.stride, 7);
 }
 
+// Issue 15, section 1: a client never makes the daemon open a path. A FIFO
+// (which would block the reading thread forever), /dev/zero (which would grow
+// the daemon without bound) and a planted file whose content must never show
+// all get the same prompt refusal, without the path being touched.
+TEST(SpecConvert, PenaltyTablePathsAreNeverOpened) {
+  char dir_template[] = "/tmp/sltune-table-XXXXXX";
+  ASSERT_NE(::mkdtemp(dir_template), nullptr);
+  const std::filesystem::path dir = dir_template;
+  const std::filesystem::path fifo = dir / "fifo.json", planted = dir / "planted.json";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  {
+    std::ofstream out(planted);
+    out << "{\"offsets\": [0], \"values\": [0], \"secret-key-name\": \"TOP-SECRET-VALUE\"}\n";
+  }
+  const std::vector<std::string> paths = {fifo.string(), "/dev/zero", planted.string(), "/etc/shadow",
+                                         "relative/../table.json"};
+  for (const std::string& path : paths) {
+    v1::TuningSpec proto;
+    proto.set_penalty("table:" + path);
+    const auto start = std::chrono::steady_clock::now();
+    const auto spec = ResolveSpec(proto);
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5)) << path << ": it blocked";
+    ASSERT_FALSE(spec.ok()) << path;
+    const std::string& message = spec.status().message();
+    EXPECT_NE(message.find("spec.penalty: the daemon never opens a file that a client names"), std::string::npos) << message;
+    EXPECT_EQ(message.find("TOP-SECRET"), std::string::npos) << message;
+    EXPECT_EQ(message.find("secret-key-name"), std::string::npos) << message;
+    EXPECT_EQ(message.find(path), std::string::npos) << "echoes the path: " << message;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(SpecConvert, PenaltyTablesComeByValueAndRoundTrip) {
+  v1::TuningSpec proto;
+  proto.set_penalty("table");
+  for (int d = -2; d <= 2; ++d) {
+    proto.mutable_penalty_table()->add_offsets(d);
+    proto.mutable_penalty_table()->add_values(d == 0 ? 0.0 : 0.25 * std::abs(d));
+  }
+  proto.mutable_penalty_table()->set_default_(2.0);
+  const auto spec = ResolveSpec(proto);
+  ASSERT_TRUE(spec.ok()) << spec.status().message();
+  ASSERT_TRUE(spec->penalty_table.has_value());
+  EXPECT_EQ(spec->penalty_table->offsets, (std::vector<int>{-2, -1, 0, 1, 2}));
+  EXPECT_EQ(spec->penalty_table->default_value, 2.0);
+  const auto penalty = core::MakeSessionPenalty(*spec);
+  ASSERT_TRUE(penalty.ok()) << penalty.status().message();
+  EXPECT_EQ((*penalty)(1.0), 0.25);
+  EXPECT_EQ((*penalty)(7.0), 2.0);
+  // The resolved spec says the same again.
+  const auto again = ResolveSpec(ToProto(*spec));
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->penalty_table, spec->penalty_table);
+
+  v1::TuningSpec bad = proto;
+  bad.mutable_penalty_table()->add_offsets(9);  // 6 offsets, 5 values
+  EXPECT_EQ(ResolveSpec(bad).status().message(),
+            "spec.penalty_table: offsets and values must have the same length, got 6 and 5");
+  bad = proto;
+  bad.mutable_penalty_table()->set_offsets(0, 9000);
+  EXPECT_NE(ResolveSpec(bad).status().message().find("spec.penalty_table: penalty table:"), std::string::npos);
+  bad = proto;
+  bad.set_penalty("l1");
+  EXPECT_NE(ResolveSpec(bad).status().message().find("spec.penalty must be \"table\""), std::string::npos);
+  bad = proto;
+  bad.clear_penalty_table();
+  EXPECT_EQ(ResolveSpec(bad).status().message(), "spec.penalty \"table\" needs spec.penalty_table (the table by value)");
+  // A huge penalty string is echoed by a short prefix only.
+  bad.set_penalty(std::string(1 << 20, 'q'));
+  EXPECT_LT(ResolveSpec(bad).status().message().size(), 300u);
+}
+
 TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   struct Case {
@@ -101,7 +181,7 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
       {"spec.num_patterns", "[2, 32]", [](auto& s) { s.set_num_patterns(1); }},
       {"spec.num_patterns", "[2, 32]", [](auto& s) { s.set_num_patterns(33); }},
       {"spec.penalty", "tol:E", [](auto& s) { s.set_penalty("quadratic"); }},
-      {"spec.penalty", "", [](auto& s) { s.set_penalty("table:/no/such/table.json"); }},
+      {"spec.penalty", "never opens a file", [](auto& s) { s.set_penalty("table:/no/such/table.json"); }},
       {"spec.decoder", "zncc", [](auto& s) { s.set_decoder("nn5"); }},
       {"spec.decoder", "odd", [](auto& s) { s.set_decoder("zncc-nn4"); }},
       {"spec.tau", "(0, 1e+06]", [](auto& s) { s.set_tau(0); }},

@@ -173,12 +173,15 @@ TEST_F(StateStoreTest, CheckpointsAreChecksummedAndACorruptOneIsRefusedWithItsPa
   auto refused = (*store)->ReadCheckpoint("c-00000005");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), core::StatusCode::kFailedPrecondition);
-  EXPECT_NE(refused.status().message().find(path.string()), std::string::npos) << refused.status().message();
-  EXPECT_NE(refused.status().message().find("checksum mismatch"), std::string::npos);
+  // Clients see the checkpoint's id, never the state directory's path or the checksums (issue 15).
+  EXPECT_EQ(refused.status().message(), "checkpoint c-00000005 refused: checksum mismatch (the file is corrupted)");
+  EXPECT_EQ(refused.status().message().find(Sha256Hex("checkpoint bytes")), std::string::npos);
 
   fs::remove(path.string() + ".sha256");
   EXPECT_EQ((*store)->ReadCheckpoint("c-00000005").status().code(), core::StatusCode::kFailedPrecondition);
-  EXPECT_EQ((*store)->ReadCheckpoint("c-00000006").status().code(), core::StatusCode::kNotFound);
+  const auto unknown = (*store)->ReadCheckpoint("c-00000006");
+  EXPECT_EQ(unknown.status().code(), core::StatusCode::kNotFound);
+  EXPECT_EQ(unknown.status().message(), "checkpoint c-00000006 not found");
   EXPECT_EQ((*store)->ReadCheckpoint("../../x").status().code(), core::StatusCode::kInvalidArgument);
 }
 

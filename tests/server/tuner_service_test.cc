@@ -93,11 +93,20 @@ TEST(ToGrpcStatus, MapsEveryCodeAndKeepsTheMessage) {
       {core::FailedPrecondition("c"), grpc::StatusCode::FAILED_PRECONDITION},
       {core::NotFound("d"), grpc::StatusCode::NOT_FOUND},
       {core::Internal("e"), grpc::StatusCode::INTERNAL},
+      {core::ResourceExhausted("f"), grpc::StatusCode::RESOURCE_EXHAUSTED},
   };
   for (const auto& [status, code] : cases) {
     EXPECT_EQ(ToGrpcStatus(status).error_code(), code);
     EXPECT_EQ(ToGrpcStatus(status).error_message(), status.message());
   }
+  // Issue 15: a huge message (a client's echoed input) is cut, at a character boundary.
+  std::string huge;
+  for (int i = 0; i < 100000; ++i) huge += "\xc3\xa9";
+  const grpc::Status cut = ToGrpcStatus(core::InvalidArgument(huge));
+  EXPECT_LE(cut.error_message().size(), kMaxStatusMessageBytes);
+  EXPECT_NE(cut.error_message().find("(message cut at"), std::string::npos);
+  const std::string kept = cut.error_message().substr(0, cut.error_message().find("..."));
+  EXPECT_EQ(kept.size() % 2, 0u) << "cut inside a character";
 }
 
 TEST_F(FakeServiceTest, SessionIdIsRequiredAndWellFormedForEveryRpcThatTakesOne) {
@@ -144,8 +153,17 @@ TEST_F(FakeServiceTest, CreateSessionChecksNameAndRig) {
   request.set_rig(std::string(5000, 'r'));
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT,
                 "rig: at most 4096 bytes, got 5000");
-  EXPECT_EQ(manager_.Calls(), 0);
   request.set_rig("sim:board");
+  // Sizes first (issue 15): a 1 MB penalty gets a short message, not a 2 MB echo.
+  request.mutable_spec()->set_penalty(std::string(1 << 20, 'q'));
+  EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT,
+                "spec.penalty: at most 4096 bytes, got 1048576");
+  request.mutable_spec()->clear_penalty();
+  for (int i = 0; i < 20000; ++i) request.mutable_spec()->mutable_penalty_table()->add_offsets(i);
+  EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session), INVALID_ARGUMENT,
+                "spec.penalty_table: at most 16385 entries, got 20000");
+  request.mutable_spec()->clear_penalty_table();
+  EXPECT_EQ(manager_.Calls(), 0);
   EXPECT_TRUE(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session).ok());
 }
 

@@ -399,8 +399,11 @@ namespace sltune::server {
 // The real session manager and Tuner server in this process, the server on a
 // unix socket in `dir` (options.state_dir is the caller's). gtest ASSERTs:
 // check HasFatalFailure() after.
-inline void StartRealDaemon(const std::filesystem::path& dir, const DaemonOptions& options,
+// Scene files under the temporary folder may be named unless `given` says otherwise.
+inline void StartRealDaemon(const std::filesystem::path& dir, const DaemonOptions& given,
                             std::unique_ptr<SessionManager>* manager, std::unique_ptr<TunerServer>* server) {
+  DaemonOptions options = given;
+  if (options.scene_dirs.empty()) options.scene_dirs = {std::filesystem::temp_directory_path()};
   auto opened = SessionManager::Open(options);
   ASSERT_TRUE(opened.ok()) << opened.status().ToString();
   *manager = std::move(*opened);

@@ -79,6 +79,8 @@ grpc::Status ToGrpc(const core::Status& status) {
       return {grpc::StatusCode::FAILED_PRECONDITION, status.message()};
     case core::StatusCode::kNotFound:
       return {grpc::StatusCode::NOT_FOUND, status.message()};
+    case core::StatusCode::kResourceExhausted:
+      return {grpc::StatusCode::RESOURCE_EXHAUSTED, status.message()};
     case core::StatusCode::kInternal:
       break;
   }

@@ -29,6 +29,11 @@ void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const st
 // The CLI11 option names of a field's flag: "--num-patterns"; a few fields
 // also answer to a shorter alias ("--capture-rate-hz,--capture-rate").
 std::string SpecFlagNames(const std::string& field);
+// A penalty "table:FILE.json" (a file on this, the client's, side) becomes
+// penalty "table" with the file's PenaltyTable (its proto3 JSON mapping:
+// {"offsets": [...], "values": [...], "default": 1}): the daemon never opens a
+// file a client names. Other penalties are left alone.
+void ReadLocalPenaltyTable(v1::TuningSpec* spec);
 // Help of each TuningSpec field's flag ("K, default 4, [2, 32]"): the ranges
 // are core's (sltune/core/limits.h), the rest as tuner.proto's comments say.
 const std::map<std::string, std::string>& SpecFlagHelp();

@@ -74,6 +74,16 @@ class Penalty {
   double table_default_ = 1.0;
 };
 
+// A penalty table by value (the Tuner API's PenaltyTable): rho(offsets[i]) =
+// values[i], default_value at every other offset. Penalty::Table checks it.
+struct PenaltyTableValues {
+  std::vector<int> offsets;
+  std::vector<double> values;
+  double default_value = 1.0;
+
+  bool operator==(const PenaltyTableValues&) const = default;
+};
+
 // Reads the text of a file named in a spec (e.g. table:FILE). core does no
 // I/O itself: callers pass a reader; an empty reader refuses table specs.
 using TextFileReader = std::function<StatusOr<std::string>(const std::string& path)>;

@@ -19,6 +19,7 @@ enum class StatusCode {
   kFailedPrecondition,
   kNotFound,
   kInternal,
+  kResourceExhausted,  // the disk is full (ENOSPC, EDQUOT)
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -45,6 +46,7 @@ Status OutOfRange(std::string message);
 Status FailedPrecondition(std::string message);
 Status NotFound(std::string message);
 Status Internal(std::string message);
+Status ResourceExhausted(std::string message);
 
 // A value or the Status explaining why there is none.
 template <typename T>

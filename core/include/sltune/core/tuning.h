@@ -36,6 +36,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <span>
 #include <string>
@@ -55,7 +56,8 @@ namespace sltune::core {
 
 struct SessionSpec {
   int num_patterns = 4;                  // K, in [2, kMaxPatterns]
-  std::string penalty = "tol:0";         // ParsePenalty spec (table: needs a reader at Create)
+  std::string penalty = "tol:0";         // ParsePenalty spec, or "table" with penalty_table
+  std::optional<PenaltyTableValues> penalty_table;  // the table of penalty "table", by value
   DecoderSpec decoder{DecoderKind::kZnccNN, 5};
   double tau = 200.0;                    // softmax temperature, (0, 1e6]
   OptimizerOptions optimizer;            // RMSprop, lr 1e-3 halved every 350 iterations
@@ -84,6 +86,11 @@ struct SessionSpec {
   Status Check() const;
   int total_iterations() const { return iterations + refinement_iterations; }
 };
+
+// The session's penalty: "table" from penalty_table (refused without one),
+// any other spec through ParsePenalty (a "table:PATH" spec needs `reader`;
+// the daemon passes none, so it never opens a file a client names).
+StatusOr<Penalty> MakeSessionPenalty(const SessionSpec& spec, const TextFileReader& reader = {});
 
 // Seconds spent per phase in one iteration.
 struct PhaseTimes {

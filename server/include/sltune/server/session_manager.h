@@ -48,6 +48,7 @@ namespace sltune::server {
 // The daemon's own limits (its configuration file checks the same ones).
 inline constexpr core::IntRange kMaxRunningVirtualRange{1, 64};
 inline constexpr core::IntRange kMaxHistoryEventsRange{1000, 100000000};
+inline constexpr core::IntRange kMaxCheckpointFailuresRange{1, 1000};
 
 struct DaemonOptions {
   std::filesystem::path state_dir;       // created when missing (mode 0750)
@@ -55,8 +56,14 @@ struct DaemonOptions {
   bool resume_interrupted = true;        // after a restart, requeue INTERRUPTED sessions
   int default_checkpoint_interval = 50;  // iterations, core::kIntervalRange
   int max_history_events = 1000000;      // progress events kept in memory per session, kMaxHistoryEventsRange
+  // Checkpoints in a row that may fail (a full or read-only disk) before the
+  // session pauses: no rig time is spent on work that cannot be kept.
+  int max_checkpoint_failures = 3;       // kMaxCheckpointFailuresRange
   std::vector<std::string> rigs;         // physical rig specs to list (opened on first use)
   std::vector<std::string> exclusive_rigs;  // extra specs treated as physical (one session at a time)
+  // Folders whose scene files (sim:PATH) and replay folders (replay:PATH) a
+  // client may name, by absolute path (server/src/rig_access.h). Empty: none.
+  std::vector<std::filesystem::path> scene_dirs;
 
   core::Status Check() const;
 };

@@ -1,0 +1,71 @@
+#include "rig_access.h"
+
+#include <algorithm>
+#include <string_view>
+#include <system_error>
+
+#include "sltune/devices/sim/scene.h"
+
+namespace sltune::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr std::size_t kMaxShownSpec = 200;
+
+std::string ShownSpec(const std::string& spec) {
+  return spec.size() <= kMaxShownSpec ? spec : spec.substr(0, kMaxShownSpec) + "...";
+}
+
+// `inner` lies strictly inside `dir` (both canonical).
+bool IsInside(const fs::path& inner, const fs::path& dir) {
+  auto d = dir.begin(), i = inner.begin();
+  for (; d != dir.end(); ++d, ++i)
+    if (i == inner.end() || *i != *d) return false;
+  return i != inner.end();
+}
+
+}  // namespace
+
+core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std::string>& configured_specs,
+                                 const std::vector<fs::path>& scene_dirs) {
+  if (std::find(configured_specs.begin(), configured_specs.end(), spec) != configured_specs.end())
+    return core::Status::Ok();
+  const bool is_sim = spec.rfind("sim:", 0) == 0, is_replay = spec.rfind("replay:", 0) == 0;
+  if (!is_sim && !is_replay) return core::Status::Ok();  // a device, or a kind the factory refuses
+  const std::string path_text = spec.substr(spec.find(':') + 1);
+  if (is_sim) {
+    const std::vector<std::string> presets = devices::sim::PresetNames();
+    if (std::find(presets.begin(), presets.end(), path_text) != presets.end()) return core::Status::Ok();
+  }
+  const std::string refusal =
+      "rig '" + ShownSpec(spec) + "': the daemon opens " + (is_sim ? "scene files" : "replay folders") +
+      " only by an absolute path inside one of its scene_dirs (" + std::to_string(scene_dirs.size()) +
+      " configured), or when the spec is one of its configured rigs (docs/daemon.md, \"What a client may name\")" +
+      (is_sim ? "; presets: " + devices::sim::PresetNameList() : "");
+  const fs::path path(path_text);
+  if (!path.is_absolute() || scene_dirs.empty()) return core::InvalidArgument(refusal);
+  std::error_code error;
+  const fs::path canonical = fs::weakly_canonical(path, error);
+  if (error) return core::InvalidArgument(refusal);
+  for (const fs::path& dir : scene_dirs) {
+    const fs::path canonical_dir = fs::weakly_canonical(dir, error);
+    if (error || !IsInside(canonical, canonical_dir)) continue;
+    // Inside a folder the daemon serves: saying what is wrong reveals nothing more.
+    const fs::file_status status = fs::status(canonical, error);
+    if (is_sim) {
+      if (!fs::is_regular_file(status))
+        return core::InvalidArgument("rig '" + ShownSpec(spec) + "': no such scene file (a regular file) in the scene_dirs");
+      const std::uintmax_t size = fs::file_size(canonical, error);
+      if (error || size > kMaxSceneFileBytes)
+        return core::InvalidArgument("rig '" + ShownSpec(spec) + "': a scene file holds at most " +
+                                     std::to_string(kMaxSceneFileBytes >> 20) + " MiB");
+    } else if (!fs::is_directory(status)) {
+      return core::InvalidArgument("rig '" + ShownSpec(spec) + "': no such replay folder in the scene_dirs");
+    }
+    return core::Status::Ok();
+  }
+  return core::InvalidArgument(refusal);
+}
+
+}  // namespace sltune::server
