@@ -147,24 +147,30 @@ void MakeDirectory(const std::filesystem::path& dir) {
   if (error) throw CommandError(ExitCode::kLocalIo, "cannot create " + dir.string() + ": " + error.message());
 }
 
-v1::PatternSet FetchPatterns(Connection& connection, const std::string& session_id, const std::string& checkpoint_id) {
+namespace {
+
+// One result of a session (GetPatterns, GetDecoder) at a checkpoint ("" = the newest).
+template <typename Response, typename Method>
+Response FetchResult(Connection& connection, Method method, const char* rpc, const std::string& session_id,
+                     const std::string& checkpoint_id) {
   auto context = connection.NewContext(kUnaryTimeoutS);
   v1::GetResultRequest request;
   request.set_session_id(session_id);
   request.set_checkpoint_id(checkpoint_id);
-  v1::PatternSet patterns;
-  connection.Check(connection.stub().GetPatterns(context.get(), request, &patterns), "GetPatterns " + session_id);
-  return patterns;
+  Response response;
+  connection.Check((connection.stub().*method)(context.get(), request, &response), std::string(rpc) + " " + session_id);
+  return response;
+}
+
+}  // namespace
+
+v1::PatternSet FetchPatterns(Connection& connection, const std::string& session_id, const std::string& checkpoint_id) {
+  return FetchResult<v1::PatternSet>(connection, &v1::Tuner::Stub::GetPatterns, "GetPatterns", session_id, checkpoint_id);
 }
 
 v1::DecoderWeights FetchDecoder(Connection& connection, const std::string& session_id, const std::string& checkpoint_id) {
-  auto context = connection.NewContext(kUnaryTimeoutS);
-  v1::GetResultRequest request;
-  request.set_session_id(session_id);
-  request.set_checkpoint_id(checkpoint_id);
-  v1::DecoderWeights decoder;
-  connection.Check(connection.stub().GetDecoder(context.get(), request, &decoder), "GetDecoder " + session_id);
-  return decoder;
+  return FetchResult<v1::DecoderWeights>(connection, &v1::Tuner::Stub::GetDecoder, "GetDecoder", session_id,
+                                         checkpoint_id);
 }
 
 std::vector<std::filesystem::path> WriteSessionFigures(const std::filesystem::path& dir, const std::string& title,

@@ -100,6 +100,31 @@ Status CheckJacobianShape(const SparseJacobian& jac) {
 
 }  // namespace
 
+namespace {
+
+// Calls fn(km, k, f) for each pattern k and each pixel m that has a column
+// window (first column f = jac.first[m] >= 0), with km = k * pixels + m; rows
+// run in parallel, each element is visited once, in the same order per row.
+template <typename Fn>
+void ForEachWindowedPixel(const SparseJacobian& jac, int k_count, int height, int width, const Fn& fn) {
+  const std::size_t pixels = static_cast<std::size_t>(height) * width;
+  const std::int32_t* first = jac.first.data();
+  ParallelFor(
+      cv::Range(0, height),
+      [&](const cv::Range& range) {
+        for (int k = 0; k < k_count; ++k)
+          for (int y = range.start; y < range.end; ++y)
+            for (int x = 0; x < width; ++x) {
+              const std::size_t m = static_cast<std::size_t>(y) * width + x;
+              const std::int32_t f = first[m];
+              if (f >= 0) fn(static_cast<std::size_t>(k) * pixels + m, k, f);
+            }
+      },
+      std::min(height, 64));
+}
+
+}  // namespace
+
 Status JacobianSpec::Check() const {
   SLTUNE_RETURN_IF_ERROR(CheckInRange("jacobian stride (B)", stride, kJacobianStrideRange));
   SLTUNE_RETURN_IF_ERROR(CheckInRange("jacobian step (h)", step, kJacobianStepRange));
@@ -257,49 +282,27 @@ Status AcquireJacobianInto(ImagingSystem& system, const PatternSet& projected, s
         weights.push_back(wgt * inv_samples);
       }
       const int fed = static_cast<int>(classes.size());
-      const std::int32_t* first = jac.first.data();
       float* values = jac.values.data();
-      ParallelFor(
-          cv::Range(0, height),
-          [&](const cv::Range& range) {
-            for (int k = 0; k < k_count; ++k)
-              for (int y = range.start; y < range.end; ++y)
-                for (int x = 0; x < width; ++x) {
-                  const std::size_t m = static_cast<std::size_t>(y) * width + x;
-                  const std::int32_t f = first[m];
-                  if (f < 0) continue;
-                  const std::size_t km = static_cast<std::size_t>(k) * pixels + m;
-                  const float d = img[km] - base[km];
-                  float* v = values + km * b_count;
-                  // Window entry of class c: the b with (f + b) mod B = c.
-                  const int f_class = f % b_count;
-                  for (int i = 0; i < fed; ++i) {
-                    int b = classes[i] - f_class;
-                    if (b < 0) b += b_count;
-                    v[b] += weights[i] * d;
-                  }
-                }
-          },
-          std::min(height, 64));
+      ForEachWindowedPixel(jac, k_count, height, width, [&](std::size_t km, int /*k*/, std::int32_t f) {
+        const float d = img[km] - base[km];
+        float* v = values + km * b_count;
+        // Window entry of class c: the b with (f + b) mod B = c.
+        const int f_class = f % b_count;
+        for (int i = 0; i < fed; ++i) {
+          int b = classes[i] - f_class;
+          if (b < 0) b += b_count;
+          v[b] += weights[i] * d;
+        }
+      });
     }
   }
 
   // Differences -> derivatives: divide by the step each column received.
-  ParallelFor(
-      cv::Range(0, height),
-      [&](const cv::Range& range) {
-        for (int k = 0; k < k_count; ++k)
-          for (int y = range.start; y < range.end; ++y)
-            for (int x = 0; x < width; ++x) {
-              const std::size_t m = static_cast<std::size_t>(y) * width + x;
-              const std::int32_t f = jac.first[m];
-              if (f < 0) continue;
-              float* v = jac.values.data() + (static_cast<std::size_t>(k) * pixels + m) * b_count;
-              const float* dk = delta.data() + static_cast<std::size_t>(k) * n_count + f;
-              for (int b = 0; b < b_count; ++b) v[b] /= dk[b];
-            }
-      },
-      std::min(height, 64));
+  ForEachWindowedPixel(jac, k_count, height, width, [&](std::size_t km, int k, std::int32_t f) {
+    float* v = jac.values.data() + km * b_count;
+    const float* dk = delta.data() + static_cast<std::size_t>(k) * n_count + f;
+    for (int b = 0; b < b_count; ++b) v[b] /= dk[b];
+  });
   return Status::Ok();
 }
 
