@@ -3,13 +3,15 @@
 // API's documentation) and the CLI's flag help. The defaults they state must
 // be core::SessionSpec's. A range or default edited in one place and not the
 // other fails here.
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <limits>
 #include <map>
 #include <optional>
-#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -105,28 +107,46 @@ std::string ReadProto() {
   return text.str();
 }
 
+std::string Trimmed(const std::string& text) {
+  const auto first = text.find_first_not_of(" \t");
+  if (first == std::string::npos) return "";
+  return text.substr(first, text.find_last_not_of(" \t") - first + 1);
+}
+
+bool IsIdentifier(const std::string& word) {
+  return !word.empty() && std::all_of(word.begin(), word.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
+}
+
+// The fields of `message` (no std::regex: GCC 12 warns inside it under -O0).
 std::map<std::string, ProtoField> MessageFields(const std::string& proto, const std::string& message) {
   std::map<std::string, ProtoField> fields;
   std::istringstream in(proto);
   std::string line, above;
   bool inside = false;
-  const std::regex field_line(R"(^\s*(optional\s+)?(\w+)\s+(\w+)\s*=\s*\d+\s*;\s*(//\s*(.*))?$)");
-  const std::regex comment_line(R"(^\s*//\s?(.*)$)");
   while (std::getline(in, line)) {
     if (!inside) {
       inside = line.rfind("message " + message + " {", 0) == 0;
       continue;
     }
     if (line.rfind("}", 0) == 0) break;
-    std::smatch m;
-    if (std::regex_match(line, m, comment_line)) {
-      above += m[1].str() + " ";
-    } else if (std::regex_match(line, m, field_line)) {
-      fields[m[3].str()] = {m[2].str(), m[5].str(), above};
-      above.clear();
-    } else {
-      above.clear();
+    const std::string text = Trimmed(line);
+    if (text.rfind("//", 0) == 0) {
+      above += Trimmed(text.substr(2)) + " ";
+      continue;
     }
+    // [optional] TYPE NAME = N;  // comment
+    const auto semicolon = text.find(';'), equals = text.find('=');
+    std::istringstream words(text.substr(0, equals == std::string::npos ? 0 : equals));
+    std::vector<std::string> parts;
+    for (std::string word; words >> word;) parts.push_back(word);
+    if (!parts.empty() && parts.front() == "optional") parts.erase(parts.begin());
+    if (semicolon == std::string::npos || parts.size() != 2 || !IsIdentifier(parts[0]) || !IsIdentifier(parts[1])) {
+      above.clear();
+      continue;
+    }
+    const auto comment = text.find("//", semicolon);
+    fields[parts[1]] = {parts[0], comment == std::string::npos ? "" : Trimmed(text.substr(comment + 2)), above};
+    above.clear();
   }
   return fields;
 }
@@ -134,29 +154,39 @@ std::map<std::string, ProtoField> MessageFields(const std::string& proto, const 
 // Where a field's default and range are stated: its trailing comment first.
 std::string CommentOf(const ProtoField& field) { return field.trailing + " | " + field.above; }
 
-double ParseNumber(const std::string& text) {
-  if (text == "inf") return std::numeric_limits<double>::infinity();
-  return std::stod(text);
+// A number as the comments write it ("1e6", "0.45", "inf"); nullopt when it is not one.
+std::optional<double> NumberOf(const std::string& token) {
+  const std::string t = Trimmed(token);
+  if (t == "inf") return std::numeric_limits<double>::infinity();
+  if (t.empty() || t.find_first_not_of("+-0123456789.eE") != std::string::npos) return std::nullopt;
+  char* end = nullptr;
+  const double value = std::strtod(t.c_str(), &end);
+  if (end != t.c_str() + t.size()) return std::nullopt;
+  return value;
 }
 
-// The last "[a, b]", "(a, b]", ... in `text`, as a RealRange (integers too).
+// The last "[a, b]", "(a, b]", ... in `text` with numeric ends, as a RealRange (integers too).
 std::optional<core::RealRange> LastRange(const std::string& text) {
-  static const std::regex range(R"(([\[(])\s*([-+0-9.eE]+|inf)\s*,\s*([-+0-9.eE]+|inf)\s*([\])]))");
   std::optional<core::RealRange> last;
-  for (auto it = std::sregex_iterator(text.begin(), text.end(), range); it != std::sregex_iterator(); ++it) {
-    const std::smatch& m = *it;
-    last = core::RealRange{ParseNumber(m[2].str()), ParseNumber(m[3].str()), m[1].str() == "(", m[4].str() == ")"};
+  for (std::size_t open = text.find_first_of("[("); open != std::string::npos;
+       open = text.find_first_of("[(", open + 1)) {
+    const auto comma = text.find(',', open), close = text.find_first_of("])", open);
+    if (comma == std::string::npos || close == std::string::npos || comma > close) continue;
+    const auto lo = NumberOf(text.substr(open + 1, comma - open - 1));
+    const auto hi = NumberOf(text.substr(comma + 1, close - comma - 1));
+    if (lo && hi) last = core::RealRange{*lo, *hi, text[open] == '(', text[close] == ')'};
   }
   return last;
 }
 
 std::optional<double> StatedDefault(const std::string& text) {
-  static const std::regex stated(R"(default ([-+0-9.eE]+))");
-  std::smatch m;
-  if (!std::regex_search(text, m, stated)) return std::nullopt;
-  std::string number = m[1].str();
+  const auto at = text.find("default ");
+  if (at == std::string::npos) return std::nullopt;
+  const auto start = at + 8;
+  auto end = text.find_first_not_of("+-0123456789.eE", start);
+  std::string number = text.substr(start, end == std::string::npos ? std::string::npos : end - start);
   while (!number.empty() && number.back() == '.') number.pop_back();  // "default 15." ends a sentence
-  return std::stod(number);
+  return NumberOf(number);
 }
 
 core::RealRange AsReal(const Range& range) {
