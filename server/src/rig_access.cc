@@ -1,5 +1,7 @@
 #include "rig_access.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <string_view>
 #include <system_error>
@@ -25,12 +27,26 @@ bool IsInside(const fs::path& inner, const fs::path& dir) {
   return i != inner.end();
 }
 
+// v4l2:/PATH names a device node: it must be a character device (stat, which
+// never blocks, unlike opening a FIFO). The refusal reads the same whether
+// the path exists or not. v4l2:N (an index) names no path.
+core::Status CheckV4l2Device(const std::string& spec) {
+  const std::string device = spec.substr(5, spec.find('?') == std::string::npos ? std::string::npos : spec.find('?') - 5);
+  if (device.empty() || device.front() != '/') return core::Status::Ok();
+  struct stat info {};
+  if (::stat(device.c_str(), &info) == 0 && S_ISCHR(info.st_mode)) return core::Status::Ok();
+  return core::InvalidArgument("rig '" + ShownSpec(spec) +
+                               "': a V4L2 camera is a character device such as /dev/video0, and this path names "
+                               "none the daemon can use");
+}
+
 }  // namespace
 
 core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std::string>& configured_specs,
                                  const std::vector<fs::path>& scene_dirs) {
   if (std::find(configured_specs.begin(), configured_specs.end(), spec) != configured_specs.end())
     return core::Status::Ok();
+  if (spec.rfind("v4l2:", 0) == 0) return CheckV4l2Device(spec);
   const bool is_sim = spec.rfind("sim:", 0) == 0, is_replay = spec.rfind("replay:", 0) == 0;
   if (!is_sim && !is_replay) return core::Status::Ok();  // a device, or a kind the factory refuses
   const std::string path_text = spec.substr(spec.find(':') + 1);

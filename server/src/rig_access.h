@@ -7,8 +7,9 @@
 // `exclusive_rigs`, or PATH is absolute and lies inside one of its
 // `scene_dirs` after symlinks and ".." are resolved (no escape), and is of
 // the right kind (a regular file of at most kMaxSceneFileBytes, a folder).
-// Presets (sim:board, ...) and device specs (v4l2:, libcamera:, remote:) name
-// no file of ours and pass. The refusal is the same whether or not the path
+// Presets (sim:board, ...) and device specs (libcamera:, remote:) name no
+// file of ours and pass; v4l2:/PATH must be a character device (a FIFO or a
+// regular file there is refused without being opened). The refusal is the same whether or not the path
 // exists and never shows the configured folders.
 #pragma once
 

@@ -47,7 +47,8 @@ class RigAccessTest : public ::testing::Test {
 TEST_F(RigAccessTest, PresetsDevicesAndConfiguredSpecsPass) {
   EXPECT_TRUE(Check("sim:board").ok());
   EXPECT_TRUE(Check("sim:objects_real").ok());
-  EXPECT_TRUE(Check("v4l2:/dev/video0").ok()) << "a device, not a file of the daemon's";
+  EXPECT_TRUE(Check("v4l2:/dev/null").ok()) << "a character device (the factory then finds it is no camera)";
+  EXPECT_TRUE(Check("v4l2:0").ok()) << "an index names no path";
   EXPECT_TRUE(Check("remote:127.0.0.1:7000").ok());
   EXPECT_TRUE(Check("sim:" + (outside_ / "secret.json").string(), {"sim:" + (outside_ / "secret.json").string()}).ok())
       << "the administrator's own rig list";
@@ -87,6 +88,12 @@ TEST_F(RigAccessTest, EverythingElseIsRefusedAlikeAndNothingIsOpened) {
     EXPECT_EQ(status.message().find("TOP-SECRET"), std::string::npos);
     EXPECT_EQ(status.message().find(allowed_.string() + "\""), std::string::npos) << "shows a scene dir";
   }
+  // v4l2: a path that is no character device, existing or not, is refused alike.
+  const std::string v4l2_refusal = "is a character device such as /dev/video0";
+  EXPECT_NE(Check("v4l2:" + (allowed_ / "fifo.json").string()).message().find(v4l2_refusal), std::string::npos);
+  EXPECT_NE(Check("v4l2:" + (outside_ / "secret.json").string() + "?width=640").message().find(v4l2_refusal),
+            std::string::npos);
+  EXPECT_NE(Check("v4l2:/dev/no-such-video").message().find(v4l2_refusal), std::string::npos);
   // The FIFO inside is refused without being opened (opening one blocks).
   const auto start = std::chrono::steady_clock::now();
   EXPECT_NE(Check("sim:" + (allowed_ / "fifo.json").string()).message().find("no such scene file"), std::string::npos);
