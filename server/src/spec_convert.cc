@@ -6,6 +6,8 @@
 // ("optimizer decay_every"); core's own Check() then runs as a backstop.
 #include "spec_convert.h"
 
+#include "shown.h"
+
 #include <cmath>
 
 #include "sltune/core/cost.h"
@@ -32,19 +34,13 @@ core::Status CheckField(const char* name, double value, const core::RealRange& r
 
 namespace {
 
-// At most this much of a client's text goes back into a message.
-constexpr std::size_t kMaxEchoed = 64;
-std::string Echoed(const std::string& text) {
-  return text.size() <= kMaxEchoed ? text : text.substr(0, kMaxEchoed) + "... (" + std::to_string(text.size()) + " bytes)";
-}
-
 // spec.penalty and spec.penalty_table. The daemon never opens a file that a
 // client names: a table comes by value (docs/daemon.md, "What a client may name").
 core::Status ResolvePenalty(const v1::TuningSpec& in, core::SessionSpec* spec) {
   if (in.has_penalty_table()) {
     if (in.penalty() != "table")
       return core::InvalidArgument(Field("penalty_table") + " is given, so " + Field("penalty") +
-                                   " must be \"table\", got '" + Echoed(in.penalty()) + "'");
+                                   " must be \"table\", got " + Shown(in.penalty()));
     const v1::PenaltyTable& table = in.penalty_table();
     if (table.offsets_size() != table.values_size())
       return core::InvalidArgument(Field("penalty_table") + ": offsets and values must have the same length, got " +
@@ -72,7 +68,7 @@ core::Status ResolvePenalty(const v1::TuningSpec& in, core::SessionSpec* spec) {
   auto penalty = core::ParsePenalty(in.penalty());  // no reader: no file is ever read
   if (!penalty.ok())
     return core::InvalidArgument(Field("penalty") + " must be one of tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C] "
-                                 "or table (with penalty_table), got '" + Echoed(in.penalty()) + "'");
+                                 "or table (with penalty_table), got " + Shown(in.penalty()));
   spec->penalty = in.penalty();
   return core::Status::Ok();
 }

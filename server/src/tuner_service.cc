@@ -11,6 +11,7 @@
 
 #include "event_queue.h"
 #include "session_name.h"
+#include "shown.h"
 #include "spec_convert.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/core/pattern_set.h"
@@ -33,25 +34,6 @@ constexpr int kDefaultWatchQueue = WatcherQueue::kDefaultMaxQueue;
 
 core::Status Invalid(const std::string& field, const std::string& what) {
   return core::InvalidArgument(field + ": " + what);
-}
-
-// A value for a message: quoted, shortened, control bytes escaped.
-std::string Shown(const std::string& value) {
-  constexpr std::size_t kMaxShown = 64;
-  std::string shown = "\"";
-  for (std::size_t i = 0; i < value.size() && i < kMaxShown; ++i) {
-    const auto c = static_cast<unsigned char>(value[i]);
-    if (c < 0x20 || c == 0x7f) {
-      static const char* hex = "0123456789abcdef";
-      shown += "\\x";
-      shown += hex[c >> 4];
-      shown += hex[c & 15];
-    } else {
-      shown += static_cast<char>(c);
-    }
-  }
-  if (value.size() > kMaxShown) shown += "...";
-  return shown + "\"";
 }
 
 bool IsIdCharacter(char c) {

@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "small_sessions.h"
+#include "tuner_service_test_util.h"
 #include "sltune/server/session_manager.h"
 
 namespace sltune::server {
@@ -23,34 +24,13 @@ namespace failing_disk_test {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-v1::Session WaitUntil(SessionManager& manager, const std::string& id, const std::function<bool(const v1::Session&)>& done,
-                      const char* what) {
-  const auto deadline = std::chrono::steady_clock::now() + 180s;
-  v1::Session session;
-  while (std::chrono::steady_clock::now() < deadline) {
-    auto got = manager.Get(id);
-    if (!got.ok()) {
-      ADD_FAILURE() << got.status().ToString();
-      return session;
-    }
-    session = *got;
-    if (done(session)) return session;
-    std::this_thread::sleep_for(5ms);
-  }
-  ADD_FAILURE() << "timed out waiting for " << what << "; session is " << session.DebugString();
-  return session;
-}
+using test_sessions::WaitForSession;
 
 class FailingDiskTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    char name[] = "/tmp/sltune-disk-XXXXXX";
-    ASSERT_NE(::mkdtemp(name), nullptr);
-    root_ = name;
-  }
+  // Before dir_ removes the folder.
   void TearDown() override {
     if (mounted_) ::umount(root_.c_str());
-    fs::remove_all(root_);
   }
 
   DaemonOptions Options() const {
@@ -80,7 +60,8 @@ class FailingDiskTest : public ::testing::Test {
     fs::rename(fs::path(dir.string() + ".saved"), dir);
   }
 
-  fs::path root_;
+  testing::TempDir dir_;
+  const fs::path root_ = dir_.path();
   bool mounted_ = false;
 };
 
@@ -93,7 +74,7 @@ TEST_F(FailingDiskTest, FailedCheckpointsWarnThenPauseTheSessionAndResumeRecover
   Break(id);
   ASSERT_TRUE((*manager)->Start(id).ok());
   const v1::Session paused =
-      WaitUntil(**manager, id, [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_PAUSED; }, "PAUSED");
+      WaitForSession(**manager, id, [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_PAUSED; }, "PAUSED");
   EXPECT_EQ(paused.checkpoint_failures(), 3);
   EXPECT_NE(paused.state_reason().find("3 checkpoints in a row could not be written to sessions/" + id + "/checkpoints"),
             std::string::npos)
@@ -108,7 +89,7 @@ TEST_F(FailingDiskTest, FailedCheckpointsWarnThenPauseTheSessionAndResumeRecover
 
   Repair(id);
   ASSERT_TRUE((*manager)->Resume(id).ok());
-  const v1::Session recovered = WaitUntil(
+  const v1::Session recovered = WaitForSession(
       **manager, id, [&](const v1::Session& s) { return s.checkpoint_failures() == 0 && s.last_checkpoint_iteration() > 0; },
       "a good checkpoint");
   EXPECT_EQ(recovered.state(), v1::SESSION_STATE_RUNNING);
@@ -126,7 +107,7 @@ TEST_F(FailingDiskTest, AFinalResultThatCannotBeWrittenFailsTheSession) {
   const std::string id = created->id();
   Break(id);
   ASSERT_TRUE((*manager)->Start(id).ok());
-  const v1::Session ended = WaitUntil(
+  const v1::Session ended = WaitForSession(
       **manager, id,
       [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_FAILED || s.state() == v1::SESSION_STATE_FINISHED; },
       "the end");
@@ -150,12 +131,12 @@ TEST_F(FailingDiskTest, AFullDiskRefusesCheckpointsBeforeWritingAndCreateCleansU
   const std::string id = created->id();
   ASSERT_TRUE((*manager)->Start(id).ok());
   const v1::Session paused =
-      WaitUntil(**manager, id, [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_PAUSED; }, "PAUSED");
+      WaitForSession(**manager, id, [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_PAUSED; }, "PAUSED");
   EXPECT_NE(paused.warning().find("the disk is full"), std::string::npos) << paused.warning();
   EXPECT_NE(paused.state_reason().find("the disk is full"), std::string::npos) << paused.state_reason();
   EXPECT_TRUE(fs::is_empty(root_ / "state" / "sessions" / id / "checkpoints")) << "nothing half-written";
   ASSERT_TRUE((*manager)->Stop(id).ok());
-  WaitUntil(**manager, id, [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_STOPPED; }, "STOPPED");
+  WaitForSession(**manager, id, [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_STOPPED; }, "STOPPED");
 
   // Fill the rest; CreateSession then fails loudly and leaves no folder behind.
   {

@@ -14,6 +14,7 @@
 
 #include "rig_access.h"
 #include "small_sessions.h"
+#include "tuner_service_test_util.h"
 #include "sltune/server/session_manager.h"
 
 namespace sltune::server {
@@ -24,9 +25,6 @@ namespace fs = std::filesystem;
 class RigAccessTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    char name[] = "/tmp/sltune-access-XXXXXX";
-    ASSERT_NE(::mkdtemp(name), nullptr);
-    root_ = name;
     allowed_ = root_ / "scenes";
     outside_ = root_ / "private";
     fs::create_directories(allowed_);
@@ -35,13 +33,13 @@ class RigAccessTest : public ::testing::Test {
     std::ofstream(outside_ / "secret.json") << "TOP-SECRET-CONTENT";
     fs::create_directories(allowed_ / "replay");
   }
-  void TearDown() override { fs::remove_all(root_); }
-
   core::Status Check(const std::string& spec, std::vector<std::string> configured = {}) const {
     return CheckRigSpecAllowed(spec, configured, {allowed_});
   }
 
-  fs::path root_, allowed_, outside_;
+  testing::TempDir dir_;
+  const fs::path root_ = dir_.path();
+  fs::path allowed_, outside_;
 };
 
 TEST_F(RigAccessTest, PresetsDevicesAndConfiguredSpecsPass) {

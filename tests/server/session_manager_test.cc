@@ -97,20 +97,7 @@ class SessionManagerTest : public ::testing::Test {
 
   static v1::Session WaitFor(SessionManager& manager, const std::string& id,
                              const std::function<bool(const v1::Session&)>& done, const char* what) {
-    const auto deadline = std::chrono::steady_clock::now() + kTimeout;
-    v1::Session session;
-    while (std::chrono::steady_clock::now() < deadline) {
-      auto got = manager.Get(id);
-      if (!got.ok()) {
-        ADD_FAILURE() << got.status().ToString();
-        return session;
-      }
-      session = *got;
-      if (done(session)) return session;
-      std::this_thread::sleep_for(5ms);
-    }
-    ADD_FAILURE() << "timed out waiting for " << what << "; session is " << session.DebugString();
-    return session;
+    return test_sessions::WaitForSession(manager, id, done, what, kTimeout);
   }
   static v1::Session WaitForState(SessionManager& manager, const std::string& id, v1::SessionState state) {
     return WaitFor(manager, id, [state](const v1::Session& s) { return s.state() == state; },

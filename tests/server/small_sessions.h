@@ -1,16 +1,22 @@
-// A quarter-size board scene and a tiny tuning spec for the session manager's
-// tests (test-only).
+// A quarter-size board scene, a tiny tuning spec and a session poller for
+// the session manager's tests (test-only).
 #pragma once
 
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server::test_sessions {
@@ -68,6 +74,27 @@ inline sltune::v1::TuningSpec TinyManagerSpec(int iterations) {
   spec.set_shift_interval(3);
   spec.set_eval_interval(4);
   return spec;
+}
+
+// Polls the session until `done` holds and returns it; after `timeout` (generous:
+// the test machine is shared) the test fails, naming `what`, with the last state.
+inline v1::Session WaitForSession(SessionManager& manager, const std::string& id,
+                                  const std::function<bool(const v1::Session&)>& done, const char* what,
+                                  std::chrono::seconds timeout = std::chrono::seconds(180)) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  v1::Session session;
+  while (std::chrono::steady_clock::now() < deadline) {
+    auto got = manager.Get(id);
+    if (!got.ok()) {
+      ADD_FAILURE() << got.status().ToString();
+      return session;
+    }
+    session = *got;
+    if (done(session)) return session;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ADD_FAILURE() << "timed out waiting for " << what << "; session is " << session.DebugString();
+  return session;
 }
 
 }  // namespace sltune::server::test_sessions
