@@ -14,6 +14,7 @@ endif()
 option(SLTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SLTUNE_BUILD_TESTS "Build the unit tests" ON)
 option(SLTUNE_BUILD_BENCH "Build the benchmarks in tests/bench" ON)
+option(SLTUNE_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang only; turns on SLTUNE_SANITIZE)" OFF)
 option(SLTUNE_UNITY_BUILD "Compile each library as one unity source (faster clean builds)" ON)
 
 # A library's sources compiled as one translation unit: the gRPC, protobuf,
@@ -51,6 +52,15 @@ if(SLTUNE_ARCH)
   add_compile_options(-march=${SLTUNE_ARCH})
 endif()
 
+if(SLTUNE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SLTUNE_FUZZ needs clang (libFuzzer): configure with CXX=clang++-14, as deploy/setup.sh --fuzz does")
+  endif()
+  set(SLTUNE_SANITIZE ON)
+  # Coverage for libFuzzer in every library; the harnesses link its main (tests/fuzz).
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 if(SLTUNE_SANITIZE)
   # -O1: the sanitizers' recommended level; at -O0 Eigen's products are ~50x
   # slower and the gradient checks would dominate CI.
@@ -68,6 +78,10 @@ add_subdirectory(devices)
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(clients)
+
+if(SLTUNE_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 
 if(SLTUNE_BUILD_TESTS)
   enable_testing()

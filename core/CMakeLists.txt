@@ -2,6 +2,8 @@
 add_library(sltune_core
   src/status.cc
   src/range_check.cc
+  src/json_position.cc
+  src/shown.cc
   src/float_environment.cc
   src/pattern_set.cc
   src/penalty.cc

@@ -3,6 +3,7 @@
 #
 #   sudo bash deploy/setup.sh              # install packages, build Release into build/
 #   sudo bash deploy/setup.sh --sanitize   # ... build an ASan/UBSan Debug tree into build-asan/
+#   sudo bash deploy/setup.sh --fuzz       # ... build the libFuzzer harnesses (clang) into build-fuzz/
 #
 # Idempotent: packages that are already installed are left alone, and when all of them
 # are present apt is not touched at all (no update, no install). The build is incremental.
@@ -10,13 +11,15 @@
 set -euo pipefail
 
 usage() {
-  sed -n '2,9p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+  sed -n '2,10p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
 }
 
 sanitize=0
+fuzz=0
 for arg in "$@"; do
   case "$arg" in
     --sanitize) sanitize=1 ;;
+    --fuzz) fuzz=1 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "setup.sh: unknown option '$arg' (try --help)" >&2; exit 2 ;;
   esac
@@ -35,6 +38,10 @@ packages=(
   openssl
   libx11-dev xvfb xauth matchbox-window-manager
 )
+if ((fuzz)); then
+  # libFuzzer is clang's: -fsanitize=fuzzer links libclang_rt.fuzzer from libclang-rt-14-dev.
+  packages+=(clang-14 libclang-rt-14-dev)
+fi
 
 missing=()
 for pkg in "${packages[@]}"; do
@@ -62,7 +69,12 @@ else
 fi
 
 jobs="$(nproc)"
-if ((sanitize)); then
+if ((fuzz)); then
+  # Only the harnesses and what they link (tests/fuzz/CMakeLists.txt); ASan/UBSan on.
+  CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 \
+    -DSLTUNE_FUZZ=ON -DSLTUNE_BUILD_TESTS=OFF -DSLTUNE_BUILD_BENCH=OFF
+  cmake --build build-fuzz -j"$jobs" --target sltune_fuzzers
+elif ((sanitize)); then
   # The benchmarks are not tests: the sanitizer tree skips them.
   # -g1: line tables for the sanitizers' stack traces without full debug info,
   # which roughly halves compile and link time of the gRPC-heavy files.

@@ -19,8 +19,10 @@ endif()
 file(GLOB SLTUNE_SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*.cc)
 if(SLTUNE_SERVER_TEST_SOURCES)
   add_executable(sltune_server_tests ${SLTUNE_SERVER_TEST_SOURCES})
+  # spdlog: tests that read what the daemon logs (failing_disk_test).
+  find_package(spdlog CONFIG REQUIRED)
   target_link_libraries(sltune_server_tests PRIVATE sltune::server sltune_warnings GTest::gtest_main GTest::gmock
-    nlohmann_json::nlohmann_json)
+    nlohmann_json::nlohmann_json spdlog::spdlog)
   # core/src: the GemmProbe of the session denormals test.
   target_include_directories(sltune_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src ${PROJECT_SOURCE_DIR}/core/src)
   sltune_unity_build(sltune_server_tests)
@@ -39,6 +41,12 @@ if(SLTUNE_CLIENT_TEST_SOURCES)
     SLTUNE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" SLTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   sltune_unity_build(sltune_client_tests)
   gtest_discover_tests(sltune_client_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+# The fuzz harnesses replayed over their corpora (tests/fuzz/CMakeLists.txt);
+# a fuzzing tree adds tests/fuzz itself, with libFuzzer.
+if(NOT SLTUNE_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 if(SLTUNE_BUILD_BENCH)

@@ -1,6 +1,4 @@
 // patterns get, decoder get, plot, eval, decode.
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -111,27 +109,7 @@ std::vector<float> Values(const v1::FloatImage& image) { return {image.values().
 
 // One camera image from a PNG (or any format OpenCV reads): grey 8 or 16 bit.
 v1::Frame FrameFromFile(const std::string& path, int bit_depth) {
-  cv::Mat image = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (image.empty()) throw CommandError(ExitCode::kLocalIo, "cannot read image " + path);
-  if (image.channels() == 3) cv::cvtColor(image, image, cv::COLOR_BGR2GRAY);
-  if (image.channels() == 4) cv::cvtColor(image, image, cv::COLOR_BGRA2GRAY);
-  v1::Frame frame;
-  frame.set_width(image.cols);
-  frame.set_height(image.rows);
-  if (image.depth() == CV_8U) {
-    frame.set_format(v1::PIXEL_FORMAT_GRAY8);
-    frame.set_bit_depth(8);
-  } else if (image.depth() == CV_16U) {
-    frame.set_format(v1::PIXEL_FORMAT_GRAY16_LE);
-    frame.set_bit_depth(bit_depth > 0 ? bit_depth : 16);
-  } else {
-    throw CommandError(ExitCode::kInvalid, path + ": only 8-bit and 16-bit grey images are decoded");
-  }
-  const std::size_t row_bytes = image.cols * image.elemSize();
-  std::string data(row_bytes * static_cast<std::size_t>(image.rows), '\0');
-  for (int y = 0; y < image.rows; ++y) std::memcpy(data.data() + y * row_bytes, image.ptr(y), row_bytes);
-  frame.set_data(std::move(data));
-  return frame;
+  return FrameFromImage(ReadFile(path), path, bit_depth);
 }
 
 void PrintWritten(const std::vector<std::filesystem::path>& paths) {

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "sltune/client/exit_codes.h"
 
@@ -185,19 +186,30 @@ v1::PatternSet PatternsFromCsv(const std::string& text) {
   std::string line;
   if (!std::getline(in, line) || line.rfind("column", 0) != 0) FormatError("csv: the first line must be the header");
   const int k = static_cast<int>(std::count(line.begin(), line.end(), ','));
+  if (k < 1) FormatError("csv: the header names no pattern (expected column,pattern_0,...)");
   std::vector<std::vector<float>> columns;
+  int line_number = 1;
   while (std::getline(in, line)) {
+    ++line_number;
     if (line.empty()) continue;
+    const std::string where = "csv: line " + std::to_string(line_number);
     std::vector<float> row;
     std::istringstream fields(line);
     std::string field;
     std::getline(fields, field, ',');  // the column index
-    while (std::getline(fields, field, ',')) row.push_back(std::strtof(field.c_str(), nullptr));
+    while (std::getline(fields, field, ',')) {
+      // Whole-field parses: "0.5x" or "" is refused, not read as 0.5 or 0.
+      float value = 0;
+      const auto [end, error] = std::from_chars(field.data(), field.data() + field.size(), value);
+      if (error != std::errc() || end != field.data() + field.size() || !(value >= 0.0f && value <= 1.0f))
+        FormatError(where + ", value " + std::to_string(row.size() + 1) + ": expected a number in [0, 1]");
+      row.push_back(value);
+    }
     if (static_cast<int>(row.size()) != k)
-      FormatError("csv: line " + std::to_string(columns.size() + 2) + " has " + std::to_string(row.size()) +
-                  " values, expected " + std::to_string(k));
+      FormatError(where + " has " + std::to_string(row.size()) + " values, expected " + std::to_string(k));
     columns.push_back(std::move(row));
   }
+  if (columns.empty()) FormatError("csv: no column rows after the header");
   v1::PatternSet patterns;
   const int n = static_cast<int>(columns.size());
   patterns.set_num_patterns(k);
@@ -250,7 +262,12 @@ std::string EncodePng8(int width, int height, const std::vector<std::uint8_t>& p
 }
 
 Image16 DecodePng16(const std::string& bytes) {
-  const cv::Mat decoded = cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
+  cv::Mat decoded;
+  try {
+    if (!bytes.empty()) decoded = cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {  // e.g. an assertion on a malformed file
+    decoded.release();
+  }
   if (decoded.empty() || decoded.type() != CV_16UC1) FormatError("png: not a 16-bit grey image");
   Image16 image;
   image.width = decoded.cols;
@@ -260,6 +277,37 @@ Image16 DecodePng16(const std::string& bytes) {
     std::memcpy(image.pixels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width),
                 decoded.ptr<std::uint16_t>(y), static_cast<std::size_t>(image.width) * sizeof(std::uint16_t));
   return image;
+}
+
+v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, int bit_depth) {
+  cv::Mat image;
+  try {
+    // OpenCV throws for some inputs (an empty buffer: an assertion) and returns empty for others.
+    if (!bytes.empty())
+      image = cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    image.release();
+  }
+  if (image.empty()) throw CommandError(ExitCode::kInvalid, source + ": not an image OpenCV can read");
+  if (image.channels() == 3) cv::cvtColor(image, image, cv::COLOR_BGR2GRAY);
+  if (image.channels() == 4) cv::cvtColor(image, image, cv::COLOR_BGRA2GRAY);
+  if (image.channels() != 1 || (image.depth() != CV_8U && image.depth() != CV_16U))
+    throw CommandError(ExitCode::kInvalid, source + ": only 8-bit and 16-bit grey images are decoded");
+  v1::Frame frame;
+  frame.set_width(image.cols);
+  frame.set_height(image.rows);
+  if (image.depth() == CV_8U) {
+    frame.set_format(v1::PIXEL_FORMAT_GRAY8);
+    frame.set_bit_depth(8);
+  } else {
+    frame.set_format(v1::PIXEL_FORMAT_GRAY16_LE);
+    frame.set_bit_depth(bit_depth > 0 ? bit_depth : 16);
+  }
+  const std::size_t row_bytes = static_cast<std::size_t>(image.cols) * image.elemSize();
+  std::string data(row_bytes * static_cast<std::size_t>(image.rows), '\0');
+  for (int y = 0; y < image.rows; ++y) std::memcpy(data.data() + y * row_bytes, image.ptr(y), row_bytes);
+  frame.set_data(std::move(data));
+  return frame;
 }
 
 std::string PatternsToPng(const v1::PatternSet& patterns, int band_height) {
@@ -324,14 +372,23 @@ NpyFloat32 DecodeNpyFloat32(const std::string& bytes) {
   NpyFloat32 array;
   std::istringstream dims(dict.substr(open + 10, close - open - 10));
   std::string dim;
+  const std::size_t data_bytes = bytes.size() - preamble - header_len;
+  std::size_t count = 1;
   while (std::getline(dims, dim, ',')) {
     const auto first = dim.find_first_not_of(' ');
     if (first == std::string::npos) continue;
-    array.shape.push_back(static_cast<std::size_t>(std::stoull(dim.substr(first))));
+    const auto last = dim.find_last_not_of(' ');
+    std::size_t size = 0;
+    const char* begin = dim.data() + first;
+    const char* end = dim.data() + last + 1;
+    const auto [stop, error] = std::from_chars(begin, end, size);
+    if (error != std::errc() || stop != end) FormatError("npy: the shape must list whole numbers");
+    // Bounded by the data actually there, so that the product cannot wrap.
+    if (size != 0 && count > data_bytes / sizeof(float) / size) FormatError("npy: the data size does not match the shape");
+    count *= size;
+    array.shape.push_back(size);
   }
-  const std::size_t count = ElementCount(array.shape);
-  if (bytes.size() != preamble + header_len + count * sizeof(float))
-    FormatError("npy: the data size does not match the shape");
+  if (data_bytes != count * sizeof(float)) FormatError("npy: the data size does not match the shape");
   array.values.resize(count);
   std::memcpy(array.values.data(), bytes.data() + preamble + header_len, count * sizeof(float));
   return array;

@@ -14,6 +14,8 @@
 #include <utility>
 
 #include "numbers.h"
+#include "sltune/core/json_position.h"
+#include "sltune/core/shown.h"
 #include "sltune/core/pattern_set.h"
 
 namespace sltune::core {
@@ -340,14 +342,16 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(json_text.begin(), json_text.end());
-  } catch (const nlohmann::json::exception& e) {
-    return refuse(std::string("invalid JSON: ") + e.what());
+  } catch (const nlohmann::json::parse_error& e) {
+    return refuse(JsonSyntaxErrorAt(json_text, e.byte));
+  } catch (const nlohmann::json::exception&) {  // e.g. out_of_range.406, a number beyond double
+    return refuse("not valid JSON: a number is out of range");
   }
   const char* expected_form = R"(expected {"offsets": [...], "values": [...], "default": 1})";
   if (!doc.is_object()) return refuse(std::string("not a JSON object; ") + expected_form);
   for (const auto& item : doc.items()) {
     if (item.key() != "offsets" && item.key() != "values" && item.key() != "default") {
-      return refuse("unknown key '" + item.key() + "'; " + expected_form);
+      return refuse("unknown key " + Shown(item.key()) + "; " + expected_form);
     }
   }
   if (!doc.contains("offsets") || !doc["offsets"].is_array()) {
@@ -362,7 +366,7 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
     const nlohmann::json& entry = doc["offsets"][i];
     const std::string name = "offsets[" + std::to_string(i) + "]";
     if (!entry.is_number_integer())
-      return refuse(name + " must be an integer, got " + entry.dump());
+      return refuse(name + " must be an integer, got " + ShownBare(entry.dump()));
     // Range-check in 64 bits (unsigned first) before narrowing to int.
     const bool in_range =
         entry.is_number_unsigned()
@@ -370,7 +374,7 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
             : entry.get<int64_t>() >= -kMaxPenaltyTableOffset &&
                   entry.get<int64_t>() <= kMaxPenaltyTableOffset;
     if (!in_range) {
-      return refuse(name + " = " + entry.dump() + " is outside [" +
+      return refuse(name + " = " + ShownBare(entry.dump()) + " is outside [" +
                     std::to_string(-kMaxPenaltyTableOffset) + ", " +
                     std::to_string(kMaxPenaltyTableOffset) + "]");
     }
@@ -380,14 +384,14 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
   for (std::size_t i = 0; i < doc["values"].size(); ++i) {
     const nlohmann::json& entry = doc["values"][i];
     if (!entry.is_number()) {
-      return refuse("values[" + std::to_string(i) + "] must be a number, got " + entry.dump());
+      return refuse("values[" + std::to_string(i) + "] must be a number, got " + ShownBare(entry.dump()));
     }
     values.push_back(entry.get<double>());
   }
   double default_value = 1.0;
   if (doc.contains("default")) {
     if (!doc["default"].is_number()) {
-      return refuse("'default' must be a number, got " + doc["default"].dump());
+      return refuse("'default' must be a number, got " + ShownBare(doc["default"].dump()));
     }
     default_value = doc["default"].get<double>();
   }
@@ -398,9 +402,10 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
 }
 
 StatusOr<Penalty> ParsePenalty(std::string_view spec, const TextFileReader& reader) {
-  const std::string spec_text(spec);
+  // Specs come from clients: messages show a short, escaped prefix (Shown).
+  const std::string spec_text = Shown(spec);
   auto refuse = [&](const std::string& why) {
-    return InvalidArgument("penalty spec '" + spec_text + "': " + why);
+    return InvalidArgument("penalty spec " + spec_text + ": " + why);
   };
   const std::size_t colon = spec.find(':');
   const std::string_view name = spec.substr(0, colon);
@@ -414,10 +419,10 @@ StatusOr<Penalty> ParsePenalty(std::string_view spec, const TextFileReader& read
     int64_t tolerance = 0;
     const auto [end, error] = std::from_chars(param.data(), param.data() + param.size(), tolerance);
     if (error == std::errc::result_out_of_range) {
-      return refuse("tolerance '" + std::string(param) + "' is out of range; " + form);
+      return refuse("tolerance " + Shown(param) + " is out of range; " + form);
     }
     if (error != std::errc() || end != param.data() + param.size()) {
-      return refuse("tolerance '" + std::string(param) + "' is not an integer; " + form);
+      return refuse("tolerance " + Shown(param) + " is not an integer; " + form);
     }
     if (tolerance < 0 || tolerance > kMaxPenaltyTolerance) {
       return refuse("tolerance must be in 0.." + std::to_string(kMaxPenaltyTolerance) + ", got " +
@@ -444,7 +449,7 @@ StatusOr<Penalty> ParsePenalty(std::string_view spec, const TextFileReader& read
       if (param.empty()) return refuse("scale is empty; " + form);
       const auto [end, error] = std::from_chars(param.data(), param.data() + param.size(), scale);
       if (error != std::errc() || end != param.data() + param.size()) {
-        return refuse("scale '" + std::string(param) + "' is not a number; " + form);
+        return refuse("scale " + Shown(param) + " is not a number; " + form);
       }
       const std::string problem = ScaleProblem(scale);
       if (!problem.empty()) return refuse(problem);
@@ -458,19 +463,18 @@ StatusOr<Penalty> ParsePenalty(std::string_view spec, const TextFileReader& read
     if (!has_param || param.empty()) return refuse("table needs a file: expected table:PATH");
     const std::string path(param);
     if (!reader) {
-      return FailedPrecondition("penalty spec '" + spec_text +
-                                "': table penalties need a file reader; none was given");
+      return FailedPrecondition("penalty spec " + spec_text + ": table penalties need a file reader; none was given");
     }
     StatusOr<std::string> text = reader(path);
     if (!text.ok()) {
-      return Status(text.status().code(), "penalty spec '" + spec_text + "': cannot read '" + path +
+      return Status(text.status().code(), "penalty spec " + spec_text + ": cannot read '" + path +
                                               "': " + text.status().message());
     }
     return ParsePenaltyTable(*text, path);
   }
 
-  return refuse("unknown penalty '" + std::string(name) +
-                "'; expected one of tol:E, l1, l2, huber[:S], cauchy[:S], tukey[:S], table:PATH");
+  return refuse("unknown penalty " + Shown(name) +
+                "; expected one of tol:E, l1, l2, huber[:S], cauchy[:S], tukey[:S], table:PATH");
 }
 
 }  // namespace sltune::core

@@ -7,7 +7,7 @@
 
 namespace sltune::devices {
 
-core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec) {
+core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec, const RigOpenOptions& options) {
   constexpr std::string_view kSim = "sim:";
   if (spec.starts_with(kSim)) {
     const std::string_view what = spec.substr(kSim.size());
@@ -19,7 +19,7 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec) {
   constexpr std::array<std::string_view, 3> kHardware = {"libcamera:", "v4l2:", "replay:"};
   for (std::string_view kind : kHardware)
     if (spec.starts_with(kind)) return internal::CreateHardwareRig(spec);
-  if (spec.starts_with("remote:")) return internal::CreateRemoteRig(spec);
+  if (spec.starts_with("remote:")) return internal::CreateRemoteRig(spec, options);
   return core::InvalidArgument("unknown rig spec '" + std::string(spec) +
                                "'; accepted: sim:PRESET (" + sim::PresetNameList() +
                                "), sim:PATH.json, libcamera:CAMERA, v4l2:DEVICE, replay:FOLDER, remote:HOST:PORT");

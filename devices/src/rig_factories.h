@@ -13,6 +13,6 @@ namespace sltune::devices::internal {
 core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec);
 
 // A rig served by sltune-agent on another host: "remote:HOST:PORT" (devices/src/remote/).
-core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec);
+core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec, const RigOpenOptions& options);
 
 }  // namespace sltune::devices::internal

@@ -6,6 +6,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <chrono>
+#include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +16,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -43,6 +46,10 @@ using sltune::server::DaemonConfig;
 constexpr int kExitOk = 0;
 constexpr int kExitFailure = 1;  // could not start (state dir, socket, ...)
 constexpr int kExitUsage = 2;    // bad flags or configuration
+
+// How long after shutdown_timeout_s the daemon still waits for calls that
+// gRPC has cancelled but whose handlers have not returned (see Run).
+constexpr std::chrono::seconds kShutdownBackstop{3};
 
 // ---- logging ---------------------------------------------------------------------
 
@@ -204,6 +211,9 @@ void AddFlags(CLI::App& app, Flags& flags) {
       "After a restart, resume sessions that were running (default yes)");
   AddOverride(app, "--checkpoint-interval", flags.overrides.checkpoint_interval,
               "Default iterations between checkpoints " + sltune::core::kIntervalRange.Text());
+  AddOverride(app, "--rig-open-timeout", flags.overrides.rig_open_timeout_s,
+              "Longest wait of a rig open, seconds " + sltune::server::kRigOpenTimeoutRange.Text() +
+                  " (default 10): a remote agent's connect_timeout is cut to it");
   app.add_option_function<std::vector<std::string>>(
       "--rig", [&flags](const std::vector<std::string>& rigs) { flags.overrides.rigs = rigs; },
       "Physical rig spec to offer (repeatable; replaces the config's rigs)");
@@ -297,11 +307,39 @@ int Run(const DaemonConfig& config, const Flags& flags) {
     std::_Exit(kExitFailure);
   }).detach();
 
-  const auto deadline = std::chrono::system_clock::now() +
-                        std::chrono::milliseconds(static_cast<long long>(config.shutdown_timeout_s * 1000));
+  const auto timeout = std::chrono::milliseconds(static_cast<long long>(config.shutdown_timeout_s * 1000));
+  const auto deadline = std::chrono::system_clock::now() + timeout;
+  // The backstop. Rig waits end at once (SessionManager::Shutdown), queued
+  // calls are answered UNAVAILABLE, and at the deadline gRPC cancels the
+  // calls still open; but a handler that cannot be interrupted (an Evaluate
+  // computing for minutes) would still hold Server::Shutdown up. Once the
+  // deadline is kShutdownBackstop past, the daemon exits without it: status 0
+  // when the sessions were stopped and checkpointed by then, else 1.
+  std::mutex shutdown_mutex;
+  std::condition_variable shutdown_done;
+  bool stopped = false, sessions_stopped = false;
+  std::thread backstop([&, give_up = std::chrono::steady_clock::now() + timeout + kShutdownBackstop] {
+    std::unique_lock lock(shutdown_mutex);
+    if (shutdown_done.wait_until(lock, give_up, [&] { return stopped; })) return;
+    spdlog::warn("calls still running {} s after shutdown_timeout_s = {} s: exiting without them",
+                 kShutdownBackstop.count(), config.shutdown_timeout_s);
+    if (!config.listen.empty()) ::unlink(config.listen.c_str());
+    if (!flags.ready_file.empty()) ::unlink(flags.ready_file.c_str());
+    std::_Exit(sessions_stopped ? kExitOk : kExitFailure);
+  });
   (*server)->BeginShutdown();
-  (*manager)->Shutdown();  // checkpoints; ends watch streams
+  (*manager)->Shutdown();  // ends rig waits; checkpoints; ends watch streams
+  {
+    std::lock_guard lock(shutdown_mutex);
+    sessions_stopped = true;
+  }
   (*server)->Shutdown(deadline);
+  {
+    std::lock_guard lock(shutdown_mutex);
+    stopped = true;
+  }
+  shutdown_done.notify_all();
+  backstop.join();
   server->reset();
   manager->reset();
   if (!flags.ready_file.empty()) std::filesystem::remove(flags.ready_file);

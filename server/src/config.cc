@@ -16,6 +16,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sltune/core/json_position.h"
+#include "sltune/core/shown.h"
+
 namespace sltune::server {
 namespace {
 
@@ -192,6 +195,12 @@ const std::vector<KeyReader>& KeyReaders() {
          config->shutdown_timeout_s = value.get<double>();
          return core::Status::Ok();
        }},
+      {"rig_open_timeout_s",
+       [](const json& value, const std::string& where, DaemonConfig* config) {
+         if (!value.is_number()) return TypeError(where, "a number of seconds", value);
+         config->rig_open_timeout_s = value.get<double>();
+         return core::Status::Ok();
+       }},
       StringKey("log_level", &DaemonConfig::log_level),
       StringKey("log_format", &DaemonConfig::log_format),
   };
@@ -210,19 +219,11 @@ std::string UnknownKeyMessage(const std::string& origin, const std::string& key)
       nearest = reader.key;
     }
   }
-  std::string message = origin + ": unknown key \"" + key + "\"";
+  std::string message = origin + ": unknown key " + core::Shown(key);
   // A suggestion only when it is plausibly a typo (a third of the key or less changed).
   if (best <= std::max<std::size_t>(2, key.size() / 3)) message += " (did you mean \"" + nearest + "\"?)";
   std::sort(known.begin(), known.end());
   return message + "; known keys: " + JoinQuoted(known);
-}
-
-// nlohmann's message without its "[json.exception.parse_error.101] " tag.
-std::string ParseErrorText(const json::parse_error& error) {
-  std::string text = error.what();
-  const auto tag_end = text.find("] ");
-  if (!text.empty() && text.front() == '[' && tag_end != std::string::npos) text.erase(0, tag_end + 2);
-  return text;
 }
 
 }  // namespace
@@ -291,6 +292,10 @@ core::Status DaemonConfig::Check() const {
     return core::InvalidArgument("shutdown_timeout_s: must be in (0, 3600] seconds, got " +
                                  core::FormatNumber(shutdown_timeout_s));
   }
+  if (!kRigOpenTimeoutRange.Contains(rig_open_timeout_s)) {
+    return core::InvalidArgument("rig_open_timeout_s: must be in " + kRigOpenTimeoutRange.Text() + " seconds, got " +
+                                 core::FormatNumber(rig_open_timeout_s));
+  }
   if (std::find(LogLevels().begin(), LogLevels().end(), log_level) == LogLevels().end()) {
     return core::InvalidArgument("log_level: must be one of " + JoinQuoted(LogLevels()) + ", got \"" + log_level +
                                  "\"");
@@ -338,6 +343,7 @@ DaemonOptions DaemonConfig::ToDaemonOptions() const {
   options.rigs = rigs;
   options.exclusive_rigs = exclusive_rigs;
   options.scene_dirs.assign(scene_dirs.begin(), scene_dirs.end());
+  options.rig_open_timeout_s = rig_open_timeout_s;
   return options;
 }
 
@@ -347,7 +353,10 @@ core::StatusOr<DaemonConfig> ApplyConfigJson(const std::string& text, const std:
     // Comments are allowed: config files get annotated.
     document = json::parse(text, /*cb=*/nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
   } catch (const json::parse_error& error) {
-    return core::InvalidArgument(origin + ": not valid JSON: " + ParseErrorText(error));
+    // The position, not nlohmann's message: that quotes the token it last read, of any length.
+    return core::InvalidArgument(origin + ": " + core::JsonSyntaxErrorAt(text, error.byte));
+  } catch (const json::exception&) {  // out_of_range.406: a number beyond double (found by fuzzing)
+    return core::InvalidArgument(origin + ": not valid JSON: a number is out of range");
   }
   if (!document.is_object()) {
     return core::InvalidArgument(origin + ": must be a JSON object of settings, got " +
@@ -384,6 +393,7 @@ void ApplyOverrides(const ConfigOverrides& overrides, DaemonConfig* config) {
   if (overrides.max_running_virtual) config->max_running_virtual = *overrides.max_running_virtual;
   if (overrides.resume_interrupted) config->resume_interrupted = *overrides.resume_interrupted;
   if (overrides.checkpoint_interval) config->checkpoint_interval = *overrides.checkpoint_interval;
+  if (overrides.rig_open_timeout_s) config->rig_open_timeout_s = *overrides.rig_open_timeout_s;
   if (overrides.log_level) config->log_level = *overrides.log_level;
   if (overrides.log_format) config->log_format = *overrides.log_format;
   if (overrides.rigs) config->rigs = *overrides.rigs;
@@ -410,6 +420,7 @@ std::string ConfigToJson(const DaemonConfig& config) {
       {"io_threads", config.io_threads},
       {"compute_threads", config.compute_threads},
       {"shutdown_timeout_s", config.shutdown_timeout_s},
+      {"rig_open_timeout_s", config.rig_open_timeout_s},
       {"log_level", config.log_level},
       {"log_format", config.log_format},
   };

@@ -59,6 +59,7 @@ struct DaemonConfig {
   int compute_threads = 2;  // [1, 64]
 
   double shutdown_timeout_s = 10;  // grace for open RPCs at shutdown, (0, 3600]
+  double rig_open_timeout_s = 10;  // longest wait of a rig open, kRigOpenTimeoutRange (session_manager.h)
 
   // Logging.
   std::string log_level = "info";   // trace, debug, info, warn, error, critical, off
@@ -94,6 +95,7 @@ struct ConfigOverrides {
   std::optional<int> max_running_virtual;
   std::optional<bool> resume_interrupted;
   std::optional<int> checkpoint_interval;
+  std::optional<double> rig_open_timeout_s;
   std::optional<std::string> log_level;
   std::optional<std::string> log_format;
   std::optional<std::vector<std::string>> rigs;

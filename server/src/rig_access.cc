@@ -14,9 +14,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr std::size_t kMaxShownSpec = 200;
-
-std::string ShownSpec(const std::string& spec) { return Shown(spec, kMaxShownSpec); }
+std::string ShownSpec(const std::string& spec) { return ShownRigSpec(spec); }
 
 // `inner` lies strictly inside `dir` (both canonical).
 bool IsInside(const fs::path& inner, const fs::path& dir) {
@@ -39,6 +37,24 @@ core::Status CheckV4l2Device(const std::string& spec) {
                                "none the daemon can use");
 }
 
+// remote:...?token_file=PATH&ca=PATH names files on the daemon host: only a
+// configured spec may (a client's would make the daemon read any file).
+core::Status CheckRemoteFileOptions(const std::string& spec) {
+  const std::size_t query = spec.find('?');
+  if (query == std::string::npos) return core::Status::Ok();
+  for (std::size_t start = query + 1; start <= spec.size();) {
+    const std::size_t end = std::min(spec.find('&', start), spec.size());
+    const std::string item = spec.substr(start, end - start);
+    const std::string key = item.substr(0, item.find('='));
+    if (key == "token_file" || key == "ca")
+      return core::InvalidArgument("rig " + ShownSpec(spec) + ": " + key +
+                                   "= names a file on the daemon host, which only a configured rig may (list the spec "
+                                   "in the daemon's rigs or exclusive_rigs; docs/daemon.md, \"What a client may name\")");
+    start = end + 1;
+  }
+  return core::Status::Ok();
+}
+
 }  // namespace
 
 core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std::string>& configured_specs,
@@ -46,6 +62,7 @@ core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std:
   if (std::find(configured_specs.begin(), configured_specs.end(), spec) != configured_specs.end())
     return core::Status::Ok();
   if (spec.rfind("v4l2:", 0) == 0) return CheckV4l2Device(spec);
+  if (spec.rfind("remote:", 0) == 0) return CheckRemoteFileOptions(spec);
   const bool is_sim = spec.rfind("sim:", 0) == 0, is_replay = spec.rfind("replay:", 0) == 0;
   if (!is_sim && !is_replay) return core::Status::Ok();  // a device, or a kind the factory refuses
   const std::string path_text = spec.substr(spec.find(':') + 1);

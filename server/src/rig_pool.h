@@ -28,8 +28,10 @@
 
 namespace sltune::server {
 
-// Opens a rig from its spec (devices::CreateRig; tests substitute a failing device).
-using RigFactory = std::function<core::StatusOr<std::unique_ptr<devices::Rig>>(const std::string& spec)>;
+// Opens a rig from its spec within the daemon's bounds (devices::CreateRig;
+// tests substitute a failing device).
+using RigFactory = std::function<core::StatusOr<std::unique_ptr<devices::Rig>>(const std::string& spec,
+                                                                               const devices::RigOpenOptions& limits)>;
 
 class RigPool {
  public:
@@ -74,10 +76,13 @@ class RigPool {
   std::set<std::string> virtual_running_;
 };
 
-// RigInfo without state/holder/queue (the manager fills those in): a virtual
-// rig is described from its scene (cheap, no rendering); another rig from the
-// opened object when there is one, else by its spec alone.
+// RigInfo without state/holder/queue (the manager fills those in): a rig
+// from the opened object when there is one (no I/O); else a virtual rig from
+// its scene (no rendering, but sim:PATH reads the scene file: call it without
+// the manager's lock), another rig by its spec alone.
 core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices::Rig* opened);
+// DescribeSpec(spec, nullptr), which tests may replace (a slow scene file).
+using SpecDescriber = std::function<core::StatusOr<v1::RigInfo>(const std::string& spec)>;
 
 // A CheckRigRequest's options (unset fields: the engine's defaults) for a
 // check run under `owner`. Ranges are the engine's (hw::CheckRig refuses them).

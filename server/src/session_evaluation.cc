@@ -209,7 +209,7 @@ core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::Eval
   if (!held.ok()) return held.status();
   devices::Rig* rig = *held;
   ScopeExit let_go([&] { LetGoOfRig(spec, owner); });  // sessions waiting for the rig go on
-  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), "rig '" + spec + "': "));
+  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
   ScopeExit release_rig([&] { (void)rig->Release(owner); });
   devices::RigImagingSystem system(*rig, owner);
   const int n = system.num_columns();
@@ -226,7 +226,7 @@ core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::Eval
   auto acquire_truth = [&]() -> core::Status {
     if (rig_truth) return core::Status::Ok();
     auto truth = core::AcquireGroundTruth(system, core::GroundTruthSpec::Default(n));
-    if (!truth.ok()) return WithPrefix(truth.status(), "ground truth through rig '" + spec + "': ");
+    if (!truth.ok()) return WithPrefix(truth.status(), "ground truth through " + RigPrefix(spec));
     rig_truth = std::move(*truth);
     return core::Status::Ok();
   };

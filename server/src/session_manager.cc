@@ -5,8 +5,9 @@
 // the session map; each session's event history and fan-out have their own
 // mutex (events_mutex), always taken after mutex_ when both are held. Worker
 // threads take mutex_ only briefly, once per iteration; checkpoints are
-// serialised and written outside it. Opening a rig, restoring a job and
-// evaluating happen outside mutex_ too.
+// serialised and written outside it. Opening a rig, describing one from its
+// scene file (ListRigs, GetRig), restoring a job and evaluating happen
+// outside mutex_ too.
 //
 // History after a resume. A session that resumes from checkpoint c repeats
 // iterations c, c+1, ... that it may have run before (a crash loses at most
@@ -155,7 +156,7 @@ core::Status SessionManagerImpl::Load() {
     Session& session = *s;
     sessions_.emplace(s->meta.id, std::move(s));
     for (const std::string& warning : loaded.warnings) {
-      spdlog::warn("session {}: {}", session.meta.id, warning);
+      spdlog::warn("session {}: {} (in {})", session.meta.id, warning, folder.string());
       EmitWarning(session, warning);
     }
     const v1::SessionState previous = session.info.state();
@@ -184,6 +185,10 @@ core::Status SessionManagerImpl::Load() {
 // ---------------------------------------------------------------------------
 // Events and state
 
+void LogStoreError(const Session& s, const core::Status& status) {
+  spdlog::error("session {}: {} (in {})", s.meta.id, status.message(), s.store->dir().string());
+}
+
 void SessionManagerImpl::Emit(Session& s, v1::SessionEvent event) {
   std::lock_guard lock(s.events_mutex);
   event.set_sequence(s.next_sequence++);
@@ -192,8 +197,7 @@ void SessionManagerImpl::Emit(Session& s, v1::SessionEvent event) {
   int iteration = s.info.iteration();
   if (event.has_iteration()) iteration = event.iteration().iteration();
   if (event.has_metrics()) iteration = event.metrics().iteration();
-  if (core::Status status = s.store->AppendEvent(event); !status.ok())
-    spdlog::error("session {}: {}", s.meta.id, status.message());
+  if (core::Status status = s.store->AppendEvent(event); !status.ok()) LogStoreError(s, status);
   const bool ends = event.has_state() && IsEnded(event.state().state());
   // O(1) here: the fan-out thread hands the event to every watcher.
   if (s.fanout) s.fanout->Publish(event, ends);
@@ -215,8 +219,7 @@ void SessionManagerImpl::EmitWarning(Session& s, const std::string& warning) {
 
 void SessionManagerImpl::WriteStatusLocked(Session& s) {
   s.info.set_updated_unix_ms(NowUnixMs());
-  if (core::Status status = s.store->WriteStatus(SnapshotLocked(s)); !status.ok())
-    spdlog::error("session {}: {}", s.meta.id, status.message());
+  if (core::Status status = s.store->WriteStatus(SnapshotLocked(s)); !status.ok()) LogStoreError(s, status);
 }
 
 void SessionManagerImpl::SetStateLocked(Session& s, v1::SessionState state, const std::string& reason) {
@@ -225,7 +228,7 @@ void SessionManagerImpl::SetStateLocked(Session& s, v1::SessionState state, cons
   if (state == v1::SESSION_STATE_FAILED) s.info.set_error(reason);
   WriteStatusLocked(s);
   EmitState(s, state, reason);
-  if (core::Status status = s.store->SyncProgress(); !status.ok()) spdlog::error("session {}: {}", s.meta.id, status.message());
+  if (core::Status status = s.store->SyncProgress(); !status.ok()) LogStoreError(s, status);
   spdlog::info("session {}: {}{}{}", s.meta.id, SessionStateName(state), reason.empty() ? "" : ": ", reason);
 }
 
@@ -267,15 +270,28 @@ v1::RigInfo SessionManagerImpl::RigStateLocked(v1::RigInfo info) const {
 }
 
 std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
+  // Under the lock: the specs and the opened rigs' descriptions (no I/O).
+  // Without it: the unopened ones, which may read a scene file. Under it
+  // again: each rig's state, holder and queue as they are now.
+  std::vector<std::string> specs;
+  std::vector<std::optional<core::StatusOr<v1::RigInfo>>> described;
+  {
+    std::lock_guard lock(mutex_);
+    specs = pool_.KnownSpecs();
+    for (const auto& [id, s] : sessions_)
+      if (IsActive(s->info.state()) && std::find(specs.begin(), specs.end(), s->meta.rig) == specs.end())
+        specs.push_back(s->meta.rig);
+    described.resize(specs.size());
+    for (std::size_t i = 0; i < specs.size(); ++i)
+      if (const devices::Rig* opened = pool_.OpenedRig(specs[i])) described[i] = DescribeSpec(specs[i], opened);
+  }
+  for (std::size_t i = 0; i < specs.size(); ++i)
+    if (!described[i]) described[i] = describe_(specs[i]);
   std::lock_guard lock(mutex_);
-  std::vector<std::string> specs = pool_.KnownSpecs();
-  for (const auto& [id, s] : sessions_)
-    if (IsActive(s->info.state()) && std::find(specs.begin(), specs.end(), s->meta.rig) == specs.end())
-      specs.push_back(s->meta.rig);
   std::vector<v1::RigInfo> out;
-  for (const std::string& spec : specs) {
-    auto info = DescribeSpec(spec, pool_.OpenedRig(spec));
-    if (!info.ok()) {
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    const std::string& spec = specs[i];
+    if (!described[i]->ok()) {
       // Listed anyway (it is configured), without its geometry.
       v1::RigInfo bare;
       bare.set_spec(spec);
@@ -285,7 +301,7 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
       out.back().set_state(v1::RIG_STATE_UNSPECIFIED);
       continue;
     }
-    out.push_back(RigStateLocked(*info));
+    out.push_back(RigStateLocked(**described[i]));
   }
   return out;
 }
@@ -298,8 +314,16 @@ core::Status SessionManagerImpl::CheckRigAllowed(const std::string& spec) const 
 
 core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const std::string& spec) {
   SLTUNE_RETURN_IF_ERROR(CheckRigAllowed(spec));
-  auto rig = factory_(spec);
-  if (!rig.ok()) return WithPrefix(rig.status(), "rig '" + spec + "': ");
+  if (rig_cancellation_->cancelled())
+    return core::FailedPrecondition(RigPrefix(spec) + "not opened: " + kShutdownCancelReason);
+  // Whoever named the spec, the open waits at most rig_open_timeout_s, and
+  // not beyond the start of a shutdown.
+  devices::RigOpenOptions limits;
+  limits.max_wait_s = options_.rig_open_timeout_s;
+  limits.max_wait_name = "the daemon's rig_open_timeout_s";
+  limits.cancellation = rig_cancellation_;
+  auto rig = factory_(spec, limits);
+  if (!rig.ok()) return WithPrefix(rig.status(), RigPrefix(spec));
   return std::move(*rig);
 }
 
@@ -319,9 +343,17 @@ core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) 
       if (!pool_.OpenedRig(spec)) pool_.SetOpenedRig(spec, std::move(*rig));
     }
   }
+  {
+    std::lock_guard lock(mutex_);
+    if (const devices::Rig* opened = pool_.OpenedRig(spec)) {
+      auto info = DescribeSpec(spec, opened);  // no I/O
+      if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
+      return RigStateLocked(*info);
+    }
+  }
+  auto info = describe_(spec);  // may read a scene file: not under mutex_
+  if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
   std::lock_guard lock(mutex_);
-  auto info = DescribeSpec(spec, pool_.OpenedRig(spec));
-  if (!info.ok()) return WithPrefix(info.status(), "rig '" + spec + "': ");
   return RigStateLocked(*info);
 }
 
@@ -369,9 +401,9 @@ core::StatusOr<v1::RigCheckReport> SessionManagerImpl::CheckRig(const v1::CheckR
   if (!rig.ok()) return rig.status();
   ScopeExit let_go([&] { LetGoOfRig(spec, owner); });  // on every path (LetGoOfRig is idempotent)
   auto report = devices::hw::CheckRig(**rig, ToCheckOptions(request, owner));
-  if (!report.ok()) return WithPrefix(report.status(), "rig '" + spec + "': ");
+  if (!report.ok()) return WithPrefix(report.status(), RigPrefix(spec));
   auto info = DescribeSpec(spec, *rig);
-  if (!info.ok()) return WithPrefix(info.status(), "rig '" + spec + "': ");
+  if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
   LetGoOfRig(spec, owner);  // first, so that the state reported is the rig's after the check
   v1::RigInfo described;
   {
@@ -398,7 +430,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   auto rig = GetRig(request.rig());
   if (!rig.ok()) return RigArgumentError(rig.status());
   if (rig->camera_width() < 1 || rig->camera_height() < 2)
-    return core::InvalidArgument("rig '" + request.rig() + "': the camera must be at least 1 x 2 pixels");
+    return core::InvalidArgument(RigPrefix(request.rig()) + "the camera must be at least 1 x 2 pixels");
   // The budget needs the rig's N; the cost is shown as expected_cost (spec_convert.h).
   auto for_rig = FitSpecToRig(*resolved, BudgetOf(request.spec()), *rig);
   if (!for_rig.ok()) return for_rig.status();
@@ -428,7 +460,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   auto store = SessionStore::Create(options_.state_dir / "sessions" / id, s->meta);
   if (!store.ok()) {
     // The store removed what it had made; the client hears the cause without our paths.
-    spdlog::error("CreateSession: session {}: {}", id, store.status().message());
+    spdlog::error("CreateSession: session {}: {} (in {})", id, store.status().message(),
+                  (options_.state_dir / "sessions" / id).string());
     return core::Status(store.status().code(),
                         store.status().code() == core::StatusCode::kResourceExhausted
                             ? "cannot create the session: the state directory's disk is full"
@@ -458,9 +491,9 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
 std::string SessionManagerImpl::BusyReasonLocked(const std::string& spec) const {
   if (!pool_.IsExclusive(spec)) return "";
   const std::string holder = pool_.Holder(spec);
-  if (!holder.empty()) return "rig '" + spec + "' is held by " + (holder.rfind("evaluate-", 0) == 0 ? "an evaluation (" + holder + ")" : holder.rfind("rig-check-", 0) == 0 ? "a rig check (" + holder + ")" : "session " + holder);
+  if (!holder.empty()) return "rig " + ShownRigSpec(spec) + " is held by " + (holder.rfind("evaluate-", 0) == 0 ? "an evaluation (" + holder + ")" : holder.rfind("rig-check-", 0) == 0 ? "a rig check (" + holder + ")" : "session " + holder);
   const auto queued = pool_.Queued(spec);
-  if (!queued.empty()) return "rig '" + spec + "' has " + std::to_string(queued.size()) + " session(s) waiting, first " + queued.front();
+  if (!queued.empty()) return "rig " + ShownRigSpec(spec) + " has " + std::to_string(queued.size()) + " session(s) waiting, first " + queued.front();
   return "";
 }
 
@@ -617,7 +650,10 @@ core::Status SessionManagerImpl::Delete(const std::string& id) {
       std::lock_guard events_lock(s.events_mutex);
       if (s.fanout) s.fanout->FinishAll();
     }
-    SLTUNE_RETURN_IF_ERROR(s.store->RemoveAll());
+    if (core::Status removed_all = s.store->RemoveAll(); !removed_all.ok()) {
+      LogStoreError(s, removed_all);
+      return removed_all;
+    }
     removed = std::move(sessions_.at(id));
     sessions_.erase(id);
   }
@@ -626,6 +662,9 @@ core::Status SessionManagerImpl::Delete(const std::string& id) {
 }
 
 void SessionManagerImpl::Shutdown() {
+  // First: rig opens, remote leases and captures in progress end now, so that
+  // no wait a client started holds up the workers below or an RPC.
+  rig_cancellation_->Cancel(kShutdownCancelReason);
   std::unique_lock lock(mutex_);
   if (shut_down_) return;
   shutting_down_ = true;
@@ -710,6 +749,7 @@ core::Status DaemonOptions::Check() const {
   SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
   SLTUNE_RETURN_IF_ERROR(
       core::CheckInRange("max_checkpoint_failures", max_checkpoint_failures, kMaxCheckpointFailuresRange));
+  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("rig_open_timeout_s", rig_open_timeout_s, kRigOpenTimeoutRange));
   for (std::size_t i = 0; i < rigs.size(); ++i)
     if (rigs[i].empty()) return core::InvalidArgument("rigs[" + std::to_string(i) + "] is empty");
   for (std::size_t i = 0; i < exclusive_rigs.size(); ++i)
@@ -722,15 +762,18 @@ core::Status DaemonOptions::Check() const {
 }
 
 core::StatusOr<std::unique_ptr<SessionManager>> OpenSessionManagerWithRigFactory(const DaemonOptions& options,
-                                                                                 RigFactory factory) {
+                                                                                 RigFactory factory,
+                                                                                 SpecDescriber describe) {
   SLTUNE_RETURN_IF_ERROR(options.Check());
-  auto manager = std::make_unique<SessionManagerImpl>(options, std::move(factory));
+  auto manager = std::make_unique<SessionManagerImpl>(options, std::move(factory), std::move(describe));
   SLTUNE_RETURN_IF_ERROR(manager->Load());
   return std::unique_ptr<SessionManager>(std::move(manager));
 }
 
 core::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Open(const DaemonOptions& options) {
-  return OpenSessionManagerWithRigFactory(options, [](const std::string& spec) { return devices::CreateRig(spec); });
+  return OpenSessionManagerWithRigFactory(options, [](const std::string& spec, const devices::RigOpenOptions& limits) {
+    return devices::CreateRig(spec, limits);
+  });
 }
 
 }  // namespace sltune::server

@@ -23,12 +23,14 @@
 
 #include "event_queue.h"
 #include "rig_pool.h"
+#include "shown.h"
 #include "state_store.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/imaging.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/tuning.h"
+#include "sltune/devices/cancellation.h"
 #include "sltune/server/session_manager.h"
 
 // A named namespace, not an anonymous one: four files share these.
@@ -37,6 +39,8 @@ namespace sltune::server::manager_internal {
 namespace fs = std::filesystem;
 
 inline constexpr const char* kShutdownReason = "daemon shutdown";
+// Why rig waits end at shutdown (devices::Cancellation).
+inline constexpr const char* kShutdownCancelReason = "the daemon is shutting down";
 
 inline std::int64_t NowUnixMs() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
@@ -104,6 +108,10 @@ struct Session {
   std::shared_ptr<EventFanout> fanout;  // made by the first Watch
 };
 
+// A failure of the session's store in the daemon's log: the message names
+// the file (state_store.h), the line adds the session's folder.
+void LogStoreError(const Session& s, const core::Status& status);
+
 inline v1::PatternSet PatternsToProto(const core::PatternSet& patterns) {
   v1::PatternSet out;
   out.set_num_patterns(patterns.num_patterns());
@@ -128,9 +136,11 @@ class ScopeExit {
 
 class SessionManagerImpl final : public SessionManager {
  public:
-  SessionManagerImpl(const DaemonOptions& options, RigFactory factory)
+  SessionManagerImpl(const DaemonOptions& options, RigFactory factory, SpecDescriber describe)
       : options_(options),
         factory_(std::move(factory)),
+        describe_(describe ? std::move(describe)
+                           : SpecDescriber([](const std::string& spec) { return DescribeSpec(spec, nullptr); })),
         pool_(options.rigs, options.exclusive_rigs, options.max_running_virtual) {}
   ~SessionManagerImpl() override { Shutdown(); }
 
@@ -216,6 +226,10 @@ class SessionManagerImpl final : public SessionManager {
 
   const DaemonOptions options_;
   const RigFactory factory_;
+  const SpecDescriber describe_;  // unopened specs, without mutex_ (it may read a scene file)
+  // Every rig opened gets it (OpenRig); Shutdown cancels it, which ends every
+  // rig wait in progress or to come (opens, remote leases and captures).
+  const std::shared_ptr<devices::Cancellation> rig_cancellation_ = std::make_shared<devices::Cancellation>();
   std::mutex mutex_;
   std::condition_variable worker_ended_;
   RigPool pool_;

@@ -1,6 +1,8 @@
 // Test seam of the session manager: the same manager with another rig
 // factory, so tests can stand in a device that fails (a camera unplugged mid
-// session). The daemon uses SessionManager::Open, i.e. devices::CreateRig.
+// session), and another describer of unopened specs (a scene file that is
+// slow to read; empty = DescribeSpec). The daemon uses SessionManager::Open,
+// i.e. devices::CreateRig and DescribeSpec.
 #pragma once
 
 #include <memory>
@@ -11,6 +13,7 @@
 namespace sltune::server {
 
 core::StatusOr<std::unique_ptr<SessionManager>> OpenSessionManagerWithRigFactory(const DaemonOptions& options,
-                                                                                 RigFactory factory);
+                                                                                 RigFactory factory,
+                                                                                 SpecDescriber describe = {});
 
 }  // namespace sltune::server

@@ -17,23 +17,6 @@ namespace {
 
 constexpr int kKeptCheckpoints = 3;
 
-// A store error without the absolute paths in it ("cannot create '/var/...': No
-// space left on device (errno 28)" -> "cannot create: No space left on device
-// (errno 28)"), for messages that clients see.
-std::string StrippedOfPaths(const std::string& message) {
-  std::string out;
-  bool quoted = false;
-  for (std::size_t i = 0; i < message.size(); ++i) {
-    if (message[i] == '\'') {
-      quoted = !quoted;
-      if (!quoted && !out.empty() && out.back() == ' ') out.pop_back();
-      continue;
-    }
-    if (!quoted) out += message[i];
-  }
-  return out;
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -91,7 +74,7 @@ bool SessionManagerImpl::TakeRig(WorkerRun& run) {
     run.rig = run.own_rig.get();
   }
   if (core::Status status = run.rig->Acquire(run.id); !status.ok()) {
-    run.failure = "rig '" + run.rig_spec + "': " + status.message();
+    run.failure = RigPrefix(run.rig_spec) + status.message();
     return false;
   }
   run.acquired = true;
@@ -194,7 +177,13 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   }
   v1::SessionState outcome = v1::SESSION_STATE_FAILED;
   std::string reason = run.failure;
-  if (run.failure.empty() && run.job) {
+  if (!run.failure.empty() && shutdown) {
+    // The shutdown cut the run short (it cancels rig opens and remote
+    // captures): no checkpoint of a half-done iteration; the next start
+    // resumes from the last one.
+    outcome = v1::SESSION_STATE_INTERRUPTED;
+    reason = std::string(kShutdownReason) + " (cut short: " + run.failure + ")";
+  } else if (run.failure.empty() && run.job) {
     if (run.job->finished()) {
       outcome = v1::SESSION_STATE_FINISHED;
       reason = "all " + std::to_string(s->spec.total_iterations()) + " iterations done";
@@ -267,7 +256,7 @@ core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& jo
   event.mutable_checkpoint()->set_checkpoint_id(info->checkpoint_id());
   Emit(s, std::move(event));
   WriteStatusLocked(s);
-  if (core::Status status = s.store->SyncProgress(); !status.ok()) spdlog::error("session {}: {}", s.meta.id, status.message());
+  if (core::Status status = s.store->SyncProgress(); !status.ok()) LogStoreError(s, status);
   return core::Status::Ok();
 }
 
@@ -277,7 +266,9 @@ core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& jo
 // The message names the session's folder relative to the state directory.
 void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, core::TuningJob& job, int iteration,
                                                      const core::Status& failure) {
-  spdlog::error("session {}: checkpoint at iteration {} failed: {}", s.meta.id, iteration, failure.message());
+  // The log has the folder's path; the message (also the client's) names the file without it.
+  spdlog::error("session {}: checkpoint at iteration {} failed: {} (in {})", s.meta.id, iteration, failure.message(),
+                s.store->dir().string());
   const int failures = s.info.checkpoint_failures() + 1;
   s.info.set_checkpoint_failures(failures);
   const std::string where = "sessions/" + s.meta.id + "/checkpoints";
@@ -285,7 +276,7 @@ void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, core::TuningJob
                                                                                 : "it cannot be written";
   const std::string warning = "checkpoint at iteration " + std::to_string(iteration) + " failed: " + why + " (" +
                               where + " in the state directory; " + std::to_string(failures) + " in a row; " +
-                              StrippedOfPaths(failure.message()) + ")";
+                              failure.message() + ")";
   s.info.set_warning(warning);
   EmitWarning(s, warning);
   if (failures >= options_.max_checkpoint_failures && s.info.state() == v1::SESSION_STATE_RUNNING &&

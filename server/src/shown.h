@@ -1,17 +1,19 @@
-// A client's value inside a message (internal to the server): quoted, cut
-// after `max_bytes`, control bytes escaped, so that an error never echoes
-// more than a short, printable prefix of what it was given.
+// The server's messages quote client values with core::Shown (sltune/core/shown.h).
 #pragma once
 
-#include <cstddef>
 #include <string>
 #include <string_view>
 
+#include "sltune/core/shown.h"
+
 namespace sltune::server {
 
-inline constexpr std::size_t kMaxShownBytes = 64;
+using core::kMaxShownBytes;
+using core::Shown;
 
-// "\"abc\"", "\"a\\x1bb\"", "\"aaaa...\" (70000 bytes)" for a value cut short.
-std::string Shown(std::string_view value, std::size_t max_bytes = kMaxShownBytes);
+// A rig spec in a message: its first core::kMaxShownRigSpecBytes.
+inline std::string ShownRigSpec(std::string_view spec) { return Shown(spec, core::kMaxShownRigSpecBytes); }
+// "rig \"SPEC\": ", the start of a message about a rig.
+inline std::string RigPrefix(std::string_view spec) { return "rig " + ShownRigSpec(spec) + ": "; }
 
 }  // namespace sltune::server

@@ -224,14 +224,14 @@ core::Status RigArgumentError(const core::Status& lookup) {
 core::StatusOr<SpecForRig> FitSpecToRig(const core::SessionSpec& spec, const core::CaptureBudget& budget,
                                         const v1::RigInfo& rig) {
   if (core::Status s = core::PatternSet::Check(spec.num_patterns, rig.projector_columns()); !s.ok())
-    return core::InvalidArgument(Field("num_patterns") + " with rig '" + rig.spec() + "': " + s.message());
+    return core::InvalidArgument(Field("num_patterns") + " with " + RigPrefix(rig.spec()) + s.message());
   auto fit = core::FitToBudget(spec, rig.projector_columns(), budget);
   if (!fit.ok()) {
-    if (!budget.active()) return core::InvalidArgument("spec with rig '" + rig.spec() + "': " + fit.status().message());
+    if (!budget.active()) return core::InvalidArgument("spec with " + RigPrefix(rig.spec()) + fit.status().message());
     // Name the limit that binds.
     const bool by_captures = budget.max_captures > 0 && budget.max_captures == budget.limit();
-    return core::InvalidArgument(Field(by_captures ? "max_captures" : "max_rig_minutes") + " with rig '" + rig.spec() +
-                                 "': " + fit.status().message());
+    return core::InvalidArgument(Field(by_captures ? "max_captures" : "max_rig_minutes") + " with " + RigPrefix(rig.spec()) +
+                                 fit.status().message());
   }
   // Captures need only N; without a usable camera size (a stored folder's) there is no compute estimate.
   auto compute = core::EstimateComputeSeconds(fit->spec, rig.projector_columns(), rig.camera_width(), rig.camera_height());

@@ -15,6 +15,9 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
+#include <optional>
+#include <stdexcept>
 #include <sstream>
 
 #include <google/protobuf/util/json_util.h>
@@ -30,11 +33,23 @@ constexpr const char* kProgressFile = "progress.jsonl";
 constexpr const char* kCheckpointDir = "checkpoints";
 constexpr int kSessionFormat = 1;
 
-// A full disk is RESOURCE_EXHAUSTED (a client can tell it from our bugs); other errors are INTERNAL.
+// How a failure names a file or folder of a session: by what it is and its
+// own name, never by its path, so that the message may reach a client
+// (Session.warning, a refused call). Whoever logs the failure adds the
+// session's folder (SessionStore::dir()), so the daemon's log has the path.
+std::string Named(const fs::path& path) {
+  const std::string name = path.filename().string();
+  if (name.find(".ckpt") == std::string::npos) return name;
+  return (name.find(".sha256") != std::string::npos ? "checksum file " : "checkpoint file ") + name;
+}
+
+// "cannot create checkpoint file c-00000040.ckpt.tmp: No space left on device
+// (errno 28)". A full disk is RESOURCE_EXHAUSTED (a client can tell it from
+// our bugs); other errors are INTERNAL.
 core::Status ErrnoStatus(const std::string& what, const fs::path& path) {
   const int error = errno;
-  const std::string message = what + " '" + path.string() + "': " + std::strerror(error) + " (errno " +
-                              std::to_string(error) + ")";
+  const std::string message =
+      what + " " + Named(path) + ": " + std::strerror(error) + " (errno " + std::to_string(error) + ")";
   return error == ENOSPC || error == EDQUOT ? core::ResourceExhausted(message) : core::Internal(message);
 }
 
@@ -52,10 +67,10 @@ core::Status WriteAll(int fd, std::string_view bytes, const fs::path& path) {
 
 core::Status SyncDirectory(const fs::path& dir) {
   const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) return ErrnoStatus("cannot open directory", dir);
+  if (fd < 0) return ErrnoStatus("cannot open folder", dir);
   const int rc = ::fsync(fd);
   ::close(fd);
-  if (rc != 0) return ErrnoStatus("cannot fsync directory", dir);
+  if (rc != 0) return ErrnoStatus("cannot fsync folder", dir);
   return core::Status::Ok();
 }
 
@@ -109,6 +124,30 @@ core::StatusOr<std::string> MetaToJson(const SessionMeta& meta) {
   return j.dump(2) + "\n";
 }
 
+// An integer member of session.json: absent gives `fallback` (nullopt: it is
+// required); a float or one outside [low, high] is refused, never converted
+// (nlohmann's get<int64_t>() of 1e26 is undefined behaviour; fuzz_session_files).
+template <typename Int>
+Int IntegerMember(const nlohmann::json& j, const char* key, std::optional<Int> fallback, Int low, Int high) {
+  const auto it = j.find(key);
+  if (it == j.end()) {
+    if (fallback) return *fallback;
+    throw std::invalid_argument(std::string(key) + " is missing");
+  }
+  // nlohmann stores a non-negative integer as unsigned: compare it unsigned, so that 2^64 - 1 is not -1.
+  bool fits = false;
+  if (it->is_number_unsigned()) {
+    const std::uint64_t value = it->get<std::uint64_t>();
+    fits = value <= static_cast<std::uint64_t>(high) && (low <= 0 || value >= static_cast<std::uint64_t>(low));
+  } else if (it->is_number_integer()) {
+    fits = it->get<std::int64_t>() >= low && it->get<std::int64_t>() <= high;
+  }
+  if (!fits)
+    throw std::invalid_argument(std::string(key) + " must be an integer in [" + std::to_string(low) + ", " +
+                                std::to_string(high) + "]");
+  return static_cast<Int>(it->get<std::int64_t>());
+}
+
 core::Status MetaFromJson(const std::string& text, const fs::path& path, SessionMeta* meta) {
   const auto j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object()) return core::InvalidArgument("'" + path.string() + "' is not a JSON object");
@@ -116,17 +155,19 @@ core::Status MetaFromJson(const std::string& text, const fs::path& path, Session
     meta->id = j.at("id").get<std::string>();
     meta->name = j.value("name", std::string());
     meta->rig = j.at("rig").get<std::string>();
-    meta->checkpoint_interval = j.at("checkpoint_interval").get<int>();
-    meta->created_unix_ms = j.value("created_unix_ms", std::int64_t{0});
+    constexpr int kMaxInt = std::numeric_limits<int>::max();
+    meta->checkpoint_interval = IntegerMember<int>(j, "checkpoint_interval", std::nullopt, 1, kMaxInt);
+    meta->created_unix_ms = IntegerMember<std::int64_t>(j, "created_unix_ms", 0, 0, std::numeric_limits<std::int64_t>::max());
     meta->wait_for_rig = j.value("wait_for_rig", true);
-    meta->projector_columns = j.value("projector_columns", 0);
-    meta->camera_width = j.value("camera_width", 0);
-    meta->camera_height = j.value("camera_height", 0);
+    meta->projector_columns = IntegerMember<int>(j, "projector_columns", 0, 0, kMaxInt);
+    meta->camera_width = IntegerMember<int>(j, "camera_width", 0, 0, kMaxInt);
+    meta->camera_height = IntegerMember<int>(j, "camera_height", 0, 0, kMaxInt);
     SLTUNE_RETURN_IF_ERROR(FromJson(j.at("spec").dump(), &meta->spec));
   } catch (const nlohmann::json::exception& e) {
     return core::InvalidArgument("'" + path.string() + "': " + e.what());
+  } catch (const std::invalid_argument& e) {
+    return core::InvalidArgument("'" + path.string() + "': " + e.what());
   }
-  if (meta->checkpoint_interval < 1) return core::InvalidArgument("'" + path.string() + "': checkpoint_interval < 1");
   return core::Status::Ok();
 }
 
@@ -192,7 +233,7 @@ core::Status MakeDirectory(const fs::path& path, int mode) {
   if (fs::is_directory(path, error)) return core::Status::Ok();
   if (!path.parent_path().empty() && path.parent_path() != path) SLTUNE_RETURN_IF_ERROR(MakeDirectory(path.parent_path(), mode));
   if (::mkdir(path.c_str(), static_cast<mode_t>(mode)) != 0 && errno != EEXIST)
-    return ErrnoStatus("cannot create directory", path);
+    return ErrnoStatus("cannot create folder", path);
   return core::Status::Ok();
 }
 
@@ -204,7 +245,7 @@ SessionStore::~SessionStore() {
 
 core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const fs::path& dir, const SessionMeta& meta) {
   std::error_code error;
-  if (fs::exists(dir, error)) return core::Internal("session folder '" + dir.string() + "' exists already");
+  if (fs::exists(dir, error)) return core::Internal("the session folder exists already");
   // A half-made folder (a full disk) is removed: the next load must not find it.
   auto made = [&]() -> core::StatusOr<std::unique_ptr<SessionStore>> {
     SLTUNE_RETURN_IF_ERROR(MakeDirectory(dir / kCheckpointDir));
@@ -230,7 +271,7 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
     if (core::Status s = FromJson(*status_text, &session); s.ok())
       loaded->status = std::move(session);
     else
-      loaded->warnings.push_back("status file '" + (dir / kStatusFile).string() + "' unreadable: " + s.message());
+      loaded->warnings.push_back(std::string(kStatusFile) + " unreadable: " + s.message());
   }
 
   const fs::path progress = dir / kProgressFile;
@@ -242,8 +283,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
       ++line_number;
       if (newline == std::string::npos) {
         // A line without its newline is the torn tail of a write cut short by a crash.
-        loaded->warnings.push_back("ignored the torn last line " + std::to_string(line_number) + " of '" +
-                                   progress.string() + "'");
+        loaded->warnings.push_back("ignored the torn last line " + std::to_string(line_number) + " of " +
+                                   kProgressFile);
         break;
       }
       const std::string_view line(text->data() + start, newline - start);
@@ -252,8 +293,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
         if (FromJson(line, &event).ok())
           loaded->events.push_back(std::move(event));
         else
-          loaded->warnings.push_back("ignored unreadable line " + std::to_string(line_number) + " of '" +
-                                     progress.string() + "'");
+          loaded->warnings.push_back("ignored unreadable line " + std::to_string(line_number) + " of " +
+                                     kProgressFile);
       }
       start = newline + 1;
       good_end = start;
@@ -261,7 +302,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
     if (good_end < text->size()) {
       // Cut the torn tail so the next append starts on a line of its own.
       if (::truncate(progress.c_str(), static_cast<off_t>(good_end)) != 0)
-        loaded->warnings.push_back("cannot truncate the torn line of '" + progress.string() + "': " + std::strerror(errno));
+        loaded->warnings.push_back(std::string("cannot truncate the torn line of ") + kProgressFile + ": " +
+                                   std::strerror(errno));
     }
   }
 
@@ -301,7 +343,7 @@ core::Status SessionStore::AppendEvent(const v1::SessionEvent& event) {
   if (!status.ok()) return core::Internal("cannot print an event as JSON: " + status.ToString());
   line.push_back('\n');
   std::lock_guard lock(mutex_);
-  if (progress_fd_ < 0) return core::FailedPrecondition("progress log of '" + dir_.string() + "' is closed");
+  if (progress_fd_ < 0) return core::FailedPrecondition("the progress log is closed");
   return WriteAll(progress_fd_, line, dir_ / kProgressFile);
 }
 
@@ -412,7 +454,7 @@ core::Status SessionStore::RemoveAll() {
   progress_fd_ = -1;
   std::error_code error;
   fs::remove_all(dir_, error);
-  if (error) return core::Internal("cannot remove '" + dir_.string() + "': " + error.message());
+  if (error) return core::Internal("cannot remove the session folder: " + error.message());
   return core::Status::Ok();
 }
 

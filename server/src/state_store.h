@@ -12,6 +12,13 @@
 // progress.jsonl is appended one line per write(2); after a crash its last
 // line may be torn: loading ignores it and truncates the file back to the
 // last complete line, so the next append starts a fresh line.
+//
+// Messages. A failure to write, and every warning of a load, names the file
+// by its name within the session's folder and says why ("cannot create
+// checkpoint file c-00000040.ckpt.tmp: No space left on device (errno 28)"),
+// never the path on the daemon host, so that it may reach a client as it is;
+// whoever logs it adds the folder (SessionStore::dir()). Only Open's own
+// failure, which only the daemon's log sees, names the path.
 #pragma once
 
 #include <cstdint>

@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "event_queue.h"
+#include "rig_pool.h"
 #include "session_name.h"
 #include "shown.h"
 #include "spec_convert.h"
@@ -222,6 +223,13 @@ grpc::Status Logged(const char* rpc, const core::Status& status) {
 
 const grpc::Status kShuttingDown(grpc::StatusCode::UNAVAILABLE, "sltuned is shutting down");
 
+// A call that failed while the daemon stops: most likely because it stops (a
+// rig open it cancelled), and the client may call the restarted daemon.
+grpc::Status CutShortByShutdown(const char* rpc, const core::Status& status) {
+  spdlog::debug("{}: during shutdown: {}", rpc, status.ToString());
+  return {grpc::StatusCode::UNAVAILABLE, BoundedMessage("sltuned is shutting down (" + status.message() + ")")};
+}
+
 }  // namespace
 
 std::string BoundedMessage(const std::string& message) {
@@ -248,7 +256,9 @@ grpc::Status ToGrpcStatus(const core::Status& status) {
 
 // ---- WorkerPool ----------------------------------------------------------------
 
-WorkerPool::WorkerPool(int threads, std::string name) {
+WorkerPool::WorkerPool(int threads, std::string name) : WorkerPool(threads, std::move(name), 0) {}
+
+WorkerPool::WorkerPool(int threads, std::string name, std::size_t max_queued) : max_queued_(max_queued) {
   threads_.reserve(static_cast<std::size_t>(threads));
   for (int i = 0; i < threads; ++i) {
     threads_.emplace_back([this] { Loop(); });
@@ -270,6 +280,20 @@ void WorkerPool::Post(std::function<void()> task) {
     }
   }
   task();
+}
+
+bool WorkerPool::TryPost(std::function<void()> task) {
+  {
+    std::lock_guard lock(mutex_);
+    if (!stopping_) {
+      if (max_queued_ > 0 && tasks_.size() >= max_queued_) return false;
+      tasks_.push_back(std::move(task));
+      wake_.notify_one();
+      return true;
+    }
+  }
+  task();
+  return true;
 }
 
 void WorkerPool::Stop() {
@@ -475,7 +499,9 @@ class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::B
 
 TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
     : manager_(manager),
+      options_(options),
       io_pool_(options.io_threads, "rpc-io"),
+      rig_pool_(options.rig_threads, "rpc-rig", static_cast<std::size_t>(std::max(1, options.max_queued_rig_calls))),
       compute_pool_(options.compute_threads, "rpc-compute"),
       stream_pool_(1, "rpc-stream") {}
 
@@ -513,6 +539,7 @@ void TunerService::RunPumps() {
 
 void TunerService::StopWorkers() {
   io_pool_.Stop();
+  rig_pool_.Stop();
   compute_pool_.Stop();
   stream_pool_.Stop();
 }
@@ -531,21 +558,39 @@ grpc::ServerUnaryReactor* TunerService::Serve(grpc::CallbackServerContext* conte
       return reactor;
     }
   }
-  auto run = [reactor, context, rpc, where, work = std::move(work)] {
+  auto run = [this, reactor, context, rpc, where, work = std::move(work)] {
+    // Not started once the daemon stops: the shutdown would wait for it.
+    if (shutting_down_.load()) {
+      reactor->Finish(kShuttingDown);
+      return;
+    }
     // Pure computation for a client that has gone is wasted: skip it. Calls
     // that change state run even so: the request was sent.
     if (where == Where::kCompute && context->IsCancelled()) {
       reactor->Finish(grpc::Status::CANCELLED);
       return;
     }
-    reactor->Finish(Logged(rpc, Guarded(rpc, work)));
+    const core::Status status = Guarded(rpc, work);
+    reactor->Finish(!status.ok() && shutting_down_.load() ? CutShortByShutdown(rpc, status) : Logged(rpc, status));
   };
   switch (where) {
     case Where::kInline: run(); break;
     case Where::kIo: io_pool_.Post(std::move(run)); break;
+    case Where::kRig:
+      if (!rig_pool_.TryPost(std::move(run))) {
+        reactor->Finish(Logged(
+            rpc, core::ResourceExhausted("too many calls are opening rigs: " + std::to_string(options_.rig_threads) +
+                                         " at a time and " + std::to_string(options_.max_queued_rig_calls) +
+                                         " waiting, the daemon's limit; try again later")));
+      }
+      break;
     case Where::kCompute: compute_pool_.Post(std::move(run)); break;
   }
   return reactor;
+}
+
+TunerService::Where TunerService::ForRig(const std::string& spec) {
+  return RigPool::IsVirtualSpec(spec) ? Where::kIo : Where::kRig;
 }
 
 grpc::ServerUnaryReactor* TunerService::GetVersion(grpc::CallbackServerContext* context,
@@ -569,9 +614,9 @@ grpc::ServerUnaryReactor* TunerService::ListRigs(grpc::CallbackServerContext* co
 
 grpc::ServerUnaryReactor* TunerService::GetRig(grpc::CallbackServerContext* context, const v1::GetRigRequest* request,
                                                v1::RigInfo* response) {
-  // May open the rig (a camera, a scene file): io pool.
+  // May open the rig (a device, a remote agent: the rig pool) or read a scene file (the io pool).
   return Serve(
-      context, "GetRig", Where::kIo, [request] { return CheckText("spec", request->spec(), /*required=*/true); },
+      context, "GetRig", ForRig(request->spec()), [request] { return CheckText("spec", request->spec(), /*required=*/true); },
       [this, request, response] { return Reply(manager_.GetRig(request->spec()), response); });
 }
 
@@ -586,9 +631,9 @@ grpc::ServerUnaryReactor* TunerService::CheckRig(grpc::CallbackServerContext* co
 grpc::ServerUnaryReactor* TunerService::CreateSession(grpc::CallbackServerContext* context,
                                                       const v1::CreateSessionRequest* request,
                                                       v1::Session* response) {
-  // The io pool: looking the rig up may open it (a device, a remote agent).
+  // Looking the rig up may open it (a device, a remote agent: the rig pool).
   return Serve(
-      context, "CreateSession", Where::kIo, [request] { return CheckCreateRequest(*request); },
+      context, "CreateSession", ForRig(request->rig()), [request] { return CheckCreateRequest(*request); },
       [this, request, response] { return Reply(manager_.Create(*request), response); });
 }
 
@@ -720,9 +765,9 @@ grpc::ServerUnaryReactor* TunerService::Decode(grpc::CallbackServerContext* cont
 grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext* context,
                                                      const v1::EstimateCostRequest* request,
                                                      v1::EstimateCostResponse* response) {
-  // The io pool: looking the rig up may open it (a device, a remote agent).
+  // Looking the rig up may open it (a device, a remote agent: the rig pool).
   return Serve(
-      context, "EstimateCost", Where::kIo,
+      context, "EstimateCost", ForRig(request->rig()),
       [request] {
         SLTUNE_RETURN_IF_ERROR(CheckText("rig", request->rig(), /*required=*/true));
         return CheckTuningSpecSizes(request->spec());

@@ -5,11 +5,21 @@
 // Threads. Nothing blocks on a gRPC callback thread:
 // - in-memory reads (GetVersion, ListRigs, GetSession, ListSessions) call
 //   the manager inline;
-// - calls that write the state directory (fsync), open a rig, wait for a job
-//   (StopSession: up to one iteration) or read checkpoint files (GetPatterns,
-//   GetDecoder, ListCheckpoints) run on the "io" pool; Evaluate and Decode
-//   (seconds of capture and compute) on the "compute" pool, so that a long
-//   evaluation cannot hold up a StopSession;
+// - calls that write the state directory (fsync), describe a virtual rig
+//   (its scene file), wait for a job (StopSession: up to one iteration) or
+//   read checkpoint files (GetPatterns, GetDecoder, ListCheckpoints) run on
+//   the "io" pool; Evaluate and Decode (seconds of capture and compute) on the
+//   "compute" pool, so that a long evaluation cannot hold up a StopSession;
+// - calls that may open a rig that is not virtual (GetRig, CreateSession,
+//   EstimateCost naming a remote:, v4l2:, ... spec), which may wait up to the
+//   daemon's rig_open_timeout_s for an agent or a device, run on the small
+//   "rig" pool, so that slow or unreachable rigs a client names never starve
+//   the io pool. Its queue is bounded: a call that finds it full is refused at
+//   once with RESOURCE_EXHAUSTED naming the limit;
+// - at shutdown, a call still queued is not started but answered UNAVAILABLE,
+//   and one that fails while the daemon stops (a rig open the shutdown
+//   cancelled) is answered UNAVAILABLE too, so that the pools drain promptly
+//   and a client can tell a daemon restart from an error of its own;
 // - WatchSession is a write reactor with one write in flight, registered raw
 //   (ByteBuffer) so that it sends the bytes the fan-out serialized once for
 //   every watcher (event_queue.h). The queue's notify only signals it; the
@@ -52,9 +62,13 @@ class WorkerPool {
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
 
+  // `max_queued`: tasks that may wait for a thread (TryPost); 0 = no bound.
+  WorkerPool(int threads, std::string name, std::size_t max_queued);
   // Runs `task` on a pool thread; after Stop(), on the caller's thread (a
   // posted task often finishes an RPC, so it must never be dropped).
   void Post(std::function<void()> task);
+  // As Post, but false (and `task` not run) when max_queued tasks wait already.
+  bool TryPost(std::function<void()> task);
   // Runs the tasks already posted, then joins the threads. Idempotent.
   void Stop();
 
@@ -64,6 +78,7 @@ class WorkerPool {
   std::mutex mutex_;
   std::condition_variable wake_;
   std::deque<std::function<void()>> tasks_;
+  std::size_t max_queued_ = 0;
   bool stopping_ = false;
   std::vector<std::thread> threads_;
 };
@@ -71,6 +86,9 @@ class WorkerPool {
 struct TunerServiceOptions {
   int io_threads = 4;       // [1, 64]
   int compute_threads = 2;  // [1, 64]
+  // The rig pool: rig opens at once, and how many more calls may wait.
+  int rig_threads = 2;
+  int max_queued_rig_calls = 8;
 };
 
 class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<v1::Tuner::CallbackService> {
@@ -136,7 +154,9 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
  private:
   class WatchReactor;
 
-  enum class Where { kInline, kIo, kCompute };
+  enum class Where { kInline, kIo, kRig, kCompute };
+  // kRig for a spec that may open a device or wait for an agent, else kIo.
+  static Where ForRig(const std::string& spec);
 
   // Checks the request (`check`, inline), then runs `work` where told and
   // finishes the RPC with its status. Exceptions become INTERNAL.
@@ -148,7 +168,9 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
   void RunPumps();
 
   SessionManager& manager_;
+  const TunerServiceOptions options_;
   WorkerPool io_pool_;
+  WorkerPool rig_pool_;
   WorkerPool compute_pool_;
   WorkerPool stream_pool_;  // one thread: pops for watch streams that were idle
   std::mutex pumps_mutex_;

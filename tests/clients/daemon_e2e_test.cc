@@ -282,6 +282,58 @@ TEST_F(DaemonEndToEndTest, SigtermCheckpointsTheRunningSessionWhichResumesAfterA
 
 // Issue 15, section 4: the ready file is 0640 whatever the umask, and a name
 // with a terminal escape is refused (the CLI prints what it gets escaped).
+// Issue 15, section 2: SIGTERM ends whatever clients started within
+// shutdown_timeout_s (2 s here) and a few seconds' backstop. Rig opens waiting
+// for an agent that is down (rig_open_timeout_s at its maximum, the specs'
+// connect_timeout a minute) end at once; an evaluation tuning a decoder for
+// minutes, which nothing can interrupt, is left behind. sltuned exits 0 and
+// every client hears that it stopped. The evaluation's rig is exclusive, so
+// that its holder shows when the evaluation has begun.
+TEST_F(DaemonEndToEndTest, SigtermEndsWithinTheShutdownTimeoutWhateverClientsStarted) {
+  const auto config = dir_.path() / "sltuned.json";
+  std::ofstream(config) << json{{"shutdown_timeout_s", 2}, {"rig_open_timeout_s", 3600}, {"exclusive_rigs", json::array({rig_})}}.dump();
+  Daemon daemon(dir_.path(), {"--config", config.string()});
+  std::string why;
+  ASSERT_TRUE(daemon.Start(&why)) << why;
+  const std::string sltune = (testing::BinDir() / "sltune").string();
+  const std::string unreachable = "remote:127.0.0.1:1?insecure_loopback=1&connect_timeout=60";  // nothing listens
+  std::vector<std::vector<std::string>> commands(3, {"rigs", unreachable});
+  commands.push_back({"start", "--no-start", "--rig", unreachable});
+  commands.push_back({"eval", "--rig", rig_, "--code", "hamiltonian", "-K", "4", "--decoder", "zncc-nn5",
+                      "--tune-decoder", "100000"});
+  std::vector<std::unique_ptr<Subprocess>> clients;
+  for (std::size_t i = 0; i < commands.size(); ++i) {
+    std::vector<std::string> argv = {sltune, "--server", daemon.socket_address()};
+    argv.insert(argv.end(), commands[i].begin(), commands[i].end());
+    clients.push_back(Subprocess::Spawn(argv, dir_.path() / ("client-" + std::to_string(i) + ".out"),
+                                        dir_.path() / ("client-" + std::to_string(i) + ".err")));
+  }
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(2);
+  while (Cli(daemon, {"--json", "rigs", rig_}).out.find("evaluate-") == std::string::npos) {
+    ASSERT_LT(std::chrono::steady_clock::now(), give_up) << "the evaluation never took its rig";
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // the others reach the daemon too
+  for (std::size_t i = 0; i < clients.size(); ++i)
+    ASSERT_TRUE(clients[i]->Running()) << "client " << i << " ended early: "
+                                       << ReadText(dir_.path() / ("client-" + std::to_string(i) + ".err"));
+
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_EQ(daemon.Kill(SIGTERM, 90), 0) << ReadText(daemon.log());
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_LT(took, 2 + 3 + 10) << "the shutdown waited for the clients' work; log:\n" << ReadText(daemon.log());
+  EXPECT_NE(ReadText(daemon.log()).find("exiting without them"), std::string::npos)
+      << "the evaluation should have needed the backstop: " << ReadText(daemon.log());
+  for (std::size_t i = 0; i < clients.size(); ++i) {
+    const auto exit_code = clients[i]->Wait(30);
+    ASSERT_TRUE(exit_code.has_value()) << "client " << i << " still runs";
+    EXPECT_NE(*exit_code, 0);
+    const std::string err = ReadText(dir_.path() / ("client-" + std::to_string(i) + ".err"));
+    EXPECT_TRUE(err.find("UNAVAILABLE") != std::string::npos || err.find("CANCELLED") != std::string::npos)
+        << "client " << i << ": " << err;
+  }
+}
+
 TEST_F(DaemonEndToEndTest, ReadyFileIsPrivateAndControlCharactersInNamesAreRefused) {
   Daemon daemon(dir_.path());
   std::string why;

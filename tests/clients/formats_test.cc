@@ -86,6 +86,19 @@ TEST(NpyTest, RefusesWhatItCannotRead) {
   truncated.pop_back();
   EXPECT_NE(ErrorOf([&] { DecodeNpyFloat32(truncated); }).find("size"), std::string::npos);
   EXPECT_THROW(EncodeNpyFloat32({1, 2, 3}, {2, 2}), CommandError);
+  // Found by fuzz_pattern_files: a shape that is not a number threw
+  // std::invalid_argument from std::stoull; one whose product wraps to the
+  // data's size was read as that many floats.
+  std::string not_a_number = EncodeNpyFloat32({1, 2}, {2});
+  not_a_number.replace(not_a_number.find("(2,)"), 4, "(x2,)");
+  EXPECT_NE(ErrorOf([&] { DecodeNpyFloat32(not_a_number); }).find("whole numbers"), std::string::npos);
+  std::string wrapping = EncodeNpyFloat32({1, 2}, {2, 1});
+  const std::size_t length = wrapping.size();
+  const std::string huge = "(4611686018427387906, 4)";  // 2^64 + 8 floats' worth of bytes: 8 after wrapping
+  wrapping.replace(wrapping.find("(2, 1)"), 6, huge);
+  wrapping.erase(wrapping.find('\n') - (huge.size() - 6), huge.size() - 6);  // from the header's padding
+  ASSERT_EQ(wrapping.size(), length);
+  EXPECT_NE(ErrorOf([&] { DecodeNpyFloat32(wrapping); }).find("does not match the shape"), std::string::npos);
 }
 
 TEST(FloatTextTest, ShortestTextThatReadsBack) {
@@ -112,6 +125,29 @@ TEST(CsvTest, HeaderThenOneRowPerColumn) {
 TEST(CsvTest, RoundTripIsExact) {
   const v1::PatternSet patterns = MakePatterns(3, 50);
   ExpectSameValues(PatternsFromCsv(PatternsToCsv(patterns)), patterns);
+}
+
+// Found by fuzz_pattern_files: a header without rows read as K x 0 patterns,
+// and fields were read with strtof (garbage as 0, "nan" and 7 accepted).
+TEST(CsvTest, RefusesWhatIsNotAPatternSet) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"column,pattern_0,pattern_1\n", "no column rows"},
+      {"column\n0\n", "names no pattern"},
+      {"column,pattern_0\n0,0.5x\n", "line 2, value 1: expected a number in [0, 1]"},
+      {"column,pattern_0\n0,\n", "line 2 has 0 values, expected 1"},
+      {"column,pattern_0,pattern_1\n0,,1\n", "line 2, value 1: expected a number in [0, 1]"},
+      {"column,pattern_0\n0,0.5\n\n1,nan\n", "line 4, value 1: expected a number in [0, 1]"},
+      {"column,pattern_0,pattern_1\n0,0.5,7\n", "line 2, value 2: expected a number in [0, 1]"},
+      {"column,pattern_0,pattern_1\n0,0.5\n", "line 2 has 1 values, expected 2"},
+  };
+  for (const auto& [text, expected] : cases) {
+    try {
+      PatternsFromCsv(text);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const CommandError& error) {
+      EXPECT_NE(std::string(error.what()).find(expected), std::string::npos) << error.what();
+    }
+  }
 }
 
 TEST(JsonTest, RoundTripIsExactWithProvenance) {
@@ -212,7 +248,29 @@ TEST(MapTest, ColumnMapIsColumnPlusOneAndZeroWhenUndecided) {
 
 TEST(PngTest, RefusesEightBitWhereSixteenIsNeeded) {
   EXPECT_THROW(DecodePng16(EncodePng8(2, 1, {0, 255})), CommandError);
+  // An empty file made OpenCV throw its own cv::Exception (fuzz_camera_image).
+  EXPECT_THROW(DecodePng16(""), CommandError);
   EXPECT_THROW(DecodePng16("not a png"), CommandError);
+}
+
+TEST(CameraImageTest, GreyPngsBecomeFramesAndOtherBytesAreRefused) {
+  const v1::Frame frame = FrameFromImage(EncodePng8(3, 2, {0, 10, 20, 30, 40, 255}), "a.png", 0);
+  EXPECT_EQ(frame.width(), 3);
+  EXPECT_EQ(frame.height(), 2);
+  EXPECT_EQ(frame.format(), v1::PIXEL_FORMAT_GRAY8);
+  EXPECT_EQ(frame.data(), std::string("\x00\x0a\x14\x1e\x28\xff", 6));
+  Image16 image16{2, 1, {7, 65535}};
+  const v1::Frame frame16 = FrameFromImage(EncodePng(image16), "b.png", 12);
+  EXPECT_EQ(frame16.format(), v1::PIXEL_FORMAT_GRAY16_LE);
+  EXPECT_EQ(frame16.bit_depth(), 12);
+  for (const std::string& bytes : {std::string(), std::string("\x89PNG\r\n\x1a\n"), std::string("not an image")}) {
+    try {
+      FrameFromImage(bytes, "bad.png", 0);
+      ADD_FAILURE() << "accepted " << bytes.size() << " bytes";
+    } catch (const CommandError& error) {
+      EXPECT_NE(std::string(error.what()).find("bad.png: not an image OpenCV can read"), std::string::npos) << error.what();
+    }
+  }
 }
 
 TEST(MapTest, FiniteRange) {

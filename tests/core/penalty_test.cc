@@ -252,12 +252,12 @@ TEST(ParsePenaltyTest, RefusesBadSpecsNamingTheProblem) {
   // spec -> a fragment the message must contain (besides the spec itself).
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"", "unknown penalty"},
-      {"L1", "unknown penalty 'L1'"},
+      {"L1", "unknown penalty \"L1\""},
       {" l1", "unknown penalty"},
       {"l3", "expected one of tol:E, l1, l2"},
       {"tol", "tolerance is missing"},
       {"tol:", "tolerance is missing"},
-      {"tol:1x", "tolerance '1x' is not an integer"},
+      {"tol:1x", "tolerance \"1x\" is not an integer"},
       {"tol:1.5", "is not an integer"},
       {"tol:+1", "is not an integer"},
       {"tol: 1", "is not an integer"},
@@ -271,7 +271,7 @@ TEST(ParsePenaltyTest, RefusesBadSpecsNamingTheProblem) {
       {"huber:0", "scale must be > 0"},
       {"cauchy:nan", "scale must be a finite number"},
       {"tukey:inf", "scale must be a finite number"},
-      {"huber:2x", "scale '2x' is not a number"},
+      {"huber:2x", "scale \"2x\" is not a number"},
       {"cauchy:abc", "is not a number"},
       {"tukey:1e9", "scale must be in [1e-06, 1e+06]"},
       {"huber:1e-7", "scale must be in [1e-06, 1e+06]"},
@@ -284,9 +284,24 @@ TEST(ParsePenaltyTest, RefusesBadSpecsNamingTheProblem) {
     ASSERT_FALSE(penalty.ok()) << "accepted '" << spec << "'";
     EXPECT_EQ(penalty.status().code(), StatusCode::kInvalidArgument) << spec;
     const std::string& message = penalty.status().message();
-    EXPECT_NE(message.find("penalty spec '" + spec + "'"), std::string::npos) << message;
+    EXPECT_NE(message.find("penalty spec \"" + spec + "\""), std::string::npos) << message;
     EXPECT_NE(message.find(fragment), std::string::npos) << "spec '" << spec << "': " << message;
   }
+}
+
+// Found by fuzz_penalty: a spec (or its parameter) was echoed whole, so a
+// megabyte of spec made a megabyte of message. Shown cuts it to a prefix.
+TEST(ParsePenaltyTest, MessagesShowAShortPrefixOfALongSpec) {
+  for (const std::string& spec : {"huber:" + std::string(100000, '7') + "x", std::string(100000, 'q'),
+                                  "tol:" + std::string(5000, '1')}) {
+    StatusOr<Penalty> penalty = ParsePenalty(spec);
+    ASSERT_FALSE(penalty.ok());
+    EXPECT_LT(penalty.status().message().size(), 400u) << penalty.status().message().substr(0, 400);
+    EXPECT_NE(penalty.status().message().find("bytes)"), std::string::npos) << penalty.status().message().substr(0, 400);
+  }
+  StatusOr<Penalty> table = ParsePenaltyTable("{\"" + std::string(50000, 'k') + "\": 1}", "t.json");
+  ASSERT_FALSE(table.ok());
+  EXPECT_LT(table.status().message().size(), 400u);
 }
 
 TEST(ParsePenaltyTest, TableWithoutReaderIsAFailedPrecondition) {
@@ -361,13 +376,13 @@ TEST(PenaltyTableTest, BadJsonFromAReaderNamesThePath) {
 
 TEST(PenaltyTableTest, RefusesBadJsonNamingTheField) {
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"", "invalid JSON"},
-      {"{\"offsets\": [0], \"values\": [1]", "invalid JSON"},
+      {"", "not valid JSON at line 1, column"},
+      {"{\"offsets\": [0], \"values\": [1]", "not valid JSON at line 1, column"},
       {"[1, 2]", "not a JSON object"},
       {R"({"values": [1]})", "'offsets' must be an array"},
       {R"({"offsets": 0, "values": [1]})", "'offsets' must be an array"},
       {R"({"offsets": [0]})", "'values' must be an array"},
-      {R"({"offsets": [0], "values": [1], "defualt": 2})", "unknown key 'defualt'"},
+      {R"({"offsets": [0], "values": [1], "defualt": 2})", "unknown key \"defualt\""},
       {R"({"offsets": [0, 1], "values": [1]})", "has 2 offsets but 1 values"},
       {R"({"offsets": [], "values": []})", "needs at least one offset"},
       {R"({"offsets": [0.5], "values": [1]})", "offsets[0] must be an integer"},

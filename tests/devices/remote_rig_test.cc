@@ -15,12 +15,17 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <condition_variable>
 #include <functional>
+#include <future>
+#include <memory>
+#include <mutex>
 #include <random>
 #include <thread>
 
 #include "../../devices/src/remote/agent_client.h"
 #include "../../devices/src/remote/agent_service.h"
+#include "sltune/devices/cancellation.h"
 #include "sltune/devices/frame_codec.h"
 #include "sltune/core/tuning.h"
 #include "sltune/devices/imaging_adapter.h"
@@ -63,6 +68,50 @@ class SlowRig final : public Rig {
  private:
   std::unique_ptr<Rig> inner_;
   std::chrono::milliseconds delay_;
+};
+
+// Opened by the test; a GateRig's captures wait for it (a camera that hangs).
+class Gate {
+ public:
+  void Enter() {
+    std::unique_lock lock(mutex_);
+    ++entered_;
+    changed_.notify_all();
+    changed_.wait_for(lock, 120s, [this] { return open_; });
+  }
+  bool WaitUntilEntered() {
+    std::unique_lock lock(mutex_);
+    return changed_.wait_for(lock, 60s, [this] { return entered_ > 0; });
+  }
+  void Open() {
+    std::lock_guard lock(mutex_);
+    open_ = true;
+    changed_.notify_all();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  int entered_ = 0;
+  bool open_ = false;
+};
+
+class GateRig final : public Rig {
+ public:
+  GateRig(std::unique_ptr<Rig> inner, std::shared_ptr<Gate> gate) : inner_(std::move(inner)), gate_(std::move(gate)) {
+    (void)inner_->Acquire("gate");
+  }
+
+ protected:
+  RigDescription DoDescribe() const override { return inner_->Describe(); }
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+    gate_->Enter();
+    return inner_->Capture("gate", patterns);
+  }
+
+ private:
+  std::unique_ptr<Rig> inner_;
+  std::shared_ptr<Gate> gate_;
 };
 
 std::unique_ptr<AgentServer> StartAgent(std::unique_ptr<Rig> rig, double ttl_s = 10.0, std::string token = "",
@@ -170,7 +219,7 @@ TEST(RemoteRigSpec, OptionsParseAndBadSpecsAreRefusedNamingTheProblem) {
       {"remote:", "names no agent"},
       {"remote:rig.lab", "names no port"},
       {"remote:rig.lab:99999", "port in [1, 65535]"},
-      {"remote:rig.lab:5?colour=red", "unknown option 'colour'"},
+      {"remote:rig.lab:5?colour=red", "unknown option \"colour\""},
       {"remote:rig.lab:5?capture_timeout=-1", "capture_timeout must be in (0, 3600]"},
       {"remote:rig.lab:5?retry_budget=soon", "retry_budget must be in [0, 86400]"},
       {"remote:rig.lab:5?backoff=2&max_backoff=1", "max_backoff"},
@@ -186,6 +235,13 @@ TEST(RemoteRigSpec, OptionsParseAndBadSpecsAreRefusedNamingTheProblem) {
     ASSERT_FALSE(rig.ok());
     EXPECT_TRUE(Contains(rig.status().message(), expected)) << rig.status().message();
   }
+  // Found by fuzz_remote_spec: the whole spec, and the whole option, were
+  // echoed. Messages show a 200-byte prefix of the spec and 64 of an option.
+  const std::string long_option = "remote:rig.lab:5?" + std::string(5000, 'x') + "=1";
+  auto parsed = ParseRemoteRigSpec(long_option);
+  ASSERT_FALSE(parsed.ok());
+  EXPECT_LT(parsed.status().message().size(), 600u) << parsed.status().message();
+  EXPECT_TRUE(Contains(parsed.status().message(), "(5019 bytes)")) << parsed.status().message();
 }
 
 TEST(RemoteRigSpec, AnUnreachableAgentIsAnErrorNamingIt) {
@@ -568,6 +624,62 @@ TEST(RemoteRig, ASlowAgentHitsTheCaptureDeadline) {
   EXPECT_TRUE(Contains(message, "DEADLINE_EXCEEDED") || Contains(message, "ABORTED")) << message;
   EXPECT_TRUE(Contains(message, "capture_timeout = 0.3 s")) << message;
   EXPECT_EQ(rig->state(), RigState::kAcquired);
+}
+
+// ---- bounds set by whoever opens the rig (the daemon: rig_open_timeout_s, shutdown) ----
+
+TEST(RemoteRig, TheOpenersLimitCutsConnectTimeoutAndACancellationEndsEveryWait) {
+  // Port 1 on loopback: nothing listens there; the spec alone would wait a minute.
+  const std::string unreachable = "remote:127.0.0.1:1?insecure_loopback=1&connect_timeout=60";
+  RigOpenOptions capped;
+  capped.max_wait_s = 0.3;
+  capped.max_wait_name = "the test's limit";
+  const auto start = std::chrono::steady_clock::now();
+  auto refused = CreateRig(unreachable, capped);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_TRUE(Contains(refused.status().message(), "waited 0.3 s, the test's limit, which cuts connect_timeout = 60 s"))
+      << refused.status().message();
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 30s);
+
+  // An open in progress ends when cancelled; one after that does not start.
+  RigOpenOptions cancellable;
+  cancellable.cancellation = std::make_shared<Cancellation>();
+  auto opening = std::async(std::launch::async, [&] { return CreateRig(unreachable, cancellable); });
+  std::this_thread::sleep_for(200ms);
+  cancellable.cancellation->Cancel("the test stops");
+  ASSERT_EQ(opening.wait_for(30s), std::future_status::ready) << "the open waited for its connect_timeout";
+  auto cancelled = opening.get();
+  ASSERT_FALSE(cancelled.ok());
+  EXPECT_TRUE(Contains(cancelled.status().message(), "the test stops")) << cancelled.status().message();
+  auto late = CreateRig(unreachable, cancellable);
+  ASSERT_FALSE(late.ok());
+  EXPECT_TRUE(Contains(late.status().message(), "not opened: the test stops")) << late.status().message();
+
+  // A capture in flight on a camera that hangs (capture_timeout and the
+  // retry budget an hour) ends when cancelled, retries and all.
+  auto gate = std::make_shared<Gate>();
+  auto agent = StartAgent(std::make_unique<GateRig>(SmallBoard(), gate));
+  ASSERT_NE(agent, nullptr);
+  RigOpenOptions open;
+  open.cancellation = std::make_shared<Cancellation>();
+  auto remote = CreateRig(SpecFor(*agent, "capture_timeout=3600&retry_budget=3600"), open);
+  ASSERT_TRUE(remote.ok()) << remote.status().ToString();
+  Rig& rig = **remote;
+  ASSERT_TRUE(rig.Acquire("s").ok());
+  auto capturing = std::async(std::launch::async, [&] { return rig.Capture("s", core::PatternSet(2, 256)); });
+  ASSERT_TRUE(gate->WaitUntilEntered());
+  open.cancellation->Cancel("the test stops");
+  const bool ended = capturing.wait_for(30s) == std::future_status::ready;
+  gate->Open();  // the agent's own capture may end now
+  ASSERT_TRUE(ended) << "the capture waited for its capture_timeout";
+  auto captured = capturing.get();
+  ASSERT_FALSE(captured.ok());
+  EXPECT_EQ(captured.status().code(), core::StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(Contains(captured.status().message(), "capture failed after 1 attempt: the wait was cancelled (the test stops)"))
+      << captured.status().message();
+  EXPECT_EQ(rig.state(), RigState::kAcquired);
+  EXPECT_FALSE(rig.Capture("s", core::PatternSet(2, 256)).ok()) << "a cancelled rig captures no more";
+  EXPECT_TRUE(rig.Release("s").ok());
 }
 
 // ---- the daemon's use: a tuning job ---------------------------------------------------

@@ -654,6 +654,43 @@ TEST(SimRig, FactorySpecs) {
 
 // ---------------------------------------------------------------- scene files
 
+// A scene in a scene dir may be named by a remote client: a syntax error says
+// where, never what the file holds (nlohmann's own message quotes the bytes).
+TEST(SimScene, SyntaxErrorsGiveThePositionNotTheContent) {
+  const struct {
+    const char* text;
+    const char* where;
+  } cases[] = {
+      {"{\"objects\": hunter2-secret}", "line 1, column 13"},
+      {"{\n  \"seed\": 1,\n  \"x\": secret\"quoted\"\n}", "line 3, column 8"},
+      {"secret", "line 1, column 1"},
+      {"{\"seed\": 1e999999}", "a number is out of range"},
+  };
+  for (const auto& c : cases) {
+    auto scene = sltune::devices::sim::ParseScene(c.text, "planted.json");
+    ASSERT_FALSE(scene.ok()) << c.text;
+    const std::string& msg = scene.status().message();
+    EXPECT_EQ(msg.find("secret"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find("99999"), std::string::npos) << msg;
+    EXPECT_NE(msg.find(c.where), std::string::npos) << msg;
+  }
+}
+
+// Keys and values a schema error shows are cut to a short prefix.
+TEST(SimScene, SchemaErrorsShowAShortPrefixOfLongKeysAndValues) {
+  const std::string long_key = "{\"" + std::string(20000, 'k') + "\": 1, \"objects\": [{\"type\": \"plane\"}]}";
+  const std::string long_value =
+      "{\"ambient\": \"" + std::string(20000, 'v') + "\", \"objects\": [{\"type\": \"plane\"}]}";
+  // The key's 20000 bytes; the value's dump, quotes included.
+  for (const auto& [text, cut] : {std::pair{long_key, "(20000 bytes)"}, std::pair{long_value, "(20002 bytes)"}}) {
+    auto scene = ParseScene(text, "long.json");
+    ASSERT_FALSE(scene.ok());
+    const std::string& msg = scene.status().message();
+    EXPECT_LT(msg.size(), 1000u) << msg.substr(0, 1000);
+    EXPECT_NE(msg.find(cut), std::string::npos) << msg.substr(0, 1000);
+  }
+}
+
 TEST(SimScene, BadSceneFilesAreRefusedWithPathAndField) {
   const std::string dir = TempDir("bad");
   struct Bad {

@@ -80,6 +80,7 @@ TEST(ConfigDefaults, DefaultsPassCheckAndMatchTheEngine) {
   EXPECT_EQ(options.resume_interrupted, engine_defaults.resume_interrupted);
   EXPECT_EQ(options.default_checkpoint_interval, engine_defaults.default_checkpoint_interval);
   EXPECT_EQ(options.max_history_events, engine_defaults.max_history_events);
+  EXPECT_DOUBLE_EQ(options.rig_open_timeout_s, engine_defaults.rig_open_timeout_s);
 }
 
 TEST(ConfigFile, EveryKeyIsRead) {
@@ -101,6 +102,7 @@ TEST(ConfigFile, EveryKeyIsRead) {
     "io_threads": 8,
     "compute_threads": 3,
     "shutdown_timeout_s": 30.5,
+    "rig_open_timeout_s": 2.5,
     "log_level": "debug",
     "log_format": "journald"
   })");
@@ -120,6 +122,7 @@ TEST(ConfigFile, EveryKeyIsRead) {
   EXPECT_EQ(config.io_threads, 8);
   EXPECT_EQ(config.compute_threads, 3);
   EXPECT_DOUBLE_EQ(config.shutdown_timeout_s, 30.5);
+  EXPECT_DOUBLE_EQ(config.rig_open_timeout_s, 2.5);
   EXPECT_EQ(config.log_level, "debug");
   EXPECT_EQ(config.log_format, "journald");
   EXPECT_TRUE(config.Check().ok()) << config.Check().ToString();
@@ -130,6 +133,7 @@ TEST(ConfigFile, EveryKeyIsRead) {
   EXPECT_FALSE(options.resume_interrupted);
   EXPECT_EQ(options.default_checkpoint_interval, 25);
   EXPECT_EQ(options.exclusive_rigs, std::vector<std::string>{"sim:board"});
+  EXPECT_DOUBLE_EQ(options.rig_open_timeout_s, 2.5);
 }
 
 TEST(ConfigFile, KeysNotInTheFileKeepTheirDefaults) {
@@ -168,6 +172,9 @@ TEST(ConfigFile, BrokenJsonNamesThePathAndThePosition) {
   EXPECT_THAT(message, ::testing::Not(HasSubstr("[json.exception")));
   EXPECT_THAT(ApplyError("[1, 2]"), HasSubstr("must be a JSON object of settings, got array"));
   EXPECT_THAT(ApplyError(""), HasSubstr("not valid JSON"));
+  // nlohmann throws out_of_range (not parse_error) for a number beyond double:
+  // found by fuzz_daemon_config, it used to end sltuned with std::terminate.
+  EXPECT_THAT(ApplyError(R"({"tcp": 4444.4e44444444444})"), HasSubstr("not valid JSON: a number is out of range"));
 }
 
 TEST(ConfigFile, FileIsReadFromDisk) {
@@ -215,6 +222,12 @@ TEST(ConfigCheck, RangesNameTheKeyAndTheRange) {
   config = Defaults();
   config.shutdown_timeout_s = 0;
   EXPECT_THAT(CheckError(config), HasSubstr("shutdown_timeout_s: must be in (0, 3600] seconds, got 0"));
+  config = Defaults();
+  config.rig_open_timeout_s = 0;
+  EXPECT_THAT(CheckError(config), HasSubstr("rig_open_timeout_s: must be in (0, 3600] seconds, got 0"));
+  config = Defaults();
+  config.rig_open_timeout_s = 7200;
+  EXPECT_THAT(CheckError(config), HasSubstr("rig_open_timeout_s: must be in (0, 3600] seconds, got 7200"));
   config = Defaults();
   config.log_level = "verbose";
   EXPECT_THAT(CheckError(config), HasSubstr("log_level: must be one of \"trace\""));
@@ -280,7 +293,9 @@ TEST(ConfigOverrides, FlagsOverrideTheFileAndAbsentFlagsDoNot) {
   flags.listen = "unix:/tmp/x.sock";
   flags.resume_interrupted = false;
   flags.rigs = std::vector<std::string>{"b:2", "c:3"};
+  flags.rig_open_timeout_s = 3;
   ApplyOverrides(flags, &config);
+  EXPECT_DOUBLE_EQ(config.rig_open_timeout_s, 3);
   EXPECT_EQ(config.max_running_virtual, 5);
   EXPECT_EQ(config.listen, "/tmp/x.sock");
   EXPECT_FALSE(config.resume_interrupted);

@@ -9,10 +9,14 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <memory>
+#include <sstream>
 #include <string>
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "small_sessions.h"
 #include "tuner_service_test_util.h"
@@ -116,6 +120,42 @@ TEST_F(FailingDiskTest, AFinalResultThatCannotBeWrittenFailsTheSession) {
             std::string::npos)
       << ended.error() << " / " << ended.state_reason();
   (*manager)->Shutdown();
+}
+
+// The client's warning names the file and the cause, never a path of the
+// daemon host; the daemon's log has the session folder's path too.
+TEST_F(FailingDiskTest, TheWarningNamesTheFileAndOnlyTheLogHasThePath) {
+  std::ostringstream log;
+  struct LogTo {
+    explicit LogTo(std::ostringstream& out) : previous(spdlog::default_logger()) {
+      spdlog::set_default_logger(
+          std::make_shared<spdlog::logger>("failing-disk-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(out)));
+    }
+    ~LogTo() { spdlog::set_default_logger(previous); }
+    std::shared_ptr<spdlog::logger> previous;
+  };
+  std::string id;
+  v1::Session failed;
+  {
+    const LogTo capture(log);
+    auto manager = SessionManager::Open(Options());
+    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+    auto created = (*manager)->Create(Request(100000, 2));
+    ASSERT_TRUE(created.ok()) << created.status().ToString();
+    id = created->id();
+    Break(id);
+    ASSERT_TRUE((*manager)->Start(id).ok());
+    failed = WaitForSession(**manager, id, [](const v1::Session& s) { return s.checkpoint_failures() >= 1; },
+                            "a failed checkpoint");
+    (*manager)->Shutdown();  // nothing logs after this
+  }
+  EXPECT_NE(failed.warning().find("cannot create checkpoint file c-"), std::string::npos) << failed.warning();
+  EXPECT_NE(failed.warning().find(".ckpt.tmp: Not a directory (errno 20)"), std::string::npos) << failed.warning();
+  EXPECT_EQ(failed.warning().find(root_.string()), std::string::npos) << "a daemon path: " << failed.warning();
+  const std::string logged = log.str();
+  EXPECT_NE(logged.find("cannot create checkpoint file c-"), std::string::npos) << logged;
+  EXPECT_NE(logged.find((root_ / "state" / "sessions" / id).string()), std::string::npos)
+      << "the log does not say where: " << logged;
 }
 
 // A real full file system: a small tmpfs, where root can mount one.

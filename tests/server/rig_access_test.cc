@@ -52,6 +52,24 @@ TEST_F(RigAccessTest, PresetsDevicesAndConfiguredSpecsPass) {
       << "the administrator's own rig list";
 }
 
+// remote:...?token_file=PATH&ca=PATH would have the daemon read a file the
+// client names (the helper's review of issue 15): only a configured spec may.
+TEST_F(RigAccessTest, RemoteSpecsNameFilesOnlyWhenConfigured) {
+  const std::string secret = (outside_ / "secret.json").string();
+  for (const std::string& spec : {"remote:10.0.0.2:7000?token_file=" + secret,
+                                  "remote:10.0.0.2:7000?capture_timeout=3&ca=" + secret,
+                                  std::string("remote:10.0.0.2:7000?token_file")}) {
+    const core::Status status = Check(spec);
+    ASSERT_FALSE(status.ok()) << spec;
+    EXPECT_EQ(status.code(), core::StatusCode::kInvalidArgument);
+    EXPECT_NE(status.message().find("names a file on the daemon host, which only a configured rig may"),
+              std::string::npos)
+        << status.message();
+    EXPECT_TRUE(Check(spec, {spec}).ok()) << "the administrator's own rig list";
+  }
+  EXPECT_TRUE(Check("remote:10.0.0.2:7000?capture_timeout=3&server_name=pi").ok());
+}
+
 TEST_F(RigAccessTest, FilesInsideTheSceneDirsPass) {
   EXPECT_TRUE(Check("sim:" + (allowed_ / "board.json").string()).ok());
   EXPECT_TRUE(Check("replay:" + (allowed_ / "replay").string()).ok());

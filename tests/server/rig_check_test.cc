@@ -373,8 +373,9 @@ TEST_F(CaptureStatsTest, DroppedFramesAddUpOverIterationsAndRuns) {
   options.exclusive_rigs = {board_.spec()};
   DroppingRig* device = nullptr;
   auto manager = OpenSessionManagerWithRigFactory(
-      options, [&](const std::string& spec) -> core::StatusOr<std::unique_ptr<devices::Rig>> {
-        auto inner = devices::CreateRig(spec);
+      options,
+      [&](const std::string& spec, const devices::RigOpenOptions& limits) -> core::StatusOr<std::unique_ptr<devices::Rig>> {
+        auto inner = devices::CreateRig(spec, limits);
         if (!inner.ok()) return inner.status();
         auto rig = std::make_unique<DroppingRig>(std::move(*inner));
         device = rig.get();

@@ -466,8 +466,9 @@ TEST_F(SessionManagerTest, AFailingDeviceFailsItsSessionAndReleasesTheRig) {
   DaemonOptions options = Options();
   options.exclusive_rigs = {rig_};
   std::atomic<int> opened{0};
-  auto manager = OpenSessionManagerWithRigFactory(options, [&](const std::string& spec) -> core::StatusOr<std::unique_ptr<devices::Rig>> {
-    auto inner = devices::CreateRig(spec);
+  auto manager = OpenSessionManagerWithRigFactory(options, [&](const std::string& spec, const devices::RigOpenOptions& limits)
+                                                               -> core::StatusOr<std::unique_ptr<devices::Rig>> {
+    auto inner = devices::CreateRig(spec, limits);
     if (!inner.ok()) return inner.status();
     ++opened;
     return std::unique_ptr<devices::Rig>(new DyingRig(std::move(*inner), 60));

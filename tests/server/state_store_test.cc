@@ -141,6 +141,33 @@ TEST_F(StateStoreTest, TornLastProgressLineIsIgnoredAndCut) {
   EXPECT_TRUE(again.warnings.empty());
 }
 
+// Issue 15: store failures and load warnings reach clients (Session.warning,
+// a refused call) as they are, so they name the file within the session's
+// folder and the cause, never the daemon host's path.
+TEST_F(StateStoreTest, FailuresAndWarningsNameTheFileNotThePath) {
+  const fs::path dir = root_ / "s-test";
+  auto store = SessionStore::Create(dir, Meta());
+  ASSERT_TRUE(store.ok()) << store.status().ToString();
+  fs::remove_all(dir / "checkpoints");
+  std::ofstream(dir / "checkpoints") << "a file where the folder was";
+  const auto written = (*store)->WriteCheckpoint(5, "checkpoint bytes");
+  ASSERT_FALSE(written.ok());
+  EXPECT_EQ(written.status().code(), core::StatusCode::kInternal);
+  EXPECT_EQ(written.status().message(), "cannot create checkpoint file c-00000005.ckpt.tmp: Not a directory (errno 20)");
+
+  std::ofstream(dir / "status.json") << "{not json";
+  std::ofstream(dir / "progress.jsonl", std::ios::app) << "{\"sequence\":\"2\",\"iterat";  // torn by kill -9
+  store->reset();
+  fs::remove(dir / "checkpoints");
+  SessionStore::Loaded loaded;
+  ASSERT_TRUE(SessionStore::Open(dir, &loaded).ok());
+  ASSERT_EQ(loaded.warnings.size(), 2u);
+  EXPECT_NE(loaded.warnings[0].find("status.json unreadable"), std::string::npos) << loaded.warnings[0];
+  EXPECT_NE(loaded.warnings[1].find("ignored the torn last line 1 of progress.jsonl"), std::string::npos)
+      << loaded.warnings[1];
+  for (const std::string& warning : loaded.warnings) EXPECT_EQ(warning.find(root_.string()), std::string::npos) << warning;
+}
+
 TEST_F(StateStoreTest, MissingSessionJsonIsAnErrorNamingThePath) {
   fs::create_directories(root_ / "broken");
   SessionStore::Loaded loaded;
@@ -149,6 +176,30 @@ TEST_F(StateStoreTest, MissingSessionJsonIsAnErrorNamingThePath) {
   EXPECT_NE(store.status().message().find((root_ / "broken" / "session.json").string()), std::string::npos);
   std::ofstream(root_ / "broken" / "session.json") << "{not json";
   EXPECT_FALSE(SessionStore::Open(root_ / "broken", &loaded).ok());
+}
+
+// Found by fuzz_session_files: nlohmann's get<int64_t>() of 1.8e26 (a float
+// where an integer belongs) is undefined behaviour (UBSan). Integers are
+// checked, never converted.
+TEST_F(StateStoreTest, SessionJsonIntegersMustBeIntegersInRange) {
+  const std::string base = R"("id": "s-x", "rig": "sim:board", "spec": {})";
+  const std::pair<std::string, std::string> cases[] = {
+      {R"("checkpoint_interval": 1.79756e26)", "checkpoint_interval must be an integer in [1, 2147483647]"},
+      {R"("checkpoint_interval": 0)", "checkpoint_interval must be an integer in [1, "},
+      {R"("checkpoint_interval": 5, "created_unix_ms": 1e300)", "created_unix_ms must be an integer in [0, "},
+      {R"("checkpoint_interval": 5, "camera_width": -3)", "camera_width must be an integer in [0, "},
+      {R"("checkpoint_interval": 5, "projector_columns": 18446744073709551615)", "projector_columns must be an integer"},
+      {R"("created_unix_ms": 5)", "checkpoint_interval is missing"},
+  };
+  const fs::path dir = root_ / "s-x";
+  fs::create_directories(dir);
+  for (const auto& [members, expected] : cases) {
+    std::ofstream(dir / "session.json") << "{" << base << ", " << members << "}";
+    SessionStore::Loaded loaded;
+    auto store = SessionStore::Open(dir, &loaded);
+    ASSERT_FALSE(store.ok()) << members;
+    EXPECT_NE(store.status().message().find(expected), std::string::npos) << store.status().message();
+  }
 }
 
 TEST_F(StateStoreTest, CheckpointsAreChecksummedAndACorruptOneIsRefusedWithItsPath) {

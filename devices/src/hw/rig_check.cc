@@ -59,7 +59,7 @@ std::string RigCheckReport::ToString() const {
     add("column support %d columns against stride B = %d: strided Jacobian %s (%lld pixels with ground truth)",
         column_support, stride, jacobian_exact ? "exact" : "NOT exact", truth_pixels);
   else
-    add("column support not measured");
+    out += "column support not measured\n";
   for (const std::string& warning : warnings) out += "warning: " + warning + "\n";
   return out;
 }

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <future>
+#include <optional>
 
 #include "sltune/devices/frame_codec.h"
 #include "sltune/v1/rig.grpc.pb.h"
@@ -99,6 +100,7 @@ struct AgentClient::Impl {
   std::string authorization;  // "Bearer TOKEN" or ""
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::RigAgent::Stub> stub;
+  std::shared_ptr<Cancellation> cancellation;
 
   std::unique_ptr<grpc::ClientContext> NewContext(double timeout_s, bool wait_for_ready = false) const {
     auto context = std::make_unique<grpc::ClientContext>();
@@ -109,8 +111,26 @@ struct AgentClient::Impl {
   }
 };
 
+namespace {
+
+// While it lives, cancels the call of `context` when the client's
+// cancellation happens (before the call starts: gRPC then cancels it as it
+// starts). Declared after the context, so it goes first.
+class CancelWhenCancelled {
+ public:
+  CancelWhenCancelled(const std::shared_ptr<Cancellation>& cancellation, grpc::ClientContext& context) {
+    if (cancellation) watch_.emplace(*cancellation, [&context] { context.TryCancel(); });
+  }
+
+ private:
+  std::optional<Cancellation::Watch> watch_;
+};
+
+}  // namespace
+
 AgentClient::AgentClient(const ChannelSettings& settings) : impl_(std::make_unique<Impl>()) {
   impl_->target = settings.target;
+  impl_->cancellation = settings.cancellation;
   if (!settings.token.empty()) impl_->authorization = "Bearer " + settings.token;
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   grpc::ChannelArguments arguments;
@@ -145,6 +165,7 @@ const std::string& AgentClient::target() const { return impl_->target; }
 
 RpcStatus AgentClient::Describe(double timeout_s, bool wait_for_ready, AgentInfo* info) {
   auto context = impl_->NewContext(timeout_s, wait_for_ready);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
   v1::RigDescription reply;
   const grpc::Status status = impl_->stub->Describe(context.get(), v1::DescribeRigRequest(), &reply);
   if (!status.ok()) return FromGrpc(status);
@@ -166,6 +187,7 @@ RpcStatus AgentClient::Describe(double timeout_s, bool wait_for_ready, AgentInfo
 
 RpcStatus AgentClient::Acquire(std::string_view holder, double timeout_s, LeaseGrant* lease) {
   auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
   v1::AcquireRigRequest request;
   request.set_holder(std::string(holder));
   v1::RigLease reply;
@@ -177,6 +199,7 @@ RpcStatus AgentClient::Acquire(std::string_view holder, double timeout_s, LeaseG
 
 RpcStatus AgentClient::Renew(std::string_view lease_id, double timeout_s, LeaseGrant* lease) {
   auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
   v1::RenewLeaseRequest request;
   request.set_lease_id(std::string(lease_id));
   v1::RigLease reply;
@@ -198,6 +221,7 @@ RpcStatus AgentClient::Capture(std::string_view lease_id, const core::PatternSet
                                const RigDescription& expected, std::vector<CameraImage>* images,
                                std::vector<FrameInfo>* frames) {
   auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
   v1::RigCaptureRequest request;
   request.set_lease_id(std::string(lease_id));
   request.set_num_patterns(patterns.num_patterns());
@@ -256,6 +280,7 @@ RpcStatus AgentClient::Capture(std::string_view lease_id, const core::PatternSet
 
 RpcStatus AgentClient::CheckHealth(std::string_view service, double timeout_s, bool* serving) {
   auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
   grpc::GenericStub generic(impl_->channel);
   const std::string request_bytes = EncodeHealthCheckRequest(service);
   grpc::Slice slice(request_bytes);

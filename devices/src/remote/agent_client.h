@@ -13,6 +13,7 @@
 
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/status.h"
+#include "sltune/devices/cancellation.h"
 #include "sltune/devices/rig.h"
 
 namespace sltune::devices::remote {
@@ -53,6 +54,9 @@ struct ChannelSettings {
   std::string tls_root_pem;              // "" = the system roots
   std::string tls_server_name;           // "" = the target's host
   double max_reconnect_backoff_s = 1.0;  // how soon a restarted agent is noticed
+  // When cancelled, every call in progress or to come but Release (which
+  // returns a lease, briefly) ends at once with kCancelled. Null: never.
+  std::shared_ptr<Cancellation> cancellation;
 };
 
 struct AgentInfo {

@@ -18,6 +18,7 @@
 #include "agent_client.h"
 #include "remote_common.h"
 #include "rig_factories.h"
+#include "sltune/core/shown.h"
 
 namespace sltune::devices {
 namespace remote {
@@ -35,6 +36,9 @@ Clock::duration Seconds(double s) {
 }
 double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// Specs come from clients: messages show a cut, escaped prefix.
+std::string ShownSpec(std::string_view spec) { return core::Shown(spec, core::kMaxShownRigSpecBytes); }
+
 
 bool IsUnixTarget(std::string_view target) { return target.starts_with("unix:"); }
 
@@ -44,15 +48,15 @@ core::StatusOr<std::string> HostOfTarget(std::string_view spec, std::string_view
   if (target.starts_with("[")) {
     const auto close = target.find(']');
     if (close == std::string_view::npos || close + 1 >= target.size() || target[close + 1] != ':')
-      return core::InvalidArgument("rig spec '" + std::string(spec) + "': '" + std::string(target) +
-                                   "' is not [IPV6]:PORT");
+      return core::InvalidArgument("rig spec " + ShownSpec(spec) + ": " + core::Shown(target) +
+                                   " is not [IPV6]:PORT");
     host = target.substr(1, close - 1);
     port = target.substr(close + 2);
   } else {
     const auto colon = target.rfind(':');
     if (colon == std::string_view::npos)
-      return core::InvalidArgument("rig spec '" + std::string(spec) +
-                                   "' names no port: use remote:HOST:PORT or remote:unix:PATH");
+      return core::InvalidArgument("rig spec " + ShownSpec(spec) +
+                                   " names no port: use remote:HOST:PORT or remote:unix:PATH");
     host = target.substr(0, colon);
     port = target.substr(colon + 1);
   }
@@ -60,8 +64,8 @@ core::StatusOr<std::string> HostOfTarget(std::string_view spec, std::string_view
   const auto [end, error] = std::from_chars(port.data(), port.data() + port.size(), port_number);
   if (host.empty() || error != std::errc() || end != port.data() + port.size() || port_number < 1 ||
       port_number > 65535)
-    return core::InvalidArgument("rig spec '" + std::string(spec) + "': '" + std::string(target) +
-                                 "' needs a host and a port in [1, 65535]");
+    return core::InvalidArgument("rig spec " + ShownSpec(spec) + ": " + core::Shown(target) +
+                                 " needs a host and a port in [1, 65535]");
   return std::string(host);
 }
 
@@ -71,9 +75,9 @@ core::Status ParseSeconds(std::string_view spec, std::string_view key, std::stri
   const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
   const bool in_range = (low_open ? value > low : value >= low) && value <= high;
   if (error != std::errc() || end != text.data() + text.size() || !in_range)
-    return core::InvalidArgument("rig spec '" + std::string(spec) + "': " + std::string(key) + " must be in " +
+    return core::InvalidArgument("rig spec " + ShownSpec(spec) + ": " + core::ShownBare(key) + " must be in " +
                                  (low_open ? "(" : "[") + core::FormatNumber(low) + ", " + core::FormatNumber(high) +
-                                 "] seconds, got '" + std::string(text) + "'");
+                                 "] seconds, got " + core::Shown(text));
   *out = value;
   return core::Status::Ok();
 }
@@ -120,10 +124,12 @@ std::string HostName() {
 
 class RemoteRig final : public Rig {
  public:
-  RemoteRig(std::string spec, RemoteRigOptions options, std::unique_ptr<AgentClient> client, const AgentInfo& info)
+  RemoteRig(std::string spec, RemoteRigOptions options, std::unique_ptr<AgentClient> client, const AgentInfo& info,
+            std::shared_ptr<Cancellation> cancellation)
       : spec_(std::move(spec)),
         options_(std::move(options)),
         client_(std::move(client)),
+        cancellation_(std::move(cancellation)),
         agent_spec_(info.rig.spec),
         instance_id_(info.instance_id),
         ttl_s_(info.lease_ttl_s > 0 ? info.lease_ttl_s : 10.0),
@@ -174,6 +180,7 @@ class RemoteRig final : public Rig {
           return core::Status::Ok();
         }
       }
+      if (Cancelled()) return CancelledFailure("cannot take the agent's lease", attempts);
       if (first_error.ok()) first_error = status;
       last_error = status;
       Clock::time_point deadline = give_up;
@@ -184,7 +191,7 @@ class RemoteRig final : public Rig {
       const bool retryable = Retryable(status.code);
       if (!retryable || Clock::now() >= deadline)
         return Failure("cannot take the agent's lease", attempts, start, first_error, last_error, retryable);
-      std::this_thread::sleep_for(std::min(Seconds(backoff), deadline - Clock::now()));
+      Pause(std::min(Seconds(backoff), deadline - Clock::now()));
       backoff = std::min(2 * backoff, options_.max_backoff_s);
     }
   }
@@ -236,6 +243,7 @@ class RemoteRig final : public Rig {
           status.message +=
               " (no complete reply within capture_timeout = " + core::FormatNumber(options_.capture_timeout_s) + " s)";
       }
+      if (Cancelled()) return CancelledFailure("capture failed", attempts);
       if (first_error.ok()) first_error = status;
       last_error = status;
       const bool retryable = Retryable(status.code);
@@ -243,12 +251,26 @@ class RemoteRig final : public Rig {
         return Failure("capture failed", attempts, start, first_error, last_error, retryable);
       retried_patterns_ += patterns.num_patterns();
       spdlog::warn("remote rig '{}': capture attempt {} failed ({}); retrying", spec_, attempts, status.ToString());
-      std::this_thread::sleep_for(std::min(Seconds(backoff), give_up - Clock::now()));
+      Pause(std::min(Seconds(backoff), give_up - Clock::now()));
       backoff = std::min(2 * backoff, options_.max_backoff_s);
     }
   }
 
  private:
+  bool Cancelled() const { return cancellation_ && cancellation_->cancelled(); }
+  // A back-off pause, cut short when the rig's waits are cancelled.
+  void Pause(Clock::duration duration) {
+    if (cancellation_)
+      (void)cancellation_->SleepFor(duration);
+    else
+      std::this_thread::sleep_for(duration);
+  }
+  core::Status CancelledFailure(const char* what, int attempts) const {
+    return core::FailedPrecondition("remote rig '" + spec_ + "' (agent at " + client_->target() + "): " + what +
+                                    " after " + std::to_string(attempts) + " attempt" + (attempts == 1 ? "" : "s") +
+                                    ": the wait was cancelled (" + cancellation_->reason() + ")");
+  }
+
   core::Status Failure(const char* what, int attempts, Clock::time_point start, const RpcStatus& first_error,
                        const RpcStatus& last_error, bool retryable) const {
     std::string message =
@@ -367,6 +389,7 @@ class RemoteRig final : public Rig {
   const std::string spec_;
   const RemoteRigOptions options_;
   const std::unique_ptr<AgentClient> client_;
+  const std::shared_ptr<Cancellation> cancellation_;  // ends every wait when cancelled (may be null)
   const std::string agent_spec_;
   RigDescription description_;
 
@@ -391,7 +414,7 @@ class RemoteRig final : public Rig {
 
 core::StatusOr<RemoteRigOptions> ParseRemoteRigSpec(std::string_view spec) {
   if (!spec.starts_with(kPrefix))
-    return core::InvalidArgument("rig spec '" + std::string(spec) + "' is not remote:...");
+    return core::InvalidArgument("rig spec " + ShownSpec(spec) + " is not remote:...");
   std::string_view rest = spec.substr(kPrefix.size());
   std::string_view query;
   if (const auto mark = rest.find('?'); mark != std::string_view::npos) {
@@ -401,13 +424,13 @@ core::StatusOr<RemoteRigOptions> ParseRemoteRigSpec(std::string_view spec) {
   RemoteRigOptions options;
   options.target = std::string(rest);
   if (rest.empty())
-    return core::InvalidArgument("rig spec '" + std::string(spec) +
-                                 "' names no agent: use remote:HOST:PORT or "
+    return core::InvalidArgument("rig spec " + ShownSpec(spec) +
+                                 " names no agent: use remote:HOST:PORT or "
                                  "remote:unix:PATH");
   std::string host;
   if (IsUnixTarget(rest)) {
     if (rest.size() == std::string_view("unix:").size())
-      return core::InvalidArgument("rig spec '" + std::string(spec) + "' names no socket path after unix:");
+      return core::InvalidArgument("rig spec " + ShownSpec(spec) + " names no socket path after unix:");
   } else {
     auto parsed = HostOfTarget(spec, rest);
     if (!parsed.ok()) return parsed.status();
@@ -429,8 +452,8 @@ core::StatusOr<RemoteRigOptions> ParseRemoteRigSpec(std::string_view spec) {
       options.server_name = value;
     else if (key == "insecure_loopback") {
       if (value != "1" && value != "true" && value != "0" && value != "false")
-        return core::InvalidArgument("rig spec '" + std::string(spec) + "': insecure_loopback must be 1 or 0, got '" +
-                                     std::string(value) + "'");
+        return core::InvalidArgument("rig spec " + ShownSpec(spec) + ": insecure_loopback must be 1 or 0, got " +
+                                     core::Shown(value));
       options.insecure_loopback = value == "1" || value == "true";
     } else if (key == "capture_timeout") {
       SLTUNE_RETURN_IF_ERROR(ParseSeconds(spec, key, value, 0, true, 3600, &options.capture_timeout_s));
@@ -445,31 +468,34 @@ core::StatusOr<RemoteRigOptions> ParseRemoteRigSpec(std::string_view spec) {
     } else if (key == "rpc_timeout") {
       SLTUNE_RETURN_IF_ERROR(ParseSeconds(spec, key, value, 0, true, 3600, &options.rpc_timeout_s));
     } else {
-      return core::InvalidArgument("rig spec '" + std::string(spec) + "': unknown option '" + std::string(key) +
-                                   "'; accepted: " + kAcceptedOptions);
+      return core::InvalidArgument("rig spec " + ShownSpec(spec) + ": unknown option " + core::Shown(key) +
+                                   "; accepted: " + kAcceptedOptions);
     }
   }
   if (options.max_backoff_s < options.backoff_s)
-    return core::InvalidArgument("rig spec '" + std::string(spec) + "': max_backoff (" +
+    return core::InvalidArgument("rig spec " + ShownSpec(spec) + ": max_backoff (" +
                                  core::FormatNumber(options.max_backoff_s) + " s) must be >= backoff (" +
                                  core::FormatNumber(options.backoff_s) + " s)");
   if (options.insecure_loopback && !IsUnixTarget(rest) && !IsLoopbackHost(host))
-    return core::InvalidArgument("rig spec '" + std::string(spec) +
-                                 "': insecure_loopback is only for loopback hosts "
-                                 "(127.0.0.1, ::1, localhost), not '" +
-                                 host + "'; use TLS (ca=PATH)");
+    return core::InvalidArgument("rig spec " + ShownSpec(spec) +
+                                 ": insecure_loopback is only for loopback hosts "
+                                 "(127.0.0.1, ::1, localhost), not " +
+                                 core::Shown(host) + "; use TLS (ca=PATH)");
   return options;
 }
 
-core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec) {
+core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec, const RigOpenOptions& open) {
   auto options = ParseRemoteRigSpec(spec);
   if (!options.ok()) return options.status();
+  const std::string where = "rig spec " + ShownSpec(spec) + ": ";
+  if (open.cancellation && open.cancellation->cancelled())
+    return core::FailedPrecondition(where + "not opened: " + open.cancellation->reason());
   ChannelSettings settings;
   settings.target = options->target;
   settings.tls = !IsUnixTarget(options->target) && !options->insecure_loopback;
   settings.tls_server_name = options->server_name;
   settings.max_reconnect_backoff_s = options->max_backoff_s;
-  const std::string where = "rig spec '" + std::string(spec) + "': ";
+  settings.cancellation = open.cancellation;
   if (!options->token_file.empty()) {
     auto token = ReadWholeFile(options->token_file, "token file");
     if (!token.ok()) return core::NotFound(where + token.status().message());
@@ -485,12 +511,19 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec) {
   }
   auto client = std::make_unique<AgentClient>(settings);
   AgentInfo info;
-  const RpcStatus status = client->Describe(options->connect_timeout_s, /*wait_for_ready=*/true, &info);
+  // The opener's bound cuts the spec's connect_timeout; a cancellation ends the wait.
+  const bool capped = open.max_wait_s > 0 && open.max_wait_s < options->connect_timeout_s;
+  const double wait_s = capped ? open.max_wait_s : options->connect_timeout_s;
+  const RpcStatus status = client->Describe(wait_s, /*wait_for_ready=*/true, &info);
   if (!status.ok()) {
     std::string message = where + "the agent at " + options->target + " did not describe its rig: " + status.ToString();
-    if (status.code == RpcCode::kDeadlineExceeded || status.code == RpcCode::kUnavailable)
-      message += " (is sltune-agent running there? waited connect_timeout = " +
-                 core::FormatNumber(options->connect_timeout_s) + " s)";
+    if (open.cancellation && open.cancellation->cancelled())
+      message += " (the wait was cancelled: " + open.cancellation->reason() + ")";
+    else if (status.code == RpcCode::kDeadlineExceeded || status.code == RpcCode::kUnavailable)
+      message += " (is sltune-agent running there? waited " +
+                 (capped ? core::FormatNumber(wait_s) + " s, " + open.max_wait_name + ", which cuts connect_timeout = " +
+                               core::FormatNumber(options->connect_timeout_s) + " s)"
+                         : "connect_timeout = " + core::FormatNumber(options->connect_timeout_s) + " s)");
     if (status.code == RpcCode::kUnauthenticated) message += " (add token_file=PATH to the rig spec)";
     return core::Status(CoreCodeOf(status.code), message);
   }
@@ -500,14 +533,17 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec) {
     return core::Internal(where + "the agent describes an unusable rig (N = " + std::to_string(rig.projector_columns) +
                           ", camera " + std::to_string(rig.camera_width) + "x" + std::to_string(rig.camera_height) +
                           ")");
-  return std::unique_ptr<Rig>(new RemoteRig(std::string(spec), std::move(*options), std::move(client), info));
+  return std::unique_ptr<Rig>(
+      new RemoteRig(std::string(spec), std::move(*options), std::move(client), info, open.cancellation));
 }
 
 }  // namespace remote
 
 namespace internal {
 
-core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec) { return remote::CreateRemoteRig(spec); }
+core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec, const RigOpenOptions& options) {
+  return remote::CreateRemoteRig(spec, options);
+}
 
 }  // namespace internal
 }  // namespace sltune::devices

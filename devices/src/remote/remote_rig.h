@@ -44,9 +44,12 @@ struct RemoteRigOptions {
 // Parses "remote:..." (the whole spec). INVALID_ARGUMENT names the option and its range.
 core::StatusOr<RemoteRigOptions> ParseRemoteRigSpec(std::string_view spec);
 
-// Connects (waiting up to connect_timeout for the agent) and describes the
-// rig; the rig's Describe() is the agent's description with spec = `spec`
-// and kind = "remote".
-core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec);
+// Connects (waiting up to connect_timeout for the agent, or `open.max_wait_s`
+// when that is shorter) and describes the rig; the rig's Describe() is the
+// agent's description with spec = `spec` and kind = "remote". Once
+// `open.cancellation` is cancelled, every wait of the rig (this one, lease
+// calls and their retries, captures and their retries) ends at once, and
+// Acquire and Capture fail naming the reason.
+core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec, const RigOpenOptions& open = {});
 
 }  // namespace sltune::devices::remote

@@ -9,6 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include "presets.h"
+#include "sltune/core/json_position.h"
+#include "sltune/core/shown.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/devices/sim/scene.h"
 
@@ -100,7 +102,7 @@ class Fields {
   void Double(const std::string& key, double* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_number()) return Fail(Name(key) + " must be a number, got " + v->dump());
+    if (!v->is_number()) return Fail(Name(key) + " must be a number, got " + core::ShownBare(v->dump()));
     *out = v->get<double>();
   }
   void OptDouble(const std::string& key, std::optional<double>* out) {
@@ -110,34 +112,34 @@ class Fields {
       out->reset();
       return;
     }
-    if (!v->is_number()) return Fail(Name(key) + " must be a number or null (default), got " + v->dump());
+    if (!v->is_number()) return Fail(Name(key) + " must be a number or null (default), got " + core::ShownBare(v->dump()));
     *out = v->get<double>();
   }
   void Int(const std::string& key, int* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_number_integer()) return Fail(Name(key) + " must be an integer, got " + v->dump());
+    if (!v->is_number_integer()) return Fail(Name(key) + " must be an integer, got " + core::ShownBare(v->dump()));
     const auto x = v->get<std::int64_t>();
-    if (x < -1000000000 || x > 1000000000) return Fail(Name(key) + " is out of range, got " + v->dump());
+    if (x < -1000000000 || x > 1000000000) return Fail(Name(key) + " is out of range, got " + core::ShownBare(v->dump()));
     *out = static_cast<int>(x);
   }
   void Uint64(const std::string& key, std::uint64_t* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
     if (!v->is_number_unsigned() && !(v->is_number_integer() && v->get<std::int64_t>() >= 0))
-      return Fail(Name(key) + " must be a non-negative integer, got " + v->dump());
+      return Fail(Name(key) + " must be a non-negative integer, got " + core::ShownBare(v->dump()));
     *out = v->get<std::uint64_t>();
   }
   void Bool(const std::string& key, bool* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_boolean()) return Fail(Name(key) + " must be true or false, got " + v->dump());
+    if (!v->is_boolean()) return Fail(Name(key) + " must be true or false, got " + core::ShownBare(v->dump()));
     *out = v->get<bool>();
   }
   void String(const std::string& key, std::string* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_string()) return Fail(Name(key) + " must be a string, got " + v->dump());
+    if (!v->is_string()) return Fail(Name(key) + " must be a string, got " + core::ShownBare(v->dump()));
     *out = v->get<std::string>();
   }
   // An array of min_len..3 numbers; missing trailing entries keep their value.
@@ -147,9 +149,9 @@ class Fields {
     const std::string want = min_len == max_len ? std::to_string(min_len) : std::to_string(min_len) + " or " +
                                                                                std::to_string(max_len);
     if (!v->is_array() || static_cast<int>(v->size()) < min_len || static_cast<int>(v->size()) > max_len)
-      return Fail(Name(key) + " must be an array of " + want + " numbers, got " + v->dump());
+      return Fail(Name(key) + " must be an array of " + want + " numbers, got " + core::ShownBare(v->dump()));
     for (std::size_t i = 0; i < v->size(); ++i) {
-      if (!(*v)[i].is_number()) return Fail(Name(key) + "[" + std::to_string(i) + "] must be a number, got " + (*v)[i].dump());
+      if (!(*v)[i].is_number()) return Fail(Name(key) + "[" + std::to_string(i) + "] must be a number, got " + core::ShownBare((*v)[i].dump()));
       (*out)[i] = (*v)[i].get<double>();
     }
   }
@@ -157,7 +159,7 @@ class Fields {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
     if (!v->is_array() || v->size() != 2 || !(*v)[0].is_number_integer() || !(*v)[1].is_number_integer())
-      return Fail(Name(key) + " must be an array of 2 integers, got " + v->dump());
+      return Fail(Name(key) + " must be an array of 2 integers, got " + core::ShownBare(v->dump()));
     for (int i = 0; i < 2; ++i) {
       const auto x = (*v)[i].get<std::int64_t>();
       (*out)[i] = static_cast<int>(std::clamp<std::int64_t>(x, -1000000000, 1000000000));
@@ -168,7 +170,7 @@ class Fields {
     const json* v = Find(key);
     if (!v || !status_.ok()) return nullptr;
     if (!v->is_object()) {
-      Fail(Name(key) + " must be an object {...}, got " + v->dump());
+      Fail(Name(key) + " must be an object {...}, got " + core::ShownBare(v->dump()));
       return nullptr;
     }
     return v;
@@ -186,7 +188,7 @@ class Fields {
       if (known_.count(it.key())) continue;
       std::string list;
       for (const std::string& k : known_) list += (list.empty() ? "" : ", ") + k;
-      return core::InvalidArgument(Name(it.key()) + " is not a field of " + what + " (fields: " + list + ")");
+      return core::InvalidArgument(Name(core::ShownBare(it.key())) + " is not a field of " + what + " (fields: " + list + ")");
     }
     return core::Status::Ok();
   }
@@ -206,7 +208,7 @@ core::Status ReadTexture(const json& j, const std::string& path, Texture* t) {
     return core::Status::Ok();
   }
   if (!j.is_object())
-    return core::InvalidArgument(path + " must be a number (constant albedo) or a texture object, got " + j.dump());
+    return core::InvalidArgument(path + " must be a number (constant albedo) or a texture object, got " + core::ShownBare(j.dump()));
   Fields f(j, path);
   std::string type = "constant";
   f.String("type", &type);
@@ -378,8 +380,10 @@ core::StatusOr<Scene> ParseScene(std::string_view json_text, std::string_view so
   json j;
   try {
     j = json::parse(json_text.begin(), json_text.end());
-  } catch (const json::exception& e) {
-    return core::InvalidArgument(src + ": not valid JSON: " + e.what());
+  } catch (const json::parse_error& e) {
+    return core::InvalidArgument(src + ": " + core::JsonSyntaxErrorAt(json_text, e.byte));
+  } catch (const json::exception&) {  // e.g. out_of_range.406, a number beyond double
+    return core::InvalidArgument(src + ": not valid JSON: a number is out of range");
   }
   if (!j.is_object()) return core::InvalidArgument(src + ": the top level must be an object {...}");
   Scene scene;
@@ -400,7 +404,7 @@ core::StatusOr<Scene> ParseScene(std::string_view json_text, std::string_view so
   }
   if (const json* objs = f.Find("objects"); objs && f.status().ok()) {
     if (!objs->is_array()) {
-      f.Fail("objects must be an array of objects, got " + objs->dump());
+      f.Fail("objects must be an array of objects, got " + core::ShownBare(objs->dump()));
     } else {
       for (std::size_t i = 0; i < objs->size() && f.status().ok(); ++i) {
         Object o;

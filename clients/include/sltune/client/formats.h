@@ -32,6 +32,11 @@ struct Image16 {
 std::string EncodePng(const Image16& image);
 // Throws CommandError(kInvalid) unless `bytes` is a 16-bit grey PNG.
 Image16 DecodePng16(const std::string& bytes);
+// A camera image for Decode from the bytes of a PNG (or any format OpenCV
+// reads): grey 8 or 16 bit, colour converted to grey. `bit_depth` > 0 states a
+// 16-bit image's significant bits (the daemon checks the levels). Throws
+// CommandError(kInvalid) naming `source` when the bytes are not such an image.
+v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, int bit_depth);
 // An 8-bit grey PNG (camera frames in tests and examples).
 std::string EncodePng8(int width, int height, const std::vector<std::uint8_t>& pixels);
 

@@ -121,11 +121,29 @@ class Rig {
   CaptureStats counted_;  // frames and seconds (under mutex_)
 };
 
+class Cancellation;  // sltune/devices/cancellation.h
+
+// Bounds that whoever opens a rig sets on top of the spec's own (the daemon
+// opens rigs its clients name: docs/daemon.md, rig_open_timeout_s). The rigs
+// that wait for something while opening or capturing (remote: an agent)
+// honour them; the others open and capture in bounded time anyway.
+struct RigOpenOptions {
+  // Longest wait while opening, in seconds (a remote rig's connect_timeout is
+  // cut to it); 0 = the spec's own timeouts only.
+  double max_wait_s = 0;
+  // How messages name that bound, e.g. "the daemon's rig_open_timeout_s".
+  std::string max_wait_name = "the opener's limit";
+  // Once cancelled, every wait of the rig ends (opening, and for the rig's
+  // whole life its leases, captures and back-off pauses) and fails at once,
+  // FAILED_PRECONDITION with the reason. Null: never.
+  std::shared_ptr<Cancellation> cancellation;
+};
+
 // Creates a rig from a spec: the virtual rig, "sim:PRESET" (sim::PresetNames())
 // or "sim:PATH.json" (a scene file); a camera with the projector window,
 // "v4l2:...", "libcamera:..." or "replay:..." (docs/hardware.md); or a rig that
 // sltune-agent serves on another host, "remote:HOST:PORT[?options]"
 // (docs/remote-rigs.md). Unknown kinds are refused naming the spec.
-core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec);
+core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec, const RigOpenOptions& options = {});
 
 }  // namespace sltune::devices

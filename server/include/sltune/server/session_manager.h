@@ -23,7 +23,7 @@
 //   STATE/sessions/ID/checkpoints/c-IIIIIIII.ckpt.sha256 its checksum
 // Every replaced file is written to a temporary, fsynced, renamed, and the
 // directory fsynced. A checkpoint whose checksum does not match is refused
-// with its path and never loaded.
+// (the log names its path) and never loaded.
 //
 // Ownership: the manager owns sessions, jobs and rigs (unique_ptr); a watcher's
 // queue is shared by the session (producer) and the stream (consumer), the one
@@ -49,6 +49,7 @@ namespace sltune::server {
 inline constexpr core::IntRange kMaxRunningVirtualRange{1, 64};
 inline constexpr core::IntRange kMaxHistoryEventsRange{1000, 100000000};
 inline constexpr core::IntRange kMaxCheckpointFailuresRange{1, 1000};
+inline constexpr core::RealRange kRigOpenTimeoutRange = core::OpenClosed(0, 3600);  // seconds
 
 struct DaemonOptions {
   std::filesystem::path state_dir;       // created when missing (mode 0750)
@@ -64,6 +65,10 @@ struct DaemonOptions {
   // Folders whose scene files (sim:PATH) and replay folders (replay:PATH) a
   // client may name, by absolute path (server/src/rig_access.h). Empty: none.
   std::vector<std::filesystem::path> scene_dirs;
+  // Longest a rig open may wait (for a remote agent, a device), whoever asked
+  // for it: a remote spec's own connect_timeout is cut to this. Rig opens
+  // still waiting at Shutdown() end at once. Seconds, kRigOpenTimeoutRange.
+  double rig_open_timeout_s = 10;
 
   core::Status Check() const;
 };
@@ -85,7 +90,11 @@ class SessionManager {
   // Running, paused and queued sessions write a checkpoint and stop, in state
   // INTERRUPTED with reason "daemon shutdown", so that the next Open resumes
   // them like sessions of a daemon that died (a SIGTERM from systemd during a
-  // restart must not lose work). Watch streams end. Idempotent.
+  // restart must not lose work). Watch streams end. First of all, every wait
+  // for a rig ends (opens, remote leases and captures: devices::Cancellation),
+  // so that none holds the shutdown up; a session whose iteration was cut
+  // short that way is INTERRUPTED without a new checkpoint (it resumes from
+  // its last one). Idempotent.
   virtual void Shutdown() = 0;
 
   virtual std::vector<v1::RigInfo> ListRigs() = 0;
