@@ -2,6 +2,7 @@
 #include <array>
 
 #include "rig_factories.h"
+#include "sltune/core/shown.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
 
@@ -20,8 +21,8 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec, const RigO
   for (std::string_view kind : kHardware)
     if (spec.starts_with(kind)) return internal::CreateHardwareRig(spec);
   if (spec.starts_with("remote:")) return internal::CreateRemoteRig(spec, options);
-  return core::InvalidArgument("unknown rig spec '" + std::string(spec) +
-                               "'; accepted: sim:PRESET (" + sim::PresetNameList() +
+  return core::InvalidArgument("unknown rig spec " + core::Shown(spec, core::kMaxShownRigSpecBytes) +
+                               "; accepted: sim:PRESET (" + sim::PresetNameList() +
                                "), sim:PATH.json, libcamera:CAMERA, v4l2:DEVICE, replay:FOLDER, remote:HOST:PORT");
 }
 

@@ -14,8 +14,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ShownSpec(const std::string& spec) { return ShownRigSpec(spec); }
-
 // `inner` lies strictly inside `dir` (both canonical).
 bool IsInside(const fs::path& inner, const fs::path& dir) {
   auto d = dir.begin(), i = inner.begin();
@@ -32,8 +30,8 @@ core::Status CheckV4l2Device(const std::string& spec) {
   if (device.empty() || device.front() != '/') return core::Status::Ok();
   struct stat info {};
   if (::stat(device.c_str(), &info) == 0 && S_ISCHR(info.st_mode)) return core::Status::Ok();
-  return core::InvalidArgument("rig " + ShownSpec(spec) +
-                               ": a V4L2 camera is a character device such as /dev/video0, and this path names "
+  return core::InvalidArgument(RigPrefix(spec) +
+                               "a V4L2 camera is a character device such as /dev/video0, and this path names "
                                "none the daemon can use");
 }
 
@@ -47,7 +45,7 @@ core::Status CheckRemoteFileOptions(const std::string& spec) {
     const std::string item = spec.substr(start, end - start);
     const std::string key = item.substr(0, item.find('='));
     if (key == "token_file" || key == "ca")
-      return core::InvalidArgument("rig " + ShownSpec(spec) + ": " + key +
+      return core::InvalidArgument(RigPrefix(spec) + key +
                                    "= names a file on the daemon host, which only a configured rig may (list the spec "
                                    "in the daemon's rigs or exclusive_rigs; docs/daemon.md, \"What a client may name\")");
     start = end + 1;
@@ -71,7 +69,7 @@ core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std:
     if (std::find(presets.begin(), presets.end(), path_text) != presets.end()) return core::Status::Ok();
   }
   const std::string refusal =
-      "rig " + ShownSpec(spec) + ": the daemon opens " + (is_sim ? "scene files" : "replay folders") +
+      RigPrefix(spec) + "the daemon opens " + (is_sim ? "scene files" : "replay folders") +
       " only by an absolute path inside one of its scene_dirs (" + std::to_string(scene_dirs.size()) +
       " configured), or when the spec is one of its configured rigs (docs/daemon.md, \"What a client may name\")" +
       (is_sim ? "; presets: " + devices::sim::PresetNameList() : "");
@@ -87,13 +85,13 @@ core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std:
     const fs::file_status status = fs::status(canonical, error);
     if (is_sim) {
       if (!fs::is_regular_file(status))
-        return core::InvalidArgument("rig " + ShownSpec(spec) + ": no such scene file (a regular file) in the scene_dirs");
+        return core::InvalidArgument(RigPrefix(spec) + "no such scene file (a regular file) in the scene_dirs");
       const std::uintmax_t size = fs::file_size(canonical, error);
       if (error || size > kMaxSceneFileBytes)
-        return core::InvalidArgument("rig " + ShownSpec(spec) + ": a scene file holds at most " +
+        return core::InvalidArgument(RigPrefix(spec) + "a scene file holds at most " +
                                      std::to_string(kMaxSceneFileBytes >> 20) + " MiB");
     } else if (!fs::is_directory(status)) {
-      return core::InvalidArgument("rig " + ShownSpec(spec) + ": no such replay folder in the scene_dirs");
+      return core::InvalidArgument(RigPrefix(spec) + "no such replay folder in the scene_dirs");
     }
     return core::Status::Ok();
   }

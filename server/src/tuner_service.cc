@@ -270,23 +270,15 @@ WorkerPool::WorkerPool(int threads, std::string name, std::size_t max_queued) : 
 
 WorkerPool::~WorkerPool() { Stop(); }
 
-void WorkerPool::Post(std::function<void()> task) {
-  {
-    std::lock_guard lock(mutex_);
-    if (!stopping_) {
-      tasks_.push_back(std::move(task));
-      wake_.notify_one();
-      return;
-    }
-  }
-  task();
-}
+void WorkerPool::Post(std::function<void()> task) { (void)Enqueue(std::move(task), /*bounded=*/false); }
 
-bool WorkerPool::TryPost(std::function<void()> task) {
+bool WorkerPool::TryPost(std::function<void()> task) { return Enqueue(std::move(task), /*bounded=*/true); }
+
+bool WorkerPool::Enqueue(std::function<void()> task, bool bounded) {
   {
     std::lock_guard lock(mutex_);
     if (!stopping_) {
-      if (max_queued_ > 0 && tasks_.size() >= max_queued_) return false;
+      if (bounded && max_queued_ > 0 && tasks_.size() >= max_queued_) return false;
       tasks_.push_back(std::move(task));
       wake_.notify_one();
       return true;

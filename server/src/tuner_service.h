@@ -74,6 +74,9 @@ class WorkerPool {
 
  private:
   void Loop();
+  // Post's and TryPost's one path: queued, refused when `bounded` and full, or
+  // run here after Stop().
+  bool Enqueue(std::function<void()> task, bool bounded);
 
   std::mutex mutex_;
   std::condition_variable wake_;

@@ -39,7 +39,6 @@ double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(
 // Specs come from clients: messages show a cut, escaped prefix.
 std::string ShownSpec(std::string_view spec) { return core::Shown(spec, core::kMaxShownRigSpecBytes); }
 
-
 bool IsUnixTarget(std::string_view target) { return target.starts_with("unix:"); }
 
 // HOST of "HOST:PORT" / "[V6]:PORT"; validates the port.
@@ -266,7 +265,7 @@ class RemoteRig final : public Rig {
       std::this_thread::sleep_for(duration);
   }
   core::Status CancelledFailure(const char* what, int attempts) const {
-    return core::FailedPrecondition("remote rig '" + spec_ + "' (agent at " + client_->target() + "): " + what +
+    return core::FailedPrecondition("remote rig " + ShownSpec(spec_) + " (agent at " + client_->target() + "): " + what +
                                     " after " + std::to_string(attempts) + " attempt" + (attempts == 1 ? "" : "s") +
                                     ": the wait was cancelled (" + cancellation_->reason() + ")");
   }
@@ -274,7 +273,7 @@ class RemoteRig final : public Rig {
   core::Status Failure(const char* what, int attempts, Clock::time_point start, const RpcStatus& first_error,
                        const RpcStatus& last_error, bool retryable) const {
     std::string message =
-        "remote rig '" + spec_ + "' (agent at " + client_->target() + " serving '" + agent_spec_ + "'): " + what;
+        "remote rig " + ShownSpec(spec_) + " (agent at " + client_->target() + " serving '" + agent_spec_ + "'): " + what;
     if (retryable)
       message += " after " + std::to_string(attempts) + " attempt" + (attempts == 1 ? "" : "s") + " in " +
                  core::FormatNumber(std::round(SecondsSince(start) * 1000) / 1000) +
