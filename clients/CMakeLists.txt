@@ -1,7 +1,9 @@
 # sltune_client: the sltune CLI's library (commands, output formats, plots). It
 # talks to sltuned only through the generated API (sltune_proto); of ours it
-# uses only core's header-only limits (sltune_core_limits), for its help text
-# and checks. Sources are globbed so that new files need no edit here.
+# uses core's header-only limits (sltune_core_limits), for its help text and
+# checks, and scan's file encoders (sltune::scan, pure functions: the PLY,
+# depth PNG/.npy and preview of a scan have one home). Sources are globbed so
+# that new files need no edit here.
 find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
 
@@ -15,7 +17,8 @@ target_include_directories(sltune_client
 target_compile_definitions(sltune_client PRIVATE SLTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(sltune_client
   PUBLIC sltune_proto CLI11::CLI11
-  PRIVATE sltune_warnings sltune_core_limits nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc)
+  PRIVATE sltune_warnings sltune_core_limits sltune::scan nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
+    opencv_imgproc)
 
 file(GLOB SLTUNE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sltune/*.cc)
 if(SLTUNE_CLI_SOURCES)

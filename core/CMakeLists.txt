@@ -37,3 +37,6 @@ target_link_libraries(sltune_core
 # clients link only the API and derive their help text from these.
 add_library(sltune_core_limits INTERFACE)
 target_include_directories(sltune_core_limits INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+
+# sltune_scan (sltune::scan): calibration and triangulation, on top of core.
+add_subdirectory(scan)

@@ -4,6 +4,7 @@
 #   sudo bash deploy/setup.sh              # install packages, build Release into build/
 #   sudo bash deploy/setup.sh --sanitize   # ... build an ASan/UBSan Debug tree into build-asan/
 #   sudo bash deploy/setup.sh --fuzz       # ... build the libFuzzer harnesses (clang) into build-fuzz/
+#   sudo bash deploy/setup.sh --tests      # ... also the tests' readers (python3-open3d), as deploy/test.sh does
 #
 # Idempotent: packages that are already installed are left alone, and when all of them
 # are present apt is not touched at all (no update, no install). The build is incremental.
@@ -11,13 +12,15 @@
 set -euo pipefail
 
 usage() {
-  sed -n '2,10p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+  sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
 }
 
 sanitize=0
 fuzz=0
+tests=0
 for arg in "$@"; do
   case "$arg" in
+    --tests) tests=1 ;;
     --sanitize) sanitize=1 ;;
     --fuzz) fuzz=1 ;;
     -h|--help) usage; exit 0 ;;
@@ -38,6 +41,10 @@ packages=(
   openssl
   libx11-dev xvfb xauth matchbox-window-manager
 )
+if ((tests)); then
+  # A real consumer of the scan files (tests/clients/read_scan_open3d.py): test-side only.
+  packages+=(python3-open3d python3-numpy)
+fi
 if ((fuzz)); then
   # libFuzzer is clang's: -fsanitize=fuzzer links libclang_rt.fuzzer from libclang-rt-14-dev.
   packages+=(clang-14 libclang-rt-14-dev)

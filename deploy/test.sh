@@ -5,5 +5,5 @@
 set -euo pipefail
 repo_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo_root"
-bash deploy/setup.sh
+bash deploy/setup.sh --tests
 exec ctest --test-dir build --output-on-failure -j2

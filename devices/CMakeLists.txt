@@ -7,7 +7,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 # The preset scene files, embedded into the library so that sim:PRESET works
 # from any directory. Editing a preset re-runs CMake (CMAKE_CONFIGURE_DEPENDS);
 # the generated file is only rewritten when its content changes.
-set(SLTUNE_SIM_PRESETS board objects corner wax models board_real objects_real models_real)
+set(SLTUNE_SIM_PRESETS board objects corner wax models board_real objects_real models_real calib calib_real)
 set(_sltune_presets_body "")
 foreach(_preset IN LISTS SLTUNE_SIM_PRESETS)
   set(_preset_file ${CMAKE_CURRENT_SOURCE_DIR}/sim/presets/${_preset}.json)
@@ -32,6 +32,7 @@ file(GLOB SLTUNE_REMOTE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sr
 add_library(sltune_devices
   src/rig.cc
   src/factory.cc
+  src/calibration_capture.cc
   src/ground_truth.cc
   src/imaging_adapter.cc
   src/map_images.cc
@@ -56,7 +57,7 @@ target_include_directories(sltune_devices
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/src/sim)
 target_link_libraries(sltune_devices
-  PUBLIC sltune::core
+  PUBLIC sltune::core sltune::scan
   PRIVATE sltune_warnings assimp::assimp nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
 # --- remote rigs (issue 6): the RigAgent client and service in src/remote use
 # the generated API and gRPC; nothing of it reaches the public headers. ---

@@ -11,7 +11,10 @@ gtest_discover_tests(sltune_core_tests DISCOVERY_TIMEOUT 60)
 file(GLOB SLTUNE_DEVICES_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/devices/*.cc)
 if(SLTUNE_DEVICES_TEST_SOURCES)
   add_executable(sltune_devices_tests ${SLTUNE_DEVICES_TEST_SOURCES})
-  target_link_libraries(sltune_devices_tests PRIVATE sltune::devices sltune::core sltune_warnings GTest::gtest_main)
+  # calib3d: the calibration presets' corners are checked with findChessboardCornersSB.
+  find_package(OpenCV 4 REQUIRED COMPONENTS calib3d)
+  target_link_libraries(sltune_devices_tests PRIVATE sltune::devices sltune::core sltune_warnings GTest::gtest_main
+    opencv_calib3d)
   sltune_unity_build(sltune_devices_tests)
   gtest_discover_tests(sltune_devices_tests DISCOVERY_TIMEOUT 60)
 endif()
@@ -41,6 +44,17 @@ if(SLTUNE_CLIENT_TEST_SOURCES)
     SLTUNE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" SLTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   sltune_unity_build(sltune_client_tests)
   gtest_discover_tests(sltune_client_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+# sltune::scan: calibration, triangulation and the scan outputs, on a synthetic rig.
+file(GLOB SLTUNE_SCAN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scan/*.cc)
+if(SLTUNE_SCAN_TEST_SOURCES)
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+  add_executable(sltune_scan_tests ${SLTUNE_SCAN_TEST_SOURCES})
+  target_link_libraries(sltune_scan_tests PRIVATE sltune::scan sltune::core sltune_warnings GTest::gtest_main
+    opencv_calib3d opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+  sltune_unity_build(sltune_scan_tests)
+  gtest_discover_tests(sltune_scan_tests DISCOVERY_TIMEOUT 60)
 endif()
 
 # The fuzz harnesses replayed over their corpora (tests/fuzz/CMakeLists.txt);

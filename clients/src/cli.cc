@@ -39,6 +39,7 @@ int RunCli(int argc, const char* const* argv) {
   AddSessionCommands(app, globals);
   AddResultCommands(app, globals);
   AddRigCommands(app, globals);
+  AddScanCommands(app, globals);
   AddDemoCommand(app, globals);
   sweep::AddSweepCommand(app, globals);
 

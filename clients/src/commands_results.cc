@@ -7,91 +7,17 @@
 #include "commands.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
+#include "sltune/client/scan_files.h"
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
 #include "printed.h"
+#include "result_options.h"
 
 namespace sltune::client {
 namespace {
 
-bool EndsWith(const std::string& text, const std::string& suffix) {
-  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
 void WritePng(const std::filesystem::path& path, const Image16& image) { WriteFile(path, EncodePng(image)); }
-
-// Where a command's patterns come from: exactly one of --session, --code, --patterns.
-struct PatternChoice {
-  std::string session_id, checkpoint_id, code, file;
-  int num_patterns = 4;
-
-  void AddOptions(CLI::App* command) {
-    command->add_option("--session", session_id, "a session's patterns (and, by default, its decoder)");
-    command->add_option("--checkpoint", checkpoint_id, "with --session: this checkpoint's (see `sltune checkpoints`)");
-    command->add_option("--code", code, "a classic code: mps16, hamiltonian, gray, alacarte");
-    command->add_option("--patterns", file, "a pattern file (docs/pattern-format.md), as `patterns get --format json`")
-        ->check(CLI::ExistingFile);
-    command->add_option("-K,--num-patterns", num_patterns, "K for --code")->check(CLI::Range(2, 32));
-  }
-  v1::PatternSource ToProto() const {
-    const int given = !session_id.empty() + !code.empty() + !file.empty();
-    if (given != 1) throw CommandError(ExitCode::kUsage, "give exactly one of --session, --code and --patterns");
-    if (!checkpoint_id.empty() && session_id.empty())
-      throw CommandError(ExitCode::kUsage, "--checkpoint needs --session");
-    v1::PatternSource source;
-    if (!session_id.empty()) {
-      source.mutable_session()->set_session_id(session_id);
-      source.mutable_session()->set_checkpoint_id(checkpoint_id);
-    } else if (!code.empty()) {
-      source.set_code(code);
-      source.set_num_patterns(num_patterns);
-    } else {
-      *source.mutable_patterns() = PatternsFromJson(ReadFile(file), file);
-    }
-    return source;
-  }
-};
-
-// --decoder: "session" (the session's own), a spec ("zncc5"), or a decoder
-// file (as `decoder get` writes).
-v1::DecoderSource DecoderFrom(const std::string& decoder, const PatternChoice& patterns, int tune_iterations) {
-  v1::DecoderSource source;
-  std::string choice = decoder;
-  if (choice.empty()) choice = patterns.session_id.empty() ? "zncc5" : "session";
-  if (choice == "session") {
-    if (patterns.session_id.empty()) throw CommandError(ExitCode::kUsage, "--decoder session needs --session");
-    source.mutable_session()->set_session_id(patterns.session_id);
-    source.mutable_session()->set_checkpoint_id(patterns.checkpoint_id);
-  } else if (EndsWith(choice, ".json")) {
-    FromJson(ReadFile(choice), choice, source.mutable_weights());
-  } else {
-    source.set_spec(choice);
-  }
-  source.set_tune_iterations(tune_iterations);
-  return source;
-}
-
-struct DecodeFlags {
-  int min_column = -1, max_column = -1;
-  double min_score = -1.0, min_feature_std = 1e-6;
-
-  void AddOptions(CLI::App* command) {
-    command->add_option("--min-column", min_column, "search window start (-1: the projector's first column)");
-    command->add_option("--max-column", max_column, "search window end (-1: the projector's last column)");
-    command->add_option("--min-score", min_score, "best ZNCC below this: undecided, [-1, 1]")->check(CLI::Range(-1.0, 1.0));
-    command->add_option("--min-feature-std", min_feature_std, "flatter pixels than this: undecided");
-  }
-  // Every field is sent (each is optional in the API; these are its defaults).
-  v1::DecodeOptions ToProto() const {
-    v1::DecodeOptions options;
-    options.set_min_column(min_column);
-    options.set_max_column(max_column);
-    options.set_min_score(min_score);
-    options.set_min_feature_std(min_feature_std);
-    return options;
-  }
-};
 
 void PrintMetrics(const v1::Metrics& m) {
   std::printf("%s", RenderTable({{"valid pixels", std::to_string(m.valid_pixels())},
@@ -337,9 +263,11 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   struct DecodeCommandOptions {
     std::string decoder, out = ".";
     std::vector<std::string> images;
-    int bit_depth = 0;
+    int bit_depth = 0, num_columns = 0;
+    std::string calibration;
     PatternChoice patterns;
     DecodeFlags decode;
+    TriangulationFlags triangulation;
   };
   auto decode_options = std::make_shared<DecodeCommandOptions>();
   CLI::App* decode = app.add_subcommand(
@@ -352,6 +280,12 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   decode->add_option("-o,--out", decode_options->out,
                      "directory for correspondence.{png,npy}, disparity.{png,npy}, score.npy (default .)");
   decode_options->decode.AddOptions(decode);
+  decode->add_option("--num-columns", decode_options->num_columns, "N of the projector, needed with --code")
+      ->check(CLI::Range(8, 8192));
+  decode->add_option("--calibration", decode_options->calibration,
+                     "a calibration file (sltune calibrate): also triangulate, and write what `sltune scan` writes")
+      ->check(CLI::ExistingFile);
+  decode_options->triangulation.AddOptions(decode);
   decode->callback([globals, decode_options] {
     v1::DecodeRequest request;
     *request.mutable_patterns() = decode_options->patterns.ToProto();
@@ -359,6 +293,11 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     *request.mutable_options() = decode_options->decode.ToProto();
     for (const std::string& path : decode_options->images)
       *request.add_images() = FrameFromFile(path, decode_options->bit_depth);
+    request.set_num_columns(decode_options->num_columns);
+    if (!decode_options->calibration.empty()) {
+      request.set_calibration_json(ReadFile(decode_options->calibration));
+      *request.mutable_triangulation() = decode_options->triangulation.ToProto();
+    }
     auto connection = globals->Connect();
     auto context = connection->NewContext(0);
     v1::DecodeResponse response;
@@ -373,20 +312,27 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     for (std::int32_t c : columns) column_values.push_back(c >= 0 ? static_cast<float>(c) : NAN);
     const std::vector<float> disparity = Values(response.disparity());
     const auto [lo, hi] = FiniteRange(disparity);
-    const std::vector<std::filesystem::path> written = {dir / "correspondence.png", dir / "correspondence.npy",
-                                                        dir / "disparity.png", dir / "disparity.npy", dir / "score.npy"};
+    std::vector<std::filesystem::path> written = {dir / "correspondence.png", dir / "correspondence.npy",
+                                                  dir / "disparity.png", dir / "disparity.npy", dir / "score.npy",
+                                                  dir / "subcolumn.npy"};
     WritePng(written[0], ColumnMapToImage16(columns, w, h));
     WriteFile(written[1], EncodeNpyFloat32(column_values, shape));
     WritePng(written[2], FloatMapToImage16(disparity, w, h, lo, hi));
     WriteFile(written[3], EncodeNpyFloat32(disparity, shape));
     WriteFile(written[4], EncodeNpyFloat32(Values(response.score()), shape));
+    WriteFile(written[5], EncodeNpyFloat32(Values(response.subcolumn()), shape));
+    if (response.has_geometry()) {
+      for (const auto& path : WriteScanFiles(dir, response.geometry(), response.intensity())) written.push_back(path);
+    }
     if (globals->json) {
-      std::printf("{\"width\": %d, \"height\": %d, \"decided_pixels\": %lld, \"out\": \"%s\"}\n", w, h,
-                  static_cast<long long>(response.decided_pixels()), dir.string().c_str());
+      std::printf("{\"width\": %d, \"height\": %d, \"decided_pixels\": %lld, \"out\": \"%s\"%s}\n", w, h,
+                  static_cast<long long>(response.decided_pixels()), dir.string().c_str(),
+                  response.has_geometry() ? (", \"counts\": " + ToJson(response.geometry().counts())).c_str() : "");
       return;
     }
     std::printf("decoded %lld of %lld pixels (%d x %d)\n", static_cast<long long>(response.decided_pixels()),
                 static_cast<long long>(w) * h, w, h);
+    if (response.has_geometry()) PrintScanCounts(response.geometry().counts());
     PrintWritten(written);
   });
 }

@@ -94,10 +94,12 @@ int main(int argc, char** argv) {
   const char* security = !options.tls_cert_file.empty()        ? "TLS"
                          : options.listen.starts_with("unix:") ? "unix socket"
                                                                : "plaintext loopback";
-  spdlog::info("serving '{}' ({}x{} camera, {} bits, N = {} columns) on {} ({}, {}), lease TTL {} s", description.spec,
-               description.camera_width, description.camera_height, description.bit_depth,
-               description.projector_columns, (*server)->address(), security,
-               options.token.empty() ? "no token" : "bearer token", options.lease_ttl_s);
+  spdlog::info("serving '{}' ({}x{} camera, {} bits, N = {} columns, {} rows{}, {} scripted poses) on {} ({}, {}), "
+               "lease TTL {} s",
+               description.spec, description.camera_width, description.camera_height, description.bit_depth,
+               description.projector_columns, description.projector_rows,
+               description.supports_rows ? ", row patterns" : "", description.scripted_poses, (*server)->address(),
+               security, options.token.empty() ? "no token" : "bearer token", options.lease_ttl_s);
   // One line on stdout for scripts and tests that asked for port 0.
   std::printf("listening on %s\n", (*server)->address().c_str());
   std::fflush(stdout);

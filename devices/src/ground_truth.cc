@@ -5,8 +5,9 @@
 namespace sltune::devices {
 
 core::StatusOr<core::GroundTruth> AcquireGroundTruth(Rig& rig, std::string_view owner,
-                                                     const core::GroundTruthSpec& spec) {
-  RigImagingSystem system(rig, owner);
+                                                     const core::GroundTruthSpec& spec,
+                                                     const CaptureOptions& options) {
+  RigImagingSystem system(rig, owner, options);
   return core::AcquireGroundTruth(system, spec);
 }
 

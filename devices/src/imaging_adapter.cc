@@ -2,11 +2,16 @@
 
 namespace sltune::devices {
 
-RigImagingSystem::RigImagingSystem(Rig& rig, std::string_view owner)
-    : rig_(rig), owner_(owner), description_(rig.Describe()) {}
+RigImagingSystem::RigImagingSystem(Rig& rig, std::string_view owner, const CaptureOptions& options)
+    : rig_(rig),
+      owner_(owner),
+      description_(rig.Describe()),
+      options_(options),
+      pattern_length_(options.axis == PatternAxis::kRows ? description_.projector_rows
+                                                          : description_.projector_columns) {}
 
 core::Status RigImagingSystem::Capture(const core::PatternSet& patterns, std::vector<float>* images) {
-  auto captured = rig_.Capture(owner_, patterns);
+  auto captured = rig_.Capture(owner_, patterns, options_);
   if (!captured.ok()) return captured.status();
   const std::size_t plane = static_cast<std::size_t>(width()) * height();
   images->clear();

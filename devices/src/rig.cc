@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "sltune/core/shown.h"
+
 namespace sltune::devices {
 
 const char* RigStateName(RigState state) {
@@ -13,6 +15,52 @@ const char* RigStateName(RigState state) {
   }
   return "unknown";
 }
+
+const char* PatternAxisName(PatternAxis axis) {
+  switch (axis) {
+    case PatternAxis::kColumns: return "columns";
+    case PatternAxis::kRows: return "rows";
+  }
+  return "unknown";
+}
+
+namespace {
+
+// What the base class checks of a capture's options and patterns before the
+// device is touched; `desc` is the rig's description.
+core::Status CheckCaptureRequest(const RigDescription& desc, const core::PatternSet& patterns,
+                                 const CaptureOptions& options) {
+  const bool rows = options.axis == PatternAxis::kRows;
+  if (options.axis != PatternAxis::kColumns && !rows)
+    return core::InvalidArgument("capture options: axis " + std::to_string(static_cast<int>(options.axis)) +
+                                 " is neither columns nor rows");
+  if (rows && !desc.supports_rows)
+    return core::FailedPrecondition("rig " + core::Shown(desc.spec, core::kMaxShownRigSpecBytes) +
+                                    " cannot project row patterns (capture options: axis = rows; the rig "
+                                    "describes supports_rows = false)");
+  if (options.pose < -1 || options.pose > desc.scripted_poses - 1)
+    return core::InvalidArgument(
+        "capture options: pose must be in [-1, " + std::to_string(desc.scripted_poses - 1) + "] (-1 = the scene as " +
+        "it stands; rig " + core::Shown(desc.spec, core::kMaxShownRigSpecBytes) + " has " +
+        std::to_string(desc.scripted_poses) + " scripted poses), got " + std::to_string(options.pose));
+  const int expected = rows ? desc.projector_rows : desc.projector_columns;
+  if (patterns.num_columns() != expected)
+    return core::InvalidArgument("patterns have " + std::to_string(patterns.num_columns()) + " values; along " +
+                                 PatternAxisName(options.axis) + " this rig's projector has " +
+                                 (rows ? "projector_rows = " : "N = ") + std::to_string(expected));
+  SLTUNE_RETURN_IF_ERROR(core::PatternSet::Check(patterns.num_patterns(), patterns.num_columns()));
+  const char* unit = rows ? " row " : " column ";
+  for (int k = 0; k < patterns.num_patterns(); ++k)
+    for (int n = 0; n < patterns.num_columns(); ++n) {
+      const float v = patterns.at(k, n);
+      if (!(v >= 0.0f && v <= 1.0f))
+        return core::InvalidArgument("pattern " + std::to_string(k) + unit + std::to_string(n) + " is " +
+                                     core::FormatNumber(v) + "; values must be in [0, 1]");
+    }
+  return core::Status::Ok();
+}
+
+}  // namespace
 
 CaptureStats CaptureStats::Since(const CaptureStats& earlier) const {
   CaptureStats delta;
@@ -74,19 +122,10 @@ core::Status Rig::Release(std::string_view owner) {
   return core::Status::Ok();
 }
 
-core::StatusOr<std::vector<CameraImage>> Rig::Capture(std::string_view owner, const core::PatternSet& patterns) {
-  const RigDescription desc = DoDescribe();
-  if (patterns.num_columns() != desc.projector_columns)
-    return core::InvalidArgument("patterns have " + std::to_string(patterns.num_columns()) +
-                                 " columns; this rig's projector has N = " + std::to_string(desc.projector_columns));
-  SLTUNE_RETURN_IF_ERROR(core::PatternSet::Check(patterns.num_patterns(), patterns.num_columns()));
-  for (int k = 0; k < patterns.num_patterns(); ++k)
-    for (int n = 0; n < patterns.num_columns(); ++n) {
-      const float v = patterns.at(k, n);
-      if (!(v >= 0.0f && v <= 1.0f))
-        return core::InvalidArgument("pattern " + std::to_string(k) + " column " + std::to_string(n) + " is " +
-                                     core::FormatNumber(v) + "; values must be in [0, 1]");
-    }
+core::StatusOr<std::vector<CameraImage>> Rig::Capture(std::string_view owner, const core::PatternSet& patterns,
+                                                      const CaptureOptions& options) {
+  SLTUNE_RETURN_IF_ERROR(DoCheckCaptureOptions(options));
+  SLTUNE_RETURN_IF_ERROR(CheckCaptureRequest(DoDescribe(), patterns, options));
   {
     std::lock_guard lock(mutex_);
     if (state_ != RigState::kAcquired)
@@ -97,7 +136,7 @@ core::StatusOr<std::vector<CameraImage>> Rig::Capture(std::string_view owner, co
     state_ = RigState::kCapturing;
   }
   const auto start = std::chrono::steady_clock::now();
-  auto images = DoCapture(patterns);
+  auto images = DoCapture(patterns, options);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   {
     std::lock_guard lock(mutex_);

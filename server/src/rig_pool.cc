@@ -120,6 +120,8 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     info.set_camera_width(d.camera_width);
     info.set_camera_height(d.camera_height);
     info.set_bit_depth(d.bit_depth);
+    info.set_supports_rows(d.supports_rows);
+    info.set_scripted_poses(d.scripted_poses);
     return info;
   }
   if (info.is_virtual()) {
@@ -130,6 +132,8 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     info.set_camera_width(scene->camera.width);
     info.set_camera_height(scene->camera.height);
     info.set_bit_depth(scene->camera.bits);
+    info.set_supports_rows(true);  // the virtual rig projects both axes
+    info.set_scripted_poses(scene->scripted_poses());
   }
   return info;
 }

@@ -13,6 +13,7 @@
 #include "sltune/core/codes.h"
 #include "sltune/core/evaluation.h"
 #include "sltune/core/ground_truth.h"
+#include "sltune/core/decode.h"
 #include "sltune/devices/frame_codec.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/sim/virtual_rig.h"
@@ -339,8 +340,22 @@ core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRe
     if (!image.ok()) return WithPrefix(image.status(), field + ".data: ");
     std::copy(image->pixels.begin(), image->pixels.end(), data.begin() + static_cast<std::ptrdiff_t>(plane * i));
   }
-  auto map = core::Decode(*decoder, patterns->patterns, core::ImageStack{k, height, width, data}, *options);
+  // The calibration before the work: a bad file costs the client nothing.
+  std::optional<scan::Calibration> calibration;
+  std::optional<scan::TriangulationOptions> triangulation;
+  if (!request.calibration_json().empty()) {
+    auto parsed = CalibrationOfRequest(request.calibration_json());
+    if (!parsed.ok()) return parsed.status();
+    calibration = std::move(*parsed);
+    auto options_parsed = TriangulationOfRequest(request.triangulation());
+    if (!options_parsed.ok()) return options_parsed.status();
+    triangulation = *options_parsed;
+  }
+  const core::ImageStack stack{k, height, width, data};
+  auto map = core::Decode(*decoder, patterns->patterns, stack, *options);
   if (!map.ok()) return WithPrefix(map.status(), "decode: ");
+  auto subcolumn = core::RefineColumns(*decoder, patterns->patterns, stack, *map, core::SubcolumnOptions{});
+  if (!subcolumn.ok()) return WithPrefix(subcolumn.status(), "sub-column refinement: ");
   v1::DecodeResponse response;
   response.set_width(width);
   response.set_height(height);
@@ -355,6 +370,16 @@ core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRe
   *response.mutable_score() = ToImage(width, height, map->score);
   *response.mutable_disparity() = ToImage(width, height, disparity);
   response.set_decided_pixels(decided);
+  *response.mutable_subcolumn() = ToImage(width, height, *subcolumn);
+  if (calibration) {
+    auto geometry = TriangulatedGeometry(*calibration, *subcolumn, width, height, *triangulation);
+    if (!geometry.ok()) return geometry.status();
+    *response.mutable_geometry() = std::move(*geometry);
+    std::vector<float> intensity(plane, 0.0f);
+    for (int i = 0; i < k; ++i)
+      for (std::size_t p = 0; p < plane; ++p) intensity[p] += data[static_cast<std::size_t>(i) * plane + p] / k;
+    *response.mutable_intensity() = ToImage(width, height, intensity);
+  }
   return response;
 }
 

@@ -4,6 +4,7 @@
 //   session_worker.cc      the worker thread of one run, in named phases
 //   session_results.cc     patterns, decoders and checkpoints of a session
 //   session_evaluation.cc  Evaluate and Decode
+//   session_scanning.cc    Calibrate and Scan
 // Locking, history and checkpoint rules: session_manager.cc's file comment.
 #pragma once
 
@@ -31,6 +32,8 @@
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/tuning.h"
 #include "sltune/devices/cancellation.h"
+#include "sltune/scan/calibration.h"
+#include "sltune/scan/triangulation.h"
 #include "sltune/server/session_manager.h"
 
 // A named namespace, not an anonymous one: four files share these.
@@ -71,6 +74,15 @@ struct OfflineJob {
 inline core::Status WithPrefix(const core::Status& status, const std::string& prefix) {
   return core::Status(status.code(), prefix + status.message());
 }
+
+// The geometry of a scan (session_scanning.cc), which Decode shares: a
+// client's calibration file content, triangulation options, and a sub-column
+// map turned into depth and points.
+core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json);
+core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(const v1::TriangulationOptions& options);
+core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
+                                                      const std::vector<float>& column, int width, int height,
+                                                      const scan::TriangulationOptions& options);
 
 // One history record: the event and the iteration it belongs to (iteration
 // and metrics events: theirs; others: the iterations done when it happened),
@@ -213,6 +225,11 @@ class SessionManagerImpl final : public SessionManager {
     std::string rig;
   };
   core::StatusOr<Result> LoadResult(const v1::GetResultRequest& request);
+
+  // 3D scanning (session_scanning.cc).
+  core::Status Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
+                         const std::function<bool()>& cancelled) override;
+  core::StatusOr<v1::ScanResponse> Scan(const v1::ScanRequest& request) override;
 
   // Evaluation and decoding inputs. num_columns 0 = no rig to take N from.
   struct ResolvedPatterns {

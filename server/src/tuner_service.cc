@@ -1,5 +1,7 @@
 #include "tuner_service.h"
 
+#include "calibrate_stream.h"
+
 #include <pthread.h>
 
 #include <algorithm>
@@ -111,6 +113,18 @@ core::Status CheckEvaluateRequest(const v1::EvaluateRequest& request) {
   return CheckDecoderSource("decoder", request.decoder(), /*tuning_allowed=*/true);
 }
 
+core::Status CheckCalibrateRequest(const v1::CalibrateRequest& request) {
+  return CheckText("rig", request.rig(), /*required=*/true);
+}
+
+core::Status CheckScanRequest(const v1::ScanRequest& request) {
+  SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
+  SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
+  if (request.has_decoder())
+    SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), /*tuning_allowed=*/false));
+  return core::Status::Ok();
+}
+
 core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
   SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), /*tuning_allowed=*/false));
@@ -200,6 +214,15 @@ core::Status Reply(core::StatusOr<T> result, T* response) {
   return core::Status::Ok();
 }
 
+// A call that failed while the daemon stops: most likely because it stops (a
+// rig open it cancelled), and the client may call the restarted daemon.
+grpc::Status CutShortByShutdown(const char* rpc, const core::Status& status) {
+  spdlog::debug("{}: during shutdown: {}", rpc, status.ToString());
+  return {grpc::StatusCode::UNAVAILABLE, BoundedMessage("sltuned is shutting down (" + status.message() + ")")};
+}
+
+}  // namespace
+
 // A failure in our code must fail the call, not the daemon.
 core::Status Guarded(const char* rpc, const std::function<core::Status()>& body) {
   // Logged() writes the INTERNAL status to the log.
@@ -222,15 +245,6 @@ grpc::Status Logged(const char* rpc, const core::Status& status) {
 }
 
 const grpc::Status kShuttingDown(grpc::StatusCode::UNAVAILABLE, "sltuned is shutting down");
-
-// A call that failed while the daemon stops: most likely because it stops (a
-// rig open it cancelled), and the client may call the restarted daemon.
-grpc::Status CutShortByShutdown(const char* rpc, const core::Status& status) {
-  spdlog::debug("{}: during shutdown: {}", rpc, status.ToString());
-  return {grpc::StatusCode::UNAVAILABLE, BoundedMessage("sltuned is shutting down (" + status.message() + ")")};
-}
-
-}  // namespace
 
 std::string BoundedMessage(const std::string& message) {
   if (message.size() <= kMaxStatusMessageBytes) return message;
@@ -495,7 +509,8 @@ TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
       io_pool_(options.io_threads, "rpc-io"),
       rig_pool_(options.rig_threads, "rpc-rig", static_cast<std::size_t>(std::max(1, options.max_queued_rig_calls))),
       compute_pool_(options.compute_threads, "rpc-compute"),
-      stream_pool_(1, "rpc-stream") {}
+      stream_pool_(1, "rpc-stream"),
+      calibration_pool_(1, "rpc-calibrate", 1) {}
 
 TunerService::~TunerService() { StopWorkers(); }
 
@@ -534,6 +549,7 @@ void TunerService::StopWorkers() {
   rig_pool_.Stop();
   compute_pool_.Stop();
   stream_pool_.Stop();
+  calibration_pool_.Stop();
 }
 
 grpc::ServerUnaryReactor* TunerService::Serve(grpc::CallbackServerContext* context, const char* rpc, Where where,
@@ -775,6 +791,32 @@ grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext
         *response = EstimateCostResponseFor(*fitted, *rig);
         return core::Status::Ok();
       });
+}
+
+grpc::ServerWriteReactor<v1::CalibrationEvent>* TunerService::Calibrate(grpc::CallbackServerContext* /*context*/,
+                                                                        const v1::CalibrateRequest* request) {
+  auto* reactor = new CalibrateReactor(manager_, *request, [this] { return shutting_down_.load(); });
+  if (shutting_down_.load()) {
+    reactor->Finish(kShuttingDown);
+    return reactor;
+  }
+  if (core::Status invalid = Guarded("Calibrate", [request] { return CheckCalibrateRequest(*request); });
+      !invalid.ok()) {
+    reactor->Finish(Logged("Calibrate", invalid));
+    return reactor;
+  }
+  if (!calibration_pool_.TryPost([reactor] { reactor->Run(); })) {
+    reactor->Finish(Logged("Calibrate", core::ResourceExhausted("a calibration is running and another waits (the "
+                                                                "daemon runs one at a time); try again later")));
+  }
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* TunerService::Scan(grpc::CallbackServerContext* context, const v1::ScanRequest* request,
+                                             v1::ScanResponse* response) {
+  return Serve(
+      context, "Scan", Where::kCompute, [request] { return CheckScanRequest(*request); },
+      [this, request, response] { return Reply(manager_.Scan(*request), response); });
 }
 
 }  // namespace sltune::server

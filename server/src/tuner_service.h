@@ -54,6 +54,15 @@ std::string BoundedMessage(const std::string& message);
 // core::StatusCode -> grpc::StatusCode, message kept (BoundedMessage).
 grpc::Status ToGrpcStatus(const core::Status& status);
 
+// The service's calls share these (tuner_service.cc, calibrate_stream.cc):
+// `body`'s exceptions become INTERNAL, so a failure in our code fails the
+// call, not the daemon;
+core::Status Guarded(const char* rpc, const std::function<core::Status()>& body);
+// the status a call ends with, INTERNAL ones logged as errors;
+grpc::Status Logged(const char* rpc, const core::Status& status);
+// and what a call gets once the daemon stops.
+extern const grpc::Status kShuttingDown;
+
 // A fixed set of threads running posted tasks in order.
 class WorkerPool {
  public:
@@ -153,6 +162,11 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
                                    v1::DecodeResponse* response) override;
   grpc::ServerUnaryReactor* EstimateCost(grpc::CallbackServerContext* context, const v1::EstimateCostRequest* request,
                                          v1::EstimateCostResponse* response) override;
+  // A write reactor fed by the calibration job (calibrate_stream.h).
+  grpc::ServerWriteReactor<v1::CalibrationEvent>* Calibrate(grpc::CallbackServerContext* context,
+                                                            const v1::CalibrateRequest* request) override;
+  grpc::ServerUnaryReactor* Scan(grpc::CallbackServerContext* context, const v1::ScanRequest* request,
+                                 v1::ScanResponse* response) override;
 
  private:
   class WatchReactor;
@@ -176,6 +190,8 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
   WorkerPool rig_pool_;
   WorkerPool compute_pool_;
   WorkerPool stream_pool_;  // one thread: pops for watch streams that were idle
+  // Calibrations hold a rig for tens of seconds to minutes: one at a time, one waiting.
+  WorkerPool calibration_pool_;
   std::mutex pumps_mutex_;
   std::vector<WatchReactor*> pumps_;  // waiting for the stream thread
   bool pumps_posted_ = false;         // a RunPumps task is posted and has not emptied pumps_ yet

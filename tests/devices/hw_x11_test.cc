@@ -217,6 +217,10 @@ TEST_F(HwX11Test, ProjectorShowsPatternsPixelForPixel) {
   EXPECT_EQ((*projector)->Show(std::vector<float>(639, 0.0f), {}, 0).code(), StatusCode::kInvalidArgument);
   EXPECT_EQ((*projector)->Show(std::vector<float>(640, 0.0f), std::vector<float>(3, 0.0f), 4).code(),
             StatusCode::kInvalidArgument);
+  EXPECT_TRUE((*projector)->can_show_rows());
+  EXPECT_EQ((*projector)->ShowRows(std::vector<float>(359, 0.0f), 0, 640, {}, 0).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ((*projector)->ShowRows(std::vector<float>(360, 0.0f), 100, 600, {}, 0).code(),
+            StatusCode::kInvalidArgument);
 }
 
 TEST_F(HwX11Test, RefusesARectangleOffTheScreenAndTenBitsWithoutDepth30) {
@@ -483,6 +487,42 @@ TEST_F(HwX11Test, NarrowerPatternsAreCentredOneToOne) {
   EXPECT_EQ(MakeScreenRig(display(), {}, options).status.code(), StatusCode::kInvalidArgument);
 }
 
+// Row patterns: one value per projector row above the frame-code strip, drawn
+// across the same (centred) columns as column patterns, black elsewhere; the
+// frame code still guards every frame.
+TEST_F(HwX11Test, RowPatternsAreConstantAlongEachProjectorRow) {
+  ProjectorCameraRigOptions options;
+  options.columns = 512;
+  options.code_rows = 16;
+  options.settle_frames = 0;
+  auto made = MakeScreenRig(display(), {}, options);
+  ASSERT_TRUE(made.status.ok()) << made.status.ToString();
+  const RigDescription d = made.rig->Describe();
+  EXPECT_TRUE(d.supports_rows);
+  EXPECT_EQ(d.scripted_poses, 0);
+  ASSERT_EQ(d.projector_rows, 360 - 16);
+  ASSERT_TRUE(made.rig->Acquire("t").ok());
+  const core::PatternSet patterns = RandomPatterns(2, d.projector_rows, 11);
+  auto images = made.rig->Capture("t", patterns, {PatternAxis::kRows, -1});
+  ASSERT_TRUE(images.ok()) << images.status().ToString();
+  ASSERT_EQ(images->size(), 2u);
+  for (int k = 0; k < 2; ++k) {
+    const std::vector<float>& frame = (*images)[static_cast<std::size_t>(k)].pixels;  // camera = projector screen
+    long long mismatches = 0;
+    for (int y = 0; y < d.projector_rows; ++y)
+      for (int x = 0; x < 640; ++x) {
+        const bool lit = x >= 64 && x < 64 + 512;
+        const float want = lit ? static_cast<float>(Quantised(patterns.at(k, y), 8)) / 255.0f : 0.0f;
+        mismatches += frame[static_cast<std::size_t>(y) * 640 + x] != want;
+      }
+    EXPECT_EQ(mismatches, 0) << "pattern " << k;
+  }
+  // Row patterns have projector_rows values; columns keep N.
+  EXPECT_EQ(made.rig->Capture("t", RandomPatterns(1, 512, 3), {PatternAxis::kRows, -1}).status().code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_TRUE(made.rig->Capture("t", RandomPatterns(1, 512, 3)).ok());
+}
+
 // record=FOLDER writes the accepted frames; replay:FOLDER gives them back exactly.
 TEST_F(HwX11Test, RecordedCaptureReplaysExactly) {
   const fs::path folder = fs::temp_directory_path() / ("sltune_hw_record_" + std::to_string(getpid()));
@@ -504,6 +544,10 @@ TEST_F(HwX11Test, RecordedCaptureReplaysExactly) {
     EXPECT_EQ((*replayed)[static_cast<std::size_t>(k)].pixels, (*captured)[static_cast<std::size_t>(k)].pixels) << k;
     EXPECT_EQ((*replayed)[static_cast<std::size_t>(k)].bit_depth, 8);
   }
+  // A recording has no projector to draw rows with.
+  EXPECT_FALSE((*replay)->Describe().supports_rows);
+  EXPECT_EQ((*replay)->Capture("t", core::PatternSet(1, 768), {PatternAxis::kRows, -1}).status().code(),
+            StatusCode::kFailedPrecondition);
   fs::remove_all(folder);
 }
 

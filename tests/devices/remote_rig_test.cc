@@ -60,9 +60,10 @@ class SlowRig final : public Rig {
 
  protected:
   RigDescription DoDescribe() const override { return inner_->Describe(); }
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& options) override {
     std::this_thread::sleep_for(delay_);
-    return inner_->Capture("slow", patterns);
+    return inner_->Capture("slow", patterns, options);
   }
 
  private:
@@ -104,9 +105,10 @@ class GateRig final : public Rig {
 
  protected:
   RigDescription DoDescribe() const override { return inner_->Describe(); }
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& options) override {
     gate_->Enter();
-    return inner_->Capture("gate", patterns);
+    return inner_->Capture("gate", patterns, options);
   }
 
  private:
@@ -335,7 +337,7 @@ TEST(RigAgentProtocol, FramesComeInOrderAsCompactIntegersWithMetadata) {
     std::vector<CameraImage> images;
     std::vector<FrameInfo> frames;
     const RpcStatus status =
-        client.Capture(lease.lease_id, RandomPatterns(5, 256, call), 20, info.rig, &images, &frames);
+        client.Capture(lease.lease_id, RandomPatterns(5, 256, call), {}, 20, info.rig, &images, &frames);
     ASSERT_TRUE(status.ok()) << status.ToString();
     ASSERT_EQ(frames.size(), 5u);
     for (int k = 0; k < 5; ++k) {
@@ -349,13 +351,13 @@ TEST(RigAgentProtocol, FramesComeInOrderAsCompactIntegersWithMetadata) {
   std::vector<CameraImage> images;
   core::PatternSet out_of_range(2, 256, 0.5f);
   out_of_range.at(1, 3) = 1.5f;
-  RpcStatus status = client.Capture(lease.lease_id, out_of_range, 20, info.rig, &images);
+  RpcStatus status = client.Capture(lease.lease_id, out_of_range, {}, 20, info.rig, &images);
   EXPECT_EQ(status.code, RpcCode::kInvalidArgument);
   EXPECT_TRUE(Contains(status.message, "pattern 1 column 3 is 1.5")) << status.ToString();
-  status = client.Capture(lease.lease_id, core::PatternSet(2, 128), 20, info.rig, &images);
+  status = client.Capture(lease.lease_id, core::PatternSet(2, 128), {}, 20, info.rig, &images);
   EXPECT_EQ(status.code, RpcCode::kInvalidArgument);
   EXPECT_TRUE(Contains(status.message, "projector_columns (256)")) << status.ToString();
-  status = client.Capture("", core::PatternSet(2, 256), 20, info.rig, &images);
+  status = client.Capture("", core::PatternSet(2, 256), {}, 20, info.rig, &images);
   EXPECT_EQ(status.code, RpcCode::kInvalidArgument);
   // Health checking is on and needs no lease.
   bool serving = false;
@@ -391,9 +393,9 @@ TEST(RigAgentProtocol, OneLeaseAtATimeUntilReleasedOrExpired) {
   AgentInfo info;
   ASSERT_TRUE(bob.Describe(5, false, &info).ok());
   EXPECT_EQ(info.holder, "alice");
-  EXPECT_EQ(bob.Capture(b.lease_id, core::PatternSet(2, 256), 20, info.rig, &images).code, RpcCode::kNotFound);
-  EXPECT_EQ(bob.Capture("0123456789abcdef", core::PatternSet(2, 256), 20, info.rig, &images).code, RpcCode::kNotFound);
-  ASSERT_TRUE(alice.Capture(a.lease_id, core::PatternSet(2, 256), 20, info.rig, &images).ok());
+  EXPECT_EQ(bob.Capture(b.lease_id, core::PatternSet(2, 256), {}, 20, info.rig, &images).code, RpcCode::kNotFound);
+  EXPECT_EQ(bob.Capture("0123456789abcdef", core::PatternSet(2, 256), {}, 20, info.rig, &images).code, RpcCode::kNotFound);
+  ASSERT_TRUE(alice.Capture(a.lease_id, core::PatternSet(2, 256), {}, 20, info.rig, &images).ok());
 }
 
 TEST(RigAgentProtocol, RenewingKeepsALeaseBeyondItsTtl) {

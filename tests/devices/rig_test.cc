@@ -1,5 +1,6 @@
 // The Rig base class: state machine, exclusive ownership, pattern validation,
-// the acquire/release hooks and the capture counters.
+// capture options (axis, pose), the acquire/release hooks and the capture
+// counters.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -20,8 +21,9 @@ class FakeRig final : public Rig {
   RigState state_seen_in_capture = RigState::kAvailable;
 
  protected:
-  RigDescription DoDescribe() const override { return {"fake", "fake", 16, 4, 3, 2, 8}; }
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  RigDescription DoDescribe() const override { return {"fake", "fake", 16, 4, 3, 2, 8, false, 0}; }
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& /*options*/) override {
     ++captures;
     state_seen_in_capture = state();
     if (fail_) return core::Internal("device unplugged");
@@ -124,7 +126,7 @@ class HookRig final : public Rig {
   int captures = 0;
 
  protected:
-  RigDescription DoDescribe() const override { return {"hook", "fake", 16, 4, 3, 2, 8}; }
+  RigDescription DoDescribe() const override { return {"hook", "fake", 16, 4, 3, 2, 8, false, 0}; }
   core::Status DoAcquire(std::string_view owner) override {
     calls.push_back("acquire " + std::string(owner));
     if (let_acquire_go.valid()) {
@@ -137,7 +139,8 @@ class HookRig final : public Rig {
   void DoRelease(std::string_view owner) override {
     calls.push_back("release " + std::string(owner) + " (" + RigStateName(state()) + ")");
   }
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& /*options*/) override {
     ++captures;
     std::vector<CameraImage> out;
     for (int k = 0; k < patterns.num_patterns(); ++k) out.push_back({3, 2, 8, std::vector<float>(6, 0.5f)});
@@ -228,6 +231,86 @@ TEST(Rig, CaptureStatsCountWhatTheBaseAndTheDeviceSee) {
   EXPECT_EQ(stats.frames, 12);
   EXPECT_EQ(stats.dropped, 6);
   EXPECT_EQ(stats.retried, 3);
+}
+
+// A rig with row patterns and 3 scripted poses that records the options it was given.
+class OptionsRig final : public Rig {
+ public:
+  int captures = 0;
+  CaptureOptions seen;
+
+ protected:
+  RigDescription DoDescribe() const override { return {"fake:options", "fake", 16, 12, 3, 2, 8, true, 3}; }
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& options) override {
+    ++captures;
+    seen = options;
+    return std::vector<CameraImage>(static_cast<std::size_t>(patterns.num_patterns()),
+                                    CameraImage{3, 2, 8, std::vector<float>(6, 0.0f)});
+  }
+};
+
+TEST(RigCaptureOptions, TheAxisSetsThePatternLengthAndReachesTheDevice) {
+  OptionsRig rig;
+  ASSERT_TRUE(rig.Acquire("a").ok());
+  EXPECT_STREQ(PatternAxisName(PatternAxis::kColumns), "columns");
+  EXPECT_STREQ(PatternAxisName(PatternAxis::kRows), "rows");
+  // Default options: columns, the scene as it stands.
+  ASSERT_TRUE(rig.Capture("a", core::PatternSet(1, 16, 0.5f)).ok());
+  EXPECT_EQ(rig.seen.axis, PatternAxis::kColumns);
+  EXPECT_EQ(rig.seen.pose, -1);
+  ASSERT_TRUE(rig.Capture("a", core::PatternSet(2, 12, 0.5f), {PatternAxis::kRows, 2}).ok());
+  EXPECT_EQ(rig.seen.axis, PatternAxis::kRows);
+  EXPECT_EQ(rig.seen.pose, 2);
+
+  // Each axis wants its own length; the message names the axis and the length.
+  auto rows_as_columns = rig.Capture("a", core::PatternSet(1, 12, 0.5f));
+  ASSERT_FALSE(rows_as_columns.ok());
+  EXPECT_EQ(rows_as_columns.status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_NE(rows_as_columns.status().message().find("along columns this rig's projector has N = 16"),
+            std::string::npos)
+      << rows_as_columns.status().message();
+  auto columns_as_rows = rig.Capture("a", core::PatternSet(1, 16, 0.5f), {PatternAxis::kRows, -1});
+  ASSERT_FALSE(columns_as_rows.ok());
+  EXPECT_EQ(columns_as_rows.status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_NE(columns_as_rows.status().message().find("along rows this rig's projector has projector_rows = 12"),
+            std::string::npos)
+      << columns_as_rows.status().message();
+  core::PatternSet bad_row(1, 12, 0.5f);
+  bad_row.at(0, 4) = -0.25f;
+  auto bad_value = rig.Capture("a", bad_row, {PatternAxis::kRows, -1});
+  ASSERT_FALSE(bad_value.ok());
+  EXPECT_EQ(bad_value.status().message(), "pattern 0 row 4 is -0.25; values must be in [0, 1]");
+
+  // Poses: [-1, scripted_poses - 1].
+  for (int pose : {-2, 3}) {
+    auto refused = rig.Capture("a", core::PatternSet(1, 16, 0.5f), {PatternAxis::kColumns, pose});
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.status().code(), core::StatusCode::kInvalidArgument);
+    EXPECT_NE(refused.status().message().find("pose must be in [-1, 2]"), std::string::npos)
+        << refused.status().message();
+    EXPECT_NE(refused.status().message().find("got " + std::to_string(pose)), std::string::npos);
+  }
+  EXPECT_EQ(rig.captures, 2) << "refused captures never reach the device";
+}
+
+TEST(RigCaptureOptions, RowsAndPosesOnARigWithoutThemAreRefusedNamingIt) {
+  FakeRig rig;  // columns only, no poses
+  ASSERT_TRUE(rig.Acquire("a").ok());
+  auto rows = rig.Capture("a", core::PatternSet(1, 8, 0.5f), {PatternAxis::kRows, -1});
+  ASSERT_FALSE(rows.ok());
+  EXPECT_EQ(rows.status().code(), core::StatusCode::kFailedPrecondition);
+  EXPECT_NE(rows.status().message().find("rig \"fake\" cannot project row patterns"), std::string::npos)
+      << rows.status().message();
+  auto pose = rig.Capture("a", core::PatternSet(1, 16, 0.5f), {PatternAxis::kColumns, 0});
+  ASSERT_FALSE(pose.ok());
+  EXPECT_EQ(pose.status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_NE(pose.status().message().find("pose must be in [-1, -1]"), std::string::npos) << pose.status().message();
+  EXPECT_EQ(rig.captures, 0);
+  // Options are checked before the state: refused alike when not acquired.
+  FakeRig idle;
+  EXPECT_EQ(idle.Capture("a", core::PatternSet(1, 8, 0.5f), {PatternAxis::kRows, -1}).status().code(),
+            core::StatusCode::kFailedPrecondition);
 }
 
 }  // namespace

@@ -562,8 +562,10 @@ TEST(SimNoise, DeterministicForASeedAndFreshPerCapture) {
 
 class NotVirtual final : public Rig {
  protected:
-  RigDescription DoDescribe() const override { return {"fake:1", "fake", 16, 4, 4, 4, 8}; }
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const PatternSet&) override { return std::vector<CameraImage>{}; }
+  RigDescription DoDescribe() const override { return {"fake:1", "fake", 16, 4, 4, 4, 8, false, 0}; }
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const PatternSet&, const CaptureOptions&) override {
+    return std::vector<CameraImage>{};
+  }
 };
 
 TEST(SimRig, DescribesItselfAndKeepsTheStateMachine) {
@@ -866,7 +868,7 @@ TEST(SimMesh, TestModelsFromAssimpTestmodels) {
 TEST(SimPresets, AllPresetsLoadAndRender) {
   const std::vector<std::string> names = PresetNames();
   EXPECT_EQ(names, (std::vector<std::string>{"board", "objects", "corner", "wax", "models", "board_real", "objects_real",
-                                            "models_real"}));
+                                            "models_real", "calib", "calib_real"}));
   // The embedded text is the shipped file.
   const fs::path dir = fs::path(__FILE__).parent_path().parent_path().parent_path() / "devices/sim/presets";
   for (const std::string& name : names) {
@@ -890,7 +892,12 @@ TEST(SimPresets, AllPresetsLoadAndRender) {
     ASSERT_TRUE(rig.ok()) << rig.status().ToString();
     const SimTruth t = Truth(**rig);
     const double valid = std::accumulate(t.valid.begin(), t.valid.end(), 0.0) / t.valid.size();
-    EXPECT_GT(valid, base == "board" || base == "corner" ? 0.99 : 0.85);
+    if (base == "calib") {  // a board alone, nothing behind it
+      EXPECT_GT(valid, 0.1);
+      EXPECT_LT(valid, 0.3);
+    } else {
+      EXPECT_GT(valid, base == "board" || base == "corner" ? 0.99 : 0.85);
+    }
     if (base == "objects" || base == "wax" || base == "models") {
       EXPECT_LT(valid, 0.995);  // shadows
     }

@@ -360,7 +360,8 @@ class StickingRig final : public devices::Rig {
 
  protected:
   devices::RigDescription DoDescribe() const override { return inner_->Describe(); }
-  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                              const devices::CaptureOptions& options) override {
     {
       std::unique_lock lock(mutex_);
       if (stuck_) {
@@ -370,7 +371,7 @@ class StickingRig final : public devices::Rig {
         --waiting_;
       }
     }
-    return inner_->Capture("stick", patterns);
+    return inner_->Capture("stick", patterns, options);
   }
 
  private:

@@ -309,13 +309,14 @@ class DroppingRig final : public devices::Rig {
 
  protected:
   devices::RigDescription DoDescribe() const override { return inner_->Describe(); }
-  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                              const devices::CaptureOptions& options) override {
     core::PatternSet first(1, patterns.num_columns());
     for (int n = 0; n < patterns.num_columns(); ++n) first.at(0, n) = patterns.at(0, n);
-    auto stale = inner_->Capture("dropping", first);  // the frame that is dropped
+    auto stale = inner_->Capture("dropping", first, options);  // the frame that is dropped
     if (!stale.ok()) return stale.status();
     ++calls;
-    return inner_->Capture("dropping", patterns);
+    return inner_->Capture("dropping", patterns, options);
   }
   devices::CaptureStats DoCaptureStats(devices::CaptureStats counted) const override {
     counted.dropped = calls.load();

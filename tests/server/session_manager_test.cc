@@ -47,9 +47,10 @@ class DyingRig final : public devices::Rig {
 
  protected:
   devices::RigDescription DoDescribe() const override { return inner_->Describe(); }
-  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                              const devices::CaptureOptions& options) override {
     if (left_-- <= 0) return core::Internal("camera unplugged");
-    return inner_->Capture("dying", patterns);
+    return inner_->Capture("dying", patterns, options);
   }
 
  private:

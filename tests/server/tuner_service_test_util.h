@@ -22,6 +22,7 @@
 
 #include <condition_variable>
 #include <map>
+#include <atomic>
 #include <mutex>
 #include <stdexcept>
 
@@ -196,6 +197,36 @@ class FakeSessionManager final : public SessionManager {
     Note("Decode");
     return v1::DecodeResponse();
   }
+  // Emits `calibration_events` progress events then a result; with
+  // HoldCalibration(true) it then waits until the call is cancelled.
+  core::Status Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
+                         const std::function<bool()>& cancelled) override {
+    Note("Calibrate");
+    if (request.rig() != "sim:board") return core::NotFound("rig '" + request.rig() + "' is unknown");
+    for (int i = 0; i < calibration_events_; ++i) {
+      v1::CalibrationEvent event;
+      event.mutable_progress()->set_pose(i);
+      emit(event);
+    }
+    while (hold_calibration_.load()) {
+      if (cancelled()) {
+        calibration_saw_cancel_ = true;
+        return core::FailedPrecondition("cancelled");
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    v1::CalibrationEvent result;
+    result.mutable_result()->set_poses_used(calibration_events_);
+    emit(result);
+    return core::Status::Ok();
+  }
+  core::StatusOr<v1::ScanResponse> Scan(const v1::ScanRequest& /*request*/) override {
+    Note("Scan");
+    return v1::ScanResponse();
+  }
+  int calibration_events_ = 3;
+  std::atomic<bool> hold_calibration_{false};
+  std::atomic<bool> calibration_saw_cancel_{false};
 
   // ---- for the test
 

@@ -12,7 +12,8 @@ namespace sltune::devices::internal {
 namespace {
 
 // A recorded capture played back: each Capture() returns the folder's next K
-// images, whatever the patterns (reproducing a session offline). No projector.
+// images, whatever the patterns (reproducing a session offline). No projector,
+// so no row patterns (supports_rows stays false: the recording holds columns).
 class ReplayRig final : public Rig {
  public:
   ReplayRig(std::string spec, std::unique_ptr<hw::Camera> camera, int columns, int rows) :
@@ -31,7 +32,8 @@ class ReplayRig final : public Rig {
     d.bit_depth = format.bit_depth;
     return d;
   }
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& /*options*/) override {
     std::vector<CameraImage> images;
     for (int k = 0; k < patterns.num_patterns(); ++k) {
       auto frame = camera_->Grab();

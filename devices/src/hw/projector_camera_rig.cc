@@ -111,21 +111,30 @@ class ProjectorCameraRig final : public Rig {
     d.camera_width = format_.width;
     d.camera_height = format_.height;
     d.bit_depth = format_.bit_depth;
+    d.supports_rows = projector_->can_show_rows();
     return d;
   }
 
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& capture) override {
     const Clock::time_point start = Clock::now();
     std::vector<CameraImage> images;
     images.reserve(static_cast<std::size_t>(patterns.num_patterns()));
     core::Status status = core::Status::Ok();
     for (int k = 0; k < patterns.num_patterns() && status.ok(); ++k) {
-      std::vector<float> row(static_cast<std::size_t>(projector_->width()), 0.0f);
       const std::span<const float> pattern = patterns.pattern(k);
-      std::copy(pattern.begin(), pattern.end(), row.begin() + column_offset_);
+      // Along columns the pattern is one frame row (centred, black margins);
+      // along rows it is one value per frame row, drawn across the same columns.
+      std::vector<float> row;
+      if (capture.axis == PatternAxis::kColumns) {
+        row.assign(static_cast<std::size_t>(projector_->width()), 0.0f);
+        std::copy(pattern.begin(), pattern.end(), row.begin() + column_offset_);
+      } else {
+        row.assign(pattern.begin(), pattern.end());
+      }
       // The first pattern of a capture may meet frames the camera queued while idle.
       const int budget = options_.retries + (k == 0 ? kIdleQueueFrames : 0);
-      auto frame = ShowAndGrab(row, /*verify=*/true, budget);
+      auto frame = ShowAndGrab(row, capture.axis, /*verify=*/true, budget);
       if (!frame.ok()) {
         status = core::Status(frame.status().code(), "pattern " + std::to_string(k) + ": " + frame.status().message());
         break;
@@ -159,8 +168,13 @@ class ProjectorCameraRig final : public Rig {
   int code_modulus() const { return 1 << options_.code_bits; }
   int strip_rows() const { return options_.code_rows; }
 
-  core::Status Show(std::span<const float> top, std::span<const float> strip) {
-    SLTUNE_RETURN_IF_ERROR(projector_->Show(top, strip, strip.empty() ? 0 : strip_rows()));
+  // `top` is one frame row (kColumns) or one value per frame row above the strip (kRows).
+  core::Status Show(std::span<const float> top, std::span<const float> strip,
+                    PatternAxis axis = PatternAxis::kColumns) {
+    const int rows_of_strip = strip.empty() ? 0 : strip_rows();
+    SLTUNE_RETURN_IF_ERROR(axis == PatternAxis::kRows
+                               ? projector_->ShowRows(top, column_offset_, columns_, strip, rows_of_strip)
+                               : projector_->Show(top, strip, rows_of_strip));
     ++sequence_;
     std::lock_guard lock(stats_mutex_);
     ++stats_.frames_shown;
@@ -413,10 +427,10 @@ class ProjectorCameraRig final : public Rig {
     return number;
   }
 
-  core::StatusOr<CameraFrame> ShowAndGrab(std::span<const float> top, bool verify, int budget) {
+  core::StatusOr<CameraFrame> ShowAndGrab(std::span<const float> top, PatternAxis axis, bool verify, int budget) {
     const bool coded = verify && options_.code_rows > 0;
     const std::vector<float> strip = coded ? CodeStrip((sequence_ + 1) % code_modulus()) : std::vector<float>{};
-    SLTUNE_RETURN_IF_ERROR(Show(top, strip));
+    SLTUNE_RETURN_IF_ERROR(Show(top, strip, axis));
     const int expected = static_cast<int>(sequence_ % code_modulus());
     SLTUNE_RETURN_IF_ERROR(Wait(latency_ + options_.settle_frames, true));
     int last_seen = -2;

@@ -1,5 +1,6 @@
 // The projector: an override-redirect window at the monitor's geometry,
-// filled with XPutImage. Override-redirect keeps window managers out (no
+// filled with XPutImage; frames constant down each column (Show) or along
+// each row (ShowRows). Override-redirect keeps window managers out (no
 // decorations, no placement, no fullscreen animation); XPutImage copies
 // pixel values as given: no toolkit scaling or filtering, no colour
 // management (X has none in this path).
@@ -113,25 +114,37 @@ class X11Projector final : public Projector {
     if (static_cast<int>(top.size()) != rect_.width)
       return core::InvalidArgument("projector: a frame row has " + std::to_string(top.size()) +
                                    " values; the projector is " + std::to_string(rect_.width) + " pixels wide");
-    if (strip_rows < 0 || strip_rows > rect_.height)
-      return core::InvalidArgument("projector: strip_rows " + std::to_string(strip_rows) + " is outside [0, " +
-                                   std::to_string(rect_.height) + "]");
-    if (strip_rows > 0 && static_cast<int>(strip.size()) != rect_.width)
-      return core::InvalidArgument("projector: the strip has " + std::to_string(strip.size()) +
-                                   " values; the projector is " + std::to_string(rect_.width) + " pixels wide");
-    Display* d = display_->get();
-    // Nothing reads input from this window; drop whatever the server queued.
-    while (XPending(d) > 0) {
-      XEvent event;
-      XNextEvent(d, &event);
-    }
+    SLTUNE_RETURN_IF_ERROR(CheckStrip(strip, strip_rows));
+    DropEvents();
     FillRows(top, 0, rect_.height - strip_rows);
     if (strip_rows > 0) FillRows(strip, rect_.height - strip_rows, rect_.height);
-    XRaiseWindow(d, window_);
-    XPutImage(d, window_, gc_, image_, 0, 0, 0, 0, static_cast<unsigned>(rect_.width),
-              static_cast<unsigned>(rect_.height));
-    return display_->Sync("projector: showing a frame");
+    return Present();
   }
+
+  core::Status ShowRows(std::span<const float> rows, int first_column, int columns, std::span<const float> strip,
+                        int strip_rows) override {
+    SLTUNE_RETURN_IF_ERROR(CheckStrip(strip, strip_rows));
+    const int band = rect_.height - strip_rows;
+    if (static_cast<int>(rows.size()) != band)
+      return core::InvalidArgument("projector: a row pattern has " + std::to_string(rows.size()) +
+                                   " values; the frame has " + std::to_string(band) + " rows above a strip of " +
+                                   std::to_string(strip_rows));
+    if (first_column < 0 || columns < 0 || first_column + columns > rect_.width)
+      return core::InvalidArgument("projector: columns [" + std::to_string(first_column) + ", " +
+                                   std::to_string(first_column + columns) + ") of a row pattern are outside [0, " +
+                                   std::to_string(rect_.width) + ")");
+    DropEvents();
+    const unsigned long black = PixelOf(0.0f);
+    for (int y = 0; y < band; ++y) {
+      row_pixels_.assign(static_cast<std::size_t>(rect_.width), black);
+      std::fill_n(row_pixels_.begin() + first_column, columns, PixelOf(rows[static_cast<std::size_t>(y)]));
+      WritePixelRow(y);
+    }
+    if (strip_rows > 0) FillRows(strip, band, rect_.height);
+    return Present();
+  }
+
+  bool can_show_rows() const override { return true; }
 
  private:
   unsigned long PixelOf(float value) const {
@@ -152,18 +165,51 @@ class X11Projector final : public Projector {
     return scaled(red_) | scaled(green_) | scaled(blue_);
   }
 
+  core::Status CheckStrip(std::span<const float> strip, int strip_rows) const {
+    if (strip_rows < 0 || strip_rows > rect_.height)
+      return core::InvalidArgument("projector: strip_rows " + std::to_string(strip_rows) + " is outside [0, " +
+                                   std::to_string(rect_.height) + "]");
+    if (strip_rows > 0 && static_cast<int>(strip.size()) != rect_.width)
+      return core::InvalidArgument("projector: the strip has " + std::to_string(strip.size()) +
+                                   " values; the projector is " + std::to_string(rect_.width) + " pixels wide");
+    return core::Status::Ok();
+  }
+
+  // Nothing reads input from this window; drop whatever the server queued.
+  void DropEvents() {
+    Display* d = display_->get();
+    while (XPending(d) > 0) {
+      XEvent event;
+      XNextEvent(d, &event);
+    }
+  }
+
+  core::Status Present() {
+    Display* d = display_->get();
+    XRaiseWindow(d, window_);
+    XPutImage(d, window_, gc_, image_, 0, 0, 0, 0, static_cast<unsigned>(rect_.width),
+              static_cast<unsigned>(rect_.height));
+    return display_->Sync("projector: showing a frame");
+  }
+
+  // row_pixels_ (rect_.width pixel values) into row y of the image.
+  void WritePixelRow(int y) {
+    char* const line = image_->data + static_cast<std::ptrdiff_t>(y) * image_->bytes_per_line;
+    if (internal::IsNative32(*image_)) {
+      auto* row = reinterpret_cast<std::uint32_t*>(line);
+      for (std::size_t x = 0; x < row_pixels_.size(); ++x) row[x] = static_cast<std::uint32_t>(row_pixels_[x]);
+    } else {
+      for (int x = 0; x < rect_.width; ++x) XPutPixel(image_, x, y, row_pixels_[static_cast<std::size_t>(x)]);
+    }
+  }
+
   void FillRows(std::span<const float> values, int first_row, int end_row) {
     if (first_row >= end_row) return;
     row_pixels_.resize(values.size());
     for (std::size_t x = 0; x < values.size(); ++x) row_pixels_[x] = PixelOf(values[x]);
-    char* const first = image_->data + static_cast<std::ptrdiff_t>(first_row) * image_->bytes_per_line;
-    if (internal::IsNative32(*image_)) {
-      auto* row = reinterpret_cast<std::uint32_t*>(first);
-      for (std::size_t x = 0; x < row_pixels_.size(); ++x) row[x] = static_cast<std::uint32_t>(row_pixels_[x]);
-    } else {
-      for (int x = 0; x < rect_.width; ++x) XPutPixel(image_, x, first_row, row_pixels_[static_cast<std::size_t>(x)]);
-    }
-    // Every row of the band is the same (patterns are constant down a column).
+    WritePixelRow(first_row);
+    // Every row of the band is the same (a column pattern is constant down a column).
+    const char* const first = image_->data + static_cast<std::ptrdiff_t>(first_row) * image_->bytes_per_line;
     for (int y = first_row + 1; y < end_row; ++y)
       std::memcpy(image_->data + static_cast<std::ptrdiff_t>(y) * image_->bytes_per_line, first,
                   static_cast<std::size_t>(image_->bytes_per_line));

@@ -3,10 +3,12 @@
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <future>
 #include <optional>
 
+#include "remote_common.h"
 #include "sltune/devices/frame_codec.h"
 #include "sltune/v1/rig.grpc.pb.h"
 
@@ -182,6 +184,13 @@ RpcStatus AgentClient::Describe(double timeout_s, bool wait_for_ready, AgentInfo
   info->holder = reply.holder();
   info->instance_id = reply.instance_id();
   info->agent_version = reply.agent_version().version();
+  info->capabilities.assign(reply.capabilities().begin(), reply.capabilities().end());
+  auto has = [&](std::string_view capability) {
+    return std::find(info->capabilities.begin(), info->capabilities.end(), capability) != info->capabilities.end();
+  };
+  // Without the capability the field means nothing (an older agent never sends it).
+  info->rig.supports_rows = has(kRowPatternsCapability);
+  info->rig.scripted_poses = has(kScriptedPosesCapability) ? std::max(0, reply.scripted_poses()) : 0;
   return {};
 }
 
@@ -217,15 +226,17 @@ RpcStatus AgentClient::Release(std::string_view lease_id, double timeout_s) {
   return FromGrpc(impl_->stub->Release(context.get(), request, &reply));
 }
 
-RpcStatus AgentClient::Capture(std::string_view lease_id, const core::PatternSet& patterns, double timeout_s,
-                               const RigDescription& expected, std::vector<CameraImage>* images,
-                               std::vector<FrameInfo>* frames) {
+RpcStatus AgentClient::Capture(std::string_view lease_id, const core::PatternSet& patterns,
+                               const CaptureOptions& options, double timeout_s, const RigDescription& expected,
+                               std::vector<CameraImage>* images, std::vector<FrameInfo>* frames) {
   auto context = impl_->NewContext(timeout_s);
   const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
   v1::RigCaptureRequest request;
   request.set_lease_id(std::string(lease_id));
   request.set_num_patterns(patterns.num_patterns());
   request.set_num_columns(patterns.num_columns());
+  request.set_axis(options.axis == PatternAxis::kRows ? v1::PATTERN_AXIS_ROWS : v1::PATTERN_AXIS_COLUMNS);
+  if (options.pose >= 0) request.set_pose(options.pose);
   request.mutable_values()->Add(patterns.values().begin(), patterns.values().end());
   images->clear();
   if (frames) frames->clear();

@@ -60,7 +60,10 @@ struct ChannelSettings {
 };
 
 struct AgentInfo {
-  RigDescription rig;  // as the agent describes its rig (spec is the agent's local spec)
+  // As the agent describes its rig (spec is the agent's local spec);
+  // supports_rows and scripted_poses as its capabilities allow.
+  RigDescription rig;
+  std::vector<std::string> capabilities;  // RigDescription.capabilities, as sent
   bool is_virtual = false;
   int max_patterns = 0;
   double lease_ttl_s = 0.0;
@@ -101,8 +104,10 @@ class AgentClient {
   // One Capture call: K frames, checked against `expected` (size, order,
   // count) and decoded. A frame that breaks the protocol is kDataLoss, naming
   // what was wrong. `frames` (optional) receives each frame's metadata.
-  RpcStatus Capture(std::string_view lease_id, const core::PatternSet& patterns, double timeout_s,
-                    const RigDescription& expected, std::vector<CameraImage>* images,
+  // `options` go on the wire as they are (axis; pose only when >= 0): that
+  // the agent has the capabilities they need is the caller's check.
+  RpcStatus Capture(std::string_view lease_id, const core::PatternSet& patterns, const CaptureOptions& options,
+                    double timeout_s, const RigDescription& expected, std::vector<CameraImage>* images,
                     std::vector<FrameInfo>* frames = nullptr);
   // grpc.health.v1.Health/Check for `service` ("" = the whole server).
   RpcStatus CheckHealth(std::string_view service, double timeout_s, bool* serving);

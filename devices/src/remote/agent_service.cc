@@ -112,6 +112,7 @@ class CaptureReactor;
 struct CaptureJob {
   std::string lease_id;
   core::PatternSet patterns;
+  CaptureOptions options;
   CaptureReactor* reactor = nullptr;
 };
 
@@ -214,6 +215,12 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
       reply->set_instance_id(instance_id_);
       reply->mutable_agent_version()->set_version(SLTUNE_AGENT_VERSION);
       reply->mutable_agent_version()->set_api("sltune.v1");
+      // Announced only when the rig can: a client then refuses such a request itself.
+      if (description_.supports_rows) reply->add_capabilities(kRowPatternsCapability);
+      if (description_.scripted_poses > 0) {
+        reply->add_capabilities(kScriptedPosesCapability);
+        reply->set_scripted_poses(description_.scripted_poses);
+      }
       std::lock_guard lock(mutex_);
       ExpireLocked(Clock::now());
       if (lease_ && !lease_->released) reply->set_holder(lease_->holder);
@@ -270,7 +277,9 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
     auto* reactor = new CaptureReactor();
     grpc::Status status = Authenticate(context);
     core::PatternSet patterns;
-    if (status.ok()) status = PatternsOf(*request, &patterns);
+    CaptureOptions options;
+    if (status.ok()) status = OptionsOf(*request, &options);
+    if (status.ok()) status = PatternsOf(*request, options, &patterns);
     if (status.ok()) {
       std::lock_guard lock(mutex_);
       ExpireLocked(Clock::now());
@@ -281,7 +290,7 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
                               "has finished");
       if (status.ok()) {
         lease_->capturing = true;
-        jobs_.push_back({lease_->id, std::move(patterns), reactor});
+        jobs_.push_back({lease_->id, std::move(patterns), options, reactor});
         cv_.notify_all();
       }
     }
@@ -316,15 +325,48 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
             "this agent needs the metadata 'authorization: Bearer TOKEN' with its token (--token-file)"};
   }
 
-  grpc::Status PatternsOf(const v1::RigCaptureRequest& request, core::PatternSet* patterns) const {
+  // The axis and the pose, checked against what this agent announced.
+  grpc::Status OptionsOf(const v1::RigCaptureRequest& request, CaptureOptions* options) const {
+    switch (request.axis()) {
+      case v1::PATTERN_AXIS_COLUMNS: options->axis = PatternAxis::kColumns; break;
+      case v1::PATTERN_AXIS_ROWS: options->axis = PatternAxis::kRows; break;
+      default:
+        return {grpc::StatusCode::INVALID_ARGUMENT, "axis must be PATTERN_AXIS_COLUMNS (0) or PATTERN_AXIS_ROWS (1), got " +
+                                                        std::to_string(static_cast<int>(request.axis()))};
+    }
+    if (options->axis == PatternAxis::kRows && !description_.supports_rows)
+      return {grpc::StatusCode::FAILED_PRECONDITION,
+              "rig '" + description_.spec + "' cannot project row patterns (this agent does not announce '" +
+                  kRowPatternsCapability + "')"};
+    if (request.has_pose()) {
+      if (description_.scripted_poses == 0)
+        return {grpc::StatusCode::FAILED_PRECONDITION,
+                "rig '" + description_.spec + "' has no scripted poses (this agent does not announce '" +
+                    kScriptedPosesCapability + "'); leave pose out"};
+      if (request.pose() < 0 || request.pose() >= description_.scripted_poses)
+        return {grpc::StatusCode::INVALID_ARGUMENT, "pose must be in [0, " +
+                                                        std::to_string(description_.scripted_poses - 1) +
+                                                        "] (absent = the scene as it stands), got " +
+                                                        std::to_string(request.pose())};
+      options->pose = request.pose();
+    }
+    return grpc::Status::OK;
+  }
+
+  grpc::Status PatternsOf(const v1::RigCaptureRequest& request, const CaptureOptions& options,
+                          core::PatternSet* patterns) const {
     const int k = request.num_patterns(), n = request.num_columns();
     if (k < 1 || k > core::kMaxPatterns)
       return {grpc::StatusCode::INVALID_ARGUMENT,
               "num_patterns must be in [1, " + std::to_string(core::kMaxPatterns) + "], got " + std::to_string(k)};
-    if (n != description_.projector_columns)
-      return {grpc::StatusCode::INVALID_ARGUMENT, "num_columns must be this rig's projector_columns (" +
-                                                      std::to_string(description_.projector_columns) + "), got " +
-                                                      std::to_string(n)};
+    const bool rows = options.axis == PatternAxis::kRows;
+    const int length = rows ? description_.projector_rows : description_.projector_columns;
+    if (n != length)
+      return {grpc::StatusCode::INVALID_ARGUMENT, std::string("num_columns must be this rig's ") +
+                                                      (rows ? "projector_rows (along rows, " : "projector_columns (") +
+                                                      std::to_string(length) + "), got " + std::to_string(n)};
+    if (const core::Status shape = core::PatternSet::Check(k, n); !shape.ok())
+      return {grpc::StatusCode::INVALID_ARGUMENT, shape.message()};
     if (static_cast<long long>(request.values_size()) != static_cast<long long>(k) * n)
       return {grpc::StatusCode::INVALID_ARGUMENT,
               "values must hold num_patterns x num_columns = " + std::to_string(static_cast<long long>(k) * n) +
@@ -334,7 +376,8 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
       for (int c = 0; c < n; ++c) {
         const float v = request.values(p * n + c);
         if (!(v >= 0.0f && v <= 1.0f))
-          return {grpc::StatusCode::INVALID_ARGUMENT, "values of pattern " + std::to_string(p) + " column " +
+          return {grpc::StatusCode::INVALID_ARGUMENT, "values of pattern " + std::to_string(p) +
+                                                          (rows ? " row " : " column ") +
                                                           std::to_string(c) + " is " + core::FormatNumber(v) +
                                                           "; values must be in [0, 1]"};
         patterns->at(p, c) = v;
@@ -408,7 +451,7 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
         CaptureJob job = std::move(jobs_.front());
         jobs_.pop_front();
         lock.unlock();
-        auto images = rig_->Capture(job.lease_id, job.patterns);
+        auto images = rig_->Capture(job.lease_id, job.patterns, job.options);
         const std::int64_t unix_us = UnixMicros();
         lock.lock();
         const std::uint64_t first_sequence = next_sequence_;

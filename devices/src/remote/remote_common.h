@@ -11,6 +11,11 @@
 
 namespace sltune::devices::remote {
 
+// RigDescription.capabilities (rig.proto): what an agent understands beyond
+// the first sltune.v1; a request needing one goes only to an agent that has it.
+inline constexpr const char* kRowPatternsCapability = "row_patterns";      // RigCaptureRequest.axis = ROWS
+inline constexpr const char* kScriptedPosesCapability = "scripted_poses";  // RigCaptureRequest.pose
+
 // True for names that reach only this host: localhost, ::1 and 127.0.0.0/8.
 inline bool IsLoopbackHost(std::string_view host) {
   return host == "localhost" || host == "::1" || host.starts_with("127.");

@@ -130,6 +130,7 @@ class RemoteRig final : public Rig {
         client_(std::move(client)),
         cancellation_(std::move(cancellation)),
         agent_spec_(info.rig.spec),
+        agent_version_(info.agent_version),
         instance_id_(info.instance_id),
         ttl_s_(info.lease_ttl_s > 0 ? info.lease_ttl_s : 10.0),
         holder_suffix_(" on " + HostName() + " (pid " + std::to_string(::getpid()) + ")") {
@@ -208,7 +209,30 @@ class RemoteRig final : public Rig {
     return counted;
   }
 
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  // Options the agent would not understand are refused before anything is
+  // sent: an agent without a capability ignores its request field (an old
+  // agent would project columns when asked for rows).
+  core::Status DoCheckCaptureOptions(const CaptureOptions& options) const override {
+    const char* missing = nullptr;
+    std::string what;
+    if (options.axis == PatternAxis::kRows && !description_.supports_rows) {
+      missing = kRowPatternsCapability;
+      what = "row patterns (capture options: axis = rows; without it the agent would project columns)";
+    } else if (options.pose != -1 && description_.scripted_poses == 0) {
+      missing = kScriptedPosesCapability;
+      what = "a scripted pose (capture options: pose = " + std::to_string(options.pose) + ")";
+    }
+    if (missing == nullptr) return core::Status::Ok();
+    return core::FailedPrecondition("remote rig " + ShownSpec(spec_) + ": the agent at " + client_->target() +
+                                    " (version " + core::Shown(agent_version_) + ", serving " +
+                                    core::Shown(agent_spec_, core::kMaxShownRigSpecBytes) +
+                                    ") lacks the capability '" + missing + "' for " + what +
+                                    ": refused before sending, since an agent without it ignores that request field "
+                                    "(an older agent: upgrade it)");
+  }
+
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& capture) override {
     const Clock::time_point start = Clock::now();
     const Clock::time_point give_up = start + Seconds(options_.retry_budget_s);
     const std::string rig_owner = owner();
@@ -226,7 +250,8 @@ class RemoteRig final : public Rig {
       if (status.ok()) {
         std::vector<CameraImage> images;
         std::vector<FrameInfo> frames;
-        status = client_->Capture(lease_id, patterns, options_.capture_timeout_s, description_, &images, &frames);
+        status = client_->Capture(lease_id, patterns, capture, options_.capture_timeout_s, description_, &images,
+                                  &frames);
         if (!status.ok()) dropped_frames_ += static_cast<long long>(frames.size());
         if (status.ok()) {
           if (attempts > 1)
@@ -306,13 +331,18 @@ class RemoteRig final : public Rig {
       AgentInfo info;
       status = client_->Describe(options_.rpc_timeout_s, false, &info);
       const RigDescription& now = info.rig;
+      // Capabilities too: a restart into an older agent must not turn a rows capture into columns.
       if (status.ok() &&
-          (now.projector_columns != description_.projector_columns || now.camera_width != description_.camera_width ||
-           now.camera_height != description_.camera_height))
-        status = {RpcCode::kFailedPrecondition, "the agent restarted and now serves a different rig ('" + now.spec +
-                                                    "', N = " + std::to_string(now.projector_columns) + ", " +
-                                                    std::to_string(now.camera_width) + "x" +
-                                                    std::to_string(now.camera_height) + ")"};
+          (now.projector_columns != description_.projector_columns ||
+           now.projector_rows != description_.projector_rows || now.camera_width != description_.camera_width ||
+           now.camera_height != description_.camera_height || now.supports_rows != description_.supports_rows ||
+           now.scripted_poses != description_.scripted_poses))
+        status = {RpcCode::kFailedPrecondition,
+                  "the agent restarted and now serves a different rig ('" + now.spec + "', N = " +
+                      std::to_string(now.projector_columns) + ", " + std::to_string(now.projector_rows) + " rows, " +
+                      std::to_string(now.camera_width) + "x" + std::to_string(now.camera_height) +
+                      (now.supports_rows ? ", row patterns" : ", no row patterns") + ", " +
+                      std::to_string(now.scripted_poses) + " scripted poses)"};
       if (!status.ok()) {
         (void)client_->Release(grant.lease_id, options_.rpc_timeout_s);
         return status;
@@ -390,6 +420,7 @@ class RemoteRig final : public Rig {
   const std::unique_ptr<AgentClient> client_;
   const std::shared_ptr<Cancellation> cancellation_;  // ends every wait when cancelled (may be null)
   const std::string agent_spec_;
+  const std::string agent_version_;  // the agent's release, as it described itself
   RigDescription description_;
 
   std::mutex lease_mutex_;  // held across lease RPCs

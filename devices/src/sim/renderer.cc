@@ -19,8 +19,43 @@ constexpr int kRespSize = 16384;
 constexpr int kMaxLevels = 16;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
+// One axis of a chessboard seen through a box filter `edge` wide (which turns
+// every step into a linear ramp centred on it): `inside` is the filtered
+// indicator of the board's extent along the axis, `parity` the filtered
+// +1 / -1 of the squares (+1 for the first), 0 outside.
+struct ChessboardAxis {
+  double inside = 0, parity = 0;
+};
+
+ChessboardAxis ChessboardAlong(double x, int squares, double side, double edge) {
+  const double half = 0.5 * squares * side;
+  const double t = (x + half) / side;  // in squares from the board's negative end
+  auto square = [&](double i) -> ChessboardAxis {
+    if (i < 0 || i >= squares) return {};
+    return {1.0, (static_cast<std::int64_t>(i) & 1) ? -1.0 : 1.0};
+  };
+  // The nearest edge; edges are `side` >= 2 * edge apart, so no other is in reach.
+  const double j = std::clamp(std::round(t), 0.0, static_cast<double>(squares));
+  const double d = x - (-half + j * side);
+  if (!(std::abs(d) < 0.5 * edge)) return square(std::floor(t));
+  const ChessboardAxis before = square(j - 1), after = square(j);
+  const double w = (d + 0.5 * edge) / edge;
+  return {before.inside + w * (after.inside - before.inside), before.parity + w * (after.parity - before.parity)};
+}
+
+// The board's black squares are inside_x * inside_y * (1 + parity_x * parity_y) / 2;
+// a box filter is separable, so filtering each factor's axis filters the board.
+double ChessboardAlbedo(const Texture& t, V3 p) {
+  const double edge = t.chessboard_edge();
+  const ChessboardAxis x = ChessboardAlong(p.x, t.squares[0], t.square, edge);
+  const ChessboardAxis y = ChessboardAlong(p.y, t.squares[1], t.square, edge);
+  const double black = 0.5 * (x.inside * y.inside + x.parity * y.parity);
+  return t.high - (t.high - t.low) * black;
+}
+
 double AlbedoAt(const Texture& t, V3 p, std::uint64_t seed) {
   switch (t.kind) {
+    case Texture::Kind::kChessboard: return ChessboardAlbedo(t, p);
     case Texture::Kind::kConstant: return t.value;
     case Texture::Kind::kChecker: {
       // +0.5: a plane's local z is 0 up to round-off, which must not flip the parity.
@@ -115,9 +150,35 @@ core::StatusOr<std::unique_ptr<Renderer>> Renderer::Create(const Scene& scene) {
   r->w_ = scene.camera.width;
   r->h_ = scene.camera.height;
   r->n_ = scene.projector.columns;
+  for (const Object& o : scene.objects) r->has_indirect_ |= o.material.indirect > 0.0;
   r->BuildLuts();
-  r->BuildStatic(*world);
+  r->BuildStatic(scene, *world, &r->base_);
+  r->poses_.resize(static_cast<std::size_t>(scene.scripted_poses()));
   return r;
+}
+
+core::StatusOr<const StaticFrame*> Renderer::FrameOf(int pose) const {
+  if (pose == -1) return &base_;
+  if (pose < -1 || pose >= static_cast<int>(poses_.size()))
+    return core::InvalidArgument("pose must be in [-1, " + std::to_string(poses_.size() - 1) + "] (the scene has " +
+                                 std::to_string(poses_.size()) + " scripted poses), got " + std::to_string(pose));
+  std::lock_guard lock(poses_mutex_);
+  std::unique_ptr<const StaticFrame>& cached = poses_[static_cast<std::size_t>(pose)];
+  if (!cached) {
+    const Scene placed = scene_.AtPose(pose);
+    auto world = BuildWorld(placed);
+    if (!world.ok()) return world.status();
+    auto frame = std::make_unique<StaticFrame>();
+    BuildStatic(placed, *world, frame.get());
+    cached = std::move(frame);
+  }
+  return cached.get();
+}
+
+core::StatusOr<SimTruth> Renderer::Truth(int pose) const {
+  auto frame = FrameOf(pose);
+  if (!frame.ok()) return frame.status();
+  return (*frame)->truth;
 }
 
 void Renderer::BuildLuts() {
@@ -142,33 +203,37 @@ void Renderer::BuildLuts() {
   qmax_ = static_cast<float>((1 << c.bits) - 1);
 }
 
-void Renderer::BuildStatic(const World& world) {
+void Renderer::BuildStatic(const Scene& placed, const World& world, StaticFrame* frame) const {
   const CameraModel& cam = scene_.camera;
   const ProjectorModel& pr = scene_.projector;
+  StaticFrame& f = *frame;
+  SimTruth& truth = f.truth;
   const std::size_t m = static_cast<std::size_t>(w_) * h_;
   const double cx = cam.cx.value_or(0.5 * (w_ - 1)), cy = cam.cy.value_or(0.5 * (h_ - 1));
   const double pcx = pr.cx.value_or(0.5 * (n_ - 1)), pcy = pr.cy.value_or(0.5 * (pr.rows - 1));
   const Pose proj{RotationFromDegrees(pr.rotation_deg), V3(pr.position)};
 
-  truth_.width = w_;
-  truth_.height = h_;
-  truth_.column.assign(m, kNaN);
-  truth_.valid.assign(m, 0);
-  truth_.depth.assign(m, kNaN);
-  col_.assign(m, 0.0f);
-  a_.assign(m, 0.0f);
-  b_.assign(m, 0.0f);
-  for (const Object& o : scene_.objects) has_indirect_ |= o.material.indirect > 0.0;
+  truth.width = w_;
+  truth.height = h_;
+  truth.column.assign(m, kNaN);
+  truth.row.assign(m, kNaN);
+  truth.valid.assign(m, 0);
+  truth.depth.assign(m, kNaN);
+  f.col.assign(m, 0.0f);
+  f.row.assign(m, 0.0f);
+  f.a.assign(m, 0.0f);
+  f.b.assign(m, 0.0f);
   if (has_indirect_) {
-    src_.assign(m, 0.0f);
-    recv_.assign(m, 0.0f);
+    f.src.assign(m, 0.0f);
+    f.recv.assign(m, 0.0f);
   }
+  const double last_row = pr.rows - 1.0;
   const bool depth_defocus = pr.defocus_slope > 0.0;
   std::vector<double> sigma(depth_defocus ? m : 0, -1.0);
 
-  std::vector<std::uint64_t> tex_seed(scene_.objects.size());
+  std::vector<std::uint64_t> tex_seed(placed.objects.size());
   for (std::size_t i = 0; i < tex_seed.size(); ++i) {
-    const std::uint64_t s = scene_.objects[i].material.albedo.seed;
+    const std::uint64_t s = placed.objects[i].material.albedo.seed;
     tex_seed[i] = s != 0 ? s : HashCombine(scene_.seed, 2 * static_cast<std::uint64_t>(i) + 1);
   }
   const double gain = cam.exposure * cam.gain;
@@ -181,17 +246,17 @@ void Renderer::BuildStatic(const World& world) {
         Hit hit;
         if (!world.Intersect({V3(), dir}, 1e-9, &hit)) continue;
         const V3 p = dir * hit.t;
-        truth_.depth[i] = static_cast<float>(p.z);
-        const Object& obj = scene_.objects[hit.object];
+        truth.depth[i] = static_cast<float>(p.z);
+        const Object& obj = placed.objects[hit.object];
         const double albedo = std::clamp(
             AlbedoAt(obj.material.albedo, world.object_poses[hit.object].ToLocal(p), tex_seed[hit.object]), 0.0, 1.0);
         const double r2 = ((x - cx) / cam.fx) * ((x - cx) / cam.fx) + ((y - cy) / cam.fy) * ((y - cy) / cam.fy);
         const double cos2 = 1.0 / (1.0 + r2);
         const double vig = 1.0 - cam.vignetting * (1.0 - cos2 * cos2);
         const double k = gain * vig * albedo;
-        b_[i] = static_cast<float>(k * scene_.ambient);
+        f.b[i] = static_cast<float>(k * scene_.ambient);
         const double ind = obj.material.indirect;
-        if (has_indirect_ && ind > 0.0) recv_[i] = static_cast<float>(k);
+        if (has_indirect_ && ind > 0.0) f.recv[i] = static_cast<float>(k);
 
         // Projector: its coordinate, its frame, facing, shadow.
         const V3 pp = proj.ToLocal(p);
@@ -199,7 +264,8 @@ void Renderer::BuildStatic(const World& world) {
         const double u = pr.fx * pp.x / pp.z + pcx;
         const double v = pr.fy * pp.y / pp.z + pcy;
         if (!(u >= 0.0 && u <= n_ - 1 && v >= -0.5 && v <= pr.rows - 0.5)) continue;
-        truth_.column[i] = static_cast<float>(u);
+        truth.column[i] = static_cast<float>(u);
+        truth.row[i] = static_cast<float>(v);
         const V3 to_proj = proj.t - p;
         const double dist = Norm(to_proj);
         const V3 lp = to_proj * (1.0 / dist);
@@ -209,11 +275,13 @@ void Renderer::BuildStatic(const World& world) {
         const V3 side = cos_proj > 0.0 ? hit.normal : -hit.normal;
         const V3 origin = p + side * (1e-7 * (1.0 + Norm(p)));
         if (world.Occluded({origin, proj.t - origin}, 1e-9, 1.0 - 1e-9)) continue;  // cast shadow
-        truth_.valid[i] = 1;
-        col_[i] = static_cast<float>(std::min(u, n_ - 1.0));
+        truth.valid[i] = 1;
+        f.col[i] = static_cast<float>(std::min(u, n_ - 1.0));
+        // Rows -0.5 .. 0 and rows - 1 .. rows - 0.5 see the end rows (as a column beyond N - 1 would).
+        f.row[i] = static_cast<float>(std::clamp(v, 0.0, last_row));
         const double irradiance = pr.power * std::abs(cos_proj) / (dist * dist);
-        a_[i] = static_cast<float>(k * irradiance * (1.0 - ind));
-        if (has_indirect_) src_[i] = static_cast<float>(ind * irradiance);
+        f.a[i] = static_cast<float>(k * irradiance * (1.0 - ind));
+        if (has_indirect_) f.src[i] = static_cast<float>(ind * irradiance);
         if (depth_defocus)
           sigma[i] = pr.defocus + pr.defocus_slope * std::abs(1.0 / dist - 1.0 / pr.focus_distance);
       }
@@ -221,8 +289,8 @@ void Renderer::BuildStatic(const World& world) {
 
   // Defocus levels: one (constant sigma) or up to kMaxLevels spanning the
   // scene's range of sigma, interpolated per pixel.
-  level_sigma_.assign(1, pr.defocus);
-  num_levels_ = 1;
+  f.level_sigma.assign(1, pr.defocus);
+  f.num_levels = 1;
   if (depth_defocus) {
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
     for (double s : sigma)
@@ -231,40 +299,54 @@ void Renderer::BuildStatic(const World& world) {
         hi = std::max(hi, s);
       }
     if (hi > lo + 1e-3) {
-      num_levels_ = kMaxLevels;
-      level_sigma_.resize(num_levels_);
-      for (int l = 0; l < num_levels_; ++l) level_sigma_[l] = lo + (hi - lo) * l / (num_levels_ - 1);
-      lvl_.assign(m, 0);
-      lvlw_.assign(m, 0.0f);
+      f.num_levels = kMaxLevels;
+      f.level_sigma.resize(f.num_levels);
+      for (int l = 0; l < f.num_levels; ++l) f.level_sigma[l] = lo + (hi - lo) * l / (f.num_levels - 1);
+      f.lvl.assign(m, 0);
+      f.lvlw.assign(m, 0.0f);
       for (std::size_t i = 0; i < m; ++i) {
         if (sigma[i] < 0.0) continue;
-        const double t = (sigma[i] - lo) / (hi - lo) * (num_levels_ - 1);
-        const int l = std::clamp(static_cast<int>(t), 0, num_levels_ - 2);
-        lvl_[i] = static_cast<std::uint8_t>(l);
-        lvlw_[i] = static_cast<float>(std::clamp(t - l, 0.0, 1.0));
+        const double t = (sigma[i] - lo) / (hi - lo) * (f.num_levels - 1);
+        const int l = std::clamp(static_cast<int>(t), 0, f.num_levels - 2);
+        f.lvl[i] = static_cast<std::uint8_t>(l);
+        f.lvlw[i] = static_cast<float>(std::clamp(t - l, 0.0, 1.0));
       }
     } else if (hi >= lo) {
-      level_sigma_[0] = lo;
+      f.level_sigma[0] = lo;
     }
   }
 }
 
-void Renderer::ProjectorRadiance(std::span<const float> pattern, float* out) const {
+void Renderer::ProjectorRadiance(std::span<const float> pattern, const StaticFrame& frame, float* out) const {
   const int qmax = (1 << scene_.projector.bits) - 1;
-  std::vector<float> lin(n_);
-  for (int c = 0; c < n_; ++c) {
+  const int length = static_cast<int>(pattern.size());
+  std::vector<float> lin(length);
+  for (int c = 0; c < length; ++c) {
     const int q = std::clamp(static_cast<int>(std::lround(pattern[c] * static_cast<float>(qmax))), 0, qmax);
     lin[c] = proj_lut_[q];
   }
-  const int stride = n_ + 1;
-  for (int l = 0; l < num_levels_; ++l) {
+  // Defocus blurs the profile alike along columns and rows (a round blur disc).
+  const int stride = length + 1;
+  for (int l = 0; l < frame.num_levels; ++l) {
     float* row = out + static_cast<std::ptrdiff_t>(l) * stride;
-    BlurLine(lin.data(), n_, level_sigma_[l], row);
-    row[n_] = row[n_ - 1];
+    BlurLine(lin.data(), length, frame.level_sigma[l], row);
+    row[length] = row[length - 1];
   }
 }
 
-void Renderer::Render(const core::PatternSet& patterns, std::uint64_t capture_index, std::vector<CameraImage>* out) {
+core::Status Renderer::Render(const core::PatternSet& patterns, const CaptureOptions& options,
+                              std::uint64_t capture_index, std::vector<CameraImage>* out) {
+  auto placed = FrameOf(options.pose);
+  if (!placed.ok()) return placed.status();
+  const StaticFrame& frame = **placed;
+  const bool rows = options.axis == PatternAxis::kRows;
+  const int length = rows ? scene_.projector.rows : n_;
+  if (patterns.num_columns() != length)
+    return core::InvalidArgument("virtual rig: patterns have " + std::to_string(patterns.num_columns()) +
+                                 " values; along " + PatternAxisName(options.axis) + " the projector has " +
+                                 std::to_string(length));
+  // The pixel's coordinate along the pattern: its sub-column, or its sub-row.
+  const float* coord = rows ? frame.row.data() : frame.col.data();
   const int k = patterns.num_patterns();
   const int bits = scene_.camera.bits;
   out->resize(k);
@@ -274,15 +356,17 @@ void Renderer::Render(const core::PatternSet& patterns, std::uint64_t capture_in
     img.bit_depth = bits;
     img.pixels.resize(static_cast<std::size_t>(w_) * h_);
   }
-  const int stride = n_ + 1;
-  radiance_.resize(static_cast<std::size_t>(k) * num_levels_ * stride);
+  const int stride = length + 1;
+  radiance_.resize(static_cast<std::size_t>(k) * frame.num_levels * stride);
   for (int p = 0; p < k; ++p)
-    ProjectorRadiance(patterns.pattern(p), radiance_.data() + static_cast<std::ptrdiff_t>(p) * num_levels_ * stride);
+    ProjectorRadiance(patterns.pattern(p), frame,
+                      radiance_.data() + static_cast<std::ptrdiff_t>(p) * frame.num_levels * stride);
   if (!has_indirect_ && scene_.camera.lens_blur <= 0.0) {
-    RenderFused(patterns, capture_index, out);
+    RenderFused(frame, coord, stride, patterns, capture_index, out);
   } else {
-    RenderStaged(patterns, capture_index, out);
+    RenderStaged(frame, coord, stride, patterns, capture_index, out);
   }
+  return core::Status::Ok();
 }
 
 namespace {
@@ -290,7 +374,7 @@ namespace {
 // Everything per pixel in one pass (no effect needs the whole frame).
 template <bool kNoise, bool kResponse, bool kLevels>
 void FusedRows(const cv::Range& range, int w, int h, int levels_stride, int stride, const float* radiance,
-               const float* col, const float* a, const float* b, const std::uint8_t* lvl, const float* lvlw,
+               const float* coord, const float* a, const float* b, const std::uint8_t* lvl, const float* lvlw,
                const FinishParams& fp, std::uint64_t seed, std::uint64_t capture, std::vector<CameraImage>* out) {
   const Ziggurat& zig = Ziggurat::Get();
   for (int idx = range.start; idx < range.end; ++idx) {
@@ -301,7 +385,7 @@ void FusedRows(const cv::Range& range, int w, int h, int levels_stride, int stri
     float* dst = (*out)[k].pixels.data() + base;
     for (int x = 0; x < w; ++x) {
       const std::size_t i = base + x;
-      const float s = Sample<kLevels>(rad, stride, col[i], kLevels ? lvl[i] : 0, kLevels ? lvlw[i] : 0.0f);
+      const float s = Sample<kLevels>(rad, stride, coord[i], kLevels ? lvl[i] : 0, kLevels ? lvlw[i] : 0.0f);
       dst[x] = Finish<kNoise, kResponse>(a[i] * s + b[i], fp, rng, zig);
     }
   }
@@ -319,13 +403,13 @@ void FinishRows(const cv::Range& range, int w, int k, const float* mean, const F
 }
 
 template <bool kLevels>
-void MeanRows(const cv::Range& range, int w, int stride, const float* rad, const float* col, const float* a,
+void MeanRows(const cv::Range& range, int w, int stride, const float* rad, const float* coord, const float* a,
               const float* b, const std::uint8_t* lvl, const float* lvlw, const float* src, float* mean, float* srcf) {
   for (int y = range.start; y < range.end; ++y) {
     const std::size_t base = static_cast<std::size_t>(y) * w;
     for (int x = 0; x < w; ++x) {
       const std::size_t i = base + x;
-      const float s = Sample<kLevels>(rad, stride, col[i], kLevels ? lvl[i] : 0, kLevels ? lvlw[i] : 0.0f);
+      const float s = Sample<kLevels>(rad, stride, coord[i], kLevels ? lvl[i] : 0, kLevels ? lvlw[i] : 0.0f);
       mean[i] = a[i] * s + b[i];
       if (srcf) srcf[i] = src[i] * s;
     }
@@ -334,18 +418,18 @@ void MeanRows(const cv::Range& range, int w, int stride, const float* rad, const
 
 }  // namespace
 
-void Renderer::RenderFused(const core::PatternSet& patterns, std::uint64_t capture_index,
-                           std::vector<CameraImage>* out) {
+void Renderer::RenderFused(const StaticFrame& frame, const float* coord, int stride, const core::PatternSet& patterns,
+                           std::uint64_t capture_index, std::vector<CameraImage>* out) {
   const int k = patterns.num_patterns();
   const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data()};
-  const int stride = n_ + 1, levels_stride = num_levels_ * stride;
-  const bool levels = num_levels_ > 1;
+  const int levels_stride = frame.num_levels * stride;
+  const bool levels = frame.num_levels > 1;
   const float* rad = radiance_.data();
   const std::uint64_t seed = scene_.seed;
   auto body = [&](const cv::Range& r) {
 #define SLTUNE_FUSED(N, R, L)                                                                                   \
-  FusedRows<N, R, L>(r, w_, h_, levels_stride, stride, rad, col_.data(), a_.data(), b_.data(), lvl_.data(),    \
-                     lvlw_.data(), fp, seed, capture_index, out)
+  FusedRows<N, R, L>(r, w_, h_, levels_stride, stride, rad, coord, frame.a.data(), frame.b.data(),             \
+                     frame.lvl.data(), frame.lvlw.data(), fp, seed, capture_index, out)
     if (noise_) {
       if (response_) levels ? SLTUNE_FUSED(true, true, true) : SLTUNE_FUSED(true, true, false);
       else levels ? SLTUNE_FUSED(true, false, true) : SLTUNE_FUSED(true, false, false);
@@ -359,7 +443,7 @@ void Renderer::RenderFused(const core::PatternSet& patterns, std::uint64_t captu
   core::ParallelFor(cv::Range(0, total), body, std::max(1, total / 8));
 }
 
-void Renderer::Indirect() {
+void Renderer::Indirect(const StaticFrame& frame) {
   // Two-sided exponential spread: a causal first-order filter run forwards and
   // backwards along each axis; its kernel (1-a)/(1+a) a^|d| sums to one.
   const IndirectModel& ind = scene_.indirect;
@@ -399,35 +483,35 @@ void Renderer::Indirect() {
   }
   core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& rows) {
     const std::size_t end = static_cast<std::size_t>(rows.end) * w_;
-    for (std::size_t i = static_cast<std::size_t>(rows.start) * w_; i < end; ++i) mean_[i] += recv_[i] * f[i];
+    for (std::size_t i = static_cast<std::size_t>(rows.start) * w_; i < end; ++i) mean_[i] += frame.recv[i] * f[i];
   });
 }
 
-void Renderer::RenderStaged(const core::PatternSet& patterns, std::uint64_t capture_index,
+void Renderer::RenderStaged(const StaticFrame& frame, const float* coord, int stride,
+                            const core::PatternSet& patterns, std::uint64_t capture_index,
                             std::vector<CameraImage>* out) {
   const int k = patterns.num_patterns();
   const std::size_t m = static_cast<std::size_t>(w_) * h_;
   mean_.resize(m);
   if (has_indirect_) srcf_.resize(m);
   const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data()};
-  const int stride = n_ + 1;
-  const bool levels = num_levels_ > 1;
+  const bool levels = frame.num_levels > 1;
   const int stripes = std::max(1, h_ / 8);
   for (int p = 0; p < k; ++p) {
-    const float* rad = radiance_.data() + static_cast<std::ptrdiff_t>(p) * num_levels_ * stride;
+    const float* rad = radiance_.data() + static_cast<std::ptrdiff_t>(p) * frame.num_levels * stride;
     float* srcf = has_indirect_ ? srcf_.data() : nullptr;
     core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& r) {
       if (levels)
-        MeanRows<true>(r, w_, stride, rad, col_.data(), a_.data(), b_.data(), lvl_.data(), lvlw_.data(),
-                       src_.data(), mean_.data(), srcf);
+        MeanRows<true>(r, w_, stride, rad, coord, frame.a.data(), frame.b.data(), frame.lvl.data(),
+                       frame.lvlw.data(), frame.src.data(), mean_.data(), srcf);
       else
-        MeanRows<false>(r, w_, stride, rad, col_.data(), a_.data(), b_.data(), lvl_.data(), lvlw_.data(),
-                        src_.data(), mean_.data(), srcf);
+        MeanRows<false>(r, w_, stride, rad, coord, frame.a.data(), frame.b.data(), frame.lvl.data(),
+                        frame.lvlw.data(), frame.src.data(), mean_.data(), srcf);
     }, stripes);
-    if (has_indirect_) Indirect();
+    if (has_indirect_) Indirect(frame);
     if (scene_.camera.lens_blur > 0.0) {
-      cv::Mat frame(h_, w_, CV_32F, mean_.data());
-      cv::GaussianBlur(frame, frame, cv::Size(0, 0), scene_.camera.lens_blur, scene_.camera.lens_blur,
+      cv::Mat means(h_, w_, CV_32F, mean_.data());
+      cv::GaussianBlur(means, means, cv::Size(0, 0), scene_.camera.lens_blur, scene_.camera.lens_blur,
                        cv::BORDER_REFLECT_101);
     }
     float* dst = (*out)[p].pixels.data();

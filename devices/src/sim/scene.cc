@@ -43,6 +43,23 @@ core::Status CheckTexture(const std::string& f, const Texture& t) {
   SLTUNE_RETURN_IF_ERROR(InRange(f + ".high", t.high, t.low, 1));
   SLTUNE_RETURN_IF_ERROR(InRange(f + ".cell", t.cell, 0, 100, true));
   SLTUNE_RETURN_IF_ERROR(InRange(f + ".octaves", t.octaves, 1, 8));
+  SLTUNE_RETURN_IF_ERROR(InRange(f + ".squares[0]", t.squares[0], 2, 32));
+  SLTUNE_RETURN_IF_ERROR(InRange(f + ".squares[1]", t.squares[1], 2, 32));
+  SLTUNE_RETURN_IF_ERROR(InRange(f + ".square", t.square, 0, 100, true));
+  // Up to half a square: one edge's ramp never reaches the next edge's.
+  if (t.edge) SLTUNE_RETURN_IF_ERROR(InRange(f + ".edge", *t.edge, 0, 0.5 * t.square));
+  return core::Status::Ok();
+}
+
+core::Status CheckPoses(const std::string& f, const Object& o) {
+  if (o.poses.size() > static_cast<std::size_t>(kMaxScriptedPoses))
+    return core::InvalidArgument(f + ".poses must list 1 to " + std::to_string(kMaxScriptedPoses) + " poses, got " +
+                                 std::to_string(o.poses.size()));
+  for (std::size_t p = 0; p < o.poses.size(); ++p) {
+    const std::string g = f + ".poses[" + std::to_string(p) + "]";
+    SLTUNE_RETURN_IF_ERROR(Finite3(g + ".center", o.poses[p].center, 1e6));
+    SLTUNE_RETURN_IF_ERROR(Finite3(g + ".rotation_deg", o.poses[p].rotation_deg, 1e6));
+  }
   return core::Status::Ok();
 }
 
@@ -51,6 +68,7 @@ core::Status CheckObject(const std::string& f, const Object& o) {
     return core::InvalidArgument(f + ".path must name a mesh file (any format assimp reads)");
   SLTUNE_RETURN_IF_ERROR(Finite3(f + ".center", o.center, 1e6));
   SLTUNE_RETURN_IF_ERROR(Finite3(f + ".rotation_deg", o.rotation_deg, 1e6));
+  SLTUNE_RETURN_IF_ERROR(CheckPoses(f, o));
   SLTUNE_RETURN_IF_ERROR(CheckTexture(f + ".material.albedo", o.material.albedo));
   SLTUNE_RETURN_IF_ERROR(InRange(f + ".material.indirect", o.material.indirect, 0, 1));
   using K = Object::Kind;
@@ -215,9 +233,18 @@ core::Status ReadTexture(const json& j, const std::string& path, Texture* t) {
   if (type == "constant") t->kind = Texture::Kind::kConstant;
   else if (type == "checker") t->kind = Texture::Kind::kChecker;
   else if (type == "random") t->kind = Texture::Kind::kRandom;
-  else f.Fail(path + ".type must be \"constant\", \"checker\" or \"random\", got \"" + type + "\"");
+  else if (type == "chessboard") t->kind = Texture::Kind::kChessboard;
+  else
+    f.Fail(path + ".type must be \"constant\", \"checker\", \"random\" or \"chessboard\", got " +
+           core::Shown(type));
   if (t->kind == Texture::Kind::kConstant) {
     f.Double("value", &t->value);
+  } else if (t->kind == Texture::Kind::kChessboard) {
+    f.Double("low", &t->low);
+    f.Double("high", &t->high);
+    f.Int2("squares", &t->squares);
+    f.Double("square", &t->square);
+    f.OptDouble("edge", &t->edge);
   } else {
     f.Double("low", &t->low);
     f.Double("high", &t->high);
@@ -236,6 +263,28 @@ core::Status ReadMaterial(const json& j, const std::string& path, Material* m) {
   if (const json* a = f.Find("albedo"); a && f.status().ok()) f.Merge(ReadTexture(*a, path + ".albedo", &m->albedo));
   f.Double("indirect", &m->indirect);
   return f.Done("a material");
+}
+
+// "poses": [{"center": [...], "rotation_deg": [...]}, ...]; a field a pose
+// leaves out is the object's own (read before the poses).
+core::Status ReadPoses(const json& j, const std::string& path, Object* o) {
+  if (!j.is_array() || j.empty() || j.size() > static_cast<std::size_t>(kMaxScriptedPoses))
+    return core::InvalidArgument(path + " must be an array of 1 to " + std::to_string(kMaxScriptedPoses) +
+                                 " poses {\"center\": [x, y, z], \"rotation_deg\": [rx, ry, rz]}, got " +
+                                 core::ShownBare(j.dump()));
+  for (std::size_t p = 0; p < j.size(); ++p) {
+    const std::string g = path + "[" + std::to_string(p) + "]";
+    if (!j[p].is_object())
+      return core::InvalidArgument(g + " must be an object {\"center\": ..., \"rotation_deg\": ...}, got " +
+                                   core::ShownBare(j[p].dump()));
+    ObjectPose pose{o->center, o->rotation_deg};
+    Fields f(j[p], g);
+    f.Vector("center", &pose.center, 3, 3);
+    f.Vector("rotation_deg", &pose.rotation_deg, 3, 3);
+    SLTUNE_RETURN_IF_ERROR(f.Done("a pose"));
+    o->poses.push_back(pose);
+  }
+  return core::Status::Ok();
 }
 
 core::Status ReadObject(const json& j, const std::string& path, Object* o) {
@@ -258,6 +307,7 @@ core::Status ReadObject(const json& j, const std::string& path, Object* o) {
   f.Vector("center", &o->center, 3, 3);
   f.Vector("rotation_deg", &o->rotation_deg, 3, 3);
   if (const json* m = f.Find("material"); m && f.status().ok()) f.Merge(ReadMaterial(*m, path + ".material", &o->material));
+  if (const json* poses = f.Find("poses"); poses && f.status().ok()) f.Merge(ReadPoses(*poses, path + ".poses", o));
   switch (o->kind) {
     case K::kPlane: f.Vector("size", &o->size, 2, 2); break;
     case K::kBox: f.Vector("size", &o->size, 3, 3); break;
@@ -368,11 +418,39 @@ core::Status Scene::Check() const {
   SLTUNE_RETURN_IF_ERROR(InRange("indirect.radius_y", indirect.radius_y, 0, 1000));
   if (objects.empty() || objects.size() > 10000)
     return core::InvalidArgument("objects must list 1 to 10000 objects, got " + std::to_string(objects.size()));
+  int posed = -1;  // the first object with poses
   for (std::size_t i = 0; i < objects.size(); ++i) {
     const std::string f = "objects[" + std::to_string(i) + "]";
     SLTUNE_RETURN_IF_ERROR(CheckObject(f, objects[i]));
+    if (objects[i].poses.empty()) continue;
+    if (posed < 0) {
+      posed = static_cast<int>(i);
+    } else if (objects[i].poses.size() != objects[static_cast<std::size_t>(posed)].poses.size()) {
+      return core::InvalidArgument(f + ".poses lists " + std::to_string(objects[i].poses.size()) +
+                                   " poses, objects[" + std::to_string(posed) + "].poses " +
+                                   std::to_string(objects[static_cast<std::size_t>(posed)].poses.size()) +
+                                   ": every object with poses must have the same number (one per capture pose)");
+    }
   }
   return core::Status::Ok();
+}
+
+int Scene::scripted_poses() const {
+  for (const Object& o : objects)
+    if (!o.poses.empty()) return static_cast<int>(o.poses.size());
+  return 0;
+}
+
+Scene Scene::AtPose(int pose) const {
+  Scene placed = *this;
+  if (pose < 0) return placed;
+  for (Object& o : placed.objects) {
+    if (o.poses.empty()) continue;
+    o.center = o.poses[static_cast<std::size_t>(pose)].center;
+    o.rotation_deg = o.poses[static_cast<std::size_t>(pose)].rotation_deg;
+    o.poses.clear();
+  }
+  return placed;
 }
 
 core::StatusOr<Scene> ParseScene(std::string_view json_text, std::string_view source, std::string_view base_dir) {

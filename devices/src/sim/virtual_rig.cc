@@ -24,13 +24,17 @@ class VirtualRig final : public Rig {
     d.camera_width = s.camera.width;
     d.camera_height = s.camera.height;
     d.bit_depth = s.camera.bits;
+    d.supports_rows = true;
+    d.scripted_poses = s.scripted_poses();
     return d;
   }
 
-  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) override {
+  core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                     const CaptureOptions& options) override {
     std::vector<CameraImage> images;
     try {
-      renderer_->Render(patterns, captures_++, &images);
+      // Every capture draws the next noise seeds, whatever its axis and pose.
+      SLTUNE_RETURN_IF_ERROR(renderer_->Render(patterns, options, captures_++, &images));
     } catch (const std::exception& e) {  // OpenCV or allocation failures: never escape the device boundary
       return core::Internal(std::string("virtual rig: rendering failed: ") + e.what());
     }
@@ -47,11 +51,15 @@ const VirtualRig* AsVirtual(const Rig& rig) { return dynamic_cast<const VirtualR
 
 }  // namespace
 
-core::StatusOr<SimTruth> TruthOf(const Rig& rig) {
+core::StatusOr<SimTruth> TruthOf(const Rig& rig, int pose) {
   const VirtualRig* v = AsVirtual(rig);
   if (v == nullptr)
     return core::FailedPrecondition("rig '" + rig.Describe().spec + "' is not a virtual rig: it has no simulator truth");
-  return v->renderer().truth();
+  try {
+    return v->renderer().Truth(pose);
+  } catch (const std::exception& e) {  // building a pose's frame: allocation, assimp
+    return core::Internal(std::string("virtual rig: building pose ") + std::to_string(pose) + " failed: " + e.what());
+  }
 }
 
 core::StatusOr<Scene> SceneOf(const Rig& rig) {

@@ -11,8 +11,12 @@
 namespace sltune::devices {
 
 // The rig must be acquired by `owner`. Captures spec's primary and secondary
-// pattern sets (in that order) and returns the cross-validated truth.
+// pattern sets (in that order, with `options`) and returns the cross-validated
+// truth. Along rows (options.axis kRows) spec is for projector_rows values
+// (core::GroundTruthSpec::Default(projector_rows)) and GroundTruth::column
+// holds each pixel's sub-row projector coordinate.
 core::StatusOr<core::GroundTruth> AcquireGroundTruth(Rig& rig, std::string_view owner,
-                                                     const core::GroundTruthSpec& spec);
+                                                     const core::GroundTruthSpec& spec,
+                                                     const CaptureOptions& options = {});
 
 }  // namespace sltune::devices

@@ -4,6 +4,13 @@
 // no calibration, no hidden truth (the virtual rig's truth lives behind a
 // separate evaluation interface, sim/virtual_rig.h, for tests and evaluation).
 //
+// Capture options. By default a pattern has one value per projector column
+// and the frame is constant down each column (what tuning uses); a rig with
+// RigDescription::supports_rows also projects patterns along rows (one value
+// per projector row, constant along each row), which projector calibration
+// needs. A virtual rig may script target poses (RigDescription::scripted_poses):
+// CaptureOptions::pose selects one.
+//
 // State machine, checked at every entry (docs/devices.md draws it):
 //
 //   Available --Acquire(owner)--> Acquired --Capture()--> Capturing
@@ -45,14 +52,31 @@ namespace sltune::devices {
 enum class RigState { kAvailable, kAcquired, kCapturing };
 const char* RigStateName(RigState state);
 
+// Which way a 1-D pattern runs across the projector's frame.
+enum class PatternAxis {
+  kColumns,  // one value per projector column, the frame constant down each column (the default)
+  kRows,     // one value per projector row, the frame constant along each row
+};
+const char* PatternAxisName(PatternAxis axis);  // "columns", "rows"
+
+struct CaptureOptions {
+  // kRows: every pattern has projector_rows values (needs supports_rows).
+  PatternAxis axis = PatternAxis::kColumns;
+  // A scripted target pose of the virtual rig, [0, scripted_poses - 1];
+  // -1 = the scene as it stands (every real rig's only choice).
+  int pose = -1;
+};
+
 struct RigDescription {
   std::string spec;          // what CreateRig was given, e.g. "sim:board"
   std::string kind;          // "sim", "libcamera", "v4l2", "remote", ...
-  int projector_columns = 0;  // N: length of every pattern
-  int projector_rows = 0;     // rows of a projector frame (patterns are constant down a column)
+  int projector_columns = 0;  // N: length of every pattern along columns
+  int projector_rows = 0;     // rows of a projector frame: length of every pattern along rows
   int camera_width = 0;
   int camera_height = 0;
   int bit_depth = 8;          // camera quantisation, bits per pixel
+  bool supports_rows = false;  // captures with PatternAxis::kRows are possible
+  int scripted_poses = 0;      // target poses CaptureOptions::pose may name; 0 for every real rig
 };
 
 // Counters of a rig's captures since it was created. Deltas of two readings
@@ -91,17 +115,28 @@ class Rig {
   core::Status Acquire(std::string_view owner);
   core::Status Release(std::string_view owner);
   // Projects patterns.pattern(0), ..., pattern(K-1) in order and returns one
-  // image per pattern. Patterns must have N = projector_columns columns and
-  // values in [0, 1] (refused otherwise, naming the offending value).
-  core::StatusOr<std::vector<CameraImage>> Capture(std::string_view owner, const core::PatternSet& patterns);
+  // image per pattern. Patterns must have projector_columns values
+  // (options.axis kColumns) or projector_rows values (kRows), each in [0, 1]
+  // (INVALID_ARGUMENT otherwise, naming the axis, the pattern and the value).
+  // Rows on a rig without supports_rows: FAILED_PRECONDITION naming the rig;
+  // a pose outside [-1, scripted_poses - 1]: INVALID_ARGUMENT. Both are
+  // refused before the device is touched. Default options = columns, no pose.
+  core::StatusOr<std::vector<CameraImage>> Capture(std::string_view owner, const core::PatternSet& patterns,
+                                                   const CaptureOptions& options = {});
   // Counters since creation (any state, any thread).
   CaptureStats capture_stats() const;
 
  protected:
   Rig() = default;
   virtual RigDescription DoDescribe() const = 0;
-  // Called with the rig in Capturing state and validated patterns.
-  virtual core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns) = 0;
+  // Called with the rig in Capturing state, validated patterns and options
+  // the description allows (rows only when supports_rows, a pose only in
+  // [0, scripted_poses - 1]).
+  virtual core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
+                                                             const CaptureOptions& options) = 0;
+  // A device's own refusal of options, checked before the base class's
+  // (a remote rig names the agent that lacks a capability). Must not block.
+  virtual core::Status DoCheckCaptureOptions(const CaptureOptions& /*options*/) const { return core::Status::Ok(); }
   // Called by Acquire once the checks passed (see "Hooks" above): take the
   // device for `owner`. An error fails the Acquire and leaves the rig Available.
   virtual core::Status DoAcquire(std::string_view /*owner*/) { return core::Status::Ok(); }

@@ -123,6 +123,15 @@ class SessionManager {
   // evaluation does: FAILED_PRECONDITION naming the holder of a busy physical rig.
   virtual core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) = 0;
 
+  // 3D scanning (docs/calibration.md, docs/scanning.md). Blocking, like
+  // Evaluate. Calibrate hands each event to `emit` as it happens (the last one
+  // the result, when there are enough poses) and stops with CANCELLED between
+  // captures once `cancelled` returns true (the client went away).
+  using CalibrationSink = std::function<void(const v1::CalibrationEvent& event)>;
+  virtual core::Status Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
+                                 const std::function<bool()>& cancelled) = 0;
+  virtual core::StatusOr<v1::ScanResponse> Scan(const v1::ScanRequest& request) = 0;
+
  protected:
   SessionManager() = default;
 };

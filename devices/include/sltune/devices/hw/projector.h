@@ -46,6 +46,15 @@ class Projector {
   // (clamped). Returns once the X server has the frame (XSync); when it
   // reaches the light path is the display's business (latency is measured).
   virtual core::Status Show(std::span<const float> top, std::span<const float> strip, int strip_rows) = 0;
+  // Shows a frame whose top band is constant along each row: row y of rows
+  // [0, height - strip_rows) shows `rows[y]` (height - strip_rows values) in
+  // columns [first_column, first_column + columns) and black elsewhere; the
+  // strip as in Show. Values in [0, 1] (clamped). A projector that cannot
+  // draw such frames says so with can_show_rows() and refuses them
+  // (FAILED_PRECONDITION).
+  virtual core::Status ShowRows(std::span<const float> rows, int first_column, int columns,
+                                std::span<const float> strip, int strip_rows) = 0;
+  virtual bool can_show_rows() const = 0;
 
  protected:
   Projector() = default;

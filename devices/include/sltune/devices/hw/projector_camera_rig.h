@@ -15,6 +15,9 @@
 // an earlier number (stale) or no readable number (torn, mid-transition) is
 // dropped and the next frame grabbed, up to `retries` per pattern. Without a
 // frame code only the latency and settle frames protect the order.
+// Row patterns (CaptureOptions::axis kRows, supports_rows when the projector
+// can_show_rows()): one value per projector row above the strip, drawn across
+// the same centred columns as column patterns; the rest of the capture alike.
 #pragma once
 
 #include <memory>

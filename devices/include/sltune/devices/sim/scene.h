@@ -25,14 +25,25 @@ using Vec3 = std::array<double, 3>;
 // Albedo as a solid texture, evaluated at the surface point in the object's
 // own frame (metres), so it needs no UV mapping on any primitive or mesh.
 struct Texture {
-  enum class Kind { kConstant, kChecker, kRandom };
+  enum class Kind { kConstant, kChecker, kRandom, kChessboard };
   Kind kind = Kind::kConstant;
   double value = 0.7;  // constant: the albedo, [0, 1]
-  double low = 0.1;    // checker / random: darkest albedo, [0, 1]
-  double high = 0.9;   // checker / random: brightest albedo, [low, 1]
+  double low = 0.1;    // checker / random / chessboard: darkest albedo, [0, 1]
+  double high = 0.9;   // checker / random / chessboard: brightest albedo, [low, 1]
   double cell = 0.01;  // checker: square size; random: feature size (m), (0, 100]
   int octaves = 1;     // random: octaves of value noise, each half the size and amplitude, [1, 8]
   std::uint64_t seed = 0;  // random: 0 = derived from the scene seed and the object's index
+  // Chessboard: a calibration target in the local (x, y) plane, centred on
+  // the local origin: squares[0] x squares[1] squares (each in [2, 32]) of
+  // side `square` metres, the one at the most negative x and y `low`, albedo
+  // `high` everywhere outside the squares (the margin a detector needs).
+  // Across every square edge the albedo ramps linearly over `edge` metres,
+  // centred on the edge (default square / 40; [0, square / 2]): a printed
+  // board through a slightly soft lens, and no aliasing of one ray per pixel.
+  std::array<int, 2> squares{8, 6};
+  double square = 0.03;
+  std::optional<double> edge;
+  double chessboard_edge() const { return edge.value_or(square / 40.0); }
 };
 
 struct Material {
@@ -42,6 +53,14 @@ struct Material {
   // 0 (default) = purely direct reflection.
   double indirect = 0.0;
 };
+
+// Where an object is in one scripted pose of its scene (Object::poses).
+struct ObjectPose {
+  Vec3 center{0.0, 0.0, 1.0};        // m, in the camera frame
+  Vec3 rotation_deg{0.0, 0.0, 0.0};  // R = Rz * Ry * Rx (x first), degrees
+};
+
+inline constexpr int kMaxScriptedPoses = 64;
 
 struct Object {
   enum class Kind { kPlane, kBox, kSphere, kCylinder, kHeightField, kMesh };
@@ -70,6 +89,11 @@ struct Object {
   double scale = 1.0;
   double fit_size = 0.0;
   Material material;
+  // Scripted poses (a calibration target moved in front of the rig): empty =
+  // the object stays at center / rotation_deg; otherwise 1 to
+  // kMaxScriptedPoses, the same number for every object that has any. A
+  // capture at pose p (CaptureOptions::pose) renders the object at poses[p].
+  std::vector<ObjectPose> poses;
 };
 
 struct CameraModel {
@@ -124,10 +148,16 @@ struct Scene {
   // Validates every field against the ranges above; the message names the
   // field ("objects[2].radius must be in (0, 1e4], got -1").
   core::Status Check() const;
+  // The number of scripted poses: that of the objects with poses, 0 if none has any.
+  int scripted_poses() const;
+  // The scene with every object that has poses moved to its pose `pose`
+  // (in [0, scripted_poses() - 1]), and no poses left; -1 = this scene as is.
+  Scene AtPose(int pose) const;
 };
 
 // The preset names, those embedded from devices/sim/presets/*.json (board,
-// board_real, corner, models, models_real, objects, objects_real, wax).
+// board_real, calib, calib_real, corner, models, models_real, objects,
+// objects_real, wax).
 std::vector<std::string> PresetNames();
 // The same, comma-separated, for messages and help: "board, board_real, ...".
 std::string PresetNameList();

@@ -35,6 +35,10 @@ struct SimTruth {
   // (projector column units, [0, N-1]), NaN where no surface or the point is
   // outside the projector's frame.
   std::vector<float> column;
+  // Its sub-row projector coordinate (row r's centre at r; in [-0.5, rows -
+  // 0.5]), NaN where column is: what a capture along rows (PatternAxis::kRows)
+  // encodes.
+  std::vector<float> row;
   // 1 = a surface is seen AND lit by the projector (inside its frame, facing
   // it, not in shadow); 0 otherwise.
   std::vector<std::uint8_t> valid;
@@ -42,8 +46,11 @@ struct SimTruth {
   std::vector<float> depth;
 };
 
+// The truth of the scene at scripted pose `pose` (-1 = the scene as
+// written; INVALID_ARGUMENT outside [-1, scripted_poses - 1]). A pose's
+// static frame is made on its first use (a capture or this call) and kept.
 // FAILED_PRECONDITION for a rig that is not a virtual rig.
-core::StatusOr<SimTruth> TruthOf(const Rig& rig);
+core::StatusOr<SimTruth> TruthOf(const Rig& rig, int pose = -1);
 // The scene a virtual rig renders (FAILED_PRECONDITION for other rigs).
 core::StatusOr<Scene> SceneOf(const Rig& rig);
 

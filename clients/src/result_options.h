@@ -1,0 +1,112 @@
+// Internal to the CLI: the options that choose what a command projects and
+// decodes with (eval, decode, scan): --session/--code/--patterns, --decoder
+// and the decode window and thresholds.
+#pragma once
+
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "sltune/client/exit_codes.h"
+#include "sltune/client/formats.h"
+#include "sltune/client/spec.h"
+#include "sltune/v1/tuner.pb.h"
+
+namespace sltune::client {
+
+inline bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// Where a command's patterns come from: exactly one of --session, --code, --patterns.
+struct PatternChoice {
+  std::string session_id, checkpoint_id, code, file;
+  int num_patterns = 4;
+
+  void AddOptions(CLI::App* command) {
+    command->add_option("--session", session_id, "a session's patterns (and, by default, its decoder)");
+    command->add_option("--checkpoint", checkpoint_id, "with --session: this checkpoint's (see `sltune checkpoints`)");
+    command->add_option("--code", code, "a classic code: mps16, hamiltonian, gray, alacarte");
+    command->add_option("--patterns", file, "a pattern file (docs/pattern-format.md), as `patterns get --format json`")
+        ->check(CLI::ExistingFile);
+    command->add_option("-K,--num-patterns", num_patterns, "K for --code")->check(CLI::Range(2, 32));
+  }
+  v1::PatternSource ToProto() const {
+    const int given = !session_id.empty() + !code.empty() + !file.empty();
+    if (given != 1) throw CommandError(ExitCode::kUsage, "give exactly one of --session, --code and --patterns");
+    if (!checkpoint_id.empty() && session_id.empty())
+      throw CommandError(ExitCode::kUsage, "--checkpoint needs --session");
+    v1::PatternSource source;
+    if (!session_id.empty()) {
+      source.mutable_session()->set_session_id(session_id);
+      source.mutable_session()->set_checkpoint_id(checkpoint_id);
+    } else if (!code.empty()) {
+      source.set_code(code);
+      source.set_num_patterns(num_patterns);
+    } else {
+      *source.mutable_patterns() = PatternsFromJson(ReadFile(file), file);
+    }
+    return source;
+  }
+};
+
+// --decoder: "session" (the session's own), a spec ("zncc5"), or a decoder
+// file (as `decoder get` writes).
+inline v1::DecoderSource DecoderFrom(const std::string& decoder, const PatternChoice& patterns, int tune_iterations) {
+  v1::DecoderSource source;
+  std::string choice = decoder;
+  if (choice.empty()) choice = patterns.session_id.empty() ? "zncc5" : "session";
+  if (choice == "session") {
+    if (patterns.session_id.empty()) throw CommandError(ExitCode::kUsage, "--decoder session needs --session");
+    source.mutable_session()->set_session_id(patterns.session_id);
+    source.mutable_session()->set_checkpoint_id(patterns.checkpoint_id);
+  } else if (EndsWith(choice, ".json")) {
+    FromJson(ReadFile(choice), choice, source.mutable_weights());
+  } else {
+    source.set_spec(choice);
+  }
+  source.set_tune_iterations(tune_iterations);
+  return source;
+}
+
+struct DecodeFlags {
+  int min_column = -1, max_column = -1;
+  double min_score = -1.0, min_feature_std = 1e-6;
+
+  void AddOptions(CLI::App* command) {
+    command->add_option("--min-column", min_column, "search window start (-1: the projector's first column)");
+    command->add_option("--max-column", max_column, "search window end (-1: the projector's last column)");
+    command->add_option("--min-score", min_score, "best ZNCC below this: undecided, [-1, 1]")->check(CLI::Range(-1.0, 1.0));
+    command->add_option("--min-feature-std", min_feature_std, "flatter pixels than this: undecided");
+  }
+  // Every field is sent (each is optional in the API; these are its defaults).
+  v1::DecodeOptions ToProto() const {
+    v1::DecodeOptions options;
+    options.set_min_column(min_column);
+    options.set_max_column(max_column);
+    options.set_min_score(min_score);
+    options.set_min_feature_std(min_feature_std);
+    return options;
+  }
+};
+
+// How a scan's pixels become points (TriangulationOptions; unset = the daemon's defaults).
+struct TriangulationFlags {
+  double min_cos_incidence = -1, min_depth_m = -1, max_depth_m = -1;  // < 0: not given
+
+  void AddOptions(CLI::App* command) {
+    command->add_option("--min-cos", min_cos_incidence,
+                        "leave out rays meeting the projector's column plane at |cos| below this (grazing; default 0.01)");
+    command->add_option("--min-depth", min_depth_m, "leave out points nearer than this, metres (default 0.05)");
+    command->add_option("--max-depth", max_depth_m, "leave out points farther than this, metres (default 20)");
+  }
+  v1::TriangulationOptions ToProto() const {
+    v1::TriangulationOptions options;
+    if (min_cos_incidence >= 0) options.set_min_cos_incidence(min_cos_incidence);
+    if (min_depth_m >= 0) options.set_min_depth_m(min_depth_m);
+    if (max_depth_m >= 0) options.set_max_depth_m(max_depth_m);
+    return options;
+  }
+};
+
+}  // namespace sltune::client

@@ -1,0 +1,53 @@
+// The Calibrate stream (tuner.proto): a write reactor with one write in
+// flight, fed by a calibration job that runs on the service's calibration
+// pool. The job emits events as it goes; the reactor writes them in order and
+// finishes with the job's status once the last write is done. Nothing blocks
+// on a gRPC thread: Emit only queues (events are few: about five per pose),
+// OnCancel only raises a flag that the job reads between captures.
+//
+// Lifetime: gRPC deletes the reactor in OnDone, which follows Finish; Finish
+// is called only after the job returned, so the job never outlives it.
+#pragma once
+
+#include <atomic>
+#include <deque>
+#include <functional>
+#include <mutex>
+
+#include <grpcpp/grpcpp.h>
+
+#include "sltune/server/session_manager.h"
+#include "sltune/v1/tuner.grpc.pb.h"
+
+namespace sltune::server {
+
+class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEvent> {
+ public:
+  // `manager` must outlive the reactor; `shutting_down` tells the job the daemon stops.
+  CalibrateReactor(SessionManager& manager, const v1::CalibrateRequest& request, std::function<bool()> shutting_down);
+
+  // The job, on a pool thread: calibrates, emitting events, then finishes the stream.
+  void Run();
+
+  void OnWriteDone(bool ok) override;
+  void OnCancel() override;
+  void OnDone() override { delete this; }
+
+ private:
+  void Emit(const v1::CalibrationEvent& event);
+  void FinishWhenWritten(const grpc::Status& status);
+
+  SessionManager& manager_;
+  const v1::CalibrateRequest request_;
+  const std::function<bool()> shutting_down_;
+  std::atomic<bool> cancelled_{false};
+  std::mutex mutex_;
+  std::deque<v1::CalibrationEvent> pending_;  // front: the write in flight when writing_
+  bool writing_ = false;
+  bool broken_ = false;      // a write failed: the client is gone, drop the rest
+  bool job_done_ = false;
+  bool finished_ = false;
+  grpc::Status final_status_;
+};
+
+}  // namespace sltune::server

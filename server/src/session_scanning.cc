@@ -1,0 +1,405 @@
+// Calibrate and Scan: the rig's camera and projector calibrated from a
+// chessboard, and depth from a pattern set through that calibration
+// (session_manager_impl.h; docs/calibration.md, docs/scanning.md).
+#include "session_manager_impl.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "spec_convert.h"
+#include "sltune/core/decode.h"
+#include "sltune/devices/calibration_capture.h"
+#include "sltune/devices/frame_codec.h"
+#include "sltune/devices/imaging_adapter.h"
+#include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/scan/calibration.h"
+#include "sltune/scan/calibration_json.h"
+#include "sltune/scan/triangulation.h"
+
+namespace sltune::server::manager_internal {
+namespace {
+
+// Poses of one calibration, prior and new: more than any calibration needs
+// (docs/calibration.md recommends 8-15) and a bound on the request.
+constexpr int kMaxCalibrationPoses = 64;
+constexpr double kMaxLiveIntervalS = 600;
+constexpr std::size_t kMaxCalibrationJsonBytes = std::size_t(1) << 20;
+// The client went away or the daemon stops: nobody reads the reason but the log.
+constexpr const char* kCalibrationStopped = "calibration stopped: the client cancelled or the daemon is shutting down";
+
+v1::FloatImage ScanImage(int width, int height, const std::vector<float>& values) {
+  v1::FloatImage image;
+  image.set_width(width);
+  image.set_height(height);
+  image.mutable_values()->Assign(values.begin(), values.end());
+  return image;
+}
+
+core::StatusOr<scan::BoardSpec> BoardOf(const v1::CalibrationBoard& in) {
+  scan::BoardSpec board;
+  if (in.inner_columns() != 0) board.inner_columns = in.inner_columns();
+  if (in.inner_rows() != 0) board.inner_rows = in.inner_rows();
+  if (in.square_m() != 0) board.square_m = in.square_m();
+  if (core::Status s = board.Check(); !s.ok()) return core::InvalidArgument("board." + s.message());
+  return board;
+}
+
+// x0 y0 x1 y1 ... -> points, refusing odd, non-finite or mismatched lists.
+core::StatusOr<std::vector<cv::Point2f>> PointsOf(const google::protobuf::RepeatedField<float>& xy, std::size_t expected,
+                                                  const std::string& field) {
+  if (static_cast<std::size_t>(xy.size()) != 2 * expected)
+    return core::InvalidArgument(field + " must hold 2 x " + std::to_string(expected) + " values (x y per corner), got " +
+                                 std::to_string(xy.size()));
+  std::vector<cv::Point2f> points(expected);
+  for (std::size_t i = 0; i < expected; ++i) {
+    const float x = xy[static_cast<int>(2 * i)], y = xy[static_cast<int>(2 * i + 1)];
+    if (!std::isfinite(x) || !std::isfinite(y) || std::abs(x) > 1e6f || std::abs(y) > 1e6f)
+      return core::InvalidArgument(field + " must hold finite pixel coordinates within +-1e6, got corner " +
+                                   std::to_string(i) + " = (" + std::to_string(x) + ", " + std::to_string(y) + ")");
+    points[i] = {x, y};
+  }
+  return points;
+}
+
+v1::PoseCorners CornersToProto(const scan::PoseObservation& pose) {
+  v1::PoseCorners out;
+  for (const cv::Point2f& p : pose.camera) {
+    out.add_camera(p.x);
+    out.add_camera(p.y);
+  }
+  for (const cv::Point2f& p : pose.projector) {
+    out.add_projector(p.x);
+    out.add_projector(p.y);
+  }
+  return out;
+}
+
+v1::CalibrationEvent ProgressEvent(int pose, int poses, std::string_view phase, double wait_s = 0) {
+  v1::CalibrationEvent event;
+  v1::CalibrationProgress* progress = event.mutable_progress();
+  progress->set_pose(pose);
+  progress->set_poses(poses);
+  progress->set_phase(std::string(phase));
+  progress->set_wait_s(wait_s);
+  return event;
+}
+
+// The poses a Calibrate call captures: scripted indices, or live poses (-1).
+core::StatusOr<std::vector<int>> PosesToCapture(const v1::CalibrateRequest& request, int scripted_poses) {
+  if (request.live_poses() < 0 || request.live_poses() > kMaxCalibrationPoses)
+    return core::InvalidArgument("live_poses must be in [0, " + std::to_string(kMaxCalibrationPoses) + "], got " +
+                                 std::to_string(request.live_poses()));
+  if (!(request.live_interval_s() >= 0 && request.live_interval_s() <= kMaxLiveIntervalS))
+    return core::InvalidArgument("live_interval_s must be in [0, " + std::to_string(int(kMaxLiveIntervalS)) + "], got " +
+                                 std::to_string(request.live_interval_s()));
+  if (request.live_poses() > 0 && request.scripted_poses_size() > 0)
+    return core::InvalidArgument("scripted_poses and live_poses exclude each other, got both");
+  std::vector<int> poses;
+  if (request.live_poses() > 0) return std::vector<int>(static_cast<std::size_t>(request.live_poses()), -1);
+  if (request.scripted_poses_size() > kMaxCalibrationPoses)
+    return core::InvalidArgument("scripted_poses: at most " + std::to_string(kMaxCalibrationPoses) + " poses, got " +
+                                 std::to_string(request.scripted_poses_size()));
+  for (int i = 0; i < request.scripted_poses_size(); ++i) {
+    const int pose = request.scripted_poses(i);
+    if (pose < 0 || pose >= scripted_poses)
+      return core::InvalidArgument("scripted_poses[" + std::to_string(i) + "] must be in [0, " +
+                                   std::to_string(scripted_poses - 1) + "] (the rig's scripted poses), got " +
+                                   std::to_string(pose));
+    poses.push_back(pose);
+  }
+  if (poses.empty()) {
+    if (scripted_poses == 0)
+      return core::InvalidArgument("live_poses must be in [1, " + std::to_string(kMaxCalibrationPoses) +
+                                   "] for a rig without scripted poses, got 0");
+    for (int pose = 0; pose < scripted_poses; ++pose) poses.push_back(pose);
+  }
+  return poses;
+}
+
+// Waits `seconds` for someone to move the board, in steps short enough to
+// notice a cancelled call or a daemon that stops.
+core::Status WaitForBoard(double seconds, const std::function<bool()>& stop) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < until) {
+    if (stop()) return core::FailedPrecondition(kCalibrationStopped);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return core::Status::Ok();
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Calibrate
+
+core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
+                                           const std::function<bool()>& cancelled) {
+  const std::string& spec = request.rig();
+  if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:calib)");
+  auto board = BoardOf(request.board());
+  if (!board.ok()) return board.status();
+  const std::size_t corners = static_cast<std::size_t>(board->inner_columns) * board->inner_rows;
+  std::vector<scan::PoseObservation> kept;
+  for (int i = 0; i < request.prior_poses_size(); ++i) {
+    const std::string field = "prior_poses[" + std::to_string(i) + "]";
+    scan::PoseObservation pose;
+    auto camera = PointsOf(request.prior_poses(i).camera(), corners, field + ".camera");
+    if (!camera.ok()) return camera.status();
+    auto projector = PointsOf(request.prior_poses(i).projector(), corners, field + ".projector");
+    if (!projector.ok()) return projector.status();
+    pose.camera = std::move(*camera);
+    pose.projector = std::move(*projector);
+    kept.push_back(std::move(pose));
+  }
+
+  const std::string owner = "calibrate-" + std::to_string(++evaluation_counter_);
+  std::unique_ptr<devices::Rig> own_rig;
+  auto held = HoldRig(spec, owner, &own_rig);
+  if (!held.ok()) return held.status();
+  devices::Rig* rig = *held;
+  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });
+  const devices::RigDescription described = rig->Describe();
+  auto poses = PosesToCapture(request, described.scripted_poses);
+  if (!poses.ok()) return poses.status();
+  if (kept.size() + poses->size() > static_cast<std::size_t>(kMaxCalibrationPoses))
+    return core::InvalidArgument("prior_poses and the poses to capture: at most " + std::to_string(kMaxCalibrationPoses) +
+                                 " together, got " + std::to_string(kept.size() + poses->size()));
+  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
+  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+
+  auto stop = [&] {
+    std::lock_guard lock(mutex_);
+    return shutting_down_ || cancelled();
+  };
+  const cv::Size camera_size(described.camera_width, described.camera_height);
+  const cv::Size projector_size(described.projector_columns, described.projector_rows);
+  devices::CalibrationCaptureOptions capture;
+  capture.board = *board;
+  const int total = static_cast<int>(poses->size());
+  for (int i = 0; i < total; ++i) {
+    const int scripted = (*poses)[static_cast<std::size_t>(i)];
+    if (scripted < 0 && i > 0 && request.live_interval_s() > 0) {
+      emit(ProgressEvent(i, total, "move the board", request.live_interval_s()));
+      SLTUNE_RETURN_IF_ERROR(WaitForBoard(request.live_interval_s(), stop));
+    }
+    auto captured = devices::CaptureCalibrationPose(*rig, owner, scripted, capture, [&](std::string_view phase) {
+      if (stop()) return core::FailedPrecondition(kCalibrationStopped);
+      emit(ProgressEvent(i, total, phase));
+      return core::Status::Ok();
+    });
+    if (!captured.ok()) return WithPrefix(captured.status(), RigPrefix(spec));
+    v1::CalibrationEvent event;
+    v1::CalibrationPose* pose = event.mutable_pose();
+    pose->set_pose(i);
+    pose->set_scripted_pose(scripted);
+    pose->set_corners(captured->camera_corners);
+    pose->set_expected_corners(static_cast<int>(corners));
+    pose->set_decoded_pixels(captured->decoded_pixels);
+    if (!captured->found) {
+      pose->set_accepted(false);
+      pose->set_reason(captured->failure);
+    } else {
+      auto assessed = scan::AssessPose(kept, captured->observation, *board, camera_size, projector_size);
+      if (!assessed.ok()) {
+        pose->set_accepted(false);
+        pose->set_reason(assessed.status().message());
+      } else {
+        auto finite_or_zero = [](double v) { return std::isfinite(v) ? v : 0.0; };
+        pose->set_accepted(!assessed->adds_nothing);
+        pose->set_reason(assessed->why);
+        pose->set_camera_rms_px(finite_or_zero(assessed->camera_rms_px));
+        pose->set_projector_rms_px(finite_or_zero(assessed->projector_rms_px));
+        pose->set_camera_coverage(assessed->camera_coverage);
+        pose->set_projector_coverage(assessed->projector_coverage);
+        if (!assessed->adds_nothing) kept.push_back(captured->observation);
+      }
+      *pose->mutable_corners_xy() = CornersToProto(captured->observation);
+    }
+    emit(event);
+  }
+  (void)rig->Release(owner);
+  LetGoOfRig(spec, owner);  // the rig is free while the calibration computes
+
+  if (static_cast<int>(kept.size()) < scan::CalibrationOptions{}.min_poses) return core::Status::Ok();
+  if (stop()) return core::FailedPrecondition(kCalibrationStopped);
+  emit(ProgressEvent(total, total, "calibrating"));
+  auto calibration = scan::Calibrate(kept, *board, camera_size, projector_size, scan::CalibrationOptions{});
+  if (!calibration.ok()) return WithPrefix(calibration.status(), "calibration: ");
+  v1::CalibrationEvent event;
+  v1::CalibrationResult* result = event.mutable_result();
+  result->set_calibration_json(scan::CalibrationToJson(*calibration));
+  result->set_camera_rms_px(calibration->camera.rms_px);
+  result->set_projector_rms_px(calibration->projector.rms_px);
+  result->set_stereo_rms_px(calibration->stereo_rms_px);
+  result->set_baseline_m(calibration->baseline_m());
+  result->set_poses_used(calibration->poses_used);
+  result->set_corners_used(calibration->corners_used);
+  emit(event);
+  return core::Status::Ok();
+}
+
+// ---------------------------------------------------------------------------
+// Scan, and the geometry Decode shares with it
+
+core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json) {
+  if (json.size() > kMaxCalibrationJsonBytes)
+    return core::InvalidArgument("calibration_json must be at most " + std::to_string(kMaxCalibrationJsonBytes) +
+                                 " bytes, got " + std::to_string(json.size()));
+  auto calibration = scan::CalibrationFromJson(json);
+  if (!calibration.ok()) return core::InvalidArgument("calibration_json: " + calibration.status().message());
+  return calibration;
+}
+
+core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(const v1::TriangulationOptions& in) {
+  scan::TriangulationOptions options;
+  if (in.has_min_cos_incidence()) options.min_cos_incidence = in.min_cos_incidence();
+  if (in.has_min_depth_m()) options.min_depth_m = in.min_depth_m();
+  if (in.has_max_depth_m()) options.max_depth_m = in.max_depth_m();
+  if (core::Status s = options.Check(); !s.ok()) return core::InvalidArgument("triangulation." + s.message());
+  return options;
+}
+
+core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
+                                                      const std::vector<float>& column, int width, int height,
+                                                      const scan::TriangulationOptions& options) {
+  if (calibration.camera.width != width || calibration.camera.height != height)
+    return core::InvalidArgument("calibration_json is for a " + std::to_string(calibration.camera.width) + " x " +
+                                 std::to_string(calibration.camera.height) + " camera, the images are " +
+                                 std::to_string(width) + " x " + std::to_string(height));
+  auto depth = scan::Triangulate(calibration, column, width, height, options);
+  if (!depth.ok()) return WithPrefix(depth.status(), "triangulation: ");
+  v1::ScanGeometry out;
+  *out.mutable_depth() = ScanImage(width, height, depth->depth_m);
+  out.mutable_points()->Reserve(static_cast<int>(3 * depth->points.size()));
+  for (const cv::Point3f& p : depth->points) {
+    out.add_points(p.x);
+    out.add_points(p.y);
+    out.add_points(p.z);
+  }
+  out.mutable_point_pixels()->Assign(depth->pixel_index.begin(), depth->pixel_index.end());
+  v1::ScanCounts* counts = out.mutable_counts();
+  counts->set_pixels(static_cast<std::int64_t>(width) * height);
+  counts->set_points(depth->counts.points);
+  counts->set_undecided(depth->counts.undecided);
+  counts->set_grazing(depth->counts.grazing);
+  counts->set_behind(depth->counts.behind);
+  counts->set_out_of_range(depth->counts.out_of_range);
+  counts->set_outside_projector(depth->counts.outside_projector);
+  counts->set_unconverged(depth->counts.unconverged);
+  v1::CameraIntrinsics* camera = out.mutable_camera();
+  camera->set_width(width);
+  camera->set_height(height);
+  camera->set_fx(calibration.camera.matrix(0, 0));
+  camera->set_fy(calibration.camera.matrix(1, 1));
+  camera->set_cx(calibration.camera.matrix(0, 2));
+  camera->set_cy(calibration.camera.matrix(1, 2));
+  return out;
+}
+
+core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest& request) {
+  const std::string& spec = request.rig();
+  if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:objects)");
+  if (request.decoder().tune_iterations() != 0)
+    return core::InvalidArgument("decoder.tune_iterations must be 0 for Scan (tune with Evaluate or a session), got " +
+                                 std::to_string(request.decoder().tune_iterations()));
+  if (request.calibration_json().empty()) return core::InvalidArgument("calibration_json is required (the calibration file)");
+  auto calibration = CalibrationOfRequest(request.calibration_json());
+  if (!calibration.ok()) return calibration.status();
+  auto triangulation = TriangulationOfRequest(request.triangulation());
+  if (!triangulation.ok()) return triangulation.status();
+
+  const std::string owner = "scan-" + std::to_string(++evaluation_counter_);
+  std::unique_ptr<devices::Rig> own_rig;
+  auto held = HoldRig(spec, owner, &own_rig);
+  if (!held.ok()) return held.status();
+  devices::Rig* rig = *held;
+  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });
+  const devices::RigDescription d = rig->Describe();
+  if (calibration->projector.width != d.projector_columns || calibration->projector.height != d.projector_rows)
+    return core::InvalidArgument("calibration_json is for a " + std::to_string(calibration->projector.width) + " x " +
+                                 std::to_string(calibration->projector.height) + " projector; " + RigPrefix(spec) +
+                                 "has " + std::to_string(d.projector_columns) + " x " + std::to_string(d.projector_rows));
+  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
+  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+  devices::RigImagingSystem system(*rig, owner);
+  const int n = system.num_columns(), width = system.width(), height = system.height();
+  auto patterns = ResolvePatterns(request.patterns(), n);
+  if (!patterns.ok()) return patterns.status();
+  const int k = patterns->patterns.num_patterns();
+  v1::DecoderSource decoder_source = request.decoder();
+  if (decoder_source.source_case() == v1::DecoderSource::SOURCE_NOT_SET) {
+    if (request.patterns().source_case() == v1::PatternSource::kSession)
+      *decoder_source.mutable_session() = request.patterns().session();
+    else
+      decoder_source.set_spec("zncc5");
+  }
+  auto decoder = ResolveDecoder(decoder_source, k);
+  if (!decoder.ok()) return decoder.status();
+  auto options = ResolveOptions(request.has_options(), request.options(), n);
+  if (!options.ok()) return options.status();
+
+  const auto capture_start = std::chrono::steady_clock::now();
+  std::vector<float> images;
+  SLTUNE_RETURN_IF_ERROR(WithPrefix(system.Capture(patterns->patterns, &images), RigPrefix(spec)));
+  const auto decode_start = std::chrono::steady_clock::now();
+  const core::ImageStack stack{k, height, width, images};
+  auto map = core::Decode(*decoder, patterns->patterns, stack, *options);
+  if (!map.ok()) return WithPrefix(map.status(), "decode: ");
+  auto column = core::RefineColumns(*decoder, patterns->patterns, stack, *map, core::SubcolumnOptions{});
+  if (!column.ok()) return WithPrefix(column.status(), "sub-column refinement: ");
+  const auto triangulate_start = std::chrono::steady_clock::now();
+  auto geometry = TriangulatedGeometry(*calibration, *column, width, height, *triangulation);
+  if (!geometry.ok()) return geometry.status();
+  const auto end = std::chrono::steady_clock::now();
+
+  const std::size_t plane = static_cast<std::size_t>(width) * height;
+  std::vector<float> intensity(plane, 0.0f);
+  for (int i = 0; i < k; ++i)
+    for (std::size_t p = 0; p < plane; ++p) intensity[p] += images[static_cast<std::size_t>(i) * plane + p] / k;
+
+  v1::ScanResponse response;
+  *response.mutable_geometry() = std::move(*geometry);
+  *response.mutable_intensity() = ScanImage(width, height, intensity);
+  *response.mutable_column() = ScanImage(width, height, *column);
+  using Seconds = std::chrono::duration<double>;
+  response.set_capture_s(Seconds(decode_start - capture_start).count());
+  response.set_decode_s(Seconds(triangulate_start - decode_start).count());
+  response.set_triangulate_s(Seconds(end - triangulate_start).count());
+  v1::PatternSet projected = patterns->proto;
+  projected.set_rig(spec);
+  projected.set_decoder(decoder->spec().ToString());
+  *response.mutable_patterns() = std::move(projected);
+  *response.mutable_decoder() = ToProto(*decoder);
+  if (request.return_images()) {
+    for (int i = 0; i < k; ++i) {
+      devices::CameraImage image;
+      image.width = width;
+      image.height = height;
+      image.bit_depth = d.bit_depth;
+      const auto first = images.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(i) * plane);
+      image.pixels.assign(first, first + static_cast<std::ptrdiff_t>(plane));
+      const devices::EncodedFrame encoded = devices::EncodeFrame(image);
+      v1::Frame* frame = response.add_images();
+      frame->set_width(encoded.width);
+      frame->set_height(encoded.height);
+      frame->set_bit_depth(encoded.bit_depth);
+      frame->set_format(static_cast<v1::PixelFormat>(encoded.format));
+      frame->set_data(encoded.data);
+    }
+  }
+  if (request.return_truth()) {
+    auto truth = devices::sim::TruthOf(*rig);
+    if (!truth.ok())
+      return core::InvalidArgument("return_truth needs a virtual rig; " + RigPrefix(spec) + "is not one");
+    std::vector<float> truth_depth = truth->depth;
+    for (std::size_t p = 0; p < plane; ++p)
+      if (!truth->valid[p]) truth_depth[p] = std::numeric_limits<float>::quiet_NaN();
+    *response.mutable_truth_depth() = ScanImage(width, height, truth_depth);
+  }
+  return response;
+}
+
+}  // namespace sltune::server::manager_internal

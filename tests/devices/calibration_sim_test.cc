@@ -1,0 +1,139 @@
+// Calibration on the virtual rig, whose geometry is known (issue 16): the
+// scripted chessboard poses of sim:calib and sim:calib_real captured through
+// the Rig interface (devices/calibration_capture.h), calibrated with OpenCV
+// (scan/calibration.h), and compared with the scene file's camera and
+// projector. Targets: focal lengths within 0.5%, baseline within 1 mm,
+// reprojection RMS under 0.3 px, with at most 10 poses.
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "sltune/devices/calibration_capture.h"
+#include "sltune/devices/rig.h"
+#include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/scan/calibration.h"
+#include "sltune/scan/calibration_json.h"
+
+namespace sltune::devices {
+namespace {
+
+// The scene's projector in OpenCV's stereo convention: X_p = R X_c + T, where
+// the scene gives the projector-to-camera rotation R_pc = Rz Ry Rx and the
+// projector's centre p in the camera frame, so R = R_pc^T and T = -R_pc^T p.
+struct TrueGeometry {
+  cv::Matx33d camera, projector, R;
+  cv::Vec3d T;
+};
+
+cv::Matx33d Rotation(const sim::Vec3& degrees) {
+  const double x = degrees[0] * CV_PI / 180, y = degrees[1] * CV_PI / 180, z = degrees[2] * CV_PI / 180;
+  const cv::Matx33d rx(1, 0, 0, 0, std::cos(x), -std::sin(x), 0, std::sin(x), std::cos(x));
+  const cv::Matx33d ry(std::cos(y), 0, std::sin(y), 0, 1, 0, -std::sin(y), 0, std::cos(y));
+  const cv::Matx33d rz(std::cos(z), -std::sin(z), 0, std::sin(z), std::cos(z), 0, 0, 0, 1);
+  return rz * ry * rx;
+}
+
+TrueGeometry TruthOfScene(const sim::Scene& scene) {
+  const sim::CameraModel& c = scene.camera;
+  const sim::ProjectorModel& p = scene.projector;
+  TrueGeometry truth;
+  truth.camera = cv::Matx33d(c.fx, 0, c.cx.value_or((c.width - 1) / 2.0), 0, c.fy, c.cy.value_or((c.height - 1) / 2.0),
+                             0, 0, 1);
+  truth.projector = cv::Matx33d(p.fx, 0, p.cx.value_or((p.columns - 1) / 2.0), 0, p.fy,
+                                p.cy.value_or((p.rows - 1) / 2.0), 0, 0, 1);
+  const cv::Matx33d r_pc = Rotation(p.rotation_deg);
+  truth.R = r_pc.t();
+  truth.T = -(r_pc.t() * cv::Vec3d(p.position[0], p.position[1], p.position[2]));
+  return truth;
+}
+
+double RotationErrorDeg(const cv::Matx33d& a, const cv::Matx33d& b) {
+  const cv::Matx33d d = a * b.t();
+  const double c = std::clamp((cv::trace(d) - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c) * 180.0 / CV_PI;
+}
+
+void CalibratesWithinTargets(const std::string& preset) {
+  auto rig = CreateRig("sim:" + preset);
+  ASSERT_TRUE(rig.ok()) << rig.status().ToString();
+  const RigDescription d = (*rig)->Describe();
+  ASSERT_TRUE(d.supports_rows);
+  ASSERT_GE(d.scripted_poses, 1);
+  ASSERT_LE(d.scripted_poses, 10) << "the target is 10 poses or fewer";
+  ASSERT_TRUE((*rig)->Acquire("test").ok());
+  CalibrationCaptureOptions options;
+  std::vector<scan::PoseObservation> poses;
+  for (int pose = 0; pose < d.scripted_poses; ++pose) {
+    auto captured = CaptureCalibrationPose(**rig, "test", pose, options);
+    ASSERT_TRUE(captured.ok()) << captured.status().ToString();
+    ASSERT_TRUE(captured->found) << preset << " pose " << pose << ": " << captured->failure;
+    EXPECT_EQ(captured->camera_corners, options.board.corner_count());
+    poses.push_back(captured->observation);
+  }
+  auto calibration = scan::Calibrate(poses, options.board, {d.camera_width, d.camera_height},
+                                     {d.projector_columns, d.projector_rows});
+  ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
+  auto scene = sim::SceneOf(**rig);
+  ASSERT_TRUE(scene.ok());
+  const TrueGeometry truth = TruthOfScene(*scene);
+  const scan::DeviceIntrinsics& camera = calibration->camera;
+  const scan::DeviceIntrinsics& projector = calibration->projector;
+  const double true_baseline = cv::norm(truth.T);
+  std::printf("[ %s ] %d poses, %d corners; camera fx %.3f fy %.3f cx %.3f cy %.3f (true %.1f %.1f %.2f %.2f), rms "
+              "%.3f px; projector fx %.3f fy %.3f cx %.3f cy %.3f (true %.1f %.1f %.2f %.2f), rms %.3f px; stereo rms "
+              "%.3f px; baseline %.3f mm (true %.3f); R off by %.4f deg\n",
+              preset.c_str(), calibration->poses_used, calibration->corners_used, camera.fx(), camera.fy(),
+              camera.cx(), camera.cy(), truth.camera(0, 0), truth.camera(1, 1), truth.camera(0, 2),
+              truth.camera(1, 2), camera.rms_px, projector.fx(), projector.fy(), projector.cx(), projector.cy(),
+              truth.projector(0, 0), truth.projector(1, 1), truth.projector(0, 2), truth.projector(1, 2),
+              projector.rms_px, calibration->stereo_rms_px, 1000 * calibration->baseline_m(), 1000 * true_baseline,
+              RotationErrorDeg(calibration->R, truth.R));
+  EXPECT_LE(calibration->poses_used, 10);
+  EXPECT_NEAR(camera.fx(), truth.camera(0, 0), 0.005 * truth.camera(0, 0));
+  EXPECT_NEAR(camera.fy(), truth.camera(1, 1), 0.005 * truth.camera(1, 1));
+  EXPECT_NEAR(projector.fx(), truth.projector(0, 0), 0.005 * truth.projector(0, 0));
+  EXPECT_NEAR(projector.fy(), truth.projector(1, 1), 0.005 * truth.projector(1, 1));
+  EXPECT_NEAR(calibration->baseline_m(), true_baseline, 1e-3);
+  EXPECT_LT(camera.rms_px, 0.3);
+  EXPECT_LT(projector.rms_px, 0.3);
+  EXPECT_LT(calibration->stereo_rms_px, 0.3);
+  // The file round trip keeps it all.
+  auto reread = scan::CalibrationFromJson(scan::CalibrationToJson(*calibration));
+  ASSERT_TRUE(reread.ok()) << reread.status().ToString();
+  EXPECT_EQ(reread->camera.fx(), camera.fx());
+  EXPECT_EQ(reread->T, calibration->T);
+}
+
+TEST(CalibrationSimTest, CalibMeetsTheTargets) { CalibratesWithinTargets("calib"); }
+TEST(CalibrationSimTest, CalibRealMeetsTheTargets) { CalibratesWithinTargets("calib_real"); }
+
+TEST(CalibrationSimTest, NoBoardIsARefusedPoseNotAnError) {
+  auto rig = CreateRig("sim:objects");
+  ASSERT_TRUE(rig.ok());
+  ASSERT_TRUE((*rig)->Acquire("test").ok());
+  int steps = 0;
+  auto captured = CaptureCalibrationPose(**rig, "test", -1, CalibrationCaptureOptions{}, [&](std::string_view) {
+    ++steps;
+    return core::Status::Ok();
+  });
+  ASSERT_TRUE(captured.ok()) << captured.status().ToString();
+  EXPECT_FALSE(captured->found);
+  EXPECT_NE(captured->failure.find("corner"), std::string::npos) << captured->failure;
+  EXPECT_EQ(steps, 1) << "no ground truth is captured without a board";
+}
+
+TEST(CalibrationSimTest, ProgressCanStopIt) {
+  auto rig = CreateRig("sim:calib");
+  ASSERT_TRUE(rig.ok());
+  ASSERT_TRUE((*rig)->Acquire("test").ok());
+  auto captured = CaptureCalibrationPose(**rig, "test", 0, CalibrationCaptureOptions{}, [&](std::string_view phase) {
+    return phase == "rows" ? core::FailedPrecondition("stop here") : core::Status::Ok();
+  });
+  ASSERT_FALSE(captured.ok());
+  EXPECT_EQ(captured.status().message(), "stop here");
+}
+
+}  // namespace
+}  // namespace sltune::devices
