@@ -73,11 +73,19 @@ find_package(OpenBLAS CONFIG REQUIRED)  # the bench's sgemm yardsticks
 find_package(Eigen3 3.3 CONFIG REQUIRED)  # core's tile products (see core/src/gemm.h)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 
+# Installed files belong to the `daemon` component (the sltune package) unless
+# they name another (clients/python: `python`, the python3-sltune package).
+set(CMAKE_INSTALL_DEFAULT_COMPONENT_NAME daemon)
+
 add_subdirectory(core)
 add_subdirectory(devices)
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(clients)
+# Not with SLTUNE_FUZZ: the harnesses' tree builds only what they link.
+if(NOT SLTUNE_FUZZ)
+  add_subdirectory(clients/python)
+endif()
 
 if(SLTUNE_FUZZ)
   add_subdirectory(tests/fuzz)
@@ -99,7 +107,15 @@ install(FILES deploy/sltuned.example.json DESTINATION /etc/sltune RENAME sltuned
 file(GLOB SLTUNE_DOC_FILES ${PROJECT_SOURCE_DIR}/docs/*.md)
 install(FILES README.md ${SLTUNE_DOC_FILES} DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
+# Two packages from one CPack run (bash deploy/package.sh): `sltune` (the daemon,
+# the CLI, the agent, the unit, the docs) and `python3-sltune` (the Python client,
+# architecture-independent). Separate, because a notebook that talks to a remote
+# daemon needs neither the daemon nor its system user and C++ libraries, and a
+# rig's host needs no Python; the same version number keeps client and proto in
+# step (python3-sltune depends on nothing of sltune's at run time).
 set(CPACK_GENERATOR DEB)
+set(CPACK_DEB_COMPONENT_INSTALL ON)
+set(CPACK_COMPONENTS_ALL daemon python)
 set(CPACK_PACKAGE_NAME sltune)
 set(CPACK_PACKAGE_VENDOR "sltune developers")
 set(CPACK_PACKAGE_CONTACT "sltune developers <dev@sltune.invalid>")
@@ -108,11 +124,21 @@ set(CPACK_PACKAGE_DIRECTORY ${CMAKE_BINARY_DIR}/packages)
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
-set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "adduser")
-set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+set(CPACK_DEBIAN_DAEMON_PACKAGE_NAME sltune)
+set(CPACK_DEBIAN_DAEMON_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_DAEMON_PACKAGE_DEPENDS "adduser")
+set(CPACK_DEBIAN_DAEMON_PACKAGE_CONTROL_EXTRA
   ${PROJECT_SOURCE_DIR}/deploy/debian-scripts/postinst
   ${PROJECT_SOURCE_DIR}/deploy/debian-scripts/prerm
   ${PROJECT_SOURCE_DIR}/deploy/debian-scripts/conffiles)
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+set(CPACK_COMPONENT_DAEMON_DESCRIPTION "auto-tunes structured-light 3D scanners by optical SGD: sltuned, sltune, sltune-agent")
+set(CPACK_DEBIAN_PYTHON_PACKAGE_NAME python3-sltune)
+set(CPACK_DEBIAN_PYTHON_PACKAGE_ARCHITECTURE all)
+set(CPACK_DEBIAN_PYTHON_PACKAGE_SECTION python)
+set(CPACK_DEBIAN_PYTHON_PACKAGE_SHLIBDEPS OFF)
+# Debian 12's: gRPC 1.51 and protobuf 3.21, as the daemon is built with.
+set(CPACK_DEBIAN_PYTHON_PACKAGE_DEPENDS "python3 (>= 3.9), python3-grpcio (>= 1.51), python3-protobuf (>= 3.21), python3-numpy")
+set(CPACK_DEBIAN_PYTHON_PACKAGE_SUGGESTS "python3-matplotlib, sltune")
+set(CPACK_COMPONENT_PYTHON_DESCRIPTION "Python client of sltuned (sltune.Client): sessions, patterns as NumPy arrays, decode and scan")
 include(CPack)

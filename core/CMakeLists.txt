@@ -22,6 +22,7 @@ add_library(sltune_core
   src/tuning.cc
   src/presets.cc
   src/cost.cc
+  src/eta.cc
 )
 add_library(sltune::core ALIAS sltune_core)
 sltune_unity_build(sltune_core)

@@ -40,10 +40,13 @@ packages=(
   libassimp-dev assimp-testmodels
   openssl
   libx11-dev xvfb xauth matchbox-window-manager
+  # The Python client (clients/python) and its example's plots.
+  python3-grpcio python3-protobuf python3-numpy python3-matplotlib
 )
 if ((tests)); then
-  # A real consumer of the scan files (tests/clients/read_scan_open3d.py): test-side only.
-  packages+=(python3-open3d python3-numpy)
+  # A real consumer of the scan files (tests/clients/read_scan_open3d.py), and the
+  # Python client's tests (tests/python): test-side only.
+  packages+=(python3-open3d python3-pytest)
 fi
 if ((fuzz)); then
   # libFuzzer is clang's: -fsanitize=fuzzer links libclang_rt.fuzzer from libclang-rt-14-dev.

@@ -95,7 +95,7 @@ void WatchToEnd(Connection& connection, const std::string& id, int from_iteratio
   WatchOptions options;
   options.from_iteration = from_iteration;
   options.max_iteration_rate_hz = max_iteration_rate_hz;
-  options.style = json ? WatchStyle::kJson : StdoutIsTerminal() ? WatchStyle::kLive : WatchStyle::kLines;
+  options.style = FollowStyle(json, StdoutIsTerminal());
   if (options.style == WatchStyle::kLive && from_iteration < 0) options.from_iteration = 0;  // the plot's history
   const WatchResult result = WatchSession(connection, id, options, stdout);
   const ExitCode code = ExitCodeForSessionState(result.session.state());
@@ -217,7 +217,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
         PrintJson(session);
         return;
       }
-      if (!globals->json)
+      if (StartPrintsSessionLine(globals->json, start_options->wait, StdoutIsTerminal()))
         std::printf("session %s: %s at iteration %d\n", session.id().c_str(), StateName(session.state()).c_str(),
                     session.iteration());
       std::fflush(stdout);
@@ -272,7 +272,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       PrintJson(session);
       return;
     }
-    if (!globals->json)
+    if (StartPrintsSessionLine(globals->json, start_options->wait, StdoutIsTerminal()))
       std::printf("session %s on %s: %s, %d iterations\n", session.id().c_str(), session.rig().c_str(),
                   StateName(session.state()).c_str(), session.total_iterations());
     if (!session.warning().empty())

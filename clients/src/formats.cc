@@ -23,6 +23,15 @@ static_assert(std::endian::native == std::endian::little, "the .npy and frame wr
 // A file that was read but holds the wrong thing is an invalid argument; a
 // file that cannot be read or written is a local I/O error.
 [[noreturn]] void FormatError(const std::string& message) { throw CommandError(ExitCode::kInvalid, message); }
+
+// Images are read as PNG only: cv::imdecode would hand any other format to its
+// codec (JPEG 2000, TIFF, ...), decoders far more exposed than libpng's (fuzzing
+// found OpenJPEG failing on a truncated stream).
+bool HasPngSignature(const std::string& bytes) {
+  static constexpr char kSignature[] = "\x89PNG\r\n\x1a\n";
+  return bytes.compare(0, 8, kSignature, 8) == 0;
+}
+
 [[noreturn]] void IoError(const std::string& message) { throw CommandError(ExitCode::kLocalIo, message); }
 
 std::size_t ElementCount(const std::vector<std::size_t>& shape) {
@@ -262,6 +271,7 @@ std::string EncodePng8(int width, int height, const std::vector<std::uint8_t>& p
 }
 
 Image16 DecodePng16(const std::string& bytes) {
+  if (!HasPngSignature(bytes)) FormatError("png: not a PNG file (no PNG signature)");
   cv::Mat decoded;
   try {
     if (!bytes.empty()) decoded = cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
@@ -280,6 +290,7 @@ Image16 DecodePng16(const std::string& bytes) {
 }
 
 v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, int bit_depth) {
+  if (!HasPngSignature(bytes)) throw CommandError(ExitCode::kInvalid, source + ": not a PNG file (no PNG signature)");
   cv::Mat image;
   try {
     // OpenCV throws for some inputs (an empty buffer: an assertion) and returns empty for others.

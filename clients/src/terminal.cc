@@ -182,6 +182,19 @@ int DisplayWidth(const std::string& text) {
   return width;
 }
 
+std::string FitToColumns(std::string_view text, int columns) {
+  std::string safe = TerminalSafe(text);
+  std::replace_if(safe.begin(), safe.end(), [](char c) { return c == '\t' || c == '\n'; }, ' ');
+  columns = std::max(columns, 1);
+  if (DisplayWidth(safe) <= columns) return safe;
+  // Keep columns - 1 code points, then the ellipsis.
+  std::size_t end = 0;
+  for (int kept = 0; end < safe.size(); ++end) {
+    if ((static_cast<unsigned char>(safe[end]) & 0xC0) != 0x80 && kept++ == columns - 1) break;
+  }
+  return safe.substr(0, end) + Utf8(0x2026);  // …
+}
+
 std::string RenderMarkdownTable(const std::vector<std::vector<std::string>>& rows) {
   std::vector<int> widths;
   for (const auto& row : rows)

@@ -6,12 +6,12 @@
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
-#include <deque>
 #include <mutex>
 #include <thread>
 
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/spec.h"
+#include "printed.h"
 
 namespace sltune::client {
 namespace {
@@ -28,26 +28,6 @@ std::string MetricsText(const v1::Metrics& m) {
                 Percent(m.within1()).c_str(), m.mean_abs_error());
   return buffer;
 }
-
-// Iterations per second over the recent live events, for the ETA.
-class RateEstimate {
- public:
-  void Add(std::int64_t unix_ms, int iteration) {
-    samples_.emplace_back(unix_ms, iteration);
-    while (samples_.size() > 30) samples_.pop_front();
-  }
-  // Seconds left for `remaining` iterations, 0 when unknown.
-  double Eta(int remaining) const {
-    if (samples_.size() < 2) return 0;
-    const double seconds = static_cast<double>(samples_.back().first - samples_.front().first) / 1000.0;
-    const int done = samples_.back().second - samples_.front().second;
-    if (seconds <= 0 || done <= 0) return 0;
-    return remaining * seconds / done;
-  }
-
- private:
-  std::deque<std::pair<std::int64_t, int>> samples_;
-};
 
 // Redraws a block of lines in place: the cursor goes back up over the
 // previous frame and every line is cleared before it is written again.
@@ -102,13 +82,83 @@ std::vector<std::string> RenderWatchFrame(const WatchFrame& frame, int columns, 
   const int last = frame.loss.empty() ? 0 : frame.loss.back().first;
   for (std::string& line : RenderLossPlot(losses, first, last, plot_width, plot_rows)) lines.push_back(std::move(line));
   if (frame.has_metrics) {
-    lines.push_back("held-out rows at iteration " + std::to_string(frame.metrics_iteration) + ": " +
-                    MetricsText(frame.metrics));
+    const std::string at = std::to_string(frame.metrics_iteration);
+    std::string metrics = "held-out rows at iteration " + at + ": " + MetricsText(frame.metrics);
+    // 85 code points: a shorter wording keeps all the numbers on an 80-column terminal.
+    if (DisplayWidth(metrics) > columns) {
+      const v1::Metrics& m = frame.metrics;
+      metrics = "held-out at iteration " + at + ": " +
+                Printed("%s exact, %s within 1, mean error %.2f", Percent(m.exact()).c_str(),
+                        Percent(m.within1()).c_str(), m.mean_abs_error());
+    }
+    lines.push_back(metrics);
   } else {
     lines.push_back("held-out rows: no metrics yet");
   }
   if (!frame.note.empty()) lines.push_back(frame.note);
+  for (std::string& line : lines) line = FitToColumns(line, columns);
   return lines;
+}
+
+WatchStyle FollowStyle(bool json, bool terminal) {
+  return json ? WatchStyle::kJson : terminal ? WatchStyle::kLive : WatchStyle::kLines;
+}
+
+bool StartPrintsSessionLine(bool json, bool wait, bool terminal) {
+  return !json && !(wait && FollowStyle(json, terminal) == WatchStyle::kLive);
+}
+
+WatchEventEffect ApplyWatchEvent(const v1::SessionEvent& event, int line_every, WatchFrame& frame,
+                                 WatchResult& result) {
+  WatchEventEffect effect;
+  switch (event.event_case()) {
+    case v1::SessionEvent::kIteration: {
+      const v1::IterationEvent& it = event.iteration();
+      AddPoint(result.loss, it.iteration(), it.loss());
+      frame.loss = result.loss;
+      frame.progress.iteration = it.iteration() + 1;  // iterations done
+      frame.progress.loss = it.loss();
+      frame.progress.has_loss = true;
+      frame.progress.eta_s = it.eta_s();  // the daemon's one estimate; 0 = unknown
+      if (line_every <= 1 || (it.iteration() + 1) % line_every == 0 ||
+          it.iteration() + 1 == frame.progress.total)
+        effect.line = Printed("iteration %d/%d  loss %.4f  lr %.3g  captures %lld",
+                              it.iteration() + 1, frame.progress.total, it.loss(),
+                              it.learning_rate(), static_cast<long long>(it.captures()));
+      break;
+    }
+    case v1::SessionEvent::kMetrics:
+      AddPoint(result.heldout_exact, event.metrics().iteration(),
+               event.metrics().heldout().exact());
+      frame.has_metrics = true;
+      frame.metrics_iteration = event.metrics().iteration();
+      frame.metrics = event.metrics().heldout();
+      effect.line = "held-out rows at iteration " + std::to_string(event.metrics().iteration()) +
+                    ": " + MetricsText(event.metrics().heldout());
+      effect.important = true;
+      break;
+    case v1::SessionEvent::kState:
+      frame.state = event.state().state();
+      if (IsEnded(frame.state)) frame.progress.eta_s = 0;
+      effect.line = "state " + StateName(event.state().state());
+      if (!event.state().reason().empty()) effect.line += " (" + event.state().reason() + ")";
+      effect.important = true;
+      break;
+    case v1::SessionEvent::kCheckpoint:
+      frame.note = "checkpoint " + event.checkpoint().checkpoint_id() + " at iteration " +
+                   std::to_string(event.checkpoint().iteration());
+      effect.line = frame.note;
+      effect.important = true;
+      break;
+    case v1::SessionEvent::kWarning:
+      frame.note = "warning: " + event.warning();
+      effect.line = frame.note;
+      effect.important = true;
+      break;
+    default:
+      break;
+  }
+  return effect;
 }
 
 bool StdoutIsTerminal() { return ::isatty(STDOUT_FILENO) == 1; }
@@ -170,7 +220,6 @@ WatchResult WatchSession(Connection& connection, const std::string& session_id, 
   }
 
   LiveView view(out);
-  RateEstimate rate;
   auto last_draw = std::chrono::steady_clock::time_point{};
   const int plot_rows = 8;
   auto draw = [&](bool force) {
@@ -198,63 +247,12 @@ WatchResult WatchSession(Connection& connection, const std::string& session_id, 
       std::fprintf(out, "%s\n", ToJson(event).c_str());
       std::fflush(out);
     }
-    bool important = false;
-    std::string line;
-    switch (event.event_case()) {
-      case v1::SessionEvent::kIteration: {
-        const v1::IterationEvent& it = event.iteration();
-        AddPoint(result.loss, it.iteration(), it.loss());
-        frame.loss = result.loss;
-        frame.progress.iteration = it.iteration() + 1;  // iterations done
-        frame.progress.loss = it.loss();
-        frame.progress.has_loss = true;
-        if (event.live()) {
-          rate.Add(event.unix_ms(), it.iteration());
-          if (const double eta = rate.Eta(frame.progress.total - frame.progress.iteration); eta > 0)
-            frame.progress.eta_s = eta;
-        }
-        char buffer[200];
-        std::snprintf(buffer, sizeof buffer, "iteration %d/%d  loss %.4f  lr %.3g  captures %lld", it.iteration() + 1,
-                      frame.progress.total, it.loss(), it.learning_rate(), static_cast<long long>(it.captures()));
-        if (options.line_every <= 1 || (it.iteration() + 1) % options.line_every == 0 ||
-            it.iteration() + 1 == frame.progress.total)
-          line = buffer;
-        break;
-      }
-      case v1::SessionEvent::kMetrics:
-        AddPoint(result.heldout_exact, event.metrics().iteration(), event.metrics().heldout().exact());
-        frame.has_metrics = true;
-        frame.metrics_iteration = event.metrics().iteration();
-        frame.metrics = event.metrics().heldout();
-        line = "held-out rows at iteration " + std::to_string(event.metrics().iteration()) + ": " +
-               MetricsText(event.metrics().heldout());
-        important = true;
-        break;
-      case v1::SessionEvent::kState:
-        frame.state = event.state().state();
-        line = "state " + StateName(event.state().state());
-        if (!event.state().reason().empty()) line += " (" + event.state().reason() + ")";
-        important = true;
-        break;
-      case v1::SessionEvent::kCheckpoint:
-        frame.note = "checkpoint " + event.checkpoint().checkpoint_id() + " at iteration " +
-                     std::to_string(event.checkpoint().iteration());
-        line = frame.note;
-        important = true;
-        break;
-      case v1::SessionEvent::kWarning:
-        frame.note = "warning: " + event.warning();
-        line = frame.note;
-        important = true;
-        break;
-      default:
-        break;
-    }
-    if (options.style == WatchStyle::kLines && !line.empty()) {
-      std::fprintf(out, "%s\n", TerminalSafe(line).c_str());
+    const WatchEventEffect effect = ApplyWatchEvent(event, options.line_every, frame, result);
+    if (options.style == WatchStyle::kLines && !effect.line.empty()) {
+      std::fprintf(out, "%s\n", TerminalSafe(effect.line).c_str());
       std::fflush(out);
     }
-    draw(important);
+    draw(effect.important);
   }
   const grpc::Status status = reader->Finish();
   {

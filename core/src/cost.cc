@@ -6,6 +6,7 @@
 #include "sltune/core/ground_truth.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/range_check.h"
+#include "numbers.h"
 
 namespace sltune::core {
 namespace {
@@ -22,15 +23,6 @@ namespace {
 // than this fit's product term.
 constexpr double kPerPixel = 6.5e-6;
 constexpr double kPerPixelColumnFeature = 4.3e-10;
-
-// Multiples of `interval` in [begin, end).
-std::int64_t Multiples(int begin, int end, int interval) {
-  if (end <= begin) return 0;
-  const auto up_to = [interval](int x) {  // multiples in [0, x)
-    return x <= 0 ? std::int64_t{0} : (static_cast<std::int64_t>(x) + interval - 1) / interval;
-  };
-  return up_to(end) - up_to(begin);
-}
 
 Status CheckProjectorColumns(int num_columns) {
   if (num_columns < kMinColumns || num_columns > kMaxColumns)

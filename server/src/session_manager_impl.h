@@ -28,6 +28,7 @@
 #include "state_store.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/decoder.h"
+#include "sltune/core/eta.h"
 #include "sltune/core/imaging.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/tuning.h"
@@ -109,8 +110,9 @@ struct Session {
   std::optional<core::PatternSet> patterns;  // the newest patterns and decoder of this process's jobs
   std::optional<core::Decoder> decoder;
   int snapshot_iteration = 0;
+  // The last iteration's end, or the start of the run (MakeJob) or of a resume.
   std::chrono::steady_clock::time_point last_tick;
-  double seconds_per_iteration = 0.0;  // moving average, for the ETA
+  std::optional<core::EtaEstimator> eta;  // this run's (MakeJob), for both eta_s fields
 
   // Guarded by events_mutex.
   std::mutex events_mutex;

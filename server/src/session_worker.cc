@@ -107,7 +107,11 @@ bool SessionManagerImpl::MakeJob(WorkerRun& run) {
   if (!restored_from.empty())
     EmitState(*s, s->info.state(), "resumed from checkpoint " + restored_from + " at iteration " + std::to_string(job.iteration()));
   s->job = &job;
+  // A run's clock starts here: taking the rig and restoring are not iterations.
   s->last_tick = std::chrono::steady_clock::now();
+  s->eta.emplace(core::EtaSchedule{s->spec.jacobian_interval, s->spec.ground_truth_interval,
+                                   s->spec.eval_interval, s->meta.checkpoint_interval,
+                                   s->spec.total_iterations()});
   if (s->stop_requested || s->shutdown_requested) job.Stop();
   if (s->pause_requested) job.Pause();
   return true;
@@ -293,20 +297,27 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const cor
   {
     std::lock_guard lock(mutex_);
     const auto now = std::chrono::steady_clock::now();
+    // Since the previous iteration ended, with the checkpoint written after it
+    // (Resume and MakeJob restart the tick: a pause is not running time).
     const double seconds = std::chrono::duration<double>(now - s.last_tick).count();
     s.last_tick = now;
-    s.seconds_per_iteration = s.seconds_per_iteration <= 0 ? seconds : 0.8 * s.seconds_per_iteration + 0.2 * seconds;
+    double eta_s = 0;  // the one ETA (core/eta.h); clients show it
+    if (s.eta) {
+      s.eta->Add(report.iteration, seconds, report.times.jacobian, report.times.ground_truth);
+      eta_s = s.eta->SecondsLeft();
+    }
     s.info.set_elapsed_s(s.info.elapsed_s() + seconds);
     s.info.set_iteration(job.iteration());
     s.info.set_last_loss(report.loss);
     s.info.set_captures(report.captures);
-    s.info.set_eta_s(s.seconds_per_iteration * std::max(0, s.spec.total_iterations() - job.iteration()));
+    s.info.set_eta_s(eta_s);
     s.info.set_updated_unix_ms(NowUnixMs());
     s.patterns = job.patterns();
     s.decoder = job.decoder();
     s.snapshot_iteration = job.iteration();
     v1::SessionEvent iteration_event;
     *iteration_event.mutable_iteration() = ToIterationEvent(report);
+    iteration_event.mutable_iteration()->set_eta_s(eta_s);
     if (s.capture_accounting) s.capture_accounting->Update(&s.info, iteration_event.mutable_iteration()->mutable_times());
     Emit(s, std::move(iteration_event));
     if (report.has_metrics) {

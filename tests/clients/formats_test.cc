@@ -263,13 +263,22 @@ TEST(CameraImageTest, GreyPngsBecomeFramesAndOtherBytesAreRefused) {
   const v1::Frame frame16 = FrameFromImage(EncodePng(image16), "b.png", 12);
   EXPECT_EQ(frame16.format(), v1::PIXEL_FORMAT_GRAY16_LE);
   EXPECT_EQ(frame16.bit_depth(), 12);
-  for (const std::string& bytes : {std::string(), std::string("\x89PNG\r\n\x1a\n"), std::string("not an image")}) {
+  // The bare signature reaches libpng, which refuses it; anything else is refused
+  // before OpenCV picks a codec (a TIFF header, a JPEG 2000 box: never decoded).
+  const std::vector<std::pair<std::string, std::string>> refused = {
+      {std::string(), "not a PNG file"},
+      {std::string("not an image"), "not a PNG file"},
+      {std::string("II*\0\x08\0\0\0", 8), "not a PNG file"},
+      {std::string("\0\0\0\x0cjP  \r\n\x87\n", 12), "not a PNG file"},
+      {std::string("\x89PNG\r\n\x1a\n"), "not an image OpenCV can read"}};
+  for (const auto& [bytes, why] : refused) {
     try {
       FrameFromImage(bytes, "bad.png", 0);
       ADD_FAILURE() << "accepted " << bytes.size() << " bytes";
     } catch (const CommandError& error) {
-      EXPECT_NE(std::string(error.what()).find("bad.png: not an image OpenCV can read"), std::string::npos) << error.what();
+      EXPECT_NE(std::string(error.what()).find("bad.png: " + why), std::string::npos) << error.what();
     }
+    EXPECT_THROW(DecodePng16(bytes), CommandError);
   }
 }
 

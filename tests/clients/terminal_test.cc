@@ -130,7 +130,10 @@ TEST(WatchFrameTest, TitleProgressPlotMetrics) {
   EXPECT_EQ(lines[1], "[" + RenderBar(0.5, 20) + "]  150/300   50.0%  loss 0.5000  ETA 30s");
   EXPECT_EQ(lines[2].rfind("         1 ┤", 0), 0u) << lines[2];
   EXPECT_EQ(lines[6], "           └ iterations 0 .. 149");
-  EXPECT_EQ(lines[7], "held-out rows at iteration 100: 50.0% exact, 75.0% within 1, mean error 2.12 columns");
+  // The long wording (85 code points) would wrap at 80 columns.
+  EXPECT_EQ(lines[7], "held-out at iteration 100: 50.0% exact, 75.0% within 1, mean error 2.12");
+  EXPECT_EQ(RenderWatchFrame(frame, 90, 4)[7],
+            "held-out rows at iteration 100: 50.0% exact, 75.0% within 1, mean error 2.12 columns");
   EXPECT_EQ(lines[8], "checkpoint c-00000150 at iteration 150");
   for (std::size_t r = 2; r < 6; ++r) EXPECT_EQ(DisplayWidth(lines[r]), 12 + 67) << r;
 }

@@ -62,4 +62,10 @@ std::string RenderMarkdownTable(const std::vector<std::vector<std::string>>& row
 // Display width of UTF-8 text (code points; every character we print is one cell).
 int DisplayWidth(const std::string& text);
 
+// `text` as one line of at most `columns` (>= 1) code points, for a view redrawn
+// in place (a line the terminal wraps breaks the redraw): TerminalSafe, tabs and
+// newlines as spaces, and cut with "…" when longer. A code point is taken as one
+// column (braille, box drawing, blocks); East Asian wide characters would count twice.
+std::string FitToColumns(std::string_view text, int columns);
+
 }  // namespace sltune::client

@@ -30,7 +30,9 @@ struct WatchFrame {
   std::string note;           // the latest checkpoint or warning
 };
 
-// The frame's lines for a terminal `columns` wide, the plot `plot_rows` high.
+// The frame's lines for a terminal `columns` wide, the plot `plot_rows` high;
+// none is wider than `columns` (FitToColumns: a wrapped line would break the
+// redraw in place and leave a stale copy of the title above the view).
 std::vector<std::string> RenderWatchFrame(const WatchFrame& frame, int columns, int plot_rows);
 
 // "RUNNING" for SESSION_STATE_RUNNING.
@@ -64,6 +66,27 @@ struct WatchResult {
   Curve loss;
   Curve heldout_exact;         // (iteration, exact fraction) of each metrics event
 };
+
+// What one event of the stream does to the view: updates `frame` and the
+// curves of `result`, and says what kLines prints for it ("" = nothing, e.g.
+// an iteration between two `line_every`) and whether the live view redraws at
+// once. The ETA shown is the daemon's (IterationEvent.eta_s, core/eta.h), for
+// history and live events alike; 0 once the session ended.
+struct WatchEventEffect {
+  std::string line;
+  bool important = false;
+};
+WatchEventEffect ApplyWatchEvent(const v1::SessionEvent& event, int line_every, WatchFrame& frame,
+                                 WatchResult& result);
+
+// How `watch` and `start --wait` follow a session: JSON with --json, else the
+// live view on a terminal, else lines.
+WatchStyle FollowStyle(bool json, bool terminal);
+
+// Whether `sltune start` prints its "session ID on RIG: STATE" line: not with
+// --json, and not when --wait goes on to the live view, whose title is the
+// only title (the line would show the same id, rig and state twice).
+bool StartPrintsSessionLine(bool json, bool wait, bool terminal);
 
 // Streams until the session ends (or, with stop_at_live, the history is read).
 // Throws CommandError when the stream fails (e.g. kUnreachable when the daemon

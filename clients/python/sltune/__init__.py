@@ -1,0 +1,22 @@
+"""sltune: the Python client of sltuned, the structured-light pattern tuner.
+
+    import sltune
+    with sltune.Client() as client:              # $SLTUNE_SERVER or the default socket
+        session = client.start("sim:board", iterations=300, learning_rate=5e-3)
+        for event in session.watch():
+            if isinstance(event, sltune.IterationEvent):
+                print(event.iteration, event.loss, event.eta_s)
+        patterns = session.patterns()            # (K, N) float32
+
+Every failed call raises a subclass of :class:`SltuneError` (InvalidArgument,
+NotFound, ...) with the gRPC status code and the daemon's message. The
+generated protobuf modules are in ``sltune.v1``.
+"""
+
+from .client import Client, Session
+from .errors import *  # noqa: F401,F403  (the exception classes)
+from .errors import SltuneError
+from .types import (Calibration, CheckpointEvent, Decoder, EvaluateResult, Event, IterationEvent, Metrics,
+                    MetricsEvent, ScanResult, SessionInfo, StateEvent, WarningEvent)
+
+from ._version import __version__  # the project's version, written by CMake

@@ -1,0 +1,344 @@
+"""The client: :class:`Client` (a connection to sltuned) and :class:`Session`.
+
+Every method is one or a few calls of the sltune.v1.Tuner service
+(proto/sltune/v1/tuner.proto, docs/daemon.md); a failed call raises the
+:mod:`sltune.errors` subclass of its status code with the daemon's message.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator, Optional, Sequence, Union
+
+import grpc
+import numpy as np
+
+from . import _channel
+from .errors import SltuneError, from_rpc_error
+from .types import (Calibration, Decoder, EvaluateResult, Event, Metrics, ScanResult, SessionInfo,
+                    event_from_proto, float_image, frame, frame_array, pattern_set, patterns_array)
+from .v1 import tuner_pb2 as pb
+from .v1 import tuner_pb2_grpc
+
+# Deadline of the calls that return at once (the CLI's kUnaryTimeoutS).
+UNARY_TIMEOUT_S = 30.0
+
+# What a pattern argument may be: a (K, N) array, a Session (its current
+# patterns), (Session, checkpoint_id), or a classic code's name ("mps16",
+# "hamiltonian", "gray", "alacarte").
+Patterns = Union[np.ndarray, "Session", tuple, str]
+# A decoder argument: a Decoder (weights), a Session (its decoder), or an
+# untrained spec ("zncc5", "zncc-nn5").
+DecoderArg = Union[Decoder, "Session", str, None]
+
+_CLIENT_FIELDS = ("name", "wait_for_rig", "checkpoint_interval")
+
+
+def _tuning_spec(spec: dict) -> pb.TuningSpec:
+    """TuningSpec from keyword arguments named like its fields (docs/daemon.md lists
+    each field's default and range; the daemon checks them)."""
+    message = pb.TuningSpec()
+    fields = message.DESCRIPTOR.fields_by_name
+    for key, value in spec.items():
+        if key not in fields:
+            raise TypeError(f"start(): unknown spec field '{key[:40]}'; TuningSpec's fields are: "
+                            + ", ".join(sorted(fields)) + "; and " + ", ".join(_CLIENT_FIELDS))
+        if key == "optimizer" and isinstance(value, str):
+            value = pb.OptimizerKind.Value("OPTIMIZER_KIND_" + value.upper())
+        if key == "penalty_table":
+            message.penalty_table.CopyFrom(pb.PenaltyTable(**value) if isinstance(value, dict) else value)
+            continue
+        setattr(message, key, value)
+    return message
+
+
+class Client:
+    """A connection to sltuned.
+
+    Args:
+        server: ``unix:/path/sltuned.sock`` or ``HOST:PORT`` (TLS). Default:
+            ``$SLTUNE_SERVER``, else the daemon's default socket (the first that
+            exists of ``$RUNTIME_DIRECTORY/sltuned.sock``,
+            ``$XDG_RUNTIME_DIR/sltune/sltuned.sock``, ``/run/sltune/sltuned.sock``).
+        token_file: the bearer token for a TCP server; default ``$SLTUNE_TOKEN_FILE``.
+        tls_ca: PEM file of the CA that signed a TCP server's certificate
+            (default: the system's roots).
+        tls_server_name: the name to check in the server's certificate.
+
+    Nothing is contacted until a call. Use as a context manager, or call close().
+    """
+
+    def __init__(self, server: Optional[str] = None, token_file: Optional[str] = None,
+                 tls_ca: Optional[str] = None, tls_server_name: Optional[str] = None):
+        self.address = _channel.resolve_server(server)
+        token = _channel.read_token(token_file)
+        self._metadata = (("authorization", "Bearer " + token),) if token else ()
+        self._channel = _channel.open_channel(self.address, tls_ca, tls_server_name)
+        self._stub = tuner_pb2_grpc.TunerStub(self._channel)
+
+    def close(self) -> None:
+        self._channel.close()
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- calls -------------------------------------------------------------------
+
+    def _call(self, name: str, request, timeout: Optional[float] = UNARY_TIMEOUT_S):
+        try:
+            return getattr(self._stub, name)(request, timeout=timeout, metadata=self._metadata)
+        except grpc.RpcError as error:
+            raise from_rpc_error(error, name) from None
+
+    def _stream(self, name: str, request) -> Iterator:
+        """A server stream's messages; the call is cancelled when the caller stops early."""
+        call = getattr(self._stub, name)(request, metadata=self._metadata)
+        try:
+            for message in call:
+                yield message
+        except grpc.RpcError as error:
+            raise from_rpc_error(error, name) from None
+        finally:
+            call.cancel()
+
+    # ---- the daemon and its rigs -------------------------------------------------
+
+    def version(self) -> pb.VersionInfo:
+        return self._call("GetVersion", pb.GetVersionRequest())
+
+    def rigs(self) -> list:
+        """The rigs the daemon can use (RigInfo messages)."""
+        return list(self._call("ListRigs", pb.ListRigsRequest()).rigs)
+
+    def rig(self, spec: str) -> pb.RigInfo:
+        return self._call("GetRig", pb.GetRigRequest(spec=spec))
+
+    # ---- sessions ----------------------------------------------------------------
+
+    def start(self, rig: str, *, name: str = "", wait_for_rig: bool = True,
+              checkpoint_interval: Optional[int] = None, **spec) -> "Session":
+        """Creates a tuning session on ``rig`` and starts it.
+
+        ``spec``: TuningSpec fields by name (``num_patterns=4, iterations=300,
+        learning_rate=5e-3, preset="fast", optimizer="adam", ...``); unset ones
+        take the paper's defaults. A busy physical rig queues the session
+        (``wait_for_rig=False``: FailedPrecondition instead).
+        """
+        request = pb.CreateSessionRequest(name=name, rig=rig, spec=_tuning_spec(spec), start=True,
+                                          wait_for_rig=wait_for_rig)
+        if checkpoint_interval is not None:
+            request.checkpoint_interval = checkpoint_interval
+        return Session(self, self._call("CreateSession", request).id)
+
+    def session(self, session_id: str) -> "Session":
+        """An existing session (NotFound when there is none)."""
+        session = Session(self, session_id)
+        session.info()
+        return session
+
+    def sessions(self, states: Sequence[str] = ()) -> list:
+        """SessionInfo of every session (only in these states, e.g. ["RUNNING"]), newest first."""
+        request = pb.ListSessionsRequest(states=[pb.SessionState.Value("SESSION_STATE_" + s) for s in states])
+        return [SessionInfo.from_proto(s) for s in self._call("ListSessions", request).sessions]
+
+    # ---- using results -----------------------------------------------------------
+
+    def evaluate(self, rig: str, patterns: Patterns, decoder: DecoderArg = None, *, num_patterns: int = 0,
+                 tune_iterations: int = 0, return_maps: bool = False) -> EvaluateResult:
+        """Projects ``patterns`` on ``rig``, decodes and scores against its ground truth."""
+        request = pb.EvaluateRequest(rig=rig, patterns=self._pattern_source(patterns, num_patterns),
+                                     return_maps=return_maps)
+        if decoder is not None or tune_iterations:
+            request.decoder.CopyFrom(self._decoder_source(decoder))
+            request.decoder.tune_iterations = tune_iterations
+        r = self._call("Evaluate", request, timeout=None)
+        return EvaluateResult(metrics=Metrics.from_proto(r.metrics), truth=r.truth, error=float_image(r.error),
+                              disparity=float_image(r.disparity), patterns=patterns_array(r.patterns),
+                              decoder=Decoder.from_proto(r.decoder), capture_s=r.capture_s, decode_s=r.decode_s)
+
+    def decode(self, images: np.ndarray, patterns: Patterns, decoder: DecoderArg = None, *,
+               num_columns: int = 0, bit_depth: Optional[int] = None, subcolumn: bool = False) -> np.ndarray:
+        """Decodes K camera images (K, H, W) into each pixel's projector column, (H, W)
+        float32 with NaN where undecided; ``subcolumn=True``: refined to sub-column.
+        ``num_columns``: N, needed only for a classic code's name."""
+        stack = np.asarray(images)
+        if stack.ndim != 3:
+            raise ValueError(f"images: expected a (K, H, W) array, got shape {stack.shape}")
+        request = pb.DecodeRequest(patterns=self._pattern_source(patterns, stack.shape[0]),
+                                   images=[frame(image, bit_depth) for image in stack], num_columns=num_columns)
+        if decoder is not None:
+            request.decoder.CopyFrom(self._decoder_source(decoder))
+        r = self._call("Decode", request, timeout=None)
+        if subcolumn:
+            return float_image(r.subcolumn)
+        column = np.array(r.column, dtype=np.float32).reshape(r.height, r.width)
+        column[column < 0] = np.nan
+        return column
+
+    def calibrate(self, rig: str, *, scripted_poses: Sequence[int] = (), board: Optional[dict] = None,
+                  on_event=None) -> Calibration:
+        """Calibrates ``rig`` from a chessboard (docs/calibration.md). A virtual rig with
+        scripted poses runs unattended (``scripted_poses``: which; default all).
+        ``board``: inner_columns, inner_rows, square_m. ``on_event``: called with each
+        CalibrationEvent message (progress, one per pose). Raises FailedPrecondition
+        when too few poses were accepted."""
+        request = pb.CalibrateRequest(rig=rig, scripted_poses=list(scripted_poses))
+        if board:
+            request.board.CopyFrom(pb.CalibrationBoard(**board))
+        result = None
+        for event in self._stream("Calibrate", request):
+            if on_event is not None:
+                on_event(event)
+            if event.WhichOneof("event") == "result":
+                result = event.result
+        if result is None:
+            raise SltuneError("the calibration ended without a result (too few poses accepted)",
+                              code=grpc.StatusCode.FAILED_PRECONDITION, call="Calibrate")
+        return Calibration(result.calibration_json, result.camera_rms_px, result.projector_rms_px,
+                           result.stereo_rms_px, result.baseline_m, result.poses_used, result.corners_used)
+
+    def scan(self, rig: str, calibration: Union[Calibration, str], patterns: Patterns,
+             decoder: DecoderArg = None, *, num_patterns: int = 0, return_images: bool = False,
+             return_truth: bool = False, min_cos_incidence: Optional[float] = None,
+             min_depth_m: Optional[float] = None, max_depth_m: Optional[float] = None) -> ScanResult:
+        """Scans: K captures of ``patterns`` on ``rig``, decode, triangulate through
+        ``calibration`` (a Calibration, or the calibration file's text)."""
+        text = calibration.json if isinstance(calibration, Calibration) else calibration
+        request = pb.ScanRequest(rig=rig, patterns=self._pattern_source(patterns, num_patterns),
+                                 calibration_json=text, return_images=return_images, return_truth=return_truth)
+        if decoder is not None:
+            request.decoder.CopyFrom(self._decoder_source(decoder))
+        for key, value in (("min_cos_incidence", min_cos_incidence), ("min_depth_m", min_depth_m),
+                           ("max_depth_m", max_depth_m)):
+            if value is not None:
+                setattr(request.triangulation, key, value)
+        r = self._call("Scan", request, timeout=None)
+        g = r.geometry
+        counts = {f.name: getattr(g.counts, f.name) for f in g.counts.DESCRIPTOR.fields}
+        intrinsics = {f.name: getattr(g.camera, f.name) for f in g.camera.DESCRIPTOR.fields}
+        images = np.stack([frame_array(f) for f in r.images]) if len(r.images) else None
+        return ScanResult(depth=float_image(g.depth), points=np.array(g.points, dtype=np.float32).reshape(-1, 3),
+                          point_pixels=np.array(g.point_pixels, dtype=np.int64), counts=counts,
+                          intrinsics=intrinsics, intensity=float_image(r.intensity), column=float_image(r.column),
+                          images=images, bit_depth=r.images[0].bit_depth if len(r.images) else 0,
+                          truth_depth=float_image(r.truth_depth), capture_s=r.capture_s,
+                          decode_s=r.decode_s, triangulate_s=r.triangulate_s)
+
+    # ---- argument conversions -------------------------------------------------------
+
+    @staticmethod
+    def _pattern_source(patterns: Patterns, num_patterns: int = 0) -> pb.PatternSource:
+        if isinstance(patterns, Session):
+            return pb.PatternSource(session=pb.GetResultRequest(session_id=patterns.id))
+        if isinstance(patterns, tuple) and len(patterns) == 2 and isinstance(patterns[0], Session):
+            return pb.PatternSource(session=pb.GetResultRequest(session_id=patterns[0].id,
+                                                                checkpoint_id=patterns[1] or ""))
+        if isinstance(patterns, str):
+            return pb.PatternSource(code=patterns, num_patterns=num_patterns)
+        return pb.PatternSource(patterns=pattern_set(patterns))
+
+    @staticmethod
+    def _decoder_source(decoder: DecoderArg) -> pb.DecoderSource:
+        if isinstance(decoder, Session):
+            return pb.DecoderSource(session=pb.GetResultRequest(session_id=decoder.id))
+        if isinstance(decoder, Decoder):
+            return pb.DecoderSource(weights=decoder.proto)
+        if isinstance(decoder, str):
+            return pb.DecoderSource(spec=decoder)
+        return pb.DecoderSource()
+
+
+class Session:
+    """One tuning session of a :class:`Client` (by id; holds no state of its own)."""
+
+    def __init__(self, client: Client, session_id: str):
+        self.client = client
+        self.id = session_id
+
+    def __repr__(self) -> str:
+        return f"Session({self.id!r})"
+
+    def _request(self) -> pb.SessionRequest:
+        return pb.SessionRequest(session_id=self.id)
+
+    def info(self) -> SessionInfo:
+        """State, progress and metrics now (GetSession)."""
+        return SessionInfo.from_proto(self.client._call("GetSession", self._request()))
+
+    def pause(self) -> SessionInfo:
+        return SessionInfo.from_proto(self.client._call("PauseSession", self._request()))
+
+    def resume(self) -> SessionInfo:
+        return SessionInfo.from_proto(self.client._call("ResumeSession", self._request()))
+
+    def stop(self) -> SessionInfo:
+        """Stops after writing a checkpoint; :meth:`restart` runs it on from there."""
+        return SessionInfo.from_proto(self.client._call("StopSession", self._request()))
+
+    def restart(self) -> SessionInfo:
+        """Starts a created, stopped or interrupted session again (StartSession)."""
+        return SessionInfo.from_proto(self.client._call("StartSession", self._request()))
+
+    def delete(self) -> None:
+        """Removes the session and its files (it must not be queued, running or paused)."""
+        self.client._call("DeleteSession", self._request())
+
+    def watch(self, from_iteration: int = 0, max_rate: Optional[float] = None) -> Iterator[Event]:
+        """Events as dataclasses (IterationEvent, MetricsEvent, StateEvent,
+        CheckpointEvent, WarningEvent): first the recorded history from
+        ``from_iteration`` (-1: live events only), then live ones until the session
+        ends. ``max_rate``: live iteration events per second at most (default 10;
+        0 = every one; the ones between are coalesced). Leaving the loop early
+        cancels the stream."""
+        request = pb.WatchSessionRequest(session_id=self.id, from_iteration=from_iteration)
+        if max_rate is not None:
+            request.max_iteration_rate_hz = max_rate
+        for message in self.client._stream("WatchSession", request):
+            event = event_from_proto(message)
+            if event is not None:
+                yield event
+
+    def wait(self, timeout: Optional[float] = None) -> SessionInfo:
+        """Blocks until the session is FINISHED, STOPPED or FAILED and returns its
+        info (it does not raise for FAILED: look at ``.state`` and ``.error``).
+        ``timeout`` seconds: DeadlineExceeded when it has not ended by then."""
+        import time
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            info = self.info()
+            if info.ended:
+                return info
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                raise SltuneError(f"session {self.id} is still {info.state} after {timeout} s",
+                                  code=grpc.StatusCode.DEADLINE_EXCEEDED, call="wait")
+            self._wait_for_state_event(remaining)
+
+    def _wait_for_state_event(self, timeout: Optional[float]) -> None:
+        """Follows live events until a state event, the stream's end or ``timeout``."""
+        request = pb.WatchSessionRequest(session_id=self.id, from_iteration=-1, max_iteration_rate_hz=0.1)
+        try:
+            call = self.client._stub.WatchSession(request, timeout=timeout, metadata=self.client._metadata)
+            for message in call:
+                if message.WhichOneof("event") == "state":
+                    call.cancel()
+                    return
+        except grpc.RpcError as error:
+            if error.code() not in (grpc.StatusCode.DEADLINE_EXCEEDED, grpc.StatusCode.CANCELLED):
+                raise from_rpc_error(error, "WatchSession") from None
+
+    def patterns(self, checkpoint: Optional[str] = None) -> np.ndarray:
+        """The patterns, (K, N) float32 in [0, 1] (now, or at a checkpoint id "c-...")."""
+        request = pb.GetResultRequest(session_id=self.id, checkpoint_id=checkpoint or "")
+        return patterns_array(self.client._call("GetPatterns", request))
+
+    def decoder(self, checkpoint: Optional[str] = None) -> Decoder:
+        request = pb.GetResultRequest(session_id=self.id, checkpoint_id=checkpoint or "")
+        return Decoder.from_proto(self.client._call("GetDecoder", request))
+
+    def checkpoints(self) -> list:
+        """(checkpoint_id, iteration) of each checkpoint, oldest first."""
+        response = self.client._call("ListCheckpoints", self._request())
+        return [(c.checkpoint_id, c.iteration) for c in response.checkpoints]

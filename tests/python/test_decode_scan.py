@@ -1,0 +1,80 @@
+"""Arrays through the daemon: Evaluate's maps, Decode of captured images, a
+calibration and a scan (NaN marks undecided pixels and missing points)."""
+
+import numpy as np
+import pytest
+
+import sltune
+
+RIG = "sim:calib"
+
+
+@pytest.fixture(scope="module")
+def calibration(client):
+    return client.calibrate(RIG, scripted_poses=[0, 1, 2, 3])
+
+
+@pytest.fixture(scope="module")
+def scan(client, calibration):
+    return client.scan(RIG, calibration, "mps16", "zncc5", num_patterns=4, return_images=True, return_truth=True)
+
+
+def test_calibration_of_the_virtual_rig(calibration):
+    assert calibration.poses_used == 4 and calibration.corners_used == 4 * 9 * 6
+    assert 0 < calibration.camera_rms_px < 0.3 and 0 < calibration.projector_rms_px < 0.3
+    assert 0.05 < calibration.baseline_m < 0.5
+    assert '"camera"' in calibration.json
+
+
+def test_scan_arrays_and_counts(client, scan):
+    rig = client.rig(RIG)
+    shape = (rig.camera_height, rig.camera_width)
+    assert scan.depth.shape == shape and scan.column.shape == shape and scan.intensity.shape == shape
+    assert scan.images.shape == (4,) + shape and scan.images.dtype in (np.uint8, np.uint16)
+    counts = scan.counts
+    assert counts["pixels"] == shape[0] * shape[1]
+    assert counts["points"] == len(scan.points) == np.count_nonzero(np.isfinite(scan.depth)) > 1000
+    assert sum(v for k, v in counts.items() if k != "pixels") == counts["pixels"]
+    y, x = np.divmod(scan.point_pixels, shape[1])
+    np.testing.assert_array_equal(scan.points[:, 2], scan.depth[y, x])
+    both = np.isfinite(scan.depth) & np.isfinite(scan.truth_depth)
+    # K = 4 of a classic code decodes few pixels exactly here (docs/scanning.md has
+    # what tuned patterns buy); the arrays must still line up with the truth's.
+    assert abs(np.median(scan.depth[both]) / np.median(scan.truth_depth[both]) - 1) < 0.2
+    assert scan.intrinsics["width"] == shape[1] and scan.intrinsics["fx"] > 0
+
+
+def test_decode_of_the_daemons_captures_gives_the_scans_columns(client, scan):
+    """The scan's own K captures, uploaded again: the same columns, bit for bit."""
+    rig = client.rig(RIG)
+    kwargs = dict(num_columns=rig.projector_columns, bit_depth=scan.bit_depth)
+    subcolumn = client.decode(scan.images, "mps16", "zncc5", subcolumn=True, **kwargs)
+    np.testing.assert_array_equal(subcolumn, scan.column)  # NaN where undecided, in both
+    column = client.decode(scan.images, "mps16", "zncc5", **kwargs)
+    assert column.dtype == np.float32 and column.shape == scan.column.shape
+    decided = np.isfinite(column)
+    assert np.array_equal(decided, np.isfinite(scan.column))
+    assert np.all(column[decided] == np.round(column[decided]))
+    assert np.max(np.abs(column[decided] - scan.column[decided])) <= 1.0
+
+
+def test_decode_agrees_with_evaluates_disparity(client, scan):
+    """Evaluate's disparity map (d - x) plus x is the column Decode finds in
+    another capture of the same scene (noise differs between captures)."""
+    rig = client.rig(RIG)
+    result = client.evaluate(RIG, "mps16", "zncc5", num_patterns=4, return_maps=True)
+    assert result.truth == "simulator" and result.patterns.shape == (4, rig.projector_columns)
+    assert result.error.shape == result.disparity.shape == scan.column.shape
+    assert 0 < result.metrics.exact <= 1
+    evaluated = result.disparity + np.arange(rig.camera_width, dtype=np.float32)[None, :]
+    decoded = client.decode(scan.images, result.patterns, "zncc5", bit_depth=scan.bit_depth)
+    both = np.isfinite(evaluated) & np.isfinite(decoded)
+    assert both.sum() > 1000
+    assert np.mean(np.abs(evaluated[both] - decoded[both]) <= 1) > 0.95
+
+
+def test_decode_refuses_a_wrong_stack(client):
+    with pytest.raises(ValueError, match=r"\(K, H, W\)"):
+        client.decode(np.zeros((4, 4), np.uint8), "mps16", num_columns=64)
+    with pytest.raises(sltune.InvalidArgument):
+        client.decode(np.zeros((3, 8, 8), np.uint8), np.full((4, 64), 0.5, np.float32))
