@@ -63,10 +63,10 @@ run_one() {
   ft="$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$done_line")"
   corp="$(sed -n 's/.* corp: \([0-9]*\/[0-9]*[a-zA-Z]*\).*/\1/p' <<<"$done_line")"
   if ((status == 0)); then
-    printf '%-14s ok      %10s runs %7s/s  cov %5s  ft %6s  corpus %s\n' \
+    printf '%-16s ok      %10s runs %7s/s  cov %5s  ft %6s  corpus %s\n' \
       "$name" "${executions:-?}" "${speed:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" >"$out/$name.result"
   else
-    printf '%-14s FAILED  exit %s after %s runs: see %s\n' "$name" "$status" "${executions:-?}" "$log" \
+    printf '%-16s FAILED  exit %s after %s runs: see %s\n' "$name" "$status" "${executions:-?}" "$log" \
       >"$out/$name.result"
     grep -E 'ERROR|SUMMARY|fuzz check failed|Test unit written' "$log" | head -5 | sed 's/^/    /' >>"$out/$name.result"
   fi

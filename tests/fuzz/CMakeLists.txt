@@ -13,9 +13,10 @@ set(SLTUNE_FUZZERS
   checkpoint      # tuning checkpoints (c-IIIIIIII.ckpt)
   session_files   # session.json, status.json, progress.jsonl of a state directory
   frame_codec     # the RigAgent protocol's camera frames
-  camera_image    # the PNG (any OpenCV format) images of `sltune decode`
+  camera_image    # the PNG images of `sltune decode`
   pattern_files   # pattern sets as JSON, CSV, .npy and PNG bands
   remote_spec     # remote:HOST:PORT?OPTIONS rig specs
+  calibration_json  # calibration files, which the daemon's Scan and Decode take from clients
 )
 function(sltune_fuzz_harness target source)
   add_executable(${target} ${source} ${ARGN})
