@@ -29,17 +29,22 @@ void CheckTriangulation(const sltune::scan::Calibration& calibration) {
   const double columns = calibration.projector.width;
   std::vector<float> column_map(static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
   for (std::size_t i = 0; i < column_map.size(); ++i)
-    column_map[i] = i % 7 == 3 ? NAN : static_cast<float>(columns * static_cast<double>(i) / column_map.size());
+    column_map[i] =
+        i % 7 == 3 ? NAN : static_cast<float>(columns * static_cast<double>(i) / column_map.size());
   const sltune::scan::TriangulationOptions options;
   auto depth = sltune::scan::Triangulate(calibration, column_map, width, height, options);
-  if (!depth.ok()) sltune::fuzz::Fail("an accepted calibration does not triangulate", depth.status().message());
+  if (!depth.ok())
+    sltune::fuzz::Fail("an accepted calibration does not triangulate", depth.status().message());
   const auto& c = depth->counts;
-  if (c.undecided + c.points + c.grazing + c.behind + c.out_of_range + c.outside_projector + c.unconverged !=
+  if (c.undecided + c.points + c.grazing + c.behind + c.out_of_range + c.outside_projector +
+          c.unconverged !=
       static_cast<long long>(column_map.size()))
     sltune::fuzz::Fail("triangulation counts do not add up to the pixels", "");
-  if (static_cast<long long>(depth->points.size()) != c.points) sltune::fuzz::Fail("points != counts.points", "");
+  if (static_cast<long long>(depth->points.size()) != c.points)
+    sltune::fuzz::Fail("points != counts.points", "");
   for (const auto& p : depth->points)
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !(p.z >= options.min_depth_m && p.z <= options.max_depth_m))
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) ||
+        !(p.z >= options.min_depth_m && p.z <= options.max_depth_m))
       sltune::fuzz::Fail("a triangulated point is not finite or outside the depth range", "");
 }
 
