@@ -4,6 +4,7 @@ its patterns and decoder fetched, compared with what the CLI writes."""
 import os
 
 import numpy as np
+import pytest
 
 import sltune
 from conftest import sltune_cli
@@ -65,6 +66,8 @@ def test_pause_resume_and_stop(client):
             break  # leaving the loop cancels the stream
     assert session.pause().state == "PAUSED"
     assert session.resume().state == "RUNNING"
+    with pytest.raises(sltune.DeadlineExceeded, match="still RUNNING after 1 s"):
+        session.wait(timeout=1)
     session.stop()
     info = session.wait(timeout=60)
     assert info.state == "STOPPED" and 0 < info.iteration < 100000

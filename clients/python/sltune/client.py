@@ -7,13 +7,15 @@ Every method is one or a few calls of the sltune.v1.Tuner service
 
 from __future__ import annotations
 
+import time
+from contextlib import closing
 from typing import Iterator, Optional, Sequence, Union
 
 import grpc
 import numpy as np
 
 from . import _channel
-from .errors import SltuneError, from_rpc_error
+from .errors import Cancelled, DeadlineExceeded, FailedPrecondition, from_rpc_error
 from .types import (Calibration, Decoder, EvaluateResult, Event, Metrics, ScanResult, SessionInfo,
                     event_from_proto, float_image, frame, frame_array, pattern_set, patterns_array)
 from .v1 import tuner_pb2 as pb
@@ -92,9 +94,9 @@ class Client:
         except grpc.RpcError as error:
             raise from_rpc_error(error, name) from None
 
-    def _stream(self, name: str, request) -> Iterator:
+    def _stream(self, name: str, request, timeout: Optional[float] = None) -> Iterator:
         """A server stream's messages; the call is cancelled when the caller stops early."""
-        call = getattr(self._stub, name)(request, metadata=self._metadata)
+        call = getattr(self._stub, name)(request, timeout=timeout, metadata=self._metadata)
         try:
             for message in call:
                 yield message
@@ -194,8 +196,8 @@ class Client:
             if event.WhichOneof("event") == "result":
                 result = event.result
         if result is None:
-            raise SltuneError("the calibration ended without a result (too few poses accepted)",
-                              code=grpc.StatusCode.FAILED_PRECONDITION, call="Calibrate")
+            raise FailedPrecondition("the calibration ended without a result (too few poses accepted)",
+                                     call="Calibrate")
         return Calibration(result.calibration_json, result.camera_rms_px, result.projector_rms_px,
                            result.stereo_rms_px, result.baseline_m, result.poses_used, result.corners_used)
 
@@ -304,7 +306,6 @@ class Session:
         """Blocks until the session is FINISHED, STOPPED or FAILED and returns its
         info (it does not raise for FAILED: look at ``.state`` and ``.error``).
         ``timeout`` seconds: DeadlineExceeded when it has not ended by then."""
-        import time
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             info = self.info()
@@ -312,22 +313,19 @@ class Session:
                 return info
             remaining = None if deadline is None else deadline - time.monotonic()
             if remaining is not None and remaining <= 0:
-                raise SltuneError(f"session {self.id} is still {info.state} after {timeout} s",
-                                  code=grpc.StatusCode.DEADLINE_EXCEEDED, call="wait")
+                raise DeadlineExceeded(f"session {self.id} is still {info.state} after {timeout} s", call="wait")
             self._wait_for_state_event(remaining)
 
     def _wait_for_state_event(self, timeout: Optional[float]) -> None:
         """Follows live events until a state event, the stream's end or ``timeout``."""
         request = pb.WatchSessionRequest(session_id=self.id, from_iteration=-1, max_iteration_rate_hz=0.1)
         try:
-            call = self.client._stub.WatchSession(request, timeout=timeout, metadata=self.client._metadata)
-            for message in call:
-                if message.WhichOneof("event") == "state":
-                    call.cancel()
-                    return
-        except grpc.RpcError as error:
-            if error.code() not in (grpc.StatusCode.DEADLINE_EXCEEDED, grpc.StatusCode.CANCELLED):
-                raise from_rpc_error(error, "WatchSession") from None
+            with closing(self.client._stream("WatchSession", request, timeout)) as messages:
+                for message in messages:
+                    if message.WhichOneof("event") == "state":
+                        return
+        except (DeadlineExceeded, Cancelled):
+            pass
 
     def patterns(self, checkpoint: Optional[str] = None) -> np.ndarray:
         """The patterns, (K, N) float32 in [0, 1] (now, or at a checkpoint id "c-...")."""

@@ -10,11 +10,6 @@ from __future__ import annotations
 
 import grpc
 
-__all__ = [
-    "SltuneError", "InvalidArgument", "NotFound", "FailedPrecondition", "Unauthenticated",
-    "PermissionDenied", "ResourceExhausted", "Unavailable", "DeadlineExceeded", "Cancelled",
-    "AlreadyExists", "Aborted", "OutOfRange", "Unimplemented", "Internal", "DataLoss", "Unknown",
-]
 
 
 class SltuneError(Exception):
@@ -63,10 +58,9 @@ Internal = _subclass("Internal", grpc.StatusCode.INTERNAL, "The daemon failed in
 DataLoss = _subclass("DataLoss", grpc.StatusCode.DATA_LOSS, "Data was lost or corrupted.")
 Unknown = _subclass("Unknown", grpc.StatusCode.UNKNOWN, "An error of no known kind.")
 
-_BY_CODE = {cls.code: cls for cls in (
-    InvalidArgument, NotFound, FailedPrecondition, Unauthenticated, PermissionDenied,
-    ResourceExhausted, Unavailable, DeadlineExceeded, Cancelled, AlreadyExists, Aborted,
-    OutOfRange, Unimplemented, Internal, DataLoss, Unknown)}
+# One home for the list of codes: the subclasses defined above.
+_BY_CODE = {cls.code: cls for cls in SltuneError.__subclasses__()}
+__all__ = ["SltuneError", *(cls.__name__ for cls in _BY_CODE.values())]
 
 
 def from_rpc_error(error: grpc.RpcError, call: str) -> SltuneError:
