@@ -24,12 +24,18 @@ static_assert(std::endian::native == std::endian::little, "the .npy and frame wr
 // file that cannot be read or written is a local I/O error.
 [[noreturn]] void FormatError(const std::string& message) { throw CommandError(ExitCode::kInvalid, message); }
 
-// Images are read as PNG only: cv::imdecode would hand any other format to its
-// codec (JPEG 2000, TIFF, ...), decoders far more exposed than libpng's (fuzzing
-// found OpenJPEG failing on a truncated stream).
-bool HasPngSignature(const std::string& bytes) {
+// The image in `bytes`, which must be a PNG file (else FormatError naming
+// `source`); empty when OpenCV cannot decode it. PNG only: cv::imdecode would
+// hand any other format to its codec (JPEG 2000, TIFF, ...), decoders far more
+// exposed than libpng's (fuzzing found OpenJPEG failing on a truncated stream).
+cv::Mat DecodePngFile(const std::string& bytes, const std::string& source) {
   static constexpr char kSignature[] = "\x89PNG\r\n\x1a\n";
-  return bytes.compare(0, 8, kSignature, 8) == 0;
+  if (bytes.compare(0, 8, kSignature, 8) != 0) FormatError(source + ": not a PNG file (no PNG signature)");
+  try {
+    return cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {  // e.g. an assertion on a malformed file
+    return cv::Mat();
+  }
 }
 
 [[noreturn]] void IoError(const std::string& message) { throw CommandError(ExitCode::kLocalIo, message); }
@@ -271,13 +277,7 @@ std::string EncodePng8(int width, int height, const std::vector<std::uint8_t>& p
 }
 
 Image16 DecodePng16(const std::string& bytes) {
-  if (!HasPngSignature(bytes)) FormatError("png: not a PNG file (no PNG signature)");
-  cv::Mat decoded;
-  try {
-    if (!bytes.empty()) decoded = cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {  // e.g. an assertion on a malformed file
-    decoded.release();
-  }
+  const cv::Mat decoded = DecodePngFile(bytes, "png");
   if (decoded.empty() || decoded.type() != CV_16UC1) FormatError("png: not a 16-bit grey image");
   Image16 image;
   image.width = decoded.cols;
@@ -290,15 +290,7 @@ Image16 DecodePng16(const std::string& bytes) {
 }
 
 v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, int bit_depth) {
-  if (!HasPngSignature(bytes)) throw CommandError(ExitCode::kInvalid, source + ": not a PNG file (no PNG signature)");
-  cv::Mat image;
-  try {
-    // OpenCV throws for some inputs (an empty buffer: an assertion) and returns empty for others.
-    if (!bytes.empty())
-      image = cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    image.release();
-  }
+  cv::Mat image = DecodePngFile(bytes, source);
   if (image.empty()) throw CommandError(ExitCode::kInvalid, source + ": not an image OpenCV can read");
   if (image.channels() == 3) cv::cvtColor(image, image, cv::COLOR_BGR2GRAY);
   if (image.channels() == 4) cv::cvtColor(image, image, cv::COLOR_BGRA2GRAY);
