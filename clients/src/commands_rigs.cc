@@ -30,8 +30,9 @@ std::string RenderRigCheck(const v1::RigCheckReport& r) {
   line("noise", Printed("%.5f of full scale (%.2f counts) per pixel, median", r.noise(), r.noise_counts()));
   if (r.support_measured()) {
     line("column support",
-         Printed("%d columns against stride B = %d: strided Jacobian %s (%lld pixels with ground truth)",
-                 r.column_support(), r.stride(), r.jacobian_exact() ? "exact" : "NOT exact",
+         Printed("%d columns (measured with B = %d) against stride B = %d: strided Jacobian %s (%lld pixels with "
+                 "ground truth)",
+                 r.column_support(), r.support_stride(), r.stride(), r.jacobian_exact() ? "exact" : "NOT exact",
                  static_cast<long long>(r.truth_pixels())));
   } else {
     line("column support", "not measured");

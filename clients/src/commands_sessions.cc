@@ -179,6 +179,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     int checkpoint_interval = 0;
     bool no_start = false, wait = false, wait_for_rig = false, dry_run = false;
     std::map<std::string, std::string> fields;  // TuningSpec field -> flag text
+    std::string from;                           // --from SESSION[:CHECKPOINT] | FILE
   };
   auto start_options = std::make_shared<StartOptions>();
   CLI::App* start = app.add_subcommand(
@@ -199,18 +200,27 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
                   "queue when a physical rig is busy (default: refuse with FAILED_PRECONDITION)");
   start->add_flag("--dry-run", start_options->dry_run,
                   "only print the expected cost (captures, rig minutes, compute) and the resolved spec; create nothing");
+  start->add_option("--from", start_options->from,
+                    "warm start: SESSION[:CHECKPOINT] (its patterns and decoder; CHECKPOINT an id or an iteration) or a "
+                    "pattern file (docs/pattern-format.md); K and N must match");
   for (const std::string& field : TuningSpecFieldNames()) {
     const auto help = SpecFlagHelp().find(field);
-    start->add_option_function<std::string>(
-        SpecFlagNames(field), [start_options, field](const std::string& value) { start_options->fields[field] = value; },
+    CLI::Option* option = start->add_option_function<std::string>(
+        SpecFlagNames(field),
+        [start_options, field](const std::string& value) {
+          // A bare boolean flag (--until-converged) means true.
+          start_options->fields[field] = value.empty() && IsBoolSpecField(field) ? "true" : value;
+        },
         "spec." + field + (help == SpecFlagHelp().end() ? std::string(" (see tuner.proto)") : ": " + help->second));
+    if (IsBoolSpecField(field)) option->expected(0, 1);
   }
   start->callback([globals, start_options] {
     const bool creates = !start_options->rig.empty() || !start_options->spec_file.empty() ||
                          !start_options->fields.empty() || !start_options->name.empty() || start_options->no_start ||
-                         start_options->checkpoint_interval > 0 || start_options->dry_run;
+                         start_options->checkpoint_interval > 0 || start_options->dry_run ||
+                         !start_options->from.empty();
     if (!start_options->id.empty()) {
-      if (creates) throw CommandError(ExitCode::kUsage, "start ID takes no --rig, --spec, --dry-run or spec flags");
+      if (creates) throw CommandError(ExitCode::kUsage, "start ID takes no --rig, --spec, --from, --dry-run or spec flags");
       auto connection = globals->Connect();
       const v1::Session session = CallSession(*connection, "StartSession", start_options->id);
       if (globals->json && !start_options->wait) {
@@ -235,6 +245,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     request.set_start(!start_options->no_start);
     request.set_wait_for_rig(start_options->wait_for_rig);
     if (start_options->checkpoint_interval > 0) request.set_checkpoint_interval(start_options->checkpoint_interval);
+    if (!start_options->from.empty()) *request.mutable_warm_start() = WarmStartFrom(start_options->from);
     auto connection = globals->Connect();
     // The expected cost, before anything starts (docs/presets.md). --json
     // keeps stdout one object: the estimate for --dry-run, else the Session,
@@ -256,9 +267,14 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
           std::printf("%s\n", FormatCostEstimate(estimate.cost()).c_str());
           if (start_options->dry_run) {
             const v1::TuningSpec& r = estimate.resolved_spec();
-            std::printf("resolved: %d iterations + %d refinement, jacobian every %d, ground truth every %d (rig %s, N %d)\n",
-                        r.iterations(), r.refinement_iterations(), r.jacobian_interval(), r.ground_truth_interval(),
-                        estimate.rig().spec().c_str(), estimate.rig().projector_columns());
+            std::printf("resolved: %d iterations + %d refinement, %s at learning rate %g, jacobian every %d, ground truth "
+                        "every %d%s%s (rig %s, N %d)\n",
+                        r.iterations(), r.refinement_iterations(),
+                        r.optimizer() == v1::OPTIMIZER_KIND_ADAM ? "adam" : "rmsprop", r.learning_rate(),
+                        r.jacobian_interval(), r.ground_truth_interval(),
+                        r.jacobian_change() > 0 ? Printed(" (or at %g RMS pattern change)", r.jacobian_change()).c_str() : "",
+                        r.until_converged() ? ", or fewer: until converged" : "", estimate.rig().spec().c_str(),
+                        estimate.rig().projector_columns());
           }
         }
         std::fflush(stdout);

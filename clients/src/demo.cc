@@ -24,10 +24,11 @@ namespace sltune::client {
 
 v1::TuningSpec DemoTuningSpec(int iterations, std::uint64_t seed) {
   v1::TuningSpec spec;
+  // The recommended preset (docs/presets.md): Adam at 0.01, the Jacobian
+  // every 30 and the ground truth every 100 iterations.
+  spec.set_preset("balanced");
   spec.set_num_patterns(4);
   spec.set_iterations(iterations);
-  spec.set_learning_rate(0.005);
-  spec.set_lr_decay_every(std::max(1, iterations / 3));
   spec.set_eval_interval(std::max(1, iterations / 6));
   spec.set_seed(seed);
   return spec;

@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 
 #include <google/protobuf/util/json_util.h>
 
@@ -32,6 +33,35 @@ std::vector<std::string> TuningSpecFieldNames() {
     if (descriptor->field(i)->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE)
       names.push_back(descriptor->field(i)->name());
   return names;
+}
+
+bool IsBoolSpecField(const std::string& field) {
+  const auto* descriptor = v1::TuningSpec::descriptor()->FindFieldByName(field);
+  return descriptor && descriptor->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_BOOL;
+}
+
+v1::WarmStart WarmStartFrom(const std::string& from) {
+  v1::WarmStart warm;
+  std::error_code error;
+  if (std::filesystem::is_regular_file(from, error)) {
+    *warm.mutable_patterns()->mutable_patterns() = PatternsFromJson(ReadFile(from), from);
+    return warm;
+  }
+  const std::size_t colon = from.find(':');
+  const std::string session = from.substr(0, colon);
+  std::string checkpoint = colon == std::string::npos ? "" : from.substr(colon + 1);
+  if (session.empty() || (colon != std::string::npos && checkpoint.empty()))
+    throw CommandError(ExitCode::kUsage, "--from: expected SESSION[:CHECKPOINT] or an existing pattern file, got '" +
+                                             from.substr(0, 64) + "'");
+  // An iteration names its checkpoint: "c-" and eight digits (CheckpointInfo.checkpoint_id).
+  if (!checkpoint.empty() && std::all_of(checkpoint.begin(), checkpoint.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    if (checkpoint.size() > 8)
+      throw CommandError(ExitCode::kUsage, "--from: checkpoint iteration '" + checkpoint.substr(0, 16) + "' has more than 8 digits");
+    checkpoint = "c-" + std::string(8 - checkpoint.size(), '0') + checkpoint;
+  }
+  warm.mutable_patterns()->mutable_session()->set_session_id(session);
+  warm.mutable_patterns()->mutable_session()->set_checkpoint_id(checkpoint);
+  return warm;
 }
 
 void ReadLocalPenaltyTable(v1::TuningSpec* spec) {
@@ -162,6 +192,7 @@ std::string FormatCostEstimate(const v1::CostEstimate& cost) {
   out += compute_min < 0.05 ? std::string("<0.1") : Printed("~%.1f", compute_min);
   out += " min compute (estimate)";
   if (!cost.budget_note().empty()) out += "\nbudget: " + cost.budget_note();
+  if (!cost.captures_note().empty()) out += "\nnote: " + cost.captures_note();
   return out;
 }
 
@@ -217,7 +248,11 @@ const std::map<std::string, std::string>& SpecFlagHelp() {
       {"seed", "default 1"},
       {"rmsprop_initial_mean_square", in("default 1 (TensorFlow 1)", kRmspropInitialMeanSquareRange)},
       {"nonfinite_retries", in("roll-backs of a non-finite step before the session fails, default 0", kNonfiniteRetriesRange)},
-      {"preset", "fast, balanced (the defaults) or accurate (docs/presets.md); explicit flags win"},
+      {"preset", "fast, balanced, accurate (Adam, a third of the paper's captures or fewer) or paper (the defaults) (docs/presets.md); explicit flags win"},
+      {"until_converged", "stop when the held-out exact fraction has stopped improving (docs/presets.md), true/false, default false"},
+      {"convergence_window", in("iterations without progress before it stops, default 200", kConvergenceWindowRange)},
+      {"convergence_margin", in("least progress of the exact fraction over the window, default 0.005", kConvergenceMarginRange)},
+      {"jacobian_change", in("adaptive probing: re-measure at this RMS pattern change, 0 = off, default 0", kJacobianChangeRange)},
       {"max_captures", in("budget: at most this many captures; fewer iterations if needed", kMaxCapturesRange)},
       {"max_rig_minutes", in("budget: at most this many rig minutes at --capture-rate", kMaxRigMinutesRange)},
       {"capture_rate_hz", in("frames per second the rig sustains, for rig minutes; default 15", kCaptureRateRange)},

@@ -52,6 +52,9 @@ Slice ParseSlice(const std::string& text, const std::string& flag = "--slice");
 struct Point {
   std::string id;        // [A-Za-z0-9._=+-]{1,64}, unique; names its result file
   std::string factor;    // the table it belongs to, e.g. "num_patterns"
+  // The schedule family it belongs to, e.g. "paper" or "tuned"; the report
+  // draws each family's Pareto front on one plot. "" = none.
+  std::string family;
   nlohmann::json value;  // the factor's value (number or string), as shown in tables
   nlohmann::json spec = nlohmann::json::object();  // TuningSpec fields (proto names), over the base
   bool use_base = true;  // false: `spec` alone (e.g. a preset)

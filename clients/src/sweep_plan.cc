@@ -7,6 +7,8 @@
 #include <map>
 #include <optional>
 #include <set>
+#include <tuple>
+#include <vector>
 
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
@@ -80,8 +82,18 @@ json ReadJsonFile(const std::filesystem::path& path) {
   }
 }
 
-json PointJson(const std::string& id, const std::string& factor, const json& value, const json& spec) {
-  return {{"id", id}, {"factor", factor}, {"value", value}, {"spec", spec}};
+json PointJson(const std::string& id, const std::string& factor, const json& value, const json& spec,
+               const std::string& family = "paper") {
+  return {{"id", id}, {"factor", factor}, {"family", family}, {"value", value}, {"spec", spec}};
+}
+
+// A point of the tuned schedule (issue 18): its own spec, not the paper's base.
+json TunedPoint(const std::string& id, const std::string& factor, const json& value, const json& spec,
+                int checkpoint = -1) {
+  json point = PointJson(id, factor, value, spec, "tuned");
+  point["use_base"] = false;
+  if (checkpoint > 0) point["checkpoint"] = checkpoint;
+  return point;
 }
 
 // {key: value}, or {} when value is the daemon's default (TuningSpec in
@@ -117,9 +129,13 @@ json DefaultPlanJson(bool with_presets) {
       {"version", 1},
       {"name", "default"},
       {"description",
-       "One factor at a time around the paper's defaults (core::SessionSpec) shortened to 400 iterations; "
-       "tuned on sim:board, scored on sim:objects; the iteration curve from checkpoints of one 2000-iteration "
-       "session; decode windows re-decode the base session's patterns."},
+       "Two schedule families. `paper`: one factor at a time around the paper's defaults (core::SessionSpec) "
+       "shortened to 400 iterations, the iteration curve from checkpoints of one 1000-iteration session (the paper "
+       "preset, which is the defaults), decode windows re-decoding the base session's patterns. `tuned` (issue 18): "
+       "the presets "
+       "fast, balanced and accurate, the iteration curve of the balanced settings, K, and a ladder of the changes "
+       "from the paper's schedule to balanced, one at a time and cumulative, each 300 iterations. Tuned on "
+       "sim:board, scored on sim:objects."},
       {"train_rig", "sim:board"},
       {"test_rig", "sim:objects"},
       {"capture_rate_hz", 15},
@@ -131,10 +147,11 @@ json DefaultPlanJson(bool with_presets) {
   for (const char* decoder : {"zncc", "zncc3", "zncc5", "zncc7", "zncc-nn3", "zncc-nn5"})
     points.push_back(PointJson(std::string("decoder=") + decoder, "decoder", decoder, Override("decoder", decoder, "zncc-nn5")));
   // The iteration curve: 0 = the initial patterns (a session of 0 iterations,
-  // same seed); the others are checkpoints of one 2000-iteration session.
+  // same seed); the others are checkpoints of one 1000-iteration session, the
+  // paper's schedule (so its end is also the paper preset).
   points.push_back(PointJson("iterations=0", "iterations", 0, {{"iterations", 0}}));
-  for (int c : {100, 200, 400, 700, 1000, 1500, 2000}) {
-    json point = PointJson("iterations=" + std::to_string(c), "iterations", c, {{"iterations", 2000}});
+  for (int c : {100, 200, 300, 400, 700, 1000}) {
+    json point = PointJson("iterations=" + std::to_string(c), "iterations", c, {{"iterations", 1000}});
     point["checkpoint"] = c;
     points.push_back(point);
   }
@@ -166,12 +183,43 @@ json DefaultPlanJson(bool with_presets) {
     }
     points.push_back(point);
   }
-  if (with_presets)
-    for (const char* preset : {"fast", "balanced", "accurate"}) {
-      json point = PointJson(std::string("preset=") + preset, "preset", preset, {{"preset", preset}});
-      point["use_base"] = false;
-      points.push_back(point);
-    }
+  if (with_presets) {
+    // The tuned presets differ only in their iterations, so accurate's session
+    // (its 600 iterations stated, to allow checkpoints) is also the tuned
+    // iteration curve; fast and balanced run as sessions of their own, which
+    // must score as the curve's checkpoints at 150 and 300 do.
+    const json curve = {{"preset", "accurate"}, {"iterations", 600}};
+    for (const char* preset : {"fast", "balanced"})
+      points.push_back(TunedPoint(std::string("preset=") + preset, "preset", preset, {{"preset", preset}}));
+    points.push_back(TunedPoint("preset=accurate", "preset", "accurate", curve));
+    // The paper preset is the defaults: the iteration curve's session.
+    points.push_back(PointJson("preset=paper", "preset", "paper", {{"iterations", 1000}}));
+    for (int c : {50, 100, 150, 200, 250, 300, 400, 500, 600})
+      points.push_back(TunedPoint("tuned_iterations=" + std::to_string(c), "tuned_iterations", c, curve, c < 600 ? c : -1));
+    for (int k : {6, 8})
+      points.push_back(TunedPoint("tuned_K=" + std::to_string(k), "tuned_num_patterns", k,
+                                  {{"preset", "balanced"}, {"num_patterns", k}}));
+    // What each change bought: from the paper's schedule at 300 iterations
+    // (the iteration curve's checkpoint) to balanced, cumulatively.
+    json first = PointJson("ladder=0.paper", "ladder", "0 paper (RMSprop 1e-3, initial mean square 1)", {{"iterations", 1000}});
+    first["checkpoint"] = 300;
+    points.push_back(first);
+    const json adam = "OPTIMIZER_KIND_ADAM";
+    const std::vector<std::tuple<std::string, std::string, json>> ladder = {
+        {"1.ms0", "1 + initial mean square 0", {{"iterations", 300}, {"rmsprop_initial_mean_square", 0}}},
+        {"2.adam", "2 Adam instead (1e-3)", {{"iterations", 300}, {"optimizer", adam}}},
+        {"3.lr3e-3", "3 + learning rate 3e-3", {{"iterations", 300}, {"optimizer", adam}, {"learning_rate", 0.003}}},
+        {"4.lr1e-2", "4 + learning rate 1e-2", {{"iterations", 300}, {"optimizer", adam}, {"learning_rate", 0.01}}},
+        {"5.balanced", "5 + Jacobian every 30, ground truth every 100 (= balanced)", {{"preset", "balanced"}}},
+        {"6.minibatch", "6 + minibatch 0.3 (compute only)", {{"preset", "balanced"}, {"minibatch_fraction", 0.3}}},
+        {"7.J60", "7 (5) + Jacobian every 60", {{"preset", "balanced"}, {"jacobian_interval", 60}}},
+        {"8.adaptive", "8 (7) + also at RMS change 0.02 (adaptive probing)",
+         {{"preset", "balanced"}, {"jacobian_interval", 60}, {"jacobian_change", 0.02}}},
+        {"9.converged", "9 (5) up to 600 iterations, until converged",
+         {{"preset", "balanced"}, {"iterations", 600}, {"until_converged", true}}},
+    };
+    for (const auto& [id, value, spec] : ladder) points.push_back(TunedPoint("ladder=" + id, "ladder", value, spec));
+  }
   plan["points"] = points;
   return plan;
 }
@@ -227,7 +275,7 @@ Plan ParsePlan(const json& in, const std::string& source, double iterations_scal
     const std::string where = source + ": points[" + std::to_string(i) + "]";
     const json& p = points[i];
     if (!p.is_object()) Invalid(where + ": must be an object");
-    static const std::set<std::string> kPointKeys = {"id", "factor", "value", "spec", "use_base",
+    static const std::set<std::string> kPointKeys = {"id", "factor", "family", "value", "spec", "use_base",
                                                      "checkpoint", "min_column", "max_column"};
     for (const auto& [key, unused] : p.items())
       if (!kPointKeys.count(key)) Invalid(where + ": unknown field \"" + key + "\"");
@@ -238,6 +286,7 @@ Plan ParsePlan(const json& in, const std::string& source, double iterations_scal
     if (!ids.insert(point.id).second) Invalid(where + ".id: \"" + point.id + "\" is used twice");
     point.factor = Get<std::string>(p, "factor", "", where);
     if (point.factor.empty()) Invalid(where + ".factor: required");
+    point.family = Get<std::string>(p, "family", "", where);
     point.value = Get<json>(p, "value", json(), where);
     if (!point.value.is_number() && !point.value.is_string()) Invalid(where + ".value: a number or a string");
     point.spec = Get<json>(p, "spec", json::object(), where);
@@ -310,6 +359,7 @@ json PlanToJson(const Plan& plan) {
   for (const sweep::Point& p : plan.points) {
     json point = {{"id", p.id}, {"factor", p.factor}, {"value", p.value}, {"spec", p.spec}};
     if (!p.use_base) point["use_base"] = false;
+    if (!p.family.empty()) point["family"] = p.family;
     if (p.checkpoint >= 0) point["checkpoint"] = p.checkpoint;
     if (p.min_column >= 0) point["min_column"] = p.min_column;
     if (p.max_column >= 0) point["max_column"] = p.max_column;

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <ctime>
 #include <map>
+#include <optional>
 #include <set>
 
 #include <opencv2/core.hpp>
@@ -54,6 +55,9 @@ struct Row {
   std::string decoder;
   int num_patterns = 0;
   std::string warning;
+  std::string family, state_reason;
+  bool has_contrast = false;
+  double pattern_min = 0, pattern_max = 0, pattern_std = 0;  // of the patterns' K x N values
   double time_s() const { return rig_s + compute_s; }  // tuning time on a real rig at the stated rate
 };
 
@@ -75,6 +79,15 @@ Row ToRow(const json& r) {
   row.decoder = r.value("decoder", "");
   row.num_patterns = r.value("num_patterns", 0);
   row.warning = r.value("warning", "");
+  row.family = r.value("family", "");
+  row.state_reason = r.value("state_reason", "");
+  if (r.contains("patterns_contrast") && r["patterns_contrast"].contains("std")) {
+    const json& contrast = r.at("patterns_contrast");
+    row.has_contrast = true;
+    row.pattern_min = contrast.value("min", 0.0);
+    row.pattern_max = contrast.value("max", 0.0);
+    row.pattern_std = contrast.value("std", 0.0);
+  }
   return row;
 }
 
@@ -99,6 +112,30 @@ std::vector<int> ParetoFront(const std::vector<Row>& rows, double (*cost)(const 
 }
 double CapturesCost(const Row& r) { return static_cast<double>(r.captures); }
 double TimeCost(const Row& r) { return r.time_s(); }
+
+// The schedule families of the plan's points, in plan order ("" left out).
+std::vector<std::string> Families(const std::vector<Row>& rows) {
+  std::vector<std::string> families;
+  for (const Row& r : rows)
+    if (!r.family.empty() && std::find(families.begin(), families.end(), r.family) == families.end())
+      families.push_back(r.family);
+  return families;
+}
+
+std::vector<Row> RowsOf(const std::vector<Row>& rows, const std::string& family) {
+  std::vector<Row> out;
+  for (const Row& r : rows)
+    if (r.family == family) out.push_back(r);
+  return out;
+}
+
+// The best exact fraction of a family with at most `captures` captures; null when none fits.
+const Row* BestWithin(const std::vector<Row>& rows, long long captures) {
+  const Row* best = nullptr;
+  for (const Row& r : rows)
+    if (r.captures <= captures && (!best || r.exact > best->exact)) best = &r;
+  return best;
+}
 
 // ---- plots ------------------------------------------------------------------------
 
@@ -244,29 +281,83 @@ std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::stri
   return drawing::EncodePng(canvas);
 }
 
+// Each family's Pareto front on captures, on one plot: the old schedule's
+// against the new one's.
+std::string FrontsPng(const std::vector<Row>& rows, const std::vector<std::string>& families) {
+  cv::Mat canvas = Canvas(1000, 620, "Pareto fronts on captures, one per schedule family");
+  std::vector<double> xs, ys;
+  for (const Row& r : rows)
+    if (!r.family.empty() && r.captures > 0) xs.push_back(static_cast<double>(r.captures)), ys.push_back(100 * r.exact);
+  Axes axes;
+  axes.area = {80, 50, 700, 500};
+  axes.log_x = true;
+  Range(xs, &axes.x_lo, &axes.x_hi, true);
+  double y_lo, y_hi;
+  Range(ys, &y_lo, &y_hi, false);
+  axes.y_lo = std::max(0.0, std::floor(y_lo / 10) * 10);
+  axes.y_hi = std::min(100.0, std::ceil(y_hi / 10) * 10);
+  if (axes.y_hi <= axes.y_lo) axes.y_hi = axes.y_lo + 10;
+  axes.Draw(canvas, "captures during tuning (log scale)", "pixels with no error (%), test scene");
+  std::vector<cv::Rect> labels;  // placed so far: a label that would overlap one is left out
+  for (std::size_t f = 0; f < families.size(); ++f) {
+    const cv::Scalar colour = kPalette[f % 10];
+    const std::vector<Row> members = RowsOf(rows, families[f]);
+    for (const Row& r : members)
+      if (r.captures > 0) cv::circle(canvas, axes.Map(static_cast<double>(r.captures), 100 * r.exact), 3, colour, 1, cv::LINE_AA);
+    std::vector<cv::Point> line;
+    for (int i : ParetoFront(members, CapturesCost)) {
+      const Row& r = members[static_cast<std::size_t>(i)];
+      if (r.captures <= 0) continue;
+      const cv::Point p = axes.Map(static_cast<double>(r.captures), 100 * r.exact);
+      line.push_back(p);
+      cv::circle(canvas, p, 5, colour, -1, cv::LINE_AA);
+      const cv::Rect box(p.x + 7, p.y - 16, TextWidth(r.id, 0.34), 12);
+      if (std::none_of(labels.begin(), labels.end(), [&](const cv::Rect& b) { return (b & box).area() > 0; })) {
+        Text(canvas, r.id, {p.x + 7, p.y - 6}, 0.34, {70, 70, 70});
+        labels.push_back(box);
+      }
+    }
+    if (line.size() >= 2) cv::polylines(canvas, line, false, colour, 2, cv::LINE_AA);
+    const int y = 70 + 22 * static_cast<int>(f);
+    cv::line(canvas, {797, y - 4}, {813, y - 4}, colour, 2);
+    Text(canvas, families[f] + " front", {818, y});
+  }
+  Text(canvas, "open circles: every point", {797, 70 + 22 * static_cast<int>(families.size())}, 0.38);
+  return drawing::EncodePng(canvas);
+}
+
 // Accuracy against iterations (the iteration factor): no error and within 1.
 std::string IterationsPng(const std::vector<Row>& rows) {
   cv::Mat canvas = Canvas(1000, 520, "accuracy on the test scene against tuning iterations (one session's checkpoints)");
-  std::vector<const Row*> curve;
-  for (const Row& r : rows)
-    if (r.factor == "iterations") curve.push_back(&r);
-  std::sort(curve.begin(), curve.end(), [](const Row* a, const Row* b) { return a->iterations < b->iterations; });
+  // The paper's schedule (factor "iterations") and, when the plan has it, the tuned one.
+  const char* factors[] = {"iterations", "tuned_iterations"};
+  std::vector<const Row*> curves[2];
+  int most = 1;
+  for (int c = 0; c < 2; ++c) {
+    for (const Row& r : rows)
+      if (r.factor == factors[c]) curves[c].push_back(&r), most = std::max(most, r.iterations);
+    std::sort(curves[c].begin(), curves[c].end(), [](const Row* a, const Row* b) { return a->iterations < b->iterations; });
+  }
   Axes axes;
   axes.area = {80, 50, 720, 400};
   axes.x_lo = 0;
-  axes.x_hi = curve.empty() ? 1 : std::max(1, curve.back()->iterations);
+  axes.x_hi = most;
   axes.y_lo = 0;
   axes.y_hi = 100;
   axes.Draw(canvas, "iterations", "% of valid pixels");
-  const cv::Scalar colours[] = {kPalette[0], kPalette[1]};
-  const char* names[] = {"no error", "error <= 1 column"};
-  for (int series = 0; series < 2; ++series) {
-    std::vector<cv::Point> points;
-    for (const Row* r : curve) points.push_back(axes.Map(r->iterations, 100 * (series == 0 ? r->exact : r->within1)));
-    if (points.size() >= 2) cv::polylines(canvas, points, false, colours[series], 2, cv::LINE_AA);
-    for (const cv::Point& p : points) cv::circle(canvas, p, 4, colours[series], -1, cv::LINE_AA);
-    cv::line(canvas, {820, 70 + 22 * series}, {840, 70 + 22 * series}, colours[series], 2);
-    Text(canvas, names[series], {848, 74 + 22 * series});
+  int legend = 0;
+  for (int c = 0; c < 2; ++c) {
+    if (curves[c].empty()) continue;
+    for (int series = 0; series < 2; ++series) {
+      const cv::Scalar colour = kPalette[2 * c + series];
+      std::vector<cv::Point> points;
+      for (const Row* r : curves[c]) points.push_back(axes.Map(r->iterations, 100 * (series == 0 ? r->exact : r->within1)));
+      if (points.size() >= 2) cv::polylines(canvas, points, false, colour, 2, cv::LINE_AA);
+      for (const cv::Point& p : points) cv::circle(canvas, p, 4, colour, -1, cv::LINE_AA);
+      const int y = 70 + 22 * legend++;
+      cv::line(canvas, {820, y}, {840, y}, colour, 2);
+      Text(canvas, std::string(c == 0 ? "" : "tuned: ") + (series == 0 ? "no error" : "error <= 1 column"), {848, y + 4});
+    }
   }
   return drawing::EncodePng(canvas);
 }
@@ -330,6 +421,10 @@ std::string RelativeLink(const std::filesystem::path& from_dir, const std::files
       .generic_string();
 }
 
+std::string ContrastText(const Row& r) {
+  return r.has_contrast ? Printed("[%.2f, %.2f], %.2f", r.pattern_min, r.pattern_max, r.pattern_std) : "";
+}
+
 std::vector<std::string> TableRow(const Row& r) {
   return {r.value + (r.is_base ? " (base)" : ""),
           std::to_string(r.iterations),
@@ -339,11 +434,13 @@ std::vector<std::string> TableRow(const Row& r) {
           std::to_string(r.captures),
           Seconds(r.rig_s),
           Seconds(r.compute_s),
-          Printed("%.3f s", r.decode_s)};
+          Printed("%.3f s", r.decode_s),
+          ContrastText(r)};
 }
 
 const std::vector<std::string> kHeader = {"value", "iterations", "no error", "within 1", "mean error (columns)",
-                                          "captures", "rig time @ rate", "compute", "decode / frame"};
+                                          "captures", "rig time @ rate", "compute", "decode / frame",
+                                          "patterns: range, std"};
 
 std::map<std::string, std::string> FactorTitles() {
   return {{"num_patterns", "K, the number of patterns"},
@@ -355,7 +452,10 @@ std::map<std::string, std::string> FactorTitles() {
           {"ground_truth_interval", "ground-truth refresh interval (iterations)"},
           {"minibatch_fraction", "minibatch fraction (of the training rows)"},
           {"column_window", "decode column window (the base session's patterns and decoder)"},
-          {"preset", "presets (TuningSpec.preset, their own settings)"}};
+          {"preset", "presets (TuningSpec.preset, their own settings)"},
+          {"tuned_iterations", "iterations of the tuned schedule (checkpoints of one session)"},
+          {"ladder", "what each change bought (cumulative, each a session of the same length)"},
+          {"tuned_preset", "the presets of the tuned schedule (TuningSpec.preset)"}};
 }
 
 }  // namespace
@@ -396,6 +496,8 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
                    "accuracy against tuning time on a " + rate + " Hz rig (grey: Pareto front)"));
   write("iterations.png", IterationsPng(rows));
   write("factors.png", FactorsPng(rows, factors));
+  const std::vector<std::string> families = Families(rows);
+  if (families.size() >= 2) write("fronts_vs_captures.png", FrontsPng(rows, families));
   std::string decode_repeats = "1";
   if (!merged.at("points").empty())
     decode_repeats = std::to_string(merged["points"][0].at("cost").value("decode_repeats", 1));
@@ -457,6 +559,16 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
         "`. Every other field is at its default (docs/api.md, `TuningSpec`): K = 4, ZNCC-NN_5, 0-tolerance, "
         "RMSprop lr 1e-3 halved every 350 iterations, B = 7, Jacobian every 15 and ground truth every 50 "
         "iterations, one capture per probe, 15% minibatch, seed 1. Points marked (base) are that session.\n";
+  if (families.size() >= 2) {
+    md += "- **Schedule families**:";
+    for (const std::string& f : families) {
+      int count = 0;
+      for (const Row& r : rows) count += r.family == f;
+      md += " `" + f + "` (" + std::to_string(count) + " points)";
+    }
+    md += ". Points of the first family vary one factor around the base above; the others use their own specs "
+          "(`use_base: false`, in `results.json`), and the fronts below compare the families.\n";
+  }
   if (plan.iterations_scale != 1)
     md += "- **Iterations scaled** by " + Printed("%g", plan.iterations_scale) + " (`--iterations-scale`).\n";
   md += "- **Accuracy**: on `" + plan.test_rig + "`, the fraction of valid pixels decoded with no error, within 1 "
@@ -556,6 +668,61 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     if (!r.warning.empty()) md += "- `" + r.id + "`: the daemon warned: " + r.warning + "\n";
   md += "\n";
 
+  // The ladder: each step against the one it builds on (the previous step,
+  // or step M for a value "N (M) ...": an alternative on top of M).
+  {
+    std::vector<const Row*> steps;
+    for (const Row& r : rows)
+      if (r.factor == "ladder") steps.push_back(&r);
+    if (steps.size() >= 2) {
+      md += "### What each change bought\n\n";
+      md += "Each step of the `ladder` table against the step it builds on (`N (M)`: on top of step M instead of "
+            "step N - 1), same seed and iterations:\n\n";
+      for (std::size_t i = 1; i < steps.size(); ++i) {
+        const Row* previous = steps[i - 1];
+        const std::string& value = steps[i]->value;
+        const auto open = value.find(" ("), close = value.find(')');
+        if (open != std::string::npos && close != std::string::npos && close > open + 2) {
+          const std::string on = value.substr(open + 2, close - open - 2);
+          for (const Row* candidate : steps)
+            if (candidate->value.rfind(on + " ", 0) == 0) previous = candidate;
+        }
+        md += "- " + value + ": " + Printed("%+.1f", 100 * (steps[i]->exact - previous->exact)) +
+              " points no error (" + Percent(steps[i]->exact) + " against " + Percent(previous->exact) + "), " +
+              std::to_string(steps[i]->captures) + " captures against " + std::to_string(previous->captures) +
+              (previous->compute_s > 0 ? ", " + Printed("%.2fx", steps[i]->compute_s / previous->compute_s) + " the compute"
+                                       : std::string()) +
+              (steps[i]->has_contrast ? "; patterns " + ContrastText(*steps[i]) : std::string()) +
+              (steps[i]->state_reason.rfind("converged", 0) == 0 ? "; " + steps[i]->state_reason : std::string()) + ".\n";
+      }
+      md += "\n";
+    }
+  }
+
+  if (families.size() >= 2) {
+    md += "## The fronts, old and new\n\n";
+    md += "![Pareto fronts on captures](" + link + "/fronts_vs_captures.png)\n\n";
+    md += "The best pixels-with-no-error of each schedule family within a capture budget (any of its points, "
+          "checkpoints included), and the difference against the first family:\n\n";
+    std::vector<std::vector<std::string>> table = {{"at most"}};
+    for (const std::string& f : families) table[0].push_back(f);
+    table[0].push_back(families.back() + " - " + families.front());
+    for (long long budget : {1000LL, 2000LL, 4000LL, 7000LL}) {
+      std::vector<std::string> line = {std::to_string(budget) + " captures"};
+      std::optional<Row> first, last;
+      for (std::size_t f = 0; f < families.size(); ++f) {
+        const std::vector<Row> members = RowsOf(rows, families[f]);
+        const Row* best = BestWithin(members, budget);
+        if (best && f == 0) first = *best;
+        if (best && f + 1 == families.size()) last = *best;
+        line.push_back(best ? Percent(best->exact) + " (`" + best->id + "`, " + std::to_string(best->captures) + ")" : "none");
+      }
+      line.push_back(first && last ? Printed("%+.1f points", 100 * (last->exact - first->exact)) : "");
+      table.push_back(line);
+    }
+    md += RenderMarkdownTable(table) + "\n";
+  }
+
   md += "## Accuracy against cost\n\n";
   md += "![accuracy against captures](" + link + "/accuracy_vs_captures.png)\n\n";
   md += "![accuracy against time](" + link + "/accuracy_vs_time.png)\n\n";
@@ -587,7 +754,9 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
       md += "The same trained patterns and decoder, decoded with the search restricted to projector columns "
             "[lo, hi] (`DecodeOptions.min_column`/`max_column`) instead of all N: pixels whose true column lies "
             "outside the window cannot be right. Training costs are the base session's.\n\n";
-    if (factor == "iterations")
+    const bool has_zero = std::any_of(rows.begin(), rows.end(),
+                                      [&](const Row& r) { return r.factor == factor && r.iterations == 0; });
+    if (factor == "iterations" && has_zero)
       md += "0 iterations are the initial patterns (a session of 0 iterations with the same seed, U[0.45, 0.55] "
             "band-limited); the others are checkpoints of one session, so their costs are cumulative.\n\n";
     std::vector<std::vector<std::string>> table = {kHeader};

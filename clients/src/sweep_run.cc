@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <functional>
@@ -18,6 +19,7 @@
 #include <optional>
 #include <set>
 #include <thread>
+#include <vector>
 
 #include "commands.h"
 #include "private_daemon.h"
@@ -33,6 +35,21 @@ namespace sltune::client::sweep {
 namespace {
 
 using json = nlohmann::json;
+
+// How much of the projector's range the patterns use (issue 18): the extremes,
+// the 5th and 95th percentiles and the standard deviation of all K x N values.
+// Half the contrast is half the signal against the same camera noise.
+json PatternContrast(const v1::PatternSet& patterns) {
+  std::vector<float> v(patterns.values().begin(), patterns.values().end());
+  if (v.empty()) return json::object();
+  double sum = 0, sum2 = 0;
+  for (float x : v) sum += x, sum2 += static_cast<double>(x) * x;
+  const double n = static_cast<double>(v.size()), mean = sum / n;
+  std::sort(v.begin(), v.end());
+  auto quantile = [&](double q) { return v[static_cast<std::size_t>(std::lround(q * (n - 1)))]; };
+  return {{"min", v.front()}, {"p05", quantile(0.05)}, {"p95", quantile(0.95)}, {"max", v.back()},
+          {"std", std::sqrt(std::max(0.0, sum2 / n - mean * mean))}};
+}
 
 double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -283,6 +300,7 @@ class Runner {
     json out = {
         {"id", point.id},
         {"factor", point.factor},
+        {"family", point.family},
         {"value", point.value},
         {"group", point.group},
         {"slice", slice_.ToString()},
@@ -311,6 +329,8 @@ class Runner {
         {"session_elapsed_s", session.elapsed_s()},
         {"session_iterations", session.total_iterations()},
         {"warning", session.warning()},
+        {"state_reason", session.state_reason()},
+        {"patterns_contrast", PatternContrast(patterns)},
         {"resolved_spec", resolved},
         {"finished_unix_ms", UnixMs()},
     };

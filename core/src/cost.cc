@@ -72,6 +72,19 @@ StatusOr<CaptureCount> PredictCaptures(const SessionSpec& spec, int num_columns,
   return c;
 }
 
+std::string CaptureCountNote(const SessionSpec& spec) {
+  std::string note;
+  if (spec.jacobian_change > 0)
+    note += "adaptive probing: the Jacobian counts are the least, one every " + std::to_string(spec.jacobian_interval) +
+            " iterations; it is re-measured sooner whenever the patterns move by " + FormatNumber(spec.jacobian_change) +
+            " RMS";
+  if (spec.until_converged)
+    note += std::string(note.empty() ? "" : "; ") + "until_converged: the counts are the most; the session stops " +
+            "earlier once converged (window " + std::to_string(spec.convergence.window) + ", margin " +
+            FormatNumber(spec.convergence.margin) + ")";
+  return note;
+}
+
 StatusOr<CaptureCount> PredictCaptures(const SessionSpec& spec, int num_columns) {
   return PredictCaptures(spec, num_columns, 0, std::max(0, spec.total_iterations()));
 }

@@ -8,6 +8,8 @@ void SessionPreset::ApplyTo(SessionSpec* spec) const {
   if (ground_truth_interval) spec->ground_truth_interval = *ground_truth_interval;
   if (refinement_iterations) spec->refinement_iterations = *refinement_iterations;
   if (refinement_tau) spec->refinement_tau = *refinement_tau;
+  if (optimizer) spec->optimizer.kind = *optimizer;
+  if (learning_rate) spec->optimizer.learning_rate = *learning_rate;
 }
 
 SessionSpec SessionPreset::Spec() const {
@@ -21,6 +23,8 @@ std::string SessionPreset::Describe() const {
   auto add = [&out](const char* field, const std::string& value) {
     out += (out.empty() ? "" : ", ") + std::string(field) + " " + value;
   };
+  if (optimizer) add("optimizer", OptimizerKindName(*optimizer));
+  if (learning_rate) add("learning_rate", FormatNumber(*learning_rate));
   if (iterations) add("iterations", std::to_string(*iterations));
   if (jacobian_interval) add("jacobian_interval", std::to_string(*jacobian_interval));
   if (ground_truth_interval) add("ground_truth_interval", std::to_string(*ground_truth_interval));
@@ -30,30 +34,40 @@ std::string SessionPreset::Describe() const {
 }
 
 const std::vector<SessionPreset>& SessionPresets() {
-  // The schedule fields only; see docs/presets.md for what each costs and
-  // what it measured. balanced states the defaults (the paper's schedule), so
-  // naming it changes nothing but documents the choice.
+  // See docs/presets.md for what each costs and what it measured, and
+  // docs/tradeoffs.md for the sweep that chose them (issue 18): Adam at a
+  // learning rate of 0.01 reaches in 150 iterations what the paper's RMSprop
+  // (1e-3, initial mean square 1) reaches in 1000, and re-measuring the
+  // Jacobian every 30 and the ground truth every 100 iterations costs nothing
+  // measurable. `paper` states the defaults, so naming it changes nothing.
   static const std::vector<SessionPreset> presets = [] {
-    std::vector<SessionPreset> p(3);
-    p[0].name = "fast";
-    p[0].summary = "a third of the iterations, Jacobian and ground truth refreshed half as often";
-    p[0].iterations = 300;
-    p[0].jacobian_interval = 30;
-    p[0].ground_truth_interval = 100;
-    p[0].refinement_iterations = 0;
-    p[1].name = "balanced";
-    p[1].summary = "the paper's schedule (the defaults): 1000 iterations, Jacobian every 15, ground truth every 50";
-    p[1].iterations = 1000;
-    p[1].jacobian_interval = 15;
-    p[1].ground_truth_interval = 50;
-    p[1].refinement_iterations = 0;
-    p[2].name = "accurate";
-    p[2].summary = "1500 iterations, a fresher Jacobian (every 10), then 300 refinement iterations at tau 1000";
-    p[2].iterations = 1500;
-    p[2].jacobian_interval = 10;
-    p[2].ground_truth_interval = 50;
-    p[2].refinement_iterations = 300;
-    p[2].refinement_tau = 1000.0;
+    using Kind = OptimizerOptions::Kind;
+    auto tuned = [](const char* name, const char* summary, int iterations) {
+      SessionPreset p;
+      p.name = name;
+      p.summary = summary;
+      p.optimizer = Kind::kAdam;
+      p.learning_rate = 0.01;
+      p.iterations = iterations;
+      p.jacobian_interval = 30;
+      p.ground_truth_interval = 100;
+      p.refinement_iterations = 0;
+      return p;
+    };
+    std::vector<SessionPreset> p;
+    p.push_back(tuned("fast", "Adam at 0.01, 150 iterations, Jacobian every 30, ground truth every 100", 150));
+    p.push_back(tuned("balanced", "Adam at 0.01, 300 iterations, Jacobian every 30, ground truth every 100", 300));
+    p.push_back(tuned("accurate", "Adam at 0.01, 600 iterations, Jacobian every 30, ground truth every 100", 600));
+    SessionPreset paper;
+    paper.name = "paper";
+    paper.summary = "the paper's schedule (the defaults): RMSprop at 1e-3, 1000 iterations, Jacobian every 15, ground truth every 50";
+    paper.optimizer = Kind::kRmsprop;
+    paper.learning_rate = 1e-3;
+    paper.iterations = 1000;
+    paper.jacobian_interval = 15;
+    paper.ground_truth_interval = 50;
+    paper.refinement_iterations = 0;
+    p.push_back(paper);
     return p;
   }();
   return presets;

@@ -18,14 +18,28 @@ namespace sltune::core {
 namespace {
 
 constexpr char kCheckpointMagic[8] = {'S', 'L', 'T', 'C', 'K', 'P', 'T', '1'};
-// Version 2 appends the guard's learning-rate halvings; version 1 (none) is still read.
-constexpr std::uint32_t kCheckpointVersion = 2;
+// Version 2 appends the guard's learning-rate halvings; version 3 the probe
+// count, adaptive probing's last probe and the convergence history. Versions
+// 1 and 2 are still read.
+constexpr std::uint32_t kCheckpointVersion = 3;
+constexpr std::int32_t kMaxConvergenceHistory = kMaxIterations + 1;
 
 using Clock = std::chrono::steady_clock;
 double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 bool AllFinite(const std::vector<float>& v) {
   return std::all_of(v.begin(), v.end(), [](float x) { return std::isfinite(x); });
+}
+
+// Root mean square of a - b over all K x N values (same shape).
+double RmsChange(const PatternSet& a, const PatternSet& b) {
+  double sum = 0.0;
+  const auto av = a.values(), bv = b.values();
+  for (std::size_t i = 0; i < av.size(); ++i) {
+    const double d = static_cast<double>(av[i]) - bv[i];
+    sum += d * d;
+  }
+  return av.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(av.size()));
 }
 
 }  // namespace
@@ -49,6 +63,16 @@ Status SessionSpec::Check() const {
   SLTUNE_RETURN_IF_ERROR(CheckInRange("session refinement_tau", refinement_tau, kTauRange));
   SLTUNE_RETURN_IF_ERROR(CheckInRange("session eval_interval", eval_interval, kEvalIntervalRange));
   SLTUNE_RETURN_IF_ERROR(CheckInRange("session nonfinite_retries", nonfinite_retries, kNonfiniteRetriesRange));
+  SLTUNE_RETURN_IF_ERROR(CheckInRange("session jacobian_change", jacobian_change, kJacobianChangeRange));
+  SLTUNE_RETURN_IF_ERROR(convergence.Check());
+  if (until_converged) {
+    if (eval_interval <= 0 || holdout_fraction <= 0.0)
+      return InvalidArgument("session until_converged needs held-out evaluations: eval_interval > 0 and holdout_fraction > 0, got " +
+                             std::to_string(eval_interval) + " and " + FormatNumber(holdout_fraction));
+    if (convergence.window < eval_interval)
+      return InvalidArgument("session convergence_window must be >= eval_interval (" + std::to_string(eval_interval) +
+                             ") so that it holds an evaluation, got " + std::to_string(convergence.window));
+  }
   return Status::Ok();
 }
 
@@ -72,7 +96,8 @@ TuningJob::TuningJob(const SessionSpec& spec, ImagingSystem& system, Penalty pen
       patterns_(spec.num_patterns, system.num_columns()),
       pattern_optimizer_(spec.optimizer, static_cast<std::size_t>(spec.num_patterns) * system.num_columns()),
       decoder_optimizer_(spec.optimizer, decoder_.params().size()),
-      rng_(spec.seed) {}
+      rng_(spec.seed),
+      convergence_(spec.convergence) {}
 
 StatusOr<std::unique_ptr<TuningJob>> TuningJob::Create(const SessionSpec& spec, ImagingSystem& system,
                                                        const TextFileReader& reader) {
@@ -112,6 +137,31 @@ Status TuningJob::Init() {
   train_rows_.assign(rows.begin() + holdout, rows.end());
   std::sort(holdout_rows_.begin(), holdout_rows_.end());
   std::sort(train_rows_.begin(), train_rows_.end());
+  return Status::Ok();
+}
+
+Status TuningJob::StartFrom(const PatternSet& patterns, std::span<const float> decoder_params) {
+  if (iteration_ != 0 || captures_ != 0)
+    return FailedPrecondition("a warm start replaces the initial patterns: the job is at iteration " +
+                              std::to_string(iteration_));
+  if (patterns.num_patterns() != spec_.num_patterns)
+    return InvalidArgument("warm start: the patterns are K = " + std::to_string(patterns.num_patterns()) +
+                           ", but num_patterns is " + std::to_string(spec_.num_patterns));
+  if (patterns.num_columns() != patterns_.num_columns())
+    return InvalidArgument("warm start: the patterns have N = " + std::to_string(patterns.num_columns()) +
+                           " columns, but the rig's projector has " + std::to_string(patterns_.num_columns()));
+  SLTUNE_RETURN_IF_ERROR(patterns.CheckFinite());
+  if (!decoder_params.empty() && decoder_params.size() != decoder_.params().size())
+    return InvalidArgument("warm start: the decoder weights are " + std::to_string(decoder_params.size()) +
+                           " values, but decoder " + spec_.decoder.ToString() + " with K = " +
+                           std::to_string(spec_.num_patterns) + " has " + std::to_string(decoder_.params().size()));
+  for (float v : patterns.values())
+    if (!(v >= 0.0f && v <= 1.0f))
+      return InvalidArgument("warm start: pattern values must be in [0, 1], got " + FormatNumber(v));
+  // Loaded as they are, bit for bit: the band limit (a DFT round trip, not
+  // idempotent in float) applies after the first step, as after every step.
+  if (!decoder_params.empty()) SLTUNE_RETURN_IF_ERROR(decoder_.SetParams(decoder_params));
+  std::copy(patterns.values().begin(), patterns.values().end(), patterns_.values().begin());
   return Status::Ok();
 }
 
@@ -193,9 +243,20 @@ Status TuningJob::CaptureTraining(const PatternSet& projected, std::vector<float
   return Status::Ok();
 }
 
+bool TuningJob::JacobianDue() const {
+  const int it = iteration_;
+  if (jacobian_.first.empty()) return true;
+  if (spec_.jacobian_change <= 0.0) return it % spec_.jacobian_interval == 0;
+  // Adaptive: the Jacobian is a linearisation at the probed patterns; re-measure
+  // once they have moved far enough from there, and at the latest after the interval.
+  if (last_probe_iteration_ < 0 || it - last_probe_iteration_ >= spec_.jacobian_interval) return true;
+  return probe_patterns_.num_patterns() != patterns_.num_patterns() ||
+         RmsChange(patterns_, probe_patterns_) >= spec_.jacobian_change;
+}
+
 Status TuningJob::RefreshJacobian(const PatternSet& projected, const std::vector<float>& images, IterationReport* report) {
   const int it = iteration_;
-  if (it % spec_.jacobian_interval != 0 && !jacobian_.first.empty()) return Status::Ok();
+  if (!JacobianDue()) return Status::Ok();
   const auto t = Clock::now();
   const bool first_probe = jacobian_.first.empty();
   Status jac_status;
@@ -225,8 +286,15 @@ Status TuningJob::RefreshJacobian(const PatternSet& projected, const std::vector
     const int support = MeasureColumnSupport(jacobian_);
     if (support >= spec_.jacobian.stride)
       report->warning = "the rig's column support (" + std::to_string(support) + " columns) reaches the Jacobian stride B = " +
-                        std::to_string(spec_.jacobian.stride) + ": the strided Jacobian is no longer exact; use a larger stride";
+                        std::to_string(spec_.jacobian.stride) +
+                        ": the strided Jacobian is no longer exact. A stride-B probe sees at most B columns, so the "
+                        "support may be wider still: `sltune check RIG` measures it with wider strides and names the "
+                        "stride to use";
   }
+  ++jacobian_probes_;
+  last_probe_iteration_ = it;
+  probe_patterns_ = patterns_;
+  report->jacobian_probed = true;
   report->times.jacobian = SecondsSince(t);
   return Status::Ok();
 }
@@ -294,6 +362,7 @@ Status TuningJob::EvaluateHeldOut(const std::vector<float>& images, IterationRep
   if (!metrics.ok()) return metrics.status();
   report->has_metrics = true;
   report->heldout = *metrics;
+  if (spec_.until_converged && it < spec_.iterations) report->converged = convergence_.Add(it, metrics->exact);
   return Status::Ok();
 }
 
@@ -430,6 +499,14 @@ std::string TuningJob::Checkpoint() const {
   w.PutVector(jacobian_.first);
   w.PutVector(jacobian_.values);
   w.Put<std::int32_t>(lr_halvings_);
+  w.Put<std::int32_t>(jacobian_probes_);
+  w.Put<std::int32_t>(last_probe_iteration_);
+  w.PutVector(std::vector<float>(probe_patterns_.values().begin(), probe_patterns_.values().end()));
+  w.Put<std::int32_t>(static_cast<std::int32_t>(convergence_.history().size()));
+  for (const ConvergenceMonitor::Evaluation& e : convergence_.history()) {
+    w.Put<std::int32_t>(e.iteration);
+    w.Put<double>(e.exact);
+  }
   return w.Finish();
 }
 
@@ -480,7 +557,23 @@ Status TuningJob::RestoreFrom(std::string_view checkpoint) {
   r.GetVector(&jac.values, static_cast<std::size_t>(k) * plane * stride, true);
   std::int32_t halvings = 0;
   if (version >= 2) r.Get(&halvings);
-  if (!r.ok() || !r.at_end() || halvings < 0 || halvings > 1 << 20) return corrupt("truncated or inconsistent body");
+  std::int32_t probes = 0, last_probe = -1, history_size = 0;
+  std::vector<float> probe_values;
+  std::vector<ConvergenceMonitor::Evaluation> history;
+  if (version >= 3) {
+    r.Get(&probes), r.Get(&last_probe);
+    r.GetVector(&probe_values, static_cast<std::size_t>(k) * n, true);
+    r.Get(&history_size);
+    if (!r.ok() || history_size < 0 || history_size > kMaxConvergenceHistory) return corrupt("truncated or inconsistent body");
+    for (std::int32_t i = 0; i < history_size && r.ok(); ++i) {
+      ConvergenceMonitor::Evaluation e;
+      r.Get(&e.iteration), r.Get(&e.exact);
+      history.push_back(e);
+    }
+  }
+  if (!r.ok() || !r.at_end() || halvings < 0 || halvings > 1 << 20 || probes < 0 || last_probe < -1 ||
+      last_probe > iteration || !AllFinite(probe_values))
+    return corrupt("truncated or inconsistent body");
   if (iteration < 0 || iteration > spec_.total_iterations() || shift < 0 || shift >= n)
     return corrupt("iteration " + std::to_string(iteration) + " or shift " + std::to_string(shift) + " out of range");
   if (!AllFinite(pattern_values) || !AllFinite(params) || !AllFinite(jac.values))
@@ -515,6 +608,14 @@ Status TuningJob::RestoreFrom(std::string_view checkpoint) {
   jac.height = h;
   jac.stride = stride;
   jacobian_ = std::move(jac);
+  jacobian_probes_ = probes;
+  last_probe_iteration_ = last_probe;
+  probe_patterns_ = PatternSet();
+  if (!probe_values.empty()) {
+    probe_patterns_ = PatternSet(k, n);
+    std::copy(probe_values.begin(), probe_values.end(), probe_patterns_.values().begin());
+  }
+  convergence_.Restore(history);
   return Status::Ok();
 }
 

@@ -175,6 +175,8 @@ v1::RigCheckReport ToProto(const devices::hw::RigCheckReport& report, v1::RigInf
   out.set_stride(report.stride);
   out.set_column_support(report.column_support);
   out.set_jacobian_exact(report.jacobian_exact);
+  out.set_support_stride(report.support_stride);
+  out.set_recommended_stride(report.recommended_stride);
   for (const std::string& warning : report.warnings) out.add_warnings(warning);
   return out;
 }

@@ -435,6 +435,12 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   auto for_rig = FitSpecToRig(*resolved, BudgetOf(request.spec()), *rig);
   if (!for_rig.ok()) return for_rig.status();
   const core::SessionSpec* spec = &for_rig->spec;
+  std::optional<WarmStartCheckpoint> warm;
+  if (request.has_warm_start()) {
+    auto made = MakeWarmStart(request.warm_start(), *spec, *rig);
+    if (!made.ok()) return made.status();
+    warm = std::move(*made);
+  }
 
   std::lock_guard lock(mutex_);
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
@@ -479,9 +485,22 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   s->info.set_created_unix_ms(s->meta.created_unix_ms);
   s->info.set_checkpoint_interval(checkpoint_interval);
   s->info.set_last_checkpoint_iteration(-1);
+  if (warm) {
+    // Iteration 0 as a checkpoint: the worker restores it like any other, so
+    // a restart before the first real checkpoint keeps the warm start.
+    auto written = s->store->WriteCheckpoint(0, warm->bytes);
+    if (!written.ok()) {
+      LogStoreError(*s, written.status());
+      (void)s->store->RemoveAll();  // best effort: the client hears the write error
+      return core::Status(written.status().code(), "cannot create the session: its warm start could not be written (the "
+                                                   "daemon's log says why)");
+    }
+    s->info.set_last_checkpoint_iteration(0);
+  }
   Session& session = *s;
   sessions_.emplace(id, std::move(s));
-  SetStateLocked(session, v1::SESSION_STATE_CREATED, "created on rig " + session.meta.rig);
+  SetStateLocked(session, v1::SESSION_STATE_CREATED,
+                 "created on rig " + session.meta.rig + (warm ? ", warm start from " + warm->source : std::string()));
   if (request.start()) {
     if (core::Status status = StartLocked(session, !request.wait_for_rig()); !status.ok()) return status;
   }

@@ -240,6 +240,14 @@ class SessionManagerImpl final : public SessionManager {
   };
   core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source, int num_columns);
   core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, int num_patterns);
+  // CreateSessionRequest.warm_start: the checkpoint at iteration 0 of a job
+  // started from those patterns (and decoder), and where they came from.
+  struct WarmStartCheckpoint {
+    std::string bytes;
+    std::string source;  // "session s-...", "session s-... checkpoint c-...", "a pattern set", "code mps16"
+  };
+  core::StatusOr<WarmStartCheckpoint> MakeWarmStart(const v1::WarmStart& warm, const core::SessionSpec& spec,
+                                                    const v1::RigInfo& rig);
   static core::StatusOr<core::DecodeOptions> ResolveOptions(bool present, const v1::DecodeOptions& options,
                                                             int num_columns);
 

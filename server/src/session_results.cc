@@ -97,4 +97,53 @@ core::StatusOr<v1::ListCheckpointsResponse> SessionManagerImpl::ListCheckpoints(
   return out;
 }
 
+// ---------------------------------------------------------------------------
+// Warm starts
+
+core::StatusOr<SessionManagerImpl::WarmStartCheckpoint> SessionManagerImpl::MakeWarmStart(const v1::WarmStart& warm,
+                                                                                          const core::SessionSpec& spec,
+                                                                                          const v1::RigInfo& rig) {
+  const v1::PatternSource& from = warm.patterns();
+  if (from.source_case() == v1::PatternSource::SOURCE_NOT_SET)
+    return core::InvalidArgument("warm_start.patterns: one of patterns, session or code is required");
+  auto patterns = ResolvePatterns(from, rig.projector_columns());
+  if (!patterns.ok()) return WithPrefix(patterns.status(), "warm_start.");
+  const int k = patterns->patterns.num_patterns();
+  if (k != spec.num_patterns)
+    return core::InvalidArgument("warm_start.patterns: they are K = " + std::to_string(k) + " patterns, but spec.num_patterns is " +
+                                 std::to_string(spec.num_patterns) + " (4 unless set): give spec.num_patterns = " +
+                                 std::to_string(k));
+  std::string source = from.has_session() ? "session " + from.session().session_id() +
+                                                (from.session().checkpoint_id().empty() ? "" : " checkpoint " + from.session().checkpoint_id())
+                       : from.has_code() ? "code " + from.code()
+                                         : std::string("a pattern set sent by value");
+  // The decoder: given, else the patterns' session's own, else untrained.
+  std::vector<float> params;
+  const std::string wanted = spec.decoder.ToString();
+  auto take = [&](core::StatusOr<core::Decoder> decoder, const std::string& what) -> core::Status {
+    if (!decoder.ok()) return decoder.status();
+    if (decoder->spec().ToString() != wanted)
+      return core::InvalidArgument(what + " is " + decoder->spec().ToString() + ", but spec.decoder is " + wanted +
+                                   ": set spec.decoder to it, or give another warm_start.decoder");
+    params.assign(decoder->params().begin(), decoder->params().end());
+    return core::Status::Ok();
+  };
+  if (warm.has_decoder()) {
+    auto decoder = ResolveDecoder(warm.decoder(), k);
+    if (!decoder.ok()) return WithPrefix(decoder.status(), "warm_start.");
+    SLTUNE_RETURN_IF_ERROR(take(std::move(decoder), "warm_start.decoder"));
+  } else if (from.has_session()) {
+    auto weights = GetDecoder(from.session());
+    if (!weights.ok()) return WithPrefix(weights.status(), "warm_start.patterns.session: ");
+    SLTUNE_RETURN_IF_ERROR(take(FromProto(*weights, k, "warm_start.patterns.session"),
+                                "warm_start: session " + from.session().session_id() + "'s decoder"));
+    source += " with its decoder";
+  }
+  OfflineSystem system(rig.projector_columns(), rig.camera_width(), rig.camera_height());
+  auto job = core::TuningJob::Create(spec, system);
+  if (!job.ok()) return job.status();
+  SLTUNE_RETURN_IF_ERROR((*job)->StartFrom(patterns->patterns, params));
+  return WarmStartCheckpoint{(*job)->Checkpoint(), source};
+}
+
 }  // namespace sltune::server::manager_internal

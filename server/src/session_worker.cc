@@ -190,7 +190,10 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   } else if (run.failure.empty() && run.job) {
     if (run.job->finished()) {
       outcome = v1::SESSION_STATE_FINISHED;
-      reason = "all " + std::to_string(s->spec.total_iterations()) + " iterations done";
+      reason = run.job->converged()
+                   ? run.job->converged_reason() + "; stopped after " + std::to_string(run.job->iteration()) + " of " +
+                         std::to_string(s->spec.total_iterations()) + " iterations (until_converged)"
+                   : "all " + std::to_string(s->spec.total_iterations()) + " iterations done";
     } else if (shutdown) {
       outcome = v1::SESSION_STATE_INTERRUPTED;
       reason = kShutdownReason;

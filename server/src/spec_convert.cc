@@ -200,6 +200,29 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
     SLTUNE_RETURN_IF_ERROR(CheckField("rmsprop_initial_mean_square", in.rmsprop_initial_mean_square(), core::kRmspropInitialMeanSquareRange));
     spec.optimizer.rmsprop_initial_mean_square = in.rmsprop_initial_mean_square();
   }
+  if (in.has_until_converged()) spec.until_converged = in.until_converged();
+  if (in.has_convergence_window()) {
+    SLTUNE_RETURN_IF_ERROR(CheckField("convergence_window", in.convergence_window(), core::kConvergenceWindowRange));
+    spec.convergence.window = in.convergence_window();
+  }
+  if (in.has_convergence_margin()) {
+    SLTUNE_RETURN_IF_ERROR(CheckField("convergence_margin", in.convergence_margin(), core::kConvergenceMarginRange));
+    spec.convergence.margin = in.convergence_margin();
+  }
+  if (in.has_jacobian_change()) {
+    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_change", in.jacobian_change(), core::kJacobianChangeRange));
+    spec.jacobian_change = in.jacobian_change();
+  }
+  if (spec.until_converged) {
+    if (spec.eval_interval <= 0 || spec.holdout_fraction <= 0.0)
+      return core::InvalidArgument(Field("until_converged") + " needs held-out evaluations: spec.eval_interval > 0 and "
+                                   "spec.holdout_fraction > 0, got " + std::to_string(spec.eval_interval) + " and " +
+                                   core::FormatNumber(spec.holdout_fraction));
+    if (spec.convergence.window < spec.eval_interval)
+      return core::InvalidArgument(Field("convergence_window") + " must be >= spec.eval_interval (" +
+                                   std::to_string(spec.eval_interval) + ") so that it holds an evaluation, got " +
+                                   std::to_string(spec.convergence.window));
+  }
   // Backstop: anything core refuses that the checks above did not name.
   if (core::Status status = spec.Check(); !status.ok())
     return core::InvalidArgument("spec: " + status.message());
@@ -252,6 +275,7 @@ core::StatusOr<SpecForRig> FitSpecToRig(const core::SessionSpec& spec, const cor
   cost.set_compute_basis(compute.ok() ? core::ComputeEstimateBasis() : "no estimate: " + compute.status().message());
   cost.set_budget_captures(fit->limit);
   cost.set_budget_note(fit->note);
+  cost.set_captures_note(core::CaptureCountNote(fit->spec));
   return out;
 }
 
@@ -317,6 +341,10 @@ v1::TuningSpec ToProto(const core::SessionSpec& spec) {
   out.set_seed(spec.seed);
   out.set_rmsprop_initial_mean_square(spec.optimizer.rmsprop_initial_mean_square);
   out.set_nonfinite_retries(spec.nonfinite_retries);
+  out.set_until_converged(spec.until_converged);
+  out.set_convergence_window(spec.convergence.window);
+  out.set_convergence_margin(spec.convergence.margin);
+  out.set_jacobian_change(spec.jacobian_change);
   return out;
 }
 

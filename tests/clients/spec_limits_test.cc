@@ -54,6 +54,9 @@ const std::map<std::string, Range>& FieldRanges() {
       {"eval_interval", kEvalIntervalRange},
       {"rmsprop_initial_mean_square", kRmspropInitialMeanSquareRange},
       {"nonfinite_retries", kNonfiniteRetriesRange},
+      {"convergence_window", kConvergenceWindowRange},
+      {"convergence_margin", kConvergenceMarginRange},
+      {"jacobian_change", kJacobianChangeRange},
       {"max_captures", kMaxCapturesRange},
       {"max_rig_minutes", kMaxRigMinutesRange},
       {"capture_rate_hz", kCaptureRateRange},
@@ -91,6 +94,9 @@ std::map<std::string, double> CoreDefaults() {
           {"seed", static_cast<double>(d.seed)},
           {"rmsprop_initial_mean_square", d.optimizer.rmsprop_initial_mean_square},
           {"nonfinite_retries", d.nonfinite_retries},
+          {"convergence_window", d.convergence.window},
+          {"convergence_margin", d.convergence.margin},
+          {"jacobian_change", d.jacobian_change},
           {"capture_rate_hz", budget.capture_rate_hz}};
 }
 

@@ -128,6 +128,40 @@ TEST(SpecFlagTest, PresetAndBudgetFlags) {
   EXPECT_DOUBLE_EQ(from_file.capture_rate_hz(), 12.0);
 }
 
+TEST(SpecFlagTest, BareBooleansAndWarmStarts) {
+  EXPECT_TRUE(IsBoolSpecField("until_converged"));
+  EXPECT_TRUE(IsBoolSpecField("circular_shifts"));
+  EXPECT_FALSE(IsBoolSpecField("iterations"));
+  EXPECT_FALSE(IsBoolSpecField("no_such_field"));
+  // SESSION, SESSION:CHECKPOINT, SESSION:ITERATION.
+  v1::WarmStart warm = WarmStartFrom("s-20261218-101010-abcd");
+  EXPECT_EQ(warm.patterns().session().session_id(), "s-20261218-101010-abcd");
+  EXPECT_EQ(warm.patterns().session().checkpoint_id(), "");
+  EXPECT_FALSE(warm.has_decoder());  // the daemon takes the session's own
+  warm = WarmStartFrom("s-1:c-00000300");
+  EXPECT_EQ(warm.patterns().session().checkpoint_id(), "c-00000300");
+  warm = WarmStartFrom("s-1:300");
+  EXPECT_EQ(warm.patterns().session().checkpoint_id(), "c-00000300");
+  for (const char* bad : {":300", "s-1:", ""})
+    EXPECT_NE(ErrorOf([&] { WarmStartFrom(bad); }, ExitCode::kUsage).find("--from: expected SESSION[:CHECKPOINT]"),
+              std::string::npos)
+        << bad;
+  EXPECT_NE(ErrorOf([] { WarmStartFrom("s-1:123456789"); }, ExitCode::kUsage).find("more than 8 digits"),
+            std::string::npos);
+  // An existing file is a pattern file, sent by value.
+  char path[] = "/tmp/sltune-warm-XXXXXX";
+  const int fd = ::mkstemp(path);
+  ASSERT_GE(fd, 0);
+  const std::string text = R"({"patterns": [[0,0.1,0.2,0.3,0.4,0.5,0.6,0.7], [1,0.9,0.8,0.7,0.6,0.5,0.4,0.3]]})";
+  ASSERT_EQ(::write(fd, text.data(), text.size()), static_cast<ssize_t>(text.size()));
+  ::close(fd);
+  warm = WarmStartFrom(path);
+  ::unlink(path);
+  ASSERT_TRUE(warm.patterns().has_patterns());
+  EXPECT_EQ(warm.patterns().patterns().num_patterns(), 2);
+  EXPECT_EQ(warm.patterns().patterns().values_size(), 16);
+}
+
 TEST(CostTest, FormatsTheExpectedCost) {
   v1::CostEstimate cost;
   cost.set_captures(6796);

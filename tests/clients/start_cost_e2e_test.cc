@@ -49,12 +49,13 @@ class StartCostTest : public ::testing::Test {
 TEST_F(StartCostTest, DryRunPrintsTheEstimateAndCreatesNothing) {
   const CliResult text = Cli({"start", "--rig", "sim:board", "--preset", "fast", "--dry-run"});
   ASSERT_EQ(text.exit_code, 0) << text.err;
-  // fast: 300 iterations of K = 4.
+  // fast: 150 iterations of K = 4, Adam at 0.01.
   EXPECT_NE(text.out.find("expected: "), std::string::npos) << text.out;
-  EXPECT_NE(text.out.find("captures (training 1200, Jacobian "), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("captures (training 600, Jacobian "), std::string::npos) << text.out;
   EXPECT_NE(text.out.find(" rig minutes at 15 Hz, "), std::string::npos) << text.out;
   EXPECT_NE(text.out.find("min compute (estimate)"), std::string::npos) << text.out;
-  EXPECT_NE(text.out.find("resolved: 300 iterations + 0 refinement, jacobian every 30, ground truth every 100"),
+  EXPECT_NE(text.out.find("resolved: 150 iterations + 0 refinement, adam at learning rate 0.01, jacobian every 30, "
+                          "ground truth every 100"),
             std::string::npos)
       << text.out;
 
@@ -67,7 +68,7 @@ TEST_F(StartCostTest, DryRunPrintsTheEstimateAndCreatesNothing) {
                           std::stoll(cost.value("jacobian_captures", std::string("0"))) +
                           std::stoll(cost.value("ground_truth_captures", std::string("0"))));
   EXPECT_NE(text.out.find("expected: " + std::to_string(captures) + " captures"), std::string::npos) << text.out;
-  EXPECT_EQ(estimate["resolved_spec"].value("iterations", 0), 300);
+  EXPECT_EQ(estimate["resolved_spec"].value("iterations", 0), 150);
 
   const CliResult ls = Cli({"--json", "ls"});
   ASSERT_EQ(ls.exit_code, 0) << ls.err;
@@ -104,10 +105,33 @@ TEST_F(StartCostTest, BudgetAndCaptureRateFlagsReachTheDaemon) {
   EXPECT_NE(status.out.find("rig minutes at 15 Hz (budget 3000 captures: "), std::string::npos) << status.out;
 }
 
+TEST_F(StartCostTest, UntilConvergedAndWarmStartFlagsReachTheDaemon) {
+  // A bare --until-converged is true; the estimate says its counts are the most.
+  const CliResult converged =
+      Cli({"start", "--rig", "sim:board", "--preset", "balanced", "--until-converged", "--jacobian-change", "0.02",
+           "--dry-run"});
+  ASSERT_EQ(converged.exit_code, 0) << converged.err;
+  EXPECT_NE(converged.out.find("resolved: 300 iterations + 0 refinement, adam at learning rate 0.01, jacobian every 30, "
+                               "ground truth every 100 (or at 0.02 RMS pattern change), or fewer: until converged"),
+            std::string::npos)
+      << converged.out;
+  EXPECT_NE(converged.out.find("note: adaptive probing: the Jacobian counts are the least"), std::string::npos)
+      << converged.out;
+  EXPECT_NE(converged.out.find("until_converged: the counts are the most"), std::string::npos) << converged.out;
+  const CliResult explicit_false = Cli({"--json", "start", "--rig", "sim:board", "--until-converged", "false", "--dry-run"});
+  ASSERT_EQ(explicit_false.exit_code, 0) << explicit_false.err;
+  EXPECT_FALSE(Json(explicit_false)["resolved_spec"].value("until_converged", true));
+  // --from a session that does not exist: NOT_FOUND naming the field, nothing created.
+  const CliResult missing = Cli({"start", "--rig", "sim:board", "--from", "s-20260101-000000-none:300", "--no-start"});
+  EXPECT_EQ(missing.exit_code, 3) << missing.err;  // NOT_FOUND
+  EXPECT_NE(missing.err.find("warm_start.patterns.session: "), std::string::npos) << missing.err;
+  EXPECT_TRUE(Json(Cli({"--json", "ls"})).value("sessions", json::array()).empty());
+}
+
 TEST_F(StartCostTest, RefusedInputKeepsItsExitCode) {
   const CliResult preset = Cli({"start", "--rig", "sim:board", "--preset", "quick", "--dry-run"});
   EXPECT_EQ(preset.exit_code, 4) << preset.err;  // INVALID_ARGUMENT
-  EXPECT_NE(preset.err.find("spec.preset must be one of fast, balanced, accurate"), std::string::npos) << preset.err;
+  EXPECT_NE(preset.err.find("spec.preset must be one of fast, balanced, accurate, paper"), std::string::npos) << preset.err;
   const CliResult small = Cli({"start", "--rig", "sim:board", "--max-captures", "10"});
   EXPECT_EQ(small.exit_code, 4) << small.err;
   EXPECT_NE(small.err.find("minimal schedule"), std::string::npos) << small.err;

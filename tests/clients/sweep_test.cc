@@ -79,9 +79,9 @@ TEST(SweepPlanTest, DefaultPlanSharesTheBaseAndSlicesPartitionIt) {
   // The iteration curve's checkpoints come from one session.
   const int curve = plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=100"))].group;
   EXPECT_NE(curve, base);
-  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=1500"))].group, curve);
-  EXPECT_EQ(plan.groups[static_cast<std::size_t>(curve)].checkpoints, (std::vector<int>{100, 200, 400, 700, 1000, 1500}));
-  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=2000"))].checkpoint, -1);  // the end
+  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=700"))].group, curve);
+  EXPECT_EQ(plan.groups[static_cast<std::size_t>(curve)].checkpoints, (std::vector<int>{100, 200, 300, 400, 700}));
+  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=1000"))].checkpoint, -1);  // the end
   EXPECT_LT(plan.groups.size(), plan.points.size());
 
   for (int n = 1; n <= 5; ++n) {
@@ -95,6 +95,32 @@ TEST(SweepPlanTest, DefaultPlanSharesTheBaseAndSlicesPartitionIt) {
   EXPECT_EQ(ParsePlan(DefaultPlanJson(false), "again").hash, plan.hash);
   EXPECT_EQ(ParsePlan(PlanToJson(plan), "canonical").hash, plan.hash);
   EXPECT_NE(ParsePlan(DefaultPlanJson(false), "scaled", 0.5).hash, plan.hash);
+}
+
+TEST(SweepPlanTest, TheTunedFamilySharesItsSessions) {
+  const Plan plan = ParsePlan(DefaultPlanJson(true), "default");
+  auto group = [&](const char* id) {
+    const int p = plan.FindPoint(id);
+    EXPECT_GE(p, 0) << id;
+    return p < 0 ? -1 : plan.points[static_cast<std::size_t>(p)].group;
+  };
+  auto family = [&](const char* id) { return plan.points[static_cast<std::size_t>(plan.FindPoint(id))].family; };
+  // The paper preset is the defaults: the paper iteration curve's session, as is the ladder's first step.
+  EXPECT_EQ(group("preset=paper"), group("iterations=1000"));
+  EXPECT_EQ(group("ladder=0.paper"), group("iterations=1000"));
+  // accurate's session is the tuned curve; the ladder's balanced step is the balanced preset's.
+  EXPECT_EQ(group("preset=accurate"), group("tuned_iterations=300"));
+  EXPECT_EQ(group("ladder=5.balanced"), group("preset=balanced"));
+  EXPECT_NE(group("preset=balanced"), group("tuned_iterations=300"));  // run apart: a check
+  EXPECT_EQ(family("preset=paper"), "paper");
+  EXPECT_EQ(family("K=4"), "paper");
+  EXPECT_EQ(family("preset=balanced"), "tuned");
+  EXPECT_EQ(family("ladder=9.converged"), "tuned");
+  // The family is part of the canonical plan.
+  EXPECT_EQ(ParsePlan(PlanToJson(plan), "canonical").hash, plan.hash);
+  json changed = DefaultPlanJson(true);
+  changed["points"][0]["family"] = "other";
+  EXPECT_NE(ParsePlan(changed, "changed").hash, plan.hash);
 }
 
 TEST(SweepPlanTest, BadPlansNameTheField) {
@@ -112,7 +138,7 @@ TEST(SweepPlanTest, BadPlansNameTheField) {
   EXPECT_NE(message.find("checkpoint must be a multiple of checkpoint_interval 50"), std::string::npos) << message;
   plan["points"][static_cast<std::size_t>(curve)]["checkpoint"] = 2500;
   std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
-  EXPECT_NE(message.find("checkpoint must be in [1, 2000]"), std::string::npos) << message;
+  EXPECT_NE(message.find("checkpoint must be in [1, 1000]"), std::string::npos) << message;
 
   // The plan's rate is the API's (0, 1e+05]: the plan once allowed 1e6, which every session then refused.
   plan = DefaultPlanJson(false);
@@ -136,9 +162,13 @@ json TinyPlan(const std::string& rig) {
     return json{{"id", id}, {"factor", factor}, {"value", value}, {"spec", spec}};
   };
   json points = json::array();
+  // Two schedule families: the report draws a front for each.
   points.push_back(point("K=3", "num_patterns", 3, {{"num_patterns", 3}}));
+  points.back()["family"] = "other";
   points.push_back(point("K=4", "num_patterns", 4, json::object()));
+  points.back()["family"] = "base";
   points.push_back(point("decoder=zncc3", "decoder", "zncc3", {{"decoder", "zncc3"}}));
+  points.back()["family"] = "other";
   points.push_back(point("iterations=0", "iterations", 0, {{"iterations", 0}}));
   for (int c : {10, 20, 30}) {
     json p = point("iterations=" + std::to_string(c), "iterations", c, {{"iterations", 30}});
@@ -237,6 +267,17 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
     EXPECT_EQ(r.at("iterations"), u.at("iterations")) << id;
     EXPECT_GT(r.at("metrics").at("valid_pixels").get<long long>(), 0) << id;
     EXPECT_GT(r.at("cost").at("decode_s_per_frame").get<double>(), 0) << id;
+    // The contrast the patterns reach (issue 18) and why the session ended.
+    const json& contrast = r.at("patterns_contrast");
+    EXPECT_LE(contrast.at("min").get<double>(), contrast.at("p05").get<double>()) << id;
+    EXPECT_LE(contrast.at("p05").get<double>(), contrast.at("p95").get<double>()) << id;
+    EXPECT_LE(contrast.at("p95").get<double>(), contrast.at("max").get<double>()) << id;
+    EXPECT_GE(contrast.at("min").get<double>(), 0.0) << id;
+    EXPECT_LE(contrast.at("max").get<double>(), 1.0) << id;
+    EXPECT_GT(contrast.at("std").get<double>(), 0.0) << id;
+    if (r.at("iterations") == r.at("session_iterations")) {  // written at the session's end
+      EXPECT_NE(r.at("state_reason").get<std::string>().find("iterations done"), std::string::npos) << id;
+    }
   }
   // What the plan says each point is.
   auto result = [&](const std::string& id) { return unsliced.at(id); };
@@ -309,7 +350,12 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
   const std::string doc = ReadText(Dir("doc/tradeoffs.md"));
   for (const sweep::Point& p : plan.points) EXPECT_NE(doc.find(p.value.is_string() ? p.value.get<std::string>() : p.value.dump()), std::string::npos) << p.id;
   EXPECT_NE(doc.find("tradeoffs/accuracy_vs_captures.png"), std::string::npos);
-  for (const char* png : {"accuracy_vs_captures.png", "accuracy_vs_time.png", "iterations.png", "factors.png"}) {
+  // Two families: their fronts on one plot, and the best of each within capture budgets.
+  EXPECT_NE(doc.find("## The fronts, old and new"), std::string::npos) << doc;
+  EXPECT_NE(doc.find("| at most"), std::string::npos) << doc;
+  EXPECT_NE(doc.find("patterns: range, std"), std::string::npos) << doc;
+  for (const char* png : {"accuracy_vs_captures.png", "accuracy_vs_time.png", "iterations.png", "factors.png",
+                          "fronts_vs_captures.png"}) {
     const std::string bytes = ReadText(Dir("doc/tradeoffs/") + png);
     ASSERT_GT(bytes.size(), 8u) << png;
     EXPECT_EQ(bytes.substr(1, 3), "PNG") << png;

@@ -93,7 +93,7 @@ TEST(PredictCaptures, RefusesBadInput) {
 }
 
 TEST(SessionPresets, AreDefinedAndOrderedByCost) {
-  ASSERT_EQ(SessionPresetNames(), "fast, balanced, accurate");
+  ASSERT_EQ(SessionPresetNames(), "fast, balanced, accurate, paper");
   std::int64_t previous = 0;
   for (const SessionPreset& p : SessionPresets()) {
     const SessionSpec spec = p.Spec();
@@ -104,15 +104,25 @@ TEST(SessionPresets, AreDefinedAndOrderedByCost) {
     EXPECT_GT(captures, previous) << p.name << " should cost more than the preset before it";
     previous = captures;
   }
-  // balanced is the defaults' schedule.
-  const SessionSpec balanced = FindSessionPreset("balanced").value().Spec(), defaults;
-  EXPECT_EQ(balanced.iterations, defaults.iterations);
-  EXPECT_EQ(balanced.jacobian_interval, defaults.jacobian_interval);
-  EXPECT_EQ(balanced.ground_truth_interval, defaults.ground_truth_interval);
-  EXPECT_EQ(balanced.refinement_iterations, defaults.refinement_iterations);
-  // accurate has a refinement stage; fast refreshes less often.
-  EXPECT_GT(FindSessionPreset("accurate").value().Spec().refinement_iterations, 0);
-  EXPECT_GT(FindSessionPreset("fast").value().Spec().jacobian_interval, defaults.jacobian_interval);
+  // paper is the defaults' schedule and optimiser.
+  const SessionSpec paper = FindSessionPreset("paper").value().Spec(), defaults;
+  EXPECT_EQ(paper.iterations, defaults.iterations);
+  EXPECT_EQ(paper.jacobian_interval, defaults.jacobian_interval);
+  EXPECT_EQ(paper.ground_truth_interval, defaults.ground_truth_interval);
+  EXPECT_EQ(paper.refinement_iterations, defaults.refinement_iterations);
+  EXPECT_EQ(paper.optimizer.kind, defaults.optimizer.kind);
+  EXPECT_EQ(paper.optimizer.learning_rate, defaults.optimizer.learning_rate);
+  // The tuned presets: at most a third of the paper's captures at N = 1024
+  // (issue 18), Adam, probes and ground truth half as often.
+  const std::int64_t paper_captures = PredictCaptures(paper, 1024).value().total();
+  for (const char* name : {"fast", "balanced", "accurate"}) {
+    const SessionSpec tuned = FindSessionPreset(name).value().Spec();
+    EXPECT_EQ(tuned.optimizer.kind, OptimizerOptions::Kind::kAdam) << name;
+    EXPECT_GT(tuned.jacobian_interval, defaults.jacobian_interval) << name;
+    if (std::string(name) != "accurate") {
+      EXPECT_LE(3 * PredictCaptures(tuned, 1024).value().total(), paper_captures) << name;
+    }
+  }
 }
 
 TEST(SessionPresets, ApplyOnlyTheirFields) {
@@ -120,16 +130,18 @@ TEST(SessionPresets, ApplyOnlyTheirFields) {
   spec.num_patterns = 6;
   spec.optimizer.learning_rate = 0.01;
   spec.iterations = 5;
+  spec.optimizer.decay_every = 77;
   FindSessionPreset("fast").value().ApplyTo(&spec);
   EXPECT_EQ(spec.num_patterns, 6);
-  EXPECT_DOUBLE_EQ(spec.optimizer.learning_rate, 0.01);
-  EXPECT_EQ(spec.iterations, 300);
+  EXPECT_EQ(spec.optimizer.decay_every, 77);  // not a preset field
+  EXPECT_EQ(spec.optimizer.kind, OptimizerOptions::Kind::kAdam);
+  EXPECT_EQ(spec.iterations, 150);
 }
 
 TEST(SessionPresets, UnknownNameListsTheAllowedOnes) {
   const Status s = FindSessionPreset("quick").status();
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message().find("fast, balanced, accurate"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("fast, balanced, accurate, paper"), std::string::npos) << s.message();
   EXPECT_NE(s.message().find("quick"), std::string::npos) << s.message();
   EXPECT_FALSE(FindSessionPreset("Fast").ok());  // exact names
 }
@@ -241,8 +253,8 @@ TEST(FitToBudget, IsDeterministicAndNeverLengthens) {
   CaptureBudget budget;
   budget.max_captures = 1000000;
   const BudgetFit big = FitToBudget(spec, 1024, budget).value();
-  EXPECT_EQ(big.spec.iterations, 300);  // a budget never lengthens a session
-  budget.max_captures = 1000;
+  EXPECT_EQ(big.spec.iterations, 150);  // a budget never lengthens a session
+  budget.max_captures = 600;  // binds: fast needs 832
   const BudgetFit a = FitToBudget(spec, 1024, budget).value(), b = FitToBudget(spec, 1024, budget).value();
   EXPECT_EQ(a.spec.iterations, b.spec.iterations);
   EXPECT_EQ(a.captures.total(), b.captures.total());

@@ -72,3 +72,18 @@ def test_pause_resume_and_stop(client):
     info = session.wait(timeout=60)
     assert info.state == "STOPPED" and 0 < info.iteration < 100000
     session.delete()
+
+
+def test_a_warm_start_begins_from_another_sessions_patterns_and_a_mismatch_names_the_field(client):
+    source = client.start("sim:board", iterations=4, eval_interval=0, jacobian_interval=100,
+                          ground_truth_interval=100, seed=3)
+    assert source.wait(timeout=120).state == "FINISHED"
+    warm = client.start("sim:board", warm_start=source, iterations=2, eval_interval=0, jacobian_interval=100,
+                        ground_truth_interval=100, seed=4)
+    # The starting state is checkpoint c-00000000: the source's patterns, bit for bit.
+    assert warm.patterns("c-00000000").tobytes() == source.patterns().tobytes()
+    assert warm.wait(timeout=120).state == "FINISHED"
+    with pytest.raises(sltune.InvalidArgument, match="spec.num_patterns is 5"):
+        client.start("sim:board", warm_start=source, num_patterns=5, iterations=2)
+    with pytest.raises(sltune.NotFound, match="warm_start.patterns.session"):
+        client.start("sim:board", warm_start=(source, "c-00999999"), iterations=2)

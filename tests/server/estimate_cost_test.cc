@@ -84,7 +84,7 @@ TEST_F(EstimateCostTest, BadRequestsAreInvalidArgumentNamingTheField) {
   spec.set_preset("quick");
   s = Estimate(spec, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_THAT(s.error_message(), HasSubstr("spec.preset must be one of fast, balanced, accurate"));
+  EXPECT_THAT(s.error_message(), HasSubstr("spec.preset must be one of fast, balanced, accurate, paper"));
   spec.Clear();
   spec.set_max_captures(10);
   s = Estimate(spec, &response);
@@ -109,14 +109,14 @@ TEST_F(EstimateCostTest, BadRequestsAreInvalidArgumentNamingTheField) {
 TEST_F(EstimateCostTest, CreateSessionResolvesLikeTheEstimateAndKeepsItAcrossARestart) {
   v1::TuningSpec spec;
   spec.set_preset("accurate");
-  spec.set_max_rig_minutes(5);
-  spec.set_capture_rate_hz(20);  // 6000 captures
+  spec.set_max_rig_minutes(2);
+  spec.set_capture_rate_hz(20);  // 2400 captures, fewer than accurate's 3236
   spec.set_learning_rate(0.002);
   v1::EstimateCostResponse estimate;
   ASSERT_TRUE(Estimate(spec, &estimate).ok());
-  EXPECT_EQ(estimate.cost().budget_captures(), 6000);
-  EXPECT_LE(estimate.cost().captures(), 6000);
-  EXPECT_LT(estimate.resolved_spec().iterations(), 1500);
+  EXPECT_EQ(estimate.cost().budget_captures(), 2400);
+  EXPECT_LE(estimate.cost().captures(), 2400);
+  EXPECT_LT(estimate.resolved_spec().iterations(), 600);
   EXPECT_DOUBLE_EQ(estimate.resolved_spec().learning_rate(), 0.002);
 
   v1::CreateSessionRequest create;

@@ -210,7 +210,7 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
       {"spec.eval_interval", "[0, 1000000]", [](auto& s) { s.set_eval_interval(-1); }},
       {"spec.rmsprop_initial_mean_square", "[0, 1e+30]", [](auto& s) { s.set_rmsprop_initial_mean_square(-1); }},
       {"spec.nonfinite_retries", "[0, 64]", [](auto& s) { s.set_nonfinite_retries(65); }},
-      {"spec.preset", "fast, balanced, accurate", [](auto& s) { s.set_preset("quick"); }},
+      {"spec.preset", "fast, balanced, accurate, paper", [](auto& s) { s.set_preset("quick"); }},
       {"spec.preset", "got ''", [](auto& s) { s.set_preset(""); }},
       {"spec.max_captures", "[1, 1000000000000000]", [](auto& s) { s.set_max_captures(0); }},
       {"spec.max_rig_minutes", "(0, 1e+09]", [](auto& s) { s.set_max_rig_minutes(-2); }},
@@ -241,7 +241,8 @@ TEST(SpecConvert, PresetsFillTheFieldsNotSetExplicitly) {
   proto.set_preset("accurate");
   proto.set_iterations(77);             // explicit wins
   proto.set_refinement_iterations(0);   // explicit 0 wins too
-  proto.set_learning_rate(0.004);       // not a preset field: untouched by it
+  proto.set_learning_rate(0.004);       // a preset field set explicitly: wins
+  proto.set_lr_decay_every(99);         // not a preset field: untouched by it
   auto spec = ResolveSpec(proto);
   ASSERT_TRUE(spec.ok()) << spec.status().ToString();
   const core::SessionSpec accurate = core::FindSessionPreset("accurate").value().Spec();
@@ -250,9 +251,11 @@ TEST(SpecConvert, PresetsFillTheFieldsNotSetExplicitly) {
   EXPECT_EQ(spec->jacobian_interval, accurate.jacobian_interval);
   EXPECT_EQ(spec->ground_truth_interval, accurate.ground_truth_interval);
   EXPECT_DOUBLE_EQ(spec->optimizer.learning_rate, 0.004);
-  // balanced changes nothing.
+  EXPECT_EQ(spec->optimizer.kind, accurate.optimizer.kind);
+  EXPECT_EQ(spec->optimizer.decay_every, 99);
+  // paper changes nothing.
   proto.Clear();
-  proto.set_preset("balanced");
+  proto.set_preset("paper");
   EXPECT_TRUE(MessageDifferencer::Equals(ToProto(ResolveSpec(proto).value()), ToProto(core::SessionSpec())));
 }
 
@@ -277,12 +280,12 @@ TEST(SpecConvert, ResolveForRigPredictsTheCost) {
   proto.set_preset("fast");
   const SpecForRig r = ResolveAndFit(proto, Rig(1024)).value();
   const core::CaptureCount c = core::PredictCaptures(r.spec, 1024).value();
-  EXPECT_EQ(r.spec.iterations, 300);
+  EXPECT_EQ(r.spec.iterations, 150);
   EXPECT_EQ(r.cost.captures(), c.total());
-  EXPECT_EQ(r.cost.training_captures(), 1200);
+  EXPECT_EQ(r.cost.training_captures(), 600);
   EXPECT_EQ(r.cost.jacobian_captures(), c.jacobian);
   EXPECT_EQ(r.cost.ground_truth_captures(), c.ground_truth);
-  EXPECT_EQ(r.cost.iterations(), 300);
+  EXPECT_EQ(r.cost.iterations(), 150);
   EXPECT_DOUBLE_EQ(r.cost.capture_rate_hz(), 15.0);
   EXPECT_DOUBLE_EQ(r.cost.rig_s(), c.total() / 15.0);
   EXPECT_NEAR(r.cost.compute_s(), core::EstimateComputeSeconds(r.spec, 1024, 640, 480).value(), 1e-12);
@@ -314,7 +317,7 @@ TEST(SpecConvert, ABudgetPicksTheSchedule) {
   proto.Clear();
   proto.set_preset("fast");
   proto.set_max_captures(1000000);
-  EXPECT_EQ(ResolveAndFit(proto, Rig(1024)).value().spec.iterations, 300);
+  EXPECT_EQ(ResolveAndFit(proto, Rig(1024)).value().spec.iterations, 150);
 }
 
 TEST(SpecConvert, ATooSmallBudgetStatesTheMinimum) {
@@ -351,7 +354,7 @@ TEST(SpecConvert, StoredSpecsResolveLikeNewOnes) {
   EXPECT_TRUE(MessageDifferencer::Equals(fresh.cost, stored.cost));
   // An old folder without the rig's shape and without a budget still loads.
   proto.clear_max_captures();
-  EXPECT_EQ(ResolveStoredSpec(proto, "sim:test", 0, 0, 0).value().spec.iterations, 1500);
+  EXPECT_EQ(ResolveStoredSpec(proto, "sim:test", 0, 0, 0).value().spec.iterations, 600);
 }
 
 TEST(SpecConvert, AnIterationReportBecomesAnIterationEventFieldForField) {

@@ -32,7 +32,7 @@ Patterns = Union[np.ndarray, "Session", tuple, str]
 # untrained spec ("zncc5", "zncc-nn5").
 DecoderArg = Union[Decoder, "Session", str, None]
 
-_CLIENT_FIELDS = ("name", "wait_for_rig", "checkpoint_interval")
+_CLIENT_FIELDS = ("name", "wait_for_rig", "checkpoint_interval", "warm_start", "warm_decoder")
 
 
 def _tuning_spec(spec: dict) -> pb.TuningSpec:
@@ -120,18 +120,28 @@ class Client:
     # ---- sessions ----------------------------------------------------------------
 
     def start(self, rig: str, *, name: str = "", wait_for_rig: bool = True,
-              checkpoint_interval: Optional[int] = None, **spec) -> "Session":
+              checkpoint_interval: Optional[int] = None, warm_start: Optional[Patterns] = None,
+              warm_decoder: DecoderArg = None, **spec) -> "Session":
         """Creates a tuning session on ``rig`` and starts it.
 
         ``spec``: TuningSpec fields by name (``num_patterns=4, iterations=300,
-        learning_rate=5e-3, preset="fast", optimizer="adam", ...``); unset ones
-        take the paper's defaults. A busy physical rig queues the session
+        preset="balanced", optimizer="adam", until_converged=True, ...``); unset
+        ones take the paper's defaults. A busy physical rig queues the session
         (``wait_for_rig=False``: FailedPrecondition instead).
+
+        ``warm_start``: initial patterns instead of random ones, as for
+        :meth:`evaluate` (a Session, ``(Session, checkpoint_id)``, a (K, N) array
+        or a code name); a session's decoder comes with them unless
+        ``warm_decoder`` says otherwise. K and N must match (InvalidArgument).
         """
         request = pb.CreateSessionRequest(name=name, rig=rig, spec=_tuning_spec(spec), start=True,
                                           wait_for_rig=wait_for_rig)
         if checkpoint_interval is not None:
             request.checkpoint_interval = checkpoint_interval
+        if warm_start is not None:
+            request.warm_start.patterns.CopyFrom(self._pattern_source(warm_start))
+            if warm_decoder is not None:
+                request.warm_start.decoder.CopyFrom(self._decoder_source(warm_decoder))
         return Session(self, self._call("CreateSession", request).id)
 
     def session(self, session_id: str) -> "Session":

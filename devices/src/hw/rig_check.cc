@@ -56,8 +56,9 @@ std::string RigCheckReport::ToString() const {
       100 * saturated_fraction);
   add("noise          %.5f (%.2f counts) per pixel, median", noise, noise_counts);
   if (support_measured)
-    add("column support %d columns against stride B = %d: strided Jacobian %s (%lld pixels with ground truth)",
-        column_support, stride, jacobian_exact ? "exact" : "NOT exact", truth_pixels);
+    add("column support %d columns (measured with B = %d) against stride B = %d: strided Jacobian %s (%lld pixels "
+        "with ground truth)",
+        column_support, support_stride, stride, jacobian_exact ? "exact" : "NOT exact", truth_pixels);
   else
     out += "column support not measured\n";
   for (const std::string& warning : warnings) out += "warning: " + warning + "\n";
@@ -132,11 +133,14 @@ core::StatusOr<RigCheckReport> CheckRig(Rig& rig, const RigCheckOptions& options
     if (truth->valid_pixels == 0) {
       report.warnings.push_back("no pixel has ground truth: the column support could not be measured");
     } else {
-      auto jacobian = core::AcquireJacobian(system, core::PatternSet(1, n, 0.5f), truth->column, jacobian_spec);
-      if (!jacobian.ok()) return jacobian.status();
+      auto measured = core::AcquireJacobianAutoStride(system, core::PatternSet(1, n, 0.5f), truth->column, jacobian_spec,
+                                                      kMaxCheckStride);
+      if (!measured.ok()) return measured.status();
       report.support_measured = true;
-      report.column_support = core::MeasureColumnSupport(*jacobian);
+      report.column_support = measured->support;
+      report.support_stride = measured->stride;
       report.jacobian_exact = report.column_support < options.stride;
+      report.recommended_stride = measured->exact ? std::max(options.stride, measured->support + 1) : 0;
     }
   }
 
@@ -159,8 +163,14 @@ core::StatusOr<RigCheckReport> CheckRig(Rig& rig, const RigCheckOptions& options
     report.warnings.push_back("bright black level (" + core::FormatNumber(report.black_level) +
                               "): ambient light or projector black; darken the room");
   if (report.support_measured && !report.jacobian_exact)
-    report.warnings.push_back("column support " + std::to_string(report.column_support) + " reaches stride B = " +
-                              std::to_string(report.stride) + ": refocus, or use a larger (or auto) stride");
+    report.warnings.push_back(
+        "column support " + std::to_string(report.column_support) + " reaches stride B = " + std::to_string(report.stride) +
+        (report.recommended_stride > 0
+             ? " (measured with B = " + std::to_string(report.support_stride) + "): refocus, or tune with --jacobian-stride " +
+                   std::to_string(report.recommended_stride) + " or more"
+             : ": it reaches " + std::to_string(kMaxCheckStride) +
+                   " columns, the widest stride, so no stride makes the Jacobian exact (strong blur or indirect light); "
+                   "refocus, or tune with an approximate Jacobian"));
   return report;
 }
 

@@ -34,6 +34,12 @@ std::string SpecFlagNames(const std::string& field);
 // {"offsets": [...], "values": [...], "default": 1}): the daemon never opens a
 // file a client names. Other penalties are left alone.
 void ReadLocalPenaltyTable(v1::TuningSpec* spec);
+// Whether a TuningSpec field is a bool (its flag may be given bare: --until-converged).
+bool IsBoolSpecField(const std::string& field);
+// `sltune start --from`: an existing pattern file (PatternsFromJson, sent by
+// value), else SESSION[:CHECKPOINT] with CHECKPOINT an id ("c-00000300") or an
+// iteration ("300"). Throws CommandError(kUsage) on an empty part.
+v1::WarmStart WarmStartFrom(const std::string& from);
 // Help of each TuningSpec field's flag ("K, default 4, [2, 32]"): the ranges
 // are core's (sltune/core/limits.h), the rest as tuner.proto's comments say.
 const std::map<std::string, std::string>& SpecFlagHelp();

@@ -55,6 +55,12 @@ struct CaptureCount {
   std::int64_t total() const { return training + jacobian + ground_truth; }
 };
 
+// What the count above cannot foresee for this spec, for people: "" when it
+// is exact; else e.g. that until_converged may stop earlier (the count is a
+// most) or that adaptive probing re-measures the Jacobian when the patterns
+// move (the Jacobian count is a least, every jacobian_interval).
+std::string CaptureCountNote(const SessionSpec& spec);
+
 // Ground-truth images one acquisition costs on a projector of N columns
 // (GroundTruthSpec::Default(N)). Errors: N outside [kMinColumns, kMaxColumns].
 StatusOr<int> GroundTruthCaptures(int num_columns);

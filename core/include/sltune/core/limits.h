@@ -39,7 +39,13 @@ struct RealRange {
   }
   // "(0, 1e+06]", with FormatNumber's shortest round-trip numbers.
   std::string Text() const {
-    return (lo_open ? "(" : "[") + FormatNumber(lo) + ", " + FormatNumber(hi) + (hi_open ? ")" : "]");
+    // Appended piece by piece: the operator+ chain trips GCC 12's -Wrestrict false positive.
+    std::string text(lo_open ? "(" : "[");
+    text += FormatNumber(lo);
+    text += ", ";
+    text += FormatNumber(hi);
+    text += hi_open ? ")" : "]";
+    return text;
   }
 };
 
@@ -71,6 +77,11 @@ inline constexpr RealRange kHoldoutFractionRange = Closed(0, 0.5);
 inline constexpr RealRange kBandLimitRange = OpenClosed(0, 1);
 inline constexpr RealRange kInitialPatternRange = Closed(0, 1);    // init_low; init_high in [init_low, 1]
 inline constexpr IntRange kNonfiniteRetriesRange{0, 64};
+inline constexpr IntRange kConvergenceWindowRange{1, kMaxIterations};  // until_converged (convergence.h)
+inline constexpr RealRange kConvergenceMarginRange = Closed(0, 1);     // of the exact fraction
+// Adaptive probing: RMS change of the pattern values since the last probe
+// that re-measures the Jacobian (tuning.h), 0 = off (every jacobian_interval).
+inline constexpr RealRange kJacobianChangeRange = Closed(0, 1);
 
 // The Jacobian's probes (jacobian.h).
 inline constexpr int kMinJacobianStride = 2;

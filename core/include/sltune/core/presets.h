@@ -1,9 +1,12 @@
-// Named session presets (issue 7 section 2): `fast`, `balanced`, `accurate`.
+// Named session presets (issue 7 section 2, issue 18): `fast`, `balanced`,
+// `accurate` (the tuned schedule) and `paper` (the paper's schedule, which is
+// also the defaults).
 //
-// A preset is a set of SessionSpec field values for the schedule (how many
-// iterations, how often the Jacobian and the ground truth are re-measured, the
-// refinement stage). It sets nothing else: the penalty, decoder, K, learning
-// rate ... stay the defaults (or what the user gives). Where a session names a
+// A preset is a set of SessionSpec field values for the schedule and the
+// optimiser (how many iterations, how often the Jacobian and the ground truth
+// are re-measured, the refinement stage, the optimiser and its learning
+// rate). It sets nothing else: the penalty, decoder, K ... stay the defaults
+// (or what the user gives). Where a session names a
 // preset, the server starts from the defaults, applies the preset, then every
 // field the user set explicitly: explicit fields always win.
 //
@@ -23,7 +26,7 @@
 namespace sltune::core {
 
 struct SessionPreset {
-  std::string name;     // "fast", "balanced", "accurate"
+  std::string name;     // "fast", "balanced", "accurate", "paper"
   std::string summary;  // one line for people
   // The fields it sets; unset = the field keeps its value.
   std::optional<int> iterations;
@@ -31,19 +34,21 @@ struct SessionPreset {
   std::optional<int> ground_truth_interval;
   std::optional<int> refinement_iterations;
   std::optional<double> refinement_tau;
+  std::optional<OptimizerOptions::Kind> optimizer;
+  std::optional<double> learning_rate;
 
   // Sets every field the preset has on *spec (which the caller then overrides
   // with its explicit fields).
   void ApplyTo(SessionSpec* spec) const;
   // The defaults with this preset applied.
   SessionSpec Spec() const;
-  // "iterations 300, jacobian_interval 30, ground_truth_interval 100".
+  // "optimizer adam, learning_rate 0.01, iterations 300, jacobian_interval 30, ground_truth_interval 100".
   std::string Describe() const;
 };
 
-// The presets, in order of increasing cost: fast, balanced, accurate.
+// The presets, in order of increasing cost: fast, balanced, accurate, paper.
 const std::vector<SessionPreset>& SessionPresets();
-// "fast, balanced, accurate".
+// "fast, balanced, accurate, paper".
 std::string SessionPresetNames();
 // A preset by name (exact, lower case). Unknown: INVALID_ARGUMENT naming the
 // allowed names.

@@ -12,14 +12,19 @@
 //   - i % shift_interval == 0: a new random circular shift s, shared by all K
 //     patterns; the ground truth follows numerically, g' = (g - s) mod N;
 //   - project and capture the K shifted patterns;
-//   - i % jacobian_interval == 0: the image Jacobian at the projected patterns,
-//     by strided probes (jacobian.h), with this capture as their base image;
-//     the first one also checks the column support against the stride B;
+//   - i % jacobian_interval == 0 (or, with adaptive probing, when the
+//     patterns have moved by jacobian_change RMS since the last probe, and at
+//     the latest jacobian_interval iterations after it): the image Jacobian at
+//     the projected patterns, by strided probes (jacobian.h), with this
+//     capture as their base image; the first one also checks the column
+//     support against the stride B;
 //   - a random minibatch of
 //     training rows; loss and gradients (loss.h); pattern gradient = direct term
 //     + image gradient chained with the measured Jacobian; optimiser steps;
 //     constraints (band limit, clamp);
-//   - every eval_interval iterations: metrics on held-out rows (never trained on).
+//   - every eval_interval iterations: metrics on held-out rows (never trained
+//     on); with until_converged, they decide when the session has converged
+//     (convergence.h) and the job finishes there, before `iterations`.
 // After `iterations`, an optional refinement stage of refinement_iterations at
 // temperature refinement_tau continues with the same optimiser state.
 //
@@ -43,6 +48,7 @@
 #include <string_view>
 #include <vector>
 
+#include "sltune/core/convergence.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/ground_truth.h"
 #include "sltune/core/imaging.h"
@@ -82,6 +88,17 @@ struct SessionSpec {
   // learning rates halved; after n consecutive roll-backs the session stops
   // with the reason. Halvings persist (and are checkpointed).
   int nonfinite_retries = 0;
+  // Stop when converged (convergence.h) instead of after every iteration;
+  // `iterations` stays the most it runs. Needs eval_interval > 0, a held-out
+  // share and convergence.window >= eval_interval. The refinement stage, if
+  // any, is skipped once converged.
+  bool until_converged = false;
+  ConvergenceRule convergence;
+  // Adaptive probing: > 0 re-measures the Jacobian as soon as the RMS change
+  // of the K x N pattern values since the last probe reaches it, and at the
+  // latest jacobian_interval iterations after that probe; 0 (the paper's)
+  // probes every jacobian_interval iterations. kJacobianChangeRange.
+  double jacobian_change = 0.0;
 
   Status Check() const;
   int total_iterations() const { return iterations + refinement_iterations; }
@@ -110,6 +127,8 @@ struct IterationReport {
   std::int64_t ground_truth_pixels = 0;  // valid pixels of the current ground truth
   std::string warning;                   // e.g. the auto-stride check of the first Jacobian; "" = none
   int rollbacks = 0;                     // non-finite attempts of this iteration rolled back (guard)
+  bool jacobian_probed = false;          // the Jacobian was measured in this iteration
+  bool converged = false;                // this iteration's evaluation ended the session (until_converged)
 };
 
 class TuningJob {
@@ -124,6 +143,15 @@ class TuningJob {
   static StatusOr<std::unique_ptr<TuningJob>> Restore(const SessionSpec& spec, ImagingSystem& system,
                                                       std::string_view checkpoint,
                                                       const TextFileReader& reader = {});
+
+  // A warm start: before the first iteration, replaces the initial patterns
+  // (K x N must match the spec's num_patterns and the rig's columns) and,
+  // when `decoder_params` is not empty, the decoder's weights (their count
+  // must match the spec's decoder). The patterns (values in [0, 1]) are
+  // loaded bit for bit; this spec's band limit applies after the first step,
+  // as after every step. The optimisers start afresh.
+  // Refused after iteration 0, naming what does not match.
+  Status StartFrom(const PatternSet& patterns, std::span<const float> decoder_params);
 
   void SetCallback(Callback callback) { callback_ = std::move(callback); }
   // Test and experiment hook: where the Jacobian comes from instead of the
@@ -144,7 +172,12 @@ class TuningJob {
   void Pause();
   void Resume();
   void Stop();
-  bool finished() const { return iteration_ >= spec_.total_iterations(); }
+  bool finished() const { return iteration_ >= spec_.total_iterations() || convergence_.converged(); }
+  // until_converged: whether, and why, the session converged before its last iteration.
+  bool converged() const { return convergence_.converged(); }
+  const std::string& converged_reason() const { return convergence_.reason(); }
+  // Jacobian probes measured by this job (and the job it was restored from).
+  int jacobian_probes() const { return jacobian_probes_; }
   bool stopped() const { return stop_.load(); }
   // Learning-rate halvings done by the non-finite guard so far.
   int learning_rate_halvings() const { return lr_halvings_; }
@@ -173,6 +206,7 @@ class TuningJob {
   Status RefreshGroundTruth(IterationReport* report);
   Status CaptureTraining(const PatternSet& projected, std::vector<float>* images, IterationReport* report);
   Status RefreshJacobian(const PatternSet& projected, const std::vector<float>& images, IterationReport* report);
+  bool JacobianDue() const;
   std::vector<int> DrawMinibatch();
   // The K images and the shifted ground truth of some camera rows, laid out
   // [k][r][x] and [r][x] (the minibatch, or the held-out rows).
@@ -203,6 +237,10 @@ class TuningJob {
   bool nonfinite_ = false;    // set by Step() when it refuses a non-finite value
   GroundTruth ground_truth_;
   SparseJacobian jacobian_;
+  int jacobian_probes_ = 0;         // checkpointed
+  int last_probe_iteration_ = -1;   // adaptive probing (checkpointed)
+  PatternSet probe_patterns_;       // the (unshifted) patterns at that probe
+  ConvergenceMonitor convergence_;  // until_converged (its history is checkpointed)
   std::vector<int> train_rows_, holdout_rows_;
   Callback callback_;
   JacobianSource jacobian_source_;

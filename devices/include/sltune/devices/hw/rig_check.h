@@ -61,6 +61,12 @@ struct RigCheckReport {
   int stride = 0;
   int column_support = 0;
   bool jacobian_exact = false;
+  // A stride-B probe cannot see wider than B columns: a support that reaches
+  // B is measured again with wider strides (core::AcquireJacobianAutoStride,
+  // up to kMaxCheckStride). The stride it was finally measured at, and the
+  // least stride above the support (0 when it reaches kMaxCheckStride).
+  int support_stride = 0;
+  int recommended_stride = 0;
   std::vector<std::string> warnings;  // plain-language findings (low contrast, saturation, ...)
   std::string ToString() const;       // a readable multi-line report
 };
