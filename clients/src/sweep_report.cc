@@ -231,14 +231,9 @@ void Range(const std::vector<double>& values, double* lo, double* hi, bool log) 
   }
 }
 
-// Exact fraction (%) against a cost, one colour per factor, the Pareto front
-// as a line with its points labelled.
-std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::string>& factors,
-                       double (*cost)(const Row&), const std::string& x_label, const std::string& title) {
-  cv::Mat canvas = Canvas(1000, 620, title);
-  std::vector<double> xs, ys;
-  for (const Row& r : rows)
-    if (cost(r) > 0) xs.push_back(cost(r)), ys.push_back(100 * r.exact);
+// The axes of an accuracy plot: a log cost (xs) against the % with no error
+// (ys), in tens of percent.
+Axes AccuracyAxes(const std::vector<double>& xs, const std::vector<double>& ys) {
   Axes axes;
   axes.area = {80, 50, 700, 500};
   axes.log_x = true;
@@ -248,6 +243,18 @@ std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::stri
   axes.y_lo = std::max(0.0, std::floor(y_lo / 10) * 10);
   axes.y_hi = std::min(100.0, std::ceil(y_hi / 10) * 10);
   if (axes.y_hi <= axes.y_lo) axes.y_hi = axes.y_lo + 10;
+  return axes;
+}
+
+// Exact fraction (%) against a cost, one colour per factor, the Pareto front
+// as a line with its points labelled.
+std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::string>& factors,
+                       double (*cost)(const Row&), const std::string& x_label, const std::string& title) {
+  cv::Mat canvas = Canvas(1000, 620, title);
+  std::vector<double> xs, ys;
+  for (const Row& r : rows)
+    if (cost(r) > 0) xs.push_back(cost(r)), ys.push_back(100 * r.exact);
+  Axes axes = AccuracyAxes(xs, ys);
   axes.Draw(canvas, x_label + " (log scale)", "pixels with no error (%), test scene");
   std::vector<int> front = ParetoFront(rows, cost);
   std::vector<cv::Point> line;
@@ -288,15 +295,7 @@ std::string FrontsPng(const std::vector<Row>& rows, const std::vector<std::strin
   std::vector<double> xs, ys;
   for (const Row& r : rows)
     if (!r.family.empty() && r.captures > 0) xs.push_back(static_cast<double>(r.captures)), ys.push_back(100 * r.exact);
-  Axes axes;
-  axes.area = {80, 50, 700, 500};
-  axes.log_x = true;
-  Range(xs, &axes.x_lo, &axes.x_hi, true);
-  double y_lo, y_hi;
-  Range(ys, &y_lo, &y_hi, false);
-  axes.y_lo = std::max(0.0, std::floor(y_lo / 10) * 10);
-  axes.y_hi = std::min(100.0, std::ceil(y_hi / 10) * 10);
-  if (axes.y_hi <= axes.y_lo) axes.y_hi = axes.y_lo + 10;
+  Axes axes = AccuracyAxes(xs, ys);
   axes.Draw(canvas, "captures during tuning (log scale)", "pixels with no error (%), test scene");
   std::vector<cv::Rect> labels;  // placed so far: a label that would overlap one is left out
   for (std::size_t f = 0; f < families.size(); ++f) {

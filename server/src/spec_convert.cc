@@ -9,6 +9,7 @@
 #include "shown.h"
 
 #include <cmath>
+#include <string_view>
 
 #include "sltune/core/cost.h"
 #include "sltune/core/jacobian.h"
@@ -213,19 +214,16 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
     SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_change", in.jacobian_change(), core::kJacobianChangeRange));
     spec.jacobian_change = in.jacobian_change();
   }
-  if (spec.until_converged) {
-    if (spec.eval_interval <= 0 || spec.holdout_fraction <= 0.0)
-      return core::InvalidArgument(Field("until_converged") + " needs held-out evaluations: spec.eval_interval > 0 and "
-                                   "spec.holdout_fraction > 0, got " + std::to_string(spec.eval_interval) + " and " +
-                                   core::FormatNumber(spec.holdout_fraction));
-    if (spec.convergence.window < spec.eval_interval)
-      return core::InvalidArgument(Field("convergence_window") + " must be >= spec.eval_interval (" +
-                                   std::to_string(spec.eval_interval) + ") so that it holds an evaluation, got " +
-                                   std::to_string(spec.convergence.window));
-  }
+  // The rules that tie fields together (until_converged needs evaluations,
+  // a window of at least eval_interval) are core's, SessionSpec::Check: its
+  // messages name the fields as "session FIELD", given here as "spec.FIELD".
   // Backstop: anything core refuses that the checks above did not name.
-  if (core::Status status = spec.Check(); !status.ok())
-    return core::InvalidArgument("spec: " + status.message());
+  if (core::Status status = spec.Check(); !status.ok()) {
+    const std::string& message = status.message();
+    constexpr std::string_view kCorePrefix = "session ";
+    return core::InvalidArgument(message.rfind(kCorePrefix, 0) == 0 ? "spec." + message.substr(kCorePrefix.size())
+                                                                     : "spec: " + message);
+  }
   return spec;
 }
 

@@ -84,8 +84,15 @@ TEST_F(ScheduleSessionTest, UntilConvergedFinishesEarlyAndSaysWhy) {
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), core::StatusCode::kInvalidArgument);
   EXPECT_EQ(refused.status().message().rfind(
-                "spec.convergence_window must be >= spec.eval_interval (4)", 0),
+                "spec.convergence_window must be >= eval_interval (4)", 0),
             0u)
+      << refused.status().message();
+  // Without held-out evaluations there is nothing to converge on.
+  request.mutable_spec()->set_convergence_window(8);
+  request.mutable_spec()->set_eval_interval(0);
+  refused = manager_->Create(request);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().message().rfind("spec.until_converged needs held-out evaluations", 0), 0u)
       << refused.status().message();
 }
 
