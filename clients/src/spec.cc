@@ -12,6 +12,7 @@
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "printed.h"
+#include "sltune/core/checkpoint_id.h"
 #include "sltune/core/limits.h"
 
 namespace sltune::client {
@@ -53,11 +54,11 @@ v1::WarmStart WarmStartFrom(const std::string& from) {
   if (session.empty() || (colon != std::string::npos && checkpoint.empty()))
     throw CommandError(ExitCode::kUsage, "--from: expected SESSION[:CHECKPOINT] or an existing pattern file, got '" +
                                              from.substr(0, 64) + "'");
-  // An iteration names its checkpoint: "c-" and eight digits (CheckpointInfo.checkpoint_id).
+  // An iteration names its checkpoint (core::CheckpointId).
   if (!checkpoint.empty() && std::all_of(checkpoint.begin(), checkpoint.end(), [](char c) { return c >= '0' && c <= '9'; })) {
     if (checkpoint.size() > 8)
       throw CommandError(ExitCode::kUsage, "--from: checkpoint iteration '" + checkpoint.substr(0, 16) + "' has more than 8 digits");
-    checkpoint = "c-" + std::string(8 - checkpoint.size(), '0') + checkpoint;
+    checkpoint = core::CheckpointId(std::stoi(checkpoint));  // at most 8 digits: fits an int
   }
   warm.mutable_patterns()->mutable_session()->set_session_id(session);
   warm.mutable_patterns()->mutable_session()->set_checkpoint_id(checkpoint);

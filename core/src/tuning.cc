@@ -288,7 +288,7 @@ Status TuningJob::RefreshJacobian(const PatternSet& projected, const std::vector
       report->warning = "the rig's column support (" + std::to_string(support) + " columns) reaches the Jacobian stride B = " +
                         std::to_string(spec_.jacobian.stride) +
                         ": the strided Jacobian is no longer exact. A stride-B probe sees at most B columns, so the "
-                        "support may be wider still: `sltune check RIG` measures it with wider strides and names the "
+                        "support may be wider still: `sltune rig check RIG` measures it with wider strides and names the "
                         "stride to use";
   }
   ++jacobian_probes_;

@@ -179,21 +179,6 @@ std::int64_t MtimeUnixMs(const fs::path& path) {
 
 }  // namespace
 
-std::string CheckpointId(int iteration) {
-  char text[32];
-  std::snprintf(text, sizeof text, "c-%08d", iteration);
-  return text;
-}
-
-std::optional<int> ParseCheckpointId(std::string_view id) {
-  if (id.size() != 10 || !id.starts_with("c-")) return std::nullopt;
-  int iteration = 0;
-  const char* end = id.data() + id.size();
-  auto [ptr, ec] = std::from_chars(id.data() + 2, end, iteration);
-  if (ec != std::errc() || ptr != end || iteration < 0) return std::nullopt;
-  return iteration;
-}
-
 std::string Sha256Hex(std::string_view bytes) {
   unsigned char digest[EVP_MAX_MD_SIZE];
   unsigned int length = 0;

@@ -30,6 +30,7 @@
 #include <string_view>
 #include <vector>
 
+#include "sltune/core/checkpoint_id.h"
 #include "sltune/core/status.h"
 #include "sltune/v1/tuner.pb.h"
 
@@ -50,10 +51,9 @@ struct SessionMeta {
   int camera_height = 0;
 };
 
-// "c-00000050" for iteration 50.
-std::string CheckpointId(int iteration);
-// The iteration of "c-IIIIIIII", or nullopt when `id` is not of that form.
-std::optional<int> ParseCheckpointId(std::string_view id);
+// CheckpointId, ParseCheckpointId: sltune/core/checkpoint_id.h (the clients use them too).
+using core::CheckpointId;
+using core::ParseCheckpointId;
 // Lower-case hex SHA-256 (OpenSSL EVP).
 std::string Sha256Hex(std::string_view bytes);
 // NAME.tmp, fsync, rename over NAME, fsync the directory.
