@@ -16,14 +16,16 @@
 #include "sltune/client/scan_files.h"
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
+#include "sltune/scan/board.h"
+#include "sltune/scan/calibration.h"
+#include "sltune/scan/limits.h"
 
 namespace sltune::client {
 namespace {
 
 struct CalibrateOptions {
   std::string rig, output = "calibration.json";
-  int inner_columns = 9, inner_rows = 6;
-  double square_m = 0.03;
+  scan::BoardSpec board;      // its defaults: 9 x 6 inner corners, 0.03 m squares
   int poses = 0;             // live: how many; scripted: the first N (0 = all)
   double interval_s = -1;    // live poses this far apart, unattended (< 0: interactive)
   bool live = false;         // a virtual rig's scene as it stands, not its scripted poses
@@ -97,18 +99,18 @@ void PrintCalibration(const v1::CalibrationResult& result, const std::string& ou
 
 // "move the board, press Enter; q to finish": one Calibrate call per pose,
 // with the poses kept so far, until the user says q (or stdin ends).
+// `kept` gathers the poses kept (the caller's count when no calibration comes of them).
 std::optional<v1::CalibrationResult> CalibrateInteractively(Connection& connection, v1::CalibrateRequest request,
-                                                            bool json) {
-  std::vector<v1::PoseCorners> kept;
+                                                            std::vector<v1::PoseCorners>* kept, bool json) {
   std::optional<v1::CalibrationResult> result;
   for (;;) {
-    std::fprintf(stderr, "%zu poses kept. Move the board, press Enter; q to finish: ", kept.size());
+    std::fprintf(stderr, "%zu poses kept. Move the board, press Enter; q to finish: ", kept->size());
     std::string line;
     if (!std::getline(std::cin, line) || line == "q" || line == "Q") break;
     request.clear_prior_poses();
-    for (const v1::PoseCorners& pose : kept) *request.add_prior_poses() = pose;
+    for (const v1::PoseCorners& pose : *kept) *request.add_prior_poses() = pose;
     request.set_live_poses(1);
-    auto latest = RunCalibrate(connection, request, &kept, json);
+    auto latest = RunCalibrate(connection, request, kept, json);
     if (latest) result = latest;
   }
   return result;
@@ -138,12 +140,16 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       "rig's scripted poses unattended, else interactively (move the board, press Enter; q to finish)");
   calibrate->add_option("rig", calibrate_options->rig, "the rig, e.g. sim:calib or v4l2:/dev/video0")->required();
   calibrate->add_option("-o,--output", calibrate_options->output, "calibration file to write (default calibration.json)");
-  calibrate->add_option("--board", calibrate_options->inner_columns, "inner corners along the board's rows (default 9)")
-      ->check(CLI::Range(2, 31));
-  calibrate->add_option("--board-rows", calibrate_options->inner_rows, "inner corners along its columns (default 6)")
-      ->check(CLI::Range(2, 31));
-  calibrate->add_option("--square", calibrate_options->square_m, "square side, metres (default 0.03)")
-      ->check(CLI::Range(1e-4, 1.0));
+  const core::IntRange corners = scan::kBoardInnerCornersRange;
+  const scan::BoardSpec& board = calibrate_options->board;
+  calibrate->add_option("--board", calibrate_options->board.inner_columns,
+                        Printed("inner corners along the board's rows (default %d)", board.inner_columns))
+      ->check(CLI::Range(corners.lo, corners.hi));
+  calibrate->add_option("--board-rows", calibrate_options->board.inner_rows,
+                        Printed("inner corners along its columns (default %d)", board.inner_rows))
+      ->check(CLI::Range(corners.lo, corners.hi));
+  calibrate->add_option("--square", calibrate_options->board.square_m, Printed("square side, metres (default %g)", board.square_m))
+      ->check(CLI::Range(scan::kBoardSquareRange.lo, scan::kBoardSquareRange.hi));
   calibrate->add_option("--poses", calibrate_options->poses,
                         "scripted: the first N poses (default all); with --interval: N live poses")
       ->check(CLI::Range(0, 64));
@@ -166,9 +172,9 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
                                              "needs (docs/calibration.md)");
     v1::CalibrateRequest request;
     request.set_rig(o.rig);
-    request.mutable_board()->set_inner_columns(o.inner_columns);
-    request.mutable_board()->set_inner_rows(o.inner_rows);
-    request.mutable_board()->set_square_m(o.square_m);
+    request.mutable_board()->set_inner_columns(o.board.inner_columns);
+    request.mutable_board()->set_inner_rows(o.board.inner_rows);
+    request.mutable_board()->set_square_m(o.board.square_m);
     std::vector<v1::PoseCorners> kept;
     std::optional<v1::CalibrationResult> result;
     if (rig.scripted_poses() > 0 && !o.live && o.interval_s < 0) {
@@ -180,11 +186,11 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       request.set_live_interval_s(o.interval_s);
       result = RunCalibrate(*connection, request, &kept, globals->json);
     } else {
-      result = CalibrateInteractively(*connection, request, globals->json);
+      result = CalibrateInteractively(*connection, request, &kept, globals->json);
     }
     if (!result)
-      throw CommandError(ExitCode::kInvalid, Printed("%zu poses kept: a calibration needs at least 3 (docs/calibration.md)",
-                                                     kept.size()));
+      throw CommandError(ExitCode::kInvalid, Printed("%zu poses kept: a calibration needs at least %d (docs/calibration.md)",
+                                                     kept.size(), scan::CalibrationOptions{}.min_poses));
     WriteFile(o.output, result->calibration_json());
     if (!globals->json) PrintCalibration(*result, o.output);
   });

@@ -78,3 +78,23 @@ def test_decode_refuses_a_wrong_stack(client):
         client.decode(np.zeros((4, 4), np.uint8), "mps16", num_columns=64)
     with pytest.raises(sltune.InvalidArgument):
         client.decode(np.zeros((3, 8, 8), np.uint8), np.full((4, 64), 0.5, np.float32))
+
+
+def test_interactive_calibrate_prompts_keeps_refuses_and_counts_the_poses(daemon, tmp_path):
+    """`sltune calibrate` without scripted poses: a pose per Enter until q. The board stands
+    still (--live: the virtual rig's scene as it is), so the second pose adds nothing and is
+    refused; one kept pose is too few, and the error says how many were kept."""
+    import os
+    import subprocess
+    from conftest import BUILD
+    result = subprocess.run([os.path.join(BUILD, "bin", "sltune"), "--server", daemon[0], "calibrate", RIG, "--live",
+                             "-o", str(tmp_path / "c.json")],
+                            input="\n\nq\n", capture_output=True, text=True, timeout=300)
+    assert result.returncode == 4, result.stdout + result.stderr
+    assert "0 poses kept. Move the board" in result.stderr and "1 poses kept. Move the board" in result.stderr, \
+        result.stderr
+    assert result.stderr.count("Move the board, press Enter; q to finish") == 3, result.stderr  # and once before q
+    poses = [line for line in result.stdout.splitlines() if line.startswith("pose ")]
+    assert len(poses) == 2 and poses[0].endswith(": kept") and ": refused (" in poses[1], result.stdout
+    assert "1 poses kept: a calibration needs at least 3" in result.stderr, result.stderr
+    assert not (tmp_path / "c.json").exists()
