@@ -4,7 +4,7 @@
 #   sudo bash deploy/setup.sh              # install packages, build Release into build/
 #   sudo bash deploy/setup.sh --sanitize   # ... build an ASan/UBSan Debug tree into build-asan/
 #   sudo bash deploy/setup.sh --fuzz       # ... build the libFuzzer harnesses (clang) into build-fuzz/
-#   sudo bash deploy/setup.sh --tests      # ... also the tests' readers (python3-open3d), as deploy/test.sh does
+#   sudo bash deploy/setup.sh --tests      # ... also what the tests use (Open3D, pytest, Slurm), as deploy/test.sh does
 #
 # Idempotent: packages that are already installed are left alone, and when all of them
 # are present apt is not touched at all (no update, no install). The build is incremental.
@@ -45,8 +45,10 @@ packages=(
 )
 if ((tests)); then
   # A real consumer of the scan files (tests/clients/read_scan_open3d.py), and the
-  # Python client's tests (tests/python): test-side only.
-  packages+=(python3-open3d python3-pytest)
+  # Python client's tests (tests/python): test-side only. A single-node Slurm 22.05 for
+  # deploy/slurm/sweep.sbatch (tests/python/test_slurm.py starts its own daemons; the
+  # packages' services are not used), the Job API's models for deploy/k8s/*.yaml.
+  packages+=(python3-open3d python3-pytest slurmctld slurmd slurm-client munge python3-kubernetes python3-yaml)
 fi
 if ((fuzz)); then
   # libFuzzer is clang's: -fsanitize=fuzzer links libclang_rt.fuzzer from libclang-rt-14-dev.

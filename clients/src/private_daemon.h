@@ -16,14 +16,16 @@ namespace sltune::client {
 
 class PrivateDaemon {
  public:
-  // `name` names the temporary directory (/tmp/sltune-NAME-XXXXXX); extra_args
-  // go to sltuned after the socket and state flags. Throws CommandError
-  // (kUnreachable, kLocalIo) naming the daemon's log when it does not come up
-  // within timeout_s.
+  // `name` names the temporary directory ($TMPDIR/sltune-NAME-XXXXXX, /tmp
+  // without TMPDIR), which holds the state, the log and the socket; when
+  // TMPDIR is too deep for a unix socket's path, the socket alone goes to
+  // /tmp/sltune-NAME-socket-XXXXXX. extra_args go to sltuned after the socket
+  // and state flags. Throws CommandError (kUnreachable, kLocalIo) quoting the
+  // end of the daemon's log when it does not come up within timeout_s.
   static std::unique_ptr<PrivateDaemon> Start(const std::string& name, const std::vector<std::string>& extra_args,
                                               double timeout_s);
-  // SIGTERM lets it checkpoint and stop; SIGKILL if it hangs. Then the
-  // directory is removed.
+  // SIGTERM lets it checkpoint and stop; SIGKILL if it hangs. Then its
+  // directories are removed.
   ~PrivateDaemon();
   PrivateDaemon(const PrivateDaemon&) = delete;
   PrivateDaemon& operator=(const PrivateDaemon&) = delete;
@@ -44,7 +46,7 @@ class PrivateDaemon {
   // termination handler (the other waits for it).
   void StopOnce();
 
-  std::filesystem::path dir_, log_;
+  std::filesystem::path dir_, socket_dir_, log_;  // socket_dir_: empty unless TMPDIR is too deep
   std::string address_;
   std::unique_ptr<Subprocess> process_;
   std::once_flag stopped_;

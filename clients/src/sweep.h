@@ -135,6 +135,20 @@ struct RunOptions {
 // Runs the slice's points through the daemon at --server, or a private one.
 void RunSweep(const GlobalOptions& globals, const RunOptions& options);
 
+// The batch system this process runs under, from the variables it sets:
+// {"name": "slurm", "job_id", "array_job_id", "array_task_id", "cluster",
+// "node", "restarts", "version" (SLTUNE_SCHEDULER_VERSION, which sweep.sbatch
+// exports)}, {"name": "kubernetes", "completion_index", "pod"}, or null.
+// `sweep run` records it in slice.json ("scheduler").
+nlohmann::json SchedulerFromEnvironment();
+// The report's sentence on where the slices ran ("Slurm 22.05.8 (cluster c):
+// slice 0/2 as job 7_0 on node vm and ..."); "" when no slice recorded one.
+std::string SchedulersText(const nlohmann::json& slices);
+// The most sessions in flight at once over the merged slices: the sum of the
+// `parallel` of the slices running at the moment one of them started (slices
+// on different machines count as if they shared one: a bound).
+int MostSessionsAtOnce(const nlohmann::json& slices);
+
 // sweep plan | run | merge | report
 void AddSweepCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 

@@ -523,6 +523,7 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     parallel = std::max(parallel, s.value("parallel", 0));
     cpus = std::max(cpus, s.value("host_cpus", 0u));
   }
+  const int sessions_at_once = std::max(parallel, MostSessionsAtOnce(merged.at("slices")));
   std::sort(slice_names.begin(), slice_names.end());
   std::string slices_text;
   for (const auto& s : slice_names) slices_text += (slices_text.empty() ? "" : ", ") + s;
@@ -540,16 +541,24 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
   md += "```sh\n";
   md += "cmake --build build -j2 --target sltune sltuned\n";
   md += "bash deploy/sweep.sh                # run (private daemon), merge, report: this page\n";
+  md += "# or on Slurm: the commands in deploy/slurm/sweep.sbatch's header; without a cluster, a private\n";
+  md += "# single-node Slurm on localhost runs them (Debian's slurmctld, slurmd, munge; docs/deployment.md):\n";
+  md += "#   /usr/bin/python3 tests/python/slurm_cluster.py -- bash -c 'COMMANDS'\n";
   md += "# or by hand, e.g. in two slices that could run on two machines:\n";
   md += "build/bin/sltune sweep run --slice 0/2 --out sweep-out/0 --parallel 2\n";
   md += "build/bin/sltune sweep run --slice 1/2 --out sweep-out/1 --parallel 2\n";
   md += "build/bin/sltune sweep merge sweep-out/0 sweep-out/1 -o sweep-out/merged.json\n";
   md += "build/bin/sltune sweep report sweep-out/merged.json --doc docs/tradeoffs.md --figures docs/tradeoffs\n";
   md += "```\n\n";
-  md += "On a cluster the same slices run unchanged: `deploy/k8s/sweep-job.yaml` (an Indexed Job, slice "
-        "`$JOB_COMPLETION_INDEX/N`) and `deploy/slurm/sweep.sbatch` (an array job, slice `$SLURM_ARRAY_TASK_ID/N`); "
-        "then one `sltune sweep merge` of the slices' directories. `sltune sweep plan` prints the points. "
-        "A run is resumable: points with a result file are skipped.\n\n";
+  md += "On a cluster the same slices run unchanged, then one `sltune sweep merge` of the slices' directories. "
+        "`deploy/slurm/sweep.sbatch` is an array job (slice `$SLURM_ARRAY_TASK_ID/N`); its header has the "
+        "submission and the dependent merge job. It has run on a real single-node Slurm 22.05 (Debian 12's "
+        "slurmctld, slurmd and munge on localhost, `tests/python/test_slurm.py` in the README's test command): "
+        "an array of 2 over a small plan on `sim:board`, task 0 requeued mid-run and resumed, then the merge job. "
+        "The merged results equal the unsliced run's. `deploy/k8s/sweep-job.yaml` is an Indexed Job (slice "
+        "`$JOB_COMPLETION_INDEX/N`), with `sweep-merge.yaml`; both were validated offline against the Job API, "
+        "not run (`deploy/k8s/README.md`). `sltune sweep plan` prints the points. A run is resumable: points "
+        "with a result file are skipped.\n\n";
 
   md += "## What was measured\n\n";
   md += "- **Plan** `" + plan.name + "` (`" + plan.hash + "`, " + std::to_string(plan.points.size()) + " points in " +
@@ -579,8 +588,9 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
   md += "- **Compute**: the session's summed compute phase (loss, gradients, update; `PhaseTimes.compute_s` of "
         "every iteration) as measured here, up to the iteration evaluated.";
   md += " Measured on a " + (cpus ? std::to_string(cpus) + "-core" : std::string("shared")) +
-        " machine shared with other work, " + std::to_string(parallel) +
-        " sessions at a time: absolute times can move by 2x between runs; compare within a table.\n";
+        " machine shared with other work, " + std::to_string(sessions_at_once) +
+        (sessions_at_once == 1 ? " session" : " sessions") +
+        " at a time: absolute times can move by 2x between runs; compare within a table.\n";
   md += "- **Decode / frame**: wall time the daemon took to decode one frame of the test rig's camera (K "
         "images to a correspondence map, on its compute threads) in `Evaluate` (`EvaluateResponse.decode_s`), "
         "the least of " + decode_repeats + " evaluations, measured while other sessions were training: the "
@@ -596,6 +606,7 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     else
       md += "; not every slice had finished when these results were merged";
     if (!load_text.empty()) md += "; load average (1 min) " + load_text;
+    if (const std::string where = SchedulersText(merged.at("slices")); !where.empty()) md += ". Ran under " + where;
     long long first_point = 0, last_point = 0;
     for (const json& r : merged.at("points")) {
       const long long t = r.value("finished_unix_ms", 0LL);

@@ -416,7 +416,7 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   json slice_json = {{"format", "sltune-sweep-slice"}, {"version", 1},     {"plan_hash", plan.hash},
                      {"slice", slice.ToString()},     {"points", point_ids}, {"parallel", options.parallel},
                      {"started_unix_ms", started},    {"complete", false},   {"host_cpus", std::thread::hardware_concurrency()},
-                     {"load_start", LoadAverage()}};
+                     {"load_start", LoadAverage()}, {"scheduler", SchedulerFromEnvironment()}};
   slice_json["runs"] = earlier_runs;
   if (!partial || !std::filesystem::exists(slice_path)) WriteFile(slice_path, slice_json.dump(2) + "\n");
 
@@ -455,7 +455,10 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   }
   slice_json["finished_unix_ms"] = UnixMs();
   slice_json["load_end"] = LoadAverage();
-  earlier_runs.push_back({{"started_unix_ms", started}, {"wall_s", wall}, {"parallel", options.parallel}});
+  earlier_runs.push_back({{"started_unix_ms", started},
+                          {"wall_s", wall},
+                          {"parallel", options.parallel},
+                          {"scheduler", slice_json["scheduler"]}});
   double total_wall = 0;
   for (const json& run : earlier_runs) total_wall += run.value("wall_s", 0.0);
   slice_json["runs"] = earlier_runs;

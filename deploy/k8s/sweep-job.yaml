@@ -14,8 +14,9 @@
 # /usr/bin/sltuned), pushed where the cluster can pull it; set `image` below.
 # The volume: any ReadWriteMany claim (NFS, CephFS, ...) named sltune-sweep.
 # N: change `completions`, `parallelism` and SWEEP_SLICES together.
-# A pod that fails is retried (backoffLimitPerIndex) and resumes: points whose
-# result file exists are skipped. Not run here: no cluster was available.
+# A pod that fails is retried (backoffLimit counts the failures of all pods
+# together) and resumes: points whose result file exists are skipped.
+# Validated offline against the Job API, not run on a cluster: README.md here.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -25,14 +26,17 @@ spec:
   completionMode: Indexed
   completions: 4
   parallelism: 4
-  backoffLimitPerIndex: 2
+  backoffLimit: 8   # 2 retries per index (backoffLimitPerIndex needs Kubernetes 1.29)
   template:
     metadata:
       labels: {app: sltune-sweep}
     spec:
       restartPolicy: Never
-      securityContext:
+      securityContext:   # numeric: the image's USER is a name, which runAsNonRoot cannot verify
         runAsNonRoot: true
+        runAsUser: 65534   # nobody: the sweep needs no account of its own
+        runAsGroup: 65534
+        fsGroup: 65534     # the results volume is writable by that group
       containers:
         - name: sweep
           image: sltune:latest

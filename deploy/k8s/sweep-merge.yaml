@@ -1,6 +1,7 @@
 # After job/sltune-sweep has completed: merge its slices (refused unless they
 # are disjoint, complete and of one plan) and write the report next to them.
 #   kubectl apply -f deploy/k8s/sweep-merge.yaml && kubectl logs -f job/sltune-sweep-merge
+# Validated offline against the Job API, not run on a cluster: README.md here.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -10,6 +11,11 @@ spec:
   template:
     spec:
       restartPolicy: Never
+      securityContext:   # the sweep's pods' user: the slices are its files
+        runAsNonRoot: true
+        runAsUser: 65534
+        runAsGroup: 65534
+        fsGroup: 65534
       containers:
         - name: merge
           image: sltune:latest

@@ -5,6 +5,7 @@
 // and foreign slices. The end-to-end part is skipped when build/bin lacks
 // sltuned or sltune.
 #include <algorithm>
+#include <cstdlib>
 #include <fstream>
 #include <set>
 
@@ -153,6 +154,33 @@ TEST(SweepPlanTest, BadPlansNameTheField) {
 
   std::tie(code, message) = Thrown([&] { ParsePlan(DefaultPlanJson(false), "p.json", 0); });
   EXPECT_NE(message.find("iterations scale must be in (0, 100]"), std::string::npos) << message;
+}
+
+TEST(SweepRunFactsTest, SessionsAtOnceAddUpOverlappingSlicesOnly) {
+  auto slice = [](long long start, long long end, int parallel) {
+    return json{{"started_unix_ms", start}, {"finished_unix_ms", end}, {"parallel", parallel}};
+  };
+  EXPECT_EQ(MostSessionsAtOnce(json::array({slice(0, 10, 2), slice(20, 30, 2)})), 2);  // one after another
+  EXPECT_EQ(MostSessionsAtOnce(json::array({slice(0, 10, 1), slice(5, 30, 1)})), 2);   // side by side
+  EXPECT_EQ(MostSessionsAtOnce(json::array({slice(0, 10, 1), slice(5, 30, 1), slice(11, 12, 3)})), 4);
+  EXPECT_EQ(MostSessionsAtOnce(json::array()), 0);
+}
+
+TEST(SweepRunFactsTest, SchedulersTextNamesEachSlicesJob) {
+  json slices = json::array();
+  slices.push_back({{"slice", "0/2"},
+                    {"scheduler", {{"name", "slurm"}, {"job_id", "8"}, {"array_job_id", "7"}, {"array_task_id", "0"},
+                                   {"node", "n1"}, {"restarts", "1"}, {"cluster", "c"}, {"version", "22.05.8"}}}});
+  slices.push_back({{"slice", "1/2"},
+                    {"scheduler", {{"name", "slurm"}, {"job_id", "9"}, {"array_job_id", "7"}, {"array_task_id", "1"},
+                                   {"node", "n2"}, {"cluster", "c"}, {"version", "22.05.8"}}}});
+  EXPECT_EQ(SchedulersText(slices),
+            "Slurm 22.05.8 (cluster c) through `deploy/slurm/sweep.sbatch`: slice 0/2 as job 7_0 on node n1 "
+            "(started 2 times: requeued or resubmitted) and slice 1/2 as job 7_1 on node n2");
+  EXPECT_EQ(SchedulersText(json::array({json{{"slice", "0/1"}, {"scheduler", nullptr}}})), "");
+  EXPECT_EQ(SchedulersText(json::array({json{{"slice", "0/1"}, {"scheduler", {{"name", "kubernetes"},
+                                                                              {"completion_index", "0"}}}}})),
+            "Kubernetes: slice 0/1 as completion index 0");
 }
 
 // ---- end to end --------------------------------------------------------------------------
@@ -360,6 +388,41 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
     ASSERT_GT(bytes.size(), 8u) << png;
     EXPECT_EQ(bytes.substr(1, 3), "PNG") << png;
   }
+}
+
+// A cluster's per-job TMPDIR can be deeper than a unix socket's path allows
+// (Slurm sites set it in a TaskProlog): the private daemon keeps its state
+// there but puts its socket in a short folder of /tmp, and removes both.
+TEST_F(SweepEndToEndTest, APrivateDaemonStartsUnderATmpdirTooDeepForASocket) {
+  std::filesystem::path deep = dir_.path() / "node-local-scratch";
+  while (deep.string().size() < 110) deep /= "job-0123456789";
+  std::filesystem::create_directories(deep);
+  json plan = TinyPlan("sim:" + (dir_.path() / "board.json").string());
+  plan["points"] = json::array({plan["points"][3]});  // iterations=0: one short session
+  ASSERT_EQ(plan["points"][0]["id"], "iterations=0");
+  const std::string plan_file = Dir("one.json");
+  std::ofstream(plan_file) << plan.dump(2);
+  auto socket_dirs = [] {
+    std::set<std::string> names;
+    for (const auto& entry : std::filesystem::directory_iterator("/tmp"))
+      if (entry.path().filename().string().rfind("sltune-sweep-socket-", 0) == 0) names.insert(entry.path().string());
+    return names;
+  };
+  const std::set<std::string> before = socket_dirs();
+  const char* old_tmpdir = std::getenv("TMPDIR");
+  const std::string saved = old_tmpdir ? old_tmpdir : "";
+  ::setenv("TMPDIR", deep.c_str(), 1);  // this test's process only: sltune inherits it
+  const CliResult run = Sweep("unix:" + Dir("nobody.sock"), {"run", "--plan", plan_file, "--out", Dir("deep")});
+  if (old_tmpdir)
+    ::setenv("TMPDIR", saved.c_str(), 1);
+  else
+    ::unsetenv("TMPDIR");
+  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+  EXPECT_NE(run.out.find("starting a private one"), std::string::npos) << run.out;
+  EXPECT_TRUE(std::filesystem::exists(Dir("deep") + "/points/iterations=0.json"));
+  // The daemon's folder under TMPDIR and its socket folder in /tmp are gone.
+  EXPECT_TRUE(std::filesystem::is_empty(deep)) << deep;
+  EXPECT_EQ(socket_dirs(), before);
 }
 
 }  // namespace
