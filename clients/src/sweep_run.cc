@@ -23,6 +23,7 @@
 
 #include "commands.h"
 #include "private_daemon.h"
+#include "termination.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "sltune/client/process.h"
@@ -109,6 +110,7 @@ class Runner {
 
   void Work() {
     for (;;) {
+      if (TerminationUnderway()) return;  // no new session on a daemon that is going away
       const std::size_t next = next_.fetch_add(1);
       if (next >= groups_.size()) return;
       const int group = groups_[next];
@@ -126,7 +128,14 @@ class Runner {
 
   void Fail(const std::string& tag, ExitCode code, const std::string& what) {
     std::lock_guard lock(print_mutex_);
-    std::fprintf(stderr, "sltune sweep: %s failed: %s\n", tag.c_str(), what.c_str());
+    if (TerminationUnderway()) {  // the failure is the signal's doing: say so once
+      if (!told_termination_)
+        std::fprintf(stderr, "sltune sweep: stopping on a signal: the sessions in flight are cut off; a rerun "
+                             "keeps the points done and trains the others again\n");
+      told_termination_ = true;
+    } else {
+      std::fprintf(stderr, "sltune sweep: %s failed: %s\n", tag.c_str(), what.c_str());
+    }
     if (failures_++ == 0) {
       first_error_ = tag + ": " + what;
       first_code_ = code;
@@ -350,6 +359,7 @@ class Runner {
   std::atomic<std::size_t> next_{0};
   std::mutex print_mutex_;
   int failures_ = 0;
+  bool told_termination_ = false;  // under print_mutex_
   std::string first_error_;
   ExitCode first_code_ = ExitCode::kOk;
 };

@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <atomic>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -12,6 +13,8 @@
 
 namespace sltune::client {
 namespace {
+
+std::atomic<bool> termination_underway{false};
 
 struct Registry {
   std::mutex mutex;  // held while cleanups run: a registration cannot go away under them
@@ -36,6 +39,7 @@ sigset_t TerminationSignals() {
 void WaitForTermination(sigset_t set) {
   int signal_number = 0;
   if (sigwait(&set, &signal_number) != 0) return;
+  termination_underway.store(true);
   {
     Registry& registry = TheRegistry();
     std::lock_guard lock(registry.mutex);
@@ -53,6 +57,8 @@ void WaitForTermination(sigset_t set) {
 }
 
 }  // namespace
+
+bool TerminationUnderway() { return termination_underway.load(); }
 
 void InstallTerminationHandler() {
   const sigset_t set = TerminationSignals();

@@ -29,4 +29,9 @@ class TerminationCleanup {
   int id_;
 };
 
+// True from the moment a termination signal arrived (its cleanups are
+// running or about to): work still in flight should stop quietly instead of
+// reporting the failures the cleanups cause (a private daemon going away).
+bool TerminationUnderway();
+
 }  // namespace sltune::client

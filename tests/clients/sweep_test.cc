@@ -5,9 +5,12 @@
 // and foreign slices. The end-to-end part is skipped when build/bin lacks
 // sltuned or sltune.
 #include <algorithm>
+#include <chrono>
+#include <csignal>
 #include <cstdlib>
 #include <fstream>
 #include <set>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -423,6 +426,39 @@ TEST_F(SweepEndToEndTest, APrivateDaemonStartsUnderATmpdirTooDeepForASocket) {
   // The daemon's folder under TMPDIR and its socket folder in /tmp are gone.
   EXPECT_TRUE(std::filesystem::is_empty(deep)) << deep;
   EXPECT_EQ(socket_dirs(), before);
+}
+
+// SIGTERM (a Slurm requeue, scancel, Ctrl-C) while a session trains: the
+// sweep stops its private daemon, says once why the sessions in flight end,
+// reports none of them as failed, keeps the points done, and dies of the signal.
+TEST_F(SweepEndToEndTest, SigtermStopsQuietlyAndKeepsThePointsDone) {
+  json plan = TinyPlan("sim:" + (dir_.path() / "board.json").string());
+  // A checkpoint point early in a long session: it is written while the session still runs.
+  plan["points"] = json::array({plan["points"][4], plan["points"][6]});
+  plan["points"][0]["spec"]["iterations"] = 400;
+  plan["points"][1] = {{"id", "iterations=400"}, {"factor", "iterations"}, {"value", 400},
+                       {"spec", {{"iterations", 400}}}};  // at the session's end
+  const std::string plan_file = Dir("long.json");
+  std::ofstream(plan_file) << plan.dump(2);
+  const auto out = dir_.path() / "term.out", err = dir_.path() / "term.err";
+  auto sweep = Subprocess::Spawn({(testing::BinDir() / "sltune").string(), "--server", "unix:" + Dir("nobody.sock"),
+                                  "sweep", "run", "--plan", plan_file, "--out", Dir("term")},
+                                 out, err);
+  const auto point = dir_.path() / "term" / "points" / "iterations=10.json";
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(5);
+  while (!std::filesystem::exists(point) && sweep->Running() && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_TRUE(std::filesystem::exists(point)) << ReadText(out) << ReadText(err);
+  ASSERT_TRUE(sweep->Running()) << "the session ended before the signal: " << ReadText(out);
+  sweep->Signal(SIGTERM);
+  const std::optional<int> status = sweep->Wait(120);
+  ASSERT_TRUE(status.has_value());
+  EXPECT_EQ(*status, 128 + SIGTERM);
+  const std::string errors = ReadText(err);
+  EXPECT_NE(errors.find("stopping on a signal"), std::string::npos) << errors;
+  EXPECT_EQ(errors.find("failed:"), std::string::npos) << errors;
+  EXPECT_TRUE(std::filesystem::exists(point));
+  EXPECT_FALSE(std::filesystem::exists(dir_.path() / "term" / "points" / "iterations=400.json"));
 }
 
 }  // namespace

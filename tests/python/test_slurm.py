@@ -156,7 +156,8 @@ def test_the_sweep_runs_as_an_array_job_resumes_after_a_requeue_and_merges_to_th
         assert "start 1," in log0 and "start 2," in log0, log0
         assert "DUE TO JOB REQUEUE" in log0, log0
         first, second = log0[:log0.index("start 2,")], log0[log0.index("start 2,"):]
-        assert "Slice 0/2" not in first, log0  # the first start was cut off
+        assert "Slice 0/2" not in first, log0  # the first start was cut off, and said so once, quietly
+        assert first.count("stopping on a signal") == 1 and "failed:" not in first, log0
         assert "Slice 0/2: 3 of 3 points done" in second, log0
         assert done_before, "no point was done before the requeue"
         for name, text in done_before.items():  # skipped, not written again
