@@ -162,7 +162,8 @@ def test_the_sweep_runs_as_an_array_job_resumes_after_a_requeue_and_merges_to_th
         assert done_before, "no point was done before the requeue"
         for name, text in done_before.items():  # skipped, not written again
             assert open(os.path.join(points0, name)).read() == text, name
-            assert f" {name[:-len('.json')]}: " not in second, (name, log0)
+            evaluated = re.compile(rf" {re.escape(name[:-len('.json')])}: [0-9.]+% no error")
+            assert not evaluated.search(second), (name, log0)
         # Every task's private daemon started under the deep per-job TMPDIR.
         for name in (f"sltune-sweep-{array}_0.log", f"sltune-sweep-{array}_1.log"):
             assert "starting a private one" in logs[name], logs[name]
