@@ -146,7 +146,8 @@ nlohmann::json SchedulerFromEnvironment();
 std::string SchedulersText(const nlohmann::json& slices);
 // The most sessions in flight at once over the merged slices: the sum of the
 // `parallel` of the slices running at the moment one of them started (slices
-// on different machines count as if they shared one: a bound).
+// on different machines count as if they shared one: a bound). At least the
+// largest slice's own `parallel`.
 int MostSessionsAtOnce(const nlohmann::json& slices);
 
 // sweep plan | run | merge | report

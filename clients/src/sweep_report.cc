@@ -505,7 +505,6 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
   // Facts about the run.
   long long first_start = 0, last_end = 0;
   double wall = 0;
-  int parallel = 0;
   unsigned cpus = 0;
   std::vector<std::string> slice_names;
   bool all_finished = true;
@@ -520,10 +519,9 @@ std::vector<std::filesystem::path> WriteReport(const json& merged, const std::fi
     if (start && (!first_start || start < first_start)) first_start = start;
     last_end = std::max(last_end, end);
     wall = std::max(wall, s.value("wall_s", 0.0));
-    parallel = std::max(parallel, s.value("parallel", 0));
     cpus = std::max(cpus, s.value("host_cpus", 0u));
   }
-  const int sessions_at_once = std::max(parallel, MostSessionsAtOnce(merged.at("slices")));
+  const int sessions_at_once = MostSessionsAtOnce(merged.at("slices"));
   std::sort(slice_names.begin(), slice_names.end());
   std::string slices_text;
   for (const auto& s : slice_names) slices_text += (slices_text.empty() ? "" : ", ") + s;

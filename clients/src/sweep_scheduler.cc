@@ -87,7 +87,8 @@ int MostSessionsAtOnce(const json& slices) {
     const long long t = at.value("started_unix_ms", 0LL);
     int sessions = 0;
     for (const json& s : slices) {
-      const long long start = s.value("started_unix_ms", 0LL), end = s.value("finished_unix_ms", start);
+      const long long start = s.value("started_unix_ms", 0LL);
+      const long long end = std::max(start, s.value("finished_unix_ms", start));  // a slice counts at its own start
       if (start <= t && t <= end) sessions += s.value("parallel", 0);
     }
     most = std::max(most, sessions);
