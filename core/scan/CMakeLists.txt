@@ -11,6 +11,7 @@ add_library(sltune_scan
   src/projector_corners.cc
   src/calibration.cc
   src/pose_contribution.cc
+  src/pose_plausibility.cc
   src/calibration_json.cc
   src/triangulation.cc
   src/scan_outputs.cc

@@ -23,7 +23,8 @@ namespace sltune::server {
 
 class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEvent> {
  public:
-  // `manager` must outlive the reactor; `shutting_down` tells the job the daemon stops.
+  // `manager` must outlive the reactor; `shutting_down` tells the job the
+  // daemon stops. Construct it on the gRPC thread (see arrival_check_).
   CalibrateReactor(SessionManager& manager, const v1::CalibrateRequest& request, std::function<bool()> shutting_down);
 
   // The job, on a pool thread: calibrates, emitting events, then finishes the stream.
@@ -39,6 +40,10 @@ class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEv
 
   SessionManager& manager_;
   const v1::CalibrateRequest request_;
+  // The checks of floating-point fields, made in the constructor, on the
+  // gRPC thread: the pool's threads flush denormals (float_environment.h),
+  // where a subnormal reads as 0 and would be reported as 0.
+  const core::Status arrival_check_;
   const std::function<bool()> shutting_down_;
   std::atomic<bool> cancelled_{false};
   std::mutex mutex_;

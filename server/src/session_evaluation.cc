@@ -200,10 +200,8 @@ core::StatusOr<core::DecodeOptions> SessionManagerImpl::ResolveOptions(bool pres
 core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::EvaluateRequest& request) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
+  SLTUNE_RETURN_IF_ERROR(CheckDecoderRequest("decoder", request.decoder(), DecoderUse::kEvaluate));
   const int tune_iterations = request.decoder().tune_iterations();
-  if (tune_iterations < 0 || tune_iterations > kMaxTuneIterations)
-    return core::InvalidArgument("decoder.tune_iterations must be in [0, " + std::to_string(kMaxTuneIterations) + "], got " +
-                                 std::to_string(tune_iterations));
   const std::string owner = "evaluate-" + std::to_string(++evaluation_counter_);
   std::unique_ptr<devices::Rig> own_rig;
   auto held = HoldRig(spec, owner, &own_rig);
@@ -276,9 +274,7 @@ core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::Eval
 }
 
 core::StatusOr<v1::DecodeResponse> SessionManagerImpl::Decode(const v1::DecodeRequest& request) {
-  if (request.decoder().tune_iterations() != 0)
-    return core::InvalidArgument("decoder.tune_iterations must be 0 for Decode (tuning needs a rig: use Evaluate), got " +
-                                 std::to_string(request.decoder().tune_iterations()));
+  SLTUNE_RETURN_IF_ERROR(CheckDecoderRequest("decoder", request.decoder(), DecoderUse::kDecode));
   // A named code needs N, which a Decode request (no rig) states in num_columns.
   const bool from_code = request.patterns().source_case() == v1::PatternSource::kCode;
   if (from_code && (request.num_columns() < core::kMinColumns || request.num_columns() > core::kMaxColumns))

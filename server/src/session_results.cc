@@ -103,6 +103,9 @@ core::StatusOr<v1::ListCheckpointsResponse> SessionManagerImpl::ListCheckpoints(
 core::StatusOr<SessionManagerImpl::WarmStartCheckpoint> SessionManagerImpl::MakeWarmStart(const v1::WarmStart& warm,
                                                                                           const core::SessionSpec& spec,
                                                                                           const v1::RigInfo& rig) {
+  if (warm.has_decoder())
+    SLTUNE_RETURN_IF_ERROR(
+        CheckDecoderRequest("warm_start.decoder", warm.decoder(), DecoderUse::kWarmStart));
   const v1::PatternSource& from = warm.patterns();
   if (from.source_case() == v1::PatternSource::SOURCE_NOT_SET)
     return core::InvalidArgument("warm_start.patterns: one of patterns, session or code is required");

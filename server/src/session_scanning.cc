@@ -1,15 +1,13 @@
 // Calibrate and Scan: the rig's camera and projector calibrated from a
 // chessboard, and depth from a pattern set through that calibration
 // (session_manager_impl.h; docs/calibration.md, docs/scanning.md).
-#include "session_manager_impl.h"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <thread>
 
-#include "spec_convert.h"
+#include "session_manager_impl.h"
 #include "sltune/core/decode.h"
 #include "sltune/devices/calibration_capture.h"
 #include "sltune/devices/frame_codec.h"
@@ -17,7 +15,9 @@
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/calibration_json.h"
+#include "sltune/scan/pose_plausibility.h"
 #include "sltune/scan/triangulation.h"
+#include "spec_convert.h"
 
 namespace sltune::server::manager_internal {
 namespace {
@@ -36,15 +36,6 @@ v1::FloatImage ScanImage(int width, int height, const std::vector<float>& values
   image.set_height(height);
   image.mutable_values()->Assign(values.begin(), values.end());
   return image;
-}
-
-core::StatusOr<scan::BoardSpec> BoardOf(const v1::CalibrationBoard& in) {
-  scan::BoardSpec board;
-  if (in.inner_columns() != 0) board.inner_columns = in.inner_columns();
-  if (in.inner_rows() != 0) board.inner_rows = in.inner_rows();
-  if (in.square_m() != 0) board.square_m = in.square_m();
-  if (core::Status s = board.Check(); !s.ok()) return core::InvalidArgument("board." + s.message());
-  return board;
 }
 
 // x0 y0 x1 y1 ... -> points, refusing odd, non-finite or mismatched lists.
@@ -99,6 +90,11 @@ core::StatusOr<std::vector<int>> PosesToCapture(const v1::CalibrateRequest& requ
     return core::InvalidArgument("scripted_poses and live_poses exclude each other, got both");
   std::vector<int> poses;
   if (request.live_poses() > 0) return std::vector<int>(static_cast<std::size_t>(request.live_poses()), -1);
+  if (scripted_poses == 0 && request.scripted_poses_size() > 0)
+    return core::InvalidArgument(
+        "scripted_poses must be empty: the rig has no scripted poses (only a virtual rig's "
+        "scene scripts them; use live_poses), got " +
+        std::to_string(request.scripted_poses_size()));
   if (request.scripted_poses_size() > kMaxCalibrationPoses)
     return core::InvalidArgument("scripted_poses: at most " + std::to_string(kMaxCalibrationPoses) + " poses, got " +
                                  std::to_string(request.scripted_poses_size()));
@@ -139,7 +135,7 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
                                            const std::function<bool()>& cancelled) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:calib)");
-  auto board = BoardOf(request.board());
+  auto board = BoardOfRequest(request.board());
   if (!board.ok()) return board.status();
   const std::size_t corners = static_cast<std::size_t>(board->inner_columns) * board->inner_rows;
   std::vector<scan::PoseObservation> kept;
@@ -164,6 +160,11 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
   const devices::RigDescription described = rig->Describe();
   auto poses = PosesToCapture(request, described.scripted_poses);
   if (!poses.ok()) return poses.status();
+  const cv::Size camera_size(described.camera_width, described.camera_height);
+  const cv::Size projector_size(described.projector_columns, described.projector_rows);
+  // A client's poses are views of this rig, or the fit that trusts them is junk.
+  SLTUNE_RETURN_IF_ERROR(
+      scan::CheckPosesPlausible(kept, *board, camera_size, projector_size, "prior_poses"));
   if (kept.size() + poses->size() > static_cast<std::size_t>(kMaxCalibrationPoses))
     return core::InvalidArgument("prior_poses and the poses to capture: at most " + std::to_string(kMaxCalibrationPoses) +
                                  " together, got " + std::to_string(kept.size() + poses->size()));
@@ -174,8 +175,6 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
     std::lock_guard lock(mutex_);
     return shutting_down_ || cancelled();
   };
-  const cv::Size camera_size(described.camera_width, described.camera_height);
-  const cv::Size projector_size(described.projector_columns, described.projector_rows);
   devices::CalibrationCaptureOptions capture;
   capture.board = *board;
   const int total = static_cast<int>(poses->size());
@@ -302,9 +301,8 @@ core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& c
 core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest& request) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:objects)");
-  if (request.decoder().tune_iterations() != 0)
-    return core::InvalidArgument("decoder.tune_iterations must be 0 for Scan (tune with Evaluate or a session), got " +
-                                 std::to_string(request.decoder().tune_iterations()));
+  if (request.has_decoder())
+    SLTUNE_RETURN_IF_ERROR(CheckDecoderRequest("decoder", request.decoder(), DecoderUse::kScan));
   if (request.calibration_json().empty()) return core::InvalidArgument("calibration_json is required (the calibration file)");
   auto calibration = CalibrationOfRequest(request.calibration_json());
   if (!calibration.ok()) return calibration.status();

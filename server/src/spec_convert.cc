@@ -6,11 +6,12 @@
 // ("optimizer decay_every"); core's own Check() then runs as a backstop.
 #include "spec_convert.h"
 
-#include "shown.h"
-
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <string_view>
 
+#include "shown.h"
 #include "sltune/core/cost.h"
 #include "sltune/core/jacobian.h"
 #include "sltune/core/pattern_set.h"
@@ -433,6 +434,36 @@ const char* SessionStateName(v1::SessionState state) {
     case v1::SESSION_STATE_INTERRUPTED: return "INTERRUPTED";
     default: return "UNSPECIFIED";
   }
+}
+
+// ---- request checks shared by the service and the manager ------------------
+
+core::Status CheckDecoderRequest(const std::string& field, const v1::DecoderSource& source,
+                                 DecoderUse use) {
+  if (source.source_case() == v1::DecoderSource::SOURCE_NOT_SET)
+    return core::InvalidArgument(field + ": one of weights, session or spec is required");
+  const int iterations = source.tune_iterations();
+  const char* without_tuning = use == DecoderUse::kDecode      ? "Decode"
+                               : use == DecoderUse::kScan      ? "Scan"
+                               : use == DecoderUse::kWarmStart ? "a warm start"
+                                                               : nullptr;
+  if (without_tuning != nullptr && iterations != 0)
+    return core::InvalidArgument(
+        field + ".tune_iterations must be 0 for " + without_tuning +
+        " (tuning needs a rig and its ground truth: use Evaluate or a session), got " +
+        std::to_string(iterations));
+  return core::CheckInRange(field + ".tune_iterations", iterations,
+                            core::IntRange{0, kMaxTuneIterations});
+}
+
+core::StatusOr<scan::BoardSpec> BoardOfRequest(const v1::CalibrationBoard& in) {
+  const bool square_set = std::bit_cast<std::uint64_t>(in.square_m()) != 0;  // +0.0: proto3's unset
+  scan::BoardSpec board;
+  if (in.inner_columns() != 0) board.inner_columns = in.inner_columns();
+  if (in.inner_rows() != 0) board.inner_rows = in.inner_rows();
+  if (square_set) board.square_m = in.square_m();
+  SLTUNE_RETURN_IF_ERROR(board.Check());
+  return board;
 }
 
 }  // namespace sltune::server

@@ -9,6 +9,7 @@
 #include "sltune/core/metrics.h"
 #include "sltune/core/penalty.h"
 #include "sltune/core/tuning.h"
+#include "sltune/scan/board.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server {
@@ -22,6 +23,31 @@ v1::TuningSpec ToProto(const core::SessionSpec& spec);
 // DecoderSource.tune_iterations at most: one limit for the service's checks
 // and the manager's.
 inline constexpr int kMaxTuneIterations = 100000;
+
+// Where a DecoderSource is used. Only Evaluate tunes (tuning needs a rig and
+// its ground truth); a warm start takes weights as they are.
+enum class DecoderUse { kEvaluate, kDecode, kScan, kWarmStart };
+// The one check of a DecoderSource's request fields that needs neither the
+// rig nor the patterns: a source given ("FIELD: one of ... is required"), and
+// tune_iterations 0 except for Evaluate, where it is in [0,
+// kMaxTuneIterations] ("FIELD.tune_iterations must be 0 for Scan (...), got
+// -1"). The manager calls it for Evaluate, Decode, Scan and
+// CreateSession's warm_start.decoder; the service's request checks should
+// call it too, so the answer does not depend on the layer.
+core::Status CheckDecoderRequest(const std::string& field, const v1::DecoderSource& source,
+                                 DecoderUse use);
+
+// CalibrateRequest.board -> the board, checked (scan::BoardSpec::Check, whose
+// messages name board.FIELD). A field is unset when it holds +0.0's bits:
+// compared with == 0, a subnormal square_m would read as unset on a thread
+// that treats denormals as zero (a worker: float_environment.h) and the
+// calibration would run with the default 3 cm squares. Set, it must be a
+// normal positive number in kBoardSquareRange, which no subnormal, zero or
+// negative value is. Its verdict holds on any thread, but there a refused
+// subnormal prints as 0: call it on the gRPC thread (CalibrateReactor's
+// constructor does; the service's CheckCalibrateRequest should, so that a bad
+// board never queues).
+core::StatusOr<scan::BoardSpec> BoardOfRequest(const v1::CalibrationBoard& board);
 
 // A spec fitted to a rig: a resolved spec (ResolveSpec), then the budget,
 // which needs the rig's N (the ground-truth pattern count depends on it), and

@@ -38,6 +38,24 @@ inline constexpr core::RealRange kMaxPoseRmsRange = core::OpenClosed(0, 1e3);
 inline constexpr core::RealRange kSameTiltRange = core::Closed(0, 90);   // degrees
 inline constexpr core::RealRange kMinNewAreaRange = core::Closed(0, 1);  // fraction of an image
 
+// ---- poses from outside (pose_plausibility.h) -----------------------------
+// A view of the board: its homography's RMS residual at most this fraction of
+// the corners' RMS spread about their centroid. Lens distortion is what a
+// homography cannot fit: measured at most 0.0093 (a board over half a 640 x
+// 480 camera with k1 = -0.3; 0.0058 with calibration_test's k1 = -0.12);
+// random corners miss by 0.98 (tests/scan/pose_plausibility_test.cc).
+inline constexpr double kMaxBoardFitResidual = 0.03;
+// A board seen smaller than this (RMS spread of its corners, pixels) is no
+// detection: findChessboardCornersSB needs several pixels per square.
+inline constexpr double kMinBoardSpreadPx = 1.0;
+// Two poses whose camera corners are within this RMS (pixels) are one pose.
+inline constexpr double kDuplicatePosePx = 1.0;
+// One rig: each pose's Sampson distance to the poses' common epipolar geometry
+// (RMS, pixels) at most this fraction of the larger image's diagonal. On the
+// virtual rig (1280 px): 0.33 px with 0.2 px noise, 2.5 px with camera k1 =
+// -0.3; one pose's projector corners from a projector 0.27 m away: 11 px.
+inline constexpr double kMaxEpipolarResidual = 0.005;
+
 // ---- triangulation (triangulation.h) ---------------------------------------
 inline constexpr core::RealRange kMinCosIncidenceRange = core::Closed(0, 1);
 inline constexpr core::IntRange kNewtonStepsRange{0, 20};
