@@ -31,6 +31,7 @@ file(GLOB SLTUNE_HW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/hw
 file(GLOB SLTUNE_REMOTE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/remote/*.cc)
 add_library(sltune_devices
   src/rig.cc
+  src/checked_files.cc
   src/factory.cc
   src/calibration_capture.cc
   src/ground_truth.cc

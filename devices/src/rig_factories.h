@@ -9,8 +9,10 @@
 namespace sltune::devices::internal {
 
 // A projector window and a camera on this host: "libcamera:...", "v4l2:...",
-// "replay:..." (devices/src/hw/).
-core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec);
+// "replay:..." (devices/src/hw/). With `checked` holding a replay folder,
+// the replay reads that descriptor, not the spec's path.
+core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec,
+                                                       const CheckedRigSource* checked = nullptr);
 
 // A rig served by sltune-agent on another host: "remote:HOST:PORT" (devices/src/remote/).
 core::StatusOr<std::unique_ptr<Rig>> CreateRemoteRig(std::string_view spec, const RigOpenOptions& options);

@@ -3,24 +3,17 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <cctype>
 #include <string_view>
-#include <system_error>
 
 #include "shown.h"
+#include "sltune/devices/hw/rig_spec.h"
 #include "sltune/devices/sim/scene.h"
 
 namespace sltune::server {
 namespace {
 
 namespace fs = std::filesystem;
-
-// `inner` lies strictly inside `dir` (both canonical).
-bool IsInside(const fs::path& inner, const fs::path& dir) {
-  auto d = dir.begin(), i = inner.begin();
-  for (; d != dir.end(); ++d, ++i)
-    if (i == inner.end() || *i != *d) return false;
-  return i != inner.end();
-}
 
 // v4l2:/PATH names a device node: it must be a character device (stat, which
 // never blocks, unlike opening a FIFO). The refusal reads the same whether
@@ -35,10 +28,21 @@ core::Status CheckV4l2Device(const std::string& spec) {
                                "none the daemon can use");
 }
 
-// remote:...?token_file=PATH&ca=PATH names files on the daemon host: only a
-// configured spec may (a client's would make the daemon read any file).
+// remote:...?token_file=PATH&ca=PATH names files on the daemon host, and
+// remote:unix:PATH (or gRPC's unix-abstract:NAME) a socket there: only a
+// configured spec may (a client's would make the daemon read any file, or
+// dial any local socket and tell a gRPC server apart by the answer).
 core::Status CheckRemoteFileOptions(const std::string& spec) {
   const std::size_t query = spec.find('?');
+  std::string target = spec.substr(7, query == std::string::npos ? std::string::npos : query - 7);
+  std::transform(target.begin(), target.end(), target.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  if (target.starts_with("unix:") || target.starts_with("unix-abstract:"))
+    return core::InvalidArgument(
+        RigPrefix(spec) +
+        "a unix socket is on the daemon host, which only a configured rig may name (list "
+        "the spec in the daemon's rigs or exclusive_rigs; docs/daemon.md, \"What a client "
+        "may name\")");
   if (query == std::string::npos) return core::Status::Ok();
   for (std::size_t start = query + 1; start <= spec.size();) {
     const std::size_t end = std::min(spec.find('&', start), spec.size());
@@ -55,18 +59,32 @@ core::Status CheckRemoteFileOptions(const std::string& spec) {
 
 }  // namespace
 
-core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std::string>& configured_specs,
-                                 const std::vector<fs::path>& scene_dirs) {
+core::StatusOr<CheckedSource> AdmitRigSpec(const std::string& spec,
+                                           const std::vector<std::string>& configured_specs,
+                                           const std::vector<fs::path>& scene_dirs) {
   if (std::find(configured_specs.begin(), configured_specs.end(), spec) != configured_specs.end())
-    return core::Status::Ok();
-  if (spec.rfind("v4l2:", 0) == 0) return CheckV4l2Device(spec);
-  if (spec.rfind("remote:", 0) == 0) return CheckRemoteFileOptions(spec);
+    return CheckedSource();
+  if (spec.rfind("v4l2:", 0) == 0) {
+    SLTUNE_RETURN_IF_ERROR(CheckV4l2Device(spec));
+    return CheckedSource();
+  }
+  if (spec.rfind("remote:", 0) == 0) {
+    SLTUNE_RETURN_IF_ERROR(CheckRemoteFileOptions(spec));
+    return CheckedSource();
+  }
   const bool is_sim = spec.rfind("sim:", 0) == 0, is_replay = spec.rfind("replay:", 0) == 0;
-  if (!is_sim && !is_replay) return core::Status::Ok();  // a device, or a kind the factory refuses
-  const std::string path_text = spec.substr(spec.find(':') + 1);
+  if (!is_sim && !is_replay) return CheckedSource();  // a device, or a kind the factory refuses
+  std::string path_text = spec.substr(spec.find(':') + 1);
   if (is_sim) {
     const std::vector<std::string> presets = devices::sim::PresetNames();
-    if (std::find(presets.begin(), presets.end(), path_text) != presets.end()) return core::Status::Ok();
+    if (std::find(presets.begin(), presets.end(), path_text) != presets.end())
+      return CheckedSource();
+  } else {
+    // replay:FOLDER?columns=...: the folder is what comes before the options,
+    // as the factory reads it (one parser).
+    auto parsed = devices::hw::ParseHardwareRigSpec(spec);
+    if (!parsed.ok()) return parsed.status();  // INVALID_ARGUMENT, the spec shown cut
+    path_text = parsed->source;
   }
   const std::string refusal =
       RigPrefix(spec) + "the daemon opens " + (is_sim ? "scene files" : "replay folders") +
@@ -75,27 +93,39 @@ core::Status CheckRigSpecAllowed(const std::string& spec, const std::vector<std:
       (is_sim ? "; presets: " + devices::sim::PresetNameList() : "");
   const fs::path path(path_text);
   if (!path.is_absolute() || scene_dirs.empty()) return core::InvalidArgument(refusal);
-  std::error_code error;
-  const fs::path canonical = fs::weakly_canonical(path, error);
-  if (error) return core::InvalidArgument(refusal);
-  for (const fs::path& dir : scene_dirs) {
-    const fs::path canonical_dir = fs::weakly_canonical(dir, error);
-    if (error || !IsInside(canonical, canonical_dir)) continue;
-    // Inside a folder the daemon serves: saying what is wrong reveals nothing more.
-    const fs::file_status status = fs::status(canonical, error);
-    if (is_sim) {
-      if (!fs::is_regular_file(status))
-        return core::InvalidArgument(RigPrefix(spec) + "no such scene file (a regular file) in the scene_dirs");
-      const std::uintmax_t size = fs::file_size(canonical, error);
-      if (error || size > kMaxSceneFileBytes)
-        return core::InvalidArgument(RigPrefix(spec) + "a scene file holds at most " +
-                                     std::to_string(kMaxSceneFileBytes >> 20) + " MiB");
-    } else if (!fs::is_directory(status)) {
-      return core::InvalidArgument(RigPrefix(spec) + "no such replay folder in the scene_dirs");
-    }
-    return core::Status::Ok();
+  auto folders = std::make_shared<const devices::ServedFolders>(scene_dirs);
+  auto source = std::make_shared<devices::CheckedRigSource>();
+  devices::CheckedFile found =
+      is_sim ? folders->ReadFile(path, kMaxSceneFileBytes) : folders->OpenFolder(path);
+  // Inside a folder the daemon serves, saying what is wrong reveals nothing more.
+  switch (found.result) {
+    case devices::CheckedResult::kOk:
+      break;
+    case devices::CheckedResult::kOutside:
+      return core::InvalidArgument(refusal);
+    case devices::CheckedResult::kTooLarge:
+      return core::InvalidArgument(RigPrefix(spec) + "a scene file holds at most " +
+                                   std::to_string(kMaxSceneFileBytes >> 20) + " MiB");
+    case devices::CheckedResult::kMissing:
+    case devices::CheckedResult::kWrongKind:
+      return core::InvalidArgument(RigPrefix(spec) +
+                                   (is_sim ? "no such scene file (a regular file) in the scene_dirs"
+                                           : "no such replay folder in the scene_dirs"));
   }
-  return core::InvalidArgument(refusal);
+  if (is_sim) {
+    source->scene_text = std::move(found.bytes);
+    source->scene_folder = found.path.parent_path().string();
+    source->folders = std::move(folders);
+  } else {
+    source->replay_folder = std::move(found.fd);
+  }
+  return CheckedSource(std::move(source));
+}
+
+core::Status CheckRigSpecAllowed(const std::string& spec,
+                                 const std::vector<std::string>& configured_specs,
+                                 const std::vector<fs::path>& scene_dirs) {
+  return AdmitRigSpec(spec, configured_specs, scene_dirs).status();
 }
 
 }  // namespace sltune::server

@@ -107,7 +107,8 @@ void RigPool::SetOpenedRig(const std::string& spec, std::unique_ptr<devices::Rig
   exclusive_[spec].rig = std::move(rig);
 }
 
-core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices::Rig* opened) {
+core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices::Rig* opened,
+                                         const devices::CheckedRigSource* checked) {
   v1::RigInfo info;
   info.set_spec(spec);
   info.set_kind(spec.substr(0, spec.find(':')));
@@ -125,7 +126,8 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     return info;
   }
   if (info.is_virtual()) {
-    auto scene = devices::sim::LoadScene(spec.substr(4));
+    auto scene = checked ? devices::sim::ParseCheckedSceneFile(spec.substr(4), *checked)
+                         : devices::sim::LoadScene(spec.substr(4));
     if (!scene.ok()) return scene.status();
     info.set_projector_columns(scene->projector.columns);
     info.set_projector_rows(scene->projector.rows);

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "sltune/core/status.h"
+#include "sltune/devices/checked_files.h"
 #include "sltune/devices/hw/rig_check.h"
 #include "sltune/devices/rig.h"
 #include "sltune/v1/tuner.pb.h"
@@ -79,8 +80,10 @@ class RigPool {
 // RigInfo without state/holder/queue (the manager fills those in): a rig
 // from the opened object when there is one (no I/O); else a virtual rig from
 // its scene (no rendering, but sim:PATH reads the scene file: call it without
-// the manager's lock), another rig by its spec alone.
-core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices::Rig* opened);
+// the manager's lock; with `checked`, its scene is parsed from the bytes the
+// rule read), another rig by its spec alone.
+core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices::Rig* opened,
+                                         const devices::CheckedRigSource* checked = nullptr);
 // DescribeSpec(spec, nullptr), which tests may replace (a slow scene file).
 using SpecDescriber = std::function<core::StatusOr<v1::RigInfo>(const std::string& spec)>;
 

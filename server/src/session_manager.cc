@@ -37,7 +37,6 @@
 
 #include "session_manager_impl.h"
 #include "session_manager_testing.h"
-#include "rig_access.h"
 #include "session_name.h"
 #include "spec_convert.h"
 #include "sltune/core/range_check.h"
@@ -286,7 +285,7 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
       if (const devices::Rig* opened = pool_.OpenedRig(specs[i])) described[i] = DescribeSpec(specs[i], opened);
   }
   for (std::size_t i = 0; i < specs.size(); ++i)
-    if (!described[i]) described[i] = describe_(specs[i]);
+    if (!described[i]) described[i] = DescribeUnopened(specs[i]);
   std::lock_guard lock(mutex_);
   std::vector<v1::RigInfo> out;
   for (std::size_t i = 0; i < specs.size(); ++i) {
@@ -306,14 +305,15 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
   return out;
 }
 
-core::Status SessionManagerImpl::CheckRigAllowed(const std::string& spec) const {
+core::StatusOr<CheckedSource> SessionManagerImpl::CheckRigAllowed(const std::string& spec) const {
   std::vector<std::string> configured = options_.rigs;
   configured.insert(configured.end(), options_.exclusive_rigs.begin(), options_.exclusive_rigs.end());
-  return CheckRigSpecAllowed(spec, configured, options_.scene_dirs);
+  return AdmitRigSpec(spec, configured, options_.scene_dirs);
 }
 
 core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const std::string& spec) {
-  SLTUNE_RETURN_IF_ERROR(CheckRigAllowed(spec));
+  auto checked = CheckRigAllowed(spec);
+  if (!checked.ok()) return checked.status();
   if (rig_cancellation_->cancelled())
     return core::FailedPrecondition(RigPrefix(spec) + "not opened: " + kShutdownCancelReason);
   // Whoever named the spec, the open waits at most rig_open_timeout_s, and
@@ -322,6 +322,7 @@ core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const 
   limits.max_wait_s = options_.rig_open_timeout_s;
   limits.max_wait_name = "the daemon's rig_open_timeout_s";
   limits.cancellation = rig_cancellation_;
+  limits.checked = std::move(*checked);  // made from what was checked, not reopened by name
   auto rig = factory_(spec, limits);
   if (!rig.ok()) return WithPrefix(rig.status(), RigPrefix(spec));
   return std::move(*rig);
@@ -329,7 +330,9 @@ core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const 
 
 core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) {
   if (spec.empty()) return core::InvalidArgument("spec is required (e.g. sim:board)");
-  SLTUNE_RETURN_IF_ERROR(CheckRigAllowed(spec));  // before DescribeSpec reads a scene file
+  // A client's scene file is read here, through the checked descriptor.
+  auto checked = CheckRigAllowed(spec);
+  if (!checked.ok()) return checked.status();
   if (pool_.IsExclusive(spec) && !RigPool::IsVirtualSpec(spec)) {
     bool opened = false;
     {
@@ -351,7 +354,8 @@ core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) 
       return RigStateLocked(*info);
     }
   }
-  auto info = describe_(spec);  // may read a scene file: not under mutex_
+  // Not under mutex_: describe_ may read a scene file.
+  auto info = *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
   if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
   std::lock_guard lock(mutex_);
   return RigStateLocked(*info);

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "event_queue.h"
+#include "rig_access.h"
 #include "rig_pool.h"
 #include "shown.h"
 #include "state_store.h"
@@ -206,8 +207,16 @@ class SessionManagerImpl final : public SessionManager {
   void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
   core::Status WriteCheckpoint(Session& s, core::TuningJob& job);
   void NoteCheckpointFailureLocked(Session& s, core::TuningJob& job, int iteration, const core::Status& failure);
-  // Every rig spec a client names passes here before it is opened or described (rig_access.h).
-  core::Status CheckRigAllowed(const std::string& spec) const;
+  // Every rig spec a client names passes here before it is opened or described
+  // (rig_access.h); a client's scene file or replay folder comes back as it was
+  // checked, for the rig or the description to be made from.
+  core::StatusOr<CheckedSource> CheckRigAllowed(const std::string& spec) const;
+  // An unopened rig's RigInfo, without mutex_ (it may read a scene file).
+  core::StatusOr<v1::RigInfo> DescribeUnopened(const std::string& spec) const {
+    auto checked = CheckRigAllowed(spec);
+    if (!checked.ok()) return checked.status();
+    return *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
+  }
   core::StatusOr<std::unique_ptr<devices::Rig>> OpenRig(const std::string& spec);
   // A rig for a one-off use by `owner` (CheckRig): the pool's exclusive rig,
   // held through the pool (FAILED_PRECONDITION naming its holder when busy;

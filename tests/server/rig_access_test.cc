@@ -1,21 +1,24 @@
 // Issue 15, section 1: a client names a scene file or a replay folder only by
 // an absolute path inside the daemon's scene_dirs; nothing else is opened, and
 // a refusal says the same whether the path exists or not.
+#include "rig_access.h"
+
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <vector>
 
-#include <gtest/gtest.h>
-
-#include "rig_access.h"
+#include "sltune/server/session_manager.h"
 #include "small_sessions.h"
 #include "tuner_service_test_util.h"
-#include "sltune/server/session_manager.h"
 
 namespace sltune::server {
 namespace rig_access_test {
@@ -68,6 +71,72 @@ TEST_F(RigAccessTest, RemoteSpecsNameFilesOnlyWhenConfigured) {
     EXPECT_TRUE(Check(spec, {spec}).ok()) << "the administrator's own rig list";
   }
   EXPECT_TRUE(Check("remote:10.0.0.2:7000?capture_timeout=3&server_name=pi").ok());
+}
+
+// Issue 27, item 9: remote:unix:PATH had the daemon dial any unix socket a
+// client named (the answer tells a gRPC server apart): only a configured spec may.
+TEST_F(RigAccessTest, RemoteUnixSocketsOnlyWhenConfigured) {
+  for (const std::string& spec :
+       {std::string("remote:unix:/run/sltune/other.sock"),
+        std::string("remote:unix:///run/x.sock?capture_timeout=3"),
+        std::string("remote:UNIX:/run/x.sock"), std::string("remote:unix-abstract:grpc:1")}) {
+    const core::Status status = Check(spec);
+    ASSERT_FALSE(status.ok()) << spec;
+    EXPECT_EQ(status.code(), core::StatusCode::kInvalidArgument);
+    EXPECT_NE(status.message().find(
+                  "a unix socket is on the daemon host, which only a configured rig may name"),
+              std::string::npos)
+        << status.message();
+    EXPECT_TRUE(Check(spec, {spec}).ok()) << "the administrator's own rig list";
+  }
+  EXPECT_TRUE(Check("remote:unixhost:7000").ok()) << "a host named unix...";
+}
+
+// Issue 27, item 5: replay:FOLDER?columns=128 was refused as if the options
+// were part of the folder. The rule reads the folder as the factory does.
+TEST_F(RigAccessTest, ReplayOptionsAreNotPartOfTheFolder) {
+  const std::string folder = (allowed_ / "replay").string();
+  EXPECT_TRUE(Check("replay:" + folder + "?columns=128").ok())
+      << Check("replay:" + folder + "?columns=128").ToString();
+  EXPECT_TRUE(Check("replay:" + folder + "?columns=128&bits=12&loop=1").ok());
+  // Options change nothing about where the folder is.
+  const core::Status outside = Check("replay:" + outside_.string() + "?columns=128");
+  EXPECT_NE(outside.message().find("only by an absolute path inside one of its scene_dirs"),
+            std::string::npos)
+      << outside.message();
+  EXPECT_NE(Check("replay:" + (allowed_ / "board.json").string() + "?loop=1")
+                .message()
+                .find("no such replay folder"),
+            std::string::npos);
+  // Bad options are the parser's refusal, before any file is touched.
+  const core::Status bad = Check("replay:" + folder + "?display=:0");
+  EXPECT_EQ(bad.code(), core::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.message().find("field 'display': unknown for replay rigs"), std::string::npos)
+      << bad.message();
+}
+
+// The same through the engine: the options take effect (a 4 x 2 PNG folder).
+TEST_F(RigAccessTest, GetRigOpensAReplayFolderWithOptions) {
+  static const char kPng[] =
+      "\x89\x50\x4e\x47\x0d\x0a\x1a\x0a\x00\x00\x00\x0d\x49\x48\x44\x52\x00\x00\x00\x04\x00\x00\x00"
+      "\x02\x08"
+      "\x00\x00\x00\x00\x5a\xc3\x22\xbf\x00\x00\x00\x0e\x49\x44\x41\x54\x78\x9c\x63\x30\x02\x02\x06"
+      "\x10\x01"
+      "\x00\x07\xda\x01\x91\x6c\x5b\xc5\xfb\x00\x00\x00\x00\x49\x45\x4e\x44\xae\x42\x60\x82";
+  std::ofstream(allowed_ / "replay" / "frame_000.png", std::ios::binary)
+      .write(kPng, sizeof kPng - 1);
+  DaemonOptions options;
+  options.state_dir = root_ / "state";
+  options.scene_dirs = {allowed_};
+  auto manager = SessionManager::Open(options);
+  ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+  const auto rig =
+      (*manager)->GetRig("replay:" + (allowed_ / "replay").string() + "?columns=128&rows=64");
+  ASSERT_TRUE(rig.ok()) << rig.status().ToString();
+  EXPECT_EQ(rig->projector_columns(), 128);
+  EXPECT_EQ(rig->projector_rows(), 64);
+  EXPECT_EQ(rig->camera_width(), 4);
+  (*manager)->Shutdown();
 }
 
 TEST_F(RigAccessTest, FilesInsideTheSceneDirsPass) {
@@ -138,6 +207,56 @@ TEST_F(RigAccessTest, TheManagerAppliesTheRule) {
   EXPECT_EQ(created.status().code(), core::StatusCode::kInvalidArgument);
   EXPECT_NE(created.status().message().find("scene_dirs"), std::string::npos) << created.status().message();
   (*manager)->Shutdown();
+}
+
+// Issue 27, item 2: a symlink in a scene dir flipped by rename(2) between a
+// good scene and outside files while GetRig names it. Checked, then reopened
+// by name, the outside file was loaded in 53 of 3000 calls, and one past the
+// 16 MiB cap was read whole. Read through the checked descriptor, never.
+TEST_F(RigAccessTest, ASymlinkFlippedDuringGetRigNeverLoadsAnOutsideFile) {
+  nlohmann::json scene = test_sessions::QuarterBoardScene();
+  std::ofstream(allowed_ / "good.json") << scene.dump();  // 256 columns
+  scene["projector"]["columns"] = 334;
+  std::ofstream(outside_ / "small.json") << scene.dump();
+  scene["projector"]["columns"] = 333;  // and past the cap: only loaded if read whole
+  std::ofstream(outside_ / "big.json")
+      << scene.dump() << std::string((kMaxSceneFileBytes >> 20) * 3 / 2 << 20, ' ');
+  const fs::path race = allowed_ / "race.json", temp = allowed_ / "race.tmp";
+  fs::create_symlink(allowed_ / "good.json", race);
+
+  std::atomic<bool> stop{false};
+  std::thread flipper([&] {
+    const fs::path targets[] = {allowed_ / "good.json", outside_ / "small.json",
+                                allowed_ / "good.json", outside_ / "big.json"};
+    for (std::size_t i = 0; !stop.load(); ++i) {
+      std::error_code ignored;
+      fs::remove(temp, ignored);
+      fs::create_symlink(targets[i % 4], temp, ignored);
+      std::rename(temp.c_str(), race.c_str());  // atomic: race.json always exists
+    }
+  });
+  DaemonOptions options;
+  options.state_dir = root_ / "state";
+  options.scene_dirs = {allowed_};
+  auto manager = SessionManager::Open(options);
+  ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+  int calls = 0, good = 0, outside_small = 0, outside_big = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  for (; calls < 3000 && std::chrono::steady_clock::now() < deadline; ++calls) {
+    const auto rig = (*manager)->GetRig("sim:" + race.string());
+    if (!rig.ok()) continue;  // refused: the link pointed outside when checked
+    good += rig->projector_columns() == 256;
+    outside_small += rig->projector_columns() == 334;
+    outside_big += rig->projector_columns() == 333;
+  }
+  stop = true;
+  flipper.join();
+  (*manager)->Shutdown();
+  EXPECT_EQ(outside_small, 0) << "outside loads in " << calls << " calls";
+  EXPECT_EQ(outside_big, 0) << "reads past the cap in " << calls << " calls";
+  EXPECT_GT(good, 0) << "the good scene loads through the link (" << calls << " calls)";
+  std::printf("race: %d calls, %d good, %d outside, %d past the cap\n", calls, good, outside_small,
+              outside_big);
 }
 
 }  // namespace rig_access_test

@@ -2,6 +2,7 @@
 // (docs/devices.md, "Hardware rigs"): the camera is opened first, so that a
 // missing camera is reported before the display is even looked at.
 #include "rig_factories.h"
+#include "sltune/devices/checked_files.h"
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/projector.h"
 #include "sltune/devices/hw/projector_camera_rig.h"
@@ -52,12 +53,15 @@ class ReplayRig final : public Rig {
 
 }  // namespace
 
-core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec) {
+core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec,
+                                                       const CheckedRigSource* checked) {
   auto parsed = hw::ParseHardwareRigSpec(spec);
   if (!parsed.ok()) return parsed.status();
   core::StatusOr<std::unique_ptr<hw::Camera>> camera = core::Internal("unreachable");
   if (parsed->kind == "libcamera") camera = hw::OpenLibcameraCamera(parsed->source);
   else if (parsed->kind == "v4l2") camera = hw::OpenV4l2Camera(parsed->source);
+  else if (checked && checked->replay_folder)
+    camera = hw::OpenReplayCameraAt(checked->replay_folder.Dup(), parsed->source, parsed->replay);
   else camera = hw::OpenReplayCamera(parsed->source, parsed->replay);
   if (!camera.ok()) return camera.status();
   SLTUNE_RETURN_IF_ERROR((*camera)->Configure(parsed->camera));

@@ -1,21 +1,38 @@
 // The replay camera: a folder of PNG images, one frame per file, in name order.
+// The folder is opened once as a directory; it is listed and its files are
+// opened through that descriptor (openat, O_NOFOLLOW), each checked with fstat
+// and read at most kMaxReplayImageBytes, so what the daemon checked is what
+// is read (docs/daemon.md, "What a client may name").
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+
 #include <algorithm>
-#include <filesystem>
+#include <cstring>
 #include <opencv2/imgcodecs.hpp>
 
 #include "opencv_frames.h"
+#include "sltune/core/shown.h"
+#include "sltune/devices/checked_files.h"
 #include "sltune/devices/hw/camera.h"
 
 namespace sltune::devices::hw {
 
 namespace {
 
-namespace fs = std::filesystem;
+std::string ShownFolder(const std::string& folder) {
+  return core::Shown(folder, core::kMaxShownRigSpecBytes);
+}
 
 class ReplayCamera final : public Camera {
  public:
-  ReplayCamera(std::string folder, std::vector<std::string> files, ReplayOptions options) :
-      folder_(std::move(folder)), files_(std::move(files)), options_(options) {}
+  ReplayCamera(UniqueFd dir, std::string folder, std::vector<std::string> files,
+               ReplayOptions options)
+      : dir_(std::move(dir)),
+        folder_(std::move(folder)),
+        shown_(ShownFolder(folder_)),
+        files_(std::move(files)),
+        options_(options) {}
 
   std::string name() const override { return "replay:" + folder_; }
 
@@ -24,9 +41,10 @@ class ReplayCamera final : public Camera {
     if (!first.ok()) return first.status();
     if ((settings.width != 0 && settings.width != first->width) ||
         (settings.height != 0 && settings.height != first->height))
-      return core::InvalidArgument("replay camera: the images in '" + folder_ + "' are " +
-                                   std::to_string(first->width) + "x" + std::to_string(first->height) + ", not " +
-                                   std::to_string(settings.width) + "x" + std::to_string(settings.height));
+      return core::InvalidArgument(
+          "replay camera: the images in " + shown_ + " are " + std::to_string(first->width) + "x" +
+          std::to_string(first->height) + ", not " + std::to_string(settings.width) + "x" +
+          std::to_string(settings.height));
     format_.width = first->width;
     format_.height = first->height;
     format_.bit_depth = first->bit_depth;
@@ -39,8 +57,9 @@ class ReplayCamera final : public Camera {
   core::StatusOr<CameraFrame> Grab() override {
     if (next_ >= files_.size()) {
       if (!options_.loop)
-        return core::OutOfRange("replay camera: all " + std::to_string(files_.size()) + " images of '" + folder_ +
-                                "' have been replayed (loop=1 starts again)");
+        return core::OutOfRange("replay camera: all " + std::to_string(files_.size()) +
+                                " images of " + shown_ +
+                                " have been replayed (loop=1 starts again)");
       next_ = 0;
     }
     auto image = Read(next_);
@@ -59,18 +78,39 @@ class ReplayCamera final : public Camera {
 
  private:
   core::StatusOr<CameraImage> Read(std::size_t index) const {
-    const std::string path = (fs::path(folder_) / files_[index]).string();
+    const std::string& name = files_[index];
+    // O_NOFOLLOW: a symlink swapped in for a listed file is not followed out.
+    CheckedFile file =
+        ReadOpenFile(UniqueFd(::openat(dir_.get(), name.c_str(),
+                                       O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC | O_NOCTTY)),
+                     kMaxReplayImageBytes);
+    if (file.result == CheckedResult::kTooLarge)
+      return core::InvalidArgument("replay camera: " + name + " holds more than " +
+                                   std::to_string(kMaxReplayImageBytes >> 20) + " MiB");
+    if (file.result != CheckedResult::kOk)
+      return core::InvalidArgument("replay camera: cannot read " + name + " in " + shown_ +
+                                   " (a regular file)");
+    // Only PNG reaches OpenCV, which would otherwise try every codec it has.
+    constexpr unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (file.bytes.size() < sizeof kPng || std::memcmp(file.bytes.data(), kPng, sizeof kPng) != 0)
+      return core::InvalidArgument("replay camera: " + name + " in " + shown_ +
+                                   " is not a PNG image");
     cv::Mat mat;
     try {
-      mat = cv::imread(path, cv::IMREAD_UNCHANGED);
+      const cv::Mat raw(1, static_cast<int>(file.bytes.size()), CV_8UC1, file.bytes.data());
+      mat = cv::imdecode(raw, cv::IMREAD_UNCHANGED);
     } catch (const cv::Exception& e) {
-      return core::InvalidArgument("replay camera: cannot read '" + path + "': " + e.what());
+      return core::InvalidArgument("replay camera: cannot read " + name + " in " + shown_ + ": " +
+                                   e.what());
     }
-    if (mat.empty()) return core::InvalidArgument("replay camera: cannot read '" + path + "' as an image");
-    return internal::ToLuminance(mat, options_.bit_depth, "replay camera: " + path);
+    if (mat.empty())
+      return core::InvalidArgument("replay camera: cannot read " + name + " as an image");
+    return internal::ToLuminance(mat, options_.bit_depth, "replay camera: " + name);
   }
 
+  UniqueFd dir_;
   std::string folder_;
+  std::string shown_;  // folder_ as messages show it
   std::vector<std::string> files_;
   ReplayOptions options_;
   CameraFormat format_;
@@ -80,29 +120,66 @@ class ReplayCamera final : public Camera {
 
 }  // namespace
 
-core::StatusOr<std::vector<std::string>> ListReplayImages(const std::string& folder) {
-  std::error_code error;
-  if (!fs::is_directory(folder, error))
-    return core::NotFound("replay camera: no folder '" + folder + "'");
+namespace {
+
+UniqueFd OpenReplayFolder(const std::string& folder) {
+  return UniqueFd(::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+}
+
+// The *.png regular files (no symlinks) of the folder open at `dir`, sorted.
+core::StatusOr<std::vector<std::string>> ListPngsAt(const UniqueFd& dir,
+                                                    const std::string& folder) {
+  // A new open of the same folder (not a dup, which would share its offset),
+  // for fdopendir to own.
+  UniqueFd listing(::openat(dir.get(), ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+  DIR* stream = listing ? ::fdopendir(listing.get()) : nullptr;
+  if (stream == nullptr) return core::NotFound("replay camera: no folder " + ShownFolder(folder));
+  listing.Release();
   std::vector<std::string> files;
-  for (const fs::directory_entry& entry : fs::directory_iterator(folder, error)) {
-    if (!entry.is_regular_file()) continue;
-    std::string extension = entry.path().extension().string();
+  while (const dirent* entry = ::readdir(stream)) {
+    const std::string name = entry->d_name;
+    bool regular = entry->d_type == DT_REG;
+    if (entry->d_type == DT_UNKNOWN) {
+      struct stat info {};
+      regular = ::fstatat(dir.get(), entry->d_name, &info, AT_SYMLINK_NOFOLLOW) == 0 &&
+                S_ISREG(info.st_mode);
+    }
+    if (!regular || name.size() < 4) continue;
+    std::string extension = name.substr(name.size() - 4);
     std::transform(extension.begin(), extension.end(), extension.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (extension == ".png") files.push_back(entry.path().filename().string());
+    if (extension == ".png") files.push_back(name);
   }
-  if (error) return core::Internal("replay camera: listing '" + folder + "': " + error.message());
+  ::closedir(stream);
   std::sort(files.begin(), files.end());
   return files;
 }
 
-core::StatusOr<std::unique_ptr<Camera>> OpenReplayCamera(const std::string& folder, const ReplayOptions& options) {
+}  // namespace
+
+core::StatusOr<std::vector<std::string>> ListReplayImages(const std::string& folder) {
+  const UniqueFd dir = OpenReplayFolder(folder);
+  if (!dir) return core::NotFound("replay camera: no folder " + ShownFolder(folder));
+  return ListPngsAt(dir, folder);
+}
+
+core::StatusOr<std::unique_ptr<Camera>> OpenReplayCameraAt(UniqueFd folder_fd,
+                                                           const std::string& folder,
+                                                           const ReplayOptions& options) {
   if (options.bit_depth < 0 || options.bit_depth > 16)
     return core::InvalidArgument("replay camera: bits " + std::to_string(options.bit_depth) + " is outside [1, 16]");
-  auto files = ListReplayImages(folder);
+  if (!folder_fd) return core::NotFound("replay camera: no folder " + ShownFolder(folder));
+  auto files = ListPngsAt(folder_fd, folder);
   if (!files.ok()) return files.status();
-  if (files->empty()) return core::NotFound("replay camera: no camera images in '" + folder + "' (looked for *.png)");
-  return std::unique_ptr<Camera>(new ReplayCamera(folder, std::move(*files), options));
+  if (files->empty())
+    return core::NotFound("replay camera: no camera images in " + ShownFolder(folder) +
+                          " (looked for *.png)");
+  return std::unique_ptr<Camera>(
+      new ReplayCamera(std::move(folder_fd), folder, std::move(*files), options));
+}
+
+core::StatusOr<std::unique_ptr<Camera>> OpenReplayCamera(const std::string& folder,
+                                                         const ReplayOptions& options) {
+  return OpenReplayCameraAt(OpenReplayFolder(folder), folder, options);
 }
 
 }  // namespace sltune::devices::hw

@@ -5,16 +5,24 @@
 #include <map>
 #include <set>
 
+#include "sltune/core/shown.h"
+
 namespace sltune::devices::hw {
 
 namespace {
+
+// Specs come from clients: messages show a cut, escaped prefix of each part.
+std::string ShownHwSpec(std::string_view spec) {
+  return core::Shown(spec, core::kMaxShownRigSpecBytes);
+}
 
 struct Fields {
   std::string spec;
   std::map<std::string, std::string> values;
 
   core::Status Error(const std::string& key, const std::string& why) const {
-    return core::InvalidArgument("rig spec '" + spec + "': field '" + key + "': " + why);
+    return core::InvalidArgument("rig spec " + ShownHwSpec(spec) + ": field '" +
+                                 core::ShownBare(key) + "': " + why);
   }
   bool Has(const std::string& key) const { return values.count(key) > 0; }
 
@@ -25,9 +33,10 @@ struct Fields {
     const std::string& text = it->second;
     const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
     if (error != std::errc() || end != text.data() + text.size())
-      return Error(key, "'" + text + "' is not an integer");
+      return Error(key, "'" + core::ShownBare(text) + "' is not an integer");
     if (value < lo || value > hi)
-      return Error(key, text + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      return Error(key, core::ShownBare(text) + " is outside [" + std::to_string(lo) + ", " +
+                            std::to_string(hi) + "]");
     *out = value;
     return core::Status::Ok();
   }
@@ -42,9 +51,11 @@ struct Fields {
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used == 0 || used != text.size()) return Error(key, "'" + text + "' is not a number");
+    if (used == 0 || used != text.size())
+      return Error(key, "'" + core::ShownBare(text) + "' is not a number");
     if (!(value >= lo && value <= hi))
-      return Error(key, text + " is outside [" + core::FormatNumber(lo) + ", " + core::FormatNumber(hi) + "]");
+      return Error(key, core::ShownBare(text) + " is outside [" + core::FormatNumber(lo) + ", " +
+                            core::FormatNumber(hi) + "]");
     *out = value;
     return core::Status::Ok();
   }
@@ -53,7 +64,8 @@ struct Fields {
     if (it == values.end()) return core::Status::Ok();
     if (it->second == "1" || it->second == "true" || it->second == "yes") *out = true;
     else if (it->second == "0" || it->second == "false" || it->second == "no") *out = false;
-    else return Error(key, "'" + it->second + "' is not 0/1");
+    else
+      return Error(key, "'" + core::ShownBare(it->second) + "' is not 0/1");
     return core::Status::Ok();
   }
 };
@@ -76,18 +88,21 @@ core::StatusOr<HardwareRigSpec> ParseHardwareRigSpec(std::string_view spec_view)
   HardwareRigSpec out;
   const std::size_t colon = spec.find(':');
   if (colon == std::string::npos)
-    return core::InvalidArgument("rig spec '" + spec + "' has no KIND: prefix (libcamera:, v4l2:, replay:)");
+    return core::InvalidArgument("rig spec " + ShownHwSpec(spec) +
+                                 " has no KIND: prefix (libcamera:, v4l2:, replay:)");
   out.kind = spec.substr(0, colon);
   if (out.kind != "libcamera" && out.kind != "v4l2" && out.kind != "replay")
-    return core::InvalidArgument("rig spec '" + spec + "': kind '" + out.kind +
+    return core::InvalidArgument("rig spec " + ShownHwSpec(spec) + ": kind '" +
+                                 core::ShownBare(out.kind) +
                                  "' is not a hardware rig (libcamera, v4l2, replay)");
   const std::size_t question = spec.find('?', colon + 1);
   out.source = spec.substr(colon + 1, question == std::string::npos ? std::string::npos : question - colon - 1);
   if (out.source.empty())
-    return core::InvalidArgument("rig spec '" + spec + "' names no " +
-                                 (out.kind == "libcamera" ? std::string("camera (libcamera:ID or libcamera:INDEX)")
-                                  : out.kind == "v4l2"    ? std::string("device (v4l2:/dev/videoN or v4l2:N)")
-                                                          : std::string("folder (replay:FOLDER)")));
+    return core::InvalidArgument(
+        "rig spec " + ShownHwSpec(spec) + " names no " +
+        (out.kind == "libcamera" ? std::string("camera (libcamera:ID or libcamera:INDEX)")
+         : out.kind == "v4l2"    ? std::string("device (v4l2:/dev/videoN or v4l2:N)")
+                                 : std::string("folder (replay:FOLDER)")));
   Fields fields{spec, {}};
   const std::set<std::string>& allowed = out.kind == "replay" ? kReplayKeys : kDeviceKeys;
   if (question != std::string::npos) {

@@ -122,9 +122,12 @@ class World {
 };
 
 // Loads a mesh with assimp into world-frame triangles (object `index`).
-// Errors name the object and the path.
+// With `folders` (a scene a client named) the mesh must lie inside one of
+// them and is read beneath its descriptor, at most kMaxMeshFileBytes, then
+// given to assimp as bytes; without, assimp opens the path. Errors name the
+// object and the path.
 core::Status LoadMeshTriangles(const Object& object, int index, const std::string& base_dir,
-                               std::vector<Triangle>* out);
+                               const ServedFolders* folders, std::vector<Triangle>* out);
 
 // Builds the world of a checked scene.
 core::StatusOr<World> BuildWorld(const Scene& scene);

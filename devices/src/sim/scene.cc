@@ -1,10 +1,10 @@
 // The scene description: range checks (Scene::Check), the JSON scene-file
 // reader and the presets. docs/virtual-rig.md lists every field.
+#include <fcntl.h>
+
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <set>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -526,19 +526,36 @@ core::StatusOr<Scene> LoadScene(std::string_view what) {
   }
   std::error_code ec;
   const fs::path path(w);
-  if (!fs::is_regular_file(path, ec)) {
+  // One descriptor: what is checked (a regular file, the cap) is what is read.
+  // O_NONBLOCK: opening a FIFO must not wait for a writer.
+  CheckedFile file =
+      ReadOpenFile(UniqueFd(::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY)),
+                   kMaxSceneFileBytes);
+  if (file.result == CheckedResult::kTooLarge)
+    return core::InvalidArgument("scene file '" + w + "' holds more than " +
+                                 std::to_string(kMaxSceneFileBytes >> 20) + " MiB");
+  if (file.result != CheckedResult::kOk) {
     const std::string list = PresetNameList();
     if (w.find('/') != std::string::npos || path.extension() == ".json")
       return core::NotFound("scene file '" + w + "' does not exist or is not a file");
     return core::InvalidArgument("'" + w + "' is neither a preset (" + list + ") nor a scene file (path to a .json)");
   }
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (!in.good() && !in.eof()) return core::NotFound("scene file '" + w + "' cannot be read");
   const fs::path dir = fs::absolute(path, ec).parent_path();
-  auto scene = ParseScene(text.str(), "scene file '" + w + "'", dir.string());
+  auto scene = ParseScene(file.bytes, "scene file '" + w + "'", dir.string());
   if (scene.ok() && scene->name.empty()) scene->name = path.stem().string();
+  return scene;
+}
+
+core::StatusOr<Scene> ParseCheckedSceneFile(std::string_view path,
+                                            const CheckedRigSource& checked) {
+  const std::string shown = core::Shown(path, core::kMaxShownRigSpecBytes);
+  auto scene = ParseScene(checked.scene_text, "scene file " + shown, checked.scene_folder);
+  if (!scene.ok()) return scene;
+  if (scene->name.empty()) scene->name = std::filesystem::path(std::string(path)).stem().string();
+  // Without folders a scene a client named could have assimp open any path.
+  scene->mesh_folders =
+      checked.folders ? checked.folders
+                      : std::make_shared<const ServedFolders>(std::vector<std::filesystem::path>{});
   return scene;
 }
 

@@ -1,14 +1,19 @@
 // Scene -> World: poses, analytic primitives, tessellated height fields and
 // meshes (through assimp) in one BVH.
-#include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <algorithm>
+#include <assimp/IOStream.hpp>
+#include <assimp/IOSystem.hpp>
+#include <assimp/Importer.hpp>
+#include <cctype>
 #include <filesystem>
 #include <system_error>
 
 #include "geometry.h"
 #include "noise.h"
+#include "sltune/core/shown.h"
 
 namespace sltune::devices::sim::internal {
 
@@ -42,23 +47,76 @@ void TessellateHeightField(const Object& o, int index, std::uint64_t seed, std::
     }
 }
 
+// Opens no file: a mesh given as bytes (ReadFileFromMemory) gets no side
+// files (an OBJ's .mtl, a glTF's .bin) by name from outside the checked folders.
+class NoFilesIOSystem final : public Assimp::IOSystem {
+ public:
+  bool Exists(const char*) const override { return false; }
+  char getOsSeparator() const override { return '/'; }
+  Assimp::IOStream* Open(const char*, const char*) override { return nullptr; }
+  void Close(Assimp::IOStream* stream) override { delete stream; }
+};
+
+// The bytes of a mesh of a scene a client named, read beneath `folders`.
+core::StatusOr<std::string> ReadCheckedMesh(const std::string& label,
+                                            const std::filesystem::path& path,
+                                            const ServedFolders& folders) {
+  CheckedFile file = folders.ReadFile(path, kMaxMeshFileBytes);
+  const std::string shown = core::Shown(path.string());
+  switch (file.result) {
+    case CheckedResult::kOk:
+      return std::move(file.bytes);
+    case CheckedResult::kOutside:
+      return core::InvalidArgument(
+          label + ".path: mesh " + shown +
+          ": a scene a client names may use meshes only inside the daemon's scene_dirs");
+    case CheckedResult::kTooLarge:
+      return core::InvalidArgument(label + ".path: mesh " + shown + " holds more than " +
+                                   std::to_string(kMaxMeshFileBytes >> 20) + " MiB");
+    case CheckedResult::kMissing:
+    case CheckedResult::kWrongKind:
+      break;
+  }
+  return core::NotFound(label + ".path: mesh file " + shown + " does not exist or is not a file");
+}
+
 }  // namespace
 
 core::Status LoadMeshTriangles(const Object& object, int index, const std::string& base_dir,
-                               std::vector<Triangle>* out) {
+                               const ServedFolders* folders, std::vector<Triangle>* out) {
   namespace fs = std::filesystem;
   const std::string label = ObjectLabel(object, index);
   fs::path path(object.path);
   if (path.is_relative() && !base_dir.empty()) path = fs::path(base_dir) / path;
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec))
-    return core::NotFound(label + ".path: mesh file '" + path.string() + "' does not exist or is not a file");
+  std::string bytes;
+  if (folders) {
+    auto read = ReadCheckedMesh(label, path, *folders);
+    if (!read.ok()) return read.status();
+    bytes = std::move(*read);
+  } else {
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec))
+      return core::NotFound(label + ".path: mesh file '" + path.string() +
+                            "' does not exist or is not a file");
+  }
   try {
     Assimp::Importer importer;
     importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    const aiScene* scene = importer.ReadFile(
-        path.string(), aiProcess_Triangulate | aiProcess_PreTransformVertices | aiProcess_SortByPType |
-                           aiProcess_JoinIdenticalVertices);
+    const unsigned flags = aiProcess_Triangulate | aiProcess_PreTransformVertices |
+                           aiProcess_SortByPType | aiProcess_JoinIdenticalVertices;
+    const aiScene* scene = nullptr;
+    if (folders) {
+      // The extension picks the importer, as it does for a file.
+      std::string hint = path.extension().string();
+      if (!hint.empty()) hint.erase(0, 1);
+      std::transform(hint.begin(), hint.end(), hint.begin(),
+                     [](unsigned char c) { return std::tolower(c); });
+      if (hint.size() > 16) hint.clear();
+      importer.SetIOHandler(new NoFilesIOSystem);
+      scene = importer.ReadFileFromMemory(bytes.data(), bytes.size(), flags, hint.c_str());
+    } else {
+      scene = importer.ReadFile(path.string(), flags);
+    }
     if (scene == nullptr)
       return core::InvalidArgument(label + ".path: assimp cannot load mesh '" + path.string() +
                                    "': " + importer.GetErrorString());
@@ -137,7 +195,8 @@ core::StatusOr<World> BuildWorld(const Scene& scene) {
         break;
       }
       case K::kMesh:
-        SLTUNE_RETURN_IF_ERROR(LoadMeshTriangles(o, i, scene.base_dir, &triangles));
+        SLTUNE_RETURN_IF_ERROR(
+            LoadMeshTriangles(o, i, scene.base_dir, scene.mesh_folders.get(), &triangles));
         break;
     }
   }

@@ -156,7 +156,8 @@ class Rig {
   CaptureStats counted_;  // frames and seconds (under mutex_)
 };
 
-class Cancellation;  // sltune/devices/cancellation.h
+class Cancellation;       // sltune/devices/cancellation.h
+struct CheckedRigSource;  // sltune/devices/checked_files.h
 
 // Bounds that whoever opens a rig sets on top of the spec's own (the daemon
 // opens rigs its clients name: docs/daemon.md, rig_open_timeout_s). The rigs
@@ -172,6 +173,11 @@ struct RigOpenOptions {
   // whole life its leases, captures and back-off pauses) and fails at once,
   // FAILED_PRECONDITION with the reason. Null: never.
   std::shared_ptr<Cancellation> cancellation;
+  // The spec's scene file or replay folder as the opener already checked and
+  // read or opened it (the daemon's scene_dirs rule): the rig is made from it,
+  // never by opening the spec's path again by name. Null: the rig opens what
+  // its spec names itself (the CLI, the daemon's configured rigs).
+  std::shared_ptr<const CheckedRigSource> checked;
 };
 
 // Creates a rig from a spec: the virtual rig, "sim:PRESET" (sim::PresetNames())

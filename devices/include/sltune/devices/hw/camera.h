@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "sltune/core/status.h"
+#include "sltune/devices/checked_files.h"
 #include "sltune/devices/rig.h"
 
 namespace sltune::devices::hw {
@@ -86,7 +87,13 @@ struct ReplayOptions {
   bool loop = false;
 };
 core::StatusOr<std::unique_ptr<Camera>> OpenReplayCamera(const std::string& folder, const ReplayOptions& options = {});
-// The PNG files a replay camera would read, in order.
+// The same from the folder already opened (O_RDONLY | O_DIRECTORY) at
+// `folder_fd`: listed and read through it, never by name; `folder` names it
+// in messages.
+core::StatusOr<std::unique_ptr<Camera>> OpenReplayCameraAt(UniqueFd folder_fd,
+                                                           const std::string& folder,
+                                                           const ReplayOptions& options = {});
+// The PNG regular files (not symlinks) a replay camera would read, in order.
 core::StatusOr<std::vector<std::string>> ListReplayImages(const std::string& folder);
 
 }  // namespace sltune::devices::hw

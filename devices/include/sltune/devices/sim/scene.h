@@ -11,12 +11,14 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "sltune/core/status.h"
+#include "sltune/devices/checked_files.h"
 
 namespace sltune::devices::sim {
 
@@ -144,6 +146,10 @@ struct Scene {
   IndirectModel indirect;       // used by materials with indirect > 0
   std::vector<Object> objects;  // 1 to 10000 objects
   std::string base_dir;         // directory relative mesh paths start from ("" = cwd)
+  // Set for a scene a client named (ParseCheckedSceneFile): its meshes must lie
+  // inside these folders and are read beneath their descriptors, at most
+  // kMaxMeshFileBytes each. Null: mesh paths are opened as written.
+  std::shared_ptr<const ServedFolders> mesh_folders;
 
   // Validates every field against the ranges above; the message names the
   // field ("objects[2].radius must be in (0, 1e4], got -1").
@@ -168,7 +174,12 @@ core::StatusOr<std::string> PresetText(std::string_view name);
 // "preset board"); `base_dir` is where relative mesh paths start.
 core::StatusOr<Scene> ParseScene(std::string_view json_text, std::string_view source,
                                  std::string_view base_dir = "");
-// A preset name or the path of a scene JSON file.
+// A preset name or the path of a scene JSON file (a regular file of at most
+// kMaxSceneFileBytes, checked and read through one descriptor).
 core::StatusOr<Scene> LoadScene(std::string_view what);
+// The scene file `path` from the bytes its opener checked and read (the
+// daemon's scene_dirs rule): never reopened by name; its meshes only inside
+// `checked.folders`. Messages show a short prefix of `path`.
+core::StatusOr<Scene> ParseCheckedSceneFile(std::string_view path, const CheckedRigSource& checked);
 
 }  // namespace sltune::devices::sim
