@@ -209,6 +209,42 @@ TEST_F(RigAccessTest, TheManagerAppliesTheRule) {
   (*manager)->Shutdown();
 }
 
+// Issue 27, item 2, every file the rule admits: the meshes of a scene a client
+// named were opened wherever the scene said; now only inside the scene_dirs.
+TEST_F(RigAccessTest, AClientsSceneReadsMeshesOnlyInsideTheSceneDirs) {
+  const std::string quad =
+      "v -0.5 -0.5 0\nv 0.5 -0.5 0\nv 0.5 0.5 0\nv -0.5 0.5 0\nf 1 2 3\nf 1 3 4\n";
+  std::ofstream(allowed_ / "quad.obj") << quad;
+  std::ofstream(outside_ / "quad.obj") << quad;
+  auto scene_with = [](const std::string& mesh) {
+    nlohmann::json scene = test_sessions::QuarterBoardScene();
+    scene["objects"].push_back(
+        {{"type", "mesh"}, {"path", mesh}, {"center", {0, 0, 0.9}}, {"fit_size", 0.2}});
+    return scene.dump();
+  };
+  std::ofstream(allowed_ / "in.json") << scene_with("quad.obj");
+  std::ofstream(allowed_ / "out.json") << scene_with((outside_ / "quad.obj").string());
+  DaemonOptions options;
+  options.state_dir = root_ / "state";
+  options.scene_dirs = {allowed_};
+  auto manager = SessionManager::Open(options);
+  ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+  v1::CheckRigRequest check;  // opens the rig, which loads its meshes
+  check.set_spec("sim:" + (allowed_ / "in.json").string());
+  check.set_noise_frames(2);
+  check.set_measure_support(false);
+  const auto inside = (*manager)->CheckRig(check);
+  EXPECT_TRUE(inside.ok()) << inside.status().ToString();
+  check.set_spec("sim:" + (allowed_ / "out.json").string());
+  const auto outside = (*manager)->CheckRig(check);
+  ASSERT_FALSE(outside.ok()) << "loaded a mesh outside the scene_dirs";
+  EXPECT_EQ(outside.status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_NE(outside.status().message().find("meshes only inside the daemon's scene_dirs"),
+            std::string::npos)
+      << outside.status().message();
+  (*manager)->Shutdown();
+}
+
 // Issue 27, item 2: a symlink in a scene dir flipped by rename(2) between a
 // good scene and outside files while GetRig names it. Checked, then reopened
 // by name, the outside file was loaded in 53 of 3000 calls, and one past the
@@ -228,11 +264,9 @@ TEST_F(RigAccessTest, ASymlinkFlippedDuringGetRigNeverLoadsAnOutsideFile) {
   std::thread flipper([&] {
     const fs::path targets[] = {allowed_ / "good.json", outside_ / "small.json",
                                 allowed_ / "good.json", outside_ / "big.json"};
-    for (std::size_t i = 0; !stop.load(); ++i) {
-      std::error_code ignored;
-      fs::remove(temp, ignored);
-      fs::create_symlink(targets[i % 4], temp, ignored);
-      std::rename(temp.c_str(), race.c_str());  // atomic: race.json always exists
+    for (std::size_t i = 0; !stop.load(std::memory_order_relaxed); ++i) {
+      if (::symlink(targets[i % 4].c_str(), temp.c_str()) == 0)
+        std::rename(temp.c_str(), race.c_str());  // atomic: race.json always exists
     }
   });
   DaemonOptions options;
@@ -241,8 +275,10 @@ TEST_F(RigAccessTest, ASymlinkFlippedDuringGetRigNeverLoadsAnOutsideFile) {
   auto manager = SessionManager::Open(options);
   ASSERT_TRUE(manager.ok()) << manager.status().ToString();
   int calls = 0, good = 0, outside_small = 0, outside_big = 0;
+  // Bounded in time: as many calls as 3 s allow (each window is a few
+  // microseconds, and on a busy machine the two threads seldom run at once).
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
-  for (; calls < 3000 && std::chrono::steady_clock::now() < deadline; ++calls) {
+  for (; calls < 100000 && std::chrono::steady_clock::now() < deadline; ++calls) {
     const auto rig = (*manager)->GetRig("sim:" + race.string());
     if (!rig.ok()) continue;  // refused: the link pointed outside when checked
     good += rig->projector_columns() == 256;
