@@ -239,11 +239,38 @@ sigset_t ShutdownSignals() {
   return signals;
 }
 
+// Not every thread blocks the signals: OpenBLAS starts its threads when the
+// library is loaded, before main, with nothing blocked. A process-directed
+// signal that the kernel hands to one of them would take its default action
+// (death by SIGTERM: 143) unless it has a handler; these are those handlers.
+// Async-signal-safe: pthread_kill, write(2) and _exit(2) only.
+pthread_t g_main_thread;
+
+// Before the first signal: to the main thread, whose sigwait takes it.
+void ForwardToMain(int signal_number) { ::pthread_kill(g_main_thread, signal_number); }
+
+// After it: a second signal exits 1 at once, as documented.
+void ExitAtOnce(int /*signal_number*/) {
+  static constexpr char kMessage[] = "sltuned: signal again: exiting without waiting\n";
+  (void)!::write(STDERR_FILENO, kMessage, sizeof kMessage - 1);
+  ::_exit(kExitFailure);
+}
+
+void HandleShutdownSignals(void (*handler)(int)) {
+  struct sigaction action {};
+  action.sa_handler = handler;
+  sigfillset(&action.sa_mask);
+  sigaction(SIGTERM, &action, nullptr);
+  sigaction(SIGINT, &action, nullptr);
+}
+
 int Run(const DaemonConfig& config, const Flags& flags) {
   // Blocked before any thread exists, so that every thread inherits the mask
   // and the signals reach only the sigwait below: no work in a signal handler.
   const sigset_t signals = ShutdownSignals();
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  g_main_thread = ::pthread_self();
+  HandleShutdownSignals(ForwardToMain);  // for the threads that were there before this mask
   std::signal(SIGPIPE, SIG_IGN);
 
   sltune::server::ServerOptions server_options;
@@ -298,8 +325,10 @@ int Run(const DaemonConfig& config, const Flags& flags) {
 
   int signal_number = 0;
   sigwait(&signals, &signal_number);
+  HandleShutdownSignals(ExitAtOnce);  // first: the main thread waits for no signal from now on
   spdlog::info("{}: shutting down (sessions checkpoint and become INTERRUPTED)", strsignal(signal_number));
   // A second signal means "now": for a shutdown stuck in a long Evaluate.
+  // This thread takes it where it is blocked; ExitAtOnce where it is not.
   std::thread([signals] {
     int again = 0;
     sigwait(&signals, &again);

@@ -44,35 +44,10 @@
 namespace sltune::server::manager_internal {
 namespace {
 
-// Started and not yet ended: the rig or a slot is (or will be) held.
+// Started and not yet ended: the rig or a slot is (or will be) held, except
+// by a PAUSED session without a worker (kept across a restart until resumed).
 bool IsActive(v1::SessionState state) {
   return state == v1::SESSION_STATE_QUEUED || state == v1::SESSION_STATE_RUNNING || state == v1::SESSION_STATE_PAUSED;
-}
-
-// Watch streams close at these.
-bool IsEnded(v1::SessionState state) {
-  return state == v1::SESSION_STATE_FINISHED || state == v1::SESSION_STATE_STOPPED || state == v1::SESSION_STATE_FAILED;
-}
-
-// Appends to a session's history with the superseding rule of the file comment.
-void Record(Session& s, HistoryEntry entry, int max_history) {
-  const v1::SessionEvent& e = entry.event;
-  if (e.has_iteration()) {
-    const int i = e.iteration().iteration();
-    if (i <= s.max_recorded_iteration) {
-      std::erase_if(s.history, [i](const HistoryEntry& h) {
-        return (h.event.has_iteration() && h.event.iteration().iteration() >= i) ||
-               (h.event.has_metrics() && h.event.metrics().iteration() >= i) ||
-               (h.event.has_checkpoint() && h.event.checkpoint().iteration() > i);
-      });
-    }
-    s.max_recorded_iteration = i;
-  } else if (e.has_metrics()) {
-    const int i = e.metrics().iteration();
-    std::erase_if(s.history, [i](const HistoryEntry& h) { return h.event.has_metrics() && h.event.metrics().iteration() >= i; });
-  }
-  s.history.push_back(std::move(entry));
-  while (static_cast<int>(s.history.size()) > max_history) s.history.pop_front();
 }
 
 std::string NewSessionId() {
@@ -159,7 +134,9 @@ core::Status SessionManagerImpl::Load() {
       EmitWarning(session, warning);
     }
     const v1::SessionState previous = session.info.state();
-    if (IsActive(previous)) {
+    // A pause is the user's (or a full disk's) and outlives the daemon: it
+    // stays PAUSED, without a worker, until resumed.
+    if (previous == v1::SESSION_STATE_QUEUED || previous == v1::SESSION_STATE_RUNNING) {
       SetStateLocked(session, v1::SESSION_STATE_INTERRUPTED,
                      std::string("the daemon stopped while the session was ") + SessionStateName(previous));
     }
@@ -182,54 +159,7 @@ core::Status SessionManagerImpl::Load() {
 }
 
 // ---------------------------------------------------------------------------
-// Events and state
-
-void LogStoreError(const Session& s, const core::Status& status) {
-  spdlog::error("session {}: {} (in {})", s.meta.id, status.message(), s.store->dir().string());
-}
-
-void SessionManagerImpl::Emit(Session& s, v1::SessionEvent event) {
-  std::lock_guard lock(s.events_mutex);
-  event.set_sequence(s.next_sequence++);
-  event.set_unix_ms(NowUnixMs());
-  event.set_live(true);
-  int iteration = s.info.iteration();
-  if (event.has_iteration()) iteration = event.iteration().iteration();
-  if (event.has_metrics()) iteration = event.metrics().iteration();
-  if (core::Status status = s.store->AppendEvent(event); !status.ok()) LogStoreError(s, status);
-  const bool ends = event.has_state() && IsEnded(event.state().state());
-  // O(1) here: the fan-out thread hands the event to every watcher.
-  if (s.fanout) s.fanout->Publish(event, ends);
-  Record(s, HistoryEntry{iteration, std::move(event)}, options_.max_history_events);
-}
-
-void SessionManagerImpl::EmitState(Session& s, v1::SessionState state, const std::string& reason) {
-  v1::SessionEvent event;
-  event.mutable_state()->set_state(state);
-  event.mutable_state()->set_reason(reason);
-  Emit(s, std::move(event));
-}
-
-void SessionManagerImpl::EmitWarning(Session& s, const std::string& warning) {
-  v1::SessionEvent event;
-  event.set_warning(warning);
-  Emit(s, std::move(event));
-}
-
-void SessionManagerImpl::WriteStatusLocked(Session& s) {
-  s.info.set_updated_unix_ms(NowUnixMs());
-  if (core::Status status = s.store->WriteStatus(SnapshotLocked(s)); !status.ok()) LogStoreError(s, status);
-}
-
-void SessionManagerImpl::SetStateLocked(Session& s, v1::SessionState state, const std::string& reason) {
-  s.info.set_state(state);
-  s.info.set_state_reason(reason);
-  if (state == v1::SESSION_STATE_FAILED) s.info.set_error(reason);
-  WriteStatusLocked(s);
-  EmitState(s, state, reason);
-  if (core::Status status = s.store->SyncProgress(); !status.ok()) LogStoreError(s, status);
-  spdlog::info("session {}: {}{}{}", s.meta.id, SessionStateName(state), reason.empty() ? "" : ": ", reason);
-}
+// Lookups (events and state: session_state_writes.cc)
 
 Session* SessionManagerImpl::FindLocked(const std::string& id) {
   auto it = sessions_.find(id);
@@ -239,7 +169,6 @@ Session* SessionManagerImpl::FindLocked(const std::string& id) {
 core::StatusOr<Session*> SessionManagerImpl::RequireLocked(const std::string& id) {
   if (id.empty()) return core::InvalidArgument("session_id is required");
   Session* s = FindLocked(id);
-  if (!s) return core::NotFound("session '" + id + "' not found");
   return s;
 }
 
@@ -530,13 +459,20 @@ core::Status SessionManagerImpl::StartLocked(Session& s, bool check_rig_busy) {
     if (std::string busy = BusyReasonLocked(s.meta.rig); !busy.empty())
       return core::FailedPrecondition(busy + " (the session asked not to wait: wait_for_rig = false)");
   }
+  EnqueueLocked(s, state == v1::SESSION_STATE_CREATED
+                       ? "started"
+                       : "restarted from " + std::string(SessionStateName(state)));
+  return core::Status::Ok();
+}
+
+void SessionManagerImpl::EnqueueLocked(Session& s, const std::string& reason) {
   JoinWorkerLocked(s);
   s.stop_requested = s.shutdown_requested = s.pause_requested = false;
+  s.pending_pause_reason.clear();  // a new run pauses for its own failures only
   s.info.clear_error();
   pool_.Enqueue(s.meta.id, s.meta.rig);
-  SetStateLocked(s, v1::SESSION_STATE_QUEUED, state == v1::SESSION_STATE_CREATED ? "started" : "restarted from " + std::string(SessionStateName(state)));
+  SetStateLocked(s, v1::SESSION_STATE_QUEUED, reason);
   ScheduleLocked();
-  return core::Status::Ok();
 }
 
 void SessionManagerImpl::JoinWorkerLocked(Session& s) {
@@ -606,7 +542,14 @@ core::StatusOr<v1::Session> SessionManagerImpl::Resume(const std::string& id) {
   if (session.info.state() != v1::SESSION_STATE_PAUSED)
     return core::FailedPrecondition("session " + id + " is " + SessionStateName(session.info.state()) +
                                     ": only a PAUSED session can be resumed");
+  if (!session.worker_active) {
+    // Paused before a restart: its worker is gone; it resumes from its last checkpoint.
+    if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
+    EnqueueLocked(session, "resumed by a client");
+    return SnapshotLocked(session);
+  }
   session.pause_requested = false;
+  session.pending_pause_reason.clear();
   session.last_tick = std::chrono::steady_clock::now();  // the pause is not running time
   if (session.job) session.job->Resume();
   SetStateLocked(session, v1::SESSION_STATE_RUNNING, "resumed by a client");
@@ -622,9 +565,11 @@ core::StatusOr<v1::Session> SessionManagerImpl::Stop(const std::string& id) {
   if (!IsActive(state))
     return core::FailedPrecondition("session " + id + " is " + SessionStateName(state) +
                                     ": only QUEUED, RUNNING or PAUSED sessions can be stopped");
-  if (state == v1::SESSION_STATE_QUEUED && !s.worker_active) {
-    pool_.Dequeue(id);
-    SetStateLocked(s, v1::SESSION_STATE_STOPPED, "stopped by a client while queued");
+  if (!s.worker_active) {  // QUEUED, or PAUSED across a restart
+    if (state == v1::SESSION_STATE_QUEUED) pool_.Dequeue(id);
+    SetStateLocked(s, v1::SESSION_STATE_STOPPED,
+                   std::string("stopped by a client while ") +
+                       (state == v1::SESSION_STATE_QUEUED ? "queued" : "paused"));
     ScheduleLocked();
     return SnapshotLocked(s);
   }

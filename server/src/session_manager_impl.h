@@ -1,6 +1,7 @@
 // The session manager's internals (session_manager.h is its contract): the
 // Session record and the SessionManagerImpl class, whose methods live in
-//   session_manager.cc     loading, events and state, rigs, lifecycle, watching
+//   session_manager.cc     loading, rigs, lifecycle, watching
+//   session_state_writes.cc  events and state, and failed writes of them
 //   session_worker.cc      the worker thread of one run, in named phases
 //   session_results.cc     patterns, decoders and checkpoints of a session
 //   session_evaluation.cc  Evaluate and Decode
@@ -46,6 +47,12 @@ namespace fs = std::filesystem;
 inline constexpr const char* kShutdownReason = "daemon shutdown";
 // Why rig waits end at shutdown (devices::Cancellation).
 inline constexpr const char* kShutdownCancelReason = "the daemon is shutting down";
+
+// Watch streams close at these.
+inline bool IsEnded(v1::SessionState state) {
+  return state == v1::SESSION_STATE_FINISHED || state == v1::SESSION_STATE_STOPPED ||
+         state == v1::SESSION_STATE_FAILED;
+}
 
 inline std::int64_t NowUnixMs() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
@@ -114,6 +121,13 @@ struct Session {
   // The last iteration's end, or the start of the run (MakeJob) or of a resume.
   std::chrono::steady_clock::time_point last_tick;
   std::optional<core::EtaEstimator> eta;  // this run's (MakeJob), for both eta_s fields
+  // Failed writes of status.json and progress.jsonl (session_state_writes.cc).
+  int status_failures_in_a_row = 0;
+  int progress_failures_in_a_row = 0;
+  int state_file_failures_since_checkpoint = 0;  // of those, counted in info.checkpoint_failures
+  bool noting_state_write = false;               // a failure's warning is being emitted
+  std::string
+      pending_pause_reason;  // max_checkpoint_failures reached: the worker pauses at a safe point
 
   // Guarded by events_mutex.
   std::mutex events_mutex;
@@ -126,6 +140,8 @@ struct Session {
 // A failure of the session's store in the daemon's log: the message names
 // the file (state_store.h), the line adds the session's folder.
 void LogStoreError(const Session& s, const core::Status& status);
+// Appends to a session's history with the superseding rule of session_manager.cc's file comment.
+void Record(Session& s, HistoryEntry entry, int max_history);
 
 inline v1::PatternSet PatternsToProto(const core::PatternSet& patterns) {
   v1::PatternSet out;
@@ -189,8 +205,16 @@ class SessionManagerImpl final : public SessionManager {
   void Emit(Session& s, v1::SessionEvent event);
   void EmitState(Session& s, v1::SessionState state, const std::string& reason);
   void EmitWarning(Session& s, const std::string& warning);
+  // Writes status.json first; when it cannot, the state's reason says so.
   void SetStateLocked(Session& s, v1::SessionState state, const std::string& reason);
-  void WriteStatusLocked(Session& s);
+  core::Status WriteStatusLocked(Session& s, bool may_use_reserve = false);
+  enum class StateFile { kStatus, kProgress };
+  void NoteStateFileWriteLocked(Session& s, StateFile file, const core::Status& written);
+  // The pause NoteStateFileWriteLocked or NoteCheckpointFailureLocked asked for, between
+  // iterations.
+  void PauseForStateWritesLocked(Session& s, core::TuningJob& job);
+  // QUEUED, for a start or for resuming a pause the worker no longer holds.
+  void EnqueueLocked(Session& s, const std::string& reason);
   core::Status StartLocked(Session& s, bool check_rig_busy);
   std::string BusyReasonLocked(const std::string& spec) const;
   void ScheduleLocked();
@@ -206,7 +230,7 @@ class SessionManagerImpl final : public SessionManager {
   void EndRun(WorkerRun& run);
   void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
   core::Status WriteCheckpoint(Session& s, core::TuningJob& job);
-  void NoteCheckpointFailureLocked(Session& s, core::TuningJob& job, int iteration, const core::Status& failure);
+  void NoteCheckpointFailureLocked(Session& s, int iteration, const core::Status& failure);
   // Every rig spec a client names passes here before it is opened or described
   // (rig_access.h); a client's scene file or replay folder comes back as it was
   // checked, for the rig or the description to be made from.

@@ -114,6 +114,7 @@ bool SessionManagerImpl::MakeJob(WorkerRun& run) {
                                    s->spec.total_iterations()});
   if (s->stop_requested || s->shutdown_requested) job.Stop();
   if (s->pause_requested) job.Pause();
+  PauseForStateWritesLocked(*s, job);  // e.g. a disk full since the start: before any rig time
   return true;
 }
 
@@ -172,12 +173,15 @@ void SessionManagerImpl::RunJob(WorkerRun& run) {
 // 4. End: checkpoint unless failed, let go of the rig, record the outcome.
 void SessionManagerImpl::EndRun(WorkerRun& run) {
   Session* s = run.s;
-  bool stop = false, shutdown = false;
+  bool stop = false, shutdown = false, paused = false;
+  std::string pause_reason;
   {
     std::lock_guard lock(mutex_);
     s->job = nullptr;
     stop = s->stop_requested;
     shutdown = s->shutdown_requested;
+    paused = s->info.state() == v1::SESSION_STATE_PAUSED;
+    pause_reason = s->info.state_reason();
   }
   v1::SessionState outcome = v1::SESSION_STATE_FAILED;
   std::string reason = run.failure;
@@ -194,6 +198,10 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
                    ? run.job->converged_reason() + "; stopped after " + std::to_string(run.job->iteration()) + " of " +
                          std::to_string(s->spec.total_iterations()) + " iterations (until_converged)"
                    : "all " + std::to_string(s->spec.total_iterations()) + " iterations done";
+    } else if (shutdown && paused) {
+      // A pause outlives the daemon: the next start keeps it PAUSED.
+      outcome = v1::SESSION_STATE_PAUSED;
+      reason = pause_reason + " (kept across a daemon shutdown)";
     } else if (shutdown) {
       outcome = v1::SESSION_STATE_INTERRUPTED;
       reason = kShutdownReason;
@@ -239,6 +247,13 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   pool_.Release(run.id, run.rig_spec);
   s->worker_active = false;
   s->pause_requested = false;
+  s->pending_pause_reason.clear();
+  // Results never saved are not served as if they were: without a worker,
+  // GetPatterns reads the newest checkpoint, as after a restart.
+  if (s->snapshot_iteration != s->info.last_checkpoint_iteration()) {
+    s->patterns.reset();
+    s->decoder.reset();
+  }
   SetStateLocked(*s, outcome, reason);
   if (outcome == v1::SESSION_STATE_FAILED) spdlog::error("session {} failed: {}", run.id, reason);
   ScheduleLocked();
@@ -252,26 +267,29 @@ core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& jo
   std::lock_guard lock(mutex_);
   s.info.set_state_dir_free_bytes(free_bytes);
   if (!info.ok()) {
-    NoteCheckpointFailureLocked(s, job, iteration, info.status());
+    NoteCheckpointFailureLocked(s, iteration, info.status());
     return info.status();
   }
   s.info.set_checkpoint_failures(0);
+  s.state_file_failures_since_checkpoint = 0;
+  s.pending_pause_reason.clear();
   s.store->PruneCheckpoints(kKeptCheckpoints);
   s.info.set_last_checkpoint_iteration(iteration);
   v1::SessionEvent event;
   event.mutable_checkpoint()->set_iteration(iteration);
   event.mutable_checkpoint()->set_checkpoint_id(info->checkpoint_id());
   Emit(s, std::move(event));
-  WriteStatusLocked(s);
-  if (core::Status status = s.store->SyncProgress(); !status.ok()) LogStoreError(s, status);
+  (void)WriteStatusLocked(s);  // a failure counts and warns (NoteStateFileWriteLocked)
+  NoteStateFileWriteLocked(s, StateFile::kProgress, s.store->SyncProgress());
   return core::Status::Ok();
 }
 
 // A failed checkpoint is loud: a warning event and Session.warning at once,
-// counted in Session.checkpoint_failures; at max_checkpoint_failures in a row
-// the running session pauses, so no rig time goes to work that cannot be kept.
-// The message names the session's folder relative to the state directory.
-void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, core::TuningJob& job, int iteration,
+// counted in Session.checkpoint_failures (with failed writes of status.json and
+// progress.jsonl); at max_checkpoint_failures in a row the running session
+// pauses, so no rig time goes to work that cannot be kept. The message names
+// the session's folder relative to the state directory.
+void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, int iteration,
                                                      const core::Status& failure) {
   // The log has the folder's path; the message (also the client's) names the file without it.
   spdlog::error("session {}: checkpoint at iteration {} failed: {} (in {})", s.meta.id, iteration, failure.message(),
@@ -286,13 +304,14 @@ void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, core::TuningJob
                               failure.message() + ")";
   s.info.set_warning(warning);
   EmitWarning(s, warning);
-  if (failures >= options_.max_checkpoint_failures && s.info.state() == v1::SESSION_STATE_RUNNING &&
-      !s.stop_requested && !s.shutdown_requested) {
-    s.pause_requested = true;
-    job.Pause();
-    SetStateLocked(s, v1::SESSION_STATE_PAUSED,
-                   "paused: " + std::to_string(failures) + " checkpoints in a row could not be written to " + where +
-                       " in the state directory (" + why + "); free space, then resume");
+  if (failures >= options_.max_checkpoint_failures) {
+    const int others = s.state_file_failures_since_checkpoint;
+    s.pending_pause_reason = "paused: " + std::to_string(failures - others) +
+                             " checkpoints in a row could not be written to " + where +
+                             (others > 0 ? " (and " + std::to_string(others) +
+                                               " writes of status.json or progress.jsonl failed)"
+                                         : "") +
+                             " in the state directory (" + why + "); free space, then resume";
   }
 }
 
@@ -334,8 +353,13 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const cor
       s.info.set_warning(report.warning);
       EmitWarning(s, report.warning);
     }
+    PauseForStateWritesLocked(s, job);
   }
-  if (job.iteration() % s.meta.checkpoint_interval == 0) (void)WriteCheckpoint(s, job);  // failures: NoteCheckpointFailureLocked
+  if (job.iteration() % s.meta.checkpoint_interval == 0) {
+    (void)WriteCheckpoint(s, job);  // failures: NoteCheckpointFailureLocked
+    std::lock_guard lock(mutex_);
+    PauseForStateWritesLocked(s, job);
+  }
 }
 
 }  // namespace sltune::server::manager_internal

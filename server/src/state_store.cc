@@ -23,6 +23,7 @@
 #include <google/protobuf/util/json_util.h>
 #include <nlohmann/json.hpp>
 
+
 namespace sltune::server {
 namespace fs = std::filesystem;
 namespace {
@@ -31,6 +32,7 @@ constexpr const char* kSessionFile = "session.json";
 constexpr const char* kStatusFile = "status.json";
 constexpr const char* kProgressFile = "progress.jsonl";
 constexpr const char* kCheckpointDir = "checkpoints";
+constexpr const char* kReserveFile = "reserve";
 constexpr int kSessionFormat = 1;
 
 // How a failure names a file or folder of a session: by what it is and its
@@ -240,6 +242,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const fs::pat
     SLTUNE_RETURN_IF_ERROR(SyncDirectory(dir.parent_path()));
     std::unique_ptr<SessionStore> store(new SessionStore(dir));
     SLTUNE_RETURN_IF_ERROR(store->OpenProgress());
+    // A session that could not record its own end is not made.
+    SLTUNE_RETURN_IF_ERROR(store->EnsureReserve());
     return store;
   }();
   if (!made.ok()) fs::remove_all(dir, error);
@@ -301,6 +305,7 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
   SLTUNE_RETURN_IF_ERROR(MakeDirectory(dir / kCheckpointDir));
   std::unique_ptr<SessionStore> store(new SessionStore(dir));
   SLTUNE_RETURN_IF_ERROR(store->OpenProgress());
+  (void)store->EnsureReserve();  // best effort: a full disk must not hide the session
   return store;
 }
 
@@ -308,17 +313,55 @@ core::Status SessionStore::OpenProgress() {
   const fs::path path = dir_ / kProgressFile;
   progress_fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0640);
   if (progress_fd_ < 0) return ErrnoStatus("cannot open", path);
+  progress_at_checkpoint_ = ProgressBytesLocked();  // the first interval is measured from here
   return core::Status::Ok();
 }
 
-core::Status SessionStore::WriteStatus(const v1::Session& session) {
+std::int64_t SessionStore::ProgressBytesLocked() const {
+  struct stat info {};
+  if (progress_fd_ < 0 || ::fstat(progress_fd_, &info) != 0) return 0;
+  return static_cast<std::int64_t>(info.st_size);
+}
+
+core::Status SessionStore::EnsureReserve() {
+  std::lock_guard lock(mutex_);
+  const fs::path path = dir_ / kReserveFile;
+  struct stat info {};
+  if (::stat(path.c_str(), &info) == 0 && info.st_size >= kStateReserveBytes)
+    return core::Status::Ok();
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0640);
+  if (fd < 0) return ErrnoStatus("cannot create", path);
+  // Allocated blocks, not a hole: the point is that nobody else can take them.
+  int error = ::posix_fallocate(fd, 0, kStateReserveBytes);  // returns the errno
+  if (error == 0 && ::fsync(fd) != 0) error = errno;
+  ::close(fd);
+  if (error != 0) {
+    errno = error;
+    core::Status failed = ErrnoStatus("cannot allocate", path);
+    ::unlink(path.c_str());
+    return failed;
+  }
+  return core::Status::Ok();
+}
+
+core::Status SessionStore::WriteStatus(const v1::Session& session, bool may_use_reserve,
+                                       bool* used_reserve) {
+  if (used_reserve) *used_reserve = false;
   v1::Session stored = session;
   stored.clear_spec();
   stored.clear_resolved_spec();
   auto json = ToJson(stored);
   if (!json.ok()) return json.status();
   std::lock_guard lock(mutex_);
-  return WriteFileAtomically(dir_ / kStatusFile, *json + "\n");
+  const std::string text = *json + "\n";
+  core::Status written = WriteFileAtomically(dir_ / kStatusFile, text);
+  if (written.code() == core::StatusCode::kResourceExhausted && may_use_reserve &&
+      ::unlink((dir_ / kReserveFile).c_str()) == 0) {
+    written = WriteFileAtomically(dir_ / kStatusFile, text);  // in the reserve's blocks
+    if (used_reserve) *used_reserve = written.ok();
+  }
+  if (written.ok()) status_bytes_ = static_cast<std::int64_t>(text.size());
+  return written;
 }
 
 core::Status SessionStore::AppendEvent(const v1::SessionEvent& event) {
@@ -340,6 +383,14 @@ core::Status SessionStore::SyncProgress() {
 
 fs::path SessionStore::CheckpointPath(const std::string& id) const { return dir_ / kCheckpointDir / (id + ".ckpt"); }
 
+std::int64_t SessionStore::CheckpointSpaceMargin() const {
+  constexpr std::int64_t kBlock = 4096;
+  const auto blocks = [](std::int64_t bytes) { return (bytes + kBlock - 1) / kBlock * kBlock; };
+  std::lock_guard lock(mutex_);
+  return kBlock + 2 * blocks(status_bytes_) + blocks(2 * progress_per_interval_) +
+         kCheckpointSpaceSlack;
+}
+
 std::int64_t SessionStore::FreeBytes() const {
   struct statvfs fs_info {};
   if (::statvfs(dir_.c_str(), &fs_info) != 0) return -1;
@@ -350,7 +401,7 @@ core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration, 
   const std::string id = CheckpointId(iteration);
   const fs::path path = CheckpointPath(id);
   // The size is known: a disk that cannot hold it is refused before a byte is written.
-  const std::int64_t needed = static_cast<std::int64_t>(bytes.size()) + kCheckpointSpaceMargin;
+  const std::int64_t needed = static_cast<std::int64_t>(bytes.size()) + CheckpointSpaceMargin();
   if (const std::int64_t free = FreeBytes(); free >= 0 && free < needed)
     return core::ResourceExhausted("cannot write checkpoint " + id + ": it needs " + std::to_string(needed) +
                                    " bytes, the state directory's file system has " + std::to_string(free) +
@@ -360,6 +411,15 @@ core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration, 
   // mismatch, which refuses the new file and falls back to the previous one.
   SLTUNE_RETURN_IF_ERROR(WriteFileAtomically(path, bytes));
   SLTUNE_RETURN_IF_ERROR(WriteFileAtomically(path.string() + ".sha256", hex + "  " + id + ".ckpt\n"));
+  {
+    std::lock_guard lock(mutex_);
+    const std::int64_t progress = ProgressBytesLocked();
+    if (progress_at_checkpoint_ >= 0 && progress >= progress_at_checkpoint_)
+      progress_per_interval_ = progress - progress_at_checkpoint_;
+    progress_at_checkpoint_ = progress;
+  }
+  // The disk had room for a checkpoint: it has room for a reserve that was used.
+  (void)EnsureReserve();
   v1::CheckpointInfo info;
   info.set_checkpoint_id(id);
   info.set_iteration(iteration);

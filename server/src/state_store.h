@@ -65,9 +65,17 @@ core::Status MakeDirectory(const std::filesystem::path& path, int mode = 0750);
 // caller can read without holding on to the store).
 core::StatusOr<std::string> ReadCheckpointFile(const std::filesystem::path& session_dir, const std::string& id);
 
+// Blocks set aside in each session's folder (the file `reserve`) so that its
+// pause or end can still be written to status.json when the disk is full
+// (WriteStatus with may_use_reserve). 64 KiB: a status.json is a few KiB and
+// its replacement briefly exists beside it; the rest is room for the state
+// event's line in the progress log.
+inline constexpr std::int64_t kStateReserveBytes = 64 << 10;
+// Slack in a checkpoint's free-space check (CheckpointSpaceMargin) for what
+// the estimate does not see: directory blocks, other sessions' small writes.
+inline constexpr std::int64_t kCheckpointSpaceSlack = 64 << 10;
+
 // One session's folder. Thread-safe.
-// Room kept beyond a checkpoint's own size (its checksum file, status.json, the progress log).
-inline constexpr std::int64_t kCheckpointSpaceMargin = 1 << 20;
 
 class SessionStore {
  public:
@@ -88,15 +96,30 @@ class SessionStore {
 
   const std::filesystem::path& dir() const { return dir_; }
   // status.json, atomically. spec and resolved_spec are left out (session.json has the spec).
-  core::Status WriteStatus(const v1::Session& session);
+  // On a full disk, with may_use_reserve (a pause or an end, which a restart
+  // must find), the session's reserve is deleted and the write tried again
+  // in its blocks; *used_reserve says so. EnsureReserve makes a new one.
+  core::Status WriteStatus(const v1::Session& session, bool may_use_reserve = false,
+                           bool* used_reserve = nullptr);
+  // Makes the reserve when it is missing; RESOURCE_EXHAUSTED when the disk cannot hold it.
+  core::Status EnsureReserve();
   // One line in progress.jsonl (no fsync: SyncProgress does that at state changes and checkpoints).
   core::Status AppendEvent(const v1::SessionEvent& event);
   core::Status SyncProgress();
 
-  // Writes c-IIIIIIII.ckpt and its .sha256 atomically.
+  // Writes c-IIIIIIII.ckpt and its .sha256 atomically, then remakes the reserve if it was used.
   // Refused with RESOURCE_EXHAUSTED, before writing, when the file system has
-  // less than the checkpoint's size plus kCheckpointSpaceMargin free.
+  // less than the checkpoint's size plus CheckpointSpaceMargin() free.
   core::StatusOr<v1::CheckpointInfo> WriteCheckpoint(int iteration, std::string_view bytes);
+  // What else must fit beside a new checkpoint until the next one lets an
+  // older one be pruned: its checksum file, status.json twice (the new one is
+  // written beside the old), and the progress log's growth over one
+  // checkpoint interval (twice what it grew over the last one), each rounded
+  // up to 4 KiB blocks, plus kCheckpointSpaceSlack. It follows the session's
+  // own writes, not a fixed size: a fixed 1 MiB left room for two small
+  // checkpoints on a 2 MiB disk, and would be too little for a session that
+  // logs megabytes between checkpoints.
+  std::int64_t CheckpointSpaceMargin() const;
   // Bytes free for us in the file system of the session's folder; -1 unknown.
   std::int64_t FreeBytes() const;
   // Oldest first.
@@ -115,9 +138,15 @@ class SessionStore {
   explicit SessionStore(std::filesystem::path dir);
   core::Status OpenProgress();
 
+  std::int64_t ProgressBytesLocked() const;
+
   const std::filesystem::path dir_;
   mutable std::mutex mutex_;
   int progress_fd_ = -1;
+  std::int64_t status_bytes_ = 0;  // the last status.json written
+  std::int64_t progress_at_checkpoint_ =
+      -1;  // progress.jsonl's size at the last checkpoint; -1 before one
+  std::int64_t progress_per_interval_ = 0;  // what it grew by between the last two
 };
 
 }  // namespace sltune::server

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -108,6 +109,18 @@ class Daemon {
       return false;
     }
     return true;
+  }
+
+  // Sends a signal without waiting (Kill waits).
+  void Signal(int signal_number) {
+    if (process_) process_->Signal(signal_number);
+  }
+  // The exit status as Kill gives it; nullopt while it still runs after timeout_s.
+  std::optional<int> Wait(double timeout_s) {
+    if (!process_) return -1;
+    auto status = process_->Wait(timeout_s);
+    if (status) process_.reset();
+    return status;
   }
 
   // The exit status (128 + signal when killed), or -1 when not running.

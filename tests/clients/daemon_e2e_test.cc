@@ -12,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <thread>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -331,6 +332,63 @@ TEST_F(DaemonEndToEndTest, SigtermEndsWithinTheShutdownTimeoutWhateverClientsSta
     const std::string err = ReadText(dir_.path() / ("client-" + std::to_string(i) + ".err"));
     EXPECT_TRUE(err.find("UNAVAILABLE") != std::string::npos || err.find("CANCELLED") != std::string::npos)
         << "client " << i << ": " << err;
+  }
+}
+
+// Issue 27, item 8: a second SIGTERM or SIGINT while the shutdown is in
+// progress exits at once with status 1 (docs/daemon.md), not by the signal
+// (143 or 130). An evaluation that computes for minutes holds the shutdown
+// for its shutdown_timeout_s of 30 s, so the second signal, 0.5 s or 2 s
+// after the first, finds it still going; a session runs too.
+TEST_F(DaemonEndToEndTest, ASecondSignalDuringTheShutdownExitsWithStatusOne) {
+  const std::string sltune = (testing::BinDir() / "sltune").string();
+  int run = 0;
+  for (const auto& [first, second, delay_s] :
+       {std::tuple{SIGTERM, SIGTERM, 0.5}, std::tuple{SIGINT, SIGINT, 2.0},
+        std::tuple{SIGTERM, SIGINT, 1.0}}) {
+    SCOPED_TRACE(std::string(strsignal(first)) + ", then " + strsignal(second) + " " +
+                 std::to_string(delay_s) + " s later");
+    // A folder of its own per run: the killed daemon's session is not resumed by the next.
+    const auto folder = dir_.path() / ("run-" + std::to_string(++run));
+    std::filesystem::create_directories(folder);
+    std::ofstream(folder / "board.json") << kSmallBoard;
+    std::ofstream(folder / "session.json") << kSmallBoard;
+    rig_ = "sim:" + (folder / "board.json").string();
+    const auto config = folder / "sltuned.json";
+    std::ofstream(config)
+        << json{{"shutdown_timeout_s", 30}, {"exclusive_rigs", json::array({rig_})}}.dump();
+    Daemon daemon(folder, {"--config", config.string()});
+    std::string why;
+    ASSERT_TRUE(daemon.Start(&why)) << why;
+    const CliResult session =
+        Cli(daemon, {"--json", "start", "--rig", "sim:" + (folder / "session.json").string(),
+                     "--iterations", "100000", "--checkpoint-interval", "100000"});
+    ASSERT_EQ(session.exit_code, 0)
+        << session.err;  // on a rig of its own: the evaluation holds the other
+    auto evaluation = Subprocess::Spawn(
+        {sltune, "--server", daemon.socket_address(), "eval", "--rig", rig_, "--code",
+         "hamiltonian", "-K", "4", "--decoder", "zncc-nn5", "--tune-decoder", "100000"},
+        folder / "eval.out", folder / "eval.err");
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(2);
+    while (Cli(daemon, {"--json", "rigs", rig_}).out.find("evaluate-") == std::string::npos) {
+      ASSERT_LT(std::chrono::steady_clock::now(), give_up) << "the evaluation never took its rig";
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    daemon.Signal(first);
+    std::this_thread::sleep_for(std::chrono::duration<double>(delay_s));
+    ASSERT_FALSE(daemon.Wait(0).has_value())
+        << "the shutdown ended before the second signal: " << ReadText(daemon.log());
+    const auto sent = std::chrono::steady_clock::now();
+    daemon.Signal(second);
+    const auto status = daemon.Wait(10);
+    ASSERT_TRUE(status.has_value()) << "still running 10 s after the second signal";
+    EXPECT_EQ(*status, 1) << "128 + " << *status - 128 << " is death by a signal; log:\n"
+                          << ReadText(daemon.log());
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count(), 5)
+        << "not at once";
+    EXPECT_NE(ReadText(daemon.log()).find("again: exiting without waiting"), std::string::npos)
+        << ReadText(daemon.log());
+    evaluation->Wait(30);
   }
 }
 

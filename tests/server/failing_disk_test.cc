@@ -2,7 +2,12 @@
 // cannot be written is a warning event and a Session field at once; three in
 // a row pause the session; a final result that cannot be written fails it;
 // CreateSession on a full disk answers RESOURCE_EXHAUSTED and leaves nothing.
+// Issue 27, items 3 and 9: status.json and progress.jsonl failures count too,
+// a pause or an end on a full disk is kept (the session's reserve), results
+// never saved are not served, and the free-space margin follows the session.
+#include <fcntl.h>
 #include <sys/mount.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -18,7 +23,9 @@
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
 
+#include "event_queue.h"
 #include "small_sessions.h"
+#include "state_store.h"
 #include "tuner_service_test_util.h"
 #include "sltune/server/session_manager.h"
 
@@ -64,10 +71,62 @@ class FailingDiskTest : public ::testing::Test {
     fs::rename(fs::path(dir.string() + ".saved"), dir);
   }
 
+  // A real small file system at root_, where root can mount one.
+  bool MountTmpfs(const char* size) {
+    if (::geteuid() != 0 || ::mount("tmpfs", root_.c_str(), "tmpfs", 0, size) != 0) return false;
+    mounted_ = true;
+    return true;
+  }
+  // Writes root_/filler until the disk refuses a block: 0 bytes free.
+  void FillDisk() {
+    const int fd = ::open((root_ / "filler").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0600);
+    ASSERT_GE(fd, 0);
+    const std::string block(4096, 'x');
+    while (::write(fd, block.data(), block.size()) > 0) {
+    }
+    ::close(fd);
+    struct statvfs info {};
+    ASSERT_EQ(::statvfs(root_.c_str(), &info), 0);
+    ASSERT_EQ(info.f_bavail, 0u) << "the disk is not full";
+  }
+  void FreeDisk() { fs::remove(root_ / "filler"); }
+  // A session whose checkpoint is small (a 48 x 36 camera: about 0.2 MB), so
+  // that a 2 MiB disk holds several once there is room.
+  v1::CreateSessionRequest SmallCheckpointRequest(int iterations, int checkpoint_interval) const {
+    v1::CreateSessionRequest request = Request(iterations, checkpoint_interval);
+    request.set_rig(TinyBoardSpec());
+    return request;
+  }
+  static std::string TinyBoardSpec() {
+    static const test_sessions::SmallBoardFile file{
+        fs::temp_directory_path() / ("sltune-tiny-board-" + std::to_string(::getpid()) + ".json")};
+    static const std::string spec = [] {
+      nlohmann::json scene = test_sessions::QuarterBoardScene();
+      scene["camera"]["width"] = 48;
+      scene["camera"]["height"] = 36;
+      scene["camera"]["fx"] = 45;
+      scene["camera"]["fy"] = 45;
+      std::ofstream(file.path) << scene.dump(2);
+      return "sim:" + file.path.string();
+    }();
+    return spec;
+  }
+  nlohmann::json StatusOnDisk(const std::string& id) const {
+    std::ifstream in(root_ / "state" / "sessions" / id / "status.json");
+    std::stringstream text;
+    text << in.rdbuf();
+    return nlohmann::json::parse(text.str(), nullptr, /*allow_exceptions=*/false);
+  }
+
   testing::TempDir dir_;
   const fs::path root_ = dir_.path();
   bool mounted_ = false;
 };
+
+bool Ended(const v1::Session& s) {
+  return s.state() == v1::SESSION_STATE_FINISHED || s.state() == v1::SESSION_STATE_FAILED ||
+         s.state() == v1::SESSION_STATE_STOPPED;
+}
 
 TEST_F(FailingDiskTest, FailedCheckpointsWarnThenPauseTheSessionAndResumeRecovers) {
   auto manager = SessionManager::Open(Options());
@@ -192,6 +251,163 @@ TEST_F(FailingDiskTest, AFullDiskRefusesCheckpointsBeforeWritingAndCreateCleansU
   const auto after = std::distance(fs::directory_iterator(root_ / "state" / "sessions"), fs::directory_iterator());
   EXPECT_EQ(after, before) << "a half-made session folder was left";
   (*manager)->Shutdown();
+}
+
+// Issue 27, item 3: a disk at 0 bytes when the session starts. Its first
+// writes (status.json, then the progress log once its last block is full)
+// fail: each is counted, the first of each file is a warning, and at
+// max_checkpoint_failures the session pauses within a few iterations; the pause is in status.json
+// (the session's reserve) and after a shutdown, freeing space and a restart it is still PAUSED,
+// resumes, and finishes with its result saved.
+TEST_F(FailingDiskTest, ADiskFullFromTheStartPausesTheSessionAndThePauseOutlivesARestart) {
+  if (!MountTmpfs("size=2m"))
+    GTEST_SKIP() << "cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN)";
+  std::string id;
+  {
+    auto manager = SessionManager::Open(Options());
+    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+    auto created = (*manager)->Create(SmallCheckpointRequest(300, 1000));
+    ASSERT_TRUE(created.ok()) << created.status().ToString();
+    id = created->id();
+    FillDisk();
+    ASSERT_TRUE((*manager)->Start(id).ok());
+    const v1::Session paused = WaitForSession(
+        **manager, id,
+        [](const v1::Session& s) { return s.state() == v1::SESSION_STATE_PAUSED || Ended(s); },
+        "PAUSED or an end");
+    EXPECT_EQ(paused.state(), v1::SESSION_STATE_PAUSED) << paused.state_reason();
+    // Iterations run only while the progress log's last block still takes lines (a few KiB).
+    EXPECT_LT(paused.iteration(), 30) << "rig time went to work that cannot be kept";
+    EXPECT_GE(paused.checkpoint_failures(), 3);
+    EXPECT_NE(paused.state_reason().find("writes of its state failed"), std::string::npos)
+        << paused.state_reason();
+    EXPECT_NE(paused.state_reason().find("the disk is full"), std::string::npos)
+        << paused.state_reason();
+    EXPECT_EQ(paused.state_reason().find("not saved"), std::string::npos)
+        << "the reserve keeps it: " << paused.state_reason();
+    // The warnings: the first failure of each file, not one per event.
+    v1::WatchSessionRequest watch;
+    watch.set_session_id(id);
+    watch.set_from_iteration(0);
+    auto history = (*manager)->Watch(watch);
+    ASSERT_TRUE(history.ok());
+    int status_warnings = 0, progress_warnings = 0;
+    v1::SessionEvent event;
+    while ((*history)->TryPop(&event)) {
+      if (!event.has_warning()) continue;
+      EXPECT_EQ(event.warning().find(root_.string()), std::string::npos)
+          << "a daemon path: " << event.warning();
+      status_warnings += event.warning().find("status.json in sessions/" + id) != std::string::npos;
+      progress_warnings +=
+          event.warning().find("progress.jsonl in sessions/" + id) != std::string::npos;
+    }
+    EXPECT_EQ(status_warnings, 1);
+    EXPECT_EQ(progress_warnings, 1);
+    const nlohmann::json on_disk = StatusOnDisk(id);
+    EXPECT_EQ(on_disk.value("state", ""), "SESSION_STATE_PAUSED") << on_disk.dump();
+    (*manager)->Shutdown();  // as on SIGTERM
+  }
+  EXPECT_EQ(StatusOnDisk(id).value("state", ""), "SESSION_STATE_PAUSED") << StatusOnDisk(id).dump();
+  FreeDisk();
+  auto manager = SessionManager::Open(Options());
+  ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ((*manager)->Get(id)->state(), v1::SESSION_STATE_PAUSED)
+      << (*manager)->Get(id)->state_reason();
+  ASSERT_TRUE((*manager)->Resume(id).ok());
+  const v1::Session finished = WaitForSession(**manager, id, Ended, "the end");
+  EXPECT_EQ(finished.state(), v1::SESSION_STATE_FINISHED) << finished.state_reason();
+  EXPECT_EQ(finished.iteration(), 300);
+  v1::GetResultRequest result;
+  result.set_session_id(id);
+  (*manager)->Shutdown();
+  auto reopened = SessionManager::Open(Options());
+  ASSERT_TRUE(reopened.ok());
+  auto patterns = (*reopened)->GetPatterns(result);
+  ASSERT_TRUE(patterns.ok()) << patterns.status().ToString();
+  EXPECT_EQ(patterns->iteration(), 300);
+}
+
+// Issue 27, item 3: with max_checkpoint_failures out of reach the session
+// runs to its end on the full disk and FAILs (its final checkpoint cannot be
+// written). That FAILED is on disk, so the restart says FAILED too, not
+// CREATED; and GetPatterns serves nothing, before the restart as after,
+// since no result of it was saved.
+TEST_F(FailingDiskTest, AFailedEndOnAFullDiskIsKeptAndItsUnsavedPatternsAreNotServed) {
+  if (!MountTmpfs("size=2m"))
+    GTEST_SKIP() << "cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN)";
+  DaemonOptions options = Options();
+  options.max_checkpoint_failures = 1000;
+  std::string id;
+  v1::GetResultRequest result;
+  {
+    auto manager = SessionManager::Open(options);
+    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+    auto created = (*manager)->Create(SmallCheckpointRequest(300, 1000));
+    ASSERT_TRUE(created.ok()) << created.status().ToString();
+    id = created->id();
+    result.set_session_id(id);
+    FillDisk();
+    ASSERT_TRUE((*manager)->Start(id).ok());
+    const v1::Session failed = WaitForSession(**manager, id, Ended, "the end");
+    ASSERT_EQ(failed.state(), v1::SESSION_STATE_FAILED) << failed.state_reason();
+    EXPECT_EQ(failed.iteration(), 300);
+    EXPECT_NE(failed.error().find(
+                  "all iterations done, but its checkpoint at iteration 300 could not be written"),
+              std::string::npos)
+        << failed.error();
+    EXPECT_GT(failed.checkpoint_failures(), 300) << "every failed write counts";
+    auto patterns = (*manager)->GetPatterns(result);
+    EXPECT_EQ(patterns.status().code(), core::StatusCode::kFailedPrecondition)
+        << "served patterns that were never saved: iteration "
+        << (patterns.ok() ? patterns->iteration() : -1);
+    EXPECT_EQ(StatusOnDisk(id).value("state", ""), "SESSION_STATE_FAILED")
+        << StatusOnDisk(id).dump();
+    (*manager)->Shutdown();
+  }
+  FreeDisk();
+  auto manager = SessionManager::Open(options);
+  ASSERT_TRUE(manager.ok()) << manager.status().ToString();
+  const v1::Session after = *(*manager)->Get(id);
+  EXPECT_EQ(after.state(), v1::SESSION_STATE_FAILED) << after.state_reason();
+  EXPECT_NE(after.error().find("could not be written"), std::string::npos) << after.error();
+  EXPECT_EQ((*manager)->GetPatterns(result).status().code(), core::StatusCode::kFailedPrecondition);
+}
+
+// Issue 27, item 9: the room a checkpoint must leave follows the session's
+// own writes, not a fixed 1 MiB, which on a 2 MiB disk refused the third
+// checkpoint of 400 KB. Here checkpoints of 400 KB go on, three kept, while
+// the margin stays far below 1 MiB and grows with the progress log.
+TEST_F(FailingDiskTest, TheFreeSpaceMarginFollowsTheSessionNotAFixedMebibyte) {
+  if (!MountTmpfs("size=2m"))
+    GTEST_SKIP() << "cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN)";
+  SessionMeta meta;
+  meta.id = "s-20270101-000000-abcd";
+  meta.rig = "sim:board";
+  auto store = SessionStore::Create(root_ / "sessions" / meta.id, meta);
+  ASSERT_TRUE(store.ok()) << store.status().ToString();
+  const std::string checkpoint(400 << 10, 'c');
+  for (int i = 1; i <= 6; ++i) {
+    auto written = (*store)->WriteCheckpoint(i * 10, checkpoint);
+    ASSERT_TRUE(written.ok()) << "checkpoint " << i << ": " << written.status().ToString()
+                              << "; margin " << (*store)->CheckpointSpaceMargin() << ", free "
+                              << (*store)->FreeBytes();
+    (*store)->PruneCheckpoints(3);
+  }
+  const std::int64_t quiet = (*store)->CheckpointSpaceMargin();
+  EXPECT_LT(quiet, 256 << 10);
+  // A chatty interval (100 KB of events) asks for room for twice as much.
+  v1::SessionEvent event;
+  event.set_warning(std::string(1000, 'w'));
+  for (int i = 0; i < 100; ++i) ASSERT_TRUE((*store)->AppendEvent(event).ok());
+  ASSERT_TRUE((*store)->WriteCheckpoint(70, checkpoint).ok());
+  EXPECT_GE((*store)->CheckpointSpaceMargin(), quiet + 200000) << quiet;
+  // And a disk that cannot hold the next one still refuses it before writing.
+  const std::string too_big(static_cast<std::size_t>((*store)->FreeBytes()), 'c');
+  auto refused = (*store)->WriteCheckpoint(80, too_big);
+  EXPECT_EQ(refused.status().code(), core::StatusCode::kResourceExhausted)
+      << refused.status().ToString();
+  EXPECT_FALSE(fs::exists(root_ / "sessions" / meta.id / "checkpoints" / "c-00000080.ckpt.tmp"));
 }
 
 }  // namespace failing_disk_test

@@ -14,6 +14,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -23,6 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "event_queue.h"
 #include "session_manager_testing.h"
 #include "small_sessions.h"
 #include "sltune/devices/rig.h"
@@ -530,6 +532,10 @@ TEST_F(SessionManagerTest, AfterACrashInterruptedSessionsResumeFromTheirLastChec
   ASSERT_NE(manager, nullptr);
   const auto sessions = manager->List({});
   ASSERT_EQ(sessions.size(), 1u) << "every old session is listed";
+  // The pause outlives the crash (issue 27, item 4); resumed, the session
+  // starts from its last checkpoint like an interrupted one.
+  EXPECT_EQ(sessions[0].state(), v1::SESSION_STATE_PAUSED);
+  ASSERT_TRUE(manager->Resume(id).ok());
   const v1::Session finished = WaitForState(*manager, id, v1::SESSION_STATE_FINISHED);
   EXPECT_EQ(finished.iteration(), 16);
 
@@ -539,7 +545,7 @@ TEST_F(SessionManagerTest, AfterACrashInterruptedSessionsResumeFromTheirLastChec
   auto has = [&](const std::string& text) {
     return std::any_of(states.begin(), states.end(), [&](const std::string& s) { return s.find(text) != std::string::npos; });
   };
-  EXPECT_TRUE(has("SESSION_STATE_INTERRUPTED: the daemon stopped while the session was PAUSED"));
+  EXPECT_TRUE(has("SESSION_STATE_QUEUED: resumed by a client"));
   EXPECT_TRUE(has("resumed from checkpoint " + checkpoint_id + " at iteration " + std::to_string(checkpoint)))
       << "resumed from the last checkpoint";
   bool torn_warning = false;
@@ -617,6 +623,17 @@ TEST_F(SessionManagerTest, WithoutResumeInterruptedSessionsWaitForAStart) {
     std::this_thread::sleep_for(200ms);
     fs::copy(root_ / "state", crashed, fs::copy_options::recursive);
   }
+  {
+    // The pause froze the copy; a kill -9 of the running session would leave RUNNING there.
+    const fs::path status = crashed / "sessions" / id / "status.json";
+    std::stringstream text;
+    text << std::ifstream(status).rdbuf();
+    std::string json = text.str();
+    const auto at = json.find("SESSION_STATE_PAUSED");
+    ASSERT_NE(at, std::string::npos) << json;
+    json.replace(at, std::strlen("SESSION_STATE_PAUSED"), "SESSION_STATE_RUNNING");
+    std::ofstream(status) << json;
+  }
   DaemonOptions options = Options(crashed);
   options.resume_interrupted = false;
   auto manager = Open(options);
@@ -629,6 +646,63 @@ TEST_F(SessionManagerTest, WithoutResumeInterruptedSessionsWaitForAStart) {
   EXPECT_EQ(patterns->checkpoint_id(), "c-00000005");
   ASSERT_TRUE(manager->Start(id).ok());
   EXPECT_EQ(WaitForState(*manager, id, v1::SESSION_STATE_FINISHED).iteration(), 12);
+}
+
+// Issue 27, item 4: a pause is the user's and outlives the daemon, through a
+// clean shutdown (which checkpoints it and keeps it PAUSED) and through a
+// crash (status.json says PAUSED): the next start neither resumes nor
+// interrupts it. Resume then continues from its last checkpoint; Stop and
+// Delete work on it without a worker.
+TEST_F(SessionManagerTest, APauseOutlivesAShutdownAndACrash) {
+  std::string id;
+  int at_shutdown = -1;
+  {
+    auto manager = Open(Options());
+    ASSERT_NE(manager, nullptr);
+    auto created = manager->Create(Request(100000, true, 1000));
+    ASSERT_TRUE(created.ok()) << created.status().ToString();
+    id = created->id();
+    WaitFor(
+        *manager, id, [](const v1::Session& s) { return s.iteration() >= 3; }, "three iterations");
+    ASSERT_TRUE(manager->Pause(id).ok());
+    std::this_thread::sleep_for(100ms);  // the iteration in flight lands
+    manager->Shutdown();
+    const v1::Session kept = *manager->Get(id);
+    EXPECT_EQ(kept.state(), v1::SESSION_STATE_PAUSED) << kept.state_reason();
+    EXPECT_EQ(kept.state_reason(), "paused by a client (kept across a daemon shutdown)");
+    at_shutdown = kept.iteration();
+    EXPECT_EQ(kept.last_checkpoint_iteration(), at_shutdown) << "the shutdown checkpoints it";
+  }
+  {
+    auto manager = Open(Options());
+    ASSERT_NE(manager, nullptr);
+    std::this_thread::sleep_for(300ms);  // a resume would have begun by now
+    const v1::Session loaded = *manager->Get(id);
+    EXPECT_EQ(loaded.state(), v1::SESSION_STATE_PAUSED) << loaded.state_reason();
+    EXPECT_EQ(loaded.iteration(), at_shutdown);
+    EXPECT_EQ(manager->Start(id).status().code(), core::StatusCode::kFailedPrecondition)
+        << "resume it instead";
+    auto resumed = manager->Resume(id);
+    ASSERT_TRUE(resumed.ok()) << resumed.status().ToString();
+    WaitFor(
+        *manager, id, [&](const v1::Session& s) { return s.iteration() >= at_shutdown + 2; },
+        "progress after resume");
+    ASSERT_TRUE(manager->Pause(id).ok());
+    std::this_thread::sleep_for(100ms);
+    fs::copy(root_ / "state", root_ / "crashed",
+             fs::copy_options::recursive);  // what a kill -9 leaves
+  }
+  auto manager = Open(Options(root_ / "crashed"));
+  ASSERT_NE(manager, nullptr);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_EQ(manager->Get(id)->state(), v1::SESSION_STATE_PAUSED)
+      << manager->Get(id)->state_reason();
+  EXPECT_EQ(manager->Delete(id).code(), core::StatusCode::kFailedPrecondition) << "stop it first";
+  auto stopped = manager->Stop(id);
+  ASSERT_TRUE(stopped.ok()) << stopped.status().ToString();
+  EXPECT_EQ(stopped->state(), v1::SESSION_STATE_STOPPED);
+  EXPECT_EQ(stopped->state_reason(), "stopped by a client while paused");
+  EXPECT_TRUE(manager->Delete(id).ok());
 }
 
 TEST_F(SessionManagerTest, ACorruptedCheckpointIsRefusedByItsIdAndTheResumeFallsBack) {
