@@ -179,7 +179,11 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
     std::lock_guard lock(mutex_);
     s->job = nullptr;
     stop = s->stop_requested;
-    shutdown = s->shutdown_requested;
+    // Shutdown cancels rig waits before it takes mutex_ to mark the
+    // sessions, so a capture it cut short can end the run before
+    // shutdown_requested is set: that run is the shutdown's too, not a
+    // FAILED session that a restart would never resume.
+    shutdown = s->shutdown_requested || rig_cancellation_->cancelled();
     paused = s->info.state() == v1::SESSION_STATE_PAUSED;
     pause_reason = s->info.state_reason();
   }
