@@ -3,6 +3,7 @@ add_library(sltune_core
   src/status.cc
   src/range_check.cc
   src/json_position.cc
+  src/json_input.cc
   src/shown.cc
   src/float_environment.cc
   src/pattern_set.cc

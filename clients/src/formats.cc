@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "sltune/client/exit_codes.h"
+#include "sltune/core/json_input.h"
 
 namespace sltune::client {
 namespace {
@@ -66,6 +67,12 @@ std::string ReadFile(const std::filesystem::path& path) {
   return text.str();
 }
 
+nlohmann::json ParseJsonText(const std::string& text, const std::string& source) {
+  auto parsed = core::ParseJsonInput(text);
+  if (!parsed.ok()) FormatError(source + ": " + parsed.status().message());
+  return std::move(*parsed);
+}
+
 void WriteFile(const std::filesystem::path& path, const std::string& bytes) {
   const std::filesystem::path temporary = path.string() + ".tmp";
   {
@@ -115,12 +122,7 @@ std::string PatternsToJson(const v1::PatternSet& patterns) {
 }
 
 v1::PatternSet PatternsFromJson(const std::string& text, const std::string& source) {
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    FormatError(source + ": not JSON: " + e.what());
-  }
+  const nlohmann::json doc = ParseJsonText(text, source);
   auto fail = [&](const std::string& field, const std::string& why) -> void {
     FormatError(source + ": " + field + ": " + why);
   };

@@ -13,6 +13,7 @@
 #include "sltune/client/formats.h"
 #include "printed.h"
 #include "sltune/core/checkpoint_id.h"
+#include "sltune/core/json_input.h"
 #include "sltune/core/limits.h"
 
 namespace sltune::client {
@@ -20,10 +21,12 @@ namespace sltune::client {
 void FromJson(const std::string& text, const std::string& source, google::protobuf::Message* message) {
   google::protobuf::util::JsonParseOptions options;
   options.ignore_unknown_fields = false;  // a misspelt field is an error, not a silent default
+  if (const core::Status nesting = core::CheckJsonNesting(text); !nesting.ok())  // protobuf recurses per level
+    throw CommandError(ExitCode::kInvalid, source + ": " + nesting.message());
   const auto status = google::protobuf::util::JsonStringToMessage(text, message, options);
   if (!status.ok())
     throw CommandError(ExitCode::kInvalid, source + ": not a valid " + message->GetDescriptor()->full_name() +
-                                               ": " + std::string(status.message()));
+                                               ": " + core::ShownBare(std::string(status.message()), 200));  // it may quote the input
 }
 
 std::vector<std::string> TuningSpecFieldNames() {

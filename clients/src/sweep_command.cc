@@ -12,11 +12,7 @@ namespace {
 using json = nlohmann::json;
 
 json ReadJson(const std::string& path) {
-  try {
-    return json::parse(ReadFile(path));
-  } catch (const json::exception& e) {
-    throw CommandError(ExitCode::kInvalid, path + ": not JSON: " + e.what());
-  }
+  return ParseJsonText(ReadFile(path), path);
 }
 
 struct PlanOptions {

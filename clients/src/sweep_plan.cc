@@ -74,12 +74,7 @@ T Get(const json& object, const std::string& key, const T& fallback, const std::
 }
 
 json ReadJsonFile(const std::filesystem::path& path) {
-  const std::string text = ReadFile(path);
-  try {
-    return json::parse(text);
-  } catch (const json::exception& e) {
-    Invalid(path.string() + ": not JSON: " + e.what());
-  }
+  return ParseJsonText(ReadFile(path), path.string());
 }
 
 json PointJson(const std::string& id, const std::string& factor, const json& value, const json& spec,

@@ -372,13 +372,7 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   if (options.decode_repeats < 1 || options.decode_repeats > 20)
     throw CommandError(ExitCode::kUsage, "--decode-repeats must be in [1, 20], got " + std::to_string(options.decode_repeats));
   const Slice slice = ParseSlice(options.slice);
-  const json plan_json = options.plan_file.empty() ? DefaultPlanJson(ApiHasPresets()) : [&] {
-    try {
-      return json::parse(ReadFile(options.plan_file));
-    } catch (const json::exception& e) {
-      throw CommandError(ExitCode::kInvalid, options.plan_file + ": not JSON: " + e.what());
-    }
-  }();
+  const json plan_json = options.plan_file.empty() ? DefaultPlanJson(ApiHasPresets()) : ParseJsonText(ReadFile(options.plan_file), options.plan_file);
   const Plan plan = ParsePlan(plan_json, options.plan_file.empty() ? "the built-in plan" : options.plan_file,
                               options.iterations_scale);
 
@@ -386,14 +380,14 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   const auto plan_path = options.out / "plan.json", slice_path = options.out / "slice.json";
   MakeDirectory(options.out / "points");
   if (std::filesystem::exists(plan_path)) {
-    const Plan existing = ParsePlan(json::parse(ReadFile(plan_path)), plan_path.string());
+    const Plan existing = ParsePlan(ParseJsonText(ReadFile(plan_path), plan_path.string()), plan_path.string());
     if (existing.hash != plan.hash)
       throw CommandError(ExitCode::kInvalid, options.out.string() + " holds results of another plan (" + existing.name +
                                                  ", " + existing.hash + "; this one is " + plan.hash +
                                                  "): give another --out");
   }
   if (std::filesystem::exists(slice_path)) {
-    const json existing = json::parse(ReadFile(slice_path));
+    const json existing = ParseJsonText(ReadFile(slice_path), slice_path.string());
     if (existing.value("slice", "") != slice.ToString())
       throw CommandError(ExitCode::kInvalid, options.out.string() + " holds slice " + existing.value("slice", "?") +
                                                  ", not " + slice.ToString() + ": give another --out");
@@ -420,7 +414,7 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   const long long started = UnixMs();
   json earlier_runs = json::array();  // a resumed slice keeps the wall time of its earlier runs
   if (std::filesystem::exists(slice_path)) {
-    const json existing = json::parse(ReadFile(slice_path));
+    const json existing = ParseJsonText(ReadFile(slice_path), slice_path.string());
     if (existing.contains("runs") && existing["runs"].is_array()) earlier_runs = existing["runs"];
   }
   json slice_json = {{"format", "sltune-sweep-slice"}, {"version", 1},     {"plan_hash", plan.hash},

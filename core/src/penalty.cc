@@ -14,7 +14,7 @@
 #include <utility>
 
 #include "numbers.h"
-#include "sltune/core/json_position.h"
+#include "sltune/core/json_input.h"
 #include "sltune/core/shown.h"
 #include "sltune/core/pattern_set.h"
 
@@ -339,14 +339,9 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
   const std::string prefix = "penalty table '" + std::string(source_name) + "': ";
   auto refuse = [&](const std::string& why) { return InvalidArgument(prefix + why); };
 
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(json_text.begin(), json_text.end());
-  } catch (const nlohmann::json::parse_error& e) {
-    return refuse(JsonSyntaxErrorAt(json_text, e.byte));
-  } catch (const nlohmann::json::exception&) {  // e.g. out_of_range.406, a number beyond double
-    return refuse("not valid JSON: a number is out of range");
-  }
+  auto parsed = ParseJsonInput(json_text);
+  if (!parsed.ok()) return refuse(parsed.status().message());
+  const nlohmann::json& doc = *parsed;
   const char* expected_form = R"(expected {"offsets": [...], "values": [...], "default": 1})";
   if (!doc.is_object()) return refuse(std::string("not a JSON object; ") + expected_form);
   for (const auto& item : doc.items()) {
@@ -366,7 +361,7 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
     const nlohmann::json& entry = doc["offsets"][i];
     const std::string name = "offsets[" + std::to_string(i) + "]";
     if (!entry.is_number_integer())
-      return refuse(name + " must be an integer, got " + ShownBare(entry.dump()));
+      return refuse(name + " must be an integer, got " + ShownJson(entry));
     // Range-check in 64 bits (unsigned first) before narrowing to int.
     const bool in_range =
         entry.is_number_unsigned()
@@ -374,7 +369,7 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
             : entry.get<int64_t>() >= -kMaxPenaltyTableOffset &&
                   entry.get<int64_t>() <= kMaxPenaltyTableOffset;
     if (!in_range) {
-      return refuse(name + " = " + ShownBare(entry.dump()) + " is outside [" +
+      return refuse(name + " = " + ShownJson(entry) + " is outside [" +
                     std::to_string(-kMaxPenaltyTableOffset) + ", " +
                     std::to_string(kMaxPenaltyTableOffset) + "]");
     }
@@ -384,14 +379,14 @@ StatusOr<Penalty> ParsePenaltyTable(std::string_view json_text, std::string_view
   for (std::size_t i = 0; i < doc["values"].size(); ++i) {
     const nlohmann::json& entry = doc["values"][i];
     if (!entry.is_number()) {
-      return refuse("values[" + std::to_string(i) + "] must be a number, got " + ShownBare(entry.dump()));
+      return refuse("values[" + std::to_string(i) + "] must be a number, got " + ShownJson(entry));
     }
     values.push_back(entry.get<double>());
   }
   double default_value = 1.0;
   if (doc.contains("default")) {
     if (!doc["default"].is_number()) {
-      return refuse("'default' must be a number, got " + ShownBare(doc["default"].dump()));
+      return refuse("'default' must be a number, got " + ShownJson(doc["default"]));
     }
     default_value = doc["default"].get<double>();
   }

@@ -16,7 +16,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sltune/core/json_position.h"
+#include "sltune/core/json_input.h"
 #include "sltune/core/shown.h"
 
 namespace sltune::server {
@@ -81,8 +81,8 @@ core::Status CheckIntRange(const char* key, long long value, long long low, long
 
 // "HOST:PORT", HOST may be "[v6]"; PORT in [0, 65535].
 core::Status CheckHostPort(const std::string& address) {
-  const std::string what = "tcp: must be HOST:PORT with PORT in [0, 65535] (e.g. \"0.0.0.0:50051\"), got \"" +
-                           address + "\"";
+  const std::string what = "tcp: must be HOST:PORT with PORT in [0, 65535] (e.g. \"0.0.0.0:50051\"), got " +
+                           core::Shown(address);
   const auto colon = address.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 == address.size()) return core::InvalidArgument(what);
   const std::string host = address.substr(0, colon);
@@ -103,7 +103,7 @@ core::Status CheckSpecList(const char* key, const std::vector<std::string>& spec
     const std::string field = std::string(key) + "[" + std::to_string(i) + "]";
     if (specs[i].empty()) return core::InvalidArgument(field + ": must be a rig spec, got \"\"");
     if (!seen.insert(specs[i]).second) {
-      return core::InvalidArgument(field + ": \"" + specs[i] + "\" is listed twice");
+      return core::InvalidArgument(field + ": " + core::Shown(specs[i], core::kMaxShownRigSpecBytes) + " is listed twice");
     }
   }
   return core::Status::Ok();
@@ -117,7 +117,7 @@ struct KeyReader {
 };
 
 core::Status TypeError(const std::string& where, const char* expected, const json& value) {
-  return core::InvalidArgument(where + ": must be " + expected + ", got " + value.dump());
+  return core::InvalidArgument(where + ": must be " + expected + ", got " + core::ShownJson(value));
 }
 
 KeyReader StringKey(const char* key, std::string DaemonConfig::*member) {
@@ -297,12 +297,10 @@ core::Status DaemonConfig::Check() const {
                                  core::FormatNumber(rig_open_timeout_s));
   }
   if (std::find(LogLevels().begin(), LogLevels().end(), log_level) == LogLevels().end()) {
-    return core::InvalidArgument("log_level: must be one of " + JoinQuoted(LogLevels()) + ", got \"" + log_level +
-                                 "\"");
+    return core::InvalidArgument("log_level: must be one of " + JoinQuoted(LogLevels()) + ", got " + core::Shown(log_level));
   }
   if (std::find(LogFormats().begin(), LogFormats().end(), log_format) == LogFormats().end()) {
-    return core::InvalidArgument("log_format: must be one of " + JoinQuoted(LogFormats()) + ", got \"" + log_format +
-                                 "\"");
+    return core::InvalidArgument("log_format: must be one of " + JoinQuoted(LogFormats()) + ", got " + core::Shown(log_format));
   }
 
   if (listen.empty() && tcp.empty()) {
@@ -310,10 +308,10 @@ core::Status DaemonConfig::Check() const {
   }
   if (!listen.empty() && listen.size() > kMaxUnixPathBytes) {
     return core::InvalidArgument("listen: a unix socket path is at most " + std::to_string(kMaxUnixPathBytes) +
-                                 " bytes, got " + std::to_string(listen.size()) + " (\"" + listen + "\")");
+                                 " bytes, got " + std::to_string(listen.size()) + " (" + core::Shown(listen, 200) + ")");
   }
   if (!listen.empty() && listen.back() == '/') {
-    return core::InvalidArgument("listen: must be a socket file path, got the directory \"" + listen + "\"");
+    return core::InvalidArgument("listen: must be a socket file path, got the directory " + core::Shown(listen, 200));
   }
   if (!tcp.empty()) {
     SLTUNE_RETURN_IF_ERROR(CheckHostPort(tcp));
@@ -348,16 +346,10 @@ DaemonOptions DaemonConfig::ToDaemonOptions() const {
 }
 
 core::StatusOr<DaemonConfig> ApplyConfigJson(const std::string& text, const std::string& origin, DaemonConfig base) {
-  json document;
-  try {
-    // Comments are allowed: config files get annotated.
-    document = json::parse(text, /*cb=*/nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
-  } catch (const json::parse_error& error) {
-    // The position, not nlohmann's message: that quotes the token it last read, of any length.
-    return core::InvalidArgument(origin + ": " + core::JsonSyntaxErrorAt(text, error.byte));
-  } catch (const json::exception&) {  // out_of_range.406: a number beyond double (found by fuzzing)
-    return core::InvalidArgument(origin + ": not valid JSON: a number is out of range");
-  }
+  // Comments are allowed: config files get annotated.
+  auto parsed = core::ParseJsonInput(text, /*comments=*/true);
+  if (!parsed.ok()) return core::InvalidArgument(origin + ": " + parsed.status().message());
+  const json& document = *parsed;
   if (!document.is_object()) {
     return core::InvalidArgument(origin + ": must be a JSON object of settings, got " +
                                  std::string(document.type_name()));

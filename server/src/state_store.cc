@@ -23,6 +23,8 @@
 #include <google/protobuf/util/json_util.h>
 #include <nlohmann/json.hpp>
 
+#include "shown.h"
+#include "sltune/core/json_input.h"
 
 namespace sltune::server {
 namespace fs = std::filesystem;
@@ -103,8 +105,9 @@ template <typename Message>
 core::Status FromJson(std::string_view text, Message* message) {
   google::protobuf::util::JsonParseOptions options;
   options.ignore_unknown_fields = true;  // files of a newer daemon still load
+  SLTUNE_RETURN_IF_ERROR(core::CheckJsonNesting(text));  // protobuf's parser recurses per level
   const auto status = google::protobuf::util::JsonStringToMessage(std::string(text), message, options);
-  if (!status.ok()) return core::InvalidArgument(status.ToString());
+  if (!status.ok()) return core::InvalidArgument(core::ShownBare(status.ToString(), 200));  // it may quote the input
   return core::Status::Ok();
 }
 
@@ -151,8 +154,10 @@ Int IntegerMember(const nlohmann::json& j, const char* key, std::optional<Int> f
 }
 
 core::Status MetaFromJson(const std::string& text, const fs::path& path, SessionMeta* meta) {
-  const auto j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object()) return core::InvalidArgument("'" + path.string() + "' is not a JSON object");
+  const auto parsed = core::ParseJsonInput(text);
+  if (!parsed.ok()) return core::InvalidArgument("'" + path.string() + "': " + parsed.status().message());
+  const nlohmann::json& j = *parsed;
+  if (!j.is_object()) return core::InvalidArgument("'" + path.string() + "' is not a JSON object");
   try {
     meta->id = j.at("id").get<std::string>();
     meta->name = j.value("name", std::string());
@@ -455,7 +460,7 @@ std::vector<v1::CheckpointInfo> SessionStore::ListCheckpoints() const {
 }
 
 core::StatusOr<std::string> ReadCheckpointFile(const fs::path& session_dir, const std::string& id) {
-  if (!ParseCheckpointId(id)) return core::InvalidArgument("checkpoint_id must be of the form c-IIIIIIII, got '" + id + "'");
+  if (!ParseCheckpointId(id)) return core::InvalidArgument("checkpoint_id must be of the form c-IIIIIIII, got " + Shown(id));
   const fs::path path = session_dir / kCheckpointDir / (id + ".ckpt");
   std::error_code error;
   // Messages go to clients: they name the checkpoint, never a path on the

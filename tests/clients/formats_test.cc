@@ -193,7 +193,7 @@ TEST(JsonTest, MinimalFileNeedsOnlyPatterns) {
 }
 
 TEST(JsonTest, ErrorsNameTheField) {
-  EXPECT_NE(ErrorOf([] { PatternsFromJson("{", "p.json"); }).find("p.json: not JSON"), std::string::npos);
+  EXPECT_NE(ErrorOf([] { PatternsFromJson("{", "p.json"); }).find("p.json: not valid JSON"), std::string::npos);
   EXPECT_NE(ErrorOf([] { PatternsFromJson(R"({"num_patterns": 2})"); }).find("patterns: required"),
             std::string::npos);
   EXPECT_NE(ErrorOf([] { PatternsFromJson(R"({"patterns": [[0, 1], [0]]})"); }).find("patterns[1]: must be an array of 2"),
@@ -286,6 +286,21 @@ TEST(MapTest, FiniteRange) {
   EXPECT_EQ(FiniteRange({NAN, 2.0f, -1.0f, INFINITY}), (std::pair<float, float>{-1.0f, 2.0f}));
   EXPECT_EQ(FiniteRange({NAN}), (std::pair<float, float>{0.0f, 1.0f}));
   EXPECT_EQ(FiniteRange({3.0f, 3.0f}), (std::pair<float, float>{3.0f, 4.0f}));
+}
+
+// JSON nested 10^5 and 10^6 levels deep in the files the CLI reads: refused
+// at the bound with a position, never walked (issue 27).
+TEST(DeepJsonTest, PatternFilesSpecFilesAndPlansAreRefusedAtTheBound) {
+  for (const std::size_t levels : {std::size_t(100000), std::size_t(1000000)}) {
+    const std::string deep = std::string(levels, '[') + std::string(levels, ']');
+    for (const std::string& text : {deep, R"({"patterns": )" + deep + "}"}) {
+      const std::string message = ErrorOf([&] { PatternsFromJson(text, "p.json"); });
+      EXPECT_NE(message.find("p.json: not valid JSON at line 1"), std::string::npos) << message;
+      EXPECT_NE(message.find("nested deeper than 64 levels"), std::string::npos) << message;
+    }
+    const std::string plan = ErrorOf([&] { ParseJsonText(R"({"families": )" + deep + "}", "plan.json"); });
+    EXPECT_NE(plan.find("plan.json: not valid JSON at line 1, column 77"), std::string::npos) << plan;
+  }
 }
 
 }  // namespace

@@ -192,5 +192,17 @@ TEST(JsonTest, ToJsonUsesProtoNamesAndPrintsDefaults) {
   EXPECT_EQ(back.id(), "s-1");
 }
 
+// protobuf's JSON parser recurses per level: the nesting is bounded first (issue 27).
+TEST(SpecFile, DeepNestingIsRefusedBeforeProtobufParsesIt) {
+  for (const std::size_t levels : {std::size_t(100000), std::size_t(1000000)}) {
+    const std::string deep = std::string(levels, '[') + std::string(levels, ']');
+    const std::string message =
+        ErrorOf([&] { ParseTuningSpecJson(R"({"penalty_table": {"offsets": )" + deep + "}}", "d.json"); },
+                ExitCode::kInvalid);
+    EXPECT_NE(message.find("d.json: not valid JSON at line 1"), std::string::npos) << message;
+    EXPECT_NE(message.find("nested deeper than 64 levels"), std::string::npos) << message;
+  }
+}
+
 }  // namespace
 }  // namespace sltune::client

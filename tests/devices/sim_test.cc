@@ -683,8 +683,8 @@ TEST(SimScene, SchemaErrorsShowAShortPrefixOfLongKeysAndValues) {
   const std::string long_key = "{\"" + std::string(20000, 'k') + "\": 1, \"objects\": [{\"type\": \"plane\"}]}";
   const std::string long_value =
       "{\"ambient\": \"" + std::string(20000, 'v') + "\", \"objects\": [{\"type\": \"plane\"}]}";
-  // The key's 20000 bytes; the value's dump, quotes included.
-  for (const auto& [text, cut] : {std::pair{long_key, "(20000 bytes)"}, std::pair{long_value, "(20002 bytes)"}}) {
+  // The key's 20000 bytes; the value's too (a string is shown by its text, not its dump).
+  for (const auto& [text, cut] : {std::pair{long_key, "(20000 bytes)"}, std::pair{long_value, "(20000 bytes)"}}) {
     auto scene = ParseScene(text, "long.json");
     ASSERT_FALSE(scene.ok());
     const std::string& msg = scene.status().message();

@@ -120,7 +120,7 @@ TEST(ScanCalibrationJson, RefusesOutOfRangeAndMissingValuesNamingTheKey) {
   EXPECT_EQ(ErrorOf(Edited("/projector/width", 0)), "projector.width must be in [16, 16384], got 0");
   EXPECT_EQ(ErrorOf(Edited("/projector/width", 1.5)), "projector.width must be an integer, got 1.5");
   EXPECT_EQ(ErrorOf(Edited("/camera/distortion/1", 1e5)), "camera.distortion[1] must be in [-10000, 10000], got 1e+05");
-  EXPECT_EQ(ErrorOf(Edited("/camera/distortion", {1, 2})), "camera.distortion must be an array of 5 numbers, got [1,2]");
+  EXPECT_EQ(ErrorOf(Edited("/camera/distortion", {1, 2})), "camera.distortion must be an array of 5 numbers, got an array of 2 items");
   EXPECT_EQ(ErrorOf(Edited("/board/square_m", "3cm")), "board.square_m must be a number, got \"3cm\"");
   EXPECT_EQ(ErrorOf(Edited("/board/inner_rows", 9)).substr(0, 60),
             "board.inner_columns and board.inner_rows must be one odd and");
@@ -155,7 +155,7 @@ TEST(ScanCalibrationJson, SyntaxErrorsGiveAPositionAndNoEcho) {
   EXPECT_EQ(message.substr(0, 34), "calibration: not valid JSON at lin");
   EXPECT_NE(message.find("line 12, column 5"), std::string::npos) << message;
   EXPECT_EQ(ErrorOf("{\"format\": "), "calibration: not valid JSON at line 1, column 12");
-  EXPECT_EQ(ErrorOf("[1, 2]"), "a calibration must be a JSON object {...}, got [1,2]");
+  EXPECT_EQ(ErrorOf("[1, 2]"), "a calibration must be a JSON object {...}, got an array of 2 items");
   // Outside text is cut to a short prefix.
   const std::string long_key(5000, 'K');
   const std::string refused = ErrorOf(Edited("/" + long_key, 1));
@@ -163,9 +163,31 @@ TEST(ScanCalibrationJson, SyntaxErrorsGiveAPositionAndNoEcho) {
   EXPECT_EQ(refused.find(std::string(100, 'K')), std::string::npos);
   const std::string long_value = ErrorOf(Edited("/format", std::string(5000, 'V')));
   EXPECT_LT(long_value.size(), 200u);
-  EXPECT_NE(long_value.find("(5002 bytes)"), std::string::npos) << long_value;
+  EXPECT_NE(long_value.find("(5000 bytes)"), std::string::npos) << long_value;
   EXPECT_EQ(ErrorOf(std::string(kMaxCalibrationFileBytes + 1, ' ')),
             "a calibration file must be at most 1048576 bytes, got 1048577");
+}
+
+// Once a stack overflow through the daemon's Scan and Decode (issue 27): the
+// refusal dumped the nested value, which recursed once per level.
+TEST(ScanCalibrationJson, DeepNestingIsRefusedAtTheBoundWherePutItIs) {
+  for (const std::size_t levels : {std::size_t(100000), std::size_t(1000000)}) {
+    const std::string deep = std::string(levels, '[') + std::string(levels, ']');
+    const std::string head = R"({"format": "sltune-calibration", "version": 1, )";
+    for (const std::string& text : {deep, R"({"format": )" + deep + "}", head + R"("camera": )" + deep + "}",
+                                    head + R"("poses": [)" + deep + "]}"}) {
+      const auto result = CalibrationFromJson(text);
+      ASSERT_FALSE(result.ok());
+      // 10^6 levels (2 MB) is also past the file's size; either refusal is bounded.
+      EXPECT_TRUE(result.status().message().find("nested deeper than 64 levels") != std::string::npos ||
+                  result.status().message().find("at most 1048576 bytes") != std::string::npos)
+          << result.status().message();
+      EXPECT_LT(result.status().message().size(), 200u);
+    }
+  }
+  // A wrong value's refusal shows its kind and size, not its serialisation.
+  EXPECT_EQ(ErrorOf(Edited("/camera", nlohmann::json::array({1, 2, 3}))),
+            "camera must be an object {...}, got an array of 3 items");
 }
 
 }  // namespace calibration_json_test

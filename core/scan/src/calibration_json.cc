@@ -6,7 +6,7 @@
 #include <set>
 #include <string>
 
-#include "sltune/core/json_position.h"
+#include "sltune/core/json_input.h"
 #include "sltune/core/range_check.h"
 #include "sltune/core/shown.h"
 
@@ -81,7 +81,7 @@ class JsonFields {
   void Int(std::string_view key, const core::IntRange& range, int* out) {
     const Json* v = Required(key);
     if (!v) return;
-    if (!v->is_number_integer()) return Fail(Name(key) + " must be an integer, got " + core::ShownBare(v->dump()));
+    if (!v->is_number_integer()) return Fail(Name(key) + " must be an integer, got " + core::ShownJson(*v));
     // Unsigned values beyond int64 read as huge: refused by the range.
     const long long x = v->is_number_unsigned() && v->get<std::uint64_t>() > INT64_MAX ? INT64_MAX : v->get<std::int64_t>();
     Merge(core::CheckInRange(Name(key), x, range));
@@ -90,13 +90,13 @@ class JsonFields {
   void Bool(std::string_view key, bool* out) {
     const Json* v = Required(key);
     if (!v) return;
-    if (!v->is_boolean()) return Fail(Name(key) + " must be true or false, got " + core::ShownBare(v->dump()));
+    if (!v->is_boolean()) return Fail(Name(key) + " must be true or false, got " + core::ShownJson(*v));
     *out = v->get<bool>();
   }
   void String(std::string_view key, std::size_t max_bytes, std::string* out) {
     const Json* v = Optional(key);
     if (!v) return;
-    if (!v->is_string()) return Fail(Name(key) + " must be a string, got " + core::ShownBare(v->dump()));
+    if (!v->is_string()) return Fail(Name(key) + " must be a string, got " + core::ShownJson(*v));
     const std::string& s = v->get_ref<const std::string&>();
     if (s.size() > max_bytes)
       return Fail(Name(key) + " must be at most " + std::to_string(max_bytes) + " bytes, got " + std::to_string(s.size()));
@@ -107,14 +107,14 @@ class JsonFields {
     const Json* v = Required(key);
     if (!v) return;
     if (!v->is_array() || v->size() != count)
-      return Fail(Name(key) + " must be an array of " + std::to_string(count) + " numbers, got " + core::ShownBare(v->dump()));
+      return Fail(Name(key) + " must be an array of " + std::to_string(count) + " numbers, got " + core::ShownJson(*v));
     for (std::size_t i = 0; i < count && status_.ok(); ++i)
       RealValue(Name(key) + "[" + std::to_string(i) + "]", (*v)[i], range, &out[i]);
   }
   const Json* Object(std::string_view key) {
     const Json* v = Required(key);
     if (v && !v->is_object()) {
-      Fail(Name(key) + " must be an object {...}, got " + core::ShownBare(v->dump()));
+      Fail(Name(key) + " must be an object {...}, got " + core::ShownJson(*v));
       return nullptr;
     }
     return v;
@@ -141,7 +141,7 @@ class JsonFields {
 
  private:
   void RealValue(const std::string& name, const Json& v, const core::RealRange& range, double* out) {
-    if (!v.is_number()) return Fail(name + " must be a number, got " + core::ShownBare(v.dump()));
+    if (!v.is_number()) return Fail(name + " must be a number, got " + core::ShownJson(v));
     const double x = v.get<double>();
     Merge(core::CheckInRange(name, x, range));
     if (status_.ok()) *out = x;
@@ -178,7 +178,7 @@ core::Status ReadDevice(const Json& j, const std::string& name, DeviceIntrinsics
 }
 
 core::Status ReadPose(const Json& j, const std::string& name, int max_corners, PoseReport* pose) {
-  if (!j.is_object()) return core::InvalidArgument(name + " must be an object {...}, got " + core::ShownBare(j.dump()));
+  if (!j.is_object()) return core::InvalidArgument(name + " must be an object {...}, got " + core::ShownJson(j));
   JsonFields fields(j, name);
   fields.Int("corners", {0, max_corners}, &pose->corners);
   fields.RealOrNull("camera_rms_px", kRmsRange, &pose->camera_rms_px);
@@ -231,27 +231,22 @@ core::StatusOr<Calibration> CalibrationFromJson(std::string_view text) {
   if (text.size() > kMaxCalibrationFileBytes)
     return core::InvalidArgument("a calibration file must be at most " + std::to_string(kMaxCalibrationFileBytes) +
                                  " bytes, got " + std::to_string(text.size()));
-  Json doc;
-  try {
-    doc = Json::parse(text.begin(), text.end());
-  } catch (const Json::parse_error& e) {
-    return core::InvalidArgument("calibration: " + core::JsonSyntaxErrorAt(text, e.byte));
-  } catch (const Json::exception&) {  // e.g. a number beyond double's range
-    return core::InvalidArgument("calibration: not valid JSON: a number is out of range");
-  }
+  auto parsed = core::ParseJsonInput(text);
+  if (!parsed.ok()) return core::InvalidArgument("calibration: " + parsed.status().message());
+  const Json& doc = *parsed;
   if (!doc.is_object())
-    return core::InvalidArgument("a calibration must be a JSON object {...}, got " + core::ShownBare(doc.dump()));
+    return core::InvalidArgument("a calibration must be a JSON object {...}, got " + core::ShownJson(doc));
 
   Calibration calibration;
   JsonFields fields(doc, "");
   if (const Json* format = fields.Required("format")) {
     if (!format->is_string() || format->get_ref<const std::string&>() != kCalibrationFormat)
-      fields.Fail("format must be \"" + std::string(kCalibrationFormat) + "\", got " + core::ShownBare(format->dump()));
+      fields.Fail("format must be \"" + std::string(kCalibrationFormat) + "\", got " + core::ShownJson(*format));
   }
   if (const Json* version = fields.Required("version")) {
     if (!version->is_number_integer() || version->get<std::int64_t>() != kCalibrationFormatVersion)
       fields.Fail("version must be " + std::to_string(kCalibrationFormatVersion) +
-                  " (the version this program reads), got " + core::ShownBare(version->dump()));
+                  " (the version this program reads), got " + core::ShownJson(*version));
   }
   if (const Json* board = fields.Object("board")) fields.Merge(ReadBoard(*board, &calibration.board));
   if (const Json* camera = fields.Object("camera")) fields.Merge(ReadDevice(*camera, "camera", &calibration.camera));
@@ -271,7 +266,7 @@ core::StatusOr<Calibration> CalibrationFromJson(std::string_view text) {
   if (const Json* poses = fields.Required("poses")) {
     if (!poses->is_array() || poses->size() > static_cast<std::size_t>(kPosesRange.hi)) {
       fields.Fail("poses must be an array of at most " + std::to_string(kPosesRange.hi) + " poses, got " +
-                  core::ShownBare(poses->dump()));
+                  core::ShownJson(*poses));
     } else {
       for (std::size_t i = 0; i < poses->size() && fields.ok(); ++i) {
         PoseReport pose;

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "presets.h"
-#include "sltune/core/json_position.h"
+#include "sltune/core/json_input.h"
 #include "sltune/core/shown.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/devices/sim/scene.h"
@@ -120,7 +120,7 @@ class Fields {
   void Double(const std::string& key, double* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_number()) return Fail(Name(key) + " must be a number, got " + core::ShownBare(v->dump()));
+    if (!v->is_number()) return Fail(Name(key) + " must be a number, got " + core::ShownJson(*v));
     *out = v->get<double>();
   }
   void OptDouble(const std::string& key, std::optional<double>* out) {
@@ -130,34 +130,34 @@ class Fields {
       out->reset();
       return;
     }
-    if (!v->is_number()) return Fail(Name(key) + " must be a number or null (default), got " + core::ShownBare(v->dump()));
+    if (!v->is_number()) return Fail(Name(key) + " must be a number or null (default), got " + core::ShownJson(*v));
     *out = v->get<double>();
   }
   void Int(const std::string& key, int* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_number_integer()) return Fail(Name(key) + " must be an integer, got " + core::ShownBare(v->dump()));
+    if (!v->is_number_integer()) return Fail(Name(key) + " must be an integer, got " + core::ShownJson(*v));
     const auto x = v->get<std::int64_t>();
-    if (x < -1000000000 || x > 1000000000) return Fail(Name(key) + " is out of range, got " + core::ShownBare(v->dump()));
+    if (x < -1000000000 || x > 1000000000) return Fail(Name(key) + " is out of range, got " + core::ShownJson(*v));
     *out = static_cast<int>(x);
   }
   void Uint64(const std::string& key, std::uint64_t* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
     if (!v->is_number_unsigned() && !(v->is_number_integer() && v->get<std::int64_t>() >= 0))
-      return Fail(Name(key) + " must be a non-negative integer, got " + core::ShownBare(v->dump()));
+      return Fail(Name(key) + " must be a non-negative integer, got " + core::ShownJson(*v));
     *out = v->get<std::uint64_t>();
   }
   void Bool(const std::string& key, bool* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_boolean()) return Fail(Name(key) + " must be true or false, got " + core::ShownBare(v->dump()));
+    if (!v->is_boolean()) return Fail(Name(key) + " must be true or false, got " + core::ShownJson(*v));
     *out = v->get<bool>();
   }
   void String(const std::string& key, std::string* out) {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
-    if (!v->is_string()) return Fail(Name(key) + " must be a string, got " + core::ShownBare(v->dump()));
+    if (!v->is_string()) return Fail(Name(key) + " must be a string, got " + core::ShownJson(*v));
     *out = v->get<std::string>();
   }
   // An array of min_len..3 numbers; missing trailing entries keep their value.
@@ -167,9 +167,9 @@ class Fields {
     const std::string want = min_len == max_len ? std::to_string(min_len) : std::to_string(min_len) + " or " +
                                                                                std::to_string(max_len);
     if (!v->is_array() || static_cast<int>(v->size()) < min_len || static_cast<int>(v->size()) > max_len)
-      return Fail(Name(key) + " must be an array of " + want + " numbers, got " + core::ShownBare(v->dump()));
+      return Fail(Name(key) + " must be an array of " + want + " numbers, got " + core::ShownJson(*v));
     for (std::size_t i = 0; i < v->size(); ++i) {
-      if (!(*v)[i].is_number()) return Fail(Name(key) + "[" + std::to_string(i) + "] must be a number, got " + core::ShownBare((*v)[i].dump()));
+      if (!(*v)[i].is_number()) return Fail(Name(key) + "[" + std::to_string(i) + "] must be a number, got " + core::ShownJson((*v)[i]));
       (*out)[i] = (*v)[i].get<double>();
     }
   }
@@ -177,7 +177,7 @@ class Fields {
     const json* v = Find(key);
     if (!v || !status_.ok()) return;
     if (!v->is_array() || v->size() != 2 || !(*v)[0].is_number_integer() || !(*v)[1].is_number_integer())
-      return Fail(Name(key) + " must be an array of 2 integers, got " + core::ShownBare(v->dump()));
+      return Fail(Name(key) + " must be an array of 2 integers, got " + core::ShownJson(*v));
     for (int i = 0; i < 2; ++i) {
       const auto x = (*v)[i].get<std::int64_t>();
       (*out)[i] = static_cast<int>(std::clamp<std::int64_t>(x, -1000000000, 1000000000));
@@ -188,7 +188,7 @@ class Fields {
     const json* v = Find(key);
     if (!v || !status_.ok()) return nullptr;
     if (!v->is_object()) {
-      Fail(Name(key) + " must be an object {...}, got " + core::ShownBare(v->dump()));
+      Fail(Name(key) + " must be an object {...}, got " + core::ShownJson(*v));
       return nullptr;
     }
     return v;
@@ -226,7 +226,7 @@ core::Status ReadTexture(const json& j, const std::string& path, Texture* t) {
     return core::Status::Ok();
   }
   if (!j.is_object())
-    return core::InvalidArgument(path + " must be a number (constant albedo) or a texture object, got " + core::ShownBare(j.dump()));
+    return core::InvalidArgument(path + " must be a number (constant albedo) or a texture object, got " + core::ShownJson(j));
   Fields f(j, path);
   std::string type = "constant";
   f.String("type", &type);
@@ -271,12 +271,12 @@ core::Status ReadPoses(const json& j, const std::string& path, Object* o) {
   if (!j.is_array() || j.empty() || j.size() > static_cast<std::size_t>(kMaxScriptedPoses))
     return core::InvalidArgument(path + " must be an array of 1 to " + std::to_string(kMaxScriptedPoses) +
                                  " poses {\"center\": [x, y, z], \"rotation_deg\": [rx, ry, rz]}, got " +
-                                 core::ShownBare(j.dump()));
+                                 core::ShownJson(j));
   for (std::size_t p = 0; p < j.size(); ++p) {
     const std::string g = path + "[" + std::to_string(p) + "]";
     if (!j[p].is_object())
       return core::InvalidArgument(g + " must be an object {\"center\": ..., \"rotation_deg\": ...}, got " +
-                                   core::ShownBare(j[p].dump()));
+                                   core::ShownJson(j[p]));
     ObjectPose pose{o->center, o->rotation_deg};
     Fields f(j[p], g);
     f.Vector("center", &pose.center, 3, 3);
@@ -302,7 +302,7 @@ core::Status ReadObject(const json& j, const std::string& path, Object* o) {
   else if (type == "mesh") o->kind = K::kMesh;
   else
     return core::InvalidArgument(path + ".type must be one of plane, box, sphere, cylinder, heightfield, mesh; got " +
-                                 (type.empty() ? std::string("nothing") : "\"" + type + "\""));
+                                 (type.empty() ? std::string("nothing") : core::Shown(type)));
   f.String("name", &o->name);
   f.Vector("center", &o->center, 3, 3);
   f.Vector("rotation_deg", &o->rotation_deg, 3, 3);
@@ -455,14 +455,9 @@ Scene Scene::AtPose(int pose) const {
 
 core::StatusOr<Scene> ParseScene(std::string_view json_text, std::string_view source, std::string_view base_dir) {
   const std::string src(source);
-  json j;
-  try {
-    j = json::parse(json_text.begin(), json_text.end());
-  } catch (const json::parse_error& e) {
-    return core::InvalidArgument(src + ": " + core::JsonSyntaxErrorAt(json_text, e.byte));
-  } catch (const json::exception&) {  // e.g. out_of_range.406, a number beyond double
-    return core::InvalidArgument(src + ": not valid JSON: a number is out of range");
-  }
+  auto parsed = core::ParseJsonInput(json_text);
+  if (!parsed.ok()) return core::InvalidArgument(src + ": " + parsed.status().message());
+  const json& j = *parsed;
   if (!j.is_object()) return core::InvalidArgument(src + ": the top level must be an object {...}");
   Scene scene;
   scene.base_dir = std::string(base_dir);
@@ -482,7 +477,7 @@ core::StatusOr<Scene> ParseScene(std::string_view json_text, std::string_view so
   }
   if (const json* objs = f.Find("objects"); objs && f.status().ok()) {
     if (!objs->is_array()) {
-      f.Fail("objects must be an array of objects, got " + core::ShownBare(objs->dump()));
+      f.Fail("objects must be an array of objects, got " + core::ShownJson(*objs));
     } else {
       for (std::size_t i = 0; i < objs->size() && f.status().ok(); ++i) {
         Object o;

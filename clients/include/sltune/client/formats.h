@@ -10,12 +10,18 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::client {
 
 // Whole-file I/O; throw CommandError(kLocalIo) naming the path on failure.
 std::string ReadFile(const std::filesystem::path& path);
+// JSON text read from a file or a reply: its nesting bounded and its errors
+// positions (core::ParseJsonInput); throws CommandError(kInvalid) naming
+// `source` when it is not JSON.
+nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
 // Writes to PATH.tmp, then renames: a reader never sees half a file.
 void WriteFile(const std::filesystem::path& path, const std::string& bytes);
 
