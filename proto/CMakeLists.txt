@@ -5,6 +5,7 @@ find_package(Protobuf REQUIRED)       # CMake's FindProtobuf: protobuf::libproto
 find_package(gRPC CONFIG REQUIRED)    # Debian's config: gRPC::grpc++, gRPC::grpc_cpp_plugin
 
 set(SLTUNE_PROTO_FILES
+  sltune/v1/field_limits.proto  # the bounds of request strings (tuner.proto uses them)
   sltune/v1/version.proto
   sltune/v1/tuner.proto
   sltune/v1/rig.proto  # RigAgent: sltune-agent's protocol (issue 6, devices/src/remote)

@@ -12,7 +12,7 @@ find_program(SLTUNE_GRPC_PYTHON_PLUGIN grpc_python_plugin REQUIRED
 set(SLTUNE_PYTHON_TREE ${CMAKE_BINARY_DIR}/python)
 set(SLTUNE_PYTHON_TREE ${SLTUNE_PYTHON_TREE} PARENT_SCOPE)
 set(proto_dir ${PROJECT_SOURCE_DIR}/proto)
-set(proto_files version tuner rig)
+set(proto_files field_limits version tuner rig)
 
 set(generated)
 set(proto_paths)

@@ -6,6 +6,7 @@
 #include "response.h"
 #include "split_rng.h"
 #include "sltune/core/pattern_set.h"
+#include "sltune/core/shown.h"
 
 namespace sltune::core {
 
@@ -34,18 +35,18 @@ StatusOr<DecoderSpec> DecoderSpec::Parse(std::string_view text) {
     spec.kind = DecoderKind::kZncc;
     text.remove_prefix(4);
   } else {
-    return InvalidArgument("decoder '" + original + "': expected zncc, znccP or zncc-nnP (P odd in [1, 9])");
+    return InvalidArgument("decoder " + Shown(original) + ": expected zncc, znccP or zncc-nnP (P odd in [1, 9])");
   }
   if (!text.empty() && text.front() == '_') text.remove_prefix(1);
   if (text.empty()) {
     if (spec.kind == DecoderKind::kZnccNN)
-      return InvalidArgument("decoder '" + original + "': zncc-nn needs a neighborhood, e.g. zncc-nn5");
+      return InvalidArgument("decoder " + Shown(original) + ": zncc-nn needs a neighborhood, e.g. zncc-nn5");
     spec.neighborhood = 1;
   } else {
     int p = 0;
     auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), p);
     if (ec != std::errc() || ptr != text.data() + text.size())
-      return InvalidArgument("decoder '" + original + "': neighborhood must be an odd integer in [1, 9]");
+      return InvalidArgument("decoder " + Shown(original) + ": neighborhood must be an odd integer in [1, 9]");
     spec.neighborhood = p;
   }
   SLTUNE_RETURN_IF_ERROR(spec.Check());

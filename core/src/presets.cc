@@ -1,5 +1,7 @@
 #include "sltune/core/presets.h"
 
+#include "sltune/core/shown.h"
+
 namespace sltune::core {
 
 void SessionPreset::ApplyTo(SessionSpec* spec) const {
@@ -82,7 +84,7 @@ std::string SessionPresetNames() {
 StatusOr<SessionPreset> FindSessionPreset(std::string_view name) {
   for (const SessionPreset& p : SessionPresets())
     if (p.name == name) return p;
-  return InvalidArgument("preset must be one of " + SessionPresetNames() + ", got '" + std::string(name) + "'");
+  return InvalidArgument("preset must be one of " + SessionPresetNames() + ", got " + Shown(name));
 }
 
 }  // namespace sltune::core

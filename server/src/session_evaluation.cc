@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "shown.h"
 #include "spec_convert.h"
 #include "sltune/core/alacarte.h"
 #include "sltune/core/codes.h"
@@ -134,7 +135,7 @@ core::StatusOr<SessionManagerImpl::ResolvedPatterns> SessionManagerImpl::Resolve
         spec.num_columns = num_columns;
         made = core::MakeAlaCarte(spec);
       } else {
-        return core::InvalidArgument("patterns.code must be one of mps16, hamiltonian, gray, alacarte, got '" + code + "'");
+        return core::InvalidArgument("patterns.code must be one of mps16, hamiltonian, gray, alacarte, got " + Shown(code));
       }
       if (!made.ok()) return WithPrefix(made.status(), "patterns.code " + code + ": ");
       out.patterns = std::move(*made);

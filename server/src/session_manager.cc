@@ -38,6 +38,7 @@
 #include "session_manager_impl.h"
 #include "session_manager_testing.h"
 #include "session_name.h"
+#include "shown.h"
 #include "spec_convert.h"
 #include "sltune/core/range_check.h"
 
@@ -169,6 +170,7 @@ Session* SessionManagerImpl::FindLocked(const std::string& id) {
 core::StatusOr<Session*> SessionManagerImpl::RequireLocked(const std::string& id) {
   if (id.empty()) return core::InvalidArgument("session_id is required");
   Session* s = FindLocked(id);
+  if (!s) return core::NotFound("session " + Shown(id) + " not found");
   return s;
 }
 

@@ -3,6 +3,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "shown.h"
 #include "spec_convert.h"
 
 namespace sltune::server::manager_internal {
@@ -139,7 +140,7 @@ core::StatusOr<SessionManagerImpl::WarmStartCheckpoint> SessionManagerImpl::Make
     auto weights = GetDecoder(from.session());
     if (!weights.ok()) return WithPrefix(weights.status(), "warm_start.patterns.session: ");
     SLTUNE_RETURN_IF_ERROR(take(FromProto(*weights, k, "warm_start.patterns.session"),
-                                "warm_start: session " + from.session().session_id() + "'s decoder"));
+                                "warm_start: session " + Shown(from.session().session_id()) + "'s decoder"));
     source += " with its decoder";
   }
   OfflineSystem system(rig.projector_columns(), rig.camera_width(), rig.camera_height());

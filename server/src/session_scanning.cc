@@ -26,7 +26,6 @@ namespace {
 // (docs/calibration.md recommends 8-15) and a bound on the request.
 constexpr int kMaxCalibrationPoses = 64;
 constexpr double kMaxLiveIntervalS = 600;
-constexpr std::size_t kMaxCalibrationJsonBytes = std::size_t(1) << 20;
 // The client went away or the daemon stops: nobody reads the reason but the log.
 constexpr const char* kCalibrationStopped = "calibration stopped: the client cancelled or the daemon is shutting down";
 
@@ -244,9 +243,6 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
 // Scan, and the geometry Decode shares with it
 
 core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json) {
-  if (json.size() > kMaxCalibrationJsonBytes)
-    return core::InvalidArgument("calibration_json must be at most " + std::to_string(kMaxCalibrationJsonBytes) +
-                                 " bytes, got " + std::to_string(json.size()));
   auto calibration = scan::CalibrationFromJson(json);
   if (!calibration.ok()) return core::InvalidArgument("calibration_json: " + calibration.status().message());
   return calibration;

@@ -83,8 +83,8 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
   if (in.has_preset()) {
     auto preset = core::FindSessionPreset(in.preset());
     if (!preset.ok())
-      return core::InvalidArgument(Field("preset") + " must be one of " + core::SessionPresetNames() + ", got '" +
-                                   in.preset() + "'");
+      return core::InvalidArgument(Field("preset") + " must be one of " + core::SessionPresetNames() + ", got " +
+                                   Shown(in.preset()));
     preset->ApplyTo(&spec);
   }
   // The budget's fields; the budget itself needs the rig's N (ResolveSpecForRig).
@@ -406,7 +406,7 @@ core::StatusOr<core::Decoder> FromProto(const v1::DecoderWeights& weights, int n
     return core::InvalidArgument(field + ".num_patterns must equal the patterns' K = " + std::to_string(num_patterns) +
                                  ", got " + std::to_string(weights.num_patterns()));
   if (weights.neighborhood() != 0 && weights.neighborhood() != spec->neighborhood)
-    return core::InvalidArgument(field + ".neighborhood must match kind '" + weights.kind() + "' (p = " +
+    return core::InvalidArgument(field + ".neighborhood must match kind " + Shown(weights.kind()) + " (p = " +
                                  std::to_string(spec->neighborhood) + "), got " + std::to_string(weights.neighborhood()));
   auto decoder = core::Decoder::Create(*spec, num_patterns);
   if (!decoder.ok()) return core::InvalidArgument(field + ": " + decoder.status().message());

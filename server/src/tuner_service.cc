@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "event_queue.h"
+#include "request_limits.h"
 #include "rig_pool.h"
 #include "session_name.h"
 #include "shown.h"
@@ -29,8 +30,6 @@ namespace {
 // Messages are "FIELD: what is allowed, got VALUE" with FIELD the request's
 // field path, so a client can point at its own mistake.
 
-constexpr std::size_t kMaxIdBytes = 128;
-constexpr std::size_t kMaxSpecBytes = 4096;      // rig specs, decoder specs, code names
 // The watcher queue's own bounds, so the two layers cannot disagree.
 constexpr int kMaxWatchQueue = WatcherQueue::kMaxMaxQueue;
 constexpr int kDefaultWatchQueue = WatcherQueue::kDefaultMaxQueue;
@@ -39,34 +38,13 @@ core::Status Invalid(const std::string& field, const std::string& what) {
   return core::InvalidArgument(field + ": " + what);
 }
 
-bool IsIdCharacter(char c) {
-  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
-         c == '.';
+// Sizes and id formats are CheckRequestStrings' (request_limits.h), which
+// Serve runs first; these checks add what the API's options cannot say.
+core::Status Required(const std::string& field, const std::string& value) {
+  return value.empty() ? Invalid(field, "required") : core::Status::Ok();
 }
 
-// Session and checkpoint ids name folders and files in the state directory:
-// a strict alphabet keeps "../x" and friends out before the manager looks.
-core::Status CheckId(const std::string& field, const std::string& id, bool required) {
-  if (id.empty()) return required ? Invalid(field, "required") : core::Status::Ok();
-  const bool well_formed = id.size() <= kMaxIdBytes && id.front() != '.' &&
-                           std::all_of(id.begin(), id.end(), IsIdCharacter);
-  if (!well_formed) {
-    return Invalid(field, "must be an id of 1 to " + std::to_string(kMaxIdBytes) +
-                              " letters, digits, '-', '_' or '.' not starting with '.' (e.g. "
-                              "\"s-20260101-120000-ab12\"), got " + Shown(id));
-  }
-  return core::Status::Ok();
-}
-
-core::Status CheckSessionId(const std::string& id) { return CheckId("session_id", id, /*required=*/true); }
-
-core::Status CheckText(const std::string& field, const std::string& value, bool required) {
-  if (value.empty()) return required ? Invalid(field, "required") : core::Status::Ok();
-  if (value.size() > kMaxSpecBytes) {
-    return Invalid(field, "at most " + std::to_string(kMaxSpecBytes) + " bytes, got " + std::to_string(value.size()));
-  }
-  return core::Status::Ok();
-}
+core::Status CheckSessionId(const std::string& id) { return Required("session_id", id); }
 
 core::Status CheckRange(const std::string& field, long long value, long long low, long long high) {
   if (value >= low && value <= high) return core::Status::Ok();
@@ -75,8 +53,7 @@ core::Status CheckRange(const std::string& field, long long value, long long low
 }
 
 core::Status CheckResultRequest(const std::string& field, const v1::GetResultRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckId(field + ".session_id", request.session_id(), /*required=*/true));
-  return CheckId(field + ".checkpoint_id", request.checkpoint_id(), /*required=*/false);
+  return Required(field + ".session_id", request.session_id());
 }
 
 // Evaluate and Decode: the manager checks the values against the rig and the
@@ -87,47 +64,44 @@ core::Status CheckPatternSource(const std::string& field, const v1::PatternSourc
   switch (source.source_case()) {
     case v1::PatternSource::kPatterns: return core::Status::Ok();
     case v1::PatternSource::kSession: return CheckResultRequest(field + ".session", source.session());
-    case v1::PatternSource::kCode: return CheckText(field + ".code", source.code(), /*required=*/true);
+    case v1::PatternSource::kCode: return Required(field + ".code", source.code());
     case v1::PatternSource::SOURCE_NOT_SET: break;
   }
   return Invalid(field, "required: one of patterns, session or code");
 }
 
-core::Status CheckDecoderSource(const std::string& field, const v1::DecoderSource& source, bool tuning_allowed) {
-  switch (source.source_case()) {
-    case v1::DecoderSource::kWeights: break;
-    case v1::DecoderSource::kSession: SLTUNE_RETURN_IF_ERROR(CheckResultRequest(field + ".session", source.session())); break;
-    case v1::DecoderSource::kSpec: SLTUNE_RETURN_IF_ERROR(CheckText(field + ".spec", source.spec(), /*required=*/true)); break;
-    case v1::DecoderSource::SOURCE_NOT_SET: return Invalid(field, "required: one of weights, session or spec");
-  }
-  if (!tuning_allowed && source.tune_iterations() != 0) {
-    return Invalid(field + ".tune_iterations", "must be 0 for Decode (tuning needs a rig: use Evaluate), got " +
-                                                   std::to_string(source.tune_iterations()));
-  }
-  return CheckRange(field + ".tune_iterations", source.tune_iterations(), 0, kMaxTuneIterations);
+// The decoder rules are spec_convert's CheckDecoderRequest, which the
+// manager applies too: the answer does not depend on the layer.
+core::Status CheckDecoderSource(const std::string& field, const v1::DecoderSource& source, DecoderUse use) {
+  SLTUNE_RETURN_IF_ERROR(CheckDecoderRequest(field, source, use));
+  if (source.has_session()) return CheckResultRequest(field + ".session", source.session());
+  if (source.source_case() == v1::DecoderSource::kSpec) return Required(field + ".spec", source.spec());
+  return core::Status::Ok();
 }
 
 core::Status CheckEvaluateRequest(const v1::EvaluateRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
   SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
-  return CheckDecoderSource("decoder", request.decoder(), /*tuning_allowed=*/true);
+  return CheckDecoderSource("decoder", request.decoder(), DecoderUse::kEvaluate);
 }
 
+// The board here, on the gRPC thread: a calibration worker flushes
+// subnormals to zero, which would read a 5e-324 square as unset.
 core::Status CheckCalibrateRequest(const v1::CalibrateRequest& request) {
-  return CheckText("rig", request.rig(), /*required=*/true);
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
+  return BoardOfRequest(request.board()).status();
 }
 
 core::Status CheckScanRequest(const v1::ScanRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
   SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
-  if (request.has_decoder())
-    SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), /*tuning_allowed=*/false));
+  if (request.has_decoder()) SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), DecoderUse::kScan));
   return core::Status::Ok();
 }
 
 core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
-  SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), /*tuning_allowed=*/false));
+  SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), DecoderUse::kDecode));
   if (request.images_size() == 0) return Invalid("images", "required: one frame per pattern");
   if (request.images_size() > core::kMaxPatterns) {
     return Invalid("images", "at most " + std::to_string(core::kMaxPatterns) + " frames (one per pattern), got " +
@@ -136,12 +110,9 @@ core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
   return core::Status::Ok();
 }
 
-// A TuningSpec's sizes, before anything reads it: strings at most
-// kMaxSpecBytes, a penalty table at most one entry per column offset.
+// A TuningSpec's penalty table, before anything reads it: at most one entry
+// per column offset (its strings are CheckRequestStrings').
 core::Status CheckTuningSpecSizes(const v1::TuningSpec& spec) {
-  SLTUNE_RETURN_IF_ERROR(CheckText("spec.penalty", spec.penalty(), /*required=*/false));
-  SLTUNE_RETURN_IF_ERROR(CheckText("spec.decoder", spec.decoder(), /*required=*/false));
-  SLTUNE_RETURN_IF_ERROR(CheckText("spec.preset", spec.preset(), /*required=*/false));
   constexpr int kMaxTableEntries = 2 * core::kMaxPenaltyTableOffset + 1;
   const v1::PenaltyTable& table = spec.penalty_table();
   if (table.offsets_size() > kMaxTableEntries || table.values_size() > kMaxTableEntries)
@@ -154,7 +125,9 @@ core::Status CheckTuningSpecSizes(const v1::TuningSpec& spec) {
 // against the rig) are the manager's to check, once: it resolves the spec.
 core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
-  SLTUNE_RETURN_IF_ERROR(CheckText("rig", request.rig(), /*required=*/true));
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
+  if (request.warm_start().has_decoder())
+    SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("warm_start.decoder", request.warm_start().decoder(), DecoderUse::kWarmStart));
   return CheckTuningSpecSizes(request.spec());
 }
 
@@ -195,7 +168,7 @@ core::Status CheckWatchRequest(const v1::WatchSessionRequest& request) {
 
 // CheckRig: the options' ranges are the check engine's (devices/hw/rig_check.h).
 core::Status CheckRigCheckRequest(const v1::CheckRigRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckText("spec", request.spec(), /*required=*/true));
+  SLTUNE_RETURN_IF_ERROR(Required("spec", request.spec()));
   if (request.has_noise_frames()) {
     SLTUNE_RETURN_IF_ERROR(CheckRange("noise_frames", request.noise_frames(), devices::hw::kMinCheckNoiseFrames,
                                       devices::hw::kMaxCheckNoiseFrames));
@@ -552,7 +525,8 @@ void TunerService::StopWorkers() {
   calibration_pool_.Stop();
 }
 
-grpc::ServerUnaryReactor* TunerService::Serve(grpc::CallbackServerContext* context, const char* rpc, Where where,
+grpc::ServerUnaryReactor* TunerService::Serve(grpc::CallbackServerContext* context, const char* rpc,
+                                              const google::protobuf::Message& request, Where where,
                                               const std::function<core::Status()>& check,
                                               std::function<core::Status()> work) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
@@ -560,11 +534,13 @@ grpc::ServerUnaryReactor* TunerService::Serve(grpc::CallbackServerContext* conte
     reactor->Finish(kShuttingDown);
     return reactor;
   }
-  if (check) {
-    if (core::Status invalid = Guarded(rpc, check); !invalid.ok()) {
-      reactor->Finish(Logged(rpc, invalid));
-      return reactor;
-    }
+  const core::Status invalid = Guarded(rpc, [&] {
+    SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(request));
+    return check ? check() : core::Status::Ok();
+  });
+  if (!invalid.ok()) {
+    reactor->Finish(Logged(rpc, invalid));
+    return reactor;
   }
   auto run = [this, reactor, context, rpc, where, work = std::move(work)] {
     // Not started once the daemon stops: the shutdown would wait for it.
@@ -602,19 +578,19 @@ TunerService::Where TunerService::ForRig(const std::string& spec) {
 }
 
 grpc::ServerUnaryReactor* TunerService::GetVersion(grpc::CallbackServerContext* context,
-                                                   const v1::GetVersionRequest* /*request*/,
+                                                   const v1::GetVersionRequest* request,
                                                    v1::VersionInfo* response) {
-  return Serve(context, "GetVersion", Where::kInline, nullptr, [response] {
+  return Serve(context, "GetVersion", *request, Where::kInline, nullptr, [response] {
     *response = MakeVersionInfo();
     return core::Status::Ok();
   });
 }
 
 grpc::ServerUnaryReactor* TunerService::ListRigs(grpc::CallbackServerContext* context,
-                                                 const v1::ListRigsRequest* /*request*/,
+                                                 const v1::ListRigsRequest* request,
                                                  v1::ListRigsResponse* response) {
   // The io pool: describing a rig may read its scene file.
-  return Serve(context, "ListRigs", Where::kIo, nullptr, [this, response] {
+  return Serve(context, "ListRigs", *request, Where::kIo, nullptr, [this, response] {
     for (auto& rig : manager_.ListRigs()) *response->add_rigs() = std::move(rig);
     return core::Status::Ok();
   });
@@ -624,7 +600,7 @@ grpc::ServerUnaryReactor* TunerService::GetRig(grpc::CallbackServerContext* cont
                                                v1::RigInfo* response) {
   // May open the rig (a device, a remote agent: the rig pool) or read a scene file (the io pool).
   return Serve(
-      context, "GetRig", ForRig(request->spec()), [request] { return CheckText("spec", request->spec(), /*required=*/true); },
+      context, "GetRig", *request, ForRig(request->spec()), [request] { return Required("spec", request->spec()); },
       [this, request, response] { return Reply(manager_.GetRig(request->spec()), response); });
 }
 
@@ -632,7 +608,7 @@ grpc::ServerUnaryReactor* TunerService::CheckRig(grpc::CallbackServerContext* co
                                                  const v1::CheckRigRequest* request, v1::RigCheckReport* response) {
   // Seconds of captures and a ground truth: the compute pool, like Evaluate.
   return Serve(
-      context, "CheckRig", Where::kCompute, [request] { return CheckRigCheckRequest(*request); },
+      context, "CheckRig", *request, Where::kCompute, [request] { return CheckRigCheckRequest(*request); },
       [this, request, response] { return Reply(manager_.CheckRig(*request), response); });
 }
 
@@ -641,28 +617,28 @@ grpc::ServerUnaryReactor* TunerService::CreateSession(grpc::CallbackServerContex
                                                       v1::Session* response) {
   // Looking the rig up may open it (a device, a remote agent: the rig pool).
   return Serve(
-      context, "CreateSession", ForRig(request->rig()), [request] { return CheckCreateRequest(*request); },
+      context, "CreateSession", *request, ForRig(request->rig()), [request] { return CheckCreateRequest(*request); },
       [this, request, response] { return Reply(manager_.Create(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::StartSession(grpc::CallbackServerContext* context,
                                                      const v1::SessionRequest* request, v1::Session* response) {
   return Serve(
-      context, "StartSession", Where::kIo, [request] { return CheckSessionId(request->session_id()); },
+      context, "StartSession", *request, Where::kIo, [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.Start(request->session_id()), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::PauseSession(grpc::CallbackServerContext* context,
                                                      const v1::SessionRequest* request, v1::Session* response) {
   return Serve(
-      context, "PauseSession", Where::kIo, [request] { return CheckSessionId(request->session_id()); },
+      context, "PauseSession", *request, Where::kIo, [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.Pause(request->session_id()), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::ResumeSession(grpc::CallbackServerContext* context,
                                                       const v1::SessionRequest* request, v1::Session* response) {
   return Serve(
-      context, "ResumeSession", Where::kIo, [request] { return CheckSessionId(request->session_id()); },
+      context, "ResumeSession", *request, Where::kIo, [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.Resume(request->session_id()), response); });
 }
 
@@ -670,14 +646,14 @@ grpc::ServerUnaryReactor* TunerService::StopSession(grpc::CallbackServerContext*
                                                     const v1::SessionRequest* request, v1::Session* response) {
   // Waits for the job to reach the end of its iteration.
   return Serve(
-      context, "StopSession", Where::kIo, [request] { return CheckSessionId(request->session_id()); },
+      context, "StopSession", *request, Where::kIo, [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.Stop(request->session_id()), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::GetSession(grpc::CallbackServerContext* context,
                                                    const v1::SessionRequest* request, v1::Session* response) {
   return Serve(
-      context, "GetSession", Where::kInline, [request] { return CheckSessionId(request->session_id()); },
+      context, "GetSession", *request, Where::kInline, [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.Get(request->session_id()), response); });
 }
 
@@ -685,7 +661,7 @@ grpc::ServerUnaryReactor* TunerService::ListSessions(grpc::CallbackServerContext
                                                      const v1::ListSessionsRequest* request,
                                                      v1::ListSessionsResponse* response) {
   return Serve(
-      context, "ListSessions", Where::kInline, [request] { return CheckListSessionsRequest(*request); },
+      context, "ListSessions", *request, Where::kInline, [request] { return CheckListSessionsRequest(*request); },
       [this, request, response] {
         for (auto& session : manager_.List(*request)) *response->add_sessions() = std::move(session);
         return core::Status::Ok();
@@ -696,7 +672,7 @@ grpc::ServerUnaryReactor* TunerService::DeleteSession(grpc::CallbackServerContex
                                                       const v1::SessionRequest* request,
                                                       v1::DeleteSessionResponse* /*response*/) {
   return Serve(
-      context, "DeleteSession", Where::kIo, [request] { return CheckSessionId(request->session_id()); },
+      context, "DeleteSession", *request, Where::kIo, [request] { return CheckSessionId(request->session_id()); },
       [this, request] { return manager_.Delete(request->session_id()); });
 }
 
@@ -715,7 +691,11 @@ grpc::ServerWriteReactor<grpc::ByteBuffer>* TunerService::WatchSession(grpc::Cal
     reactor->Finish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "WatchSessionRequest: not a valid message"));
     return reactor;
   }
-  if (core::Status invalid = CheckWatchRequest(*request); !invalid.ok()) {
+  if (core::Status invalid = Guarded("WatchSession", [request] {
+        SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(*request));
+        return CheckWatchRequest(*request);
+      });
+      !invalid.ok()) {
     reactor->Finish(Logged("WatchSession", invalid));
     return reactor;
   }
@@ -728,22 +708,16 @@ grpc::ServerUnaryReactor* TunerService::GetPatterns(grpc::CallbackServerContext*
   // Reads and restores a checkpoint file when asked for one, or when the
   // session has none in memory (a session of an earlier daemon run).
   return Serve(
-      context, "GetPatterns", Where::kIo,
-      [request] {
-        SLTUNE_RETURN_IF_ERROR(CheckSessionId(request->session_id()));
-        return CheckId("checkpoint_id", request->checkpoint_id(), /*required=*/false);
-      },
+      context, "GetPatterns", *request, Where::kIo,
+      [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.GetPatterns(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::GetDecoder(grpc::CallbackServerContext* context,
                                                    const v1::GetResultRequest* request, v1::DecoderWeights* response) {
   return Serve(
-      context, "GetDecoder", Where::kIo,
-      [request] {
-        SLTUNE_RETURN_IF_ERROR(CheckSessionId(request->session_id()));
-        return CheckId("checkpoint_id", request->checkpoint_id(), /*required=*/false);
-      },
+      context, "GetDecoder", *request, Where::kIo,
+      [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.GetDecoder(*request), response); });
 }
 
@@ -752,21 +726,21 @@ grpc::ServerUnaryReactor* TunerService::ListCheckpoints(grpc::CallbackServerCont
                                                         v1::ListCheckpointsResponse* response) {
   return Serve(
       // Lists the session's checkpoint folder.
-      context, "ListCheckpoints", Where::kIo, [request] { return CheckSessionId(request->session_id()); },
+      context, "ListCheckpoints", *request, Where::kIo, [request] { return CheckSessionId(request->session_id()); },
       [this, request, response] { return Reply(manager_.ListCheckpoints(request->session_id()), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::Evaluate(grpc::CallbackServerContext* context,
                                                  const v1::EvaluateRequest* request, v1::EvaluateResponse* response) {
   return Serve(
-      context, "Evaluate", Where::kCompute, [request] { return CheckEvaluateRequest(*request); },
+      context, "Evaluate", *request, Where::kCompute, [request] { return CheckEvaluateRequest(*request); },
       [this, request, response] { return Reply(manager_.Evaluate(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::Decode(grpc::CallbackServerContext* context, const v1::DecodeRequest* request,
                                                v1::DecodeResponse* response) {
   return Serve(
-      context, "Decode", Where::kCompute, [request] { return CheckDecodeRequest(*request); },
+      context, "Decode", *request, Where::kCompute, [request] { return CheckDecodeRequest(*request); },
       [this, request, response] { return Reply(manager_.Decode(*request), response); });
 }
 
@@ -775,9 +749,9 @@ grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext
                                                      v1::EstimateCostResponse* response) {
   // Looking the rig up may open it (a device, a remote agent: the rig pool).
   return Serve(
-      context, "EstimateCost", ForRig(request->rig()),
+      context, "EstimateCost", *request, ForRig(request->rig()),
       [request] {
-        SLTUNE_RETURN_IF_ERROR(CheckText("rig", request->rig(), /*required=*/true));
+        SLTUNE_RETURN_IF_ERROR(Required("rig", request->rig()));
         return CheckTuningSpecSizes(request->spec());
       },
       [this, request, response] {
@@ -800,7 +774,10 @@ grpc::ServerWriteReactor<v1::CalibrationEvent>* TunerService::Calibrate(grpc::Ca
     reactor->Finish(kShuttingDown);
     return reactor;
   }
-  if (core::Status invalid = Guarded("Calibrate", [request] { return CheckCalibrateRequest(*request); });
+  if (core::Status invalid = Guarded("Calibrate", [request] {
+        SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(*request));
+        return CheckCalibrateRequest(*request);
+      });
       !invalid.ok()) {
     reactor->Finish(Logged("Calibrate", invalid));
     return reactor;
@@ -815,7 +792,7 @@ grpc::ServerWriteReactor<v1::CalibrationEvent>* TunerService::Calibrate(grpc::Ca
 grpc::ServerUnaryReactor* TunerService::Scan(grpc::CallbackServerContext* context, const v1::ScanRequest* request,
                                              v1::ScanResponse* response) {
   return Serve(
-      context, "Scan", Where::kCompute, [request] { return CheckScanRequest(*request); },
+      context, "Scan", *request, Where::kCompute, [request] { return CheckScanRequest(*request); },
       [this, request, response] { return Reply(manager_.Scan(*request), response); });
 }
 

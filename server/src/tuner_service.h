@@ -175,9 +175,11 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
   // kRig for a spec that may open a device or wait for an agent, else kIo.
   static Where ForRig(const std::string& spec);
 
-  // Checks the request (`check`, inline), then runs `work` where told and
-  // finishes the RPC with its status. Exceptions become INTERNAL.
-  grpc::ServerUnaryReactor* Serve(grpc::CallbackServerContext* context, const char* rpc, Where where,
+  // Checks the request's strings (CheckRequestStrings) and then `check`,
+  // inline, then runs `work` where told and finishes the RPC with its
+  // status. Exceptions become INTERNAL.
+  grpc::ServerUnaryReactor* Serve(grpc::CallbackServerContext* context, const char* rpc,
+                                  const google::protobuf::Message& request, Where where,
                                   const std::function<core::Status()>& check, std::function<core::Status()> work);
 
   // Pumps `reactor` (idle, claimed by the caller) on the stream thread.

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import BUILD, REPO
 
-PROTOS = ["sltune/v1/version.proto", "sltune/v1/tuner.proto", "sltune/v1/rig.proto"]
+PROTOS = ["sltune/v1/field_limits.proto", "sltune/v1/version.proto", "sltune/v1/tuner.proto", "sltune/v1/rig.proto"]
 
 
 def test_the_generated_modules_are_up_to_date_with_proto(tmp_path):
@@ -20,7 +20,7 @@ def test_the_generated_modules_are_up_to_date_with_proto(tmp_path):
                     f"--grpc_python_out={tmp_path}", f"--plugin=protoc-gen-grpc_python={plugin}", *PROTOS],
                    check=True)
     fresh = sorted(glob.glob(str(tmp_path / "sltune/v1/*.py")))
-    assert len(fresh) == 6
+    assert len(fresh) == 2 * len(PROTOS)
     for path in fresh:
         name = os.path.basename(path)
         built = os.path.join(BUILD, "python", "sltune", "v1", name)
@@ -30,13 +30,13 @@ def test_the_generated_modules_are_up_to_date_with_proto(tmp_path):
 
 def test_the_modules_describe_the_proto_files(tmp_path):
     from google.protobuf import descriptor_pb2
-    from sltune.v1 import rig_pb2, tuner_pb2, version_pb2
+    from sltune.v1 import field_limits_pb2, rig_pb2, tuner_pb2, version_pb2
     out = tmp_path / "set.pb"
     subprocess.run(["protoc", "--proto_path", os.path.join(REPO, "proto"), f"--descriptor_set_out={out}", *PROTOS],
                    check=True)
     described = descriptor_pb2.FileDescriptorSet.FromString(out.read_bytes())
     by_name = {f.name: f for f in described.file}
-    for module in (version_pb2, tuner_pb2, rig_pb2):
+    for module in (field_limits_pb2, version_pb2, tuner_pb2, rig_pb2):
         embedded = descriptor_pb2.FileDescriptorProto.FromString(module.DESCRIPTOR.serialized_pb)
         assert without_json_names(embedded) == without_json_names(by_name[module.DESCRIPTOR.name])
 

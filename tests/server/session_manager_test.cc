@@ -968,7 +968,7 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
          r.mutable_patterns()->mutable_patterns()->set_num_patterns(2);
          r.mutable_patterns()->mutable_patterns()->set_num_columns(128);
        }},
-      {"patterns.session: session 's-nope' not found", [](auto& r) { r.mutable_patterns()->mutable_session()->set_session_id("s-nope"); }},
+      {"patterns.session: session \"s-nope\" not found", [](auto& r) { r.mutable_patterns()->mutable_session()->set_session_id("s-nope"); }},
       {"decoder.spec", [](auto& r) { r.mutable_decoder()->set_spec("nn"); }},
       {"decoder: one of", [](auto& r) { r.mutable_decoder()->Clear(); }},
       {"decoder.weights.num_patterns", [](auto& r) {

@@ -211,7 +211,7 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
       {"spec.rmsprop_initial_mean_square", "[0, 1e+30]", [](auto& s) { s.set_rmsprop_initial_mean_square(-1); }},
       {"spec.nonfinite_retries", "[0, 64]", [](auto& s) { s.set_nonfinite_retries(65); }},
       {"spec.preset", "fast, balanced, accurate, paper", [](auto& s) { s.set_preset("quick"); }},
-      {"spec.preset", "got ''", [](auto& s) { s.set_preset(""); }},
+      {"spec.preset", "got \"\"", [](auto& s) { s.set_preset(""); }},
       {"spec.max_captures", "[1, 1000000000000000]", [](auto& s) { s.set_max_captures(0); }},
       {"spec.max_rig_minutes", "(0, 1e+09]", [](auto& s) { s.set_max_rig_minutes(-2); }},
       {"spec.max_rig_minutes", "(0, 1e+09]", [nan](auto& s) { s.set_max_rig_minutes(nan); }},

@@ -191,11 +191,11 @@ TEST_F(FakeServiceTest, OtherRequestFieldsAreCheckedByName) {
                 "patterns.session.session_id: required");
   evaluate.mutable_patterns()->set_code("mps16");
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Evaluate, evaluate, &evaluated), INVALID_ARGUMENT,
-                "decoder: required: one of weights, session or spec");
+                "decoder: one of weights, session or spec is required");
   evaluate.mutable_decoder()->set_spec("zncc");
   evaluate.mutable_decoder()->set_tune_iterations(100001);
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Evaluate, evaluate, &evaluated), INVALID_ARGUMENT,
-                "decoder.tune_iterations: must be in [0, 100000], got 100001");
+                "decoder.tune_iterations must be in [0, 100000], got 100001");
 
   v1::DecodeRequest decode;
   v1::DecodeResponse decoded;
@@ -203,7 +203,7 @@ TEST_F(FakeServiceTest, OtherRequestFieldsAreCheckedByName) {
   decode.mutable_decoder()->set_spec("zncc");
   decode.mutable_decoder()->set_tune_iterations(5);
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Decode, decode, &decoded), INVALID_ARGUMENT,
-                "decoder.tune_iterations: must be 0 for Decode");
+                "decoder.tune_iterations must be 0 for Decode");
   decode.mutable_decoder()->set_tune_iterations(0);
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Decode, decode, &decoded), INVALID_ARGUMENT, "images: required");
 
