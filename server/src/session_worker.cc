@@ -218,8 +218,11 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
       std::lock_guard lock(mutex_);
       last_checkpoint = s->info.last_checkpoint_iteration();
     }
-    // Iteration 0 has nothing worth keeping.
-    if (run.job->iteration() != last_checkpoint && run.job->iteration() > 0) {
+    // Iteration 0 has nothing worth keeping, unless it is the result: a
+    // session of 0 iterations FINISHes with its initial patterns, which are
+    // served only from disk once the run ends.
+    const bool worth_keeping = run.job->iteration() > 0 || outcome == v1::SESSION_STATE_FINISHED;
+    if (run.job->iteration() != last_checkpoint && worth_keeping) {
       // The result must be on disk (written and fsynced) before FINISHED is reported.
       if (core::Status written = WriteCheckpoint(*s, *run.job); !written.ok()) {
         const std::string lost = "its checkpoint at iteration " + std::to_string(run.job->iteration()) +
