@@ -43,6 +43,23 @@ for name in "${names[@]}"; do
 done
 mkdir -p "$out"
 
+# The largest input each harness is given: what the API or the file's reader
+# takes, so that the fuzzer may reach the sizes and nestings a client can send
+# (libFuzzer's own default is a few KB when the corpus is small, which never
+# tried the 200 KB of nesting that once crashed sltuned; issue 27).
+max_len_of() {
+  case "$1" in
+    scene) echo $((16 << 20)) ;;                       # kMaxSceneFileBytes (server/src/rig_access.h)
+    calibration_json) echo $((1 << 20)) ;;             # kMaxCalibrationFileBytes, Scan/Decode's calibration_json
+    # Frames and images: 4 MiB (a 2048 x 1024 16-bit frame). The daemon takes
+    # messages up to 64 MiB, but these parsers check the header's sizes against
+    # the bytes first and then walk pixels alike, so larger inputs only run slower.
+    pattern_files|frame_codec|camera_image) echo $((4 << 20)) ;;
+    remote_spec) echo 4096 ;;                          # a rig spec: at most 4096 bytes (tuner.proto)
+    *) echo $((1 << 20)) ;;                            # specs, penalty tables, configs, session files, checkpoints
+  esac
+}
+
 # One harness: S seconds, then its final statistics as one line in $out/NAME.result.
 run_one() {
   local name="$1" corpus="$out/corpus/$1" log="$out/$1.log"
@@ -51,7 +68,7 @@ run_one() {
   [[ -f "tests/fuzz/dict/$name.dict" ]] && dict=(-dict="tests/fuzz/dict/$name.dict")
   local status=0
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    "$tree/bin/fuzz_$name" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+    "$tree/bin/fuzz_$name" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len="$(max_len_of "$name")" \
       -print_final_stats=1 -artifact_prefix="$out/crash-$name-" "${dict[@]}" \
       "$corpus" "tests/fuzz/corpus/$name" >"$log" 2>&1 || status=$?
   local executions speed done_line
