@@ -13,6 +13,7 @@
 #include "sltune/core/float_environment.h"
 #include "sltune/core/loss.h"
 #include "sltune/core/range_check.h"
+#include "sltune/core/shown.h"
 
 namespace sltune::core {
 namespace {
@@ -528,7 +529,7 @@ Status TuningJob::RestoreFrom(std::string_view checkpoint) {
   if (k != spec_.num_patterns || n != patterns_.num_columns() || w != system_.width() || h != system_.height() ||
       decoder_name != spec_.decoder.ToString())
     return corrupt("made for K=" + std::to_string(k) + ", N=" + std::to_string(n) + ", " + std::to_string(w) + "x" +
-                   std::to_string(h) + ", " + decoder_name + "; this session is K=" + std::to_string(spec_.num_patterns) +
+                   std::to_string(h) + ", " + ShownBare(decoder_name) + "; this session is K=" + std::to_string(spec_.num_patterns) +
                    ", N=" + std::to_string(patterns_.num_columns()) + ", " + std::to_string(system_.width()) + "x" +
                    std::to_string(system_.height()) + ", " + spec_.decoder.ToString());
   std::int32_t iteration = 0, shift = 0;
