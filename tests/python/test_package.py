@@ -42,14 +42,17 @@ def test_the_modules_describe_the_proto_files(tmp_path):
 
 
 def without_json_names(file):
-    """protoc's descriptor set spells out each field's json_name; the generated
-    modules leave it to the runtime. Everything else must be equal."""
+    """protoc's descriptor set spells out each field's (and extension's)
+    json_name; the generated modules leave it to the runtime. Everything else
+    must be equal."""
     def clear(messages):
         for message in messages:
-            for field in message.field:
+            for field in list(message.field) + list(message.extension):
                 field.ClearField("json_name")
             clear(message.nested_type)
     clear(file.message_type)
+    for extension in file.extension:  # field_limits.proto's options
+        extension.ClearField("json_name")
     return file
 
 
