@@ -112,7 +112,7 @@ core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
 
 // A TuningSpec's penalty table, before anything reads it: at most one entry
 // per column offset (its strings are CheckRequestStrings').
-core::Status CheckTuningSpecSizes(const v1::TuningSpec& spec) {
+core::Status CheckPenaltyTableSize(const v1::TuningSpec& spec) {
   constexpr int kMaxTableEntries = 2 * core::kMaxPenaltyTableOffset + 1;
   const v1::PenaltyTable& table = spec.penalty_table();
   if (table.offsets_size() > kMaxTableEntries || table.values_size() > kMaxTableEntries)
@@ -128,7 +128,7 @@ core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
   if (request.warm_start().has_decoder())
     SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("warm_start.decoder", request.warm_start().decoder(), DecoderUse::kWarmStart));
-  return CheckTuningSpecSizes(request.spec());
+  return CheckPenaltyTableSize(request.spec());
 }
 
 core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request) {
@@ -752,7 +752,7 @@ grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext
       context, "EstimateCost", *request, ForRig(request->rig()),
       [request] {
         SLTUNE_RETURN_IF_ERROR(Required("rig", request->rig()));
-        return CheckTuningSpecSizes(request->spec());
+        return CheckPenaltyTableSize(request->spec());
       },
       [this, request, response] {
         // As CreateSession: the rig-independent errors first, one resolution.
