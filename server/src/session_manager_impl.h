@@ -142,6 +142,10 @@ struct Session {
 void LogStoreError(const Session& s, const core::Status& status);
 // Appends to a session's history with the superseding rule of session_manager.cc's file comment.
 void Record(Session& s, HistoryEntry entry, int max_history);
+// Why a file of a session's store was not written, in a message: "the disk
+// is full" (ENOSPC, EDQUOT: RESOURCE_EXHAUSTED from state_store.cc) or "it
+// cannot be written".
+std::string WhyNotWritten(const core::Status& failure);
 
 inline v1::PatternSet PatternsToProto(const core::PatternSet& patterns) {
   v1::PatternSet out;

@@ -11,13 +11,12 @@
 #include "spec_convert.h"
 
 namespace sltune::server::manager_internal {
-namespace {
-
-// "the disk is full" for ENOSPC and EDQUOT (state_store.cc makes them RESOURCE_EXHAUSTED).
 std::string WhyNotWritten(const core::Status& failure) {
   return failure.code() == core::StatusCode::kResourceExhausted ? "the disk is full"
                                                                 : "it cannot be written";
 }
+
+namespace {
 
 // A state a restart must find: the reserve may be spent on it (state_store.h).
 bool MayUseReserve(v1::SessionState state) {

@@ -304,8 +304,7 @@ void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, int iteration,
   const int failures = s.info.checkpoint_failures() + 1;
   s.info.set_checkpoint_failures(failures);
   const std::string where = "sessions/" + s.meta.id + "/checkpoints";
-  const std::string why = failure.code() == core::StatusCode::kResourceExhausted ? "the disk is full"
-                                                                                : "it cannot be written";
+  const std::string why = WhyNotWritten(failure);
   const std::string warning = "checkpoint at iteration " + std::to_string(iteration) + " failed: " + why + " (" +
                               where + " in the state directory; " + std::to_string(failures) + " in a row; " +
                               failure.message() + ")";
