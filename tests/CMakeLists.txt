@@ -1,5 +1,9 @@
 # Unit tests live under tests/MODULE/, one binary per module (core, devices,
-# server, clients); tests/bench holds the benchmark programs.
+# server, clients); tests/support is what they share (temporary folders, the
+# small board, the daemon and CLI as processes); tests/bench holds the benchmark
+# programs.
+add_subdirectory(support)
+
 file(GLOB SLTUNE_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cc)
 add_executable(sltune_core_tests ${SLTUNE_CORE_TEST_SOURCES})
 target_link_libraries(sltune_core_tests PRIVATE sltune::core sltune_warnings GTest::gtest_main nlohmann_json::nlohmann_json)
@@ -13,8 +17,8 @@ if(SLTUNE_DEVICES_TEST_SOURCES)
   add_executable(sltune_devices_tests ${SLTUNE_DEVICES_TEST_SOURCES})
   # calib3d: the calibration presets' corners are checked with findChessboardCornersSB.
   find_package(OpenCV 4 REQUIRED COMPONENTS calib3d)
-  target_link_libraries(sltune_devices_tests PRIVATE sltune::devices sltune::core sltune_warnings GTest::gtest_main
-    opencv_calib3d)
+  target_link_libraries(sltune_devices_tests PRIVATE sltune::devices sltune::core sltune_test_support sltune_warnings
+    GTest::gtest_main opencv_calib3d)
   sltune_unity_build(sltune_devices_tests)
   gtest_discover_tests(sltune_devices_tests DISCOVERY_TIMEOUT 60)
 endif()
@@ -24,8 +28,8 @@ if(SLTUNE_SERVER_TEST_SOURCES)
   add_executable(sltune_server_tests ${SLTUNE_SERVER_TEST_SOURCES})
   # spdlog: tests that read what the daemon logs (failing_disk_test).
   find_package(spdlog CONFIG REQUIRED)
-  target_link_libraries(sltune_server_tests PRIVATE sltune::server sltune_warnings GTest::gtest_main GTest::gmock
-    nlohmann_json::nlohmann_json spdlog::spdlog)
+  target_link_libraries(sltune_server_tests PRIVATE sltune::server sltune_test_support sltune_warnings
+    GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json spdlog::spdlog)
   # core/src: the GemmProbe of the session denormals test.
   target_include_directories(sltune_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src ${PROJECT_SOURCE_DIR}/core/src)
   sltune_unity_build(sltune_server_tests)
@@ -37,11 +41,10 @@ file(GLOB SLTUNE_CLIENT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DI
 if(SLTUNE_CLIENT_TEST_SOURCES)
   add_executable(sltune_client_tests ${SLTUNE_CLIENT_TEST_SOURCES})
   # sltune::core for the defaults and limits that spec_limits_test compares the help and the proto with.
-  target_link_libraries(sltune_client_tests PRIVATE sltune::client sltune::core sltune_warnings GTest::gtest_main
-    nlohmann_json::nlohmann_json)
+  target_link_libraries(sltune_client_tests PRIVATE sltune::client sltune::core sltune_test_processes sltune_warnings
+    GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(sltune_client_tests PRIVATE ${PROJECT_SOURCE_DIR}/clients/src)
-  target_compile_definitions(sltune_client_tests PRIVATE
-    SLTUNE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" SLTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(sltune_client_tests PRIVATE SLTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   sltune_unity_build(sltune_client_tests)
   gtest_discover_tests(sltune_client_tests DISCOVERY_TIMEOUT 60)
 endif()

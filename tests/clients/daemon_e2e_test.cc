@@ -6,57 +6,52 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <thread>
 #include <tuple>
 
 #include <gtest/gtest.h>
 
-#include "cli_process.h"
 #include "sltune/client/formats.h"
+#include "sltune/client/process.h"
+#include "sltune/testing/cli_process.h"
+#include "sltune/testing/daemon_process.h"
+#include "sltune/testing/end_to_end_test.h"
+#include "sltune/testing/files.h"
+#include "sltune/testing/small_board.h"
 
 namespace sltune::client {
 namespace {
 
 using testing::CliResult;
 using testing::Daemon;
+using testing::JsonOut;
 using testing::ReadText;
 using testing::RunSltune;
-using testing::TempDir;
-using testing::kSmallBoard;
 using json = nlohmann::json;
 
-class DaemonEndToEndTest : public ::testing::Test {
+class DaemonEndToEndTest : public testing::EndToEndTest {
  protected:
   void SetUp() override {
-    for (const char* program : {"sltuned", "sltune"})
-      if (!std::filesystem::exists(testing::BinDir() / program))
-        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
-    ASSERT_FALSE(dir_.path().empty()) << "mkdtemp failed";
-    std::ofstream(dir_.path() / "board.json") << kSmallBoard;
-    rig_ = "sim:" + (dir_.path() / "board.json").string();
+    EndToEndTest::SetUp();
+    if (IsSkipped()) return;
+    rig_ = testing::WriteSceneFile(dir_.path() / "board.json");
   }
 
   CliResult Cli(const Daemon& daemon, std::vector<std::string> args, double timeout_s = 120) {
     args.insert(args.begin(), {"--server", daemon.socket_address()});
     return RunSltune(dir_.path(), args, timeout_s);
   }
-  json Json(const CliResult& result) {
-    try {
-      return json::parse(result.out);
-    } catch (const json::exception& e) {
-      ADD_FAILURE() << "not JSON (" << e.what() << "): " << result.out << "\nstderr: " << result.err;
-      return json::object();
-    }
-  }
   json Status(const Daemon& daemon, const std::string& id) {
     const CliResult result = Cli(daemon, {"status", id, "--json"});
     EXPECT_EQ(result.exit_code, 0) << result.err;
-    return Json(result);
+    return JsonOut(result);
   }
   // Starts a session and returns its id.
   std::string StartSession(const Daemon& daemon, std::vector<std::string> flags) {
@@ -64,10 +59,9 @@ class DaemonEndToEndTest : public ::testing::Test {
     args.insert(args.end(), flags.begin(), flags.end());
     const CliResult result = Cli(daemon, args);
     EXPECT_EQ(result.exit_code, 0) << result.err;
-    return Json(result).value("id", std::string());
+    return JsonOut(result).value("id", std::string());
   }
 
-  TempDir dir_;
   std::string rig_;
 };
 
@@ -145,7 +139,7 @@ TEST_F(DaemonEndToEndTest, SessionResumesFromItsCheckpointAfterKillNine) {
   const CliResult listed = Cli(daemon, {"ls", "--json"});
   ASSERT_EQ(listed.exit_code, 0) << listed.err;
   bool found = false;
-  for (const json& session : Json(listed).value("sessions", json::array())) found |= session.value("id", "") == id;
+  for (const json& session : JsonOut(listed).value("sessions", json::array())) found |= session.value("id", "") == id;
   EXPECT_TRUE(found) << listed.out;
   const json status = Status(daemon, id);
   const std::string state = status.value("state", "");
@@ -351,9 +345,8 @@ TEST_F(DaemonEndToEndTest, ASecondSignalDuringTheShutdownExitsWithStatusOne) {
     // A folder of its own per run: the killed daemon's session is not resumed by the next.
     const auto folder = dir_.path() / ("run-" + std::to_string(++run));
     std::filesystem::create_directories(folder);
-    std::ofstream(folder / "board.json") << kSmallBoard;
-    std::ofstream(folder / "session.json") << kSmallBoard;
-    rig_ = "sim:" + (folder / "board.json").string();
+    rig_ = testing::WriteSceneFile(folder / "board.json");
+    testing::WriteSceneFile(folder / "session.json");
     const auto config = folder / "sltuned.json";
     std::ofstream(config)
         << json{{"shutdown_timeout_s", 30}, {"exclusive_rigs", json::array({rig_})}}.dump();
@@ -428,7 +421,7 @@ TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   ASSERT_EQ(waited.exit_code, 0) << waited.out << waited.err;
   const CliResult listed = Cli(daemon, {"--json", "ls", "--state", "finished"});
   ASSERT_EQ(listed.exit_code, 0);
-  const json sessions = Json(listed).value("sessions", json::array());
+  const json sessions = JsonOut(listed).value("sessions", json::array());
   ASSERT_EQ(sessions.size(), 1u) << listed.out;
   const std::string id = sessions[0].value("id", "");
   EXPECT_EQ(Status(daemon, id).value("iteration", -1), 30);
@@ -464,7 +457,7 @@ TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   const CliResult eval = Cli(daemon, {"--json", "eval", "--rig", rig_, "--session", id}, 300);
   ASSERT_EQ(eval.exit_code, 0) << eval.err;
   // int64 fields are strings in the proto3 JSON mapping.
-  EXPECT_GT(std::stoll(Json(eval)["metrics"].value("valid_pixels", "0")), 0) << eval.out;
+  EXPECT_GT(std::stoll(JsonOut(eval)["metrics"].value("valid_pixels", "0")), 0) << eval.out;
   const CliResult maps = Cli(daemon, {"eval", "--rig", rig_, "--code", "mps16", "--maps", (out / "maps").string()}, 300);
   ASSERT_EQ(maps.exit_code, 0) << maps.err;
   EXPECT_TRUE(std::filesystem::exists(out / "maps" / "error.png"));
@@ -501,15 +494,15 @@ TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   ASSERT_FALSE(long_id.empty());
   const CliResult paused = Cli(daemon, {"--json", "pause", long_id});
   EXPECT_EQ(paused.exit_code, 0) << paused.err;
-  EXPECT_EQ(Json(paused).value("state", ""), "SESSION_STATE_PAUSED");
+  EXPECT_EQ(JsonOut(paused).value("state", ""), "SESSION_STATE_PAUSED");
   EXPECT_EQ(Cli(daemon, {"pause", long_id}).exit_code, 4);  // FAILED_PRECONDITION: already paused
-  EXPECT_EQ(Json(Cli(daemon, {"--json", "resume", long_id})).value("state", ""), "SESSION_STATE_RUNNING");
+  EXPECT_EQ(JsonOut(Cli(daemon, {"--json", "resume", long_id})).value("state", ""), "SESSION_STATE_RUNNING");
   EXPECT_EQ(Cli(daemon, {"rm", long_id}).exit_code, 4);  // still running
-  EXPECT_EQ(Json(Cli(daemon, {"--json", "stop", long_id})).value("state", ""), "SESSION_STATE_STOPPED");
+  EXPECT_EQ(JsonOut(Cli(daemon, {"--json", "stop", long_id})).value("state", ""), "SESSION_STATE_STOPPED");
   EXPECT_EQ(Cli(daemon, {"watch", long_id}).exit_code, 6);  // a stopped session's outcome
   const CliResult restarted = Cli(daemon, {"--json", "start", long_id});
   EXPECT_EQ(restarted.exit_code, 0) << restarted.err;
-  EXPECT_EQ(Json(Cli(daemon, {"--json", "stop", long_id})).value("state", ""), "SESSION_STATE_STOPPED");
+  EXPECT_EQ(JsonOut(Cli(daemon, {"--json", "stop", long_id})).value("state", ""), "SESSION_STATE_STOPPED");
   EXPECT_EQ(Cli(daemon, {"rm", long_id}).exit_code, 0);
   EXPECT_EQ(Cli(daemon, {"status", long_id}).exit_code, 3);
 

@@ -1,50 +1,37 @@
 // End to end: `sltune rig check` and the capture counters of `sltune status`,
 // with sltuned and sltune as processes. Skipped (with the reason) when
 // build/bin has no sltuned or sltune.
-#include <fstream>
-
 #include <gtest/gtest.h>
 
-#include "cli_process.h"
+#include "sltune/testing/cli_process.h"
+#include "sltune/testing/daemon_process.h"
+#include "sltune/testing/end_to_end_test.h"
+#include "sltune/testing/small_board.h"
 
 namespace sltune::client {
 namespace {
 
 using testing::CliResult;
 using testing::Daemon;
+using testing::JsonOut;
 using testing::RunSltune;
-using testing::TempDir;
 using json = nlohmann::json;
 
-// The board preset at a quarter of its size (160 x 120 camera, N = 256), and a
-// copy with a projector defocused far beyond the default stride (sigma 3 columns).
-std::string SmallBoard(double defocus) {
-  return R"({
-  "seed": 1,
-  "camera": {"width": 160, "height": 120, "fx": 150, "fy": 150, "bits": 8, "exposure": 1.0, "gain": 1.0,
-             "gamma": 1.0, "full_well": 10000, "shot_noise": true, "read_noise": 4.0},
-  "projector": {"columns": 256, "rows": 192, "fx": 212.5, "fy": 212.5, "position": [0.1, 0.0, 0.0],
-                "rotation_deg": [0.0, -5.710593, 0.0], "power": 1.0, "bits": 8, "gamma": 2.2,
-                "black_level": 0.01, "defocus": )" +
-         std::to_string(defocus) + R"(, "focus_distance": 1.0},
-  "ambient": 0.02,
-  "objects": [{"type": "heightfield", "name": "board", "center": [0.0, 0.0, 1.0], "rotation_deg": [4.0, -10.0, 0.0],
-               "size": [1.6, 1.2], "amplitude": 0.003, "wavelength": 0.5, "resolution": [64, 48],
-               "material": {"albedo": {"type": "random", "low": 0.1, "high": 0.95, "cell": 0.004, "octaves": 2}}}]
-})";
+// The small board, and a copy with a projector defocused far beyond the
+// default stride (sigma 3 columns).
+nlohmann::json BlurredBoard() {
+  nlohmann::json scene = testing::SmallBoardScene();
+  scene["projector"]["defocus"] = 3.0;
+  return scene;
 }
 
-class RigCheckEndToEndTest : public ::testing::Test {
+class RigCheckEndToEndTest : public testing::EndToEndTest {
  protected:
   void SetUp() override {
-    for (const char* program : {"sltuned", "sltune"})
-      if (!std::filesystem::exists(testing::BinDir() / program))
-        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
-    ASSERT_FALSE(dir_.path().empty()) << "mkdtemp failed";
-    std::ofstream(dir_.path() / "board.json") << SmallBoard(0.6);
-    std::ofstream(dir_.path() / "blurred.json") << SmallBoard(3.0);
-    rig_ = "sim:" + (dir_.path() / "board.json").string();
-    blurred_ = "sim:" + (dir_.path() / "blurred.json").string();
+    EndToEndTest::SetUp();
+    if (IsSkipped()) return;
+    rig_ = testing::WriteSceneFile(dir_.path() / "board.json");
+    blurred_ = testing::WriteSceneFile(dir_.path() / "blurred.json", BlurredBoard());
     std::string why;
     ASSERT_TRUE(daemon_.Start(&why)) << why;
   }
@@ -53,17 +40,8 @@ class RigCheckEndToEndTest : public ::testing::Test {
     args.insert(args.begin(), {"--server", daemon_.socket_address()});
     return RunSltune(dir_.path(), args, timeout_s);
   }
-  static json Json(const CliResult& result) {
-    try {
-      return json::parse(result.out);
-    } catch (const json::exception& e) {
-      ADD_FAILURE() << "not JSON (" << e.what() << "): " << result.out << "\nstderr: " << result.err;
-      return json::object();
-    }
-  }
   static bool Contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
 
-  TempDir dir_;
   Daemon daemon_{dir_.path()};
   std::string rig_, blurred_;
 };
@@ -83,7 +61,7 @@ TEST_F(RigCheckEndToEndTest, PrintsWhatItMeasured) {
 
   const CliResult as_json = Cli({"--json", "rig", "check", rig_});
   ASSERT_EQ(as_json.exit_code, 0) << as_json.err;
-  const json report = Json(as_json);
+  const json report = JsonOut(as_json);
   EXPECT_EQ(report["rig"].value("camera_width", 0), 160);
   EXPECT_EQ(report["rig"].value("camera_height", 0), 120);
   EXPECT_EQ(report["rig"].value("projector_columns", 0), 256);
@@ -105,12 +83,12 @@ TEST_F(RigCheckEndToEndTest, OptionsReachTheCheck) {
   // --stride reaches the check: in a window of 31 columns the blur is seen wider than 7.
   const CliResult wide = Cli({"--json", "rig", "check", blurred_, "--stride", "31"});
   ASSERT_EQ(wide.exit_code, 0) << wide.err;
-  EXPECT_EQ(Json(wide).value("stride", 0), 31);
-  EXPECT_GT(Json(wide).value("column_support", 0), 7) << wide.out;
+  EXPECT_EQ(JsonOut(wide).value("stride", 0), 31);
+  EXPECT_GT(JsonOut(wide).value("column_support", 0), 7) << wide.out;
   // Without the support: levels and noise frames only.
   const CliResult quick = Cli({"--json", "rig", "check", rig_, "--no-support", "--noise-frames", "4"});
   ASSERT_EQ(quick.exit_code, 0) << quick.err;
-  const json report = Json(quick);
+  const json report = JsonOut(quick);
   EXPECT_EQ(report.value("captures", std::string()), "6") << quick.out;  // int64 is a JSON string
   EXPECT_FALSE(report.value("support_measured", false));
   const CliResult text = Cli({"rig", "check", rig_, "--no-support", "--noise-frames", "4"});
@@ -139,12 +117,12 @@ TEST_F(RigCheckEndToEndTest, StatusShowsTheSessionsCaptureRate) {
   ASSERT_EQ(started.exit_code, 0) << started.out << started.err;
   const CliResult listed = Cli({"--json", "ls"});
   ASSERT_EQ(listed.exit_code, 0) << listed.err;
-  const json sessions = Json(listed).value("sessions", json::array());
+  const json sessions = JsonOut(listed).value("sessions", json::array());
   ASSERT_EQ(sessions.size(), 1u) << listed.out;
   const std::string id = sessions[0].value("id", std::string());
   const CliResult status = Cli({"--json", "status", id});
   ASSERT_EQ(status.exit_code, 0) << status.err;
-  const json session = Json(status);
+  const json session = JsonOut(status);
   EXPECT_GT(session.value("capture_rate_hz", 0.0), 0) << status.out;
   EXPECT_GT(session.value("capture_seconds", 0.0), 0) << status.out;
   EXPECT_EQ(session.value("dropped_frames", std::string("0")), "0") << status.out;  // absent = 0

@@ -6,11 +6,15 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
-#include "cli_process.h"
 #include "sltune/client/formats.h"
+#include "sltune/testing/cli_process.h"
+#include "sltune/testing/daemon_process.h"
+#include "sltune/testing/end_to_end_test.h"
+#include "sltune/testing/files.h"
 
 namespace sltune::client {
 namespace {
@@ -19,16 +23,13 @@ using testing::CliResult;
 using testing::Daemon;
 using testing::ReadText;
 using testing::RunSltune;
-using testing::TempDir;
 using json = nlohmann::json;
 
-class ScanEndToEndTest : public ::testing::Test {
+class ScanEndToEndTest : public testing::EndToEndTest {
  protected:
   void SetUp() override {
-    for (const char* program : {"sltuned", "sltune"})
-      if (!std::filesystem::exists(testing::BinDir() / program))
-        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
-    ASSERT_FALSE(dir_.path().empty()) << "mkdtemp failed";
+    EndToEndTest::SetUp();
+    if (IsSkipped()) return;
     std::string why;
     ASSERT_TRUE(daemon_.Start(&why)) << why;
   }
@@ -38,7 +39,6 @@ class ScanEndToEndTest : public ::testing::Test {
     return RunSltune(dir_.path(), args, timeout_s);
   }
 
-  TempDir dir_;
   Daemon daemon_{dir_.path()};
 };
 

@@ -6,7 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cli_process.h"
+#include "sltune/testing/cli_process.h"
+#include "sltune/testing/daemon_process.h"
+#include "sltune/testing/end_to_end_test.h"
 
 namespace sltune::client {
 namespace {
@@ -14,16 +16,14 @@ namespace {
 using json = nlohmann::json;
 using testing::CliResult;
 using testing::Daemon;
+using testing::JsonOut;
 using testing::RunSltune;
-using testing::TempDir;
 
-class StartCostTest : public ::testing::Test {
+class StartCostTest : public testing::EndToEndTest {
  protected:
   void SetUp() override {
-    for (const char* program : {"sltuned", "sltune"})
-      if (!std::filesystem::exists(testing::BinDir() / program))
-        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
-    ASSERT_FALSE(dir_.path().empty());
+    EndToEndTest::SetUp();
+    if (IsSkipped()) return;
     daemon_ = std::make_unique<Daemon>(dir_.path());
     std::string why;
     ASSERT_TRUE(daemon_->Start(&why)) << why;
@@ -33,16 +33,7 @@ class StartCostTest : public ::testing::Test {
     args.insert(args.begin(), {"--server", daemon_->socket_address()});
     return RunSltune(dir_.path(), args);
   }
-  static json Json(const CliResult& result) {
-    try {
-      return json::parse(result.out);
-    } catch (const json::exception& e) {
-      ADD_FAILURE() << "not JSON (" << e.what() << "): " << result.out << "\nstderr: " << result.err;
-      return json::object();
-    }
-  }
 
-  TempDir dir_;
   std::unique_ptr<Daemon> daemon_;
 };
 
@@ -61,7 +52,7 @@ TEST_F(StartCostTest, DryRunPrintsTheEstimateAndCreatesNothing) {
 
   const CliResult machine = Cli({"--json", "start", "--rig", "sim:board", "--preset", "fast", "--dry-run"});
   ASSERT_EQ(machine.exit_code, 0) << machine.err;
-  const json estimate = Json(machine);
+  const json estimate = JsonOut(machine);
   const json& cost = estimate["cost"];
   const long long captures = std::stoll(cost.value("captures", std::string("0")));  // int64 prints as a string
   EXPECT_EQ(captures, std::stoll(cost.value("training_captures", std::string("0"))) +
@@ -72,14 +63,14 @@ TEST_F(StartCostTest, DryRunPrintsTheEstimateAndCreatesNothing) {
 
   const CliResult ls = Cli({"--json", "ls"});
   ASSERT_EQ(ls.exit_code, 0) << ls.err;
-  EXPECT_TRUE(Json(ls).value("sessions", json::array()).empty()) << ls.out;
+  EXPECT_TRUE(JsonOut(ls).value("sessions", json::array()).empty()) << ls.out;
 }
 
 TEST_F(StartCostTest, BudgetAndCaptureRateFlagsReachTheDaemon) {
   const CliResult budget =
       Cli({"--json", "start", "--rig", "sim:board", "--max-rig-minutes", "2", "--capture-rate", "30", "--dry-run"});
   ASSERT_EQ(budget.exit_code, 0) << budget.err;
-  const json cost = Json(budget)["cost"];
+  const json cost = JsonOut(budget)["cost"];
   EXPECT_EQ(cost.value("budget_captures", std::string()), "3600");  // 2 minutes at 30 Hz
   EXPECT_LE(std::stoll(cost.value("captures", std::string("0"))), 3600);
   EXPECT_DOUBLE_EQ(cost.value("capture_rate_hz", 0.0), 30.0);
@@ -94,7 +85,7 @@ TEST_F(StartCostTest, BudgetAndCaptureRateFlagsReachTheDaemon) {
   EXPECT_LT(expected_at, session_at) << "the cost comes before the session is created: " << created.out;
   EXPECT_NE(created.out.find("\nbudget: budget 3000 captures: "), std::string::npos) << created.out;
   const CliResult listed = Cli({"--json", "ls"});
-  const json sessions = Json(listed).value("sessions", json::array());
+  const json sessions = JsonOut(listed).value("sessions", json::array());
   ASSERT_EQ(sessions.size(), 1u) << listed.out;
   EXPECT_LE(std::stoll(sessions[0]["expected_cost"].value("captures", std::string("0"))), 3000);
   const CliResult status = Cli({"status", sessions[0].value("id", std::string())});
@@ -120,12 +111,12 @@ TEST_F(StartCostTest, UntilConvergedAndWarmStartFlagsReachTheDaemon) {
   EXPECT_NE(converged.out.find("until_converged: the counts are the most"), std::string::npos) << converged.out;
   const CliResult explicit_false = Cli({"--json", "start", "--rig", "sim:board", "--until-converged", "false", "--dry-run"});
   ASSERT_EQ(explicit_false.exit_code, 0) << explicit_false.err;
-  EXPECT_FALSE(Json(explicit_false)["resolved_spec"].value("until_converged", true));
+  EXPECT_FALSE(JsonOut(explicit_false)["resolved_spec"].value("until_converged", true));
   // --from a session that does not exist: NOT_FOUND naming the field, nothing created.
   const CliResult missing = Cli({"start", "--rig", "sim:board", "--from", "s-20260101-000000-none:300", "--no-start"});
   EXPECT_EQ(missing.exit_code, 3) << missing.err;  // NOT_FOUND
   EXPECT_NE(missing.err.find("warm_start.patterns.session: "), std::string::npos) << missing.err;
-  EXPECT_TRUE(Json(Cli({"--json", "ls"})).value("sessions", json::array()).empty());
+  EXPECT_TRUE(JsonOut(Cli({"--json", "ls"})).value("sessions", json::array()).empty());
 }
 
 TEST_F(StartCostTest, RefusedInputKeepsItsExitCode) {
@@ -136,7 +127,7 @@ TEST_F(StartCostTest, RefusedInputKeepsItsExitCode) {
   EXPECT_EQ(small.exit_code, 4) << small.err;
   EXPECT_NE(small.err.find("minimal schedule"), std::string::npos) << small.err;
   const CliResult ls = Cli({"--json", "ls"});
-  EXPECT_TRUE(Json(ls).value("sessions", json::array()).empty()) << ls.out;
+  EXPECT_TRUE(JsonOut(ls).value("sessions", json::array()).empty()) << ls.out;
   const CliResult with_id = Cli({"start", "s-20261213-000000-abcd", "--dry-run"});
   EXPECT_EQ(with_id.exit_code, 1) << with_id.err;  // usage
 }

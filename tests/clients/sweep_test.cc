@@ -14,9 +14,13 @@
 
 #include <gtest/gtest.h>
 
-#include "cli_process.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
+#include "sltune/testing/cli_process.h"
+#include "sltune/testing/daemon_process.h"
+#include "sltune/testing/end_to_end_test.h"
+#include "sltune/testing/files.h"
+#include "sltune/testing/small_board.h"
 #include "sweep.h"
 
 namespace sltune::client::sweep {
@@ -27,8 +31,6 @@ using testing::CliResult;
 using testing::Daemon;
 using testing::ReadText;
 using testing::RunSltune;
-using testing::TempDir;
-using testing::kSmallBoard;
 
 // The message and code of what `fn` throws (CommandError), or "" / kOk.
 template <typename Fn>
@@ -224,16 +226,13 @@ json TinyPlan(const std::string& rig) {
           {"points", points}};
 }
 
-class SweepEndToEndTest : public ::testing::Test {
+class SweepEndToEndTest : public testing::EndToEndTest {
  protected:
   void SetUp() override {
-    for (const char* program : {"sltuned", "sltune"})
-      if (!std::filesystem::exists(testing::BinDir() / program))
-        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
-    ASSERT_FALSE(dir_.path().empty()) << "mkdtemp failed";
-    std::ofstream(dir_.path() / "board.json") << kSmallBoard;
+    EndToEndTest::SetUp();
+    if (IsSkipped()) return;
     plan_file_ = (dir_.path() / "tiny.json").string();
-    std::ofstream(plan_file_) << TinyPlan("sim:" + (dir_.path() / "board.json").string()).dump(2);
+    std::ofstream(plan_file_) << TinyPlan(testing::WriteSceneFile(dir_.path() / "board.json")).dump(2);
   }
 
   CliResult Sweep(const std::string& server, std::vector<std::string> args, double timeout_s = 300) {
@@ -252,7 +251,6 @@ class SweepEndToEndTest : public ::testing::Test {
     return out;
   }
 
-  TempDir dir_;
   std::string plan_file_;
 };
 
