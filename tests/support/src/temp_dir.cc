@@ -12,10 +12,11 @@ namespace sltune::testing {
 std::filesystem::path TempRoot() { return "/tmp"; }
 
 TempDir::TempDir(const std::string& prefix) {
-  std::string pattern = (TempRoot() / (prefix + "-XXXXXX")).string();
-  if (::mkdtemp(pattern.data()) == nullptr)
+  const std::string pattern = (TempRoot() / (prefix + "-XXXXXX")).string();
+  std::string name = pattern;  // mkdtemp fills in the Xs, even when it fails
+  if (::mkdtemp(name.data()) == nullptr)
     throw std::runtime_error("cannot make a test folder " + pattern + ": " + std::strerror(errno));
-  path_ = pattern;
+  path_ = name;
 }
 
 TempDir::~TempDir() {
