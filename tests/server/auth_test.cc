@@ -27,13 +27,13 @@ constexpr const char* kToken = "s3cret-Token_0123456789abcdef";
 TEST(TokenFile, TrimsWhitespaceAndKeepsTheTokenOutOfMessages) {
   testing::TempDir dir;
   const auto path = dir.path() / "token";
-  testing::WriteFile(path, std::string("  ") + kToken + "\n\n", 0600);
+  testing::WriteText(path, std::string("  ") + kToken + "\n\n", 0600);
   auto token = ReadTokenFile(path);
   ASSERT_TRUE(token.ok()) << token.status().ToString();
   EXPECT_EQ(token->value, kToken);
   EXPECT_EQ(token->warning, "");
 
-  testing::WriteFile(path, "short\n", 0600);
+  testing::WriteText(path, "short\n", 0600);
   auto too_short = ReadTokenFile(path);
   ASSERT_FALSE(too_short.ok());
   EXPECT_EQ(too_short.status().code(), core::StatusCode::kInvalidArgument);
@@ -41,7 +41,7 @@ TEST(TokenFile, TrimsWhitespaceAndKeepsTheTokenOutOfMessages) {
   EXPECT_THAT(too_short.status().message(), HasSubstr("at least 16 characters"));
   EXPECT_THAT(too_short.status().message(), Not(HasSubstr("short")));
 
-  testing::WriteFile(path, "0123456789 abcdefghij", 0600);
+  testing::WriteText(path, "0123456789 abcdefghij", 0600);
   auto spaced = ReadTokenFile(path);
   ASSERT_FALSE(spaced.ok());
   EXPECT_THAT(spaced.status().message(), HasSubstr("printable ASCII without spaces"));
@@ -51,7 +51,7 @@ TEST(TokenFile, TrimsWhitespaceAndKeepsTheTokenOutOfMessages) {
 TEST(TokenFile, WarnsWhenOthersCanReadItAndNamesAMissingFile) {
   testing::TempDir dir;
   const auto path = dir.path() / "token";
-  testing::WriteFile(path, kToken, 0644);
+  testing::WriteText(path, kToken, 0644);
   auto token = ReadTokenFile(path);
   ASSERT_TRUE(token.ok());
   EXPECT_THAT(token->warning, HasSubstr("mode 644"));
@@ -97,7 +97,7 @@ class SecuredServerTest : public ::testing::Test {
 
   std::shared_ptr<grpc::Channel> TlsChannel() {
     grpc::SslCredentialsOptions tls;
-    tls.pem_root_certs = testing::ReadFile(dir_.path() / "cert.pem");
+    tls.pem_root_certs = testing::ReadText(dir_.path() / "cert.pem");
     grpc::ChannelArguments arguments;
     arguments.SetSslTargetNameOverride("localhost");
     return grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(server_->tcp_port()),
@@ -248,12 +248,12 @@ TEST(ServerStart, SocketPathThatIsInUseOrNotASocketIsRefusedAndAStaleOneReplaced
   after_crash->reset();
 
   const std::string regular = (dir.path() / "notes.txt").string();
-  testing::WriteFile(regular, "keep me");
+  testing::WriteText(regular, "keep me");
   options.unix_socket = regular;
   auto not_socket = TunerServer::Start(manager, options);
   ASSERT_FALSE(not_socket.ok());
   EXPECT_THAT(not_socket.status().message(), HasSubstr("is not a socket"));
-  EXPECT_EQ(testing::ReadFile(regular), "keep me");
+  EXPECT_EQ(testing::ReadText(regular), "keep me");
 }
 
 }  // namespace

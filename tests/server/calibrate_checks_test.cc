@@ -65,23 +65,9 @@ v1::PoseCorners GridPose() {
   return pose;
 }
 
-class CalibrateChecksTest : public ::testing::Test {
+class CalibrateChecksTest : public InProcessDaemonTest {
  protected:
-  void SetUp() override {
-    DaemonOptions daemon;
-    daemon.state_dir = dir_.path() / "state";
-    daemon.scene_dirs = test_sessions::TestSceneDirs();
-    auto manager = SessionManager::Open(daemon);
-    ASSERT_TRUE(manager.ok()) << manager.status().ToString();
-    manager_ = std::move(*manager);
-    ServerOptions options;
-    options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(*manager_, options);
-    ASSERT_TRUE(server.ok()) << server.status().ToString();
-    server_ = std::move(*server);
-    stub_ = v1::Tuner::NewStub(
-        grpc::CreateChannel("unix:" + options.unix_socket, grpc::InsecureChannelCredentials()));
-  }
+  void SetUp() override { StartDaemon(); }
 
   // The call's final status; the result, if one came, in *result.
   grpc::Status Calibrate(const v1::CalibrateRequest& request,
@@ -101,10 +87,6 @@ class CalibrateChecksTest : public ::testing::Test {
     return request;
   }
 
-  testing::TempDir dir_;
-  std::unique_ptr<SessionManager> manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 TEST_F(CalibrateChecksTest, ThreeIdenticalJunkPriorPosesAreRefused) {

@@ -12,24 +12,9 @@
 namespace sltune::server {
 namespace {
 
-class CalibrateStreamTest : public ::testing::Test {
+class CalibrateStreamTest : public FakeManagerServiceTest {
  protected:
-  void SetUp() override {
-    ServerOptions options;
-    options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(manager_, options);
-    ASSERT_TRUE(server.ok()) << server.status().ToString();
-    server_ = std::move(*server);
-    channel_ = grpc::CreateChannel("unix:" + options.unix_socket, grpc::InsecureChannelCredentials());
-    stub_ = v1::Tuner::NewStub(channel_);
-  }
   void TearDown() override { manager_.hold_calibration_ = false; }
-
-  testing::TempDir dir_;
-  testing::FakeSessionManager manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::shared_ptr<grpc::Channel> channel_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 TEST_F(CalibrateStreamTest, StreamsTheEventsInOrderThenTheResult) {

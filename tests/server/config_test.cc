@@ -180,12 +180,12 @@ TEST(ConfigFile, BrokenJsonNamesThePathAndThePosition) {
 TEST(ConfigFile, FileIsReadFromDisk) {
   testing::TempDir dir;
   const auto path = dir.path() / "sltuned.json";
-  testing::WriteFile(path, R"({"checkpoint_interval": 7})");
+  testing::WriteText(path, R"({"checkpoint_interval": 7})");
   auto config = ApplyConfigFile(path, Defaults());
   ASSERT_TRUE(config.ok()) << config.status().ToString();
   EXPECT_EQ(config->checkpoint_interval, 7);
 
-  testing::WriteFile(path, R"({"checkpoint_interval": 7,})");
+  testing::WriteText(path, R"({"checkpoint_interval": 7,})");
   auto broken = ApplyConfigFile(path, Defaults());
   ASSERT_FALSE(broken.ok());
   EXPECT_THAT(broken.status().message(), HasSubstr(path.string()));

@@ -47,7 +47,7 @@ TEST(DeepJson, SessionFilesAreRefusedOrSetAside) {
                            R"("checkpoint_interval": 5, "spec": )";
   for (const std::size_t levels : kDepths) {
     for (const std::string& session_json : {Levels(levels), meta + Levels(levels) + "}"}) {
-      testing::WriteFile(dir / "session.json", session_json);
+      testing::WriteText(dir / "session.json", session_json);
       SessionStore::Loaded loaded;
       auto store = SessionStore::Open(dir, &loaded);
       ASSERT_FALSE(store.ok());
@@ -55,9 +55,9 @@ TEST(DeepJson, SessionFilesAreRefusedOrSetAside) {
       EXPECT_LT(store.status().message().size(), 400u);
     }
     // A good session.json with a deep status.json and progress line: set aside, as a torn file is.
-    testing::WriteFile(dir / "session.json", meta + "{}}");
-    testing::WriteFile(dir / "status.json", "{\"id\": " + Levels(levels) + "}");
-    testing::WriteFile(dir / "progress.jsonl", Levels(levels) + "\n");
+    testing::WriteText(dir / "session.json", meta + "{}}");
+    testing::WriteText(dir / "status.json", "{\"id\": " + Levels(levels) + "}");
+    testing::WriteText(dir / "progress.jsonl", Levels(levels) + "\n");
     SessionStore::Loaded loaded;
     auto store = SessionStore::Open(dir, &loaded);
     ASSERT_TRUE(store.ok()) << store.status().ToString();
@@ -82,7 +82,7 @@ TEST(DeepJson, ASceneFileNamedByGetRigIsRefusedAndTheDaemonLives) {
       grpc::CreateChannel(server->addresses().front(), grpc::InsecureChannelCredentials()));
   for (const std::size_t levels : kDepths) {
     for (const std::string& text : {Levels(levels), R"({"camera": )" + Levels(levels) + "}"}) {
-      testing::WriteFile(scenes / "deep.json", text, 0644);
+      testing::WriteText(scenes / "deep.json", text, 0644);
       v1::GetRigRequest request;
       request.set_spec("sim:" + (scenes / "deep.json").string());
       v1::RigInfo rig;

@@ -20,23 +20,9 @@ namespace {
 using ::testing::HasSubstr;
 using google::protobuf::util::MessageDifferencer;
 
-class EstimateCostTest : public ::testing::Test {
+class EstimateCostTest : public InProcessDaemonTest {
  protected:
-  void SetUp() override { Start(); }
-  void TearDown() override { Stop(); }
-
-  void Start() {
-    DaemonOptions options;
-    options.state_dir = dir_.path() / "state";
-    StartRealDaemon(dir_.path(), options, &manager_, &server_);
-    if (HasFatalFailure()) return;
-    stub_ = v1::Tuner::NewStub(
-        grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials()));
-  }
-  void Stop() {
-    stub_.reset();
-    StopRealDaemon(manager_, server_);
-  }
+  void SetUp() override { StartDaemon(); }
 
   grpc::Status Estimate(const v1::TuningSpec& spec, v1::EstimateCostResponse* response,
                         const std::string& rig = "sim:board") {
@@ -46,10 +32,6 @@ class EstimateCostTest : public ::testing::Test {
     return Call(*stub_, &v1::Tuner::Stub::EstimateCost, request, response);
   }
 
-  testing::TempDir dir_;
-  std::unique_ptr<SessionManager> manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 TEST_F(EstimateCostTest, EstimatesEachPresetWithTheCostModel) {
@@ -131,8 +113,8 @@ TEST_F(EstimateCostTest, CreateSessionResolvesLikeTheEstimateAndKeepsItAcrossARe
   EXPECT_EQ(session.total_iterations(),
             estimate.resolved_spec().iterations() + estimate.resolved_spec().refinement_iterations());
 
-  Stop();
-  Start();
+  StopDaemon();
+  StartDaemon();
   v1::SessionRequest get;
   get.set_session_id(session.id());
   v1::Session reloaded;

@@ -99,15 +99,14 @@ class FailingDiskTest : public ::testing::Test {
   }
   static std::string TinyBoardSpec() {
     static const test_sessions::SmallBoardFile file{
-        fs::temp_directory_path() / ("sltune-tiny-board-" + std::to_string(::getpid()) + ".json")};
+        sltune::testing::TempRoot() / ("sltune-tiny-board-" + std::to_string(::getpid()) + ".json")};
     static const std::string spec = [] {
-      nlohmann::json scene = test_sessions::QuarterBoardScene();
+      nlohmann::json scene = sltune::testing::SmallBoardScene();
       scene["camera"]["width"] = 48;
       scene["camera"]["height"] = 36;
       scene["camera"]["fx"] = 45;
       scene["camera"]["fy"] = 45;
-      std::ofstream(file.path) << scene.dump(2);
-      return "sim:" + file.path.string();
+      return sltune::testing::WriteSceneFile(file.path, scene);
     }();
     return spec;
   }

@@ -33,17 +33,9 @@ bool HasControlCharacter(const std::string& text) {
 
 std::string Deep(std::size_t levels) { return std::string(levels, '[') + std::string(levels, ']'); }
 
-class HostileRequestsTest : public ::testing::Test {
+class HostileRequestsTest : public InProcessDaemonTest {
  protected:
-  void SetUp() override {
-    DaemonOptions options;
-    options.state_dir = dir_.path() / "state";
-    StartRealDaemon(dir_.path(), options, &manager_, &server_);
-    if (HasFatalFailure()) return;
-    stub_ = v1::Tuner::NewStub(
-        grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials()));
-  }
-  void TearDown() override { StopRealDaemon(manager_, server_); }
+  void SetUp() override { StartDaemon(); }
 
   // A refusal as the API promises it: the code, the field named, at most
   // 1 KiB, no control character, and the daemon still answering.
@@ -82,10 +74,6 @@ class HostileRequestsTest : public ::testing::Test {
     return request;
   }
 
-  testing::TempDir dir_;
-  std::unique_ptr<SessionManager> manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 // Once a SIGSEGV of sltuned (d9fb782): the refusal dumped the value, which recursed per level.

@@ -32,7 +32,7 @@ class RigAccessTest : public ::testing::Test {
     outside_ = root_ / "private";
     fs::create_directories(allowed_);
     fs::create_directories(outside_);
-    std::ofstream(allowed_ / "board.json") << test_sessions::QuarterBoardScene().dump();
+    std::ofstream(allowed_ / "board.json") << sltune::testing::SmallBoardScene().dump();
     std::ofstream(outside_ / "secret.json") << "TOP-SECRET-CONTENT";
     fs::create_directories(allowed_ / "replay");
   }
@@ -217,7 +217,7 @@ TEST_F(RigAccessTest, AClientsSceneReadsMeshesOnlyInsideTheSceneDirs) {
   std::ofstream(allowed_ / "quad.obj") << quad;
   std::ofstream(outside_ / "quad.obj") << quad;
   auto scene_with = [](const std::string& mesh) {
-    nlohmann::json scene = test_sessions::QuarterBoardScene();
+    nlohmann::json scene = sltune::testing::SmallBoardScene();
     scene["objects"].push_back(
         {{"type", "mesh"}, {"path", mesh}, {"center", {0, 0, 0.9}}, {"fit_size", 0.2}});
     return scene.dump();
@@ -250,7 +250,7 @@ TEST_F(RigAccessTest, AClientsSceneReadsMeshesOnlyInsideTheSceneDirs) {
 // by name, the outside file was loaded in 53 of 3000 calls, and one past the
 // 16 MiB cap was read whole. Read through the checked descriptor, never.
 TEST_F(RigAccessTest, ASymlinkFlippedDuringGetRigNeverLoadsAnOutsideFile) {
-  nlohmann::json scene = test_sessions::QuarterBoardScene();
+  nlohmann::json scene = sltune::testing::SmallBoardScene();
   std::ofstream(allowed_ / "good.json") << scene.dump();  // 256 columns
   scene["projector"]["columns"] = 334;
   std::ofstream(outside_ / "small.json") << scene.dump();

@@ -35,23 +35,24 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-// The board preset at a quarter of its size as a scene file, with changes.
+// The small board as a scene file, with changes.
 class SceneFile {
  public:
   explicit SceneFile(const std::string& name, const std::function<void(nlohmann::json&)>& change = {})
-      : path_(fs::temp_directory_path() / ("sltune-check-" + name + "-" + std::to_string(::getpid()) + ".json")) {
-    nlohmann::json scene = test_sessions::QuarterBoardScene();
+      : path_(sltune::testing::TempRoot() / ("sltune-check-" + name + "-" + std::to_string(::getpid()) + ".json")) {
+    nlohmann::json scene = sltune::testing::SmallBoardScene();
     if (change) change(scene);
-    std::ofstream(path_) << scene.dump(2);
+    spec_ = sltune::testing::WriteSceneFile(path_, scene);
   }
   ~SceneFile() {
     std::error_code ignored;
     fs::remove(path_, ignored);
   }
-  std::string spec() const { return "sim:" + path_.string(); }
+  const std::string& spec() const { return spec_; }
 
  private:
   fs::path path_;
+  std::string spec_;
 };
 
 v1::TuningSpec TinyCheckSpec(int iterations) {
@@ -78,26 +79,11 @@ std::vector<v1::SessionEvent> History(SessionManager& manager, const std::string
   request.set_from_iteration(0);
   request.set_max_queue(65536);
   request.set_max_iteration_rate_hz(0);  // every iteration
-  auto queue = manager.Watch(request);
-  EXPECT_TRUE(queue.ok()) << queue.status().ToString();
-  std::vector<v1::SessionEvent> events;
-  if (!queue.ok()) return events;
-  v1::SessionEvent event;
-  while ((*queue)->TryPop(&event)) events.push_back(event);
-  (*queue)->Cancel();
-  return events;
+  return test_sessions::RecordedEvents(manager, request);
 }
 
 v1::Session WaitFor(SessionManager& manager, const std::string& id, const std::function<bool(const v1::Session&)>& done) {
-  v1::Session last;
-  const bool reached = testing::Eventually([&] {
-    auto session = manager.Get(id);
-    if (!session.ok()) return false;
-    last = *session;
-    return done(last);
-  }, std::chrono::seconds(300));
-  EXPECT_TRUE(reached) << "session " << id << " is " << v1::SessionState_Name(last.state()) << ": " << last.error();
-  return last;
+  return test_sessions::WaitForSession(manager, id, done, "the session", std::chrono::seconds(300));
 }
 
 bool Ended(const v1::Session& s) {
@@ -107,18 +93,13 @@ bool Ended(const v1::Session& s) {
 
 // ---- CheckRig over the API ------------------------------------------------------
 
-class CheckRigApiTest : public ::testing::Test {
+class CheckRigApiTest : public InProcessDaemonTest {
  protected:
   void SetUp() override {
     DaemonOptions options;
-    options.state_dir = dir_.path() / "state";
     options.exclusive_rigs = {exclusive_.spec()};  // stands in for a physical rig
-    StartRealDaemon(dir_.path(), options, &manager_, &server_);
-    if (HasFatalFailure()) return;
-    stub_ = v1::Tuner::NewStub(
-        grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials()));
+    StartDaemon(options);
   }
-  void TearDown() override { StopRealDaemon(manager_, server_); }
 
   grpc::Status Check(const v1::CheckRigRequest& request, v1::RigCheckReport* report) {
     return Call(*stub_, &v1::Tuner::Stub::CheckRig, request, report);
@@ -134,10 +115,6 @@ class CheckRigApiTest : public ::testing::Test {
 
   SceneFile board_{"board"};
   SceneFile exclusive_{"exclusive"};
-  testing::TempDir dir_;
-  std::unique_ptr<SessionManager> manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 TEST_F(CheckRigApiTest, MeasuresAVirtualRig) {

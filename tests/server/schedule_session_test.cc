@@ -20,10 +20,6 @@ namespace fs = std::filesystem;
 class ScheduleSessionTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("sltune-schedule-" + std::to_string(::getpid()) + "-" +
-             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
     DaemonOptions options;
     options.state_dir = root_ / "state";
     options.scene_dirs = test_sessions::TestSceneDirs();
@@ -31,10 +27,7 @@ class ScheduleSessionTest : public ::testing::Test {
     ASSERT_TRUE(manager.ok()) << manager.status().ToString();
     manager_ = std::move(*manager);
   }
-  void TearDown() override {
-    manager_.reset();
-    fs::remove_all(root_);
-  }
+  void TearDown() override { manager_.reset(); }
 
   v1::Session RunToEnd(v1::CreateSessionRequest request) {
     request.set_start(true);
@@ -56,7 +49,8 @@ class ScheduleSessionTest : public ::testing::Test {
     return request;
   }
 
-  fs::path root_;
+  sltune::testing::TempDir dir_{"sltune-schedule"};
+  const fs::path root_ = dir_.path();
   std::unique_ptr<SessionManager> manager_;
 };
 

@@ -36,12 +36,10 @@ void CountProducts(const core::internal::GemmCall& call) {
 TEST(SessionDenormals, EveryProductOfASessionRunsFlushedAndMeetsNoSubnormal) {
   if (!core::CanFlushDenormals()) GTEST_SKIP() << "this platform has no flush-to-zero mode";
   core::KeepDenormals();  // as a test program's threads start: the daemon's code must set them
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("sltune-denormals-" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
+  const sltune::testing::TempDir dir("sltune-denormals");
   {
     DaemonOptions options;
-    options.state_dir = dir / "state";
+    options.state_dir = dir.path() / "state";
     options.scene_dirs = test_sessions::TestSceneDirs();
     auto manager = SessionManager::Open(options);
     ASSERT_TRUE(manager.ok()) << manager.status().ToString();
@@ -53,19 +51,15 @@ TEST(SessionDenormals, EveryProductOfASessionRunsFlushedAndMeetsNoSubnormal) {
     core::internal::SetGemmProbe(&CountProducts);
     auto created = (*manager)->Create(request);
     ASSERT_TRUE(created.ok()) << created.status().ToString();
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(180);
-    v1::Session session;
-    while (std::chrono::steady_clock::now() < deadline) {
-      session = (*manager)->Get(created->id()).value();
-      if (session.state() == v1::SESSION_STATE_FINISHED ||
-          session.state() == v1::SESSION_STATE_FAILED)
-        break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
+    const v1::Session session = test_sessions::WaitForSession(
+        **manager, created->id(),
+        [](const v1::Session& s) {
+          return s.state() == v1::SESSION_STATE_FINISHED || s.state() == v1::SESSION_STATE_FAILED;
+        },
+        "the session to end");
     core::internal::SetGemmProbe(nullptr);
     ASSERT_EQ(session.state(), v1::SESSION_STATE_FINISHED) << session.error();
   }
-  std::filesystem::remove_all(dir);
   EXPECT_GT(products.load(), 8);
   EXPECT_EQ(unflushed_products.load(), 0);
   EXPECT_EQ(subnormal_results.load(), 0);

@@ -22,14 +22,6 @@ using namespace std::chrono_literals;
 
 class SessionEtaTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("sltune-eta-" + std::to_string(::getpid()) + "-" +
-             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-
   std::unique_ptr<SessionManager> Open() const {
     DaemonOptions options;
     options.state_dir = root_ / "state";
@@ -74,7 +66,8 @@ class SessionEtaTest : public ::testing::Test {
     return out;
   }
 
-  fs::path root_;
+  sltune::testing::TempDir dir_{"sltune-eta"};
+  const fs::path root_ = dir_.path();
 };
 
 TEST_F(SessionEtaTest, EveryIterationEventCarriesTheEtaAndTheHistoryKeepsIt) {

@@ -62,13 +62,7 @@ class DyingRig final : public devices::Rig {
 
 class SessionManagerTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("sltune-manager-" + std::to_string(::getpid()) + "-" +
-                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
-    rig_ = SmallBoardSpec();
-  }
-  void TearDown() override { fs::remove_all(root_); }
+  void SetUp() override { rig_ = SmallBoardSpec(); }
 
   DaemonOptions Options(const fs::path& dir) const {
     DaemonOptions options;
@@ -112,14 +106,7 @@ class SessionManagerTest : public ::testing::Test {
     v1::WatchSessionRequest request;
     request.set_session_id(id);
     request.set_from_iteration(from_iteration);
-    auto queue = manager.Watch(request);
-    EXPECT_TRUE(queue.ok()) << queue.status().ToString();
-    std::vector<v1::SessionEvent> events;
-    if (!queue.ok()) return events;
-    v1::SessionEvent event;
-    while ((*queue)->TryPop(&event)) events.push_back(event);
-    (*queue)->Cancel();
-    return events;
+    return test_sessions::RecordedEvents(manager, request);
   }
 
   static std::vector<std::string> StateReasons(const std::vector<v1::SessionEvent>& events) {
@@ -136,7 +123,8 @@ class SessionManagerTest : public ::testing::Test {
     return out;
   }
 
-  fs::path root_;
+  sltune::testing::TempDir dir_{"sltune-manager"};
+  const fs::path root_ = dir_.path();
   std::string rig_;
 };
 

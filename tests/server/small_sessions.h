@@ -1,49 +1,34 @@
-// A quarter-size board scene, a tiny tuning spec and a session poller for
-// the session manager's tests (test-only).
+// The small board as a scene file, a tiny tuning spec and a session poller
+// for the session manager's tests (test-only).
 #pragma once
 
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <functional>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "sltune/devices/sim/virtual_rig.h"
+#include "event_queue.h"
 #include "sltune/server/session_manager.h"
+#include "sltune/testing/small_board.h"
+#include "sltune/testing/temp_dir.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server::test_sessions {
 
-// The board preset at a quarter of its size (160 x 120 camera, N = 256).
-inline nlohmann::json QuarterBoardScene() {
-  auto text = devices::sim::PresetText("board");
-  auto scene = nlohmann::json::parse(text.ok() ? *text : std::string("{}"));
-  scene["camera"]["width"] = 160;
-  scene["camera"]["height"] = 120;
-  scene["camera"]["fx"] = 150;
-  scene["camera"]["fy"] = 150;
-  scene["projector"]["columns"] = 256;
-  scene["projector"]["rows"] = 192;
-  scene["projector"]["fx"] = 212.5;
-  scene["projector"]["fy"] = 212.5;
-  return scene;
-}
+// Where the server tests write their scene files (the root of the test
+// folders): the daemons they start let clients name scenes there
+// (DaemonOptions::scene_dirs).
+inline std::vector<std::filesystem::path> TestSceneDirs() { return {sltune::testing::TempRoot()}; }
 
-// Where the server tests write their scene files (the temporary folder): the
-// daemons they start let clients name scenes there (DaemonOptions::scene_dirs).
-inline std::vector<std::filesystem::path> TestSceneDirs() { return {std::filesystem::temp_directory_path()}; }
-
-// The board preset at a quarter of its size, as a scene file ("sim:PATH"),
-// removed when the test program ends.
+// The small board as a scene file ("sim:PATH"), removed when the test program ends.
 struct SmallBoardFile {
-  std::filesystem::path path = std::filesystem::temp_directory_path() /
+  std::filesystem::path path = sltune::testing::TempRoot() /
                                ("sltune-small-board-" + std::to_string(::getpid()) + ".json");
   ~SmallBoardFile() {
     std::error_code ignored;
@@ -53,12 +38,7 @@ struct SmallBoardFile {
 
 inline std::string SmallBoardSpec() {
   static const SmallBoardFile file;
-  static const std::string spec = [] {
-    const std::filesystem::path& path = file.path;
-    const nlohmann::json scene = QuarterBoardScene();
-    std::ofstream(path) << scene.dump(2);
-    return "sim:" + path.string();
-  }();
+  static const std::string spec = sltune::testing::WriteSceneFile(file.path);
   return spec;
 }
 
@@ -74,6 +54,19 @@ inline sltune::v1::TuningSpec TinyManagerSpec(int iterations) {
   spec.set_shift_interval(3);
   spec.set_eval_interval(4);
   return spec;
+}
+
+// Every event the manager has recorded for the watch `request` asks for, up to
+// now (a session that has ended: all of them).
+inline std::vector<v1::SessionEvent> RecordedEvents(SessionManager& manager, const v1::WatchSessionRequest& request) {
+  auto queue = manager.Watch(request);
+  EXPECT_TRUE(queue.ok()) << queue.status().ToString();
+  std::vector<v1::SessionEvent> events;
+  if (!queue.ok()) return events;
+  v1::SessionEvent event;
+  while ((*queue)->TryPop(&event)) events.push_back(event);
+  (*queue)->Cancel();
+  return events;
 }
 
 // Polls the session until `done` holds and returns it; after `timeout` (generous:

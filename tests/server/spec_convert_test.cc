@@ -21,6 +21,7 @@
 #include "spec_convert.h"
 #include "sltune/core/presets.h"
 #include "sltune/core/tuning.h"
+#include "sltune/testing/temp_dir.h"
 
 namespace sltune::server {
 namespace {
@@ -104,9 +105,8 @@ TEST(SpecConvert, UnsetFieldsKeepDefaultsNextToSetOnes) {
 // the daemon without bound) and a planted file whose content must never show
 // all get the same prompt refusal, without the path being touched.
 TEST(SpecConvert, PenaltyTablePathsAreNeverOpened) {
-  char dir_template[] = "/tmp/sltune-table-XXXXXX";
-  ASSERT_NE(::mkdtemp(dir_template), nullptr);
-  const std::filesystem::path dir = dir_template;
+  const sltune::testing::TempDir temp("sltune-table");
+  const std::filesystem::path& dir = temp.path();
   const std::filesystem::path fifo = dir / "fifo.json", planted = dir / "planted.json";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   {
@@ -128,7 +128,6 @@ TEST(SpecConvert, PenaltyTablePathsAreNeverOpened) {
     EXPECT_EQ(message.find("secret-key-name"), std::string::npos) << message;
     EXPECT_EQ(message.find(path), std::string::npos) << "echoes the path: " << message;
   }
-  std::filesystem::remove_all(dir);
 }
 
 TEST(SpecConvert, PenaltyTablesComeByValueAndRoundTrip) {

@@ -9,23 +9,17 @@
 #include <fstream>
 #include <sstream>
 
+#include "sltune/testing/files.h"
+#include "sltune/testing/temp_dir.h"
 #include "state_store.h"
 
 namespace sltune::server {
 namespace {
 namespace fs = std::filesystem;
+using sltune::testing::ReadText;
 
 class StateStoreTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("sltune-store-" + std::to_string(::getpid()) + "-" +
-             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-
   SessionMeta Meta() const {
     SessionMeta meta;
     meta.id = "s-test";
@@ -42,14 +36,8 @@ class StateStoreTest : public ::testing::Test {
     return meta;
   }
 
-  static std::string Read(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream text;
-    text << in.rdbuf();
-    return text.str();
-  }
-
-  fs::path root_;
+  sltune::testing::TempDir dir_{"sltune-store"};
+  const fs::path root_ = dir_.path();
 };
 
 TEST(StateStoreHelpers, Sha256AndCheckpointIds) {
@@ -65,7 +53,7 @@ TEST_F(StateStoreTest, AtomicWriteReplacesAndLeavesNoTemporary) {
   const fs::path file = root_ / "f.json";
   ASSERT_TRUE(WriteFileAtomically(file, "one").ok());
   ASSERT_TRUE(WriteFileAtomically(file, "two").ok());
-  EXPECT_EQ(Read(file), "two");
+  EXPECT_EQ(ReadText(file), "two");
   EXPECT_FALSE(fs::exists(root_ / "f.json.tmp"));
   EXPECT_FALSE(WriteFileAtomically(root_ / "no" / "such" / "dir" / "f", "x").ok());
 }
@@ -211,7 +199,7 @@ TEST_F(StateStoreTest, CheckpointsAreChecksummedAndACorruptOneIsRefusedWithItsPa
   EXPECT_EQ(info->size_bytes(), 16);
   EXPECT_EQ(info->checksum(), "sha256:" + Sha256Hex("checkpoint bytes"));
   const fs::path path = (*store)->CheckpointPath("c-00000005");
-  EXPECT_EQ(Read(path.string() + ".sha256"), Sha256Hex("checkpoint bytes") + "  c-00000005.ckpt\n");
+  EXPECT_EQ(ReadText(path.string() + ".sha256"), Sha256Hex("checkpoint bytes") + "  c-00000005.ckpt\n");
   auto bytes = (*store)->ReadCheckpoint("c-00000005");
   ASSERT_TRUE(bytes.ok());
   EXPECT_EQ(*bytes, "checkpoint bytes");

@@ -30,10 +30,6 @@ using ::testing::StartsWith;
 
 // ---- helpers ---------------------------------------------------------------------
 
-std::shared_ptr<grpc::Channel> ChannelTo(const TunerServer& server) {
-  return grpc::CreateChannel(server.addresses().front(), grpc::InsecureChannelCredentials());
-}
-
 v1::SessionRequest Id(const std::string& id) {
   v1::SessionRequest request;
   request.set_session_id(id);
@@ -58,18 +54,8 @@ v1::SessionEvent IterationEvent(int iteration) {
 
 // ---- part 1: the service on a fake manager ----------------------------------------------
 
-class FakeServiceTest : public ::testing::Test {
+class FakeServiceTest : public FakeManagerServiceTest {
  protected:
-  void SetUp() override {
-    ServerOptions options;
-    options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(manager_, options);
-    ASSERT_TRUE(server.ok()) << server.status().ToString();
-    server_ = std::move(*server);
-    channel_ = ChannelTo(*server_);
-    stub_ = v1::Tuner::NewStub(channel_);
-  }
-
   std::string CreateFakeSession() {
     v1::CreateSessionRequest request;
     request.set_rig("sim:board");
@@ -77,12 +63,6 @@ class FakeServiceTest : public ::testing::Test {
     EXPECT_TRUE(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session).ok());
     return session.id();
   }
-
-  testing::TempDir dir_;
-  testing::FakeSessionManager manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::shared_ptr<grpc::Channel> channel_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 TEST(ToGrpcStatus, MapsEveryCodeAndKeepsTheMessage) {
@@ -490,21 +470,9 @@ v1::TuningSpec TinySpec(int iterations) {
   return spec;
 }
 
-class EngineTest : public ::testing::Test {
+class EngineTest : public InProcessDaemonTest {
  protected:
-  void SetUp() override { StartDaemon({}); }
-
-  void StartDaemon(std::vector<std::string> exclusive_rigs) {
-    DaemonOptions options;
-    options.state_dir = dir_.path() / "state";
-    options.exclusive_rigs = std::move(exclusive_rigs);
-    StartRealDaemon(dir_.path(), options, &manager_, &server_);
-    if (HasFatalFailure()) return;
-    channel_ = ChannelTo(*server_);
-    stub_ = v1::Tuner::NewStub(channel_);
-  }
-
-  void TearDown() override { StopRealDaemon(manager_, server_); }
+  void SetUp() override { StartDaemon(); }
 
   v1::Session Create(int iterations, bool start, const std::string& rig = "sim:board") {
     v1::CreateSessionRequest request;
@@ -546,11 +514,6 @@ class EngineTest : public ::testing::Test {
     return events;
   }
 
-  testing::TempDir dir_;
-  std::unique_ptr<SessionManager> manager_;
-  std::unique_ptr<TunerServer> server_;
-  std::shared_ptr<grpc::Channel> channel_;
-  std::unique_ptr<v1::Tuner::Stub> stub_;
 };
 
 TEST_F(EngineTest, VersionRigsHealthAndReflection) {
@@ -944,7 +907,11 @@ TEST_F(EngineTest, EvaluateAndDecode) {
 class ExclusiveRigTest : public EngineTest {
  protected:
   // "sim:board" stands in for a physical rig: one session at a time.
-  void SetUp() override { StartDaemon({"sim:board"}); }
+  void SetUp() override {
+    DaemonOptions options;
+    options.exclusive_rigs = {"sim:board"};
+    StartDaemon(options);
+  }
 };
 
 TEST_F(ExclusiveRigTest, BusyRigIsFailedPreconditionWhenNotWaiting) {

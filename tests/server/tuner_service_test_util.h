@@ -1,8 +1,9 @@
-// Helpers shared by the server tests: temporary directories, waiting for a
-// condition without timing anything, raw calls to the health and reflection
-// services (their generated stubs are not installed by Debian, so requests are
-// encoded by hand and answers read with protobuf's UnknownFieldSet), and a
-// self-signed certificate made with the openssl CLI.
+// Helpers shared by the server tests: test folders and files (named here from
+// sltune/testing), waiting for a condition without timing anything, raw calls
+// to the health and reflection services (their generated stubs are not
+// installed by Debian, so requests are encoded by hand and answers read with
+// protobuf's UnknownFieldSet), a self-signed certificate made with the openssl
+// CLI, and the real daemon in this process (InProcessDaemonTest).
 #pragma once
 
 #include <sys/stat.h>
@@ -27,36 +28,22 @@
 #include <stdexcept>
 
 #include <google/protobuf/unknown_field_set.h>
+#include <gtest/gtest.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 
 #include "event_queue.h"
 #include "sltune/server/session_manager.h"
+#include "sltune/testing/files.h"
+#include "sltune/testing/temp_dir.h"
 #include "tuner_server.h"
 #include "sltune/v1/tuner.grpc.pb.h"
 
 namespace sltune::server::testing {
 
-// A fresh directory under /tmp, removed with everything in it. Short paths:
-// a unix socket path must fit in 107 bytes.
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (std::filesystem::temp_directory_path() / "slt-XXXXXX").string();
-    if (::mkdtemp(pattern.data()) == nullptr) std::abort();
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
+using sltune::testing::ReadText;
+using sltune::testing::TempDir;
+using sltune::testing::WriteText;
 
 // Polls `condition` until it holds. The limit only keeps a broken build from
 // hanging CI; no test depends on how fast anything is.
@@ -70,15 +57,6 @@ inline bool Eventually(const std::function<bool()>& condition,
   return true;
 }
 
-inline void WriteFile(const std::filesystem::path& path, const std::string& text, mode_t mode = 0600) {
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
-  ::chmod(path.c_str(), mode);
-}
-
-inline std::string ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
 
 inline std::string CurrentThreadName() {
   char name[32] = {};
@@ -430,11 +408,11 @@ namespace sltune::server {
 // The real session manager and Tuner server in this process, the server on a
 // unix socket in `dir` (options.state_dir is the caller's). gtest ASSERTs:
 // check HasFatalFailure() after.
-// Scene files under the temporary folder may be named unless `given` says otherwise.
+// Scene files under the test folders' root may be named unless `given` says otherwise.
 inline void StartRealDaemon(const std::filesystem::path& dir, const DaemonOptions& given,
                             std::unique_ptr<SessionManager>* manager, std::unique_ptr<TunerServer>* server) {
   DaemonOptions options = given;
-  if (options.scene_dirs.empty()) options.scene_dirs = {std::filesystem::temp_directory_path()};
+  if (options.scene_dirs.empty()) options.scene_dirs = {sltune::testing::TempRoot()};
   auto opened = SessionManager::Open(options);
   ASSERT_TRUE(opened.ok()) << opened.status().ToString();
   *manager = std::move(*opened);
@@ -454,6 +432,57 @@ inline void StopRealDaemon(std::unique_ptr<SessionManager>& manager, std::unique
   server.reset();
   manager.reset();
 }
+
+// The base of the tests of the Tuner service on a FakeSessionManager: the
+// server on a unix socket in dir_ and a stub to it, all owned by the fixture.
+class FakeManagerServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ServerOptions options;
+    options.unix_socket = (dir_.path() / "sltuned.sock").string();
+    auto server = TunerServer::Start(manager_, options);
+    ASSERT_TRUE(server.ok()) << server.status().ToString();
+    server_ = std::move(*server);
+    channel_ = grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials());
+    stub_ = v1::Tuner::NewStub(channel_);
+  }
+
+  testing::TempDir dir_;
+  testing::FakeSessionManager manager_;
+  std::unique_ptr<TunerServer> server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::Tuner::Stub> stub_;
+};
+
+// The base of the tests that call the real session manager and Tuner server in
+// this process (StartRealDaemon) through a stub on its unix socket. The fixture
+// owns all of it: dir_ (socket and, unless the options say otherwise, state)
+// outlives the daemon, which TearDown stops.
+class InProcessDaemonTest : public ::testing::Test {
+ protected:
+  // options.state_dir, when empty, is dir_/state. gtest ASSERTs: check
+  // HasFatalFailure() after.
+  void StartDaemon(DaemonOptions options = {}) {
+    if (options.state_dir.empty()) options.state_dir = dir_.path() / "state";
+    StartRealDaemon(dir_.path(), options, &manager_, &server_);
+    if (::testing::Test::HasFatalFailure()) return;
+    channel_ = grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials());
+    stub_ = v1::Tuner::NewStub(channel_);
+  }
+  // In sltuned's order (StopRealDaemon); StartDaemon may follow, on the same state.
+  void StopDaemon() {
+    stub_.reset();
+    channel_.reset();
+    StopRealDaemon(manager_, server_);
+  }
+  void TearDown() override { StopDaemon(); }
+
+  testing::TempDir dir_;
+  std::unique_ptr<SessionManager> manager_;
+  std::unique_ptr<TunerServer> server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::Tuner::Stub> stub_;
+};
 
 // One unary call with a deadline that only stops a broken build from hanging.
 template <typename Request, typename Response, typename Method>
