@@ -21,6 +21,7 @@
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/scene.h"
+#include "sltune/testing/temp_dir.h"
 
 namespace sltune::devices {
 namespace checked_files_test {
@@ -31,9 +32,6 @@ namespace fs = std::filesystem;
 class CheckedFilesTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    std::string pattern = (fs::temp_directory_path() / "slt-checked-XXXXXX").string();
-    ASSERT_NE(::mkdtemp(pattern.data()), nullptr);
-    root_ = pattern;
     served_ = root_ / "served";
     outside_ = root_ / "outside";
     fs::create_directories(served_ / "sub");
@@ -41,12 +39,13 @@ class CheckedFilesTest : public ::testing::Test {
     Write(served_ / "sub" / "a.txt", "inside");
     Write(outside_ / "secret.txt", "SECRET");
   }
-  void TearDown() override { fs::remove_all(root_); }
   static void Write(const fs::path& path, const std::string& text) {
     std::ofstream(path, std::ios::binary) << text;
   }
 
-  fs::path root_, served_, outside_;
+  sltune::testing::TempDir dir_{"slt-checked"};
+  const fs::path root_ = dir_.path();
+  fs::path served_, outside_;
 };
 
 TEST_F(CheckedFilesTest, ReadsInsideAndRefusesEscapesKindsAndSizes) {

@@ -20,6 +20,7 @@
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/map_images.h"
 #include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/testing/temp_dir.h"
 
 namespace sltune::devices {
 namespace {
@@ -263,9 +264,8 @@ TEST(MapImages, WritesAReadablePngAndRefusesAnUnwritablePath) {
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) values[static_cast<std::size_t>(y) * w + x] = static_cast<float>(x);
   values[5] = std::numeric_limits<float>::quiet_NaN();
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "sltune_map_images_test";
-  std::filesystem::create_directories(dir);
-  const std::string path = (dir / "map.png").string();
+  const sltune::testing::TempDir dir("sltune_map_images_test");
+  const std::string path = (dir.path() / "map.png").string();
   ASSERT_TRUE(WriteMapPng(path, w, h, values, 0.0f, static_cast<float>(w - 1)).ok());
   const cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
   ASSERT_FALSE(img.empty());
@@ -273,7 +273,6 @@ TEST(MapImages, WritesAReadablePngAndRefusesAnUnwritablePath) {
   EXPECT_EQ(img.rows, h);
   EXPECT_EQ(img.at<cv::Vec3b>(0, 5), cv::Vec3b(0, 0, 0)) << "NaN must be black";
   EXPECT_NE(img.at<cv::Vec3b>(1, 0), img.at<cv::Vec3b>(1, w - 1)) << "the ends of the range differ in colour";
-  std::filesystem::remove_all(dir);
 
   const std::string bad = "/nonexistent-sltune-dir/sub/map.png";
   const core::Status s = WriteMapPng(bad, w, h, values, 0.0f, 1.0f);

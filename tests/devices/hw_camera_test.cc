@@ -13,6 +13,7 @@
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/rig_spec.h"
 #include "sltune/devices/rig.h"
+#include "sltune/testing/temp_dir.h"
 
 namespace sltune::devices::hw {
 namespace {
@@ -20,20 +21,16 @@ namespace {
 namespace fs = std::filesystem;
 using core::StatusCode;
 
-// A fresh folder under the test temp directory, removed afterwards.
+// A fresh test folder (sltune::testing::TempDir), named as the replay camera
+// takes it: a string.
 class TempFolder {
  public:
-  explicit TempFolder(const std::string& name) :
-      path_(fs::temp_directory_path() / ("sltune_hw_" + name + "_" + std::to_string(getpid()))) {
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempFolder() { fs::remove_all(path_); }
-  std::string str() const { return path_.string(); }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
+  explicit TempFolder(const std::string& name) : dir_("sltune_hw_" + name) {}
+  std::string str() const { return dir_.path().string(); }
+  std::string file(const std::string& name) const { return (dir_.path() / name).string(); }
 
  private:
-  fs::path path_;
+  sltune::testing::TempDir dir_;
 };
 
 // Writes a w x h image whose pixel (x, y) is value(x, y).

@@ -31,6 +31,7 @@
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/testing/temp_dir.h"
 
 namespace sltune::devices::remote {
 namespace {
@@ -521,8 +522,8 @@ TEST(RigAgentProtocol, TheTokenIsRequiredWhenConfigured) {
 
 TEST(RigAgentProtocol, TlsWithATokenWorksAndAnUnknownCertificateIsRefused) {
   if (std::system("command -v openssl > /dev/null 2>&1") != 0) GTEST_SKIP() << "no openssl to make a certificate";
-  const fs::path dir = fs::temp_directory_path() / ("sltune-remote-tls-" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const sltune::testing::TempDir temp("sltune-remote-tls");
+  const fs::path& dir = temp.path();
   const std::string cert = (dir / "agent.crt").string(), key = (dir / "agent.key").string();
   const std::string make_cert =
       "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
@@ -554,7 +555,6 @@ TEST(RigAgentProtocol, TlsWithATokenWorksAndAnUnknownCertificateIsRefused) {
   EXPECT_FALSE(plaintext.ok());
   rig.reset();
   agent->reset();
-  fs::remove_all(dir);
 }
 
 // ---- failures ------------------------------------------------------------------------

@@ -19,6 +19,8 @@
 
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/testing/files.h"
+#include "sltune/testing/temp_dir.h"
 
 namespace sltune::devices::sim {
 namespace {
@@ -104,16 +106,7 @@ double Analytic(const Scene& s, int x, double z) {
   return s.projector.fx * (X - s.projector.position[0]) / z + pcx;
 }
 
-std::string TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("sltune_sim_test_" + name + "_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return dir.string();
-}
-
-void WriteFile(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using sltune::testing::WriteText;
 
 // ---------------------------------------------------------------- geometry
 
@@ -694,7 +687,8 @@ TEST(SimScene, SchemaErrorsShowAShortPrefixOfLongKeysAndValues) {
 }
 
 TEST(SimScene, BadSceneFilesAreRefusedWithPathAndField) {
-  const std::string dir = TempDir("bad");
+  const sltune::testing::TempDir temp("sltune_sim_test_bad");
+  const std::string dir = temp.path().string();
   struct Bad {
     const char* file;
     const char* text;
@@ -717,7 +711,7 @@ TEST(SimScene, BadSceneFilesAreRefusedWithPathAndField) {
   for (const Bad& b : cases) {
     SCOPED_TRACE(b.file);
     const std::string path = dir + "/" + b.file;
-    WriteFile(path, b.text);
+    WriteText(path, b.text);
     auto rig = CreateRig("sim:" + path);
     ASSERT_FALSE(rig.ok());
     const std::string& msg = rig.status().message();
@@ -725,7 +719,6 @@ TEST(SimScene, BadSceneFilesAreRefusedWithPathAndField) {
     EXPECT_NE(msg.find(b.expect), std::string::npos) << msg;
     EXPECT_NE(rig.status().code(), StatusCode::kOk);
   }
-  fs::remove_all(dir);
 }
 
 TEST(SimScene, CheckNamesTheField) {
@@ -749,9 +742,10 @@ TEST(SimScene, CheckNamesTheField) {
 }
 
 TEST(SimScene, SceneFileRoundTrip) {
-  const std::string dir = TempDir("file");
+  const sltune::testing::TempDir temp("sltune_sim_test_file");
+  const std::string dir = temp.path().string();
   const std::string path = dir + "/scene.json";
-  WriteFile(path, R"({
+  WriteText(path, R"({
     "name": "desk", "seed": 9,
     "camera": {"width": 96, "height": 64, "fx": 90, "fy": 90, "bits": 10, "vignetting": 0.2},
     "projector": {"columns": 128, "rows": 96, "fx": 120, "fy": 120, "position": [0.05, 0, 0], "rotation_deg": [0, 0, 0]},
@@ -775,16 +769,16 @@ TEST(SimScene, SceneFileRoundTrip) {
   const SimTruth t = Truth(**rig);
   // The cylinder is in front at the centre: depth = 0.8 - radius.
   EXPECT_NEAR(t.depth[32 * 96 + 48], 0.75, 2e-3);
-  fs::remove_all(dir);
 }
 
 // ---------------------------------------------------------------- meshes
 
 TEST(SimMesh, ObjThroughAssimpMatchesTheAnalyticPlane) {
-  const std::string dir = TempDir("mesh");
+  const sltune::testing::TempDir temp("sltune_sim_test_mesh");
+  const std::string dir = temp.path().string();
   fs::create_directories(dir + "/meshes");
   // A 1 m square (two triangles) in its local x-y plane.
-  WriteFile(dir + "/meshes/quad.obj",
+  WriteText(dir + "/meshes/quad.obj",
             "v -0.5 -0.5 0\nv 0.5 -0.5 0\nv 0.5 0.5 0\nv -0.5 0.5 0\nf 1 2 3\nf 1 3 4\n");
   Scene s = PlaneScene(1.0);
   s.objects[0].size = {1.0, 1.0, 0.0};
@@ -794,7 +788,7 @@ TEST(SimMesh, ObjThroughAssimpMatchesTheAnalyticPlane) {
   const SimTruth plane = Truth(*plane_rig);
 
   const std::string path = dir + "/scene.json";
-  WriteFile(path, R"({"camera": {"width": 160, "height": 120, "fx": 150, "fy": 150, "bits": 16},
+  WriteText(path, R"({"camera": {"width": 160, "height": 120, "fx": 150, "fy": 150, "bits": 16},
     "projector": {"columns": 256, "rows": 192, "fx": 212.5, "fy": 212.5, "cx": 148.75,
                   "position": [0.1, 0, 0], "rotation_deg": [0, 0, 0], "bits": 16, "power": 0.8},
     "objects": [{"type": "mesh", "path": "meshes/quad.obj", "center": [0, 0, 1]}]})");
@@ -812,7 +806,7 @@ TEST(SimMesh, ObjThroughAssimpMatchesTheAnalyticPlane) {
   EXPECT_GT(both, 5000);
 
   // fit_size scales the mesh: 0.5 m across now covers a quarter of the area.
-  WriteFile(path, R"({"camera": {"width": 160, "height": 120, "fx": 150, "fy": 150},
+  WriteText(path, R"({"camera": {"width": 160, "height": 120, "fx": 150, "fy": 150},
     "objects": [{"type": "mesh", "path": "meshes/quad.obj", "center": [0, 0, 1], "fit_size": 0.5}]})");
   auto small = CreateVirtualRig(path);
   ASSERT_TRUE(small.ok()) << small.status().ToString();
@@ -821,13 +815,12 @@ TEST(SimMesh, ObjThroughAssimpMatchesTheAnalyticPlane) {
   EXPECT_NEAR(static_cast<double>(seen), 75.0 * 75.0, 200.0);  // 0.5 m at 1 m, fx 150: 75 pixels across
 
   // A broken mesh: assimp's refusal comes back with both paths.
-  WriteFile(dir + "/meshes/broken.obj", "v 0 0 0\nf 1 2 7\n");
-  WriteFile(path, R"({"objects": [{"type": "mesh", "path": "meshes/broken.obj"}]})");
+  WriteText(dir + "/meshes/broken.obj", "v 0 0 0\nf 1 2 7\n");
+  WriteText(path, R"({"objects": [{"type": "mesh", "path": "meshes/broken.obj"}]})");
   auto broken = CreateVirtualRig(path);
   ASSERT_FALSE(broken.ok());
   EXPECT_NE(broken.status().message().find(path), std::string::npos) << broken.status().message();
   EXPECT_NE(broken.status().message().find("broken.obj"), std::string::npos) << broken.status().message();
-  fs::remove_all(dir);
 }
 
 TEST(SimMesh, TestModelsFromAssimpTestmodels) {
