@@ -1,5 +1,5 @@
-// The small board as a scene file, a tiny tuning spec and a session poller
-// for the session manager's tests (test-only).
+// The small board as a scene file, a tiny tuning spec, a session's recorded
+// events and a session poller for the session manager's tests (test-only).
 #pragma once
 
 #include <unistd.h>
