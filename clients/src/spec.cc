@@ -1,5 +1,7 @@
 #include "sltune/client/spec.h"
 
+#include <google/protobuf/util/json_util.h>
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -7,14 +9,12 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include <google/protobuf/util/json_util.h>
-
+#include "printed.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
-#include "printed.h"
 #include "sltune/core/checkpoint_id.h"
 #include "sltune/core/json_input.h"
-#include "sltune/core/limits.h"
+#include "sltune/core/tuning_fields.h"
 
 namespace sltune::client {
 
@@ -31,17 +31,15 @@ void FromJson(const std::string& text, const std::string& source, google::protob
 
 std::vector<std::string> TuningSpecFieldNames() {
   std::vector<std::string> names;
-  const auto* descriptor = v1::TuningSpec::descriptor();
-  for (int i = 0; i < descriptor->field_count(); ++i)
+  for (const core::TuningField& field : core::kTuningFields)
     // A message field (penalty_table) has no flag of its own: --penalty table:FILE fills it.
-    if (descriptor->field(i)->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE)
-      names.push_back(descriptor->field(i)->name());
+    if (field.kind != core::TuningFieldKind::kMessage) names.emplace_back(field.name);
   return names;
 }
 
 bool IsBoolSpecField(const std::string& field) {
-  const auto* descriptor = v1::TuningSpec::descriptor()->FindFieldByName(field);
-  return descriptor && descriptor->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_BOOL;
+  const core::TuningField* row = core::FindTuningField(field);
+  return row != nullptr && row->kind == core::TuningFieldKind::kBool;
 }
 
 v1::WarmStart WarmStartFrom(const std::string& from) {
@@ -173,7 +171,9 @@ void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const st
 std::string SpecFlagNames(const std::string& field) {
   std::string flag = "--" + field;
   std::replace(flag.begin(), flag.end(), '_', '-');
-  if (field == "capture_rate_hz") flag += ",--capture-rate";
+  if (const core::TuningField* row = core::FindTuningField(field);
+      row != nullptr && !row->flag_alias.empty())
+    flag += ",--" + std::string(row->flag_alias);
   return flag;
 }
 
@@ -217,50 +217,14 @@ std::string ToJson(const google::protobuf::Message& message, bool pretty) {
   return out;
 }
 
-// Help of the spec flags: what and default as tuner.proto's comments say, each
-// range from core's limits (tests/server/spec_limits_test.cc keeps the three agreeing).
+// Help of the spec flags, each formatted from its row (core/tuning_fields.h).
 const std::map<std::string, std::string>& SpecFlagHelp() {
-  using namespace core;  // the ranges of limits.h
-  const auto in = [](const std::string& what, const auto& range) { return what + ", " + range.Text(); };
-  static const std::map<std::string, std::string> help = {
-      {"num_patterns", in("K, default 4", kSessionPatternsRange)},
-      {"penalty", "tol:0 (default), tol:E, l1, l2, huber[:D], cauchy[:C], tukey[:C], table:FILE.json (read here, sent by value)"},
-      {"decoder", "zncc-nn5 (default), zncc, zncc3, ..., zncc-nn9; p odd in " +
-                      IntRange{kMinNeighborhood, kMaxNeighborhood}.Text()},
-      {"tau", in("softmax temperature, default 200", kTauRange)},
-      {"optimizer", "rmsprop (default) or adam"},
-      {"learning_rate", in("default 1e-3", kLearningRateRange)},
-      {"lr_decay_every", in("iterations, default 350", kLearningRateDecayEveryRange)},
-      {"lr_decay_factor", in("default 0.5", kLearningRateDecayFactorRange)},
-      {"iterations", in("default 1000", kIterationsRange)},
-      {"minibatch_fraction", in("of the training rows, default 0.15", kMinibatchFractionRange)},
-      {"holdout_fraction", in("rows never trained on, default 0.1", kHoldoutFractionRange)},
-      {"jacobian_stride", in("B, default 7", kJacobianStrideRange)},
-      {"jacobian_step", in("h, default 0.1", kJacobianStepRange)},
-      {"jacobian_samples", in("captures per probe, default 1", kJacobianSamplesRange)},
-      {"jacobian_hadamard", "multiplexed probes, true/false, default false"},
-      {"jacobian_interval", in("iterations, default 15", kIntervalRange)},
-      {"ground_truth_interval", in("iterations, default 50", kIntervalRange)},
-      {"shift_interval", in("iterations, default 5", kIntervalRange)},
-      {"circular_shifts", "true/false, default true"},
-      {"band_limit", in("fraction of Nyquist, default 0.5", kBandLimitRange)},
-      {"init_low", in("initial patterns U[low, high], default 0.45", kInitialPatternRange)},
-      {"init_high", "default 0.55, [init_low, " + FormatNumber(kInitialPatternRange.hi) + "]"},
-      {"refinement_iterations", in("extra iterations at refinement_tau, default 0", kIterationsRange)},
-      {"refinement_tau", in("default 1000", kTauRange)},
-      {"eval_interval", in("held-out metrics every E iterations, 0 = never, default 50", kEvalIntervalRange)},
-      {"seed", "default 1"},
-      {"rmsprop_initial_mean_square", in("default 1 (TensorFlow 1)", kRmspropInitialMeanSquareRange)},
-      {"nonfinite_retries", in("roll-backs of a non-finite step before the session fails, default 0", kNonfiniteRetriesRange)},
-      {"preset", "fast, balanced, accurate (Adam, a third of the paper's captures or fewer) or paper (the defaults) (docs/presets.md); explicit flags win"},
-      {"until_converged", "stop when the held-out exact fraction has stopped improving (docs/presets.md), true/false, default false"},
-      {"convergence_window", in("iterations without progress before it stops, default 200", kConvergenceWindowRange)},
-      {"convergence_margin", in("least progress of the exact fraction over the window, default 0.005", kConvergenceMarginRange)},
-      {"jacobian_change", in("adaptive probing: re-measure at this RMS pattern change, 0 = off, default 0", kJacobianChangeRange)},
-      {"max_captures", in("budget: at most this many captures; fewer iterations if needed", kMaxCapturesRange)},
-      {"max_rig_minutes", in("budget: at most this many rig minutes at --capture-rate", kMaxRigMinutesRange)},
-      {"capture_rate_hz", in("frames per second the rig sustains, for rig minutes; default 15", kCaptureRateRange)},
-  };
+  static const std::map<std::string, std::string> help = [] {
+    std::map<std::string, std::string> out;
+    for (const core::TuningField& field : core::kTuningFields)
+      if (field.kind != core::TuningFieldKind::kMessage) out.emplace(field.name, field.HelpText());
+    return out;
+  }();
   return help;
 }
 

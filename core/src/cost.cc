@@ -112,20 +112,18 @@ std::string ComputeEstimateBasis() {
 }
 
 Status CaptureBudget::Check() const {
-  if (max_captures != 0 && !kMaxCapturesRange.Contains(max_captures))
-    return InvalidArgument("max_captures must be 0 (no limit) or in " + kMaxCapturesRange.Text() + ", got " +
-                           std::to_string(max_captures));
-  if (max_rig_minutes != 0.0 && !kMaxRigMinutesRange.Contains(max_rig_minutes))
-    return InvalidArgument("max_rig_minutes must be 0 (no limit) or in " + kMaxRigMinutesRange.Text() + ", got " +
-                           FormatNumber(max_rig_minutes));
-  return CheckInRange("capture_rate_hz", capture_rate_hz, kCaptureRateRange);
+  if (max_captures)
+    SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("max_captures"), *max_captures));
+  if (max_rig_minutes)
+    SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("max_rig_minutes"), *max_rig_minutes));
+  return CheckTuningField(TuningFieldNamed("capture_rate_hz"), capture_rate_hz);
 }
 
 std::int64_t CaptureBudget::limit() const {
-  std::int64_t out = max_captures > 0 ? max_captures : INT64_MAX;
-  if (max_rig_minutes > 0.0) {
+  std::int64_t out = max_captures.value_or(INT64_MAX);
+  if (max_rig_minutes) {
     // The small relative slack keeps 0.1 min x 60 x 15 Hz = 90 from rounding to 89.
-    const double frames = std::floor(max_rig_minutes * 60.0 * capture_rate_hz * (1.0 + 1e-12));
+    const double frames = std::floor(*max_rig_minutes * 60.0 * capture_rate_hz * (1.0 + 1e-12));
     out = std::min<std::int64_t>(out, frames >= 9.0e18 ? INT64_MAX : static_cast<std::int64_t>(frames));
   }
   return out;

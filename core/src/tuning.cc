@@ -45,34 +45,79 @@ double RmsChange(const PatternSet& a, const PatternSet& b) {
 
 }  // namespace
 
+Status CheckTuningField(const TuningField& field, long long value) {
+  if (field.range.kind != TuningFieldRange::Kind::kInteger)
+    return Internal(field.Path() + " has no integer range in kTuningFields");
+  return CheckInRange(field.Path(), value, field.range.integer);
+}
+
+Status CheckTuningField(const TuningField& field, double value) {
+  if (field.range.kind != TuningFieldRange::Kind::kReal || !field.range.low_field.empty())
+    return Internal(field.Path() + " has no fixed real range in kTuningFields");
+  return CheckInRange(field.Path(), value, field.range.real);
+}
+
+Status CheckTuningField(const TuningField& field, double value, double low_field_value) {
+  if (field.range.kind != TuningFieldRange::Kind::kReal || field.range.low_field.empty())
+    return Internal(field.Path() + " has no range from another field in kTuningFields");
+  RealRange range = field.range.real;
+  range.lo = low_field_value;
+  return CheckInRange(field.Path(), value, range);
+}
+
+// One line per field with a range, in kTuningFields' order (as Ceres'
+// OPTION_GT: the row names the field in its own message).
 Status SessionSpec::Check() const {
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session num_patterns", num_patterns, kSessionPatternsRange));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("num_patterns"), num_patterns));
   SLTUNE_RETURN_IF_ERROR(decoder.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session tau", tau, kTauRange));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("tau"), tau));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("learning_rate"), optimizer.learning_rate));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("lr_decay_every"), optimizer.decay_every));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("lr_decay_factor"), optimizer.decay_factor));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("iterations"), iterations));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("minibatch_fraction"), minibatch_fraction));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("holdout_fraction"), holdout_fraction));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_stride"), jacobian.stride));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_step"), jacobian.step));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_samples"), jacobian.samples));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("jacobian_interval"), jacobian_interval));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("ground_truth_interval"), ground_truth_interval));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("shift_interval"), shift_interval));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("band_limit"), band_limit));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("init_low"), init_low));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("init_high"), init_high, init_low));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("refinement_iterations"), refinement_iterations));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("refinement_tau"), refinement_tau));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("eval_interval"), eval_interval));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("rmsprop_initial_mean_square"),
+                                          optimizer.rmsprop_initial_mean_square));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("nonfinite_retries"), nonfinite_retries));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("convergence_window"), convergence.window));
+  SLTUNE_RETURN_IF_ERROR(
+      CheckTuningField(TuningFieldNamed("convergence_margin"), convergence.margin));
+  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_change"), jacobian_change));
+  // What no row holds: the optimiser's kind and its own constants.
   SLTUNE_RETURN_IF_ERROR(optimizer.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session iterations", iterations, kIterationsRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session minibatch_fraction", minibatch_fraction, kMinibatchFractionRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session holdout_fraction", holdout_fraction, kHoldoutFractionRange));
-  SLTUNE_RETURN_IF_ERROR(jacobian.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session jacobian_interval", jacobian_interval, kIntervalRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session ground_truth_interval", ground_truth_interval, kIntervalRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session shift_interval", shift_interval, kIntervalRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session band_limit", band_limit, kBandLimitRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session init_low", init_low, kInitialPatternRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session init_high", init_high, Closed(init_low, kInitialPatternRange.hi)));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session refinement_iterations", refinement_iterations, kIterationsRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session refinement_tau", refinement_tau, kTauRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session eval_interval", eval_interval, kEvalIntervalRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session nonfinite_retries", nonfinite_retries, kNonfiniteRetriesRange));
-  SLTUNE_RETURN_IF_ERROR(CheckInRange("session jacobian_change", jacobian_change, kJacobianChangeRange));
-  SLTUNE_RETURN_IF_ERROR(convergence.Check());
   if (until_converged) {
     if (eval_interval <= 0 || holdout_fraction <= 0.0)
-      return InvalidArgument("session until_converged needs held-out evaluations: eval_interval > 0 and holdout_fraction > 0, got " +
-                             std::to_string(eval_interval) + " and " + FormatNumber(holdout_fraction));
+      return InvalidArgument(
+          TuningFieldNamed("until_converged").Path() +
+          " needs held-out evaluations: eval_interval > 0 and holdout_fraction > 0, got " +
+          std::to_string(eval_interval) + " and " + FormatNumber(holdout_fraction));
     if (convergence.window < eval_interval)
-      return InvalidArgument("session convergence_window must be >= eval_interval (" + std::to_string(eval_interval) +
-                             ") so that it holds an evaluation, got " + std::to_string(convergence.window));
+      return InvalidArgument(TuningFieldNamed("convergence_window").Path() +
+                             " must be >= eval_interval (" + std::to_string(eval_interval) +
+                             ") so that it holds an evaluation, got " +
+                             std::to_string(convergence.window));
   }
   return Status::Ok();
 }

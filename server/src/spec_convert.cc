@@ -1,9 +1,8 @@
 // TuningSpec <-> core::SessionSpec and the other message conversions.
 //
-// ResolveSpec checks each field itself, against core's named ranges
-// (sltune/core/limits.h, which the proto's comments state), so that the
-// message names the API's field ("spec.lr_decay_every") rather than core's
-// ("optimizer decay_every"); core's own Check() then runs as a backstop.
+// ResolveSpec copies the fields and leaves every range to core's checks
+// (SessionSpec::Check, CaptureBudget::Check), whose messages name the API's
+// field ("spec.lr_decay_every") from its row in sltune/core/tuning_fields.h.
 #include "spec_convert.h"
 
 #include <bit>
@@ -23,14 +22,6 @@ namespace sltune::server {
 namespace {
 
 std::string Field(const char* name) { return std::string("spec.") + name; }
-
-// "spec.tau must be in (0, 1e+06], got -1": core's one range check, with the API's field name.
-core::Status CheckField(const char* name, long long value, const core::IntRange& range) {
-  return core::CheckInRange(Field(name), value, range);
-}
-core::Status CheckField(const char* name, double value, const core::RealRange& range) {
-  return core::CheckInRange(Field(name), value, range);
-}
 
 }  // namespace
 
@@ -75,11 +66,74 @@ core::Status ResolvePenalty(const v1::TuningSpec& in, core::SessionSpec* spec) {
   return core::Status::Ok();
 }
 
+// spec.decoder and spec.optimizer: text and enum values, parsed here; a
+// number is checked only by core (SessionSpec::Check).
+core::Status ResolveDecoderAndOptimizer(const v1::TuningSpec& in, core::SessionSpec* spec) {
+  if (in.has_decoder()) {
+    auto decoder = core::DecoderSpec::Parse(in.decoder());
+    if (!decoder.ok())
+      return core::InvalidArgument(Field("decoder") + ": " + decoder.status().message());
+    spec->decoder = *decoder;
+  }
+  if (!in.has_optimizer()) return core::Status::Ok();
+  switch (in.optimizer()) {
+    case v1::OPTIMIZER_KIND_UNSPECIFIED:
+    case v1::OPTIMIZER_KIND_RMSPROP:
+      spec->optimizer.kind = core::OptimizerOptions::Kind::kRmsprop;
+      break;
+    case v1::OPTIMIZER_KIND_ADAM:
+      spec->optimizer.kind = core::OptimizerOptions::Kind::kAdam;
+      break;
+    default:
+      return core::InvalidArgument(
+          Field("optimizer") +
+          " must be OPTIMIZER_KIND_RMSPROP (1) or OPTIMIZER_KIND_ADAM (2), got " +
+          std::to_string(static_cast<int>(in.optimizer())));
+  }
+  return core::Status::Ok();
+}
+
+// The numeric and bool fields, copied as they are: core checks them.
+void CopyNumbers(const v1::TuningSpec& in, core::SessionSpec* spec) {
+  if (in.has_num_patterns()) spec->num_patterns = in.num_patterns();
+  if (in.has_tau()) spec->tau = in.tau();
+  if (in.has_learning_rate()) spec->optimizer.learning_rate = in.learning_rate();
+  if (in.has_lr_decay_every()) spec->optimizer.decay_every = in.lr_decay_every();
+  if (in.has_lr_decay_factor()) spec->optimizer.decay_factor = in.lr_decay_factor();
+  if (in.has_iterations()) spec->iterations = in.iterations();
+  if (in.has_minibatch_fraction()) spec->minibatch_fraction = in.minibatch_fraction();
+  if (in.has_holdout_fraction()) spec->holdout_fraction = in.holdout_fraction();
+  if (in.has_jacobian_stride()) spec->jacobian.stride = in.jacobian_stride();
+  if (in.has_jacobian_step()) spec->jacobian.step = in.jacobian_step();
+  if (in.has_jacobian_samples()) spec->jacobian.samples = in.jacobian_samples();
+  if (in.has_jacobian_hadamard()) spec->jacobian.hadamard = in.jacobian_hadamard();
+  if (in.has_jacobian_interval()) spec->jacobian_interval = in.jacobian_interval();
+  if (in.has_ground_truth_interval()) spec->ground_truth_interval = in.ground_truth_interval();
+  if (in.has_shift_interval()) spec->shift_interval = in.shift_interval();
+  if (in.has_circular_shifts()) spec->circular_shifts = in.circular_shifts();
+  if (in.has_band_limit()) spec->band_limit = in.band_limit();
+  if (in.has_init_low()) spec->init_low = in.init_low();
+  if (in.has_init_high()) spec->init_high = in.init_high();
+  if (in.has_refinement_iterations()) spec->refinement_iterations = in.refinement_iterations();
+  if (in.has_refinement_tau()) spec->refinement_tau = in.refinement_tau();
+  if (in.has_eval_interval()) spec->eval_interval = in.eval_interval();
+  if (in.has_seed()) spec->seed = in.seed();
+  if (in.has_rmsprop_initial_mean_square())
+    spec->optimizer.rmsprop_initial_mean_square = in.rmsprop_initial_mean_square();
+  if (in.has_nonfinite_retries()) spec->nonfinite_retries = in.nonfinite_retries();
+  if (in.has_until_converged()) spec->until_converged = in.until_converged();
+  if (in.has_convergence_window()) spec->convergence.window = in.convergence_window();
+  if (in.has_convergence_margin()) spec->convergence.margin = in.convergence_margin();
+  if (in.has_jacobian_change()) spec->jacobian_change = in.jacobian_change();
+}
+
 }  // namespace
 
+// The preset, then every field given (explicit fields win over it), then
+// core's checks, whose messages already name the API's fields
+// (tuning_fields.h): nothing to map.
 core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
   core::SessionSpec spec;  // its defaults are the paper's, as documented in the proto
-  // A preset first: every field set below (explicitly) overrides it.
   if (in.has_preset()) {
     auto preset = core::FindSessionPreset(in.preset());
     if (!preset.ok())
@@ -87,144 +141,12 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
                                    Shown(in.preset()));
     preset->ApplyTo(&spec);
   }
-  // The budget's fields; the budget itself needs the rig's N (ResolveSpecForRig).
-  if (in.has_max_captures()) SLTUNE_RETURN_IF_ERROR(CheckField("max_captures", in.max_captures(), core::kMaxCapturesRange));
-  if (in.has_max_rig_minutes()) SLTUNE_RETURN_IF_ERROR(CheckField("max_rig_minutes", in.max_rig_minutes(), core::kMaxRigMinutesRange));
-  if (in.has_capture_rate_hz())
-    SLTUNE_RETURN_IF_ERROR(CheckField("capture_rate_hz", in.capture_rate_hz(), core::kCaptureRateRange));
-  if (in.has_num_patterns()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("num_patterns", in.num_patterns(), core::kSessionPatternsRange));
-    spec.num_patterns = in.num_patterns();
-  }
   SLTUNE_RETURN_IF_ERROR(ResolvePenalty(in, &spec));
-  if (in.has_decoder()) {
-    auto decoder = core::DecoderSpec::Parse(in.decoder());
-    if (!decoder.ok()) return core::InvalidArgument(Field("decoder") + ": " + decoder.status().message());
-    spec.decoder = *decoder;
-  }
-  if (in.has_tau()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("tau", in.tau(), core::kTauRange));
-    spec.tau = in.tau();
-  }
-  if (in.has_optimizer()) {
-    switch (in.optimizer()) {
-      case v1::OPTIMIZER_KIND_UNSPECIFIED:
-      case v1::OPTIMIZER_KIND_RMSPROP: spec.optimizer.kind = core::OptimizerOptions::Kind::kRmsprop; break;
-      case v1::OPTIMIZER_KIND_ADAM: spec.optimizer.kind = core::OptimizerOptions::Kind::kAdam; break;
-      default:
-        return core::InvalidArgument(Field("optimizer") + " must be OPTIMIZER_KIND_RMSPROP (1) or OPTIMIZER_KIND_ADAM (2), got " +
-                                     std::to_string(static_cast<int>(in.optimizer())));
-    }
-  }
-  if (in.has_learning_rate()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("learning_rate", in.learning_rate(), core::kLearningRateRange));
-    spec.optimizer.learning_rate = in.learning_rate();
-  }
-  if (in.has_lr_decay_every()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("lr_decay_every", in.lr_decay_every(), core::kLearningRateDecayEveryRange));
-    spec.optimizer.decay_every = in.lr_decay_every();
-  }
-  if (in.has_lr_decay_factor()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("lr_decay_factor", in.lr_decay_factor(), core::kLearningRateDecayFactorRange));
-    spec.optimizer.decay_factor = in.lr_decay_factor();
-  }
-  if (in.has_iterations()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("iterations", in.iterations(), core::kIterationsRange));
-    spec.iterations = in.iterations();
-  }
-  if (in.has_minibatch_fraction()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("minibatch_fraction", in.minibatch_fraction(), core::kMinibatchFractionRange));
-    spec.minibatch_fraction = in.minibatch_fraction();
-  }
-  if (in.has_holdout_fraction()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("holdout_fraction", in.holdout_fraction(), core::kHoldoutFractionRange));
-    spec.holdout_fraction = in.holdout_fraction();
-  }
-  if (in.has_jacobian_stride()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_stride", in.jacobian_stride(), core::kJacobianStrideRange));
-    spec.jacobian.stride = in.jacobian_stride();
-  }
-  if (in.has_jacobian_step()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_step", in.jacobian_step(), core::kJacobianStepRange));
-    spec.jacobian.step = in.jacobian_step();
-  }
-  if (in.has_jacobian_samples()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_samples", in.jacobian_samples(), core::kJacobianSamplesRange));
-    spec.jacobian.samples = in.jacobian_samples();
-  }
-  if (in.has_jacobian_hadamard()) spec.jacobian.hadamard = in.jacobian_hadamard();
-  if (in.has_jacobian_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_interval", in.jacobian_interval(), core::kIntervalRange));
-    spec.jacobian_interval = in.jacobian_interval();
-  }
-  if (in.has_ground_truth_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("ground_truth_interval", in.ground_truth_interval(), core::kIntervalRange));
-    spec.ground_truth_interval = in.ground_truth_interval();
-  }
-  if (in.has_shift_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("shift_interval", in.shift_interval(), core::kIntervalRange));
-    spec.shift_interval = in.shift_interval();
-  }
-  if (in.has_circular_shifts()) spec.circular_shifts = in.circular_shifts();
-  if (in.has_band_limit()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("band_limit", in.band_limit(), core::kBandLimitRange));
-    spec.band_limit = in.band_limit();
-  }
-  if (in.has_init_low()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("init_low", in.init_low(), core::kInitialPatternRange));
-    spec.init_low = in.init_low();
-  }
-  if (in.has_init_high()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("init_high", in.init_high(), core::Closed(spec.init_low, core::kInitialPatternRange.hi)));
-    spec.init_high = in.init_high();
-  } else if (spec.init_low > spec.init_high) {
-    return core::InvalidArgument(Field("init_low") + " must be <= spec.init_high (default " +
-                                 core::FormatNumber(spec.init_high) + "), got " + core::FormatNumber(spec.init_low));
-  }
-  if (in.has_refinement_iterations()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("refinement_iterations", in.refinement_iterations(), core::kIterationsRange));
-    spec.refinement_iterations = in.refinement_iterations();
-  }
-  if (in.has_refinement_tau()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("refinement_tau", in.refinement_tau(), core::kTauRange));
-    spec.refinement_tau = in.refinement_tau();
-  }
-  if (in.has_eval_interval()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("eval_interval", in.eval_interval(), core::kEvalIntervalRange));
-    spec.eval_interval = in.eval_interval();
-  }
-  if (in.has_seed()) spec.seed = in.seed();
-  if (in.has_nonfinite_retries()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("nonfinite_retries", in.nonfinite_retries(), core::kNonfiniteRetriesRange));
-    spec.nonfinite_retries = in.nonfinite_retries();
-  }
-  if (in.has_rmsprop_initial_mean_square()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("rmsprop_initial_mean_square", in.rmsprop_initial_mean_square(), core::kRmspropInitialMeanSquareRange));
-    spec.optimizer.rmsprop_initial_mean_square = in.rmsprop_initial_mean_square();
-  }
-  if (in.has_until_converged()) spec.until_converged = in.until_converged();
-  if (in.has_convergence_window()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("convergence_window", in.convergence_window(), core::kConvergenceWindowRange));
-    spec.convergence.window = in.convergence_window();
-  }
-  if (in.has_convergence_margin()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("convergence_margin", in.convergence_margin(), core::kConvergenceMarginRange));
-    spec.convergence.margin = in.convergence_margin();
-  }
-  if (in.has_jacobian_change()) {
-    SLTUNE_RETURN_IF_ERROR(CheckField("jacobian_change", in.jacobian_change(), core::kJacobianChangeRange));
-    spec.jacobian_change = in.jacobian_change();
-  }
-  // The rules that tie fields together (until_converged needs evaluations,
-  // a window of at least eval_interval) are core's, SessionSpec::Check: its
-  // messages name the fields as "session FIELD", given here as "spec.FIELD".
-  // Backstop: anything core refuses that the checks above did not name.
-  if (core::Status status = spec.Check(); !status.ok()) {
-    const std::string& message = status.message();
-    constexpr std::string_view kCorePrefix = "session ";
-    return core::InvalidArgument(message.rfind(kCorePrefix, 0) == 0 ? "spec." + message.substr(kCorePrefix.size())
-                                                                     : "spec: " + message);
-  }
+  SLTUNE_RETURN_IF_ERROR(ResolveDecoderAndOptimizer(in, &spec));
+  CopyNumbers(in, &spec);
+  // The budget's fields; the budget itself needs the rig's N (FitSpecToRig).
+  SLTUNE_RETURN_IF_ERROR(BudgetOf(in).Check());
+  SLTUNE_RETURN_IF_ERROR(spec.Check());
   return spec;
 }
 

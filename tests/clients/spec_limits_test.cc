@@ -1,104 +1,30 @@
-// Each TuningSpec limit is written once (sltune/core/limits.h); the places
-// that state it to people must agree with it: tuner.proto's comments (the
-// API's documentation) and the CLI's flag help. The defaults they state must
-// be core::SessionSpec's. A range or default edited in one place and not the
-// other fails here.
+// Each TuningSpec field is one row of core::kTuningFields
+// (sltune/core/tuning_fields.h); the places that state a row to people must
+// agree with it: tuner.proto's comments (the API's documentation) and the
+// CLI's flag help. Every proto field has a row and every row a proto field.
+// A range or default edited in one place and not the other fails here.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
-#include <functional>
 #include <limits>
 #include <map>
 #include <optional>
-#include <set>
 #include <sstream>
 #include <string>
-#include <variant>
-
-#include <gtest/gtest.h>
 
 #include "sltune/client/spec.h"
-#include "sltune/core/cost.h"
-#include "sltune/core/limits.h"
-#include "sltune/core/tuning.h"
+#include "sltune/core/tuning_fields.h"
 
 // A named namespace: the client tests compile as one unity source.
 namespace sltune::client::spec_limits_test {
 
-using Range = std::variant<core::IntRange, core::RealRange>;
-
-// Every numeric TuningSpec field with a range, and the constant that holds it.
-const std::map<std::string, Range>& FieldRanges() {
-  using namespace core;
-  static const std::map<std::string, Range> ranges = {
-      {"num_patterns", kSessionPatternsRange},
-      {"tau", kTauRange},
-      {"learning_rate", kLearningRateRange},
-      {"lr_decay_every", kLearningRateDecayEveryRange},
-      {"lr_decay_factor", kLearningRateDecayFactorRange},
-      {"iterations", kIterationsRange},
-      {"minibatch_fraction", kMinibatchFractionRange},
-      {"holdout_fraction", kHoldoutFractionRange},
-      {"jacobian_stride", kJacobianStrideRange},
-      {"jacobian_step", kJacobianStepRange},
-      {"jacobian_samples", kJacobianSamplesRange},
-      {"jacobian_interval", kIntervalRange},
-      {"ground_truth_interval", kIntervalRange},
-      {"shift_interval", kIntervalRange},
-      {"band_limit", kBandLimitRange},
-      {"init_low", kInitialPatternRange},
-      {"refinement_iterations", kIterationsRange},
-      {"refinement_tau", kTauRange},
-      {"eval_interval", kEvalIntervalRange},
-      {"rmsprop_initial_mean_square", kRmspropInitialMeanSquareRange},
-      {"nonfinite_retries", kNonfiniteRetriesRange},
-      {"convergence_window", kConvergenceWindowRange},
-      {"convergence_margin", kConvergenceMarginRange},
-      {"jacobian_change", kJacobianChangeRange},
-      {"max_captures", kMaxCapturesRange},
-      {"max_rig_minutes", kMaxRigMinutesRange},
-      {"capture_rate_hz", kCaptureRateRange},
-  };
-  return ranges;
-}
-
-// Numeric fields whose limit is not a constant range: stated differently on purpose.
-const std::set<std::string> kNoConstantRange = {"seed", "init_high"};
-
-// The numeric defaults, from core (what the daemon really uses).
-std::map<std::string, double> CoreDefaults() {
-  const core::SessionSpec d;
-  const core::CaptureBudget budget;
-  return {{"num_patterns", d.num_patterns},
-          {"tau", d.tau},
-          {"learning_rate", d.optimizer.learning_rate},
-          {"lr_decay_every", d.optimizer.decay_every},
-          {"lr_decay_factor", d.optimizer.decay_factor},
-          {"iterations", d.iterations},
-          {"minibatch_fraction", d.minibatch_fraction},
-          {"holdout_fraction", d.holdout_fraction},
-          {"jacobian_stride", d.jacobian.stride},
-          {"jacobian_step", d.jacobian.step},
-          {"jacobian_samples", d.jacobian.samples},
-          {"jacobian_interval", d.jacobian_interval},
-          {"ground_truth_interval", d.ground_truth_interval},
-          {"shift_interval", d.shift_interval},
-          {"band_limit", d.band_limit},
-          {"init_low", d.init_low},
-          {"init_high", d.init_high},
-          {"refinement_iterations", d.refinement_iterations},
-          {"refinement_tau", d.refinement_tau},
-          {"eval_interval", d.eval_interval},
-          {"seed", static_cast<double>(d.seed)},
-          {"rmsprop_initial_mean_square", d.optimizer.rmsprop_initial_mean_square},
-          {"nonfinite_retries", d.nonfinite_retries},
-          {"convergence_window", d.convergence.window},
-          {"convergence_margin", d.convergence.margin},
-          {"jacobian_change", d.jacobian_change},
-          {"capture_rate_hz", budget.capture_rate_hz}};
-}
+using core::TuningField;
+using core::TuningFieldKind;
+using core::TuningFieldRange;
 
 // One field of a proto message: its type and the comment that documents it
 // (the trailing comment, or the block of comment lines just above it).
@@ -195,14 +121,10 @@ std::optional<double> StatedDefault(const std::string& text) {
   return NumberOf(number);
 }
 
-core::RealRange AsReal(const Range& range) {
-  if (const auto* r = std::get_if<core::RealRange>(&range)) return *r;
-  const auto& i = std::get<core::IntRange>(range);
-  return core::RealRange{static_cast<double>(i.lo), static_cast<double>(i.hi), false, false};
-}
-
-std::string TextOf(const Range& range) {
-  return std::visit([](const auto& r) { return r.Text(); }, range);
+core::RealRange AsReal(const TuningFieldRange& range) {
+  if (range.kind == TuningFieldRange::Kind::kReal) return range.real;
+  return core::RealRange{static_cast<double>(range.integer.lo),
+                         static_cast<double>(range.integer.hi), false, false};
 }
 
 std::string Describe(const core::RealRange& r) {
@@ -211,31 +133,96 @@ std::string Describe(const core::RealRange& r) {
   return out.str();
 }
 
-void ExpectSameRange(const std::string& where, const core::RealRange& stated, const Range& constant) {
-  const core::RealRange expected = AsReal(constant);
-  EXPECT_TRUE(stated.lo == expected.lo && stated.hi == expected.hi && stated.lo_open == expected.lo_open &&
-              stated.hi_open == expected.hi_open)
-      << where << " states " << Describe(stated) << ", the constant is " << TextOf(constant);
+void ExpectSameRange(const std::string& where, const core::RealRange& stated,
+                     const TuningFieldRange& row) {
+  const core::RealRange expected = AsReal(row);
+  EXPECT_TRUE(stated.lo == expected.lo && stated.hi == expected.hi &&
+              stated.lo_open == expected.lo_open && stated.hi_open == expected.hi_open)
+      << where << " states " << Describe(stated) << ", the row has " << row.Text();
 }
 
-bool IsNumeric(const std::string& type) {
-  return type == "int32" || type == "int64" || type == "uint64" || type == "double" || type == "float";
+// A plain range: a number's, not a part's and not from another field.
+bool HasPlainRange(const TuningField& field) {
+  return field.range.kind != TuningFieldRange::Kind::kNone && field.range.part.empty() &&
+         field.range.low_field.empty();
 }
 
-TEST(SpecLimits, ProtoCommentsStateTheConstantsRanges) {
+std::string Lower(std::string text) {
+  std::transform(text.begin(), text.end(), text.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  return text;
+}
+
+// What a row's kind is in the proto.
+bool KindMatches(TuningFieldKind kind, const google::protobuf::FieldDescriptor& field) {
+  using google::protobuf::FieldDescriptor;
+  switch (field.cpp_type()) {
+    case FieldDescriptor::CPPTYPE_INT32:
+    case FieldDescriptor::CPPTYPE_INT64:
+    case FieldDescriptor::CPPTYPE_UINT32:
+    case FieldDescriptor::CPPTYPE_UINT64:
+      return kind == TuningFieldKind::kInteger;
+    case FieldDescriptor::CPPTYPE_DOUBLE:
+    case FieldDescriptor::CPPTYPE_FLOAT:
+      return kind == TuningFieldKind::kReal;
+    case FieldDescriptor::CPPTYPE_BOOL:
+      return kind == TuningFieldKind::kBool;
+    case FieldDescriptor::CPPTYPE_STRING:
+      return kind == TuningFieldKind::kText;
+    case FieldDescriptor::CPPTYPE_ENUM:
+      return kind == TuningFieldKind::kChoice;
+    case FieldDescriptor::CPPTYPE_MESSAGE:
+      return kind == TuningFieldKind::kMessage;
+  }
+  return false;
+}
+
+// Adding a field to tuner.proto without its row (or the reverse) fails here.
+TEST(SpecLimits, EveryProtoFieldHasARowInProtoOrderAndEveryRowAProtoField) {
+  const auto* descriptor = v1::TuningSpec::descriptor();
+  ASSERT_EQ(static_cast<std::size_t>(descriptor->field_count()), core::kTuningFields.size())
+      << "TuningSpec has " << descriptor->field_count() << " fields, kTuningFields "
+      << core::kTuningFields.size() << " rows";
+  for (int i = 0; i < descriptor->field_count(); ++i) {
+    const google::protobuf::FieldDescriptor& field = *descriptor->field(i);
+    const TuningField& row = core::kTuningFields[static_cast<std::size_t>(i)];
+    EXPECT_EQ(row.name, field.name()) << "row " << i << " is not the proto's field " << i;
+    EXPECT_TRUE(KindMatches(row.kind, field))
+        << field.name() << ": the row's kind is not the proto's type";
+    EXPECT_EQ(core::FindTuningField(field.name()), &row) << field.name();
+  }
+  EXPECT_EQ(core::FindTuningField("no_such_field"), nullptr);
+}
+
+TEST(SpecLimits, ProtoCommentsStateTheRowsRanges) {
   const auto fields = MessageFields(ReadProto(), "TuningSpec");
-  ASSERT_GE(fields.size(), 30u) << "the TuningSpec message was not found in tuner.proto";
-  for (const auto& [name, field] : fields) {
-    if (!IsNumeric(field.type) || kNoConstantRange.count(name)) continue;
-    const auto constant = FieldRanges().find(name);
-    ASSERT_NE(constant, FieldRanges().end()) << "TuningSpec." << name << " is numeric: give it a range in limits.h";
+  ASSERT_EQ(fields.size(), core::kTuningFields.size())
+      << "the TuningSpec message was not read from tuner.proto";
+  int plain = 0;
+  for (const TuningField& row : core::kTuningFields) {
+    const std::string name(row.name);
+    ASSERT_TRUE(fields.count(name)) << "tuner.proto has no TuningSpec." << name;
+    const ProtoField& field = fields.at(name);
+    if (row.range.kind == TuningFieldRange::Kind::kNone) continue;
+    if (!HasPlainRange(row)) {  // "[init_low, 1]", "p odd in [1, 9]": stated as the row writes them
+      EXPECT_NE(CommentOf(field).find(row.range.Text()), std::string::npos)
+          << "tuner.proto, TuningSpec." << name << " does not state " << row.range.Text();
+      continue;
+    }
     auto stated = LastRange(field.trailing);
     if (!stated) stated = LastRange(field.above);
     ASSERT_TRUE(stated.has_value()) << "tuner.proto states no range for TuningSpec." << name;
-    ExpectSameRange("tuner.proto, TuningSpec." + name, *stated, constant->second);
+    ExpectSameRange("tuner.proto, TuningSpec." + name, *stated, row.range);
+    ++plain;
   }
-  EXPECT_NE(fields.at("init_high").trailing.find("[init_low, 1]"), std::string::npos);
-  EXPECT_EQ(core::kInitialPatternRange.hi, 1.0);
+  EXPECT_GE(plain, 25) << "most rows have a range";
+  // Only the seed is a number without a range.
+  for (const TuningField& row : core::kTuningFields) {
+    const bool number = row.kind == TuningFieldKind::kInteger || row.kind == TuningFieldKind::kReal;
+    if (number && row.range.kind == TuningFieldRange::Kind::kNone) {
+      EXPECT_EQ(row.name, "seed") << "a number without a range";
+    }
+  }
 
   const auto create = MessageFields(ReadProto(), "CreateSessionRequest");
   ASSERT_TRUE(create.count("checkpoint_interval"));
@@ -244,32 +231,67 @@ TEST(SpecLimits, ProtoCommentsStateTheConstantsRanges) {
   ExpectSameRange("tuner.proto, CreateSessionRequest.checkpoint_interval", *stated, core::kIntervalRange);
 }
 
-TEST(SpecLimits, ProtoCommentsStateCoresDefaults) {
+TEST(SpecLimits, ProtoCommentsStateTheRowsDefaults) {
   const auto fields = MessageFields(ReadProto(), "TuningSpec");
-  for (const auto& [name, value] : CoreDefaults()) {
+  int numbers = 0;
+  for (const TuningField& row : core::kTuningFields) {
+    if (row.default_value.kind == core::TuningFieldDefault::Kind::kNone) continue;
+    const std::string name(row.name);
     ASSERT_TRUE(fields.count(name)) << name;
     const std::string comment = CommentOf(fields.at(name));
-    const auto stated = StatedDefault(comment);
-    ASSERT_TRUE(stated.has_value()) << "tuner.proto states no default for TuningSpec." << name;
-    EXPECT_EQ(*stated, value) << "tuner.proto, TuningSpec." << name;
-  }
-}
-
-TEST(SpecLimits, CliHelpStatesTheConstantsRangesAndCoresDefaults) {
-  const auto defaults = CoreDefaults();
-  for (const auto& [name, range] : FieldRanges()) {
-    const auto help = SpecFlagHelp().find(name);
-    ASSERT_NE(help, SpecFlagHelp().end()) << "no help for --" << name;
-    const auto stated = LastRange(help->second);
-    ASSERT_TRUE(stated.has_value()) << "--" << name << ": " << help->second;
-    ExpectSameRange("the help of --" + name, *stated, range);
-    if (defaults.count(name)) {
-      const auto stated_default = StatedDefault(help->second);
-      ASSERT_TRUE(stated_default.has_value()) << "--" << name << ": " << help->second;
-      EXPECT_EQ(*stated_default, defaults.at(name)) << "the help of --" << name;
+    if (row.kind == TuningFieldKind::kInteger || row.kind == TuningFieldKind::kReal) {
+      const auto stated = StatedDefault(comment);
+      ASSERT_TRUE(stated.has_value()) << "tuner.proto states no default for TuningSpec." << name;
+      EXPECT_EQ(*stated, row.default_value.number) << "tuner.proto, TuningSpec." << name;
+      ++numbers;
+    } else if (row.kind == TuningFieldKind::kBool) {
+      EXPECT_NE(comment.find("default " + row.DefaultText()), std::string::npos)
+          << name << ": " << comment;
+    } else {  // "tol:0" (default), default RMSPROP
+      EXPECT_NE(Lower(comment).find(Lower(row.DefaultText())), std::string::npos)
+          << name << ": " << comment;
+      EXPECT_NE(comment.find("default"), std::string::npos) << name << ": " << comment;
     }
   }
-  EXPECT_NE(SpecFlagHelp().at("init_high").find("[init_low, 1]"), std::string::npos);
+  EXPECT_GE(numbers, 25);
+}
+
+// The help is formatted from the row: it states the row's range and default
+// the way the parsers above read them, and every flag has it.
+TEST(SpecLimits, CliHelpStatesEachRowsRangeAndDefault) {
+  for (const TuningField& row : core::kTuningFields) {
+    const std::string name(row.name);
+    const auto help = SpecFlagHelp().find(name);
+    if (row.kind == TuningFieldKind::kMessage) {
+      EXPECT_EQ(help, SpecFlagHelp().end()) << name << " has no flag";
+      continue;
+    }
+    ASSERT_NE(help, SpecFlagHelp().end()) << "no help for --" << name;
+    if (HasPlainRange(row)) {
+      const auto stated = LastRange(help->second);
+      ASSERT_TRUE(stated.has_value()) << "--" << name << ": " << help->second;
+      ExpectSameRange("the help of --" + name, *stated, row.range);
+    } else if (row.range.kind != TuningFieldRange::Kind::kNone) {
+      EXPECT_NE(help->second.find(row.range.Text()), std::string::npos) << help->second;
+    }
+    if (row.default_value.kind == core::TuningFieldDefault::Kind::kNumber &&
+        row.kind != TuningFieldKind::kBool) {
+      const auto stated_default = StatedDefault(help->second);
+      ASSERT_TRUE(stated_default.has_value()) << "--" << name << ": " << help->second;
+      EXPECT_EQ(*stated_default, row.default_value.number) << "the help of --" << name;
+    }
+  }
+  EXPECT_EQ(SpecFlagHelp().at("num_patterns"), "K, default 4, [2, 32]");
+  EXPECT_EQ(SpecFlagHelp().at("init_high"), "default 0.55, [init_low, 1]");
+  EXPECT_EQ(SpecFlagHelp().at("until_converged").rfind("stop when"), 0u);
+  EXPECT_NE(SpecFlagHelp().at("until_converged").find(", true/false, default false"),
+            std::string::npos);
+  EXPECT_EQ(SpecFlagHelp().at("penalty").find("default tol:0"),
+            SpecFlagHelp().at("penalty").size() - 13);
+  EXPECT_NE(SpecFlagHelp().at("decoder").find("default zncc-nn5, p odd in [1, 9]"),
+            std::string::npos);
+  EXPECT_EQ(SpecFlagHelp().at("max_captures").find("default"), std::string::npos)
+      << "unset = no limit";
   // Every spec flag has help.
   for (const std::string& field : TuningSpecFieldNames()) EXPECT_TRUE(SpecFlagHelp().count(field)) << field;
 }
@@ -286,7 +308,7 @@ TEST(SpecLimits, RangeParsingSeesWhatIsWritten) {
   EXPECT_EQ(StatedDefault("default 1e-3, (0, 1]").value(), 1e-3);
   // A drifted comment is caught: [1, 1e5] is not [1, 1e6].
   const core::RealRange drifted = LastRange("iterations, default 15, [1, 1e5]").value();
-  const core::RealRange constant = AsReal(core::kIntervalRange);
+  const core::RealRange constant = AsReal(core::kIntervalRange);  // through TuningFieldRange
   EXPECT_NE(drifted.hi, constant.hi);
 }
 

@@ -229,7 +229,7 @@ TEST(FitToBudget, RefusesABudgetBelowTheMinimalScheduleStatingIt) {
   EXPECT_EQ(fit.spec.iterations, 100);
   EXPECT_EQ(fit.captures.total(), 502);
   // In rig minutes: 502 captures at 15 Hz are 33.5 s.
-  budget.max_captures = 0;
+  budget.max_captures.reset();
   budget.max_rig_minutes = 33.0 / 60.0;
   const Status m = FitToBudget(SessionSpec{}, 1024, budget).status();
   EXPECT_NE(m.message().find("495 captures"), std::string::npos) << m.message();
@@ -244,7 +244,7 @@ TEST(FitToBudget, AShortSpecNeedsOnlyItsOwnIterations) {
   const BudgetFit fit = FitToBudget(spec, 1024, budget).value();
   EXPECT_EQ(fit.spec.iterations, 20);
   EXPECT_EQ(fit.captures.total(), budget.max_captures);
-  budget.max_captures -= 1;
+  *budget.max_captures -= 1;
   EXPECT_FALSE(FitToBudget(spec, 1024, budget).ok());
 }
 

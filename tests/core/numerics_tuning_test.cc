@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "sltune/core/tuning.h"
+#include "test_world.h"
 
 namespace sltune {
 namespace {
@@ -328,13 +329,13 @@ TEST(NumericsGuard, RetryLimitIsChecked) {
 TEST(SessionSpecCheck, RangeMessagesPrintNumbersInTheirShortestForm) {
   SessionSpec spec;
   spec.tau = -1;
-  EXPECT_EQ(spec.Check().message(), "session tau must be in (0, 1e+06], got -1");
+  EXPECT_EQ(spec.Check().message(), "spec.tau must be in (0, 1e+06], got -1");
   spec = SessionSpec{};
   spec.minibatch_fraction = 1.25;
-  EXPECT_EQ(spec.Check().message(), "session minibatch_fraction must be in (0, 1], got 1.25");
+  EXPECT_EQ(spec.Check().message(), "spec.minibatch_fraction must be in (0, 1], got 1.25");
   spec = SessionSpec{};
   spec.iterations = -3;
-  EXPECT_EQ(spec.Check().message(), "session iterations must be in [0, 1000000], got -3");
+  EXPECT_EQ(spec.Check().message(), "spec.iterations must be in [0, 1000000], got -3");
 }
 
 }  // namespace

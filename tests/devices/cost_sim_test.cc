@@ -136,7 +136,7 @@ TEST(CostModelOnTheVirtualRig, ABudgetedScheduleStaysWithinItsBudget) {
   EXPECT_EQ(cut_run.rig_captures, cut.captures.total());
   EXPECT_LE(cut_run.rig_captures, budget.max_captures);
   const long long next = core::PredictCaptures(spec, 256, cut.spec.iterations, cut.spec.iterations + 1).value().total();
-  EXPECT_LT(budget.max_captures - cut_run.rig_captures, next);
+  EXPECT_LT(*budget.max_captures - cut_run.rig_captures, next);
 }
 
 }  // namespace

@@ -1,10 +1,14 @@
 // TuningSpec <-> core::SessionSpec: defaults, round trips, and every bad value
 // refused naming its field ("spec.tau") and range.
-#include <gtest/gtest.h>
+#include "spec_convert.h"
 
+#include <google/protobuf/util/message_differencer.h>
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -12,15 +16,14 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <set>
 #include <string>
 
-#include <google/protobuf/util/message_differencer.h>
-
-#include "sltune/server/session_manager.h"
-#include "spec_convert.h"
 #include "sltune/core/presets.h"
 #include "sltune/core/tuning.h"
+#include "sltune/core/tuning_fields.h"
+#include "sltune/server/session_manager.h"
 
 namespace sltune::server {
 namespace {
@@ -181,12 +184,14 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
       {"spec.num_patterns", "[2, 32]", [](auto& s) { s.set_num_patterns(1); }},
       {"spec.num_patterns", "[2, 32]", [](auto& s) { s.set_num_patterns(33); }},
       {"spec.penalty", "tol:E", [](auto& s) { s.set_penalty("quadratic"); }},
-      {"spec.penalty", "never opens a file", [](auto& s) { s.set_penalty("table:/no/such/table.json"); }},
+      {"spec.penalty", "never opens a file",
+       [](auto& s) { s.set_penalty("table:/no/such/table.json"); }},
       {"spec.decoder", "zncc", [](auto& s) { s.set_decoder("nn5"); }},
       {"spec.decoder", "odd", [](auto& s) { s.set_decoder("zncc-nn4"); }},
       {"spec.tau", "(0, 1e+06]", [](auto& s) { s.set_tau(0); }},
       {"spec.tau", "(0, 1e+06]", [nan](auto& s) { s.set_tau(nan); }},
-      {"spec.optimizer", "ADAM", [](auto& s) { s.set_optimizer(static_cast<v1::OptimizerKind>(7)); }},
+      {"spec.optimizer", "ADAM",
+       [](auto& s) { s.set_optimizer(static_cast<v1::OptimizerKind>(7)); }},
       {"spec.learning_rate", "(0, 1]", [](auto& s) { s.set_learning_rate(1.5); }},
       {"spec.learning_rate", "(0, 1]", [](auto& s) { s.set_learning_rate(-1); }},
       {"spec.lr_decay_every", "[1, ", [](auto& s) { s.set_lr_decay_every(0); }},
@@ -199,16 +204,20 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
       {"spec.jacobian_step", "[1e-04, 0.5]", [](auto& s) { s.set_jacobian_step(0.9); }},
       {"spec.jacobian_samples", "[1, 16]", [](auto& s) { s.set_jacobian_samples(17); }},
       {"spec.jacobian_interval", "[1, 1000000]", [](auto& s) { s.set_jacobian_interval(0); }},
-      {"spec.ground_truth_interval", "[1, 1000000]", [](auto& s) { s.set_ground_truth_interval(0); }},
+      {"spec.ground_truth_interval", "[1, 1000000]",
+       [](auto& s) { s.set_ground_truth_interval(0); }},
       {"spec.shift_interval", "[1, 1000000]", [](auto& s) { s.set_shift_interval(-3); }},
       {"spec.band_limit", "(0, 1]", [](auto& s) { s.set_band_limit(0); }},
       {"spec.init_low", "[0, 1]", [](auto& s) { s.set_init_low(-0.1); }},
       {"spec.init_high", "[0.4, 1]", [](auto& s) { s.set_init_low(0.4), s.set_init_high(0.3); }},
-      {"spec.init_low", "spec.init_high", [](auto& s) { s.set_init_low(0.9); }},
-      {"spec.refinement_iterations", "[0, 1000000]", [](auto& s) { s.set_refinement_iterations(-1); }},
+      {"spec.init_high", "[0.9, 1], got 0.55",
+       [](auto& s) { s.set_init_low(0.9); }},  // the default init_high
+      {"spec.refinement_iterations", "[0, 1000000]",
+       [](auto& s) { s.set_refinement_iterations(-1); }},
       {"spec.refinement_tau", "(0, 1e+06]", [](auto& s) { s.set_refinement_tau(2e6); }},
       {"spec.eval_interval", "[0, 1000000]", [](auto& s) { s.set_eval_interval(-1); }},
-      {"spec.rmsprop_initial_mean_square", "[0, 1e+30]", [](auto& s) { s.set_rmsprop_initial_mean_square(-1); }},
+      {"spec.rmsprop_initial_mean_square", "[0, 1e+30]",
+       [](auto& s) { s.set_rmsprop_initial_mean_square(-1); }},
       {"spec.nonfinite_retries", "[0, 64]", [](auto& s) { s.set_nonfinite_retries(65); }},
       {"spec.preset", "fast, balanced, accurate, paper", [](auto& s) { s.set_preset("quick"); }},
       {"spec.preset", "got \"\"", [](auto& s) { s.set_preset(""); }},
@@ -227,6 +236,129 @@ TEST(SpecConvert, BadValuesNameTheFieldAndItsRange) {
     EXPECT_EQ(message.rfind(c.field, 0), 0u) << "message should start with the field: " << message;
     EXPECT_NE(message.find(c.range), std::string::npos) << message;
   }
+}
+
+// A value of `field` just outside `range` on one side, if the proto type can hold one.
+std::optional<double> JustOutside(const core::TuningFieldRange& range, bool below) {
+  if (range.kind == core::TuningFieldRange::Kind::kInteger)
+    return below ? static_cast<double>(range.integer.lo) - 1
+                 : static_cast<double>(range.integer.hi) + 1;
+  const core::RealRange& r = range.real;
+  if (below)
+    return r.lo_open ? r.lo : std::nextafter(r.lo, -std::numeric_limits<double>::infinity());
+  return r.hi_open ? r.hi : std::nextafter(r.hi, std::numeric_limits<double>::infinity());
+}
+
+// Sets a numeric field by its row's name; false when the type cannot hold `value`.
+bool SetNumber(v1::TuningSpec* proto, const std::string& name, double value) {
+  using google::protobuf::FieldDescriptor;
+  const FieldDescriptor* field = proto->GetDescriptor()->FindFieldByName(name);
+  const auto* reflection = proto->GetReflection();
+  switch (field->cpp_type()) {
+    case FieldDescriptor::CPPTYPE_INT32:
+      if (value < INT32_MIN || value > INT32_MAX) return false;
+      reflection->SetInt32(proto, field, static_cast<std::int32_t>(value));
+      return true;
+    case FieldDescriptor::CPPTYPE_INT64:
+      reflection->SetInt64(proto, field, static_cast<std::int64_t>(value));
+      return true;
+    case FieldDescriptor::CPPTYPE_DOUBLE:
+      reflection->SetDouble(proto, field, value);
+      return true;
+    default:
+      return false;
+  }
+}
+
+// Every row's range is core's check: a value just outside it, on either side,
+// is refused with the row's field and range, and the ends themselves pass. A
+// row whose field ResolveSpec does not copy, or SessionSpec::Check does not
+// check, fails here.
+TEST(SpecConvert, EveryRowsRangeIsRefusedJustOutsideItAndItsEndsPass) {
+  int refused = 0;
+  for (const core::TuningField& row : core::kTuningFields) {
+    if (row.range.kind == core::TuningFieldRange::Kind::kNone || !row.range.part.empty()) continue;
+    const std::string name(row.name);
+    for (const bool below : {true, false}) {
+      const std::optional<double> outside = JustOutside(row.range, below);
+      v1::TuningSpec proto;
+      if (!outside || !SetNumber(&proto, name, *outside))
+        continue;  // lr_decay_every's INT32_MAX + 1
+      const auto spec = ResolveSpec(proto);
+      ASSERT_FALSE(spec.ok()) << name << " = " << *outside;
+      const std::string range_text =
+          row.range.low_field.empty() ? row.range.Text() : "[0.45, 1]";  // init_low's default
+      EXPECT_EQ(
+          spec.status().message().rfind("spec." + name + " must be in " + range_text + ", got ", 0),
+          0u)
+          << spec.status().message();
+      ++refused;
+    }
+    if (!row.range.low_field.empty()) continue;
+    for (const bool low : {true, false}) {
+      const core::RealRange r = row.range.kind == core::TuningFieldRange::Kind::kReal
+                                    ? row.range.real
+                                    : core::Closed(static_cast<double>(row.range.integer.lo),
+                                                   static_cast<double>(row.range.integer.hi));
+      if (low ? r.lo_open : r.hi_open) continue;
+      v1::TuningSpec proto;
+      ASSERT_TRUE(SetNumber(&proto, name, low ? r.lo : r.hi)) << name;
+      if (name == "init_low") proto.set_init_high(1.0);
+      EXPECT_TRUE(ResolveSpec(proto).ok())
+          << name << " at its end: " << ResolveSpec(proto).status().message();
+    }
+  }
+  EXPECT_GE(refused, 50);
+}
+
+// The rows' defaults are core's: an empty spec resolves to them.
+TEST(SpecConvert, TheRowsDefaultsAreTheResolvedDefaults) {
+  using google::protobuf::FieldDescriptor;
+  const v1::TuningSpec resolved = ToProto(ResolveSpec(v1::TuningSpec()).value());
+  const auto* reflection = resolved.GetReflection();
+  for (const core::TuningField& row : core::kTuningFields) {
+    const std::string name(row.name);
+    const FieldDescriptor* field = resolved.GetDescriptor()->FindFieldByName(name);
+    ASSERT_NE(field, nullptr) << name;
+    if (!reflection->HasField(resolved, field)) {  // planning inputs: not in a resolved spec
+      EXPECT_TRUE(name == "preset" || name == "penalty_table" || name.rfind("max_", 0) == 0 ||
+                  name == "capture_rate_hz")
+          << name << " is not resolved";
+      continue;
+    }
+    ASSERT_NE(row.default_value.kind, core::TuningFieldDefault::Kind::kNone)
+        << name << " has no default in its row";
+    switch (field->cpp_type()) {
+      case FieldDescriptor::CPPTYPE_INT32:
+        EXPECT_EQ(reflection->GetInt32(resolved, field), row.default_value.number) << name;
+        break;
+      case FieldDescriptor::CPPTYPE_UINT64:
+        EXPECT_EQ(static_cast<double>(reflection->GetUInt64(resolved, field)),
+                  row.default_value.number)
+            << name;
+        break;
+      case FieldDescriptor::CPPTYPE_DOUBLE:
+        EXPECT_EQ(reflection->GetDouble(resolved, field), row.default_value.number) << name;
+        break;
+      case FieldDescriptor::CPPTYPE_BOOL:
+        EXPECT_EQ(reflection->GetBool(resolved, field), row.default_value.number != 0.0) << name;
+        break;
+      case FieldDescriptor::CPPTYPE_STRING:
+        EXPECT_EQ(reflection->GetString(resolved, field), row.DefaultText()) << name;
+        break;
+      case FieldDescriptor::CPPTYPE_ENUM: {  // "rmsprop": OPTIMIZER_KIND_RMSPROP
+        std::string upper = row.DefaultText();
+        std::transform(upper.begin(), upper.end(), upper.begin(),
+                       [](unsigned char c) { return std::toupper(c); });
+        EXPECT_EQ(reflection->GetEnum(resolved, field)->name(), "OPTIMIZER_KIND_" + upper) << name;
+        break;
+      }
+      default:
+        ADD_FAILURE() << name << ": an unexpected type";
+    }
+  }
+  EXPECT_EQ(core::CaptureBudget().capture_rate_hz,
+            core::TuningFieldNamed("capture_rate_hz").default_value.number);
 }
 
 TEST(SpecConvert, PresetsFillTheFieldsNotSetExplicitly) {

@@ -36,6 +36,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "sltune/core/limits.h"  // kDefaultCaptureRateHz, the budget ranges
@@ -82,15 +83,16 @@ std::string ComputeEstimateBasis();
 // A cost budget: the most captures a session may make, given directly and/or
 // as rig minutes at the capture rate. The smaller limit binds.
 struct CaptureBudget {
-  std::int64_t max_captures = 0;      // 0 = no limit; else [1, 1e15]
-  double max_rig_minutes = 0.0;       // 0 = no limit; else (0, 1e9]
-  double capture_rate_hz = kDefaultCaptureRateHz;  // (0, 1e5]
+  // TuningSpec's budget fields, ranges and default in their rows (tuning_fields.h).
+  std::optional<std::int64_t> max_captures;  // unset = no limit
+  std::optional<double> max_rig_minutes;     // unset = no limit
+  double capture_rate_hz = TuningDefault<double>("capture_rate_hz");
   // Fields the user set explicitly: the budget never changes them.
   bool fixed_jacobian_interval = false;
   bool fixed_ground_truth_interval = false;
 
   Status Check() const;
-  bool active() const { return max_captures > 0 || max_rig_minutes > 0.0; }
+  bool active() const { return max_captures.has_value() || max_rig_minutes.has_value(); }
   // The binding limit in captures: min(max_captures, floor(max_rig_minutes *
   // 60 * capture_rate_hz)) over the limits set. Precondition: active(), Check() OK.
   std::int64_t limit() const;

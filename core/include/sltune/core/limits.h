@@ -1,9 +1,9 @@
 // Every limit of the tuning API, each in one named constant.
 //
-// Core checks against these (SessionSpec::Check and the option structs it
-// calls); the server's messages (spec_convert.cc, tuner_service.cc, config.cc)
-// and the CLI's help text are derived from them; a test
-// (tests/clients/spec_limits_test.cc) compares them with the ranges that
+// The TuningSpec fields' rows (tuning_fields.h) name them, and core checks
+// against those rows (SessionSpec::Check, CaptureBudget::Check); the server's
+// other messages (tuner_service.cc, config.cc) use them directly; a test
+// (tests/clients/spec_limits_test.cc) compares the rows with the ranges that
 // tuner.proto's comments state, so the documentation cannot drift either.
 //
 // Header-only and dependency-free: the clients, which link only the API,
@@ -25,7 +25,15 @@ struct IntRange {
 
   constexpr bool Contains(long long value) const { return value >= lo && value <= hi; }
   // "[1, 1000000]": integers as integers, the way a user types them.
-  std::string Text() const { return "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]"; }
+  std::string Text() const {
+    // Appended piece by piece: the operator+ chain trips GCC 12's -Wrestrict false positive.
+    std::string text("[");
+    text += std::to_string(lo);
+    text += ", ";
+    text += std::to_string(hi);
+    text += "]";
+    return text;
+  }
 };
 
 // A range of reals, each end open or closed. NaN and infinities are never in it.

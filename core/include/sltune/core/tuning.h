@@ -36,6 +36,7 @@
 #pragma once
 
 #include <atomic>
+#include <concepts>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -57,52 +58,75 @@
 #include "sltune/core/optimizer.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/penalty.h"
+#include "sltune/core/tuning_fields.h"
 
 namespace sltune::core {
 
+// The tuning job's settings: TuningSpec's fields (tuning_fields.h, whose rows
+// hold each one's range and default) where core keeps them.
 struct SessionSpec {
-  int num_patterns = 4;                  // K, in [2, kMaxPatterns]
-  std::string penalty = "tol:0";         // ParsePenalty spec, or "table" with penalty_table
+  int num_patterns = TuningDefault<int>("num_patterns");  // K, at most kMaxPatterns
+  // ParsePenalty spec, or "table" with penalty_table.
+  std::string penalty{TuningFieldNamed("penalty").default_value.text};
   std::optional<PenaltyTableValues> penalty_table;  // the table of penalty "table", by value
-  DecoderSpec decoder{DecoderKind::kZnccNN, 5};
-  double tau = 200.0;                    // softmax temperature, (0, 1e6]
-  OptimizerOptions optimizer;            // RMSprop, lr 1e-3 halved every 350 iterations
-  int iterations = 1000;                 // [0, 1000000]
-  double minibatch_fraction = 0.15;      // of the training rows, (0, 1]
-  double holdout_fraction = 0.1;         // rows kept out of training for metrics, [0, 0.5]
-  JacobianSpec jacobian;                 // B = 7
-  int jacobian_interval = 15;            // iterations, [1, 1000000]
-  int ground_truth_interval = 50;        // iterations, [1, 1000000]
-  int shift_interval = 5;                // iterations between circular shifts, [1, 1000000]; 
-  bool circular_shifts = true;           // off: shift 0 always
-  double band_limit = 0.5;               // fraction of Nyquist, (0, 1]
-  double init_low = 0.45, init_high = 0.55;  // uniform initial patterns, 0 <= low <= high <= 1
-  int refinement_iterations = 0;         // extra iterations at refinement_tau, [0, 1000000]
-  double refinement_tau = 1000.0;        // (0, 1e6]
-  int eval_interval = 50;                // held-out metrics every E iterations, 0 = never
-  std::uint64_t seed = 1;
-  // Non-finite guard (a NaN/Inf pixel, loss or gradient in a step), [0, 64].
+  DecoderSpec decoder{DecoderKind::kZnccNN, 5};     // the row's "zncc-nn5"
+  double tau = TuningDefault<double>("tau");        // softmax temperature
+  // learning_rate, lr_decay_every, lr_decay_factor, rmsprop_initial_mean_square
+  // (RMSprop, lr 1e-3 halved every 350 iterations).
+  OptimizerOptions optimizer;
+  int iterations = TuningDefault<int>("iterations");
+  double minibatch_fraction = TuningDefault<double>("minibatch_fraction");  // of the training rows
+  double holdout_fraction = TuningDefault<double>("holdout_fraction");      // rows kept out of training for metrics
+  JacobianSpec jacobian;  // jacobian_stride (B = 7), jacobian_step, jacobian_samples, jacobian_hadamard
+  int jacobian_interval = TuningDefault<int>("jacobian_interval");
+  int ground_truth_interval = TuningDefault<int>("ground_truth_interval");
+  int shift_interval = TuningDefault<int>("shift_interval");         // iterations between circular shifts
+  bool circular_shifts = TuningDefault<bool>("circular_shifts");     // off: shift 0 always
+  double band_limit = TuningDefault<double>("band_limit");           // fraction of Nyquist
+  // Uniform initial patterns, 0 <= low <= high <= 1.
+  double init_low = TuningDefault<double>("init_low"), init_high = TuningDefault<double>("init_high");
+  int refinement_iterations = TuningDefault<int>("refinement_iterations");  // extra iterations at refinement_tau
+  double refinement_tau = TuningDefault<double>("refinement_tau");
+  int eval_interval = TuningDefault<int>("eval_interval");  // held-out metrics every E iterations, 0 = never
+  std::uint64_t seed = TuningDefault<std::uint64_t>("seed");
+  // Non-finite guard (a NaN/Inf pixel, loss or gradient in a step).
   // 0: the session stops with FAILED_PRECONDITION and the reason. n > 0: the
   // step is rolled back instead (patterns, weights and optimiser moments
   // untouched, the Jacobian re-measured) and the iteration retried with both
   // learning rates halved; after n consecutive roll-backs the session stops
   // with the reason. Halvings persist (and are checkpointed).
-  int nonfinite_retries = 0;
+  int nonfinite_retries = TuningDefault<int>("nonfinite_retries");
   // Stop when converged (convergence.h) instead of after every iteration;
   // `iterations` stays the most it runs. Needs eval_interval > 0, a held-out
   // share and convergence.window >= eval_interval. The refinement stage, if
   // any, is skipped once converged.
-  bool until_converged = false;
-  ConvergenceRule convergence;
+  bool until_converged = TuningDefault<bool>("until_converged");
+  ConvergenceRule convergence;  // convergence_window, convergence_margin
   // Adaptive probing: > 0 re-measures the Jacobian as soon as the RMS change
   // of the K x N pattern values since the last probe reaches it, and at the
   // latest jacobian_interval iterations after that probe; 0 (the paper's)
-  // probes every jacobian_interval iterations. kJacobianChangeRange.
-  double jacobian_change = 0.0;
+  // probes every jacobian_interval iterations.
+  double jacobian_change = TuningDefault<double>("jacobian_change");
 
+  // Every field in its row's range, in the rows' order, then the rules that
+  // tie fields together; messages name the API's field ("spec.tau must be in
+  // (0, 1e+06], got -1"), as CheckTuningField writes them.
   Status Check() const;
   int total_iterations() const { return iterations + refinement_iterations; }
 };
+
+// A TuningSpec field's range check (tuning_fields.h): "spec.NAME must be in
+// RANGE, got VALUE", core's one range check (range_check.h) with the row's
+// name and range. A row without an integer (or real) range refuses every
+// value with INTERNAL: a test of the rows catches that.
+Status CheckTuningField(const TuningField& field, long long value);
+Status CheckTuningField(const TuningField& field, double value);
+template <std::integral T>  // int, std::int64_t: no ambiguity between the two above
+Status CheckTuningField(const TuningField& field, T value) {
+  return CheckTuningField(field, static_cast<long long>(value));
+}
+// The same for init_high and the like, whose low end is another field's value.
+Status CheckTuningField(const TuningField& field, double value, double low_field_value);
 
 // The session's penalty: "table" from penalty_table (refused without one),
 // any other spec through ParsePenalty (a "table:PATH" spec needs `reader`;
