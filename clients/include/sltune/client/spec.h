@@ -17,17 +17,17 @@ namespace sltune::client {
 // by `source`.
 v1::TuningSpec ParseTuningSpecJson(const std::string& text, const std::string& source);
 
-// The TuningSpec fields in proto order ("num_patterns", ...): `sltune start`
-// offers one flag per field ("--num-patterns"), so a field added to the API
-// gets its flag without a CLI change.
+// The TuningSpec fields in proto order ("num_patterns", ...), from their rows
+// (core/tuning_fields.h): `sltune start` offers one flag per row
+// ("--num-patterns"), so a field added to the API gets its flag with its row.
 std::vector<std::string> TuningSpecFieldNames();
 // Sets one field from flag text: numbers, true/false, an enum by its short
 // name ("adam") or full name. Throws CommandError(kUsage) naming the flag.
 // Ranges are the daemon's to check (it names the field and range).
 void SetTuningSpecField(v1::TuningSpec* spec, const std::string& field, const std::string& value);
 
-// The CLI11 option names of a field's flag: "--num-patterns"; a few fields
-// also answer to a shorter alias ("--capture-rate-hz,--capture-rate").
+// The CLI11 option names of a field's flag: "--num-patterns"; a row with a
+// flag_alias also answers to it ("--capture-rate-hz,--capture-rate").
 std::string SpecFlagNames(const std::string& field);
 // A penalty "table:FILE.json" (a file on this, the client's, side) becomes
 // penalty "table" with the file's PenaltyTable (its proto3 JSON mapping:
@@ -40,8 +40,8 @@ bool IsBoolSpecField(const std::string& field);
 // value), else SESSION[:CHECKPOINT] with CHECKPOINT an id ("c-00000300") or an
 // iteration ("300"). Throws CommandError(kUsage) on an empty part.
 v1::WarmStart WarmStartFrom(const std::string& from);
-// Help of each TuningSpec field's flag ("K, default 4, [2, 32]"): the ranges
-// are core's (sltune/core/limits.h), the rest as tuner.proto's comments say.
+// Help of each TuningSpec field's flag ("K, default 4, [2, 32]"), formatted
+// from its row (core::TuningField::HelpText).
 const std::map<std::string, std::string>& SpecFlagHelp();
 
 // The spec of the session `sltune demo` tunes: the paper's settings shortened
