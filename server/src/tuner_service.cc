@@ -1,184 +1,24 @@
 #include "tuner_service.h"
 
-#include "calibrate_stream.h"
-
-#include <pthread.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
 #include <exception>
 #include <utility>
 
-#include <spdlog/spdlog.h>
-
+#include "calibrate_stream.h"
 #include "event_queue.h"
+#include "request_checks.h"
 #include "request_limits.h"
 #include "rig_pool.h"
-#include "session_name.h"
 #include "shown.h"
-#include "spec_convert.h"
-#include "sltune/core/float_environment.h"
-#include "sltune/core/pattern_set.h"
-#include "sltune/core/penalty.h"
-#include "sltune/devices/hw/rig_check.h"
 #include "sltune/server/version.h"
+#include "spec_convert.h"
+#include "watch_reactor.h"
 
 namespace sltune::server {
 namespace {
-
-// ---- request checks --------------------------------------------------------
-// Messages are "FIELD: what is allowed, got VALUE" with FIELD the request's
-// field path, so a client can point at its own mistake.
-
-// The watcher queue's own bounds, so the two layers cannot disagree.
-constexpr int kMaxWatchQueue = WatcherQueue::kMaxMaxQueue;
-constexpr int kDefaultWatchQueue = WatcherQueue::kDefaultMaxQueue;
-
-core::Status Invalid(const std::string& field, const std::string& what) {
-  return core::InvalidArgument(field + ": " + what);
-}
-
-// Sizes and id formats are CheckRequestStrings' (request_limits.h), which
-// Serve runs first; these checks add what the API's options cannot say.
-core::Status Required(const std::string& field, const std::string& value) {
-  return value.empty() ? Invalid(field, "required") : core::Status::Ok();
-}
-
-core::Status CheckSessionId(const std::string& id) { return Required("session_id", id); }
-
-core::Status CheckRange(const std::string& field, long long value, long long low, long long high) {
-  if (value >= low && value <= high) return core::Status::Ok();
-  return Invalid(field, "must be in [" + std::to_string(low) + ", " + std::to_string(high) + "], got " +
-                            std::to_string(value));
-}
-
-core::Status CheckResultRequest(const std::string& field, const v1::GetResultRequest& request) {
-  return Required(field + ".session_id", request.session_id());
-}
-
-// Evaluate and Decode: the manager checks the values against the rig and the
-// patterns (K, N, frame sizes and formats, decode options, weight layout), so
-// the service only checks what needs no such knowledge: that sources are
-// given, and ids and texts well formed.
-core::Status CheckPatternSource(const std::string& field, const v1::PatternSource& source) {
-  switch (source.source_case()) {
-    case v1::PatternSource::kPatterns: return core::Status::Ok();
-    case v1::PatternSource::kSession: return CheckResultRequest(field + ".session", source.session());
-    case v1::PatternSource::kCode: return Required(field + ".code", source.code());
-    case v1::PatternSource::SOURCE_NOT_SET: break;
-  }
-  return Invalid(field, "required: one of patterns, session or code");
-}
-
-// The decoder rules are spec_convert's CheckDecoderRequest, which the
-// manager applies too: the answer does not depend on the layer.
-core::Status CheckDecoderSource(const std::string& field, const v1::DecoderSource& source, DecoderUse use) {
-  SLTUNE_RETURN_IF_ERROR(CheckDecoderRequest(field, source, use));
-  if (source.has_session()) return CheckResultRequest(field + ".session", source.session());
-  if (source.source_case() == v1::DecoderSource::kSpec) return Required(field + ".spec", source.spec());
-  return core::Status::Ok();
-}
-
-core::Status CheckEvaluateRequest(const v1::EvaluateRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
-  SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
-  return CheckDecoderSource("decoder", request.decoder(), DecoderUse::kEvaluate);
-}
-
-// The board here, on the gRPC thread: a calibration worker flushes
-// subnormals to zero, which would read a 5e-324 square as unset.
-core::Status CheckCalibrateRequest(const v1::CalibrateRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
-  return BoardOfRequest(request.board()).status();
-}
-
-core::Status CheckScanRequest(const v1::ScanRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
-  SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
-  if (request.has_decoder()) SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), DecoderUse::kScan));
-  return core::Status::Ok();
-}
-
-core::Status CheckDecodeRequest(const v1::DecodeRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckPatternSource("patterns", request.patterns()));
-  SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("decoder", request.decoder(), DecoderUse::kDecode));
-  if (request.images_size() == 0) return Invalid("images", "required: one frame per pattern");
-  if (request.images_size() > core::kMaxPatterns) {
-    return Invalid("images", "at most " + std::to_string(core::kMaxPatterns) + " frames (one per pattern), got " +
-                                 std::to_string(request.images_size()));
-  }
-  return core::Status::Ok();
-}
-
-// A TuningSpec's penalty table, before anything reads it: at most one entry
-// per column offset (its strings are CheckRequestStrings').
-core::Status CheckPenaltyTableSize(const v1::TuningSpec& spec) {
-  constexpr int kMaxTableEntries = 2 * core::kMaxPenaltyTableOffset + 1;
-  const v1::PenaltyTable& table = spec.penalty_table();
-  if (table.offsets_size() > kMaxTableEntries || table.values_size() > kMaxTableEntries)
-    return Invalid("spec.penalty_table", "at most " + std::to_string(kMaxTableEntries) + " entries, got " +
-                                             std::to_string(std::max(table.offsets_size(), table.values_size())));
-  return core::Status::Ok();
-}
-
-// The request's shape only. Its values (checkpoint_interval, the spec, K
-// against the rig) are the manager's to check, once: it resolves the spec.
-core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
-  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
-  if (request.warm_start().has_decoder())
-    SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("warm_start.decoder", request.warm_start().decoder(), DecoderUse::kWarmStart));
-  return CheckPenaltyTableSize(request.spec());
-}
-
-core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request) {
-  for (int i = 0; i < request.states_size(); ++i) {
-    const int state = request.states(i);
-    if (state == v1::SESSION_STATE_UNSPECIFIED || !v1::SessionState_IsValid(state)) {
-      return Invalid("states[" + std::to_string(i) + "]",
-                     "must be a SessionState in [1, 8] (SESSION_STATE_CREATED .. SESSION_STATE_INTERRUPTED), got " +
-                         std::to_string(state));
-    }
-  }
-  return core::Status::Ok();
-}
-
-core::Status CheckWatchRequest(const v1::WatchSessionRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(CheckSessionId(request.session_id()));
-  if (request.from_iteration() < -1) {
-    return Invalid("from_iteration", "must be -1 (live events only) or an iteration >= 0, got " +
-                                         std::to_string(request.from_iteration()));
-  }
-  if (request.max_queue() != 0) {  // 0: unset, the default
-    SLTUNE_RETURN_IF_ERROR(CheckRange("max_queue", request.max_queue(), 1, kMaxWatchQueue));
-  }
-  if (request.has_max_iteration_rate_hz()) {
-    const double rate = request.max_iteration_rate_hz();
-    // Written so that NaN fails too.
-    if (rate != 0 && !(rate >= WatcherQueue::kMinMaxIterationRateHz && rate <= WatcherQueue::kMaxMaxIterationRateHz)) {
-      return Invalid("max_iteration_rate_hz",
-                     "must be 0 (every iteration) or in [" + core::FormatNumber(WatcherQueue::kMinMaxIterationRateHz) +
-                         ", " + core::FormatNumber(WatcherQueue::kMaxMaxIterationRateHz) + "] Hz (unset: " +
-                         core::FormatNumber(WatcherQueue::kDefaultMaxIterationRateHz) + "), got " +
-                         core::FormatNumber(rate));
-    }
-  }
-  return core::Status::Ok();
-}
-
-// CheckRig: the options' ranges are the check engine's (devices/hw/rig_check.h).
-core::Status CheckRigCheckRequest(const v1::CheckRigRequest& request) {
-  SLTUNE_RETURN_IF_ERROR(Required("spec", request.spec()));
-  if (request.has_noise_frames()) {
-    SLTUNE_RETURN_IF_ERROR(CheckRange("noise_frames", request.noise_frames(), devices::hw::kMinCheckNoiseFrames,
-                                      devices::hw::kMaxCheckNoiseFrames));
-  }
-  if (request.has_stride()) {
-    SLTUNE_RETURN_IF_ERROR(
-        CheckRange("stride", request.stride(), devices::hw::kMinCheckStride, devices::hw::kMaxCheckStride));
-  }
-  return core::Status::Ok();
-}
 
 template <typename T>
 core::Status Reply(core::StatusOr<T> result, T* response) {
@@ -241,287 +81,28 @@ grpc::Status ToGrpcStatus(const core::Status& status) {
   return {grpc::StatusCode::UNKNOWN, message};
 }
 
-// ---- WorkerPool ----------------------------------------------------------------
-
-WorkerPool::WorkerPool(int threads, std::string name) : WorkerPool(threads, std::move(name), 0) {}
-
-WorkerPool::WorkerPool(int threads, std::string name, std::size_t max_queued) : max_queued_(max_queued) {
-  threads_.reserve(static_cast<std::size_t>(threads));
-  for (int i = 0; i < threads; ++i) {
-    threads_.emplace_back([this] { Loop(); });
-    // Named so that top -H and gdb show which pool is busy (15 characters at most).
-    const std::string thread_name = (name + "-" + std::to_string(i)).substr(0, 15);
-    pthread_setname_np(threads_.back().native_handle(), thread_name.c_str());
-  }
-}
-
-WorkerPool::~WorkerPool() { Stop(); }
-
-void WorkerPool::Post(std::function<void()> task) { (void)Enqueue(std::move(task), /*bounded=*/false); }
-
-bool WorkerPool::TryPost(std::function<void()> task) { return Enqueue(std::move(task), /*bounded=*/true); }
-
-bool WorkerPool::Enqueue(std::function<void()> task, bool bounded) {
-  {
-    std::lock_guard lock(mutex_);
-    if (!stopping_) {
-      if (bounded && max_queued_ > 0 && tasks_.size() >= max_queued_) return false;
-      tasks_.push_back(std::move(task));
-      wake_.notify_one();
-      return true;
-    }
-  }
-  task();
-  return true;
-}
-
-void WorkerPool::Stop() {
-  {
-    std::lock_guard lock(mutex_);
-    if (stopping_) return;
-    stopping_ = true;
-  }
-  wake_.notify_all();
-  for (auto& thread : threads_) thread.join();
-}
-
-void WorkerPool::Loop() {
-  core::FlushDenormals();  // decode and evaluation requests compute here
-  for (;;) {
-    std::function<void()> task;
-    {
-      std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
-      if (tasks_.empty()) return;  // stopping, and nothing left to run
-      task = std::move(tasks_.front());
-      tasks_.pop_front();
-    }
-    task();
-  }
-}
-
-// ---- WatchSession --------------------------------------------------------------
-
-// One stream. Exactly one party at a time may touch the writer: whoever set
-// `busy_` (the initial Watch call, a pump, or the write in flight). The queue's
-// notify (on the fan-out's thread, or on whichever thread popped) never
-// writes: when the stream is busy it only leaves a note (`notified_`) for the
-// current owner; when idle it claims the stream and hands it to the stream
-// thread. Finish is called once, by the owner, or by OnCancel when nobody owns
-// the stream.
-class TunerService::WatchReactor final : public grpc::ServerWriteReactor<grpc::ByteBuffer> {
- public:
-  WatchReactor(TunerService& service, const v1::WatchSessionRequest& request)
-      : service_(service), request_(request), wake_(std::make_shared<Wake>()) {
-    wake_->reactor = this;
-    if (request_.max_queue() == 0) request_.set_max_queue(kDefaultWatchQueue);
-    ++service_.open_watch_streams_;
-  }
-
-  // On the io pool: Watch() copies the history asked for, which can be long.
-  void Begin() {
-    if (IsCancelled()) return FinishAsOwner(grpc::Status::CANCELLED);
-    auto queue = [&]() -> core::StatusOr<std::shared_ptr<WatcherQueue>> {
-      try {
-        return service_.manager_.Watch(request_);
-      } catch (const std::exception& error) {
-        return core::Internal(std::string("WatchSession: internal error: ") + error.what());
-      }
-    }();
-    if (!queue.ok()) return FinishAsOwner(Logged("WatchSession", queue.status()));
-    {
-      std::lock_guard lock(wake_->mutex);
-      queue_ = *queue;
-    }
-    queue_->SetNotify([wake = wake_] { OnQueueNotify(*wake); });
-    // Headers now, before any event: a client that waits for them knows the
-    // watch is registered and no later event will be missed.
-    StartSendInitialMetadata();
-    Pump();
-  }
-
-  void OnWriteDone(bool ok) override {
-    // Not ok: the stream broke (client gone); OnCancel follows or has run.
-    if (!ok) return FinishAsOwner(grpc::Status::CANCELLED);
-    Pump();
-  }
-
-  void OnCancel() override {
-    std::shared_ptr<WatcherQueue> queue;
-    bool finish_now = false;
-    {
-      std::lock_guard lock(wake_->mutex);
-      cancelled_ = true;
-      queue = queue_;
-      if (!busy_ && !finished_) {
-        busy_ = true;
-        finish_now = true;
-      }
-    }
-    // The session stops feeding this queue now, not when the last write drains.
-    if (queue) queue->Cancel();
-    if (finish_now) FinishAsOwner(grpc::Status::CANCELLED);
-  }
-
-  void OnDone() override {
-    std::shared_ptr<WatcherQueue> queue;
-    {
-      std::lock_guard lock(wake_->mutex);
-      wake_->reactor = nullptr;  // a late notify finds nobody
-      queue = queue_;
-    }
-    if (queue) queue->Cancel();
-    --service_.open_watch_streams_;
-    delete this;
-  }
-
- private:
-  // Shared with the queue's notify, which may run after the reactor is gone.
-  struct Wake {
-    std::mutex mutex;
-    WatchReactor* reactor = nullptr;
-  };
-
-  // On the fan-out's thread (or a popping one): must not block and never writes.
-  static void OnQueueNotify(Wake& wake) {
-    WatchReactor* reactor = nullptr;
-    {
-      std::lock_guard lock(wake.mutex);
-      if (wake.reactor == nullptr || wake.reactor->finished_) return;
-      if (wake.reactor->busy_) {
-        wake.reactor->notified_ = true;  // the owner pops again before letting go
-        return;
-      }
-      wake.reactor->busy_ = true;
-      reactor = wake.reactor;
-    }
-    // Alive until it finishes, and only its owner (now this pump) can finish it.
-    reactor->service_.SchedulePump(reactor);
-  }
-
-  bool IsCancelled() {
-    std::lock_guard lock(wake_->mutex);
-    return cancelled_;
-  }
-
- public:
-  // Called by the owner of the stream: writes the next event, finishes, or
-  // lets go of the stream when the queue is empty.
-  void Pump() {
-    for (;;) {
-      {
-        std::lock_guard lock(wake_->mutex);
-        notified_ = false;
-        if (cancelled_) break;
-      }
-      if (PopNext()) {
-        StartWrite(&write_);  // OnWriteDone continues, on a gRPC thread
-        return;
-      }
-      if (queue_->Done()) {
-        // The session ended (or the daemon is stopping, which a client
-        // should tell apart: it may reconnect to the restarted daemon).
-        return FinishAsOwner(service_.shutting_down_.load() ? kShuttingDown : grpc::Status::OK);
-      }
-      std::lock_guard lock(wake_->mutex);
-      if (!notified_) {
-        busy_ = false;
-        return;
-      }
-    }
-    FinishAsOwner(grpc::Status::CANCELLED);
-  }
-
- private:
-  // The next event into write_: the fan-out's bytes when they are this
-  // watcher's event exactly (the usual case), else serialized here (history,
-  // coalesced iterations). False when none is queued.
-  bool PopNext() {
-    WatcherEvent popped;
-    if (!queue_->TryPop(&popped)) return false;
-    if (popped.wire_is_exact()) {
-      // Copied into a slice of our own: events are small, and the slice then
-      // needs no tie to the shared event's lifetime.
-      grpc::Slice bytes(popped.shared->wire);
-      write_ = grpc::ByteBuffer(&bytes, 1);
-      return true;
-    }
-    popped.CopyTo(&event_);
-    bool own_buffer = false;
-    write_.Clear();  // Serialize wants an empty buffer
-    return grpc::SerializationTraits<v1::SessionEvent>::Serialize(event_, &write_, &own_buffer).ok();
-  }
-
-  void FinishAsOwner(const grpc::Status& status) {
-    {
-      std::lock_guard lock(wake_->mutex);
-      if (finished_) return;
-      finished_ = true;
-    }
-    Finish(status);
-  }
-
-  TunerService& service_;
-  v1::WatchSessionRequest request_;
-  std::shared_ptr<Wake> wake_;
-  std::shared_ptr<WatcherQueue> queue_;          // set once by Begin, under wake_->mutex
-  v1::SessionEvent event_;                       // scratch for events serialized here
-  grpc::ByteBuffer write_;                       // the write in flight
-  // Under wake_->mutex.
-  bool busy_ = true;  // Begin owns the stream first
-  bool notified_ = false;
-  bool cancelled_ = false;
-  bool finished_ = false;
-};
-
 // ---- TunerService --------------------------------------------------------------
 
 TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
     : manager_(manager),
       options_(options),
       io_pool_(options.io_threads, "rpc-io"),
-      rig_pool_(options.rig_threads, "rpc-rig", static_cast<std::size_t>(std::max(1, options.max_queued_rig_calls))),
+      rig_pool_(options.rig_threads, "rpc-rig",
+                static_cast<std::size_t>(std::max(1, options.max_queued_rig_calls))),
       compute_pool_(options.compute_threads, "rpc-compute"),
-      stream_pool_(1, "rpc-stream"),
-      calibration_pool_(1, "rpc-calibrate", 1) {}
+      calibration_pool_(1, "rpc-calibrate", 1),
+      watch_host_{manager, watch_pumps_, open_watch_streams_,
+                  [this] { return shutting_down_.load(); }} {}
 
 TunerService::~TunerService() { StopWorkers(); }
 
 void TunerService::BeginShutdown() { shutting_down_ = true; }
 
-void TunerService::SchedulePump(WatchReactor* reactor) {
-  bool post = false;
-  {
-    std::lock_guard lock(pumps_mutex_);
-    pumps_.push_back(reactor);
-    post = !pumps_posted_;
-    pumps_posted_ = true;
-  }
-  // One task for every stream woken until it runs: one event wakes all the
-  // watchers of a session at once.
-  if (post) stream_pool_.Post([this] { RunPumps(); });
-}
-
-void TunerService::RunPumps() {
-  for (;;) {
-    std::vector<WatchReactor*> batch;
-    {
-      std::lock_guard lock(pumps_mutex_);
-      batch.swap(pumps_);
-      if (batch.empty()) {
-        pumps_posted_ = false;
-        return;
-      }
-    }
-    for (WatchReactor* reactor : batch) reactor->Pump();
-  }
-}
-
 void TunerService::StopWorkers() {
   io_pool_.Stop();
   rig_pool_.Stop();
   compute_pool_.Stop();
-  stream_pool_.Stop();
+  watch_pumps_.Stop();
   calibration_pool_.Stop();
 }
 
@@ -682,7 +263,7 @@ grpc::ServerWriteReactor<grpc::ByteBuffer>* TunerService::WatchSession(grpc::Cal
   grpc::ByteBuffer copy(*raw_request);  // Deserialize consumes its buffer
   const bool parsed_ok = grpc::SerializationTraits<v1::WatchSessionRequest>::Deserialize(&copy, &parsed).ok();
   const v1::WatchSessionRequest* request = &parsed;
-  auto* reactor = new WatchReactor(*this, *request);
+  auto* reactor = new WatchReactor(watch_host_, *request);
   if (shutting_down_.load()) {
     reactor->Finish(kShuttingDown);
     return reactor;

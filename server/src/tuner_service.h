@@ -25,23 +25,20 @@
 //   every watcher (event_queue.h). The queue's notify only signals it; the
 //   reactor pops the next event when its write completes, or on the "stream"
 //   thread when it was idle, where one task pumps every stream woken since the
-//   last one (a batch per event, not a task per watcher).
+//   last one (a batch per event, not a task per watcher): watch_reactor.h.
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
-#include <deque>
-#include <functional>
-#include <mutex>
-#include <string>
-#include <thread>
-#include <vector>
-
 #include <grpcpp/grpcpp.h>
+
+#include <atomic>
+#include <functional>
+#include <string>
 
 #include "sltune/core/status.h"
 #include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.grpc.pb.h"
+#include "watch_reactor.h"
+#include "worker_pool.h"
 
 namespace sltune::server {
 
@@ -62,38 +59,6 @@ core::Status Guarded(const char* rpc, const std::function<core::Status()>& body)
 grpc::Status Logged(const char* rpc, const core::Status& status);
 // and what a call gets once the daemon stops.
 extern const grpc::Status kShuttingDown;
-
-// A fixed set of threads running posted tasks in order.
-class WorkerPool {
- public:
-  WorkerPool(int threads, std::string name);
-  ~WorkerPool();  // Stop()
-  WorkerPool(const WorkerPool&) = delete;
-  WorkerPool& operator=(const WorkerPool&) = delete;
-
-  // `max_queued`: tasks that may wait for a thread (TryPost); 0 = no bound.
-  WorkerPool(int threads, std::string name, std::size_t max_queued);
-  // Runs `task` on a pool thread; after Stop(), on the caller's thread (a
-  // posted task often finishes an RPC, so it must never be dropped).
-  void Post(std::function<void()> task);
-  // As Post, but false (and `task` not run) when max_queued tasks wait already.
-  bool TryPost(std::function<void()> task);
-  // Runs the tasks already posted, then joins the threads. Idempotent.
-  void Stop();
-
- private:
-  void Loop();
-  // Post's and TryPost's one path: queued, refused when `bounded` and full, or
-  // run here after Stop().
-  bool Enqueue(std::function<void()> task, bool bounded);
-
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  std::deque<std::function<void()>> tasks_;
-  std::size_t max_queued_ = 0;
-  bool stopping_ = false;
-  std::vector<std::thread> threads_;
-};
 
 struct TunerServiceOptions {
   int io_threads = 4;       // [1, 64]
@@ -169,8 +134,6 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
                                  v1::ScanResponse* response) override;
 
  private:
-  class WatchReactor;
-
   enum class Where { kInline, kIo, kRig, kCompute };
   // kRig for a spec that may open a device or wait for an agent, else kIo.
   static Where ForRig(const std::string& spec);
@@ -182,23 +145,17 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
                                   const google::protobuf::Message& request, Where where,
                                   const std::function<core::Status()>& check, std::function<core::Status()> work);
 
-  // Pumps `reactor` (idle, claimed by the caller) on the stream thread.
-  void SchedulePump(WatchReactor* reactor);
-  void RunPumps();
-
   SessionManager& manager_;
   const TunerServiceOptions options_;
   WorkerPool io_pool_;
   WorkerPool rig_pool_;
   WorkerPool compute_pool_;
-  WorkerPool stream_pool_;  // one thread: pops for watch streams that were idle
+  WatchPumps watch_pumps_;  // the stream thread
   // Calibrations hold a rig for tens of seconds to minutes: one at a time, one waiting.
   WorkerPool calibration_pool_;
-  std::mutex pumps_mutex_;
-  std::vector<WatchReactor*> pumps_;  // waiting for the stream thread
-  bool pumps_posted_ = false;         // a RunPumps task is posted and has not emptied pumps_ yet
   std::atomic<int> open_watch_streams_{0};
   std::atomic<bool> shutting_down_{false};
+  const WatchReactor::Host watch_host_;  // what the watch streams use of the service
 };
 
 }  // namespace sltune::server
