@@ -25,14 +25,6 @@ namespace {
 constexpr int kMaxImageSide = 16384;
 constexpr std::size_t kMaxDecodeValues = std::size_t(1) << 28;  // 1 GiB of floats
 
-v1::FloatImage ToImage(int width, int height, const std::vector<float>& values) {
-  v1::FloatImage image;
-  image.set_width(width);
-  image.set_height(height);
-  image.mutable_values()->Assign(values.begin(), values.end());
-  return image;
-}
-
 // Forwards to another system and sums the seconds spent capturing, so that
 // Evaluate can report its decode time apart from its captures.
 class CaptureTimer final : public core::ImagingSystem {
@@ -167,35 +159,6 @@ core::StatusOr<core::Decoder> SessionManagerImpl::ResolveDecoder(const v1::Decod
     default:
       return core::InvalidArgument("decoder: one of weights, session or spec is required");
   }
-}
-
-core::StatusOr<core::DecodeOptions> SessionManagerImpl::ResolveOptions(bool present, const v1::DecodeOptions& in,
-                                                                       int num_columns) {
-  core::DecodeOptions options;
-  if (!present) return options;
-  // The fields are proto3 `optional`: unset ones keep core's defaults.
-  if (in.has_min_column()) options.min_column = in.min_column();
-  if (in.has_max_column()) options.max_column = in.max_column();
-  for (const auto& [name, value] : {std::pair{"min_column", options.min_column}, std::pair{"max_column", options.max_column}})
-    if (value != -1 && (value < 0 || value >= num_columns))
-      return core::InvalidArgument(std::string("options.") + name + " must be -1 (the projector's end) or in [0, " +
-                                   std::to_string(num_columns - 1) + "], got " + std::to_string(value));
-  if (options.min_column >= 0 && options.max_column >= 0 && options.min_column > options.max_column)
-    return core::InvalidArgument("options.min_column must be <= options.max_column, got " +
-                                 std::to_string(options.min_column) + " > " + std::to_string(options.max_column));
-  if (in.has_min_feature_std()) {
-    if (!(in.min_feature_std() > 0.0 && std::isfinite(in.min_feature_std())))
-      return core::InvalidArgument("options.min_feature_std must be finite and > 0 (default 1e-06), got " +
-                                   core::FormatNumber(in.min_feature_std()));
-    options.min_feature_std = in.min_feature_std();
-  }
-  if (in.has_min_score()) {
-    if (!(in.min_score() >= -1.0 && in.min_score() <= 1.0))
-      return core::InvalidArgument("options.min_score must be in [-1, 1], got " + core::FormatNumber(in.min_score()));
-    options.min_score = in.min_score();
-  }
-  if (core::Status s = options.Check(num_columns); !s.ok()) return core::InvalidArgument("options: " + s.message());
-  return options;
 }
 
 core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::EvaluateRequest& request) {

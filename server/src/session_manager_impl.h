@@ -84,11 +84,8 @@ inline core::Status WithPrefix(const core::Status& status, const std::string& pr
   return core::Status(status.code(), prefix + status.message());
 }
 
-// The geometry of a scan (session_scanning.cc), which Decode shares: a
-// client's calibration file content, triangulation options, and a sub-column
-// map turned into depth and points.
-core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json);
-core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(const v1::TriangulationOptions& options);
+// A sub-column map turned into depth and points through a client's
+// calibration (session_scanning.cc), which Decode shares.
 core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
                                                       const std::vector<float>& column, int width, int height,
                                                       const scan::TriangulationOptions& options);
@@ -146,14 +143,6 @@ void Record(Session& s, HistoryEntry entry, int max_history);
 // is full" (ENOSPC, EDQUOT: RESOURCE_EXHAUSTED from state_store.cc) or "it
 // cannot be written".
 std::string WhyNotWritten(const core::Status& failure);
-
-inline v1::PatternSet PatternsToProto(const core::PatternSet& patterns) {
-  v1::PatternSet out;
-  out.set_num_patterns(patterns.num_patterns());
-  out.set_num_columns(patterns.num_columns());
-  out.mutable_values()->Assign(patterns.values().begin(), patterns.values().end());
-  return out;
-}
 
 // Runs `fn` when the scope ends (rig release on every path out of Evaluate).
 class ScopeExit {
@@ -285,8 +274,6 @@ class SessionManagerImpl final : public SessionManager {
   };
   core::StatusOr<WarmStartCheckpoint> MakeWarmStart(const v1::WarmStart& warm, const core::SessionSpec& spec,
                                                     const v1::RigInfo& rig);
-  static core::StatusOr<core::DecodeOptions> ResolveOptions(bool present, const v1::DecodeOptions& options,
-                                                            int num_columns);
 
   const DaemonOptions options_;
   const RigFactory factory_;

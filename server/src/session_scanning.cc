@@ -29,44 +29,6 @@ constexpr double kMaxLiveIntervalS = 600;
 // The client went away or the daemon stops: nobody reads the reason but the log.
 constexpr const char* kCalibrationStopped = "calibration stopped: the client cancelled or the daemon is shutting down";
 
-v1::FloatImage ScanImage(int width, int height, const std::vector<float>& values) {
-  v1::FloatImage image;
-  image.set_width(width);
-  image.set_height(height);
-  image.mutable_values()->Assign(values.begin(), values.end());
-  return image;
-}
-
-// x0 y0 x1 y1 ... -> points, refusing odd, non-finite or mismatched lists.
-core::StatusOr<std::vector<cv::Point2f>> PointsOf(const google::protobuf::RepeatedField<float>& xy, std::size_t expected,
-                                                  const std::string& field) {
-  if (static_cast<std::size_t>(xy.size()) != 2 * expected)
-    return core::InvalidArgument(field + " must hold 2 x " + std::to_string(expected) + " values (x y per corner), got " +
-                                 std::to_string(xy.size()));
-  std::vector<cv::Point2f> points(expected);
-  for (std::size_t i = 0; i < expected; ++i) {
-    const float x = xy[static_cast<int>(2 * i)], y = xy[static_cast<int>(2 * i + 1)];
-    if (!std::isfinite(x) || !std::isfinite(y) || std::abs(x) > 1e6f || std::abs(y) > 1e6f)
-      return core::InvalidArgument(field + " must hold finite pixel coordinates within +-1e6, got corner " +
-                                   std::to_string(i) + " = (" + std::to_string(x) + ", " + std::to_string(y) + ")");
-    points[i] = {x, y};
-  }
-  return points;
-}
-
-v1::PoseCorners CornersToProto(const scan::PoseObservation& pose) {
-  v1::PoseCorners out;
-  for (const cv::Point2f& p : pose.camera) {
-    out.add_camera(p.x);
-    out.add_camera(p.y);
-  }
-  for (const cv::Point2f& p : pose.projector) {
-    out.add_projector(p.x);
-    out.add_projector(p.y);
-  }
-  return out;
-}
-
 v1::CalibrationEvent ProgressEvent(int pose, int poses, std::string_view phase, double wait_s = 0) {
   v1::CalibrationEvent event;
   v1::CalibrationProgress* progress = event.mutable_progress();
@@ -240,22 +202,7 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
 }
 
 // ---------------------------------------------------------------------------
-// Scan, and the geometry Decode shares with it
-
-core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json) {
-  auto calibration = scan::CalibrationFromJson(json);
-  if (!calibration.ok()) return core::InvalidArgument("calibration_json: " + calibration.status().message());
-  return calibration;
-}
-
-core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(const v1::TriangulationOptions& in) {
-  scan::TriangulationOptions options;
-  if (in.has_min_cos_incidence()) options.min_cos_incidence = in.min_cos_incidence();
-  if (in.has_min_depth_m()) options.min_depth_m = in.min_depth_m();
-  if (in.has_max_depth_m()) options.max_depth_m = in.max_depth_m();
-  if (core::Status s = options.Check(); !s.ok()) return core::InvalidArgument("triangulation." + s.message());
-  return options;
-}
+// Scan, and the triangulation Decode shares with it
 
 core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
                                                       const std::vector<float>& column, int width, int height,
@@ -266,32 +213,7 @@ core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& c
                                  std::to_string(width) + " x " + std::to_string(height));
   auto depth = scan::Triangulate(calibration, column, width, height, options);
   if (!depth.ok()) return WithPrefix(depth.status(), "triangulation: ");
-  v1::ScanGeometry out;
-  *out.mutable_depth() = ScanImage(width, height, depth->depth_m);
-  out.mutable_points()->Reserve(static_cast<int>(3 * depth->points.size()));
-  for (const cv::Point3f& p : depth->points) {
-    out.add_points(p.x);
-    out.add_points(p.y);
-    out.add_points(p.z);
-  }
-  out.mutable_point_pixels()->Assign(depth->pixel_index.begin(), depth->pixel_index.end());
-  v1::ScanCounts* counts = out.mutable_counts();
-  counts->set_pixels(static_cast<std::int64_t>(width) * height);
-  counts->set_points(depth->counts.points);
-  counts->set_undecided(depth->counts.undecided);
-  counts->set_grazing(depth->counts.grazing);
-  counts->set_behind(depth->counts.behind);
-  counts->set_out_of_range(depth->counts.out_of_range);
-  counts->set_outside_projector(depth->counts.outside_projector);
-  counts->set_unconverged(depth->counts.unconverged);
-  v1::CameraIntrinsics* camera = out.mutable_camera();
-  camera->set_width(width);
-  camera->set_height(height);
-  camera->set_fx(calibration.camera.matrix(0, 0));
-  camera->set_fy(calibration.camera.matrix(1, 1));
-  camera->set_cx(calibration.camera.matrix(0, 2));
-  camera->set_cy(calibration.camera.matrix(1, 2));
-  return out;
+  return ToProto(*depth, calibration, width, height);
 }
 
 core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest& request) {
@@ -356,8 +278,8 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
 
   v1::ScanResponse response;
   *response.mutable_geometry() = std::move(*geometry);
-  *response.mutable_intensity() = ScanImage(width, height, intensity);
-  *response.mutable_column() = ScanImage(width, height, *column);
+  *response.mutable_intensity() = ToImage(width, height, intensity);
+  *response.mutable_column() = ToImage(width, height, *column);
   using Seconds = std::chrono::duration<double>;
   response.set_capture_s(Seconds(decode_start - capture_start).count());
   response.set_decode_s(Seconds(triangulate_start - decode_start).count());
@@ -391,7 +313,7 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
     std::vector<float> truth_depth = truth->depth;
     for (std::size_t p = 0; p < plane; ++p)
       if (!truth->valid[p]) truth_depth[p] = std::numeric_limits<float>::quiet_NaN();
-    *response.mutable_truth_depth() = ScanImage(width, height, truth_depth);
+    *response.mutable_truth_depth() = ToImage(width, height, truth_depth);
   }
   return response;
 }

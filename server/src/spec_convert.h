@@ -1,15 +1,23 @@
 // Conversions between the API's messages and core's types (internal to the
-// server): tuning specs, metrics and decoder weights.
+// server): tuning specs, metrics and decoder weights (spec_convert.cc); the
+// rig operations' images, patterns, decode options and scan geometry
+// (spec_convert_rig.cc).
 #pragma once
 
+#include <cstddef>
 #include <string>
+#include <vector>
 
 #include "sltune/core/cost.h"
+#include "sltune/core/decode.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/metrics.h"
+#include "sltune/core/pattern_set.h"
 #include "sltune/core/penalty.h"
 #include "sltune/core/tuning.h"
 #include "sltune/scan/board.h"
+#include "sltune/scan/calibration.h"
+#include "sltune/scan/triangulation.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server {
@@ -88,5 +96,33 @@ v1::DecoderWeights ToProto(const core::Decoder& decoder);
 core::StatusOr<core::Decoder> FromProto(const v1::DecoderWeights& weights, int num_patterns, const std::string& field);
 
 const char* SessionStateName(v1::SessionState state);
+
+// ---- Images, patterns, decode options and scan geometry (spec_convert_rig.cc)
+// The rig operations' messages (Evaluate, Decode, Calibrate, Scan).
+
+// A row-major width x height float map as a FloatImage.
+v1::FloatImage ToImage(int width, int height, const std::vector<float>& values);
+// The patterns' shape and values (no session, iteration or rig).
+v1::PatternSet PatternsToProto(const core::PatternSet& patterns);
+// DecodeOptions (proto3 optional fields, unset: core's defaults) -> core's,
+// checked against the projector's N; `present` false: the defaults.
+// INVALID_ARGUMENT names "options.FIELD".
+core::StatusOr<core::DecodeOptions> ResolveOptions(bool present, const v1::DecodeOptions& options,
+                                                   int num_columns);
+// x0 y0 x1 y1 ... -> `expected` points, refusing odd, non-finite or
+// mismatched lists; `field` prefixes the message.
+core::StatusOr<std::vector<cv::Point2f>> PointsOf(const google::protobuf::RepeatedField<float>& xy,
+                                                  std::size_t expected, const std::string& field);
+// A pose's camera and projector corners as x y lists.
+v1::PoseCorners CornersToProto(const scan::PoseObservation& pose);
+// A client's calibration file content (calibration_json), and triangulation
+// options (unset: scan's defaults), checked.
+core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json);
+core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(
+    const v1::TriangulationOptions& options);
+// A depth map of a width x height camera as the API's ScanGeometry: depth,
+// points and their pixels, the counts, and the camera's intrinsics.
+v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& calibration,
+                         int width, int height);
 
 }  // namespace sltune::server
