@@ -7,9 +7,9 @@
 
 namespace sltune::server {
 
-CalibrateReactor::CalibrateReactor(SessionManager& manager, const v1::CalibrateRequest& request,
+CalibrateReactor::CalibrateReactor(RigOperations& operations, const v1::CalibrateRequest& request,
                                    std::function<bool()> shutting_down)
-    : manager_(manager),
+    : operations_(operations),
       request_(request),
       arrival_check_(
           Guarded("Calibrate", [&] { return BoardOfRequest(request.board()).status(); })),
@@ -22,7 +22,7 @@ void CalibrateReactor::Run() {
   // Headers first: a client sees the call accepted before the first capture ends.
   StartSendInitialMetadata();
   const core::Status status = Guarded("Calibrate", [&] {
-    return manager_.Calibrate(
+    return operations_.Calibrate(
         request_, [this](const v1::CalibrationEvent& event) { Emit(event); },
         [this] { return cancelled_.load() || shutting_down_(); });
   });

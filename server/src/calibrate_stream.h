@@ -9,23 +9,24 @@
 // is called only after the job returned, so the job never outlives it.
 #pragma once
 
+#include <grpcpp/grpcpp.h>
+
 #include <atomic>
 #include <deque>
 #include <functional>
 #include <mutex>
 
-#include <grpcpp/grpcpp.h>
-
-#include "sltune/server/session_manager.h"
+#include "sltune/server/rig_operations.h"
 #include "sltune/v1/tuner.grpc.pb.h"
 
 namespace sltune::server {
 
 class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEvent> {
  public:
-  // `manager` must outlive the reactor; `shutting_down` tells the job the
+  // `operations` must outlive the reactor; `shutting_down` tells the job the
   // daemon stops. Construct it on the gRPC thread (see arrival_check_).
-  CalibrateReactor(SessionManager& manager, const v1::CalibrateRequest& request, std::function<bool()> shutting_down);
+  CalibrateReactor(RigOperations& operations, const v1::CalibrateRequest& request,
+                   std::function<bool()> shutting_down);
 
   // The job, on a pool thread: calibrates, emitting events, then finishes the stream.
   void Run();
@@ -38,7 +39,7 @@ class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEv
   void Emit(const v1::CalibrationEvent& event);
   void FinishWhenWritten(const grpc::Status& status);
 
-  SessionManager& manager_;
+  RigOperations& operations_;
   const v1::CalibrateRequest request_;
   // The checks of floating-point fields, made in the constructor, on the
   // gRPC thread: the pool's threads flush denormals (float_environment.h),

@@ -1,9 +1,10 @@
 // The session manager: sessions as jobs on worker threads, their state
-// directory, the rig pool and the watchers' queues (session_manager.h).
+// directory, the rig pool's queue and the watchers' queues (session_manager.h).
 //
 // Locking. One mutex (mutex_) guards every session's state, the rig pool and
 // the session map; each session's event history and fan-out have their own
-// mutex (events_mutex), always taken after mutex_ when both are held. Worker
+// mutex (events_mutex), always taken after mutex_ when both are held. The rig
+// lender guards the pool with mutex_ too (rig_lender.h). Worker
 // threads take mutex_ only briefly, once per iteration; checkpoints are
 // serialised and written outside it. Opening a rig, describing one from its
 // scene file (ListRigs, GetRig), restoring a job and evaluating happen
@@ -176,28 +177,14 @@ core::StatusOr<Session*> SessionManagerImpl::RequireLocked(const std::string& id
 
 v1::Session SessionManagerImpl::SnapshotLocked(const Session& s) const {
   v1::Session out = s.info;
-  out.set_queue_position(s.info.state() == v1::SESSION_STATE_QUEUED ? std::max(0, pool_.QueuePosition(s.meta.id)) : 0);
+  out.set_queue_position(s.info.state() == v1::SESSION_STATE_QUEUED
+                             ? std::max(0, lender_.pool().QueuePosition(s.meta.id))
+                             : 0);
   return out;
 }
 
 // ---------------------------------------------------------------------------
 // Rigs
-
-v1::RigInfo SessionManagerImpl::RigStateLocked(v1::RigInfo info) const {
-  const std::string& spec = info.spec();
-  info.set_state(v1::RIG_STATE_AVAILABLE);
-  if (pool_.IsExclusive(spec)) {
-    info.set_is_virtual(false);  // stands in for a physical rig
-    info.set_holder(pool_.Holder(spec));
-    if (!info.holder().empty()) {
-      const devices::Rig* rig = pool_.OpenedRig(spec);
-      info.set_state(rig && rig->state() == devices::RigState::kCapturing ? v1::RIG_STATE_CAPTURING
-                                                                          : v1::RIG_STATE_ACQUIRED);
-    }
-  }
-  for (const std::string& id : pool_.Queued(spec)) info.add_queued_sessions(id);
-  return info;
-}
 
 std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
   // Under the lock: the specs and the opened rigs' descriptions (no I/O).
@@ -207,13 +194,14 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
   std::vector<std::optional<core::StatusOr<v1::RigInfo>>> described;
   {
     std::lock_guard lock(mutex_);
-    specs = pool_.KnownSpecs();
+    specs = lender_.pool().KnownSpecs();
     for (const auto& [id, s] : sessions_)
       if (IsActive(s->info.state()) && std::find(specs.begin(), specs.end(), s->meta.rig) == specs.end())
         specs.push_back(s->meta.rig);
     described.resize(specs.size());
     for (std::size_t i = 0; i < specs.size(); ++i)
-      if (const devices::Rig* opened = pool_.OpenedRig(specs[i])) described[i] = DescribeSpec(specs[i], opened);
+      if (const devices::Rig* opened = lender_.pool().OpenedRig(specs[i]))
+        described[i] = DescribeSpec(specs[i], opened);
   }
   for (std::size_t i = 0; i < specs.size(); ++i)
     if (!described[i]) described[i] = DescribeUnopened(specs[i]);
@@ -227,125 +215,37 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
       bare.set_spec(spec);
       bare.set_kind(spec.substr(0, spec.find(':')));
       bare.set_is_virtual(RigPool::IsVirtualSpec(spec));
-      out.push_back(RigStateLocked(bare));
+      out.push_back(lender_.WithStateLocked(bare));
       out.back().set_state(v1::RIG_STATE_UNSPECIFIED);
       continue;
     }
-    out.push_back(RigStateLocked(**described[i]));
+    out.push_back(lender_.WithStateLocked(**described[i]));
   }
   return out;
-}
-
-core::StatusOr<CheckedSource> SessionManagerImpl::CheckRigAllowed(const std::string& spec) const {
-  std::vector<std::string> configured = options_.rigs;
-  configured.insert(configured.end(), options_.exclusive_rigs.begin(), options_.exclusive_rigs.end());
-  return AdmitRigSpec(spec, configured, options_.scene_dirs);
-}
-
-core::StatusOr<std::unique_ptr<devices::Rig>> SessionManagerImpl::OpenRig(const std::string& spec) {
-  auto checked = CheckRigAllowed(spec);
-  if (!checked.ok()) return checked.status();
-  if (rig_cancellation_->cancelled())
-    return core::FailedPrecondition(RigPrefix(spec) + "not opened: " + kShutdownCancelReason);
-  // Whoever named the spec, the open waits at most rig_open_timeout_s, and
-  // not beyond the start of a shutdown.
-  devices::RigOpenOptions limits;
-  limits.max_wait_s = options_.rig_open_timeout_s;
-  limits.max_wait_name = "the daemon's rig_open_timeout_s";
-  limits.cancellation = rig_cancellation_;
-  limits.checked = std::move(*checked);  // made from what was checked, not reopened by name
-  auto rig = factory_(spec, limits);
-  if (!rig.ok()) return WithPrefix(rig.status(), RigPrefix(spec));
-  return std::move(*rig);
 }
 
 core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) {
   if (spec.empty()) return core::InvalidArgument("spec is required (e.g. sim:board)");
   // A client's scene file is read here, through the checked descriptor.
-  auto checked = CheckRigAllowed(spec);
+  auto checked = lender_.CheckAllowed(spec);
   if (!checked.ok()) return checked.status();
-  if (pool_.IsExclusive(spec) && !RigPool::IsVirtualSpec(spec)) {
-    bool opened = false;
-    {
-      std::lock_guard lock(mutex_);
-      opened = pool_.OpenedRig(spec) != nullptr;
-    }
-    if (!opened) {
-      auto rig = OpenRig(spec);
-      if (!rig.ok()) return rig.status();
-      std::lock_guard lock(mutex_);
-      if (!pool_.OpenedRig(spec)) pool_.SetOpenedRig(spec, std::move(*rig));
-    }
+  if (lender_.pool().IsExclusive(spec) && !RigPool::IsVirtualSpec(spec)) {
+    auto opened = lender_.OpenExclusive(spec);
+    if (!opened.ok()) return opened.status();
   }
   {
     std::lock_guard lock(mutex_);
-    if (const devices::Rig* opened = pool_.OpenedRig(spec)) {
+    if (const devices::Rig* opened = lender_.pool().OpenedRig(spec)) {
       auto info = DescribeSpec(spec, opened);  // no I/O
       if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
-      return RigStateLocked(*info);
+      return lender_.WithStateLocked(*info);
     }
   }
   // Not under mutex_: describe_ may read a scene file.
   auto info = *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
   if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
   std::lock_guard lock(mutex_);
-  return RigStateLocked(*info);
-}
-
-core::StatusOr<devices::Rig*> SessionManagerImpl::HoldRig(const std::string& spec, const std::string& owner,
-                                                           std::unique_ptr<devices::Rig>* own_rig) {
-  if (!pool_.IsExclusive(spec)) {
-    auto opened = OpenRig(spec);
-    if (!opened.ok()) return opened.status();
-    *own_rig = std::move(*opened);
-    return own_rig->get();
-  }
-  devices::Rig* rig = nullptr;
-  {
-    std::lock_guard lock(mutex_);
-    if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
-    if (!pool_.TryHold(owner, spec)) return core::FailedPrecondition(BusyReasonLocked(spec));
-    rig = pool_.OpenedRig(spec);
-  }
-  if (rig) return rig;
-  auto opened = OpenRig(spec);
-  std::lock_guard lock(mutex_);
-  if (!opened.ok()) {
-    pool_.Release(owner, spec);
-    ScheduleLocked();
-    return opened.status();
-  }
-  rig = opened->get();
-  pool_.SetOpenedRig(spec, std::move(*opened));
-  return rig;
-}
-
-void SessionManagerImpl::LetGoOfRig(const std::string& spec, const std::string& owner) {
-  if (!pool_.IsExclusive(spec)) return;
-  std::lock_guard lock(mutex_);
-  pool_.Release(owner, spec);
-  ScheduleLocked();  // sessions waiting for the rig
-}
-
-core::StatusOr<v1::RigCheckReport> SessionManagerImpl::CheckRig(const v1::CheckRigRequest& request) {
-  const std::string& spec = request.spec();
-  if (spec.empty()) return core::InvalidArgument("spec is required (e.g. sim:board)");
-  const std::string owner = "rig-check-" + std::to_string(++evaluation_counter_);
-  std::unique_ptr<devices::Rig> own_rig;
-  auto rig = HoldRig(spec, owner, &own_rig);
-  if (!rig.ok()) return rig.status();
-  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });  // on every path (LetGoOfRig is idempotent)
-  auto report = devices::hw::CheckRig(**rig, ToCheckOptions(request, owner));
-  if (!report.ok()) return WithPrefix(report.status(), RigPrefix(spec));
-  auto info = DescribeSpec(spec, *rig);
-  if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
-  LetGoOfRig(spec, owner);  // first, so that the state reported is the rig's after the check
-  v1::RigInfo described;
-  {
-    std::lock_guard lock(mutex_);
-    described = RigStateLocked(*info);  // an exclusive virtual rig stands in for a physical one
-  }
-  return ToProto(*report, std::move(described));
+  return lender_.WithStateLocked(*info);
 }
 
 // ---------------------------------------------------------------------------
@@ -380,7 +280,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   std::lock_guard lock(mutex_);
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
   if (request.start() && !request.wait_for_rig()) {
-    if (std::string busy = BusyReasonLocked(request.rig()); !busy.empty()) return core::FailedPrecondition(busy);
+    if (std::string busy = lender_.BusyReasonLocked(request.rig()); !busy.empty())
+      return core::FailedPrecondition(busy);
   }
   std::string id = NewSessionId();
   std::error_code exists_error;
@@ -442,15 +343,6 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   return SnapshotLocked(session);
 }
 
-std::string SessionManagerImpl::BusyReasonLocked(const std::string& spec) const {
-  if (!pool_.IsExclusive(spec)) return "";
-  const std::string holder = pool_.Holder(spec);
-  if (!holder.empty()) return "rig " + ShownRigSpec(spec) + " is held by " + (holder.rfind("evaluate-", 0) == 0 ? "an evaluation (" + holder + ")" : holder.rfind("rig-check-", 0) == 0 ? "a rig check (" + holder + ")" : "session " + holder);
-  const auto queued = pool_.Queued(spec);
-  if (!queued.empty()) return "rig " + ShownRigSpec(spec) + " has " + std::to_string(queued.size()) + " session(s) waiting, first " + queued.front();
-  return "";
-}
-
 core::Status SessionManagerImpl::StartLocked(Session& s, bool check_rig_busy) {
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
   const v1::SessionState state = s.info.state();
@@ -458,7 +350,7 @@ core::Status SessionManagerImpl::StartLocked(Session& s, bool check_rig_busy) {
     return core::FailedPrecondition("session " + s.meta.id + " is " + SessionStateName(state) +
                                     ": only CREATED, STOPPED or INTERRUPTED sessions can be started");
   if (check_rig_busy) {
-    if (std::string busy = BusyReasonLocked(s.meta.rig); !busy.empty())
+    if (std::string busy = lender_.BusyReasonLocked(s.meta.rig); !busy.empty())
       return core::FailedPrecondition(busy + " (the session asked not to wait: wait_for_rig = false)");
   }
   EnqueueLocked(s, state == v1::SESSION_STATE_CREATED
@@ -472,7 +364,7 @@ void SessionManagerImpl::EnqueueLocked(Session& s, const std::string& reason) {
   s.stop_requested = s.shutdown_requested = s.pause_requested = false;
   s.pending_pause_reason.clear();  // a new run pauses for its own failures only
   s.info.clear_error();
-  pool_.Enqueue(s.meta.id, s.meta.rig);
+  lender_.pool().Enqueue(s.meta.id, s.meta.rig);
   SetStateLocked(s, v1::SESSION_STATE_QUEUED, reason);
   ScheduleLocked();
 }
@@ -489,10 +381,10 @@ void SessionManagerImpl::JoinWorkerLocked(Session& s) {
 
 void SessionManagerImpl::ScheduleLocked() {
   if (shutting_down_) return;
-  for (const std::string& id : pool_.Grant()) {
+  for (const std::string& id : lender_.pool().Grant()) {
     Session* s = FindLocked(id);
     if (!s || s->info.state() != v1::SESSION_STATE_QUEUED) {
-      if (s) pool_.Release(id, s->meta.rig);
+      if (s) lender_.pool().Release(id, s->meta.rig);
       continue;
     }
     JoinWorkerLocked(*s);
@@ -500,18 +392,20 @@ void SessionManagerImpl::ScheduleLocked() {
     // The device itself is opened and acquired by the worker next; if that
     // fails the session goes on to FAILED naming the device's error.
     SetStateLocked(*s, v1::SESSION_STATE_RUNNING,
-                   pool_.IsExclusive(s->meta.rig) ? "rig reserved for this session" : "worker slot granted");
+                   lender_.pool().IsExclusive(s->meta.rig) ? "rig reserved for this session"
+                                                           : "worker slot granted");
     try {
       s->worker = std::thread([this, s] { RunWorker(s); });
     } catch (const std::system_error& error) {  // out of threads: this session fails, the daemon goes on
       s->worker_active = false;
-      pool_.Release(id, s->meta.rig);
+      lender_.pool().Release(id, s->meta.rig);
       SetStateLocked(*s, v1::SESSION_STATE_FAILED, std::string("cannot start a worker thread: ") + error.what());
     }
   }
   // Queue positions moved.
   for (auto& [id, s] : sessions_)
-    if (s->info.state() == v1::SESSION_STATE_QUEUED) s->info.set_queue_position(std::max(0, pool_.QueuePosition(id)));
+    if (s->info.state() == v1::SESSION_STATE_QUEUED)
+      s->info.set_queue_position(std::max(0, lender_.pool().QueuePosition(id)));
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Start(const std::string& id) {
@@ -568,7 +462,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Stop(const std::string& id) {
     return core::FailedPrecondition("session " + id + " is " + SessionStateName(state) +
                                     ": only QUEUED, RUNNING or PAUSED sessions can be stopped");
   if (!s.worker_active) {  // QUEUED, or PAUSED across a restart
-    if (state == v1::SESSION_STATE_QUEUED) pool_.Dequeue(id);
+    if (state == v1::SESSION_STATE_QUEUED) lender_.pool().Dequeue(id);
     SetStateLocked(s, v1::SESSION_STATE_STOPPED,
                    std::string("stopped by a client while ") +
                        (state == v1::SESSION_STATE_QUEUED ? "queued" : "paused"));
@@ -634,13 +528,13 @@ core::Status SessionManagerImpl::Delete(const std::string& id) {
 void SessionManagerImpl::Shutdown() {
   // First: rig opens, remote leases and captures in progress end now, so that
   // no wait a client started holds up the workers below or an RPC.
-  rig_cancellation_->Cancel(kShutdownCancelReason);
+  lender_.Cancel();
   std::unique_lock lock(mutex_);
   if (shut_down_) return;
   shutting_down_ = true;
   for (auto& [id, s] : sessions_) {
     if (s->info.state() == v1::SESSION_STATE_QUEUED && !s->worker_active) {
-      pool_.Dequeue(id);
+      lender_.pool().Dequeue(id);
       SetStateLocked(*s, v1::SESSION_STATE_INTERRUPTED, kShutdownReason);
     } else if (s->worker_active) {
       s->shutdown_requested = true;

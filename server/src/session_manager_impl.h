@@ -4,8 +4,8 @@
 //   session_state_writes.cc  events and state, and failed writes of them
 //   session_worker.cc      the worker thread of one run, in named phases
 //   session_results.cc     patterns, decoders and checkpoints of a session
-//   session_evaluation.cc  Evaluate and Decode
-//   session_scanning.cc    Calibrate and Scan
+// Its rigs are lent by a RigLender (rig_lender.h), which the one-off rig
+// operations (rig_operations_impl.h) borrow from too.
 // Locking, history and checkpoint rules: session_manager.cc's file comment.
 #pragma once
 
@@ -24,7 +24,10 @@
 #include <vector>
 
 #include "event_queue.h"
+#include "result_source.h"
 #include "rig_access.h"
+#include "rig_lender.h"
+#include "rig_operations_impl.h"
 #include "rig_pool.h"
 #include "shown.h"
 #include "state_store.h"
@@ -45,8 +48,6 @@ namespace sltune::server::manager_internal {
 namespace fs = std::filesystem;
 
 inline constexpr const char* kShutdownReason = "daemon shutdown";
-// Why rig waits end at shutdown (devices::Cancellation).
-inline constexpr const char* kShutdownCancelReason = "the daemon is shutting down";
 
 // Watch streams close at these.
 inline bool IsEnded(v1::SessionState state) {
@@ -79,16 +80,6 @@ struct OfflineJob {
   std::unique_ptr<OfflineSystem> system;
   std::unique_ptr<core::TuningJob> job;
 };
-
-inline core::Status WithPrefix(const core::Status& status, const std::string& prefix) {
-  return core::Status(status.code(), prefix + status.message());
-}
-
-// A sub-column map turned into depth and points through a client's
-// calibration (session_scanning.cc), which Decode shares.
-core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
-                                                      const std::vector<float>& column, int width, int height,
-                                                      const scan::TriangulationOptions& options);
 
 // One history record: the event and the iteration it belongs to (iteration
 // and metrics events: theirs; others: the iterations done when it happened),
@@ -144,28 +135,14 @@ void Record(Session& s, HistoryEntry entry, int max_history);
 // cannot be written".
 std::string WhyNotWritten(const core::Status& failure);
 
-// Runs `fn` when the scope ends (rig release on every path out of Evaluate).
-class ScopeExit {
- public:
-  explicit ScopeExit(std::function<void()> fn) : fn_(std::move(fn)) {}
-  ~ScopeExit() {
-    if (fn_) fn_();
-  }
-  ScopeExit(const ScopeExit&) = delete;
-  ScopeExit& operator=(const ScopeExit&) = delete;
-
- private:
-  std::function<void()> fn_;
-};
-
 class SessionManagerImpl final : public SessionManager {
  public:
   SessionManagerImpl(const DaemonOptions& options, RigFactory factory, SpecDescriber describe)
       : options_(options),
-        factory_(std::move(factory)),
         describe_(describe ? std::move(describe)
                            : SpecDescriber([](const std::string& spec) { return DescribeSpec(spec, nullptr); })),
-        pool_(options.rigs, options.exclusive_rigs, options.max_running_virtual) {}
+        lender_(options_, std::move(factory), mutex_, [this] { ScheduleLocked(); }),
+        rig_operations_(lender_, [this](const v1::GetResultRequest& request) { return LoadResult(request); }) {}
   ~SessionManagerImpl() override { Shutdown(); }
 
   core::Status Load();
@@ -185,16 +162,13 @@ class SessionManagerImpl final : public SessionManager {
   core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override;
   core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) override;
   core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override;
-  core::StatusOr<v1::EvaluateResponse> Evaluate(const v1::EvaluateRequest& request) override;
-  core::StatusOr<v1::DecodeResponse> Decode(const v1::DecodeRequest& request) override;
-  core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) override;
+  RigOperations& rig_operations() override { return rig_operations_; }
 
  private:
   // All *Locked methods need mutex_ held.
   Session* FindLocked(const std::string& id);
   core::StatusOr<Session*> RequireLocked(const std::string& id);
   v1::Session SnapshotLocked(const Session& s) const;
-  v1::RigInfo RigStateLocked(v1::RigInfo info) const;
   void Emit(Session& s, v1::SessionEvent event);
   void EmitState(Session& s, v1::SessionState state, const std::string& reason);
   void EmitWarning(Session& s, const std::string& warning);
@@ -209,7 +183,6 @@ class SessionManagerImpl final : public SessionManager {
   // QUEUED, for a start or for resuming a pause the worker no longer holds.
   void EnqueueLocked(Session& s, const std::string& reason);
   core::Status StartLocked(Session& s, bool check_rig_busy);
-  std::string BusyReasonLocked(const std::string& spec) const;
   void ScheduleLocked();
   void JoinWorkerLocked(Session& s);
 
@@ -224,48 +197,17 @@ class SessionManagerImpl final : public SessionManager {
   void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
   core::Status WriteCheckpoint(Session& s, core::TuningJob& job);
   void NoteCheckpointFailureLocked(Session& s, int iteration, const core::Status& failure);
-  // Every rig spec a client names passes here before it is opened or described
-  // (rig_access.h); a client's scene file or replay folder comes back as it was
-  // checked, for the rig or the description to be made from.
-  core::StatusOr<CheckedSource> CheckRigAllowed(const std::string& spec) const;
   // An unopened rig's RigInfo, without mutex_ (it may read a scene file).
   core::StatusOr<v1::RigInfo> DescribeUnopened(const std::string& spec) const {
-    auto checked = CheckRigAllowed(spec);
+    auto checked = lender_.CheckAllowed(spec);
     if (!checked.ok()) return checked.status();
     return *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
   }
-  core::StatusOr<std::unique_ptr<devices::Rig>> OpenRig(const std::string& spec);
-  // A rig for a one-off use by `owner` (CheckRig): the pool's exclusive rig,
-  // held through the pool (FAILED_PRECONDITION naming its holder when busy;
-  // LetGoOfRig gives it back), or a fresh virtual one, owned by *own_rig.
-  core::StatusOr<devices::Rig*> HoldRig(const std::string& spec, const std::string& owner,
-                                        std::unique_ptr<devices::Rig>* own_rig);
-  void LetGoOfRig(const std::string& spec, const std::string& owner);
-
   // Results.
   static core::StatusOr<OfflineJob> RestoreOffline(const SessionMeta& meta, const core::SessionSpec& spec,
                                                    const std::string& bytes);
-  struct Result {
-    core::PatternSet patterns;
-    core::Decoder decoder;
-    int iteration = 0;
-    std::string checkpoint_id;
-    std::string rig;
-  };
-  core::StatusOr<Result> LoadResult(const v1::GetResultRequest& request);
+  core::StatusOr<SessionResult> LoadResult(const v1::GetResultRequest& request);
 
-  // 3D scanning (session_scanning.cc).
-  core::Status Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
-                         const std::function<bool()>& cancelled) override;
-  core::StatusOr<v1::ScanResponse> Scan(const v1::ScanRequest& request) override;
-
-  // Evaluation and decoding inputs. num_columns 0 = no rig to take N from.
-  struct ResolvedPatterns {
-    core::PatternSet patterns;
-    v1::PatternSet proto;
-  };
-  core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source, int num_columns);
-  core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, int num_patterns);
   // CreateSessionRequest.warm_start: the checkpoint at iteration 0 of a job
   // started from those patterns (and decoder), and where they came from.
   struct WarmStartCheckpoint {
@@ -276,19 +218,16 @@ class SessionManagerImpl final : public SessionManager {
                                                     const v1::RigInfo& rig);
 
   const DaemonOptions options_;
-  const RigFactory factory_;
   const SpecDescriber describe_;  // unopened specs, without mutex_ (it may read a scene file)
-  // Every rig opened gets it (OpenRig); Shutdown cancels it, which ends every
-  // rig wait in progress or to come (opens, remote leases and captures).
-  const std::shared_ptr<devices::Cancellation> rig_cancellation_ = std::make_shared<devices::Cancellation>();
   std::mutex mutex_;
   std::condition_variable worker_ended_;
-  RigPool pool_;
+  // The rig pool (under mutex_), opens and their cancellation at Shutdown.
+  RigLender lender_;
+  RigOperationsImpl rig_operations_;
   FanoutDispatcher fanout_dispatcher_;  // before sessions_: their fan-outs may use it until they go
   std::map<std::string, std::unique_ptr<Session>> sessions_;
   bool shutting_down_ = false;
   bool shut_down_ = false;
-  std::atomic<long long> evaluation_counter_{0};
 };
 
 }  // namespace sltune::server::manager_internal

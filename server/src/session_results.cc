@@ -20,7 +20,7 @@ core::StatusOr<OfflineJob> SessionManagerImpl::RestoreOffline(const SessionMeta&
   return offline;
 }
 
-core::StatusOr<SessionManagerImpl::Result> SessionManagerImpl::LoadResult(const v1::GetResultRequest& request) {
+core::StatusOr<SessionResult> SessionManagerImpl::LoadResult(const v1::GetResultRequest& request) {
   SessionMeta meta;
   core::SessionSpec spec;
   std::vector<v1::CheckpointInfo> checkpoints;
@@ -31,7 +31,7 @@ core::StatusOr<SessionManagerImpl::Result> SessionManagerImpl::LoadResult(const 
     if (!found.ok()) return found.status();
     const Session& s = **found;
     if (request.checkpoint_id().empty() && s.patterns && s.decoder)
-      return Result{*s.patterns, *s.decoder, s.snapshot_iteration, "", s.meta.rig};
+      return SessionResult{*s.patterns, *s.decoder, s.snapshot_iteration, "", s.meta.rig};
     checkpoints = s.store->ListCheckpoints();
     if (request.checkpoint_id().empty() && checkpoints.empty())
       return core::FailedPrecondition("session " + s.meta.id + " has no patterns yet (it is " +
@@ -63,7 +63,8 @@ core::StatusOr<SessionManagerImpl::Result> SessionManagerImpl::LoadResult(const 
       if (!request.checkpoint_id().empty()) return last_error;
       continue;
     }
-    return Result{offline->job->patterns(), offline->job->decoder(), offline->job->iteration(), id, meta.rig};
+    return SessionResult{offline->job->patterns(), offline->job->decoder(),
+                         offline->job->iteration(), id, meta.rig};
   }
   return last_error.ok() ? core::FailedPrecondition("session " + meta.id + " has no readable checkpoint") : last_error;
 }
@@ -71,22 +72,13 @@ core::StatusOr<SessionManagerImpl::Result> SessionManagerImpl::LoadResult(const 
 core::StatusOr<v1::PatternSet> SessionManagerImpl::GetPatterns(const v1::GetResultRequest& request) {
   auto result = LoadResult(request);
   if (!result.ok()) return result.status();
-  v1::PatternSet out = PatternsToProto(result->patterns);
-  out.set_session_id(request.session_id());
-  out.set_iteration(result->iteration);
-  out.set_checkpoint_id(result->checkpoint_id);
-  out.set_rig(result->rig);
-  out.set_decoder(result->decoder.spec().ToString());
-  return out;
+  return PatternsOfResult(request, *result);
 }
 
 core::StatusOr<v1::DecoderWeights> SessionManagerImpl::GetDecoder(const v1::GetResultRequest& request) {
   auto result = LoadResult(request);
   if (!result.ok()) return result.status();
-  v1::DecoderWeights out = ToProto(result->decoder);
-  out.set_session_id(request.session_id());
-  out.set_iteration(result->iteration);
-  return out;
+  return DecoderOfResult(request, *result);
 }
 
 core::StatusOr<v1::ListCheckpointsResponse> SessionManagerImpl::ListCheckpoints(const std::string& id) {
@@ -110,7 +102,9 @@ core::StatusOr<SessionManagerImpl::WarmStartCheckpoint> SessionManagerImpl::Make
   const v1::PatternSource& from = warm.patterns();
   if (from.source_case() == v1::PatternSource::SOURCE_NOT_SET)
     return core::InvalidArgument("warm_start.patterns: one of patterns, session or code is required");
-  auto patterns = ResolvePatterns(from, rig.projector_columns());
+  // The patterns' session and its decoder: one read of its result.
+  ResultSource results([this](const v1::GetResultRequest& request) { return LoadResult(request); });
+  auto patterns = ResolvePatterns(from, rig.projector_columns(), results);
   if (!patterns.ok()) return WithPrefix(patterns.status(), "warm_start.");
   const int k = patterns->patterns.num_patterns();
   if (k != spec.num_patterns)
@@ -133,11 +127,11 @@ core::StatusOr<SessionManagerImpl::WarmStartCheckpoint> SessionManagerImpl::Make
     return core::Status::Ok();
   };
   if (warm.has_decoder()) {
-    auto decoder = ResolveDecoder(warm.decoder(), k);
+    auto decoder = ResolveDecoder(warm.decoder(), k, results);
     if (!decoder.ok()) return WithPrefix(decoder.status(), "warm_start.");
     SLTUNE_RETURN_IF_ERROR(take(std::move(decoder), "warm_start.decoder"));
   } else if (from.has_session()) {
-    auto weights = GetDecoder(from.session());
+    auto weights = results.Decoder(from.session());
     if (!weights.ok()) return WithPrefix(weights.status(), "warm_start.patterns.session: ");
     SLTUNE_RETURN_IF_ERROR(take(FromProto(*weights, k, "warm_start.patterns.session"),
                                 "warm_start: session " + Shown(from.session().session_id()) + "'s decoder"));

@@ -1,13 +1,14 @@
 // Calibrate and Scan: the rig's camera and projector calibrated from a
 // chessboard, and depth from a pattern set through that calibration
-// (session_manager_impl.h; docs/calibration.md, docs/scanning.md).
+// (rig_operations_impl.h; docs/calibration.md, docs/scanning.md).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <thread>
 
-#include "session_manager_impl.h"
+#include "rig_operations_impl.h"
+#include "shown.h"
 #include "sltune/core/decode.h"
 #include "sltune/devices/calibration_capture.h"
 #include "sltune/devices/frame_codec.h"
@@ -19,7 +20,7 @@
 #include "sltune/scan/triangulation.h"
 #include "spec_convert.h"
 
-namespace sltune::server::manager_internal {
+namespace sltune::server {
 namespace {
 
 // Poses of one calibration, prior and new: more than any calibration needs
@@ -92,8 +93,9 @@ core::Status WaitForBoard(double seconds, const std::function<bool()>& stop) {
 // ---------------------------------------------------------------------------
 // Calibrate
 
-core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
-                                           const std::function<bool()>& cancelled) {
+core::Status RigOperationsImpl::Calibrate(const v1::CalibrateRequest& request,
+                                          const CalibrationSink& emit,
+                                          const std::function<bool()>& cancelled) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:calib)");
   auto board = BoardOfRequest(request.board());
@@ -112,12 +114,10 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
     kept.push_back(std::move(pose));
   }
 
-  const std::string owner = "calibrate-" + std::to_string(++evaluation_counter_);
-  std::unique_ptr<devices::Rig> own_rig;
-  auto held = HoldRig(spec, owner, &own_rig);
+  auto held = lender_.Hold(spec, "calibrate");  // released and let go on every path out
   if (!held.ok()) return held.status();
-  devices::Rig* rig = *held;
-  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });
+  devices::Rig* rig = &held->rig();
+  const std::string& owner = held->owner();
   const devices::RigDescription described = rig->Describe();
   auto poses = PosesToCapture(request, described.scripted_poses);
   if (!poses.ok()) return poses.status();
@@ -129,13 +129,9 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
   if (kept.size() + poses->size() > static_cast<std::size_t>(kMaxCalibrationPoses))
     return core::InvalidArgument("prior_poses and the poses to capture: at most " + std::to_string(kMaxCalibrationPoses) +
                                  " together, got " + std::to_string(kept.size() + poses->size()));
-  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
-  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+  SLTUNE_RETURN_IF_ERROR(held->Acquire());
 
-  auto stop = [&] {
-    std::lock_guard lock(mutex_);
-    return shutting_down_ || cancelled();
-  };
+  auto stop = [&] { return lender_.cancelled() || cancelled(); };
   devices::CalibrationCaptureOptions capture;
   capture.board = *board;
   const int total = static_cast<int>(poses->size());
@@ -180,8 +176,7 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
     }
     emit(event);
   }
-  (void)rig->Release(owner);
-  LetGoOfRig(spec, owner);  // the rig is free while the calibration computes
+  held->Return();  // the rig is free while the calibration computes
 
   if (static_cast<int>(kept.size()) < scan::CalibrationOptions{}.min_poses) return core::Status::Ok();
   if (stop()) return core::FailedPrecondition(kCalibrationStopped);
@@ -216,7 +211,7 @@ core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& c
   return ToProto(*depth, calibration, width, height);
 }
 
-core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest& request) {
+core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& request) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:objects)");
   if (request.has_decoder())
@@ -227,22 +222,20 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
   auto triangulation = TriangulationOfRequest(request.triangulation());
   if (!triangulation.ok()) return triangulation.status();
 
-  const std::string owner = "scan-" + std::to_string(++evaluation_counter_);
-  std::unique_ptr<devices::Rig> own_rig;
-  auto held = HoldRig(spec, owner, &own_rig);
+  auto held = lender_.Hold(spec, "scan");  // released and let go on every path out
   if (!held.ok()) return held.status();
-  devices::Rig* rig = *held;
-  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });
+  devices::Rig* rig = &held->rig();
+  const std::string& owner = held->owner();
   const devices::RigDescription d = rig->Describe();
   if (calibration->projector.width != d.projector_columns || calibration->projector.height != d.projector_rows)
     return core::InvalidArgument("calibration_json is for a " + std::to_string(calibration->projector.width) + " x " +
                                  std::to_string(calibration->projector.height) + " projector; " + RigPrefix(spec) +
                                  "has " + std::to_string(d.projector_columns) + " x " + std::to_string(d.projector_rows));
-  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
-  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+  SLTUNE_RETURN_IF_ERROR(held->Acquire());
   devices::RigImagingSystem system(*rig, owner);
   const int n = system.num_columns(), width = system.width(), height = system.height();
-  auto patterns = ResolvePatterns(request.patterns(), n);
+  ResultSource results = Results();  // patterns and decoder of one session: one read
+  auto patterns = ResolvePatterns(request.patterns(), n, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns();
   v1::DecoderSource decoder_source = request.decoder();
@@ -252,7 +245,7 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
     else
       decoder_source.set_spec("zncc5");
   }
-  auto decoder = ResolveDecoder(decoder_source, k);
+  auto decoder = ResolveDecoder(decoder_source, k, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
@@ -318,4 +311,4 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
   return response;
 }
 
-}  // namespace sltune::server::manager_internal
+}  // namespace sltune::server

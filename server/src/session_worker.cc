@@ -49,30 +49,12 @@ void SessionManagerImpl::RunWorker(Session* s) {
 // 1. The rig: a fresh virtual one, or the pool's exclusive one (which this
 // session holds, so nobody else touches it), acquired for the session.
 bool SessionManagerImpl::TakeRig(WorkerRun& run) {
-  if (pool_.IsExclusive(run.rig_spec)) {  // fixed at construction: no lock needed
-    {
-      std::lock_guard lock(mutex_);
-      run.rig = pool_.OpenedRig(run.rig_spec);
-    }
-    if (!run.rig) {
-      auto opened = OpenRig(run.rig_spec);
-      if (!opened.ok()) {
-        run.failure = opened.status().message();
-        return false;
-      }
-      std::lock_guard lock(mutex_);
-      run.rig = opened->get();
-      pool_.SetOpenedRig(run.rig_spec, std::move(*opened));
-    }
-  } else {
-    auto opened = OpenRig(run.rig_spec);
-    if (!opened.ok()) {
-      run.failure = opened.status().message();
-      return false;
-    }
-    run.own_rig = std::move(*opened);
-    run.rig = run.own_rig.get();
+  auto rig = lender_.OpenForHolder(run.rig_spec, &run.own_rig);
+  if (!rig.ok()) {
+    run.failure = rig.status().message();
+    return false;
   }
+  run.rig = *rig;
   if (core::Status status = run.rig->Acquire(run.id); !status.ok()) {
     run.failure = RigPrefix(run.rig_spec) + status.message();
     return false;
@@ -183,7 +165,7 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
     // sessions, so a capture it cut short can end the run before
     // shutdown_requested is set: that run is the shutdown's too, not a
     // FAILED session that a restart would never resume.
-    shutdown = s->shutdown_requested || rig_cancellation_->cancelled();
+    shutdown = s->shutdown_requested || lender_.cancelled();
     paused = s->info.state() == v1::SESSION_STATE_PAUSED;
     pause_reason = s->info.state_reason();
   }
@@ -251,7 +233,7 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   run.own_rig.reset();
 
   std::lock_guard lock(mutex_);
-  pool_.Release(run.id, run.rig_spec);
+  lender_.pool().Release(run.id, run.rig_spec);
   s->worker_active = false;
   s->pause_requested = false;
   s->pending_pause_reason.clear();

@@ -85,6 +85,7 @@ grpc::Status ToGrpcStatus(const core::Status& status) {
 
 TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
     : manager_(manager),
+      rig_operations_(manager.rig_operations()),
       options_(options),
       io_pool_(options.io_threads, "rpc-io"),
       rig_pool_(options.rig_threads, "rpc-rig",
@@ -189,8 +190,9 @@ grpc::ServerUnaryReactor* TunerService::CheckRig(grpc::CallbackServerContext* co
                                                  const v1::CheckRigRequest* request, v1::RigCheckReport* response) {
   // Seconds of captures and a ground truth: the compute pool, like Evaluate.
   return Serve(
-      context, "CheckRig", *request, Where::kCompute, [request] { return CheckRigCheckRequest(*request); },
-      [this, request, response] { return Reply(manager_.CheckRig(*request), response); });
+      context, "CheckRig", *request, Where::kCompute,
+      [request] { return CheckRigCheckRequest(*request); },
+      [this, request, response] { return Reply(rig_operations_.CheckRig(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::CreateSession(grpc::CallbackServerContext* context,
@@ -314,15 +316,17 @@ grpc::ServerUnaryReactor* TunerService::ListCheckpoints(grpc::CallbackServerCont
 grpc::ServerUnaryReactor* TunerService::Evaluate(grpc::CallbackServerContext* context,
                                                  const v1::EvaluateRequest* request, v1::EvaluateResponse* response) {
   return Serve(
-      context, "Evaluate", *request, Where::kCompute, [request] { return CheckEvaluateRequest(*request); },
-      [this, request, response] { return Reply(manager_.Evaluate(*request), response); });
+      context, "Evaluate", *request, Where::kCompute,
+      [request] { return CheckEvaluateRequest(*request); },
+      [this, request, response] { return Reply(rig_operations_.Evaluate(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::Decode(grpc::CallbackServerContext* context, const v1::DecodeRequest* request,
                                                v1::DecodeResponse* response) {
   return Serve(
-      context, "Decode", *request, Where::kCompute, [request] { return CheckDecodeRequest(*request); },
-      [this, request, response] { return Reply(manager_.Decode(*request), response); });
+      context, "Decode", *request, Where::kCompute,
+      [request] { return CheckDecodeRequest(*request); },
+      [this, request, response] { return Reply(rig_operations_.Decode(*request), response); });
 }
 
 grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext* context,
@@ -350,7 +354,8 @@ grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext
 
 grpc::ServerWriteReactor<v1::CalibrationEvent>* TunerService::Calibrate(grpc::CallbackServerContext* /*context*/,
                                                                         const v1::CalibrateRequest* request) {
-  auto* reactor = new CalibrateReactor(manager_, *request, [this] { return shutting_down_.load(); });
+  auto* reactor =
+      new CalibrateReactor(rig_operations_, *request, [this] { return shutting_down_.load(); });
   if (shutting_down_.load()) {
     reactor->Finish(kShuttingDown);
     return reactor;
@@ -374,7 +379,7 @@ grpc::ServerUnaryReactor* TunerService::Scan(grpc::CallbackServerContext* contex
                                              v1::ScanResponse* response) {
   return Serve(
       context, "Scan", *request, Where::kCompute, [request] { return CheckScanRequest(*request); },
-      [this, request, response] { return Reply(manager_.Scan(*request), response); });
+      [this, request, response] { return Reply(rig_operations_.Scan(*request), response); });
 }
 
 }  // namespace sltune::server

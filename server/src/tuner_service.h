@@ -1,5 +1,6 @@
 // The Tuner gRPC service (proto/sltune/v1/tuner.proto) on gRPC's callback
-// API. It checks every request's fields, calls the SessionManager and maps
+// API. It checks every request's fields (request_checks.h), calls the
+// SessionManager or its RigOperations (sltune/server/rig_operations.h) and maps
 // core::Status to grpc::Status; grpc::Status exists only in this layer.
 //
 // Threads. Nothing blocks on a gRPC callback thread:
@@ -146,6 +147,7 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
                                   const std::function<core::Status()>& check, std::function<core::Status()> work);
 
   SessionManager& manager_;
+  RigOperations& rig_operations_;  // the manager's
   const TunerServiceOptions options_;
   WorkerPool io_pool_;
   WorkerPool rig_pool_;

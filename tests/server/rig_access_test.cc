@@ -233,10 +233,10 @@ TEST_F(RigAccessTest, AClientsSceneReadsMeshesOnlyInsideTheSceneDirs) {
   check.set_spec("sim:" + (allowed_ / "in.json").string());
   check.set_noise_frames(2);
   check.set_measure_support(false);
-  const auto inside = (*manager)->CheckRig(check);
+  const auto inside = (*manager)->rig_operations().CheckRig(check);
   EXPECT_TRUE(inside.ok()) << inside.status().ToString();
   check.set_spec("sim:" + (allowed_ / "out.json").string());
-  const auto outside = (*manager)->CheckRig(check);
+  const auto outside = (*manager)->rig_operations().CheckRig(check);
   ASSERT_FALSE(outside.ok()) << "loaded a mesh outside the scene_dirs";
   EXPECT_EQ(outside.status().code(), core::StatusCode::kInvalidArgument);
   EXPECT_NE(outside.status().message().find("meshes only inside the daemon's scene_dirs"),

@@ -465,11 +465,11 @@ TEST(RemoteRigSession, AnotherDaemonsLeaseFailsTheSessionAtAcquireNamingTheHolde
   // A check is refused the same way; once the other daemon lets go, it measures the remote rig.
   v1::CheckRigRequest check = CheckRequest(spec);
   check.set_measure_support(false);
-  auto refused = (*manager)->CheckRig(check);
+  auto refused = (*manager)->rig_operations().CheckRig(check);
   EXPECT_EQ(refused.status().code(), core::StatusCode::kFailedPrecondition);
   EXPECT_THAT(refused.status().message(), HasSubstr("leased by 'other-daemon-session"));
   ASSERT_TRUE((*other)->Release("other-daemon-session").ok());
-  auto report = (*manager)->CheckRig(check);
+  auto report = (*manager)->rig_operations().CheckRig(check);
   ASSERT_TRUE(report.ok()) << report.status().ToString();
   EXPECT_EQ(report->rig().kind(), "remote");
   EXPECT_EQ(report->rig().camera_width(), 160);

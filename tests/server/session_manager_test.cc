@@ -424,7 +424,8 @@ TEST_F(SessionManagerTest, AnExclusiveRigIsHeldByOneSessionAndTheOthersQueueInOr
   evaluate.set_rig(rig_);
   evaluate.mutable_patterns()->set_code("hamiltonian");
   evaluate.mutable_decoder()->set_spec("zncc");
-  EXPECT_EQ(manager->Evaluate(evaluate).status().code(), core::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(manager->rig_operations().Evaluate(evaluate).status().code(),
+            core::StatusCode::kFailedPrecondition);
 
   // A stops: B gets the rig, C moves up.
   ASSERT_TRUE(manager->Stop(a->id()).ok());
@@ -906,7 +907,7 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
   request.mutable_patterns()->set_code("hamiltonian");
   request.mutable_decoder()->set_spec("zncc5");
   request.set_return_maps(true);
-  auto evaluated = manager->Evaluate(request);
+  auto evaluated = manager->rig_operations().Evaluate(request);
   ASSERT_TRUE(evaluated.ok()) << evaluated.status().ToString();
   EXPECT_EQ(evaluated->truth(), "simulator");
   EXPECT_GT(evaluated->metrics().valid_pixels(), 160 * 120 / 2);
@@ -922,7 +923,7 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
   v1::EvaluateRequest explicit_request = request;
   *explicit_request.mutable_patterns()->mutable_patterns() = evaluated->patterns();
   explicit_request.set_return_maps(false);
-  auto again = manager->Evaluate(explicit_request);
+  auto again = manager->rig_operations().Evaluate(explicit_request);
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   EXPECT_NEAR(again->metrics().exact(), evaluated->metrics().exact(), 0.1);
   EXPECT_EQ(again->error().values_size(), 0);
@@ -935,13 +936,13 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
   from_session.set_rig(rig_);
   from_session.mutable_patterns()->mutable_session()->set_session_id(created->id());
   from_session.mutable_decoder()->mutable_session()->set_session_id(created->id());
-  auto session_result = manager->Evaluate(from_session);
+  auto session_result = manager->rig_operations().Evaluate(from_session);
   ASSERT_TRUE(session_result.ok()) << session_result.status().ToString();
   EXPECT_EQ(session_result->patterns().session_id(), created->id());
   EXPECT_EQ(session_result->decoder().kind(), "zncc-nn3");
   from_session.mutable_decoder()->set_spec("zncc-nn3");
   from_session.mutable_decoder()->set_tune_iterations(3);
-  auto tuned = manager->Evaluate(from_session);
+  auto tuned = manager->rig_operations().Evaluate(from_session);
   ASSERT_TRUE(tuned.ok()) << tuned.status().ToString();
   EXPECT_EQ(tuned->decoder().kind(), "zncc-nn3");
 
@@ -986,7 +987,7 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
   for (const Case& c : cases) {
     v1::EvaluateRequest bad = request;
     c.change(bad);
-    auto refused = manager->Evaluate(bad);
+    auto refused = manager->rig_operations().Evaluate(bad);
     ASSERT_FALSE(refused.ok()) << c.expected;
     EXPECT_NE(refused.status().message().find(c.expected), std::string::npos)
         << "expected '" << c.expected << "' in: " << refused.status().message();
@@ -1000,7 +1001,7 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
   evaluate.set_rig(rig_);
   evaluate.mutable_patterns()->set_code("mps16");
   evaluate.mutable_decoder()->set_spec("zncc5");
-  auto evaluated = manager->Evaluate(evaluate);
+  auto evaluated = manager->rig_operations().Evaluate(evaluate);
   ASSERT_TRUE(evaluated.ok()) << evaluated.status().ToString();
   const v1::PatternSet& patterns = evaluated->patterns();
 
@@ -1025,7 +1026,7 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
     for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(std::lround(image.pixels[i] * 255.0f));
     frame->set_data(bytes);
   }
-  auto decoded = manager->Decode(request);
+  auto decoded = manager->rig_operations().Decode(request);
   ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
   EXPECT_EQ(decoded->width(), 160);
   EXPECT_EQ(decoded->height(), 120);
@@ -1054,7 +1055,7 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
     frame->set_format(v1::PIXEL_FORMAT_GRAY32F_LE);
     frame->set_data(bytes);
   }
-  auto float_decoded = manager->Decode(as_float);
+  auto float_decoded = manager->rig_operations().Decode(as_float);
   ASSERT_TRUE(float_decoded.ok()) << float_decoded.status().ToString();
   EXPECT_EQ(float_decoded->decided_pixels(), decoded->decided_pixels());
   v1::DecodeRequest as_16 = request;
@@ -1066,14 +1067,14 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
     frame->set_bit_depth(16);
     frame->set_data(bytes);
   }
-  auto decoded_16 = manager->Decode(as_16);
+  auto decoded_16 = manager->rig_operations().Decode(as_16);
   ASSERT_TRUE(decoded_16.ok()) << decoded_16.status().ToString();
   EXPECT_GT(decoded_16->decided_pixels(), 160 * 120 / 2);
   // The one frame codec's value checks (tuner.proto): a 12-bit frame's level
   // above 4095, a float outside [0, 1]. Both passed before (issue 14).
   v1::DecodeRequest above_depth = as_16;
   above_depth.mutable_images(1)->set_bit_depth(12);  // levels v * 256 reach 65280
-  auto refused_level = manager->Decode(above_depth);
+  auto refused_level = manager->rig_operations().Decode(above_depth);
   ASSERT_FALSE(refused_level.ok());
   EXPECT_NE(refused_level.status().message().find("images[1].data: GRAY16_LE pixel"), std::string::npos)
       << refused_level.status().message();
@@ -1083,7 +1084,7 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
     const float v = 1.5f;
     std::memcpy(above_one.mutable_images(2)->mutable_data()->data() + 4 * 7, &v, 4);
   }
-  auto refused_float = manager->Decode(above_one);
+  auto refused_float = manager->rig_operations().Decode(above_one);
   ASSERT_FALSE(refused_float.ok());
   EXPECT_NE(refused_float.status().message().find("images[2].data: FLOAT32_LE pixel 7 is 1.5; values must be in [0, 1]"),
             std::string::npos)
@@ -1093,7 +1094,7 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
   v1::DecodeRequest by_code = request;
   by_code.mutable_patterns()->set_code("mps16");
   by_code.set_num_columns(patterns.num_columns());
-  auto decoded_by_code = manager->Decode(by_code);
+  auto decoded_by_code = manager->rig_operations().Decode(by_code);
   ASSERT_TRUE(decoded_by_code.ok()) << decoded_by_code.status().ToString();
   ASSERT_EQ(decoded_by_code->column_size(), decoded->column_size());
   for (int p = 0; p < decoded->column_size(); ++p) ASSERT_EQ(decoded_by_code->column(p), decoded->column(p)) << p;
@@ -1117,7 +1118,7 @@ TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {
   for (const Case& c : cases) {
     v1::DecodeRequest bad = request;
     c.change(bad);
-    auto refused = manager->Decode(bad);
+    auto refused = manager->rig_operations().Decode(bad);
     ASSERT_FALSE(refused.ok()) << c.expected;
     EXPECT_EQ(refused.status().code(), core::StatusCode::kInvalidArgument);
     EXPECT_NE(refused.status().message().find(c.expected), std::string::npos)

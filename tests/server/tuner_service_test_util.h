@@ -90,9 +90,11 @@ inline std::string CurrentThreadName() {
 
 // Answers from memory, records what it was asked and on which thread, and
 // hands its watch queues to the test, which pushes events into them. Sessions
-// are "s-fake-N"; the state machine is a small part of the real one.
-class FakeSessionManager final : public SessionManager {
+// are "s-fake-N"; the state machine is a small part of the real one. It is
+// its own rig operations too (Evaluate, Decode, CheckRig, Calibrate, Scan).
+class FakeSessionManager final : public SessionManager, public RigOperations {
  public:
+  RigOperations& rig_operations() override { return *this; }
   void Shutdown() override {
     std::lock_guard lock(mutex_);
     for (auto& queue : queues_) queue->Finish();

@@ -6,14 +6,16 @@
 //
 // Threads. Every running session has a worker thread that drives its
 // core::TuningJob; all public methods are thread-safe and return promptly
-// (Stop waits at most one iteration; Evaluate and Decode compute on the
-// caller's thread, so the service calls them off the gRPC callback threads).
+// (Stop waits at most one iteration). The rig operations (rig_operations.h)
+// compute on the caller's thread, so the service calls them off the gRPC
+// callback threads.
 //
 // Rigs. A virtual rig ("sim:...") is created per session, so virtual sessions
 // run concurrently, up to DaemonOptions::max_running_virtual. A physical rig
 // (and any spec listed in DaemonOptions::exclusive_rigs, which tests use to
 // stand a virtual rig in for one) is a single object held by one session at a
-// time; the others wait in its FIFO queue.
+// time; the others wait in its FIFO queue. A one-off rig operation holds such
+// a rig without queueing (FAILED_PRECONDITION naming the holder when busy).
 //
 // State directory (docs/state-directory.md):
 //   STATE/sessions/ID/session.json       name, rig, spec, checkpoint interval, creation time (written once)
@@ -41,6 +43,7 @@
 #include "sltune/core/limits.h"
 #include "sltune/core/status.h"
 #include "sltune/core/tuning.h"
+#include "sltune/server/rig_operations.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::server {
@@ -116,21 +119,10 @@ class SessionManager {
   virtual core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) = 0;
   virtual core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) = 0;
 
-  // Blocking (capture, decode, maybe decoder tuning): call off callback threads.
-  virtual core::StatusOr<v1::EvaluateResponse> Evaluate(const v1::EvaluateRequest& request) = 0;
-  virtual core::StatusOr<v1::DecodeResponse> Decode(const v1::DecodeRequest& request) = 0;
-  // Measures a rig (devices::hw::CheckRig, docs/hardware.md), taking it as an
-  // evaluation does: FAILED_PRECONDITION naming the holder of a busy physical rig.
-  virtual core::StatusOr<v1::RigCheckReport> CheckRig(const v1::CheckRigRequest& request) = 0;
-
-  // 3D scanning (docs/calibration.md, docs/scanning.md). Blocking, like
-  // Evaluate. Calibrate hands each event to `emit` as it happens (the last one
-  // the result, when there are enough poses) and stops with CANCELLED between
-  // captures once `cancelled` returns true (the client went away).
-  using CalibrationSink = std::function<void(const v1::CalibrationEvent& event)>;
-  virtual core::Status Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
-                                 const std::function<bool()>& cancelled) = 0;
-  virtual core::StatusOr<v1::ScanResponse> Scan(const v1::ScanRequest& request) = 0;
+  // The one-off rig operations (Evaluate, Decode, CheckRig, Calibrate, Scan),
+  // on the rigs this manager lends and its sessions' results; they live as
+  // long as the manager.
+  virtual RigOperations& rig_operations() = 0;
 
  protected:
   SessionManager() = default;
