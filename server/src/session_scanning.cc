@@ -1,13 +1,14 @@
 // Calibrate and Scan: the rig's camera and projector calibrated from a
 // chessboard, and depth from a pattern set through that calibration
-// (session_manager_impl.h; docs/calibration.md, docs/scanning.md).
+// (rig_operations_impl.h; docs/calibration.md, docs/scanning.md).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <thread>
 
-#include "session_manager_impl.h"
+#include "rig_operations_impl.h"
+#include "shown.h"
 #include "sltune/core/decode.h"
 #include "sltune/devices/calibration_capture.h"
 #include "sltune/devices/frame_codec.h"
@@ -19,7 +20,7 @@
 #include "sltune/scan/triangulation.h"
 #include "spec_convert.h"
 
-namespace sltune::server::manager_internal {
+namespace sltune::server {
 namespace {
 
 // Poses of one calibration, prior and new: more than any calibration needs
@@ -28,44 +29,6 @@ constexpr int kMaxCalibrationPoses = 64;
 constexpr double kMaxLiveIntervalS = 600;
 // The client went away or the daemon stops: nobody reads the reason but the log.
 constexpr const char* kCalibrationStopped = "calibration stopped: the client cancelled or the daemon is shutting down";
-
-v1::FloatImage ScanImage(int width, int height, const std::vector<float>& values) {
-  v1::FloatImage image;
-  image.set_width(width);
-  image.set_height(height);
-  image.mutable_values()->Assign(values.begin(), values.end());
-  return image;
-}
-
-// x0 y0 x1 y1 ... -> points, refusing odd, non-finite or mismatched lists.
-core::StatusOr<std::vector<cv::Point2f>> PointsOf(const google::protobuf::RepeatedField<float>& xy, std::size_t expected,
-                                                  const std::string& field) {
-  if (static_cast<std::size_t>(xy.size()) != 2 * expected)
-    return core::InvalidArgument(field + " must hold 2 x " + std::to_string(expected) + " values (x y per corner), got " +
-                                 std::to_string(xy.size()));
-  std::vector<cv::Point2f> points(expected);
-  for (std::size_t i = 0; i < expected; ++i) {
-    const float x = xy[static_cast<int>(2 * i)], y = xy[static_cast<int>(2 * i + 1)];
-    if (!std::isfinite(x) || !std::isfinite(y) || std::abs(x) > 1e6f || std::abs(y) > 1e6f)
-      return core::InvalidArgument(field + " must hold finite pixel coordinates within +-1e6, got corner " +
-                                   std::to_string(i) + " = (" + std::to_string(x) + ", " + std::to_string(y) + ")");
-    points[i] = {x, y};
-  }
-  return points;
-}
-
-v1::PoseCorners CornersToProto(const scan::PoseObservation& pose) {
-  v1::PoseCorners out;
-  for (const cv::Point2f& p : pose.camera) {
-    out.add_camera(p.x);
-    out.add_camera(p.y);
-  }
-  for (const cv::Point2f& p : pose.projector) {
-    out.add_projector(p.x);
-    out.add_projector(p.y);
-  }
-  return out;
-}
 
 v1::CalibrationEvent ProgressEvent(int pose, int poses, std::string_view phase, double wait_s = 0) {
   v1::CalibrationEvent event;
@@ -130,8 +93,9 @@ core::Status WaitForBoard(double seconds, const std::function<bool()>& stop) {
 // ---------------------------------------------------------------------------
 // Calibrate
 
-core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, const CalibrationSink& emit,
-                                           const std::function<bool()>& cancelled) {
+core::Status RigOperationsImpl::Calibrate(const v1::CalibrateRequest& request,
+                                          const CalibrationSink& emit,
+                                          const std::function<bool()>& cancelled) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:calib)");
   auto board = BoardOfRequest(request.board());
@@ -150,12 +114,10 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
     kept.push_back(std::move(pose));
   }
 
-  const std::string owner = "calibrate-" + std::to_string(++evaluation_counter_);
-  std::unique_ptr<devices::Rig> own_rig;
-  auto held = HoldRig(spec, owner, &own_rig);
+  auto held = lender_.Hold(spec, "calibrate");  // released and let go on every path out
   if (!held.ok()) return held.status();
-  devices::Rig* rig = *held;
-  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });
+  devices::Rig* rig = &held->rig();
+  const std::string& owner = held->owner();
   const devices::RigDescription described = rig->Describe();
   auto poses = PosesToCapture(request, described.scripted_poses);
   if (!poses.ok()) return poses.status();
@@ -167,13 +129,9 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
   if (kept.size() + poses->size() > static_cast<std::size_t>(kMaxCalibrationPoses))
     return core::InvalidArgument("prior_poses and the poses to capture: at most " + std::to_string(kMaxCalibrationPoses) +
                                  " together, got " + std::to_string(kept.size() + poses->size()));
-  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
-  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+  SLTUNE_RETURN_IF_ERROR(held->Acquire());
 
-  auto stop = [&] {
-    std::lock_guard lock(mutex_);
-    return shutting_down_ || cancelled();
-  };
+  auto stop = [&] { return lender_.cancelled() || cancelled(); };
   devices::CalibrationCaptureOptions capture;
   capture.board = *board;
   const int total = static_cast<int>(poses->size());
@@ -218,8 +176,7 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
     }
     emit(event);
   }
-  (void)rig->Release(owner);
-  LetGoOfRig(spec, owner);  // the rig is free while the calibration computes
+  held->Return();  // the rig is free while the calibration computes
 
   if (static_cast<int>(kept.size()) < scan::CalibrationOptions{}.min_poses) return core::Status::Ok();
   if (stop()) return core::FailedPrecondition(kCalibrationStopped);
@@ -240,22 +197,7 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
 }
 
 // ---------------------------------------------------------------------------
-// Scan, and the geometry Decode shares with it
-
-core::StatusOr<scan::Calibration> CalibrationOfRequest(const std::string& json) {
-  auto calibration = scan::CalibrationFromJson(json);
-  if (!calibration.ok()) return core::InvalidArgument("calibration_json: " + calibration.status().message());
-  return calibration;
-}
-
-core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(const v1::TriangulationOptions& in) {
-  scan::TriangulationOptions options;
-  if (in.has_min_cos_incidence()) options.min_cos_incidence = in.min_cos_incidence();
-  if (in.has_min_depth_m()) options.min_depth_m = in.min_depth_m();
-  if (in.has_max_depth_m()) options.max_depth_m = in.max_depth_m();
-  if (core::Status s = options.Check(); !s.ok()) return core::InvalidArgument("triangulation." + s.message());
-  return options;
-}
+// Scan, and the triangulation Decode shares with it
 
 core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
                                                       const std::vector<float>& column, int width, int height,
@@ -266,35 +208,10 @@ core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& c
                                  std::to_string(width) + " x " + std::to_string(height));
   auto depth = scan::Triangulate(calibration, column, width, height, options);
   if (!depth.ok()) return WithPrefix(depth.status(), "triangulation: ");
-  v1::ScanGeometry out;
-  *out.mutable_depth() = ScanImage(width, height, depth->depth_m);
-  out.mutable_points()->Reserve(static_cast<int>(3 * depth->points.size()));
-  for (const cv::Point3f& p : depth->points) {
-    out.add_points(p.x);
-    out.add_points(p.y);
-    out.add_points(p.z);
-  }
-  out.mutable_point_pixels()->Assign(depth->pixel_index.begin(), depth->pixel_index.end());
-  v1::ScanCounts* counts = out.mutable_counts();
-  counts->set_pixels(static_cast<std::int64_t>(width) * height);
-  counts->set_points(depth->counts.points);
-  counts->set_undecided(depth->counts.undecided);
-  counts->set_grazing(depth->counts.grazing);
-  counts->set_behind(depth->counts.behind);
-  counts->set_out_of_range(depth->counts.out_of_range);
-  counts->set_outside_projector(depth->counts.outside_projector);
-  counts->set_unconverged(depth->counts.unconverged);
-  v1::CameraIntrinsics* camera = out.mutable_camera();
-  camera->set_width(width);
-  camera->set_height(height);
-  camera->set_fx(calibration.camera.matrix(0, 0));
-  camera->set_fy(calibration.camera.matrix(1, 1));
-  camera->set_cx(calibration.camera.matrix(0, 2));
-  camera->set_cy(calibration.camera.matrix(1, 2));
-  return out;
+  return ToProto(*depth, calibration, width, height);
 }
 
-core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest& request) {
+core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& request) {
   const std::string& spec = request.rig();
   if (spec.empty()) return core::InvalidArgument("rig is required (e.g. sim:objects)");
   if (request.has_decoder())
@@ -305,22 +222,20 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
   auto triangulation = TriangulationOfRequest(request.triangulation());
   if (!triangulation.ok()) return triangulation.status();
 
-  const std::string owner = "scan-" + std::to_string(++evaluation_counter_);
-  std::unique_ptr<devices::Rig> own_rig;
-  auto held = HoldRig(spec, owner, &own_rig);
+  auto held = lender_.Hold(spec, "scan");  // released and let go on every path out
   if (!held.ok()) return held.status();
-  devices::Rig* rig = *held;
-  ScopeExit let_go([&] { LetGoOfRig(spec, owner); });
+  devices::Rig* rig = &held->rig();
+  const std::string& owner = held->owner();
   const devices::RigDescription d = rig->Describe();
   if (calibration->projector.width != d.projector_columns || calibration->projector.height != d.projector_rows)
     return core::InvalidArgument("calibration_json is for a " + std::to_string(calibration->projector.width) + " x " +
                                  std::to_string(calibration->projector.height) + " projector; " + RigPrefix(spec) +
                                  "has " + std::to_string(d.projector_columns) + " x " + std::to_string(d.projector_rows));
-  SLTUNE_RETURN_IF_ERROR(WithPrefix(rig->Acquire(owner), RigPrefix(spec)));
-  ScopeExit release_rig([&] { (void)rig->Release(owner); });
+  SLTUNE_RETURN_IF_ERROR(held->Acquire());
   devices::RigImagingSystem system(*rig, owner);
   const int n = system.num_columns(), width = system.width(), height = system.height();
-  auto patterns = ResolvePatterns(request.patterns(), n);
+  ResultSource results = Results();  // patterns and decoder of one session: one read
+  auto patterns = ResolvePatterns(request.patterns(), n, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns();
   v1::DecoderSource decoder_source = request.decoder();
@@ -330,7 +245,7 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
     else
       decoder_source.set_spec("zncc5");
   }
-  auto decoder = ResolveDecoder(decoder_source, k);
+  auto decoder = ResolveDecoder(decoder_source, k, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
@@ -356,8 +271,8 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
 
   v1::ScanResponse response;
   *response.mutable_geometry() = std::move(*geometry);
-  *response.mutable_intensity() = ScanImage(width, height, intensity);
-  *response.mutable_column() = ScanImage(width, height, *column);
+  *response.mutable_intensity() = ToImage(width, height, intensity);
+  *response.mutable_column() = ToImage(width, height, *column);
   using Seconds = std::chrono::duration<double>;
   response.set_capture_s(Seconds(decode_start - capture_start).count());
   response.set_decode_s(Seconds(triangulate_start - decode_start).count());
@@ -391,9 +306,9 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
     std::vector<float> truth_depth = truth->depth;
     for (std::size_t p = 0; p < plane; ++p)
       if (!truth->valid[p]) truth_depth[p] = std::numeric_limits<float>::quiet_NaN();
-    *response.mutable_truth_depth() = ScanImage(width, height, truth_depth);
+    *response.mutable_truth_depth() = ToImage(width, height, truth_depth);
   }
   return response;
 }
 
-}  // namespace sltune::server::manager_internal
+}  // namespace sltune::server
