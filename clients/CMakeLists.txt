@@ -1,10 +1,15 @@
 # sltune_client: the sltune CLI's library (commands, output formats, plots). It
 # talks to sltuned only through the generated API (sltune_proto); of ours it
 # uses core's header-only limits (sltune_core_limits), for its help text and
-# checks, and scan's file encoders (sltune::scan, pure functions: the PLY,
+# checks, the report and sweep libraries (report/, sweep/: pictures, tables,
+# sweep plans and reports), and scan's file encoders (sltune::scan, pure functions: the PLY,
 # depth PNG/.npy and preview of a scan have one home). Sources are globbed so
 # that new files need no edit here.
 find_package(CLI11 CONFIG REQUIRED)
+
+# The libraries under the CLI: reports (pictures, tables) and sweeps.
+add_subdirectory(report)
+add_subdirectory(sweep)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
 
 file(GLOB SLTUNE_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
@@ -16,7 +21,7 @@ target_include_directories(sltune_client
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(sltune_client PRIVATE SLTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(sltune_client
-  PUBLIC sltune_proto CLI11::CLI11
+  PUBLIC sltune_proto CLI11::CLI11 sltune::sweep sltune::report
   PRIVATE sltune_warnings sltune_core_limits sltune::scan nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
     opencv_imgproc)
 

@@ -3,14 +3,14 @@
 // classic codes on sim:objects (a scene the optimiser never saw) and write the
 // pictures. Starts a private daemon when none answers at --server.
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <csignal>
+#include <nlohmann/json.hpp>
 #include <thread>
 
-#include <nlohmann/json.hpp>
-
 #include "commands.h"
+#include "printed.h"
 #include "private_daemon.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
@@ -18,7 +18,7 @@
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
-#include "printed.h"
+#include "sltune/report/markdown.h"
 
 namespace sltune::client {
 
@@ -38,8 +38,8 @@ namespace {
 
 struct DemoOptions {
   bool quick = false;
-  int iterations = 0;          // 0 = 300, or 100 with --quick
-  int decoder_iterations = -1; // -1 = as iterations; 0 = no tuned decoders for the classic codes
+  int iterations = 0;           // 0 = 300, or 100 with --quick
+  int decoder_iterations = -1;  // -1 = as iterations; 0 = no tuned decoders for the classic codes
   std::string out = "sltune-demo-out";
   std::uint64_t seed = 1;
   std::string train_rig = "sim:board", test_rig = "sim:objects";
@@ -50,8 +50,9 @@ struct Row {
   v1::EvaluateResponse result;
 };
 
-v1::EvaluateResponse Evaluate(Connection& connection, const std::string& rig, const v1::PatternSource& patterns,
-                              const v1::DecoderSource& decoder, bool maps) {
+v1::EvaluateResponse Evaluate(Connection& connection, const std::string& rig,
+                              const v1::PatternSource& patterns, const v1::DecoderSource& decoder,
+                              bool maps) {
   v1::EvaluateRequest request;
   request.set_rig(rig);
   *request.mutable_patterns() = patterns;
@@ -63,7 +64,8 @@ v1::EvaluateResponse Evaluate(Connection& connection, const std::string& rig, co
   request.set_return_maps(maps);
   auto context = connection.NewContext(0);
   v1::EvaluateResponse response;
-  connection.Check(connection.stub().Evaluate(context.get(), request, &response), "Evaluate on " + rig);
+  connection.Check(connection.stub().Evaluate(context.get(), request, &response),
+                   "Evaluate on " + rig);
   return response;
 }
 
@@ -78,15 +80,17 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
   };
   const int iterations = options.iterations > 0 ? options.iterations : options.quick ? 100 : 300;
   const int decoder_iterations = options.decoder_iterations >= 0 ? options.decoder_iterations
-                                 : options.quick                  ? 0
-                                                                  : iterations;
+                                 : options.quick                 ? 0
+                                                                 : iterations;
 
   ConnectionOptions connection_options = globals.ToConnectionOptions();
   auto connection = Connection::Open(connection_options);
   std::unique_ptr<PrivateDaemon> daemon;
   if (!connection->Ping(2.0)) {
-    std::printf("No sltuned answers at %s: starting a private one.\n", connection_options.server.c_str());
-    daemon = PrivateDaemon::Start("demo", PrivateDaemon::SceneDirFlags({options.train_rig, options.test_rig}), 60.0);
+    std::printf("No sltuned answers at %s: starting a private one.\n",
+                connection_options.server.c_str());
+    daemon = PrivateDaemon::Start(
+        "demo", PrivateDaemon::SceneDirFlags({options.train_rig, options.test_rig}), 60.0);
     connection_options.server = daemon->address();
     connection = Connection::Open(connection_options);
   } else {
@@ -102,12 +106,15 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
   v1::Session session;
   {
     auto context = connection->NewContext(kUnaryTimeoutS);
-    connection->Check(connection->stub().CreateSession(context.get(), create, &session), "CreateSession");
+    connection->Check(connection->stub().CreateSession(context.get(), create, &session),
+                      "CreateSession");
   }
   const v1::TuningSpec& resolved = session.resolved_spec();
-  std::printf("Tuning K = %d patterns and a %s decoder on %s by optical SGD: %d iterations, penalty %s (session %s).\n\n",
-              resolved.num_patterns(), resolved.decoder().c_str(), options.train_rig.c_str(), iterations,
-              resolved.penalty().c_str(), session.id().c_str());
+  std::printf(
+      "Tuning K = %d patterns and a %s decoder on %s by optical SGD: %d iterations, penalty %s "
+      "(session %s).\n\n",
+      resolved.num_patterns(), resolved.decoder().c_str(), options.train_rig.c_str(), iterations,
+      resolved.penalty().c_str(), session.id().c_str());
   std::fflush(stdout);
   WatchOptions watch;
   watch.style = StdoutIsTerminal() ? WatchStyle::kLive : WatchStyle::kLines;
@@ -119,7 +126,8 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
   const double tuning_s = seconds_since(tuning_start);
   if (tuned.session.state() != v1::SESSION_STATE_FINISHED)
     throw CommandError(ExitCodeForSessionState(tuned.session.state()),
-                       "the demo session ended " + StateName(tuned.session.state()) + ": " + tuned.session.error());
+                       "the demo session ended " + StateName(tuned.session.state()) + ": " +
+                           tuned.session.error());
 
   // Scoring on the test scene. The classic codes' ZNCC-NN_5 weights are tuned
   // on the training scene (fair: the tuned patterns' decoder never saw the
@@ -145,7 +153,8 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
       v1::DecoderSource tune;
       tune.set_spec("zncc-nn5");
       tune.set_tune_iterations(decoder_iterations);
-      const v1::EvaluateResponse on_train = Evaluate(*connection, options.train_rig, source, tune, false);
+      const v1::EvaluateResponse on_train =
+          Evaluate(*connection, options.train_rig, source, tune, false);
       v1::DecoderSource weights;
       *weights.mutable_weights() = on_train.decoder();
       rows.push_back({name, "zncc-nn5 (tuned)", std::string(code) + "_zncc-nn5_",
@@ -154,23 +163,24 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
   }
   rows.push_back({"auto-tuned (0-tol)", "zncc5", "tuned_zncc5_",
                   Evaluate(*connection, options.test_rig, tuned_patterns, zncc5, true)});
-  rows.push_back({"auto-tuned (0-tol)", resolved.decoder() + " (tuned)", "tuned_" + resolved.decoder() + "_",
+  rows.push_back({"auto-tuned (0-tol)", resolved.decoder() + " (tuned)",
+                  "tuned_" + resolved.decoder() + "_",
                   Evaluate(*connection, options.test_rig, tuned_patterns, tuned_decoder, true)});
 
   std::vector<std::vector<std::string>> table = {
       {"patterns (K = 4)", "decoder", "no error", "error <= 1", "mean error (columns)"}};
   for (const Row& row : rows) {
     const v1::Metrics& m = row.result.metrics();
-    table.push_back({row.patterns, row.decoder, Printed("%.1f%%", 100 * m.exact()), Printed("%.1f%%", 100 * m.within1()),
-                     Printed("%.2f", m.mean_abs_error())});
+    table.push_back({row.patterns, row.decoder, Printed("%.1f%%", 100 * m.exact()),
+                     Printed("%.1f%%", 100 * m.within1()), Printed("%.2f", m.mean_abs_error())});
   }
-  std::printf("\n%s\n", RenderMarkdownTable(table).c_str());
+  std::printf("\n%s\n", report::MarkdownTable(table).c_str());
 
   // Pictures.
   const std::filesystem::path out = options.out;
   const v1::PatternSet patterns = FetchPatterns(*connection, session.id(), "");
-  std::vector<std::filesystem::path> written =
-      WriteSessionFigures(out, "auto-tuned, " + options.train_rig, patterns, tuned.loss, tuned.heldout_exact);
+  std::vector<std::filesystem::path> written = WriteSessionFigures(
+      out, "auto-tuned, " + options.train_rig, patterns, tuned.loss, tuned.heldout_exact);
   WriteFile(out / "patterns.json", PatternsToJson(patterns));
   WriteFile(out / "decoder.json", ToJson(FetchDecoder(*connection, session.id(), ""), true) + "\n");
   written.push_back(out / "patterns.json");
@@ -181,16 +191,20 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
   }
   for (const Row& row : rows) {
     if (row.decoder != "zncc5" || row.patterns.rfind("auto", 0) == 0) continue;
-    const auto path = out / ("patterns_" + row.maps_prefix.substr(0, row.maps_prefix.find('_')) + ".png");
+    const auto path =
+        out / ("patterns_" + row.maps_prefix.substr(0, row.maps_prefix.find('_')) + ".png");
     WriteFile(path, PatternsPlotPng(row.result.patterns(), row.patterns + " (K = 4)"));
     written.push_back(path);
   }
-  std::printf("Pictures in %s/: patterns.png, spectra.png, loss.png, maps/ (error and disparity per row), and "
-              "patterns.json + decoder.json (docs/pattern-format.md).\n",
-              std::filesystem::absolute(out).lexically_normal().string().c_str());
+  std::printf(
+      "Pictures in %s/: patterns.png, spectra.png, loss.png, maps/ (error and disparity per row), "
+      "and "
+      "patterns.json + decoder.json (docs/pattern-format.md).\n",
+      std::filesystem::absolute(out).lexically_normal().string().c_str());
   std::printf("Demo done in %s.\n", FormatDuration(seconds_since(t0)).c_str());
   if (globals.json) {
-    nlohmann::json summary = {{"session_id", session.id()}, {"tuning_s", tuning_s}, {"out", out.string()}};
+    nlohmann::json summary = {
+        {"session_id", session.id()}, {"tuning_s", tuning_s}, {"out", out.string()}};
     for (const Row& row : rows)
       summary["rows"].push_back({{"patterns", row.patterns},
                                  {"decoder", row.decoder},
@@ -205,17 +219,22 @@ void RunDemo(const GlobalOptions& globals, const DemoOptions& given) {
 
 void AddDemoCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   auto options = std::make_shared<DemoOptions>();
-  CLI::App* demo = app.add_subcommand(
-      "demo", "the main job: tune K = 4 patterns on the virtual rig, compare with classic codes, write pictures "
-              "(starts a private sltuned when none answers)");
-  demo->add_flag("--quick", options->quick, "about a minute: 100 iterations, no tuned decoders for the classic codes");
-  demo->add_option("--iterations", options->iterations, "tuning iterations (default 300; 100 with --quick)")
+  CLI::App* demo = app.add_subcommand("demo",
+                                      "the main job: tune K = 4 patterns on the virtual rig, "
+                                      "compare with classic codes, write pictures "
+                                      "(starts a private sltuned when none answers)");
+  demo->add_flag("--quick", options->quick,
+                 "about a minute: 100 iterations, no tuned decoders for the classic codes");
+  demo->add_option("--iterations", options->iterations,
+                   "tuning iterations (default 300; 100 with --quick)")
       ->check(CLI::Range(1, 100000));
-  demo->add_option("--decoder-iterations", options->decoder_iterations,
-                   "ZNCC-NN_5 tuning iterations for the classic codes (default: as --iterations; 0 = skip; "
-                   "0 with --quick)")
+  demo->add_option(
+          "--decoder-iterations", options->decoder_iterations,
+          "ZNCC-NN_5 tuning iterations for the classic codes (default: as --iterations; 0 = skip; "
+          "0 with --quick)")
       ->check(CLI::Range(0, 100000));
-  demo->add_option("-o,--out", options->out, "directory for the pictures (default ./sltune-demo-out)");
+  demo->add_option("-o,--out", options->out,
+                   "directory for the pictures (default ./sltune-demo-out)");
   demo->add_option("--seed", options->seed, "the session's seed (default 1)");
   demo->add_option("--train-rig", options->train_rig, "rig to tune on (default sim:board)");
   demo->add_option("--test-rig", options->test_rig, "rig to score on (default sim:objects)");

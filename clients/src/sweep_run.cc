@@ -23,14 +23,16 @@
 
 #include "commands.h"
 #include "private_daemon.h"
-#include "termination.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "sltune/client/process.h"
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
+#include "sltune/report/machine.h"
+#include "sltune/sweep/run_facts.h"
 #include "sweep.h"
+#include "termination.h"
 
 namespace sltune::client::sweep {
 namespace {
@@ -48,7 +50,10 @@ json PatternContrast(const v1::PatternSet& patterns) {
   const double n = static_cast<double>(v.size()), mean = sum / n;
   std::sort(v.begin(), v.end());
   auto quantile = [&](double q) { return v[static_cast<std::size_t>(std::lround(q * (n - 1)))]; };
-  return {{"min", v.front()}, {"p05", quantile(0.05)}, {"p95", quantile(0.95)}, {"max", v.back()},
+  return {{"min", v.front()},
+          {"p05", quantile(0.05)},
+          {"p95", quantile(0.95)},
+          {"max", v.back()},
           {"std", std::sqrt(std::max(0.0, sum2 / n - mean * mean))}};
 }
 
@@ -67,14 +72,20 @@ double LoadAverage() {
 }
 
 long long UnixMs() {
-  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 
 json MetricsJson(const v1::Metrics& m) {
-  return {{"valid_pixels", m.valid_pixels()}, {"decided_pixels", m.decided_pixels()}, {"exact", m.exact()},
-          {"within1", m.within1()},           {"within2", m.within2()},               {"mean_abs_error", m.mean_abs_error()},
-          {"rms_error", m.rms_error()},       {"undecided", m.undecided()}};
+  return {{"valid_pixels", m.valid_pixels()},
+          {"decided_pixels", m.decided_pixels()},
+          {"exact", m.exact()},
+          {"within1", m.within1()},
+          {"within2", m.within2()},
+          {"mean_abs_error", m.mean_abs_error()},
+          {"rms_error", m.rms_error()},
+          {"undecided", m.undecided()}};
 }
 
 // Cumulative costs after each iteration, from the session's recorded history.
@@ -92,7 +103,8 @@ class Runner {
   int Run(const std::vector<int>& groups) {
     groups_ = groups;
     std::vector<std::thread> workers;
-    const int threads = std::max(1, std::min<int>(options_.parallel, static_cast<int>(groups.size())));
+    const int threads =
+        std::max(1, std::min<int>(options_.parallel, static_cast<int>(groups.size())));
     for (int t = 0; t < threads; ++t) workers.emplace_back([this] { Work(); });
     for (auto& worker : workers) worker.join();
     return failures_;
@@ -114,8 +126,12 @@ class Runner {
       const std::size_t next = next_.fetch_add(1);
       if (next >= groups_.size()) return;
       const int group = groups_[next];
-      const std::string tag = "[" + std::to_string(next + 1) + "/" + std::to_string(groups_.size()) + "] " +
-                              plan_.points[static_cast<std::size_t>(plan_.groups[static_cast<std::size_t>(group)].points[0])].id;
+      const std::string tag = "[" + std::to_string(next + 1) + "/" +
+                              std::to_string(groups_.size()) + "] " +
+                              plan_
+                                  .points[static_cast<std::size_t>(
+                                      plan_.groups[static_cast<std::size_t>(group)].points[0])]
+                                  .id;
       try {
         RunGroup(group, tag);
       } catch (const CommandError& e) {
@@ -130,8 +146,10 @@ class Runner {
     std::lock_guard lock(print_mutex_);
     if (TerminationUnderway()) {  // the failure is the signal's doing: say so once
       if (!told_termination_)
-        std::fprintf(stderr, "sltune sweep: stopping on a signal: the sessions in flight are cut off; a rerun "
-                             "keeps the points done and trains the others again\n");
+        std::fprintf(
+            stderr,
+            "sltune sweep: stopping on a signal: the sessions in flight are cut off; a rerun "
+            "keeps the points done and trains the others again\n");
       told_termination_ = true;
     } else {
       std::fprintf(stderr, "sltune sweep: %s failed: %s\n", tag.c_str(), what.c_str());
@@ -142,7 +160,9 @@ class Runner {
     }
   }
 
-  std::filesystem::path ResultPath(const sweep::Point& point) const { return options_.out / "points" / (point.id + ".json"); }
+  std::filesystem::path ResultPath(const sltune::sweep::Point& point) const {
+    return options_.out / "points" / (point.id + ".json");
+  }
 
   v1::PatternSet GetPatterns(const std::string& id, const std::string& checkpoint) {
     return FetchPatterns(connection_, id, checkpoint);
@@ -153,7 +173,8 @@ class Runner {
     v1::SessionRequest request;
     request.set_session_id(id);
     v1::Session session;
-    connection_.Check(connection_.stub().GetSession(context.get(), request, &session), "GetSession " + id);
+    connection_.Check(connection_.stub().GetSession(context.get(), request, &session),
+                      "GetSession " + id);
     return session;
   }
 
@@ -162,8 +183,8 @@ class Runner {
   // and decoder as their events arrive. Returns per-iteration events.
   using Kept = std::map<int, std::pair<v1::PatternSet, v1::DecoderWeights>>;
   using OnCheckpoint = std::function<void(int, const std::map<int, v1::IterationEvent>&)>;
-  std::map<int, v1::IterationEvent> Follow(const std::string& id, const std::vector<int>& wanted, Kept* kept,
-                                           const OnCheckpoint& on_checkpoint = {}) {
+  std::map<int, v1::IterationEvent> Follow(const std::string& id, const std::vector<int>& wanted,
+                                           Kept* kept, const OnCheckpoint& on_checkpoint = {}) {
     auto context = connection_.NewContext(0);
     v1::WatchSessionRequest request;
     request.set_session_id(id);
@@ -189,8 +210,8 @@ class Runner {
     return iterations;
   }
 
-  v1::EvaluateResponse Evaluate(const v1::PatternSet& patterns, const v1::DecoderWeights& decoder, int min_column,
-                                int max_column) {
+  v1::EvaluateResponse Evaluate(const v1::PatternSet& patterns, const v1::DecoderWeights& decoder,
+                                int min_column, int max_column) {
     v1::EvaluateRequest request;
     request.set_rig(PrivateDaemon::AbsoluteRigSpec(plan_.test_rig));
     *request.mutable_patterns()->mutable_patterns() = patterns;
@@ -201,17 +222,19 @@ class Runner {
     for (int r = 0; r < std::max(1, options_.decode_repeats); ++r) {
       auto context = connection_.NewContext(0);
       v1::EvaluateResponse response;
-      connection_.Check(connection_.stub().Evaluate(context.get(), request, &response), "Evaluate on " + plan_.test_rig);
+      connection_.Check(connection_.stub().Evaluate(context.get(), request, &response),
+                        "Evaluate on " + plan_.test_rig);
       if (r == 0 || response.decode_s() < best.decode_s()) best = response;
     }
     return best;
   }
 
   void RunGroup(int group_index, const std::string& tag) {
-    const Group& group = plan_.groups[static_cast<std::size_t>(group_index)];
+    const sltune::sweep::Group& group = plan_.groups[static_cast<std::size_t>(group_index)];
     std::vector<int> todo;
     for (int p : group.points)
-      if (!std::filesystem::exists(ResultPath(plan_.points[static_cast<std::size_t>(p)]))) todo.push_back(p);
+      if (!std::filesystem::exists(ResultPath(plan_.points[static_cast<std::size_t>(p)])))
+        todo.push_back(p);
     if (todo.empty()) {
       Say(tag + ": done before, skipped");
       return;
@@ -219,14 +242,18 @@ class Runner {
     // Only the checkpoints that the remaining points need.
     std::vector<int> wanted;
     for (int p : todo)
-      if (const int c = plan_.points[static_cast<std::size_t>(p)].checkpoint; c > 0) wanted.push_back(c);
+      if (const int c = plan_.points[static_cast<std::size_t>(p)].checkpoint; c > 0)
+        wanted.push_back(c);
     std::sort(wanted.begin(), wanted.end());
     wanted.erase(std::unique(wanted.begin(), wanted.end()), wanted.end());
 
     v1::CreateSessionRequest create;
-    create.set_name(("sweep " + plan_.name + " " + plan_.points[static_cast<std::size_t>(group.points[0])].id).substr(0, 128));
+    create.set_name(
+        ("sweep " + plan_.name + " " + plan_.points[static_cast<std::size_t>(group.points[0])].id)
+            .substr(0, 128));
     create.set_rig(PrivateDaemon::AbsoluteRigSpec(plan_.train_rig));
-    *create.mutable_spec() = ParseTuningSpecJson(group.spec.dump(), "plan group " + std::to_string(group_index));
+    *create.mutable_spec() =
+        ParseTuningSpecJson(group.spec.dump(), "plan group " + std::to_string(group_index));
     ReadLocalPenaltyTable(create.mutable_spec());
     create.set_start(true);
     create.set_wait_for_rig(true);
@@ -234,7 +261,8 @@ class Runner {
     v1::Session session;
     {
       auto context = connection_.NewContext(kUnaryTimeoutS);
-      connection_.Check(connection_.stub().CreateSession(context.get(), create, &session), "CreateSession");
+      connection_.Check(connection_.stub().CreateSession(context.get(), create, &session),
+                        "CreateSession");
     }
     const std::string id = session.id();
     Say(tag + ": session " + id + " (" + group.spec.dump() + ")");
@@ -249,7 +277,7 @@ class Runner {
       if (!cost) return;  // an iteration event is missing: wait for the recorded history
       const v1::Session now = GetSession(id);
       for (int p : todo) {
-        const sweep::Point& point = plan_.points[static_cast<std::size_t>(p)];
+        const sltune::sweep::Point& point = plan_.points[static_cast<std::size_t>(p)];
         if (point.checkpoint != at) continue;
         WritePoint(point, at, kept.at(at), *cost, cost->captures, now, resolved, &evaluated, tag);
         written.insert(p);
@@ -258,25 +286,28 @@ class Runner {
     Follow(id, wanted, &kept, on_checkpoint);
     session = GetSession(id);
     if (session.state() != v1::SESSION_STATE_FINISHED)
-      throw CommandError(ExitCodeForSessionState(session.state()),
-                         "session " + id + " ended " + StateName(session.state()) + ": " + session.error());
+      throw CommandError(
+          ExitCodeForSessionState(session.state()),
+          "session " + id + " ended " + StateName(session.state()) + ": " + session.error());
     for (int c : wanted)
       if (!kept.count(c))
-        throw CommandError(ExitCode::kNotFound, "session " + id + ": no checkpoint event at iteration " +
+        throw CommandError(ExitCode::kNotFound, "session " + id +
+                                                    ": no checkpoint event at iteration " +
                                                     std::to_string(c) + " was seen");
     // The recorded history (complete: the session has ended, and its history
     // fits the queue) gives the costs up to any iteration.
     const std::map<int, v1::IterationEvent> history = Follow(id, {}, nullptr);
     const std::optional<Cumulative> total = CostAt(history, session.iteration());
     if (!total)
-      throw CommandError(ExitCode::kServerError, "session " + id + ": an iteration is missing from its recorded history");
-    Say(tag + ": session " + id + " FINISHED: " + std::to_string(session.iteration()) + " iterations, " +
-        std::to_string(session.captures()) + " captures, compute " + FormatDuration(total->compute_s) + ", elapsed " +
-        FormatDuration(session.elapsed_s()));
+      throw CommandError(ExitCode::kServerError,
+                         "session " + id + ": an iteration is missing from its recorded history");
+    Say(tag + ": session " + id + " FINISHED: " + std::to_string(session.iteration()) +
+        " iterations, " + std::to_string(session.captures()) + " captures, compute " +
+        FormatDuration(total->compute_s) + ", elapsed " + FormatDuration(session.elapsed_s()));
     kept[session.iteration()] = {GetPatterns(id, ""), FetchDecoder(connection_, id, "")};
     for (int p : todo) {
       if (written.count(p)) continue;
-      const sweep::Point& point = plan_.points[static_cast<std::size_t>(p)];
+      const sltune::sweep::Point& point = plan_.points[static_cast<std::size_t>(p)];
       const int done = point.checkpoint > 0 ? point.checkpoint : session.iteration();
       const Cumulative at = *CostAt(history, done);
       const long long captures = done == session.iteration() ? session.captures() : at.captures;
@@ -285,7 +316,8 @@ class Runner {
   }
 
   // Costs summed over iterations 0 .. done-1; nullopt when one is missing.
-  static std::optional<Cumulative> CostAt(const std::map<int, v1::IterationEvent>& events, int done) {
+  static std::optional<Cumulative> CostAt(const std::map<int, v1::IterationEvent>& events,
+                                          int done) {
     Cumulative sum;
     for (int i = 0; i < done; ++i) {
       auto it = events.find(i);
@@ -299,12 +331,16 @@ class Runner {
     return sum;
   }
 
-  void WritePoint(const sweep::Point& point, int done, const std::pair<v1::PatternSet, v1::DecoderWeights>& result_set,
-                  const Cumulative& at, long long captures, const v1::Session& session, const json& resolved,
-                  std::map<std::tuple<int, int, int>, v1::EvaluateResponse>* evaluated, const std::string& tag) {
+  void WritePoint(const sltune::sweep::Point& point, int done,
+                  const std::pair<v1::PatternSet, v1::DecoderWeights>& result_set,
+                  const Cumulative& at, long long captures, const v1::Session& session,
+                  const json& resolved,
+                  std::map<std::tuple<int, int, int>, v1::EvaluateResponse>* evaluated,
+                  const std::string& tag) {
     const auto& [patterns, decoder] = result_set;
     const auto key = std::make_tuple(done, point.min_column, point.max_column);
-    if (!evaluated->count(key)) (*evaluated)[key] = Evaluate(patterns, decoder, point.min_column, point.max_column);
+    if (!evaluated->count(key))
+      (*evaluated)[key] = Evaluate(patterns, decoder, point.min_column, point.max_column);
     const v1::EvaluateResponse& result = evaluated->at(key);
     json out = {
         {"id", point.id},
@@ -345,9 +381,12 @@ class Runner {
     };
     WriteFile(ResultPath(point), out.dump(2) + "\n");
     char line[256];
-    std::snprintf(line, sizeof line, "%s: %.1f%% no error, %.1f%% within 1, mean %.2f columns; %lld captures, decode %.3f s/frame",
-                  point.id.c_str(), 100 * result.metrics().exact(), 100 * result.metrics().within1(),
-                  result.metrics().mean_abs_error(), captures, result.decode_s());
+    std::snprintf(line, sizeof line,
+                  "%s: %.1f%% no error, %.1f%% within 1, mean %.2f columns; %lld captures, decode "
+                  "%.3f s/frame",
+                  point.id.c_str(), 100 * result.metrics().exact(),
+                  100 * result.metrics().within1(), result.metrics().mean_abs_error(), captures,
+                  result.decode_s());
     Say(tag + ": " + line);
   }
 
@@ -368,31 +407,35 @@ class Runner {
 
 void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   if (options.parallel < 1 || options.parallel > 64)
-    throw CommandError(ExitCode::kUsage, "--parallel must be in [1, 64], got " + std::to_string(options.parallel));
+    throw CommandError(ExitCode::kUsage,
+                       "--parallel must be in [1, 64], got " + std::to_string(options.parallel));
   if (options.decode_repeats < 1 || options.decode_repeats > 20)
-    throw CommandError(ExitCode::kUsage, "--decode-repeats must be in [1, 20], got " + std::to_string(options.decode_repeats));
-  const Slice slice = ParseSlice(options.slice);
-  const json plan_json = options.plan_file.empty() ? DefaultPlanJson(ApiHasPresets()) : ParseJsonText(ReadFile(options.plan_file), options.plan_file);
-  const Plan plan = ParsePlan(plan_json, options.plan_file.empty() ? "the built-in plan" : options.plan_file,
-                              options.iterations_scale);
+    throw CommandError(ExitCode::kUsage, "--decode-repeats must be in [1, 20], got " +
+                                             std::to_string(options.decode_repeats));
+  const Slice slice = ParseSliceFlag(options.slice);
+  const Plan plan = LoadPlan(options.plan_file, options.iterations_scale);
 
   // The output directory belongs to one plan and one slice.
   const auto plan_path = options.out / "plan.json", slice_path = options.out / "slice.json";
   MakeDirectory(options.out / "points");
   if (std::filesystem::exists(plan_path)) {
-    const Plan existing = ParsePlan(ParseJsonText(ReadFile(plan_path), plan_path.string()), plan_path.string());
+    const Plan existing = ValueOrThrow(
+        sltune::sweep::ParsePlan(ParseJsonText(ReadFile(plan_path), plan_path.string()),
+                                 plan_path.string(), 1, ApiSpecCheck()));
     if (existing.hash != plan.hash)
-      throw CommandError(ExitCode::kInvalid, options.out.string() + " holds results of another plan (" + existing.name +
-                                                 ", " + existing.hash + "; this one is " + plan.hash +
-                                                 "): give another --out");
+      throw CommandError(ExitCode::kInvalid,
+                         options.out.string() + " holds results of another plan (" + existing.name +
+                             ", " + existing.hash + "; this one is " + plan.hash +
+                             "): give another --out");
   }
   if (std::filesystem::exists(slice_path)) {
     const json existing = ParseJsonText(ReadFile(slice_path), slice_path.string());
     if (existing.value("slice", "") != slice.ToString())
-      throw CommandError(ExitCode::kInvalid, options.out.string() + " holds slice " + existing.value("slice", "?") +
-                                                 ", not " + slice.ToString() + ": give another --out");
+      throw CommandError(ExitCode::kInvalid, options.out.string() + " holds slice " +
+                                                 existing.value("slice", "?") + ", not " +
+                                                 slice.ToString() + ": give another --out");
   }
-  WriteFile(plan_path, PlanToJson(plan).dump(2) + "\n");
+  WriteFile(plan_path, sltune::sweep::PlanToJson(plan).dump(2) + "\n");
   std::vector<int> groups;
   json point_ids = json::array();
   for (int g = 0; g < static_cast<int>(plan.groups.size()); ++g)
@@ -402,27 +445,39 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
     std::vector<int> chosen;
     for (const std::string& id : options.only) {
       const int p = plan.FindPoint(id);
-      if (p < 0) throw CommandError(ExitCode::kUsage, "--only: no point \"" + id + "\" in the plan");
+      if (p < 0)
+        throw CommandError(ExitCode::kUsage, "--only: no point \"" + id + "\" in the plan");
       const int g = plan.points[static_cast<std::size_t>(p)].group;
       if (!slice.Holds(g))
-        throw CommandError(ExitCode::kUsage, "--only: point \"" + id + "\" is not in slice " + slice.ToString());
+        throw CommandError(ExitCode::kUsage,
+                           "--only: point \"" + id + "\" is not in slice " + slice.ToString());
       if (std::find(chosen.begin(), chosen.end(), g) == chosen.end()) chosen.push_back(g);
     }
     groups = chosen;
   }
-  for (int p : plan.PointsOf(slice)) point_ids.push_back(plan.points[static_cast<std::size_t>(p)].id);
+  for (int p : plan.PointsOf(slice))
+    point_ids.push_back(plan.points[static_cast<std::size_t>(p)].id);
   const long long started = UnixMs();
   json earlier_runs = json::array();  // a resumed slice keeps the wall time of its earlier runs
   if (std::filesystem::exists(slice_path)) {
     const json existing = ParseJsonText(ReadFile(slice_path), slice_path.string());
     if (existing.contains("runs") && existing["runs"].is_array()) earlier_runs = existing["runs"];
   }
-  json slice_json = {{"format", "sltune-sweep-slice"}, {"version", 1},     {"plan_hash", plan.hash},
-                     {"slice", slice.ToString()},     {"points", point_ids}, {"parallel", options.parallel},
-                     {"started_unix_ms", started},    {"complete", false},   {"host_cpus", std::thread::hardware_concurrency()},
-                     {"load_start", LoadAverage()}, {"scheduler", SchedulerFromEnvironment()}};
+  json slice_json = {{"format", "sltune-sweep-slice"},
+                     {"version", 1},
+                     {"plan_hash", plan.hash},
+                     {"slice", slice.ToString()},
+                     {"points", point_ids},
+                     {"parallel", options.parallel},
+                     {"started_unix_ms", started},
+                     {"complete", false},
+                     {"host_cpus", report::CoreCount()},
+                     {"host_cpu_model", report::CpuModel()},
+                     {"load_start", LoadAverage()},
+                     {"scheduler", sltune::sweep::SchedulerFromEnvironment()}};
   slice_json["runs"] = earlier_runs;
-  if (!partial || !std::filesystem::exists(slice_path)) WriteFile(slice_path, slice_json.dump(2) + "\n");
+  if (!partial || !std::filesystem::exists(slice_path))
+    WriteFile(slice_path, slice_json.dump(2) + "\n");
 
   ConnectionOptions connection_options = globals.ToConnectionOptions();
   auto connection = Connection::Open(connection_options);
@@ -431,17 +486,22 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
     std::printf("No sltuned answers at %s: starting a private one (max_running_virtual %d).\n",
                 connection_options.server.c_str(), options.parallel);
     std::vector<std::string> flags = {"--max-running-virtual", std::to_string(options.parallel)};
-    for (std::string& flag : PrivateDaemon::SceneDirFlags({plan.train_rig, plan.test_rig})) flags.push_back(std::move(flag));
+    for (std::string& flag : PrivateDaemon::SceneDirFlags({plan.train_rig, plan.test_rig}))
+      flags.push_back(std::move(flag));
     daemon = PrivateDaemon::Start("sweep", flags, 60.0);
     connection_options.server = daemon->address();
     connection = Connection::Open(connection_options);
   } else {
-    std::printf("Using sltuned at %s (its max_running_virtual limits how many sessions run at once).\n",
-                connection_options.server.c_str());
+    std::printf(
+        "Using sltuned at %s (its max_running_virtual limits how many sessions run at once).\n",
+        connection_options.server.c_str());
   }
-  std::printf("Sweep %s (%s): slice %s, %zu of %zu sessions, %zu of %zu points, %d in flight; results in %s\n",
-              plan.name.c_str(), plan.hash.c_str(), slice.ToString().c_str(), groups.size(), plan.groups.size(),
-              point_ids.size(), plan.points.size(), options.parallel, options.out.string().c_str());
+  std::printf(
+      "Sweep %s (%s): slice %s, %zu of %zu sessions, %zu of %zu points, %d in flight; results in "
+      "%s\n",
+      plan.name.c_str(), plan.hash.c_str(), slice.ToString().c_str(), groups.size(),
+      plan.groups.size(), point_ids.size(), plan.points.size(), options.parallel,
+      options.out.string().c_str());
   std::fflush(stdout);
   const double t0 = Now();
   Runner runner(plan, options, slice, *connection);
@@ -449,12 +509,16 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   const double wall = Now() - t0;
   int done = 0;
   for (int p : plan.PointsOf(slice))
-    if (std::filesystem::exists(options.out / "points" / (plan.points[static_cast<std::size_t>(p)].id + ".json"))) ++done;
+    if (std::filesystem::exists(options.out / "points" /
+                                (plan.points[static_cast<std::size_t>(p)].id + ".json")))
+      ++done;
   if (partial) {
-    std::printf("Ran %zu session(s) of slice %s (--only) in %s.\n", groups.size(), slice.ToString().c_str(),
-                FormatDuration(Now() - t0).c_str());
+    std::printf("Ran %zu session(s) of slice %s (--only) in %s.\n", groups.size(),
+                slice.ToString().c_str(), FormatDuration(Now() - t0).c_str());
     if (failures > 0)
-      throw CommandError(runner.first_code(), std::to_string(failures) + " session(s) failed; first: " + runner.first_error());
+      throw CommandError(
+          runner.first_code(),
+          std::to_string(failures) + " session(s) failed; first: " + runner.first_error());
     return;
   }
   slice_json["finished_unix_ms"] = UnixMs();
@@ -469,11 +533,12 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   slice_json["wall_s"] = total_wall;
   slice_json["complete"] = done == static_cast<int>(point_ids.size());
   WriteFile(slice_path, slice_json.dump(2) + "\n");
-  std::printf("Slice %s: %d of %zu points done in %s.\n", slice.ToString().c_str(), done, point_ids.size(),
-              FormatDuration(wall).c_str());
+  std::printf("Slice %s: %d of %zu points done in %s.\n", slice.ToString().c_str(), done,
+              point_ids.size(), FormatDuration(wall).c_str());
   if (failures > 0)
-    throw CommandError(runner.first_code(), std::to_string(failures) + " session(s) failed (rerun to retry them; done "
-                                                                       "points are kept); first: " +
+    throw CommandError(runner.first_code(), std::to_string(failures) +
+                                                " session(s) failed (rerun to retry them; done "
+                                                "points are kept); first: " +
                                                 runner.first_error());
 }
 

@@ -1,9 +1,10 @@
 #include "sltune/client/terminal.h"
-#include "printed.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+
+#include "printed.h"
 
 namespace sltune::client {
 namespace {
@@ -16,7 +17,6 @@ std::string Utf8(char32_t code_point) {
   out += static_cast<char>(0x80 | (code_point & 0x3F));
   return out;
 }
-
 
 // A loss label of fixed width: 4 significant digits.
 std::string AxisLabel(double value) { return Printed("%10.4g", value); }
@@ -58,13 +58,15 @@ std::string RenderBar(double fraction, int width) {
 }
 
 std::string RenderProgress(const ProgressLine& progress, int bar_width) {
-  const double fraction = progress.total > 0 ? static_cast<double>(progress.iteration) / progress.total : 0.0;
+  const double fraction =
+      progress.total > 0 ? static_cast<double>(progress.iteration) / progress.total : 0.0;
   std::string out = "[";
   out += RenderBar(fraction, bar_width);
   out += "]";
   char buffer[128];
   if (progress.total > 0) {
-    std::snprintf(buffer, sizeof buffer, "  %d/%d  %5.1f%%", progress.iteration, progress.total, 100.0 * fraction);
+    std::snprintf(buffer, sizeof buffer, "  %d/%d  %5.1f%%", progress.iteration, progress.total,
+                  100.0 * fraction);
   } else {
     std::snprintf(buffer, sizeof buffer, "  %d", progress.iteration);
   }
@@ -75,12 +77,14 @@ std::string RenderProgress(const ProgressLine& progress, int bar_width) {
   return out;
 }
 
-std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, int width, int height) {
+std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, int width,
+                                            int height) {
   width = std::max(width, 1);
   height = std::max(height, 1);
   const int dot_columns = 2 * width, dot_rows = 4 * height;
-  std::vector<std::vector<std::uint8_t>> cells(static_cast<std::size_t>(height),
-                                               std::vector<std::uint8_t>(static_cast<std::size_t>(width), 0));
+  std::vector<std::vector<std::uint8_t>> cells(
+      static_cast<std::size_t>(height),
+      std::vector<std::uint8_t>(static_cast<std::size_t>(width), 0));
   // One point per dot column, so the curve always spans the full width: the
   // mean of its bucket of values when there are more values than dot columns,
   // else the values linearly interpolated.
@@ -97,8 +101,11 @@ std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, i
     }
   } else if (n > 0) {
     for (std::size_t i = 0; i < columns; ++i) {
-      const double at = n == 1 ? 0.0 : static_cast<double>(i) * static_cast<double>(n - 1) / static_cast<double>(columns - 1);
-      const std::size_t left = std::min(static_cast<std::size_t>(at), n - 1), right = std::min(left + 1, n - 1);
+      const double at = n == 1 ? 0.0
+                               : static_cast<double>(i) * static_cast<double>(n - 1) /
+                                     static_cast<double>(columns - 1);
+      const std::size_t left = std::min(static_cast<std::size_t>(at), n - 1),
+                        right = std::min(left + 1, n - 1);
       const double t = at - static_cast<double>(left);
       points.push_back(values[left] + t * (values[right] - values[left]));
     }
@@ -142,8 +149,8 @@ std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, i
   return lines;
 }
 
-std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int first_iteration, int last_iteration,
-                                        int width, int height) {
+std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int first_iteration,
+                                        int last_iteration, int width, int height) {
   std::vector<std::string> chart = RenderBrailleChart(losses, width, height);
   double lo = INFINITY, hi = -INFINITY;
   for (double v : losses)
@@ -153,7 +160,7 @@ std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int f
   std::vector<std::string> lines;
   for (std::size_t r = 0; r < chart.size(); ++r) {
     std::string label = blank;
-    std::string tick = Utf8(0x2502);  // │
+    std::string tick = Utf8(0x2502);                                      // │
     if (has_range && r == 0) label = AxisLabel(hi), tick = Utf8(0x2524);  // ┤
     if (has_range && r + 1 == chart.size() && r != 0) label = AxisLabel(lo), tick = Utf8(0x2524);
     label += ' ';
@@ -175,16 +182,10 @@ std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int f
   return lines;
 }
 
-int DisplayWidth(const std::string& text) {
-  int width = 0;
-  for (unsigned char c : text)
-    if ((c & 0xC0) != 0x80) ++width;  // count lead bytes, not continuation bytes
-  return width;
-}
-
 std::string FitToColumns(std::string_view text, int columns) {
   std::string safe = TerminalSafe(text);
-  std::replace_if(safe.begin(), safe.end(), [](char c) { return c == '\t' || c == '\n'; }, ' ');
+  std::replace_if(
+      safe.begin(), safe.end(), [](char c) { return c == '\t' || c == '\n'; }, ' ');
   columns = std::max(columns, 1);
   if (DisplayWidth(safe) <= columns) return safe;
   // Keep columns - 1 code points, then the ellipsis.
@@ -193,36 +194,6 @@ std::string FitToColumns(std::string_view text, int columns) {
     if ((static_cast<unsigned char>(safe[end]) & 0xC0) != 0x80 && kept++ == columns - 1) break;
   }
   return safe.substr(0, end) + Utf8(0x2026);  // …
-}
-
-std::string RenderMarkdownTable(const std::vector<std::vector<std::string>>& rows) {
-  std::vector<int> widths;
-  for (const auto& row : rows)
-    for (std::size_t c = 0; c < row.size(); ++c) {
-      if (widths.size() <= c) widths.push_back(3);  // room for the "---" rule
-      widths[c] = std::max(widths[c], DisplayWidth(row[c]));
-    }
-  auto line = [&](const std::vector<std::string>& row) {
-    std::string out = "|";
-    for (std::size_t c = 0; c < widths.size(); ++c) {
-      const std::string cell = c < row.size() ? row[c] : "";
-      out += ' ';
-      out += cell;
-      out += std::string(static_cast<std::size_t>(widths[c] - DisplayWidth(cell) + 1), ' ');
-      out += '|';
-    }
-    return out + "\n";
-  };
-  std::string out;
-  for (std::size_t r = 0; r < rows.size(); ++r) {
-    out += line(rows[r]);
-    if (r == 0) {
-      std::vector<std::string> rule;
-      for (int width : widths) rule.push_back(std::string(static_cast<std::size_t>(width), '-'));
-      out += line(rule);
-    }
-  }
-  return out;
 }
 
 std::string RenderTable(const std::vector<std::vector<std::string>>& unsafe_rows) {
@@ -243,7 +214,8 @@ std::string RenderTable(const std::vector<std::vector<std::string>>& unsafe_rows
     std::string line;
     for (std::size_t c = 0; c < row.size(); ++c) {
       line += row[c];
-      if (c + 1 < row.size()) line += std::string(static_cast<std::size_t>(widths[c] - DisplayWidth(row[c]) + 2), ' ');
+      if (c + 1 < row.size())
+        line += std::string(static_cast<std::size_t>(widths[c] - DisplayWidth(row[c]) + 2), ' ');
     }
     out += line + "\n";
   }
@@ -260,7 +232,8 @@ std::string TerminalSafe(std::string_view text) {
       out += "\\x";
       out += hex[byte >> 4];
       out += hex[byte & 15];
-    } else if (byte == 0xC2 && i + 1 < text.size() && static_cast<unsigned char>(text[i + 1]) >= 0x80 &&
+    } else if (byte == 0xC2 && i + 1 < text.size() &&
+               static_cast<unsigned char>(text[i + 1]) >= 0x80 &&
                static_cast<unsigned char>(text[i + 1]) <= 0x9F) {
       const auto code = static_cast<unsigned char>(text[++i]);  // C1: U+0080-U+009F
       out += "\\u00";

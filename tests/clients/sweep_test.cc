@@ -4,6 +4,10 @@
 // seeds, deterministic simulator), and merge refuses overlapping, missing
 // and foreign slices. The end-to-end part is skipped when build/bin lacks
 // sltuned or sltune.
+#include "sweep.h"
+
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <chrono>
 #include <csignal>
@@ -12,23 +16,24 @@
 #include <set>
 #include <thread>
 
-#include <gtest/gtest.h>
-
 #include "cli_process.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
-#include "sweep.h"
+#include "sltune/sweep/plan.h"
+#include "sltune/sweep/run_facts.h"
 
 namespace sltune::client::sweep {
 namespace {
 
 using json = nlohmann::json;
+using sltune::sweep::DefaultPlanJson;
+using sltune::sweep::kPlanFormat;
 using testing::CliResult;
 using testing::Daemon;
+using testing::kSmallBoard;
 using testing::ReadText;
 using testing::RunSltune;
 using testing::TempDir;
-using testing::kSmallBoard;
 
 // The message and code of what `fn` throws (CommandError), or "" / kOk.
 template <typename Fn>
@@ -41,155 +46,73 @@ std::pair<ExitCode, std::string> Thrown(Fn fn) {
   return {ExitCode::kOk, ""};
 }
 
-TEST(SweepSliceTest, ParsesIOverN) {
-  const Slice a = ParseSlice("0/1");
-  EXPECT_EQ(a.index, 0);
-  EXPECT_EQ(a.count, 1);
-  const Slice b = ParseSlice("3/4");
-  EXPECT_EQ(b.index, 3);
-  EXPECT_EQ(b.count, 4);
-  EXPECT_EQ(b.ToString(), "3/4");
-  EXPECT_TRUE(b.Holds(7));
-  EXPECT_FALSE(b.Holds(8));
-}
-
-TEST(SweepSliceTest, BadSlicesNameTheFlagAndTheRange) {
-  auto [code, message] = Thrown([] { ParseSlice("0/0"); });
+// The CLI's side of the library: its errors as exit codes, the plan's
+// TuningSpec fields checked against the API.
+TEST(SweepCliTest, ASliceFlagIsAUsageError) {
+  auto [code, message] = Thrown([] { ParseSliceFlag("3/2"); });
   EXPECT_EQ(code, ExitCode::kUsage);
-  EXPECT_NE(message.find("--slice"), std::string::npos) << message;
-  EXPECT_NE(message.find("n must be in [1, 100000], got 0"), std::string::npos) << message;
-
-  std::tie(code, message) = Thrown([] { ParseSlice("3/2"); });
-  EXPECT_EQ(code, ExitCode::kUsage);
-  EXPECT_NE(message.find("--slice"), std::string::npos) << message;
-  EXPECT_NE(message.find("i must be in [0, 1], got 3"), std::string::npos) << message;
-
-  for (const char* junk : {"junk", "", "1", "1/", "/2", "-1/2", "1/2x", " 1/2", "1/-2", "1.0/2", "1//2"}) {
-    std::tie(code, message) = Thrown([&] { ParseSlice(junk); });
-    EXPECT_EQ(code, ExitCode::kUsage) << junk;
-    EXPECT_NE(message.find("--slice: expected i/n"), std::string::npos) << junk << ": " << message;
-  }
-  std::tie(code, message) = Thrown([] { ParseSlice("5/3", "slice.json: slice"); });
-  EXPECT_NE(message.find("slice.json: slice: 5/3: i must be in [0, 2], got 5"), std::string::npos) << message;
+  EXPECT_NE(message.find("--slice: 3/2: i must be in [0, 1], got 3"), std::string::npos) << message;
+  EXPECT_EQ(ParseSliceFlag("1/2").ToString(), "1/2");
 }
 
-TEST(SweepPlanTest, DefaultPlanSharesTheBaseAndSlicesPartitionIt) {
-  const Plan plan = ParsePlan(DefaultPlanJson(false), "default");
-  // The values at the daemon's defaults are the base session, trained once.
-  const int base = plan.points[static_cast<std::size_t>(plan.FindPoint("window=full"))].group;
-  for (const char* id : {"K=4", "decoder=zncc-nn5", "B=7", "jacobian_interval=15", "jacobian_samples=1",
-                         "ground_truth_interval=50", "minibatch=0.15", "window=96-1007"})
-    EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint(id))].group, base) << id;
-  // The iteration curve's checkpoints come from one session.
-  const int curve = plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=100"))].group;
-  EXPECT_NE(curve, base);
-  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=700"))].group, curve);
-  EXPECT_EQ(plan.groups[static_cast<std::size_t>(curve)].checkpoints, (std::vector<int>{100, 200, 300, 400, 700}));
-  EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=1000"))].checkpoint, -1);  // the end
-  EXPECT_LT(plan.groups.size(), plan.points.size());
-
-  for (int n = 1; n <= 5; ++n) {
-    std::multiset<std::string> seen;
-    for (int i = 0; i < n; ++i)
-      for (int p : plan.PointsOf(Slice{i, n})) seen.insert(plan.points[static_cast<std::size_t>(p)].id);
-    EXPECT_EQ(seen.size(), plan.points.size()) << n << " slices";
-    for (const sweep::Point& p : plan.points) EXPECT_EQ(seen.count(p.id), 1u) << p.id << ", " << n << " slices";
-  }
-  // Same JSON, same plan; the canonical form reads back to the same hash.
-  EXPECT_EQ(ParsePlan(DefaultPlanJson(false), "again").hash, plan.hash);
-  EXPECT_EQ(ParsePlan(PlanToJson(plan), "canonical").hash, plan.hash);
-  EXPECT_NE(ParsePlan(DefaultPlanJson(false), "scaled", 0.5).hash, plan.hash);
-}
-
-TEST(SweepPlanTest, TheTunedFamilySharesItsSessions) {
-  const Plan plan = ParsePlan(DefaultPlanJson(true), "default");
-  auto group = [&](const char* id) {
-    const int p = plan.FindPoint(id);
-    EXPECT_GE(p, 0) << id;
-    return p < 0 ? -1 : plan.points[static_cast<std::size_t>(p)].group;
-  };
-  auto family = [&](const char* id) { return plan.points[static_cast<std::size_t>(plan.FindPoint(id))].family; };
-  // The paper preset is the defaults: the paper iteration curve's session, as is the ladder's first step.
-  EXPECT_EQ(group("preset=paper"), group("iterations=1000"));
-  EXPECT_EQ(group("ladder=0.paper"), group("iterations=1000"));
-  // accurate's session is the tuned curve; the ladder's balanced step is the balanced preset's.
-  EXPECT_EQ(group("preset=accurate"), group("tuned_iterations=300"));
-  EXPECT_EQ(group("ladder=5.balanced"), group("preset=balanced"));
-  EXPECT_NE(group("preset=balanced"), group("tuned_iterations=300"));  // run apart: a check
-  EXPECT_EQ(family("preset=paper"), "paper");
-  EXPECT_EQ(family("K=4"), "paper");
-  EXPECT_EQ(family("preset=balanced"), "tuned");
-  EXPECT_EQ(family("ladder=9.converged"), "tuned");
-  // The family is part of the canonical plan.
-  EXPECT_EQ(ParsePlan(PlanToJson(plan), "canonical").hash, plan.hash);
-  json changed = DefaultPlanJson(true);
-  changed["points"][0]["family"] = "other";
-  EXPECT_NE(ParsePlan(changed, "changed").hash, plan.hash);
+TEST(SweepCliTest, LibraryErrorsMapToTheirExitCodes) {
+  EXPECT_EQ(ExitCodeForSweepStatus(core::InvalidArgument("x")), ExitCode::kInvalid);
+  EXPECT_EQ(ExitCodeForSweepStatus(core::NotFound("cannot read x")), ExitCode::kLocalIo);
+  EXPECT_EQ(ExitCodeForSweepStatus(core::Internal("cannot write x")), ExitCode::kLocalIo);
+  EXPECT_EQ(ExitCodeForSweepStatus(core::ResourceExhausted("cannot write x")), ExitCode::kLocalIo);
+  auto [code, message] = Thrown([] { LoadPlan("/nonexistent/plan.json", 1); });
+  EXPECT_EQ(code, ExitCode::kLocalIo);
+  EXPECT_NE(message.find("cannot read /nonexistent/plan.json"), std::string::npos) << message;
 }
 
 TEST(SweepPlanTest, BadPlansNameTheField) {
   json plan = DefaultPlanJson(false);
   plan["points"][0]["spec"] = {{"num_pattern", 3}};
-  auto [code, message] = Thrown([&] { ParsePlan(plan, "p.json"); });
+  auto [code, message] =
+      Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(plan, "p.json", 1, ApiSpecCheck())); });
   EXPECT_EQ(code, ExitCode::kInvalid);
   EXPECT_NE(message.find("p.json: points[0].spec"), std::string::npos) << message;
   EXPECT_NE(message.find("num_pattern"), std::string::npos) << message;
 
   plan = DefaultPlanJson(false);
-  const int curve = ParsePlan(plan, "p").FindPoint("iterations=100");
+  const int curve = ValueOrThrow(sltune::sweep::ParsePlan(plan, "p")).FindPoint("iterations=100");
   plan["points"][static_cast<std::size_t>(curve)]["checkpoint"] = 130;
-  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
-  EXPECT_NE(message.find("checkpoint must be a multiple of checkpoint_interval 50"), std::string::npos) << message;
+  std::tie(code, message) =
+      Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(plan, "p.json", 1, ApiSpecCheck())); });
+  EXPECT_NE(message.find("checkpoint must be a multiple of checkpoint_interval 50"),
+            std::string::npos)
+      << message;
   plan["points"][static_cast<std::size_t>(curve)]["checkpoint"] = 2500;
-  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
+  std::tie(code, message) =
+      Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(plan, "p.json", 1, ApiSpecCheck())); });
   EXPECT_NE(message.find("checkpoint must be in [1, 1000]"), std::string::npos) << message;
 
-  // The plan's rate is the API's (0, 1e+05]: the plan once allowed 1e6, which every session then refused.
+  // The plan's rate is the API's (0, 1e+05]: the plan once allowed 1e6, which every session then
+  // refused.
   plan = DefaultPlanJson(false);
   plan["capture_rate_hz"] = 5e5;
-  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
-  EXPECT_NE(message.find("p.json: capture_rate_hz must be in (0, 1e+05], got 5e+05"), std::string::npos) << message;
+  std::tie(code, message) =
+      Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(plan, "p.json", 1, ApiSpecCheck())); });
+  EXPECT_NE(message.find("p.json: capture_rate_hz must be in (0, 1e+05], got 5e+05"),
+            std::string::npos)
+      << message;
 
   plan = DefaultPlanJson(false);
   plan["points"][1]["id"] = plan["points"][0]["id"];
-  std::tie(code, message) = Thrown([&] { ParsePlan(plan, "p.json"); });
+  std::tie(code, message) =
+      Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(plan, "p.json", 1, ApiSpecCheck())); });
   EXPECT_NE(message.find("points[1].id: \"K=3\" is used twice"), std::string::npos) << message;
 
-  std::tie(code, message) = Thrown([&] { ParsePlan(DefaultPlanJson(false), "p.json", 0); });
+  std::tie(code, message) =
+      Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(DefaultPlanJson(false), "p.json", 0)); });
   EXPECT_NE(message.find("iterations scale must be in (0, 100]"), std::string::npos) << message;
-}
-
-TEST(SweepRunFactsTest, SessionsAtOnceAddUpOverlappingSlicesOnly) {
-  auto slice = [](long long start, long long end, int parallel) {
-    return json{{"started_unix_ms", start}, {"finished_unix_ms", end}, {"parallel", parallel}};
-  };
-  EXPECT_EQ(MostSessionsAtOnce(json::array({slice(0, 10, 2), slice(20, 30, 2)})), 2);  // one after another
-  EXPECT_EQ(MostSessionsAtOnce(json::array({slice(0, 10, 1), slice(5, 30, 1)})), 2);   // side by side
-  EXPECT_EQ(MostSessionsAtOnce(json::array({slice(0, 10, 1), slice(5, 30, 1), slice(11, 12, 3)})), 4);
-  EXPECT_EQ(MostSessionsAtOnce(json::array()), 0);
-}
-
-TEST(SweepRunFactsTest, SchedulersTextNamesEachSlicesJob) {
-  json slices = json::array();
-  slices.push_back({{"slice", "0/2"},
-                    {"scheduler", {{"name", "slurm"}, {"job_id", "8"}, {"array_job_id", "7"}, {"array_task_id", "0"},
-                                   {"node", "n1"}, {"restarts", "1"}, {"cluster", "c"}, {"version", "22.05.8"}}}});
-  slices.push_back({{"slice", "1/2"},
-                    {"scheduler", {{"name", "slurm"}, {"job_id", "9"}, {"array_job_id", "7"}, {"array_task_id", "1"},
-                                   {"node", "n2"}, {"cluster", "c"}, {"version", "22.05.8"}}}});
-  EXPECT_EQ(SchedulersText(slices),
-            "Slurm 22.05.8 (cluster c) through `deploy/slurm/sweep.sbatch`: slice 0/2 as job 7_0 on node n1 "
-            "(started 2 times: requeued or resubmitted) and slice 1/2 as job 7_1 on node n2");
-  EXPECT_EQ(SchedulersText(json::array({json{{"slice", "0/1"}, {"scheduler", nullptr}}})), "");
-  EXPECT_EQ(SchedulersText(json::array({json{{"slice", "0/1"}, {"scheduler", {{"name", "kubernetes"},
-                                                                              {"completion_index", "0"}}}}})),
-            "Kubernetes: slice 0/1 as completion index 0");
 }
 
 // ---- end to end --------------------------------------------------------------------------
 
 json TinyPlan(const std::string& rig) {
-  auto point = [](const std::string& id, const std::string& factor, const json& value, const json& spec) {
+  auto point = [](const std::string& id, const std::string& factor, const json& value,
+                  const json& spec) {
     return json{{"id", id}, {"factor", factor}, {"value", value}, {"spec", spec}};
   };
   json points = json::array();
@@ -219,8 +142,12 @@ json TinyPlan(const std::string& rig) {
           {"capture_rate_hz", 15},
           {"checkpoint_interval", 10},
           {"base",
-           {{"iterations", 20}, {"learning_rate", 0.005}, {"eval_interval", 10}, {"ground_truth_interval", 10},
-            {"jacobian_interval", 5}, {"seed", 3}}},
+           {{"iterations", 20},
+            {"learning_rate", 0.005},
+            {"eval_interval", 10},
+            {"ground_truth_interval", 10},
+            {"jacobian_interval", 5},
+            {"seed", 3}}},
           {"points", points}};
 }
 
@@ -229,14 +156,16 @@ class SweepEndToEndTest : public ::testing::Test {
   void SetUp() override {
     for (const char* program : {"sltuned", "sltune"})
       if (!std::filesystem::exists(testing::BinDir() / program))
-        GTEST_SKIP() << (testing::BinDir() / program).string() << " is not built (build the sltuned and sltune targets)";
+        GTEST_SKIP() << (testing::BinDir() / program).string()
+                     << " is not built (build the sltuned and sltune targets)";
     ASSERT_FALSE(dir_.path().empty()) << "mkdtemp failed";
     std::ofstream(dir_.path() / "board.json") << kSmallBoard;
     plan_file_ = (dir_.path() / "tiny.json").string();
     std::ofstream(plan_file_) << TinyPlan("sim:" + (dir_.path() / "board.json").string()).dump(2);
   }
 
-  CliResult Sweep(const std::string& server, std::vector<std::string> args, double timeout_s = 300) {
+  CliResult Sweep(const std::string& server, std::vector<std::string> args,
+                  double timeout_s = 300) {
     args.insert(args.begin(), {"--server", server, "sweep"});
     return RunSltune(dir_.path(), args, timeout_s);
   }
@@ -264,7 +193,8 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
 
   // Unsliced, through a private daemon (nothing answers at --server).
   const std::string nobody = "unix:" + Dir("nobody.sock");
-  const CliResult all = Sweep(nobody, {"run", "--plan", plan_file_, "--out", Dir("all"), "--parallel", "2"});
+  const CliResult all =
+      Sweep(nobody, {"run", "--plan", plan_file_, "--out", Dir("all"), "--parallel", "2"});
   ASSERT_EQ(all.exit_code, 0) << all.out << all.err;
   EXPECT_NE(all.out.find("starting a private one"), std::string::npos) << all.out;
   // Two slices through the running daemon's queue.
@@ -274,7 +204,8 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
     ASSERT_EQ(run.exit_code, 0) << slice << ": " << run.out << run.err;
   }
 
-  const Plan plan = ParsePlan(json::parse(ReadText(plan_file_)), "tiny");
+  const Plan plan =
+      ValueOrThrow(sltune::sweep::ParsePlan(json::parse(ReadText(plan_file_)), "tiny"));
   ASSERT_EQ(plan.groups.size(), 5u);  // K=3; base (K=4, window); zncc3; iterations 0; iterations 30
   const auto unsliced = Results(Dir("all")), s0 = Results(Dir("s0")), s1 = Results(Dir("s1"));
   ASSERT_EQ(unsliced.size(), plan.points.size());
@@ -307,7 +238,8 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
     EXPECT_LE(contrast.at("max").get<double>(), 1.0) << id;
     EXPECT_GT(contrast.at("std").get<double>(), 0.0) << id;
     if (r.at("iterations") == r.at("session_iterations")) {  // written at the session's end
-      EXPECT_NE(r.at("state_reason").get<std::string>().find("iterations done"), std::string::npos) << id;
+      EXPECT_NE(r.at("state_reason").get<std::string>().find("iterations done"), std::string::npos)
+          << id;
     }
   }
   // What the plan says each point is.
@@ -326,18 +258,23 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
             result("iterations=30").at("cost").at("captures").get<long long>());
   // The window re-decodes the base session's patterns: same session and training cost.
   EXPECT_EQ(result("window=64-191").at("session_id"), result("K=4").at("session_id"));
-  EXPECT_EQ(result("window=64-191").at("cost").at("captures"), result("K=4").at("cost").at("captures"));
+  EXPECT_EQ(result("window=64-191").at("cost").at("captures"),
+            result("K=4").at("cost").at("captures"));
   EXPECT_NE(result("window=64-191").at("metrics"), result("K=4").at("metrics"));
-  // The first 20 iterations of the 30-iteration session are the base session's (same spec and seed).
+  // The first 20 iterations of the 30-iteration session are the base session's (same spec and
+  // seed).
   EXPECT_EQ(result("iterations=20").at("metrics"), result("K=4").at("metrics"));
-  EXPECT_EQ(result("iterations=20").at("cost").at("captures"), result("K=4").at("cost").at("captures"));
+  EXPECT_EQ(result("iterations=20").at("cost").at("captures"),
+            result("K=4").at("cost").at("captures"));
 
   // Resumable: a second run of a slice finds everything done.
-  const CliResult again = Sweep(server, {"run", "--plan", plan_file_, "--slice", "0/2", "--out", Dir("s0")});
+  const CliResult again =
+      Sweep(server, {"run", "--plan", plan_file_, "--slice", "0/2", "--out", Dir("s0")});
   ASSERT_EQ(again.exit_code, 0) << again.out << again.err;
   EXPECT_NE(again.out.find("done before, skipped"), std::string::npos) << again.out;
   // A directory belongs to one slice.
-  const CliResult other_slice = Sweep(server, {"run", "--plan", plan_file_, "--slice", "1/2", "--out", Dir("s0")});
+  const CliResult other_slice =
+      Sweep(server, {"run", "--plan", plan_file_, "--slice", "1/2", "--out", Dir("s0")});
   EXPECT_EQ(other_slice.exit_code, 4) << other_slice.err;
   EXPECT_NE(other_slice.err.find("holds slice 0/2, not 1/2"), std::string::npos) << other_slice.err;
 
@@ -364,7 +301,8 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
   std::ofstream(Dir("foreign") + "/plan.json") << foreign.dump(2);
   bad = Sweep(server, {"merge", Dir("s0"), Dir("foreign"), "-o", Dir("m.json")});
   EXPECT_EQ(bad.exit_code, 4);
-  EXPECT_NE(bad.err.find("slices of different plans cannot be merged"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("slices of different plans cannot be merged"), std::string::npos)
+      << bad.err;
   // A run into a directory of another plan is refused too.
   bad = Sweep(server, {"run", "--out", Dir("s1"), "--slice", "1/2"});
   EXPECT_EQ(bad.exit_code, 4);
@@ -375,18 +313,22 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
   EXPECT_NE(bad.err.find("--slice: 3/2: i must be in [0, 1], got 3"), std::string::npos) << bad.err;
 
   // The report: the document names every point, and the plots are PNGs.
-  const CliResult report = Sweep(server, {"report", Dir("merged.json"), "--doc", Dir("doc/tradeoffs.md"),
-                                          "--figures", Dir("doc/tradeoffs")});
+  const CliResult report =
+      Sweep(server, {"report", Dir("merged.json"), "--doc", Dir("doc/tradeoffs.md"), "--figures",
+                     Dir("doc/tradeoffs")});
   ASSERT_EQ(report.exit_code, 0) << report.out << report.err;
   const std::string doc = ReadText(Dir("doc/tradeoffs.md"));
-  for (const sweep::Point& p : plan.points) EXPECT_NE(doc.find(p.value.is_string() ? p.value.get<std::string>() : p.value.dump()), std::string::npos) << p.id;
+  for (const sltune::sweep::Point& p : plan.points)
+    EXPECT_NE(doc.find(p.value.is_string() ? p.value.get<std::string>() : p.value.dump()),
+              std::string::npos)
+        << p.id;
   EXPECT_NE(doc.find("tradeoffs/accuracy_vs_captures.png"), std::string::npos);
   // Two families: their fronts on one plot, and the best of each within capture budgets.
-  EXPECT_NE(doc.find("## The fronts, old and new"), std::string::npos) << doc;
+  EXPECT_NE(doc.find("## The fronts, one per family"), std::string::npos) << doc;
   EXPECT_NE(doc.find("| at most"), std::string::npos) << doc;
   EXPECT_NE(doc.find("patterns: range, std"), std::string::npos) << doc;
-  for (const char* png : {"accuracy_vs_captures.png", "accuracy_vs_time.png", "iterations.png", "factors.png",
-                          "fronts_vs_captures.png"}) {
+  for (const char* png : {"accuracy_vs_captures.png", "accuracy_vs_time.png", "iterations.png",
+                          "factors.png", "fronts_vs_captures.png"}) {
     const std::string bytes = ReadText(Dir("doc/tradeoffs/") + png);
     ASSERT_GT(bytes.size(), 8u) << png;
     EXPECT_EQ(bytes.substr(1, 3), "PNG") << png;
@@ -408,14 +350,16 @@ TEST_F(SweepEndToEndTest, APrivateDaemonStartsUnderATmpdirTooDeepForASocket) {
   auto socket_dirs = [] {
     std::set<std::string> names;
     for (const auto& entry : std::filesystem::directory_iterator("/tmp"))
-      if (entry.path().filename().string().rfind("sltune-sweep-socket-", 0) == 0) names.insert(entry.path().string());
+      if (entry.path().filename().string().rfind("sltune-sweep-socket-", 0) == 0)
+        names.insert(entry.path().string());
     return names;
   };
   const std::set<std::string> before = socket_dirs();
   const char* old_tmpdir = std::getenv("TMPDIR");
   const std::string saved = old_tmpdir ? old_tmpdir : "";
   ::setenv("TMPDIR", deep.c_str(), 1);  // this test's process only: sltune inherits it
-  const CliResult run = Sweep("unix:" + Dir("nobody.sock"), {"run", "--plan", plan_file, "--out", Dir("deep")});
+  const CliResult run =
+      Sweep("unix:" + Dir("nobody.sock"), {"run", "--plan", plan_file, "--out", Dir("deep")});
   if (old_tmpdir)
     ::setenv("TMPDIR", saved.c_str(), 1);
   else
@@ -436,17 +380,21 @@ TEST_F(SweepEndToEndTest, SigtermStopsQuietlyAndKeepsThePointsDone) {
   // A checkpoint point early in a long session: it is written while the session still runs.
   plan["points"] = json::array({plan["points"][4], plan["points"][6]});
   plan["points"][0]["spec"]["iterations"] = 400;
-  plan["points"][1] = {{"id", "iterations=400"}, {"factor", "iterations"}, {"value", 400},
+  plan["points"][1] = {{"id", "iterations=400"},
+                       {"factor", "iterations"},
+                       {"value", 400},
                        {"spec", {{"iterations", 400}}}};  // at the session's end
   const std::string plan_file = Dir("long.json");
   std::ofstream(plan_file) << plan.dump(2);
   const auto out = dir_.path() / "term.out", err = dir_.path() / "term.err";
-  auto sweep = Subprocess::Spawn({(testing::BinDir() / "sltune").string(), "--server", "unix:" + Dir("nobody.sock"),
-                                  "sweep", "run", "--plan", plan_file, "--out", Dir("term")},
-                                 out, err);
+  auto sweep = Subprocess::Spawn(
+      {(testing::BinDir() / "sltune").string(), "--server", "unix:" + Dir("nobody.sock"), "sweep",
+       "run", "--plan", plan_file, "--out", Dir("term")},
+      out, err);
   const auto point = dir_.path() / "term" / "points" / "iterations=10.json";
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(5);
-  while (!std::filesystem::exists(point) && sweep->Running() && std::chrono::steady_clock::now() < give_up)
+  while (!std::filesystem::exists(point) && sweep->Running() &&
+         std::chrono::steady_clock::now() < give_up)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   ASSERT_TRUE(std::filesystem::exists(point)) << ReadText(out) << ReadText(err);
   ASSERT_TRUE(sweep->Running()) << "the session ended before the signal: " << ReadText(out);

@@ -1,8 +1,9 @@
 // The watch view's text: progress bar, braille loss plot, durations, tables,
 // as exact strings.
+#include "sltune/client/terminal.h"
+
 #include <gtest/gtest.h>
 
-#include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
 
 namespace sltune::client {
@@ -13,7 +14,9 @@ TEST(TerminalSafeTest, EscapesWhatATerminalWouldActOn) {
   EXPECT_EQ(TerminalSafe("\x1b[31mred\x1b]0;title\x07"), "\\x1b[31mred\\x1b]0;title\\x07");
   EXPECT_EQ(TerminalSafe(std::string("a\0b", 3)), "a\\x00b");
   EXPECT_EQ(TerminalSafe("over\rwrite\b\x7f"), "over\\x0dwrite\\x08\\x7f");
-  EXPECT_EQ(TerminalSafe("\xc2\x9b" "2J"), "\\u009b2J");
+  EXPECT_EQ(TerminalSafe("\xc2\x9b"
+                         "2J"),
+            "\\u009b2J");
   // Text, tabs, newlines and other UTF-8 pass untouched.
   EXPECT_EQ(TerminalSafe("caf\xc3\xa9\tK = 4\n"), "caf\xc3\xa9\tK = 4\n");
   EXPECT_EQ(TerminalSafe("\xc2\xa0nbsp"), "\xc2\xa0nbsp");
@@ -38,11 +41,11 @@ TEST(DurationTest, Formats) {
 TEST(BarTest, EighthsOfACell) {
   EXPECT_EQ(RenderBar(0.0, 2), "  ");
   EXPECT_EQ(RenderBar(0.5, 4), "██  ");
-  EXPECT_EQ(RenderBar(0.3, 2), "▋ ");   // 4.8 eighths -> 5: U+258B
-  EXPECT_EQ(RenderBar(0.5, 1), "▌");    // half a cell: U+258C
+  EXPECT_EQ(RenderBar(0.3, 2), "▋ ");     // 4.8 eighths -> 5: U+258B
+  EXPECT_EQ(RenderBar(0.5, 1), "▌");      // half a cell: U+258C
   EXPECT_EQ(RenderBar(1.0 / 8, 1), "▏");  // one eighth: U+258F
   EXPECT_EQ(RenderBar(1.0, 3), "███");
-  EXPECT_EQ(RenderBar(7.0, 2), "██");   // clamped
+  EXPECT_EQ(RenderBar(7.0, 2), "██");  // clamped
   EXPECT_EQ(DisplayWidth(RenderBar(0.37, 20)), 20);
 }
 
@@ -100,14 +103,6 @@ TEST(LossPlotTest, EmptyPlotHasNoRange) {
 TEST(TableTest, ColumnsAlignOnCodePoints) {
   EXPECT_EQ(RenderTable({{"a", "bb"}, {"ccc", "d"}}), "a    bb\nccc  d\n");
   EXPECT_EQ(RenderTable({{"█", "x"}, {"ab", "y"}}), "█   x\nab  y\n");
-}
-
-TEST(TableTest, Markdown) {
-  EXPECT_EQ(RenderMarkdownTable({{"code", "exact"}, {"MPS16", "7.7%"}, {"auto-tuned", "92.4%"}}),
-            "| code       | exact |\n"
-            "| ---------- | ----- |\n"
-            "| MPS16      | 7.7%  |\n"
-            "| auto-tuned | 92.4% |\n");
 }
 
 TEST(WatchFrameTest, TitleProgressPlotMetrics) {

@@ -7,6 +7,8 @@
 #include <string_view>
 #include <vector>
 
+#include "sltune/report/markdown.h"
+
 namespace sltune::client {
 
 // "42s", "3m05s", "1h02m", "3d04h"; "--" when unknown (<= 0 or not finite).
@@ -17,11 +19,11 @@ std::string FormatDuration(double seconds);
 std::string RenderBar(double fraction, int width);
 
 struct ProgressLine {
-  int iteration = 0;        // iterations done
-  int total = 0;            // iterations in all (0 unknown)
+  int iteration = 0;  // iterations done
+  int total = 0;      // iterations in all (0 unknown)
   double loss = 0.0;
   bool has_loss = false;
-  double eta_s = 0.0;       // 0 unknown
+  double eta_s = 0.0;  // 0 unknown
 };
 // "[█████▌    ]  120/300  40.0%  loss 0.1234  ETA 1m05s", the bar `bar_width` cells.
 std::string RenderProgress(const ProgressLine& progress, int bar_width);
@@ -32,7 +34,8 @@ std::string RenderProgress(const ProgressLine& progress, int bar_width);
 // between their min and max; consecutive points are joined vertically so the
 // curve reads as a line. Rows have no
 // labels; an empty input gives blank rows.
-std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, int width, int height);
+std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, int width,
+                                            int height);
 
 // RenderBrailleChart framed with the y range and x range:
 //   "    0.9123 ┤⠉⠑⠢⣀..."
@@ -40,8 +43,8 @@ std::vector<std::string> RenderBrailleChart(const std::vector<double>& values, i
 //   "    0.1021 ┤...⣀⣀"
 //   "           └ iterations 0 .. 299"
 // first/last_iteration label the x axis.
-std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int first_iteration, int last_iteration,
-                                        int width, int height);
+std::vector<std::string> RenderLossPlot(const std::vector<double>& losses, int first_iteration,
+                                        int last_iteration, int width, int height);
 
 // A left-aligned text table, columns separated by two spaces, widths from
 // the longest cell (in UTF-8 code points).
@@ -55,12 +58,9 @@ std::string RenderTable(const std::vector<std::vector<std::string>>& rows);
 // tables, the watch view and the error lines all print through it.
 std::string TerminalSafe(std::string_view text);
 
-// A Markdown table: rows[0] is the header, then a |---| rule; cells padded
-// to the column's width so that it also reads aligned in a terminal.
-std::string RenderMarkdownTable(const std::vector<std::vector<std::string>>& rows);
-
-// Display width of UTF-8 text (code points; every character we print is one cell).
-int DisplayWidth(const std::string& text);
+// Display width of UTF-8 text (code points; every character we print is one
+// cell): sltune::report's, which its markdown tables are padded with.
+using report::DisplayWidth;
 
 // `text` as one line of at most `columns` (>= 1) code points, for a view redrawn
 // in place (a line the terminal wraps breaks the redraw): TerminalSafe, tabs and

@@ -1,0 +1,155 @@
+// sltune::report: axes, ticks, ranges, the palette, markdown tables, numbers,
+// machine facts, files and the line plot.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+#include "sltune/report/axes.h"
+#include "sltune/report/canvas.h"
+#include "sltune/report/files.h"
+#include "sltune/report/line_plot.h"
+#include "sltune/report/machine.h"
+#include "sltune/report/markdown.h"
+#include "sltune/report/numbers.h"
+#include "sltune/report/palette.h"
+
+namespace sltune::report {
+namespace {
+
+TEST(ReportMarkdownTest, PadsColumnsToTheWidestCell) {
+  EXPECT_EQ(MarkdownTable({{"code", "exact"}, {"MPS16", "7.7%"}, {"auto-tuned", "92.4%"}}),
+            "| code       | exact |\n"
+            "| ---------- | ----- |\n"
+            "| MPS16      | 7.7%  |\n"
+            "| auto-tuned | 92.4% |\n");
+  // Code points, not bytes; a short row is padded.
+  EXPECT_EQ(MarkdownTable({{"a", "b"}, {"\xc3\xa9t\xc3\xa9"}}),
+            "| a   | b   |\n| --- | --- |\n| \xc3\xa9t\xc3\xa9 |     |\n");
+  EXPECT_EQ(DisplayWidth("\xe2\x80\xa6x"), 2);
+}
+
+TEST(ReportAxesTest, MapsDataToPixelsOnLinearAndLogAxes) {
+  Axes axes;
+  axes.area = {10, 20, 101, 51};
+  axes.x_lo = 0, axes.x_hi = 10, axes.y_lo = 0, axes.y_hi = 5;
+  EXPECT_EQ(axes.Map(0, 0), cv::Point(10, 70));    // bottom left
+  EXPECT_EQ(axes.Map(10, 5), cv::Point(110, 20));  // top right
+  EXPECT_EQ(axes.Map(5, 2.5), cv::Point(60, 45));
+  EXPECT_EQ(axes.Map(20, -1), cv::Point(110, 70));  // clamped into the area
+  axes.log_x = true;
+  axes.x_lo = 1, axes.x_hi = 100;
+  EXPECT_EQ(axes.Map(10, 0).x, 60);  // one decade of two
+  EXPECT_EQ(axes.Map(0, 0).x, 10);   // <= 0 on a log axis: its low end
+}
+
+// The ticks equal `expected` to a relative 1e-9.
+void ExpectTicks(const std::vector<double>& ticks, const std::vector<double>& expected) {
+  ASSERT_EQ(ticks.size(), expected.size());
+  for (std::size_t i = 0; i < ticks.size(); ++i)
+    EXPECT_NEAR(ticks[i], expected[i], 1e-9 * std::fabs(expected[i])) << i;
+}
+
+TEST(ReportAxesTest, TicksAreRoundValues) {
+  ExpectTicks(LinearTicks(0, 100), {0, 20, 40, 60, 80, 100});
+  ExpectTicks(LinearTicks(0.3, 1.1), {0.4, 0.6, 0.8, 1.0});
+  ExpectTicks(LogTicks(100, 5000), {100, 200, 500, 1000, 2000, 5000});
+  ExpectTicks(LogTicks(1e-4, 10, 6), {1e-4, 1e-3, 1e-2, 1e-1, 1, 10});  // crowded: powers only
+  EXPECT_EQ(TickText(0), "0");
+  EXPECT_EQ(TickText(2.5), "2.5");
+  EXPECT_EQ(TickText(20000), "2e+04");
+  Axes tall;
+  tall.area = {0, 0, 400, 40};
+  tall.log_y = true, tall.y_lo = 1e-4, tall.y_hi = 1;
+  ExpectTicks(tall.YTicks(), {1e-4, 1e-3, 1e-2, 1e-1, 1});  // 40 px: room for 2, powers only
+}
+
+TEST(ReportAxesTest, DataRangesIgnoreWhatTheAxisCannotShow) {
+  EXPECT_EQ(DataRange({3, 1, NAN, 2}, false), std::make_pair(1.0, 3.0));
+  EXPECT_EQ(DataRange({2, 2}, false), std::make_pair(2.0, 3.0));  // flat: one unit wide
+  EXPECT_EQ(DataRange({}, false), std::make_pair(0.0, 1.0));
+  const auto [lo, hi] =
+      DataRange({-1, 0, 150, 900}, true);  // log: the positive values, quarter decades
+  EXPECT_NEAR(lo, std::pow(10.0, 2.0), 1e-9);
+  EXPECT_NEAR(hi, std::pow(10.0, 3.0), 1e-9);
+  EXPECT_EQ(DataRange({}, true), std::make_pair(1.0, 10.0));
+}
+
+TEST(ReportPaletteTest, TenDistinctColoursThatRepeat) {
+  for (std::size_t i = 0; i < kPaletteSize; ++i)
+    for (std::size_t j = i + 1; j < kPaletteSize; ++j)
+      EXPECT_NE(SeriesColour(i), SeriesColour(j)) << i << " " << j;
+  EXPECT_EQ(SeriesColour(kPaletteSize + 3), SeriesColour(3));
+  for (std::size_t i = 0; i < kPaletteSize; ++i) EXPECT_NE(SeriesColour(i), kNoValue) << i;
+}
+
+TEST(ReportNumbersTest, PercentSecondsAndLists) {
+  EXPECT_EQ(Percent(0.925), "92.5%");
+  EXPECT_EQ(Seconds(0.1234), "0.123 s");
+  EXPECT_EQ(Seconds(12.34), "12.3 s");
+  EXPECT_EQ(Seconds(270), "4.5 min");
+  EXPECT_EQ(Seconds(7560), "2.10 h");
+  EXPECT_EQ(Seconds(INFINITY), "-");
+  EXPECT_EQ(JoinedWithAnd({}), "");
+  EXPECT_EQ(JoinedWithAnd({"a"}), "a");
+  EXPECT_EQ(JoinedWithAnd({"a", "b", "c"}), "a, b and c");
+  EXPECT_EQ(UtcDate(0), "1970-01-01 00:00 UTC");
+  EXPECT_EQ(Printed("%d-%s", 3, "x"), "3-x");
+}
+
+TEST(ReportMachineTest, CpuModelFromCpuinfo) {
+  EXPECT_EQ(
+      CpuModelOf("processor\t: 0\nmodel name\t: AMD EPYC 7763 64-Core Processor\nflags\t: x\n"),
+      "AMD EPYC 7763 64-Core Processor");
+  EXPECT_EQ(CpuModelOf("processor : 0\nHardware : BCM2835\n"), "unknown");
+  EXPECT_FALSE(CpuModel().empty());
+  EXPECT_GE(CoreCount(), 0u);
+}
+
+TEST(ReportFilesTest, WritesReadsAndSaysWhyNot) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("sltune-report-test-" + std::to_string(::getpid()));
+  ASSERT_TRUE(MakeDirectories(dir / "a" / "b").ok());
+  ASSERT_TRUE(WriteTextFile(dir / "a" / "b" / "page.md", "text").ok());
+  EXPECT_EQ(ReadTextFile(dir / "a" / "b" / "page.md").value(), "text");
+  EXPECT_FALSE(std::filesystem::exists(dir / "a" / "b" / "page.md.tmp"));
+  const core::StatusOr<std::string> missing = ReadTextFile(dir / "none.md");
+  EXPECT_EQ(missing.status().code(), core::StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("cannot read " + (dir / "none.md").string()),
+            std::string::npos);
+  const core::Status unwritable = WriteTextFile(dir / "no" / "such" / "page.md", "x");
+  EXPECT_EQ(unwritable.code(), core::StatusCode::kInternal);
+  EXPECT_NE(unwritable.message().find("cannot write"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ReportLinePlotTest, DrawsEachSeriesInItsPaletteColour) {
+  LinePlot plot{"title",
+                "iteration",
+                "value (units)",
+                false,
+                {{"a", {0, 10}, {0, 1}}, {"b", {0, 10}, {1, 0}}}};
+  const std::string png = LinePlotPng(plot);
+  ASSERT_EQ(png.substr(1, 3), "PNG");
+  const cv::Mat image =
+      cv::imdecode(cv::Mat(1, static_cast<int>(png.size()), CV_8U, const_cast<char*>(png.data())),
+                   cv::IMREAD_COLOR);
+  ASSERT_EQ(image.cols, 900);
+  int first = 0, second = 0;
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x) {
+      const cv::Vec3b p = image.at<cv::Vec3b>(y, x);
+      first += cv::Scalar(p[0], p[1], p[2]) == SeriesColour(0);
+      second += cv::Scalar(p[0], p[1], p[2]) == SeriesColour(1);
+    }
+  EXPECT_GT(first, 100);  // the two lines and their legend keys
+  EXPECT_GT(second, 100);
+  // No values at all: the picture says so in the no-value colour.
+  const std::string empty = LinePlotPng(LinePlot{"empty", "x", "y", false, {}});
+  EXPECT_EQ(empty.substr(1, 3), "PNG");
+}
+
+}  // namespace
+}  // namespace sltune::report
