@@ -2,6 +2,8 @@
 # Regenerates docs/tradeoffs.md and docs/tradeoffs/ (results.json, PNG plots):
 # runs the built-in sweep plan (`sltune sweep plan` prints it) through sltuned
 # (a private daemon unless one answers at $SLTUNE_SERVER), merges, reports.
+# It names the project's page (`sweep report --doc docs/tradeoffs.md`): without
+# --doc, `sltune sweep report` writes into ./sweep-report/ instead.
 #
 #   bash deploy/sweep.sh                 # all of it, SWEEP_SLICES slices one after another
 #   SWEEP_SLICES=2 SWEEP_SLICE=1 bash deploy/sweep.sh   # only run slice 1/2 (e.g. on a second machine)

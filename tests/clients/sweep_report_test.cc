@@ -129,9 +129,12 @@ TEST(SweepReportTest, TheBuiltInPlansSentencesDescribeItsBaseAndFamilies) {
   // the check applies.
   EXPECT_NE(page.find("- Check: the longer session's checkpoint `iterations=400`"),
             std::string::npos);
-  EXPECT_NE(page.find("### decode column window (the base session's patterns and decoder)"),
+  EXPECT_NE(page.find("### decode column window: the base session's patterns and decoder\n"),
             std::string::npos);
   EXPECT_NE(page.find("This run had 2 slices"), std::string::npos);
+  EXPECT_NE(page.find("### iterations: around the base, checkpoints of one session\n"),
+            std::string::npos);
+  EXPECT_NE(page.find("### K, the number of patterns: around the base\n"), std::string::npos);
 }
 
 TEST(SweepReportTest, ThePlanOfRealJsonIsDescribedAsItIs) {
@@ -152,7 +155,7 @@ TEST(SweepReportTest, ThePlanOfRealJsonIsDescribedAsItIs) {
   EXPECT_EQ(tuned.find("RMSprop"), std::string::npos) << tuned;
   EXPECT_NE(page.find("on `sim:board_real`"), std::string::npos);
   EXPECT_NE(page.find("scored on `sim:objects_real`"), std::string::npos);
-  EXPECT_NE(page.find("### iterations (checkpoints of one session and specs of their own)"),
+  EXPECT_NE(page.find("### iterations: specs of their own, checkpoints of one session\n"),
             std::string::npos);
 }
 

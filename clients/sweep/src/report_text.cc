@@ -211,18 +211,25 @@ std::string FactorTitle(const std::string& factor, const Plan& plan) {
       std::any_of(points.begin(), points.end(), [](const Point* p) { return p->checkpoint > 0; });
   const int users = static_cast<int>(
       std::count_if(points.begin(), points.end(), [](const Point* p) { return p->use_base; }));
+  // The initial patterns (a session of 0 iterations) aside, are the points one session's
+  // checkpoints?
+  std::vector<const Point*> trained;
+  for (const Point* p : points)
+    if (!(p->effective_spec.contains("iterations") && p->effective_spec["iterations"] == 0))
+      trained.push_back(p);
   std::vector<std::string> notes;
+  if (users == static_cast<int>(points.size()) && !OneSession(points))
+    notes.push_back("around the base");
+  if (users == 0) notes.push_back("specs of their own");
   if (OneSession(points) && windows)
     notes.push_back(IsBaseSession(plan, points.front()->group)
                         ? "the base session's patterns and decoder"
                         : "one session's patterns and decoder");
-  else if (OneSession(points) && checkpoints)
+  else if (OneSession(trained) && checkpoints)
     notes.push_back("checkpoints of one session");
-  if (users == 0)
-    notes.push_back("specs of their own");
-  else if (users == static_cast<int>(points.size()) && !OneSession(points))
-    notes.push_back("around the base");
-  if (!notes.empty()) title += " (" + JoinedWithAnd(notes) + ")";
+  std::string joined;
+  for (const std::string& note : notes) joined += (joined.empty() ? "" : ", ") + note;
+  if (!joined.empty()) title += ": " + joined;
   return title;
 }
 
