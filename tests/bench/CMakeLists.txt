@@ -16,8 +16,8 @@ target_link_libraries(sltune_sim_bench PRIVATE sltune::devices sltune::core sltu
 # the objects scene. Minutes, not seconds: not part of ctest or CI.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 add_executable(sltune-fig9 fig9.cc)
-target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune_warnings opencv_imgcodecs opencv_imgproc
-                      nlohmann_json::nlohmann_json)
+target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune::report sltune_warnings opencv_imgcodecs
+                      opencv_imgproc nlohmann_json::nlohmann_json)
 
 # Issue 16, section 4: docs/scanning.md and docs/scanning/*. Calibrates through
 # the virtual rig, tunes on the board, scans the objects scene with every code

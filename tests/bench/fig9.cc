@@ -49,6 +49,9 @@
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/core/float_environment.h"
+#include "sltune/report/line_plot.h"
+#include "sltune/report/markdown.h"
+#include "sltune/report/numbers.h"
 
 namespace {
 
@@ -111,53 +114,15 @@ std::unique_ptr<devices::Rig> NoiselessCopy(const std::string& name) {
   return Require(devices::sim::CreateVirtualRig(scene, "sim:" + name + "-noiseless"), "noiseless " + name);
 }
 
-struct Curve {
-  std::vector<double> x, y;
-};
+// A curve of a plot: x and y values (its name is given where it is plotted).
+using Curve = report::Series;
 
-// A line plot with axes, written with OpenCV drawing (no plotting library).
+// A line plot of the named curves (sltune::report's axes, palette and legend), written to `path`.
 void Plot(const std::string& path, const std::string& title, const std::vector<std::pair<std::string, Curve>>& curves,
-          bool log_y = false) {
-  const int w = 900, h = 500, left = 70, right = 20, top = 40, bottom = 50;
-  cv::Mat img(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
-  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  auto fy = [&](double v) { return log_y ? std::log10(std::max(v, 1e-6)) : v; };
-  for (const auto& [name, c] : curves)
-    for (std::size_t i = 0; i < c.x.size(); ++i) {
-      x0 = std::min(x0, c.x[i]), x1 = std::max(x1, c.x[i]);
-      y0 = std::min(y0, fy(c.y[i])), y1 = std::max(y1, fy(c.y[i]));
-    }
-  if (!(x1 > x0)) x1 = x0 + 1;
-  if (!(y1 > y0)) y1 = y0 + 1;
-  const double pad = 0.05 * (y1 - y0);
-  y0 -= pad, y1 += pad;
-  auto px = [&](double x) { return left + (x - x0) / (x1 - x0) * (w - left - right); };
-  auto py = [&](double y) { return h - bottom - (fy(y) - y0) / (y1 - y0) * (h - top - bottom); };
-  cv::rectangle(img, {left, top}, {w - right, h - bottom}, cv::Scalar(0, 0, 0));
-  cv::putText(img, title, {left, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  for (int t = 0; t <= 4; ++t) {
-    const double yv = y0 + (y1 - y0) * t / 4, xv = x0 + (x1 - x0) * t / 4;
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.3g", log_y ? std::pow(10.0, yv) : yv);
-    cv::putText(img, buf, {5, static_cast<int>(h - bottom - (yv - y0) / (y1 - y0) * (h - top - bottom)) + 4},
-                cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-    std::snprintf(buf, sizeof buf, "%.0f", xv);
-    cv::putText(img, buf, {static_cast<int>(px(xv)) - 10, h - bottom + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  }
-  const cv::Scalar colors[] = {{40, 40, 220}, {40, 160, 40}, {200, 80, 20}, {150, 40, 150}, {20, 140, 200},
-                               {90, 90, 90},  {0, 200, 200}, {200, 0, 200}};
-  int ci = 0;
-  for (const auto& [name, c] : curves) {
-    const cv::Scalar col = colors[ci % 8];
-    for (std::size_t i = 1; i < c.x.size(); ++i)
-      cv::line(img, {static_cast<int>(px(c.x[i - 1])), static_cast<int>(py(c.y[i - 1]))},
-               {static_cast<int>(px(c.x[i])), static_cast<int>(py(c.y[i]))}, col, 2, cv::LINE_AA);
-    if (c.x.size() == 1) cv::circle(img, {static_cast<int>(px(c.x[0])), static_cast<int>(py(c.y[0]))}, 3, col, -1);
-    cv::putText(img, name, {w - right - 260, top + 20 + 18 * ci}, cv::FONT_HERSHEY_SIMPLEX, 0.45, col, 1, cv::LINE_AA);
-    ++ci;
-  }
-  cv::imwrite(path, img);
+          const std::string& x_label, const std::string& y_label) {
+  report::LinePlot plot{title, x_label, y_label, false, {}};
+  for (const auto& [name, c] : curves) plot.series.push_back({name, c.x, c.y});
+  std::ofstream(path, std::ios::binary) << report::LinePlotPng(plot);
 }
 
 struct TunedRun {
@@ -378,16 +343,21 @@ int main(int argc, char** argv) {
   // Markdown.
   const std::vector<std::string> order = {"MPS16", "Hamiltonian", "a la carte", "auto-tuned (0-tol)", "auto-tuned (L1)",
                                           "oracle Jacobian (0-tol)"};
-  std::printf("\npixels with no error (objects scene)\n\n| code | ZNCC | ZNCC_5 | ZNCC-NN_5 |\n|---|---|---|---|\n");
-  for (const auto& row : order)
-    if (table.count(row))
-      std::printf("| %s | %.1f%% | %.1f%% | %.1f%% |\n", row.c_str(), 100 * table[row]["zncc"].exact,
-                  100 * table[row]["zncc5"].exact, 100 * table[row]["zncc-nn5"].exact);
-  std::printf("\naverage correspondence error, columns (objects scene)\n\n| code | ZNCC | ZNCC_5 | ZNCC-NN_5 |\n|---|---|---|---|\n");
-  for (const auto& row : order)
-    if (table.count(row))
-      std::printf("| %s | %.2f | %.2f | %.2f |\n", row.c_str(), table[row]["zncc"].mean_abs_error,
-                  table[row]["zncc5"].mean_abs_error, table[row]["zncc-nn5"].mean_abs_error);
+  // One metric per code and decoder, as a markdown table.
+  auto print_table = [&](const char* caption, const char* format, double core::CorrespondenceMetrics::*metric,
+                         double scale) {
+    std::vector<std::vector<std::string>> rows = {{"code", "ZNCC", "ZNCC_5", "ZNCC-NN_5"}};
+    for (const auto& row : order)
+      if (table.count(row)) {
+        rows.push_back({row});
+        for (const char* d : {"zncc", "zncc5", "zncc-nn5"})
+          rows.back().push_back(report::Printed(format, scale * (table[row][d].*metric)));
+      }
+    std::printf("\n%s\n\n%s", caption, report::MarkdownTable(rows).c_str());
+  };
+  print_table("pixels with no error (objects scene)", "%.1f%%", &core::CorrespondenceMetrics::exact, 100);
+  print_table("average correspondence error, columns (objects scene)", "%.2f",
+              &core::CorrespondenceMetrics::mean_abs_error, 1);
 
   // The targets.
   double best_exact = 0, best_mean = 1e300;
@@ -485,7 +455,7 @@ int main(int argc, char** argv) {
     std::replace_if(file.begin(), file.end(), [](char c) { return !std::isalnum(static_cast<unsigned char>(c)); }, '_');
     WritePatterns(out_dir + "/patterns_" + file + ".png", pats);
   }
-  Plot(out_dir + "/loss.png", "optical SGD training loss (board)", losses);
+  Plot(out_dir + "/loss.png", "optical SGD training loss (board)", losses, "iteration", "training loss");
   // Baselines' levels as flat lines (ZNCC_5 on each scene), as in Fig. 8.
   for (const auto& [name, pats] : codes) {
     auto b = Require(core::Evaluate(*models.system, pats, Require(core::Decoder::Create({core::DecoderKind::kZncc, 5}, k), "d"),
@@ -495,11 +465,14 @@ int main(int argc, char** argv) {
     flat.y = {b.metrics.exact, b.metrics.exact};
     model_curves.push_back({name + " & ZNCC_5", flat});
   }
-  Plot(out_dir + "/exact_board_heldout.png", "pixels with no error: board, held-out rows", board_curves);
-  Plot(out_dir + "/exact_models.png", "pixels with no error: models (never trained on)", model_curves);
+  Plot(out_dir + "/exact_board_heldout.png", "pixels with no error: board, held-out rows", board_curves, "iteration",
+       "pixels with no error (fraction)");
+  Plot(out_dir + "/exact_models.png", "pixels with no error: models (never trained on)", model_curves, "iteration",
+       "pixels with no error (fraction)");
   Plot(out_dir + "/spectra.png", "mean magnitude spectrum of the tuned patterns",
        {{"0-tolerance", Spectrum(tuned.at("auto-tuned (0-tol)").patterns)},
-        {"L1", Spectrum(tuned.at("auto-tuned (L1)").patterns)}});
+        {"L1", Spectrum(tuned.at("auto-tuned (L1)").patterns)}},
+       "frequency bin (cycles per N columns)", "mean |DFT|");
   results["iterations"] = iterations;
   results["total_seconds"] = std::chrono::duration<double>(Clock::now() - t_all).count();
   std::ofstream(out_dir + "/results.json") << results.dump(2) << "\n";
