@@ -154,9 +154,20 @@ TEST(SweepReportTest, ThePlanOfRealJsonIsDescribedAsItIs) {
   EXPECT_NE(tuned.find("Adam, learning rate 0.01 constant"), std::string::npos) << tuned;
   EXPECT_EQ(tuned.find("RMSprop"), std::string::npos) << tuned;
   EXPECT_NE(page.find("on `sim:board_real`"), std::string::npos);
+  EXPECT_NE(page.find("on a rig the optimiser never saw"),
+            std::string::npos);  // tuned and scored apart
   EXPECT_NE(page.find("scored on `sim:objects_real`"), std::string::npos);
   EXPECT_NE(page.find("### iterations: specs of their own, checkpoints of one session\n"),
             std::string::npos);
+}
+
+TEST(SweepReportTest, APlanScoredOnItsTrainingRigSaysSo) {
+  nlohmann::json plan = DefaultPlanJson(false);
+  plan["test_rig"] = plan["train_rig"];
+  const std::string page = Rendered(plan);
+  EXPECT_NE(page.find("on the rig they were tuned on"), std::string::npos);
+  EXPECT_EQ(page.find("never saw"), std::string::npos);
+  EXPECT_EQ(LineStartingWith(page, "- **Family `tuned`**"), "");  // no presets, no tuned family
 }
 
 TEST(SweepReportTest, ThePagesFiguresAreItsLinks) {
