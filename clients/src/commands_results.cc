@@ -5,19 +5,22 @@
 #include <cstring>
 
 #include "commands.h"
+#include "printed.h"
+#include "result_options.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
 #include "sltune/client/scan_files.h"
 #include "sltune/client/spec.h"
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
-#include "printed.h"
-#include "result_options.h"
+#include "sltune/report/files.h"
 
 namespace sltune::client {
 namespace {
 
-void WritePng(const std::filesystem::path& path, const Image16& image) { WriteFile(path, EncodePng(image)); }
+void WritePng(const std::filesystem::path& path, const Image16& image) {
+  WriteFile(path, EncodePng(image));
+}
 
 void PrintMetrics(const v1::Metrics& m) {
   std::printf("%s", RenderTable({{"valid pixels", std::to_string(m.valid_pixels())},
@@ -31,7 +34,9 @@ void PrintMetrics(const v1::Metrics& m) {
                         .c_str());
 }
 
-std::vector<float> Values(const v1::FloatImage& image) { return {image.values().begin(), image.values().end()}; }
+std::vector<float> Values(const v1::FloatImage& image) {
+  return {image.values().begin(), image.values().end()};
+}
 
 // One camera image from a PNG (or any format OpenCV reads): grey 8 or 16 bit.
 v1::Frame FrameFromFile(const std::string& path, int bit_depth) {
@@ -44,45 +49,49 @@ void PrintWritten(const std::vector<std::filesystem::path>& paths) {
 
 }  // namespace
 
-
 void MakeDirectory(const std::filesystem::path& dir) {
-  std::error_code error;
-  std::filesystem::create_directories(dir, error);
-  if (error) throw CommandError(ExitCode::kLocalIo, "cannot create " + dir.string() + ": " + error.message());
+  if (const core::Status made = report::MakeDirectories(dir); !made.ok())
+    throw CommandError(ExitCode::kLocalIo, made.message());
 }
 
 namespace {
 
 // One result of a session (GetPatterns, GetDecoder) at a checkpoint ("" = the newest).
 template <typename Response, typename Method>
-Response FetchResult(Connection& connection, Method method, const char* rpc, const std::string& session_id,
-                     const std::string& checkpoint_id) {
+Response FetchResult(Connection& connection, Method method, const char* rpc,
+                     const std::string& session_id, const std::string& checkpoint_id) {
   auto context = connection.NewContext(kUnaryTimeoutS);
   v1::GetResultRequest request;
   request.set_session_id(session_id);
   request.set_checkpoint_id(checkpoint_id);
   Response response;
-  connection.Check((connection.stub().*method)(context.get(), request, &response), std::string(rpc) + " " + session_id);
+  connection.Check((connection.stub().*method)(context.get(), request, &response),
+                   std::string(rpc) + " " + session_id);
   return response;
 }
 
 }  // namespace
 
-v1::PatternSet FetchPatterns(Connection& connection, const std::string& session_id, const std::string& checkpoint_id) {
-  return FetchResult<v1::PatternSet>(connection, &v1::Tuner::Stub::GetPatterns, "GetPatterns", session_id, checkpoint_id);
+v1::PatternSet FetchPatterns(Connection& connection, const std::string& session_id,
+                             const std::string& checkpoint_id) {
+  return FetchResult<v1::PatternSet>(connection, &v1::Tuner::Stub::GetPatterns, "GetPatterns",
+                                     session_id, checkpoint_id);
 }
 
-v1::DecoderWeights FetchDecoder(Connection& connection, const std::string& session_id, const std::string& checkpoint_id) {
-  return FetchResult<v1::DecoderWeights>(connection, &v1::Tuner::Stub::GetDecoder, "GetDecoder", session_id,
-                                         checkpoint_id);
+v1::DecoderWeights FetchDecoder(Connection& connection, const std::string& session_id,
+                                const std::string& checkpoint_id) {
+  return FetchResult<v1::DecoderWeights>(connection, &v1::Tuner::Stub::GetDecoder, "GetDecoder",
+                                         session_id, checkpoint_id);
 }
 
-std::vector<std::filesystem::path> WriteSessionFigures(const std::filesystem::path& dir, const std::string& title,
-                                                       const v1::PatternSet& patterns, const Curve& loss,
+std::vector<std::filesystem::path> WriteSessionFigures(const std::filesystem::path& dir,
+                                                       const std::string& title,
+                                                       const v1::PatternSet& patterns,
+                                                       const Curve& loss,
                                                        const Curve& heldout_exact) {
   MakeDirectory(dir);
-  std::vector<std::filesystem::path> written = {dir / "loss.png", dir / "patterns.png", dir / "patterns_bands.png",
-                                                dir / "spectra.png"};
+  std::vector<std::filesystem::path> written = {dir / "loss.png", dir / "patterns.png",
+                                                dir / "patterns_bands.png", dir / "spectra.png"};
   WriteFile(written[0], LossCurvePng(loss, heldout_exact, title + ": training loss"));
   WriteFile(written[1], PatternsPlotPng(patterns, title + ": patterns"));
   WriteFile(written[2], PatternsToPng(patterns, 64));
@@ -90,7 +99,8 @@ std::vector<std::filesystem::path> WriteSessionFigures(const std::filesystem::pa
   return written;
 }
 
-std::vector<std::filesystem::path> WriteEvaluationMaps(const std::filesystem::path& dir, const std::string& prefix,
+std::vector<std::filesystem::path> WriteEvaluationMaps(const std::filesystem::path& dir,
+                                                       const std::string& prefix,
                                                        const v1::EvaluateResponse& response) {
   MakeDirectory(dir);
   std::vector<std::filesystem::path> written;
@@ -123,37 +133,51 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   auto patterns_options = std::make_shared<PatternsOptions>();
   CLI::App* patterns = app.add_subcommand("patterns", "a session's patterns");
   patterns->require_subcommand(1);
-  CLI::App* patterns_get = patterns->add_subcommand("get", "fetch the current or a checkpoint's patterns");
+  CLI::App* patterns_get =
+      patterns->add_subcommand("get", "fetch the current or a checkpoint's patterns");
   patterns_get->add_option("id", patterns_options->id, "session id")->required();
-  patterns_get->add_option("--checkpoint", patterns_options->checkpoint, "a checkpoint id (see `sltune checkpoints`)");
-  patterns_get->add_option("--format", patterns_options->format,
-                           "json (docs/pattern-format.md), csv, png (K bands, 16-bit), npy (float32 K x N); default "
-                           "from -o's extension, else json")
+  patterns_get->add_option("--checkpoint", patterns_options->checkpoint,
+                           "a checkpoint id (see `sltune checkpoints`)");
+  patterns_get
+      ->add_option(
+          "--format", patterns_options->format,
+          "json (docs/pattern-format.md), csv, png (K bands, 16-bit), npy (float32 K x N); default "
+          "from -o's extension, else json")
       ->check(CLI::IsMember({"json", "csv", "png", "npy"}));
-  patterns_get->add_option("-o,--output", patterns_options->output, "file to write (default stdout for json/csv)");
-  patterns_get->add_option("--band-height", patterns_options->band_height, "png: rows per pattern band")
+  patterns_get->add_option("-o,--output", patterns_options->output,
+                           "file to write (default stdout for json/csv)");
+  patterns_get
+      ->add_option("--band-height", patterns_options->band_height, "png: rows per pattern band")
       ->check(CLI::Range(1, 4096));
   patterns_get->callback([globals, patterns_options] {
     std::string format = patterns_options->format;
-    const std::string extension = std::filesystem::path(patterns_options->output).extension().string();
+    const std::string extension =
+        std::filesystem::path(patterns_options->output).extension().string();
     if (format.empty()) format = extension.size() > 1 ? extension.substr(1) : "json";
     if (format != "json" && format != "csv" && format != "png" && format != "npy")
-      throw CommandError(ExitCode::kUsage, "give --format json|csv|png|npy (cannot tell from " + extension + ")");
+      throw CommandError(ExitCode::kUsage,
+                         "give --format json|csv|png|npy (cannot tell from " + extension + ")");
     if ((format == "png" || format == "npy") && patterns_options->output.empty())
       throw CommandError(ExitCode::kUsage, "--format " + format + " needs -o FILE");
     auto connection = globals->Connect();
-    const v1::PatternSet set = FetchPatterns(*connection, patterns_options->id, patterns_options->checkpoint);
+    const v1::PatternSet set =
+        FetchPatterns(*connection, patterns_options->id, patterns_options->checkpoint);
     std::string bytes;
-    if (format == "json") bytes = PatternsToJson(set);
-    else if (format == "csv") bytes = PatternsToCsv(set);
-    else if (format == "png") bytes = PatternsToPng(set, patterns_options->band_height);
-    else bytes = PatternsToNpy(set);
+    if (format == "json")
+      bytes = PatternsToJson(set);
+    else if (format == "csv")
+      bytes = PatternsToCsv(set);
+    else if (format == "png")
+      bytes = PatternsToPng(set, patterns_options->band_height);
+    else
+      bytes = PatternsToNpy(set);
     if (patterns_options->output.empty() || patterns_options->output == "-") {
       std::fwrite(bytes.data(), 1, bytes.size(), stdout);
     } else {
       WriteFile(patterns_options->output, bytes);
-      std::fprintf(stderr, "wrote %s (K = %d, N = %d, iteration %d)\n", patterns_options->output.c_str(),
-                   set.num_patterns(), set.num_columns(), set.iteration());
+      std::fprintf(stderr, "wrote %s (K = %d, N = %d, iteration %d)\n",
+                   patterns_options->output.c_str(), set.num_patterns(), set.num_columns(),
+                   set.iteration());
     }
   });
 
@@ -164,13 +188,16 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   auto decoder_options = std::make_shared<DecoderOptions>();
   CLI::App* decoder = app.add_subcommand("decoder", "a session's decoder");
   decoder->require_subcommand(1);
-  CLI::App* decoder_get = decoder->add_subcommand("get", "fetch the decoder kind and weights as JSON (DecoderWeights)");
+  CLI::App* decoder_get =
+      decoder->add_subcommand("get", "fetch the decoder kind and weights as JSON (DecoderWeights)");
   decoder_get->add_option("id", decoder_options->id, "session id")->required();
   decoder_get->add_option("--checkpoint", decoder_options->checkpoint, "a checkpoint id");
   decoder_get->add_option("-o,--output", decoder_options->output, "file to write (default stdout)");
   decoder_get->callback([globals, decoder_options] {
     auto connection = globals->Connect();
-    const std::string json = ToJson(FetchDecoder(*connection, decoder_options->id, decoder_options->checkpoint), true) + "\n";
+    const std::string json =
+        ToJson(FetchDecoder(*connection, decoder_options->id, decoder_options->checkpoint), true) +
+        "\n";
     if (decoder_options->output.empty() || decoder_options->output == "-") {
       std::fwrite(json.data(), 1, json.size(), stdout);
     } else {
@@ -184,7 +211,8 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     std::string id, checkpoint, out = ".";
   };
   auto plot_options = std::make_shared<PlotOptions>();
-  CLI::App* plot = app.add_subcommand("plot", "PNG pictures of a session: loss curve, patterns, their spectra");
+  CLI::App* plot =
+      app.add_subcommand("plot", "PNG pictures of a session: loss curve, patterns, their spectra");
   plot->add_option("id", plot_options->id, "session id")->required();
   plot->add_option("--checkpoint", plot_options->checkpoint, "plot this checkpoint's patterns");
   plot->add_option("-o,--out", plot_options->out, "directory to write into (default .)");
@@ -195,11 +223,14 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     history.style = WatchStyle::kQuiet;
     history.stop_at_live = true;
     const WatchResult result = WatchSession(*connection, plot_options->id, history, stdout);
-    const v1::PatternSet set = FetchPatterns(*connection, plot_options->id, plot_options->checkpoint);
-    const auto written = WriteSessionFigures(plot_options->out, plot_options->id, set, result.loss, result.heldout_exact);
+    const v1::PatternSet set =
+        FetchPatterns(*connection, plot_options->id, plot_options->checkpoint);
+    const auto written = WriteSessionFigures(plot_options->out, plot_options->id, set, result.loss,
+                                             result.heldout_exact);
     if (globals->json) {
       std::string list;
-      for (const auto& path : written) list += (list.empty() ? "\"" : ", \"") + path.string() + "\"";
+      for (const auto& path : written)
+        list += (list.empty() ? "\"" : ", \"") + path.string() + "\"";
       std::printf("{\"written\": [%s]}\n", list.c_str());
     } else {
       PrintWritten(written);
@@ -214,31 +245,39 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     DecodeFlags decode;
   };
   auto eval_options = std::make_shared<EvalOptions>();
-  CLI::App* eval = app.add_subcommand(
-      "eval", "project patterns on a rig, decode, and score against its ground truth (the simulator's on sim:)");
+  CLI::App* eval = app.add_subcommand("eval",
+                                      "project patterns on a rig, decode, and score against its "
+                                      "ground truth (the simulator's on sim:)");
   eval->add_option("--rig", eval_options->rig, "the rig (default sim:objects)");
   eval_options->patterns.AddOptions(eval);
   eval->add_option("--decoder", eval_options->decoder,
-                   "session (the session's, default with --session), a spec (zncc, zncc5, zncc-nn5; default zncc5 "
+                   "session (the session's, default with --session), a spec (zncc, zncc5, "
+                   "zncc-nn5; default zncc5 "
                    "otherwise) or a decoder JSON file (from `decoder get`)");
-  eval->add_option("--tune-decoder", eval_options->tune, "first tune ZNCC-NN weights for the patterns on the rig, N iterations")
+  eval->add_option("--tune-decoder", eval_options->tune,
+                   "first tune ZNCC-NN weights for the patterns on the rig, N iterations")
       ->check(CLI::Range(0, 100000));
-  eval->add_option("--maps", eval_options->maps, "write error and disparity maps (PNG 16-bit and .npy) into this directory");
-  eval->add_option("--save-decoder", eval_options->save_decoder, "write the decoder used (after tuning) as JSON");
+  eval->add_option("--maps", eval_options->maps,
+                   "write error and disparity maps (PNG 16-bit and .npy) into this directory");
+  eval->add_option("--save-decoder", eval_options->save_decoder,
+                   "write the decoder used (after tuning) as JSON");
   eval_options->decode.AddOptions(eval);
   eval->callback([globals, eval_options] {
     v1::EvaluateRequest request;
     request.set_rig(eval_options->rig);
     *request.mutable_patterns() = eval_options->patterns.ToProto();
-    *request.mutable_decoder() = DecoderFrom(eval_options->decoder, eval_options->patterns, eval_options->tune);
+    *request.mutable_decoder() =
+        DecoderFrom(eval_options->decoder, eval_options->patterns, eval_options->tune);
     *request.mutable_options() = eval_options->decode.ToProto();
     request.set_return_maps(!eval_options->maps.empty());
     auto connection = globals->Connect();
     auto context = connection->NewContext(0);  // capturing and tuning take as long as they take
     v1::EvaluateResponse response;
-    connection->Check(connection->stub().Evaluate(context.get(), request, &response), "Evaluate on " + eval_options->rig);
+    connection->Check(connection->stub().Evaluate(context.get(), request, &response),
+                      "Evaluate on " + eval_options->rig);
     std::vector<std::filesystem::path> written;
-    if (!eval_options->maps.empty()) written = WriteEvaluationMaps(eval_options->maps, "", response);
+    if (!eval_options->maps.empty())
+      written = WriteEvaluationMaps(eval_options->maps, "", response);
     if (!eval_options->save_decoder.empty()) {
       WriteFile(eval_options->save_decoder, ToJson(response.decoder(), true) + "\n");
       written.push_back(eval_options->save_decoder);
@@ -253,8 +292,9 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
       std::printf("%s\n", ToJson(response, true).c_str());
       return;
     }
-    std::printf("rig %s (truth: %s), K = %d, decoder %s\n", eval_options->rig.c_str(), response.truth().c_str(),
-                response.patterns().num_patterns(), response.decoder().kind().c_str());
+    std::printf("rig %s (truth: %s), K = %d, decoder %s\n", eval_options->rig.c_str(),
+                response.truth().c_str(), response.patterns().num_patterns(),
+                response.decoder().kind().c_str());
     PrintMetrics(response.metrics());
     PrintWritten(written);
   });
@@ -270,20 +310,31 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     TriangulationFlags triangulation;
   };
   auto decode_options = std::make_shared<DecodeCommandOptions>();
-  CLI::App* decode = app.add_subcommand(
-      "decode", "decode K camera images (PNG, 8/16-bit grey, in pattern order) into correspondence and disparity maps");
-  decode->add_option("images", decode_options->images, "the K images")->required()->check(CLI::ExistingFile);
+  CLI::App* decode = app.add_subcommand("decode",
+                                        "decode K camera images (PNG, 8/16-bit grey, in pattern "
+                                        "order) into correspondence and disparity maps");
+  decode->add_option("images", decode_options->images, "the K images")
+      ->required()
+      ->check(CLI::ExistingFile);
   decode_options->patterns.AddOptions(decode);
-  decode->add_option("--decoder", decode_options->decoder, "as for eval: session, a spec, or a decoder JSON file");
-  decode->add_option("--bit-depth", decode_options->bit_depth, "significant bits of 16-bit images (default 16)")
+  decode->add_option("--decoder", decode_options->decoder,
+                     "as for eval: session, a spec, or a decoder JSON file");
+  decode
+      ->add_option("--bit-depth", decode_options->bit_depth,
+                   "significant bits of 16-bit images (default 16)")
       ->check(CLI::Range(8, 16));
-  decode->add_option("-o,--out", decode_options->out,
-                     "directory for correspondence.{png,npy}, disparity.{png,npy}, score.npy (default .)");
+  decode->add_option(
+      "-o,--out", decode_options->out,
+      "directory for correspondence.{png,npy}, disparity.{png,npy}, score.npy (default .)");
   decode_options->decode.AddOptions(decode);
-  decode->add_option("--num-columns", decode_options->num_columns, "N of the projector, needed with --code")
+  decode
+      ->add_option("--num-columns", decode_options->num_columns,
+                   "N of the projector, needed with --code")
       ->check(CLI::Range(8, 8192));
-  decode->add_option("--calibration", decode_options->calibration,
-                     "a calibration file (sltune calibrate): also triangulate, and write what `sltune scan` writes")
+  decode
+      ->add_option("--calibration", decode_options->calibration,
+                   "a calibration file (sltune calibrate): also triangulate, and write what "
+                   "`sltune scan` writes")
       ->check(CLI::ExistingFile);
   decode_options->triangulation.AddOptions(decode);
   decode->callback([globals, decode_options] {
@@ -305,16 +356,17 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     const std::filesystem::path dir = decode_options->out;
     MakeDirectory(dir);
     const int w = response.width(), h = response.height();
-    const std::vector<std::size_t> shape = {static_cast<std::size_t>(h), static_cast<std::size_t>(w)};
+    const std::vector<std::size_t> shape = {static_cast<std::size_t>(h),
+                                            static_cast<std::size_t>(w)};
     const std::vector<std::int32_t> columns(response.column().begin(), response.column().end());
     std::vector<float> column_values;
     column_values.reserve(columns.size());
     for (std::int32_t c : columns) column_values.push_back(c >= 0 ? static_cast<float>(c) : NAN);
     const std::vector<float> disparity = Values(response.disparity());
     const auto [lo, hi] = FiniteRange(disparity);
-    std::vector<std::filesystem::path> written = {dir / "correspondence.png", dir / "correspondence.npy",
-                                                  dir / "disparity.png", dir / "disparity.npy", dir / "score.npy",
-                                                  dir / "subcolumn.npy"};
+    std::vector<std::filesystem::path> written = {
+        dir / "correspondence.png", dir / "correspondence.npy", dir / "disparity.png",
+        dir / "disparity.npy",      dir / "score.npy",          dir / "subcolumn.npy"};
     WritePng(written[0], ColumnMapToImage16(columns, w, h));
     WriteFile(written[1], EncodeNpyFloat32(column_values, shape));
     WritePng(written[2], FloatMapToImage16(disparity, w, h, lo, hi));
@@ -322,16 +374,20 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     WriteFile(written[4], EncodeNpyFloat32(Values(response.score()), shape));
     WriteFile(written[5], EncodeNpyFloat32(Values(response.subcolumn()), shape));
     if (response.has_geometry()) {
-      for (const auto& path : WriteScanFiles(dir, response.geometry(), response.intensity())) written.push_back(path);
+      for (const auto& path : WriteScanFiles(dir, response.geometry(), response.intensity()))
+        written.push_back(path);
     }
     if (globals->json) {
-      std::printf("{\"width\": %d, \"height\": %d, \"decided_pixels\": %lld, \"out\": \"%s\"%s}\n", w, h,
-                  static_cast<long long>(response.decided_pixels()), dir.string().c_str(),
-                  response.has_geometry() ? (", \"counts\": " + ToJson(response.geometry().counts())).c_str() : "");
+      std::printf("{\"width\": %d, \"height\": %d, \"decided_pixels\": %lld, \"out\": \"%s\"%s}\n",
+                  w, h, static_cast<long long>(response.decided_pixels()), dir.string().c_str(),
+                  response.has_geometry()
+                      ? (", \"counts\": " + ToJson(response.geometry().counts())).c_str()
+                      : "");
       return;
     }
-    std::printf("decoded %lld of %lld pixels (%d x %d)\n", static_cast<long long>(response.decided_pixels()),
-                static_cast<long long>(w) * h, w, h);
+    std::printf("decoded %lld of %lld pixels (%d x %d)\n",
+                static_cast<long long>(response.decided_pixels()), static_cast<long long>(w) * h, w,
+                h);
     if (response.has_geometry()) PrintScanCounts(response.geometry().counts());
     PrintWritten(written);
   });

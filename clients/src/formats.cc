@@ -6,24 +6,27 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "sltune/client/exit_codes.h"
 #include "sltune/core/json_input.h"
+#include "sltune/report/files.h"
 
 namespace sltune::client {
 namespace {
 
-static_assert(std::endian::native == std::endian::little, "the .npy and frame writers assume a little-endian host");
+static_assert(std::endian::native == std::endian::little,
+              "the .npy and frame writers assume a little-endian host");
 
 // A file that was read but holds the wrong thing is an invalid argument; a
 // file that cannot be read or written is a local I/O error.
-[[noreturn]] void FormatError(const std::string& message) { throw CommandError(ExitCode::kInvalid, message); }
+[[noreturn]] void FormatError(const std::string& message) {
+  throw CommandError(ExitCode::kInvalid, message);
+}
 
 // The image in `bytes`, which must be a PNG file (else FormatError naming
 // `source`); empty when OpenCV cannot decode it. PNG only: cv::imdecode would
@@ -31,15 +34,19 @@ static_assert(std::endian::native == std::endian::little, "the .npy and frame wr
 // exposed than libpng's (fuzzing found OpenJPEG failing on a truncated stream).
 cv::Mat DecodePngFile(const std::string& bytes, const std::string& source) {
   static constexpr char kSignature[] = "\x89PNG\r\n\x1a\n";
-  if (bytes.compare(0, 8, kSignature, 8) != 0) FormatError(source + ": not a PNG file (no PNG signature)");
+  if (bytes.compare(0, 8, kSignature, 8) != 0)
+    FormatError(source + ": not a PNG file (no PNG signature)");
   try {
-    return cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()), cv::IMREAD_UNCHANGED);
+    return cv::imdecode(std::vector<unsigned char>(bytes.begin(), bytes.end()),
+                        cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception&) {  // e.g. an assertion on a malformed file
     return cv::Mat();
   }
 }
 
-[[noreturn]] void IoError(const std::string& message) { throw CommandError(ExitCode::kLocalIo, message); }
+[[noreturn]] void IoError(const std::string& message) {
+  throw CommandError(ExitCode::kLocalIo, message);
+}
 
 std::size_t ElementCount(const std::vector<std::size_t>& shape) {
   std::size_t count = 1;
@@ -59,12 +66,9 @@ std::uint16_t ToUnit16(float value) {
 }  // namespace
 
 std::string ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) IoError("cannot read " + path.string() + ": " + std::strerror(errno));
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) IoError("cannot read " + path.string());
-  return text.str();
+  core::StatusOr<std::string> text = report::ReadTextFile(path);
+  if (!text.ok()) IoError(text.status().message());
+  return std::move(*text);
 }
 
 nlohmann::json ParseJsonText(const std::string& text, const std::string& source) {
@@ -74,16 +78,8 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
 }
 
 void WriteFile(const std::filesystem::path& path, const std::string& bytes) {
-  const std::filesystem::path temporary = path.string() + ".tmp";
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    if (!out) IoError("cannot write " + path.string() + ": " + std::strerror(errno));
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out.flush()) IoError("cannot write " + path.string() + ": " + std::strerror(errno));
-  }
-  std::error_code error;
-  std::filesystem::rename(temporary, path, error);
-  if (error) IoError("cannot write " + path.string() + ": " + error.message());
+  if (const core::Status written = report::WriteTextFile(path, bytes); !written.ok())
+    IoError(written.message());
 }
 
 std::string FloatText(float value) {
@@ -129,16 +125,19 @@ v1::PatternSet PatternsFromJson(const std::string& text, const std::string& sour
   if (!doc.is_object()) fail("(top level)", "must be an object");
   if (doc.contains("format") && doc["format"] != "sltune-patterns")
     fail("format", "must be \"sltune-patterns\"");
-  if (doc.contains("version") && doc["version"] != 1) fail("version", "must be 1 (the only version)");
+  if (doc.contains("version") && doc["version"] != 1)
+    fail("version", "must be 1 (the only version)");
   if (!doc.contains("patterns") || !doc["patterns"].is_array() || doc["patterns"].empty())
     fail("patterns", "required: an array of K arrays of N numbers");
   const nlohmann::json& rows = doc["patterns"];
   const std::size_t k = rows.size();
-  if (!rows[0].is_array() || rows[0].empty()) fail("patterns[0]", "must be a non-empty array of numbers");
+  if (!rows[0].is_array() || rows[0].empty())
+    fail("patterns[0]", "must be a non-empty array of numbers");
   const std::size_t n = rows[0].size();
   auto check_count = [&](const char* field, std::size_t actual) {
     if (!doc.contains(field)) return;
-    if (!doc[field].is_number_integer() || doc[field].get<std::int64_t>() != static_cast<std::int64_t>(actual))
+    if (!doc[field].is_number_integer() ||
+        doc[field].get<std::int64_t>() != static_cast<std::int64_t>(actual))
       fail(field, "is " + doc[field].dump() + " but patterns has " + std::to_string(actual));
   };
   check_count("num_patterns", k);
@@ -151,7 +150,8 @@ v1::PatternSet PatternsFromJson(const std::string& text, const std::string& sour
   for (std::size_t p = 0; p < k; ++p) {
     const std::string row_name = "patterns[" + std::to_string(p) + "]";
     if (!rows[p].is_array() || rows[p].size() != n)
-      fail(row_name, "must be an array of " + std::to_string(n) + " numbers (the length of patterns[0])");
+      fail(row_name,
+           "must be an array of " + std::to_string(n) + " numbers (the length of patterns[0])");
     for (std::size_t c = 0; c < n; ++c) {
       const nlohmann::json& value = rows[p][c];
       const std::string name = row_name + "[" + std::to_string(c) + "]";
@@ -201,7 +201,8 @@ std::string PatternsToCsv(const v1::PatternSet& patterns) {
 v1::PatternSet PatternsFromCsv(const std::string& text) {
   std::istringstream in(text);
   std::string line;
-  if (!std::getline(in, line) || line.rfind("column", 0) != 0) FormatError("csv: the first line must be the header");
+  if (!std::getline(in, line) || line.rfind("column", 0) != 0)
+    FormatError("csv: the first line must be the header");
   const int k = static_cast<int>(std::count(line.begin(), line.end(), ','));
   if (k < 1) FormatError("csv: the header names no pattern (expected column,pattern_0,...)");
   std::vector<std::vector<float>> columns;
@@ -218,12 +219,15 @@ v1::PatternSet PatternsFromCsv(const std::string& text) {
       // Whole-field parses: "0.5x" or "" is refused, not read as 0.5 or 0.
       float value = 0;
       const auto [end, error] = std::from_chars(field.data(), field.data() + field.size(), value);
-      if (error != std::errc() || end != field.data() + field.size() || !(value >= 0.0f && value <= 1.0f))
-        FormatError(where + ", value " + std::to_string(row.size() + 1) + ": expected a number in [0, 1]");
+      if (error != std::errc() || end != field.data() + field.size() ||
+          !(value >= 0.0f && value <= 1.0f))
+        FormatError(where + ", value " + std::to_string(row.size() + 1) +
+                    ": expected a number in [0, 1]");
       row.push_back(value);
     }
     if (static_cast<int>(row.size()) != k)
-      FormatError(where + " has " + std::to_string(row.size()) + " values, expected " + std::to_string(k));
+      FormatError(where + " has " + std::to_string(row.size()) + " values, expected " +
+                  std::to_string(k));
     columns.push_back(std::move(row));
   }
   if (columns.empty()) FormatError("csv: no column rows after the header");
@@ -232,7 +236,8 @@ v1::PatternSet PatternsFromCsv(const std::string& text) {
   patterns.set_num_patterns(k);
   patterns.set_num_columns(n);
   for (int p = 0; p < k; ++p)
-    for (int c = 0; c < n; ++c) patterns.add_values(columns[static_cast<std::size_t>(c)][static_cast<std::size_t>(p)]);
+    for (int c = 0; c < n; ++c)
+      patterns.add_values(columns[static_cast<std::size_t>(c)][static_cast<std::size_t>(p)]);
   return patterns;
 }
 
@@ -243,12 +248,13 @@ Image16 PatternsToBands(const v1::PatternSet& patterns, int band_height) {
   Image16 image;
   image.width = n;
   image.height = k * band_height;
-  image.pixels.resize(static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height));
+  image.pixels.resize(static_cast<std::size_t>(image.width) *
+                      static_cast<std::size_t>(image.height));
   for (int p = 0; p < k; ++p)
     for (int y = p * band_height; y < (p + 1) * band_height; ++y)
       for (int c = 0; c < n; ++c)
-        image.pixels[static_cast<std::size_t>(y) * static_cast<std::size_t>(n) + static_cast<std::size_t>(c)] =
-            ToUnit16(patterns.values(p * n + c));
+        image.pixels[static_cast<std::size_t>(y) * static_cast<std::size_t>(n) +
+                     static_cast<std::size_t>(c)] = ToUnit16(patterns.values(p * n + c));
   return image;
 }
 
@@ -260,12 +266,14 @@ v1::PatternSet PatternsFromBands(const Image16& image, int num_patterns) {
   patterns.set_num_patterns(num_patterns);
   patterns.set_num_columns(image.width);
   for (int p = 0; p < num_patterns; ++p)
-    for (int c = 0; c < image.width; ++c) patterns.add_values(static_cast<float>(image.at(c, p * band_height)) / 65535.0f);
+    for (int c = 0; c < image.width; ++c)
+      patterns.add_values(static_cast<float>(image.at(c, p * band_height)) / 65535.0f);
   return patterns;
 }
 
 std::string EncodePng(const Image16& image) {
-  const cv::Mat view(image.height, image.width, CV_16UC1, const_cast<std::uint16_t*>(image.pixels.data()));
+  const cv::Mat view(image.height, image.width, CV_16UC1,
+                     const_cast<std::uint16_t*>(image.pixels.data()));
   std::vector<unsigned char> bytes;
   if (!cv::imencode(".png", view, bytes)) FormatError("png: OpenCV could not encode the image");
   return std::string(bytes.begin(), bytes.end());
@@ -284,20 +292,25 @@ Image16 DecodePng16(const std::string& bytes) {
   Image16 image;
   image.width = decoded.cols;
   image.height = decoded.rows;
-  image.pixels.resize(static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height));
+  image.pixels.resize(static_cast<std::size_t>(image.width) *
+                      static_cast<std::size_t>(image.height));
   for (int y = 0; y < image.height; ++y)
-    std::memcpy(image.pixels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width),
-                decoded.ptr<std::uint16_t>(y), static_cast<std::size_t>(image.width) * sizeof(std::uint16_t));
+    std::memcpy(
+        image.pixels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width),
+        decoded.ptr<std::uint16_t>(y),
+        static_cast<std::size_t>(image.width) * sizeof(std::uint16_t));
   return image;
 }
 
 v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, int bit_depth) {
   cv::Mat image = DecodePngFile(bytes, source);
-  if (image.empty()) throw CommandError(ExitCode::kInvalid, source + ": not an image OpenCV can read");
+  if (image.empty())
+    throw CommandError(ExitCode::kInvalid, source + ": not an image OpenCV can read");
   if (image.channels() == 3) cv::cvtColor(image, image, cv::COLOR_BGR2GRAY);
   if (image.channels() == 4) cv::cvtColor(image, image, cv::COLOR_BGRA2GRAY);
   if (image.channels() != 1 || (image.depth() != CV_8U && image.depth() != CV_16U))
-    throw CommandError(ExitCode::kInvalid, source + ": only 8-bit and 16-bit grey images are decoded");
+    throw CommandError(ExitCode::kInvalid,
+                       source + ": only 8-bit and 16-bit grey images are decoded");
   v1::Frame frame;
   frame.set_width(image.cols);
   frame.set_height(image.rows);
@@ -310,7 +323,8 @@ v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, in
   }
   const std::size_t row_bytes = static_cast<std::size_t>(image.cols) * image.elemSize();
   std::string data(row_bytes * static_cast<std::size_t>(image.rows), '\0');
-  for (int y = 0; y < image.rows; ++y) std::memcpy(data.data() + y * row_bytes, image.ptr(y), row_bytes);
+  for (int y = 0; y < image.rows; ++y)
+    std::memcpy(data.data() + y * row_bytes, image.ptr(y), row_bytes);
   frame.set_data(std::move(data));
   return frame;
 }
@@ -329,7 +343,8 @@ std::string NpyHeader(const std::vector<std::size_t>& shape, const std::string& 
   }
   if (shape.size() == 1) shape_text += ",";  // a Python 1-tuple
   shape_text += ")";
-  std::string dict = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape_text + ", }";
+  std::string dict =
+      "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape_text + ", }";
   // Magic (6) + version (2) + HEADER_LEN (2) + dict + padding + '\n' is a
   // multiple of 64, as NumPy writes it, so that the data is aligned.
   constexpr std::size_t kPreamble = 10, kAlign = 64;
@@ -343,8 +358,10 @@ std::string NpyHeader(const std::vector<std::size_t>& shape, const std::string& 
   return out + dict;
 }
 
-std::string EncodeNpyFloat32(const std::vector<float>& values, const std::vector<std::size_t>& shape) {
-  if (ElementCount(shape) != values.size()) FormatError("npy: the shape does not match the number of values");
+std::string EncodeNpyFloat32(const std::vector<float>& values,
+                             const std::vector<std::size_t>& shape) {
+  if (ElementCount(shape) != values.size())
+    FormatError("npy: the shape does not match the number of values");
   std::string out = NpyHeader(shape, "<f4");
   const std::size_t offset = out.size();
   out.resize(offset + values.size() * sizeof(float));
@@ -353,27 +370,34 @@ std::string EncodeNpyFloat32(const std::vector<float>& values, const std::vector
 }
 
 NpyFloat32 DecodeNpyFloat32(const std::string& bytes) {
-  if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0) FormatError("npy: no \\x93NUMPY magic");
+  if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0)
+    FormatError("npy: no \\x93NUMPY magic");
   const auto major = static_cast<unsigned char>(bytes[6]);
   std::size_t header_len = 0, preamble = 0;
   if (major == 1) {
-    header_len = static_cast<unsigned char>(bytes[8]) | (static_cast<std::size_t>(static_cast<unsigned char>(bytes[9])) << 8);
+    header_len = static_cast<unsigned char>(bytes[8]) |
+                 (static_cast<std::size_t>(static_cast<unsigned char>(bytes[9])) << 8);
     preamble = 10;
   } else if (major == 2 || major == 3) {
     if (bytes.size() < 12) FormatError("npy: truncated header");
     for (int i = 0; i < 4; ++i)
-      header_len |= static_cast<std::size_t>(static_cast<unsigned char>(bytes[8 + static_cast<std::size_t>(i)])) << (8 * i);
+      header_len |= static_cast<std::size_t>(
+                        static_cast<unsigned char>(bytes[8 + static_cast<std::size_t>(i)]))
+                    << (8 * i);
     preamble = 12;
   } else {
     FormatError("npy: unsupported format version " + std::to_string(major));
   }
   if (bytes.size() < preamble + header_len) FormatError("npy: truncated header");
   const std::string dict = bytes.substr(preamble, header_len);
-  if (dict.find("'descr': '<f4'") == std::string::npos) FormatError("npy: only little-endian float32 ('<f4') is read");
-  if (dict.find("'fortran_order': False") == std::string::npos) FormatError("npy: only C order is read");
+  if (dict.find("'descr': '<f4'") == std::string::npos)
+    FormatError("npy: only little-endian float32 ('<f4') is read");
+  if (dict.find("'fortran_order': False") == std::string::npos)
+    FormatError("npy: only C order is read");
   const std::size_t open = dict.find("'shape': (");
   const std::size_t close = dict.find(')', open);
-  if (open == std::string::npos || close == std::string::npos) FormatError("npy: no shape in the header");
+  if (open == std::string::npos || close == std::string::npos)
+    FormatError("npy: no shape in the header");
   NpyFloat32 array;
   std::istringstream dims(dict.substr(open + 10, close - open - 10));
   std::string dim;
@@ -389,11 +413,13 @@ NpyFloat32 DecodeNpyFloat32(const std::string& bytes) {
     const auto [stop, error] = std::from_chars(begin, end, size);
     if (error != std::errc() || stop != end) FormatError("npy: the shape must list whole numbers");
     // Bounded by the data actually there, so that the product cannot wrap.
-    if (size != 0 && count > data_bytes / sizeof(float) / size) FormatError("npy: the data size does not match the shape");
+    if (size != 0 && count > data_bytes / sizeof(float) / size)
+      FormatError("npy: the data size does not match the shape");
     count *= size;
     array.shape.push_back(size);
   }
-  if (data_bytes != count * sizeof(float)) FormatError("npy: the data size does not match the shape");
+  if (data_bytes != count * sizeof(float))
+    FormatError("npy: the data size does not match the shape");
   array.values.resize(count);
   std::memcpy(array.values.data(), bytes.data() + preamble + header_len, count * sizeof(float));
   return array;
@@ -407,7 +433,8 @@ std::string PatternsToNpy(const v1::PatternSet& patterns) {
 
 // ---- maps ------------------------------------------------------------------------------
 
-Image16 FloatMapToImage16(const std::vector<float>& values, int width, int height, float lo, float hi) {
+Image16 FloatMapToImage16(const std::vector<float>& values, int width, int height, float lo,
+                          float hi) {
   Image16 image;
   image.width = width;
   image.height = height;
@@ -436,7 +463,8 @@ Image16 ColumnMapToImage16(const std::vector<std::int32_t>& columns, int width, 
   image.height = height;
   image.pixels.assign(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0);
   for (std::size_t i = 0; i < image.pixels.size() && i < columns.size(); ++i)
-    if (columns[i] >= 0) image.pixels[i] = static_cast<std::uint16_t>(std::min<std::int32_t>(columns[i] + 1, 65535));
+    if (columns[i] >= 0)
+      image.pixels[i] = static_cast<std::uint16_t>(std::min<std::int32_t>(columns[i] + 1, 65535));
   return image;
 }
 
