@@ -1,11 +1,11 @@
 # sltune_client: the sltune CLI's library (commands, output formats, plots). It
 # talks to sltuned only through the generated API (sltune_proto); of ours it
-# uses core's header-only limits (sltune_core_limits), for its help text and
-# checks, and scan's file encoders (sltune::scan, pure functions: the PLY,
-# depth PNG/.npy and preview of a scan have one home). Sources are globbed so
-# that new files need no edit here.
-find_package(CLI11 CONFIG REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
+# links core's base (sltune::base: the API's limits, range checks, Status, JSON
+# input), for its help text and checks, and scan's file encoders (sltune::scan,
+# pure functions on sltune::base: the PLY, depth PNG/.npy and preview of a scan
+# have one home). Neither brings core's computation: its headers are not on
+# this target's include path, so the rule is the build's. Sources are globbed
+# so that new files need no edit here.
 
 file(GLOB SLTUNE_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 add_library(sltune_client ${SLTUNE_CLIENT_SOURCES})
@@ -14,11 +14,10 @@ sltune_unity_build(sltune_client)
 target_include_directories(sltune_client
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_definitions(sltune_client PRIVATE SLTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(sltune_client
   PUBLIC sltune_proto CLI11::CLI11
-  PRIVATE sltune_warnings sltune_core_limits sltune::scan nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
-    opencv_imgproc)
+  PRIVATE sltune_warnings sltune_version sltune::base sltune::scan nlohmann_json::nlohmann_json opencv_core
+    opencv_imgcodecs opencv_imgproc)
 
 file(GLOB SLTUNE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sltune/*.cc)
 if(SLTUNE_CLI_SOURCES)

@@ -1,11 +1,9 @@
+# sltune_base (sltune::base): status, limits, range checks, number formatting
+# (core/base); core, scan and the CLI build on it.
+add_subdirectory(base)
+
 # sltune_core: pure computation. No I/O, no gRPC, no threads of its own.
 add_library(sltune_core
-  src/status.cc
-  src/range_check.cc
-  src/json_position.cc
-  src/json_input.cc
-  src/shown.cc
-  src/float_environment.cc
   src/pattern_set.cc
   src/penalty.cc
   src/zncc_features.cc
@@ -32,14 +30,8 @@ target_include_directories(sltune_core
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(sltune_core
-  PUBLIC opencv_core
+  PUBLIC sltune::base opencv_core
   PRIVATE sltune_warnings Eigen3::Eigen nlohmann_json::nlohmann_json)
-
-
-# The API's limits (limits.h, format_number.h) without the library: the
-# clients link only the API and derive their help text from these.
-add_library(sltune_core_limits INTERFACE)
-target_include_directories(sltune_core_limits INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 
 # sltune_scan (sltune::scan): calibration and triangulation, on top of core.
 add_subdirectory(scan)

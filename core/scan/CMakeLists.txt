@@ -3,7 +3,8 @@
 # gives (PLY, depth PNG and .npy, Open3D intrinsics, a preview). Pure
 # computation like core: no file I/O (encoders return bytes), no threads of its
 # own. Every calibration algorithm is OpenCV calib3d's. docs/calibration.md.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+# It needs only the base of core (status, range checks, ParallelFor), not its
+# computation: the CLI, which uses its file encoders, links no more than that.
 
 add_library(sltune_scan
   src/board.cc
@@ -24,5 +25,5 @@ target_include_directories(sltune_scan
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(sltune_scan
-  PUBLIC sltune::core opencv_core
+  PUBLIC sltune::base opencv_core
   PRIVATE sltune_warnings opencv_calib3d opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)

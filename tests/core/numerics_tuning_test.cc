@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "sltune/core/tuning.h"
+#include "test_world.h"
 
 namespace sltune {
 namespace {

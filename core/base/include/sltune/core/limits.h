@@ -7,7 +7,7 @@
 // tuner.proto's comments state, so the documentation cannot drift either.
 //
 // Header-only and dependency-free: the clients, which link only the API,
-// include it through the sltune_core_limits target. Range checks that return
+// include it through sltune::base (core/base). Range checks that return
 // a Status are in range_check.h.
 #pragma once
 
