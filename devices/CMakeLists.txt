@@ -1,8 +1,7 @@
 # sltune_devices: every Rig implementation: the virtual rig (src/sim), camera +
 # projector rigs (src/hw) and remote rigs with the agent service (src/remote).
-# May depend on core; only src/remote may include gRPC headers.
-find_package(assimp CONFIG REQUIRED)  # Debian 12 libassimp-dev: target assimp::assimp
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+# May depend on core; only src/remote may include gRPC headers. The hardware
+# backends (libcamera, X11) are optional: SLTUNE_WITH_* in the top CMakeLists.txt.
 
 # The preset scene files, embedded into the library so that sim:PRESET works
 # from any directory. Editing a preset re-runs CMake (CMAKE_CONFIGURE_DEPENDS);
@@ -26,7 +25,9 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/sim_presets.cc.tmp
 configure_file(${CMAKE_CURRENT_BINARY_DIR}/sim_presets.cc.tmp ${CMAKE_CURRENT_BINARY_DIR}/sim_presets.cc COPYONLY)
 
 # Hardware rigs (projector window + camera) and remote rigs (sltune-agent's
-# protocol): globbed, so new files need no edit here.
+# protocol): globbed, so new files need no edit here. src/hw/ itself holds
+# what needs no optional package (V4L2 through OpenCV, replay folders, the
+# rig); each optional backend is a folder of its own (below).
 file(GLOB SLTUNE_HW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/hw/*.cc)
 file(GLOB SLTUNE_REMOTE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/remote/*.cc)
 add_library(sltune_devices
@@ -49,23 +50,19 @@ add_library(sltune_devices
 )
 add_library(sltune::devices ALIAS sltune_devices)
 sltune_unity_build(sltune_devices)
-# Left out of the unity source: Xlib and libcamera headers define macros (None,
-# Bool, Status, ...) that must not reach other files; the agent's server keeps
-# a file-local service type in its Impl (-Wsubobject-linkage when included).
-set_source_files_properties(src/hw/libcamera_camera.cc src/hw/screen_camera.cc src/hw/x11_display.cc
-  src/hw/x11_projector.cc src/remote/agent_service.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+# Left out of the unity source: the agent's server keeps a file-local service
+# type in its Impl (-Wsubobject-linkage when included).
+set_source_files_properties(src/remote/agent_service.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_include_directories(sltune_devices
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/src/sim)
 target_link_libraries(sltune_devices
   PUBLIC sltune::core sltune::scan
-  PRIVATE sltune_warnings assimp::assimp nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
+  PRIVATE sltune_warnings sltune_version assimp::assimp nlohmann_json::nlohmann_json opencv_core opencv_imgproc
+    opencv_imgcodecs)
 # --- remote rigs (issue 6): the RigAgent client and service in src/remote use
 # the generated API and gRPC; nothing of it reaches the public headers. ---
-find_package(gRPC CONFIG REQUIRED)    # imported targets are directory-scoped
-find_package(spdlog CONFIG REQUIRED)
 target_link_libraries(sltune_devices PRIVATE sltune_proto gRPC::grpc++_reflection spdlog::spdlog)  # remote rigs (issue 6)
-target_compile_definitions(sltune_devices PRIVATE SLTUNE_AGENT_VERSION="${PROJECT_VERSION}")  # remote rigs (issue 6)
 
 # sltune-agent: serves a rig of this host to a daemon on another (devices/agent/).
 file(GLOB SLTUNE_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/agent/*.cc)
@@ -74,20 +71,54 @@ if(SLTUNE_AGENT_SOURCES)
   target_link_libraries(sltune-agent PRIVATE sltune::devices sltune::core sltune_warnings)
   # The agent service is internal to devices (src/remote/), not a public header.
   target_include_directories(sltune-agent PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  find_package(CLI11 CONFIG REQUIRED)
-  target_link_libraries(sltune-agent PRIVATE CLI11::CLI11 spdlog::spdlog)  # sltune-agent's flags and logs (issue 6)
-  target_compile_definitions(sltune-agent PRIVATE SLTUNE_AGENT_VERSION="${PROJECT_VERSION}")  # (issue 6)
+  target_link_libraries(sltune-agent PRIVATE CLI11::CLI11 spdlog::spdlog sltune_version)  # flags, logs, --version
   install(TARGETS sltune-agent RUNTIME DESTINATION bin)
 endif()
 
 
-# --- Hardware rigs (issue 6, devices/src/hw/): libcamera (pkg-config only on
-# Debian), Xlib for the projector window and screen read-back, OpenCV videoio
-# for V4L2 cameras and imgcodecs for replay folders. Private: no public header
-# includes them.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(SLTUNE_LIBCAMERA REQUIRED IMPORTED_TARGET libcamera)
-pkg_check_modules(SLTUNE_X11 REQUIRED IMPORTED_TARGET x11)
-find_package(OpenCV 4 REQUIRED COMPONENTS videoio)
-target_link_libraries(sltune_devices PRIVATE PkgConfig::SLTUNE_LIBCAMERA PkgConfig::SLTUNE_X11 opencv_videoio)
-# --- end of hardware rigs block
+# --- Hardware rigs (issue 6, devices/src/hw/): OpenCV videoio for V4L2
+# cameras and imgcodecs for replay folders, always; libcamera (pkg-config only
+# on Debian) and Xlib (the projector window and screen read-back) when their
+# SLTUNE_WITH_* option is ON. Private: no public header includes them.
+target_link_libraries(sltune_devices PRIVATE opencv_videoio)
+
+# An optional backend, NAME as in kWithNAME: its sources are the folder
+# src/hw/<name in lower case>/ (globbed), left out of the unity source because
+# Xlib and libcamera headers define macros (None, Bool, Status, ...) that must
+# not reach other files; it is on when SLTUNE_WITH_<NAME in upper case> is
+# (the top CMakeLists.txt). Off, the stub src/hw/absent/<name>.cc stands in:
+# the same functions, each returning FAILED_PRECONDITION that names the
+# option. ARGN: the backend's link targets.
+set(SLTUNE_BACKEND_FLAGS "")
+function(sltune_devices_backend name)
+  string(TOLOWER ${name} folder)
+  string(TOUPPER ${name} option_suffix)
+  if(SLTUNE_WITH_${option_suffix})
+    file(GLOB backend_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/hw/${folder}/*.cc)
+    set_source_files_properties(${backend_sources} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+    target_sources(sltune_devices PRIVATE ${backend_sources})
+    target_link_libraries(sltune_devices PRIVATE ${ARGN})
+    set(value true)
+  else()
+    target_sources(sltune_devices PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/hw/absent/${folder}.cc)
+    set(value false)
+  endif()
+  string(APPEND SLTUNE_BACKEND_FLAGS "inline constexpr bool kWith${name} = ${value};  // SLTUNE_WITH_${option_suffix}\n")
+  set(SLTUNE_BACKEND_FLAGS "${SLTUNE_BACKEND_FLAGS}" PARENT_SCOPE)
+endfunction()
+sltune_devices_backend(Libcamera PkgConfig::SLTUNE_LIBCAMERA)
+sltune_devices_backend(X11 PkgConfig::SLTUNE_X11)
+# The next issue's GenICam camera: sltune_devices_backend(Genicam <its link target>).
+
+# Which backends this build has, for code and tests that must know
+# (sltune/devices/backends.h, generated; rewritten only when it changes).
+file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/sltune/devices/backends.h CONTENT
+"// Generated by devices/CMakeLists.txt from the SLTUNE_WITH_* options. Do not edit.
+// A backend that is off still links: its functions return FAILED_PRECONDITION.
+#pragma once
+
+namespace sltune::devices {
+
+${SLTUNE_BACKEND_FLAGS}
+}  // namespace sltune::devices
+")

@@ -1,8 +1,6 @@
 # sltune_proto: C++ and gRPC code generated from proto/sltune/v1/*.proto.
 # Clients depend only on this target. Generated code is compiled without our
 # warning flags (it has sign-conversion warnings we do not own).
-find_package(Protobuf REQUIRED)       # CMake's FindProtobuf: protobuf::libprotobuf, protobuf::protoc
-find_package(gRPC CONFIG REQUIRED)    # Debian's config: gRPC::grpc++, gRPC::grpc_cpp_plugin
 
 set(SLTUNE_PROTO_FILES
   sltune/v1/field_limits.proto  # the bounds of request strings (tuner.proto uses them)

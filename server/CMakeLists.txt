@@ -2,10 +2,6 @@
 # pool, the Tuner gRPC service, configuration) and the sltuned executable.
 # grpc::Status is used only in this module. Sources are globbed so that new
 # files need no edit here.
-find_package(gRPC CONFIG REQUIRED)   # imported targets are directory-scoped: gRPC::grpc++_reflection
-find_package(spdlog CONFIG REQUIRED)
-find_package(CLI11 CONFIG REQUIRED)
-find_package(OpenSSL REQUIRED)   # SHA-256 of checkpoints (libssl-dev, a gRPC dependency)
 
 file(GLOB SLTUNE_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 add_library(sltune_server ${SLTUNE_SERVER_SOURCES})
@@ -14,10 +10,10 @@ sltune_unity_build(sltune_server)
 target_include_directories(sltune_server
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_definitions(sltune_server PRIVATE SLTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(sltune_server
   PUBLIC sltune::core sltune::devices sltune_proto
-  PRIVATE sltune_warnings spdlog::spdlog nlohmann_json::nlohmann_json OpenSSL::Crypto gRPC::grpc++_reflection)
+  PRIVATE sltune_warnings sltune_version spdlog::spdlog nlohmann_json::nlohmann_json OpenSSL::Crypto
+    gRPC::grpc++_reflection)
 
 file(GLOB SLTUNED_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sltuned/*.cc)
 if(SLTUNED_SOURCES)

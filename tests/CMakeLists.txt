@@ -9,10 +9,14 @@ sltune_unity_build(sltune_core_tests)
 gtest_discover_tests(sltune_core_tests DISCOVERY_TIMEOUT 60)
 
 file(GLOB SLTUNE_DEVICES_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/devices/*.cc)
+if(NOT SLTUNE_WITH_X11)
+  # The projector window and screen camera under Xvfb: a build without the X11
+  # backend has only its stub, which backends_test.cc checks.
+  list(FILTER SLTUNE_DEVICES_TEST_SOURCES EXCLUDE REGEX "/hw_x11_test\\.cc$")
+endif()
 if(SLTUNE_DEVICES_TEST_SOURCES)
   add_executable(sltune_devices_tests ${SLTUNE_DEVICES_TEST_SOURCES})
   # calib3d: the calibration presets' corners are checked with findChessboardCornersSB.
-  find_package(OpenCV 4 REQUIRED COMPONENTS calib3d)
   target_link_libraries(sltune_devices_tests PRIVATE sltune::devices sltune::core sltune_warnings GTest::gtest_main
     opencv_calib3d)
   sltune_unity_build(sltune_devices_tests)
@@ -23,7 +27,6 @@ file(GLOB SLTUNE_SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DI
 if(SLTUNE_SERVER_TEST_SOURCES)
   add_executable(sltune_server_tests ${SLTUNE_SERVER_TEST_SOURCES})
   # spdlog: tests that read what the daemon logs (failing_disk_test).
-  find_package(spdlog CONFIG REQUIRED)
   target_link_libraries(sltune_server_tests PRIVATE sltune::server sltune_warnings GTest::gtest_main GTest::gmock
     nlohmann_json::nlohmann_json spdlog::spdlog)
   # core/src: the GemmProbe of the session denormals test.
@@ -49,7 +52,6 @@ endif()
 # sltune::scan: calibration, triangulation and the scan outputs, on a synthetic rig.
 file(GLOB SLTUNE_SCAN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scan/*.cc)
 if(SLTUNE_SCAN_TEST_SOURCES)
-  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
   add_executable(sltune_scan_tests ${SLTUNE_SCAN_TEST_SOURCES})
   target_link_libraries(sltune_scan_tests PRIVATE sltune::scan sltune::core sltune_warnings GTest::gtest_main
     opencv_calib3d opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
@@ -66,3 +68,17 @@ endif()
 if(SLTUNE_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# The hardware libraries the programs need follow SLTUNE_WITH_* (and the CLI
+# needs none): check_hardware_libraries.cmake reads their NEEDED entries.
+find_program(SLTUNE_READELF NAMES readelf REQUIRED DOC "binutils' readelf: the link check of the backends")
+set(SLTUNE_LINK_CHECKED_PROGRAMS $<TARGET_FILE:sltune-agent> $<TARGET_FILE:sltune_devices_tests>)
+set(SLTUNE_DEPFILES_CHECK "")
+if(CMAKE_GENERATOR MATCHES "Makefiles")  # Ninja keeps its dependencies in .ninja_deps
+  set(SLTUNE_DEPFILES_CHECK -DDEPFILES_UNDER=${CMAKE_BINARY_DIR})
+endif()
+add_test(NAME Build.HardwareLibrariesFollowTheBackendOptions
+  COMMAND ${CMAKE_COMMAND} -DREADELF=${SLTUNE_READELF} -DWITH_LIBCAMERA=${SLTUNE_WITH_LIBCAMERA}
+    -DWITH_X11=${SLTUNE_WITH_X11} -DDAEMON=$<TARGET_FILE:sltuned> -DCLI=$<TARGET_FILE:sltune>
+    "-DOTHERS=${SLTUNE_LINK_CHECKED_PROGRAMS}" ${SLTUNE_DEPFILES_CHECK}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_hardware_libraries.cmake)

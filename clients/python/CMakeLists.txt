@@ -5,7 +5,6 @@
 # hand; tests/python checks they are what protoc makes of proto/ now).
 # Run from the build tree with PYTHONPATH=build/python, or install the
 # python3-sltune package (bash deploy/package.sh --install-python).
-find_package(Protobuf REQUIRED)  # protobuf::protoc (imported targets are per directory)
 find_program(SLTUNE_GRPC_PYTHON_PLUGIN grpc_python_plugin REQUIRED
   DOC "Debian's protobuf-compiler-grpc: gRPC's Python code generator")
 

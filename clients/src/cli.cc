@@ -5,6 +5,7 @@
 #include "commands.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/terminal.h"
+#include "sltune/version.h"
 #include "sweep.h"
 
 namespace sltune::client {

@@ -14,6 +14,7 @@
 #include "sltune/client/watch.h"
 #include "printed.h"
 #include "sltune/core/limits.h"
+#include "sltune/version.h"
 
 namespace sltune::client {
 namespace {

@@ -15,6 +15,7 @@
 #include "remote/remote_common.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/devices/rig.h"
+#include "sltune/version.h"
 
 int main(int argc, char** argv) {
   // First, so that every thread this program starts inherits it (float_environment.h).
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical, off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->capture_default_str();
-  app.set_version_flag("--version", SLTUNE_AGENT_VERSION);
+  app.set_version_flag("--version", SLTUNE_VERSION);
   CLI11_PARSE(app, argc, argv);
 
   spdlog::set_default_logger(spdlog::stderr_color_mt("sltune-agent"));

@@ -1,5 +1,7 @@
 #include "sltune/server/version.h"
 
+#include "sltune/version.h"
+
 namespace sltune::server {
 
 std::string Version() { return SLTUNE_VERSION; }

@@ -14,7 +14,6 @@ target_link_libraries(sltune_sim_bench PRIVATE sltune::devices sltune::core sltu
 
 # Our own Fig. 9 table (docs/results.md): tunes on the virtual board, scores on
 # the objects scene. Minutes, not seconds: not part of ctest or CI.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 add_executable(sltune-fig9 fig9.cc)
 target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune_warnings opencv_imgcodecs opencv_imgproc
                       nlohmann_json::nlohmann_json)
@@ -28,7 +27,6 @@ target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::device
 
 # Issue 5: 50 concurrent WatchSession clients must leave the iteration rate
 # within 10% of the unwatched rate (in-process daemon over a unix socket).
-find_package(spdlog CONFIG REQUIRED)
 add_executable(sltune_watchers_bench watchers_bench.cc)
 target_include_directories(sltune_watchers_bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(sltune_watchers_bench PRIVATE sltune::server sltune_warnings spdlog::spdlog

@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "sltune/devices/backends.h"
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/rig_spec.h"
 #include "sltune/devices/rig.h"
@@ -180,7 +181,12 @@ TEST(HwReplayRig, CreateRigReplaysACapture) {
   EXPECT_TRUE((*rig)->Release("alice").ok());
 }
 
+// A build without the backend (SLTUNE_WITH_LIBCAMERA=OFF) has only its stub,
+// which backends_test.cc checks.
+constexpr const char* kNoLibcamera = "built without the libcamera backend (SLTUNE_WITH_LIBCAMERA=OFF)";
+
 TEST(HwLibcamera, NoCameraIsAClearError) {
+  if (!kWithLibcamera) GTEST_SKIP() << kNoLibcamera;
   auto ids = ListLibcameraCameras();
   ASSERT_TRUE(ids.ok()) << ids.status().ToString();
   auto camera = OpenLibcameraCamera("sltune-no-such-camera");
@@ -205,6 +211,7 @@ TEST(HwLibcamera, NoCameraIsAClearError) {
 }
 
 TEST(HwLibcamera, CapturesFramesFromTheFirstCamera) {
+  if (!kWithLibcamera) GTEST_SKIP() << kNoLibcamera;
   auto ids = ListLibcameraCameras();
   ASSERT_TRUE(ids.ok()) << ids.status().ToString();
   if (ids->empty()) GTEST_SKIP() << "no libcamera camera on this machine (libcamera lists none)";

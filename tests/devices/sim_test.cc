@@ -17,6 +17,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "sltune/devices/backends.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
 
@@ -636,10 +637,16 @@ TEST(SimRig, FactorySpecs) {
   }
   auto no_camera = CreateRig("libcamera:sltune-no-such-camera");
   ASSERT_FALSE(no_camera.ok());
-  EXPECT_EQ(no_camera.status().code(), StatusCode::kNotFound);
-  EXPECT_NE(no_camera.status().message().find("libcamera: no camera with id 'sltune-no-such-camera' (found: "),
-            std::string::npos)
-      << no_camera.status().message();
+  if (kWithLibcamera) {
+    EXPECT_EQ(no_camera.status().code(), StatusCode::kNotFound);
+    EXPECT_NE(no_camera.status().message().find("libcamera: no camera with id 'sltune-no-such-camera' (found: "),
+              std::string::npos)
+        << no_camera.status().message();
+  } else {  // a simulator-only build: the backend's stub names the option
+    EXPECT_EQ(no_camera.status().code(), StatusCode::kFailedPrecondition);
+    EXPECT_NE(no_camera.status().message().find("SLTUNE_WITH_LIBCAMERA"), std::string::npos)
+        << no_camera.status().message();
+  }
   auto bogus = CreateRig("camera0");
   ASSERT_FALSE(bogus.ok());
   EXPECT_EQ(bogus.status().code(), StatusCode::kInvalidArgument);

@@ -28,10 +28,7 @@
 #include "remote_common.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/v1/rig.grpc.pb.h"
-
-#ifndef SLTUNE_AGENT_VERSION
-#define SLTUNE_AGENT_VERSION "0.0.0"
-#endif
+#include "sltune/version.h"
 
 namespace sltune::devices::remote {
 namespace {
@@ -213,7 +210,7 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
       reply->set_max_patterns(core::kMaxPatterns);
       reply->set_lease_ttl_s(lease_ttl_s_);
       reply->set_instance_id(instance_id_);
-      reply->mutable_agent_version()->set_version(SLTUNE_AGENT_VERSION);
+      reply->mutable_agent_version()->set_version(SLTUNE_VERSION);
       reply->mutable_agent_version()->set_api("sltune.v1");
       // Announced only when the rig can: a client then refuses such a request itself.
       if (description_.supports_rows) reply->add_capabilities(kRowPatternsCapability);

@@ -1,0 +1,88 @@
+# ctest Build.HardwareLibrariesFollowTheBackendOptions (tests/CMakeLists.txt):
+# the shared libraries each program needs directly (readelf -d, its NEEDED
+# entries) follow the SLTUNE_WITH_* options: a backend that is off is needed
+# by none (a simulator-only tree runs on a box without the packages), one that
+# is on is needed by the daemon (so this check sees what it looks for), and
+# the CLI needs neither in any build. And no source of a tree with a backend
+# off includes that backend's headers (the compilers' dependency files, with
+# Makefile generators): such a tree builds where the packages are missing,
+# although the CI machine has them installed.
+#   cmake -DREADELF=... -DWITH_LIBCAMERA=ON|OFF -DWITH_X11=ON|OFF
+#         -DDAEMON=... -DCLI=... "-DOTHERS=a;b" [-DDEPFILES_UNDER=DIR]
+#         -P check_hardware_libraries.cmake
+function(needed_libraries binary out)
+  execute_process(COMMAND ${READELF} -d ${binary} OUTPUT_VARIABLE dynamic RESULT_VARIABLE failed)
+  if(failed)
+    message(FATAL_ERROR "readelf -d ${binary} failed")
+  endif()
+  string(REGEX MATCHALL "\\(NEEDED\\)[^\n]*\\[[^]\n]+\\]" entries "${dynamic}")
+  set(names "")
+  foreach(entry IN LISTS entries)
+    string(REGEX REPLACE ".*\\[([^]]+)\\]" "\\1" name "${entry}")
+    list(APPEND names ${name})
+  endforeach()
+  set(${out} ${names} PARENT_SCOPE)
+endfunction()
+
+function(expect binary backend_regex wanted)
+  needed_libraries(${binary} names)
+  set(found "")
+  foreach(name IN LISTS names)
+    if(name MATCHES "${backend_regex}")
+      list(APPEND found ${name})
+    endif()
+  endforeach()
+  get_filename_component(program ${binary} NAME)
+  if(wanted AND NOT found)
+    message(SEND_ERROR "${program} needs no library matching ${backend_regex}, although its backend is on")
+  elseif(NOT wanted AND found)
+    message(SEND_ERROR "${program} needs ${found}, although its backend is off (or it is the CLI)")
+  else()
+    message(STATUS "${program}: ${backend_regex} ${wanted} as expected")
+  endif()
+endfunction()
+
+set(libcamera_regex "^libcamera(-base)?\\.so")
+set(x11_regex "^libX11\\.so")
+expect(${DAEMON} ${libcamera_regex} ${WITH_LIBCAMERA})
+expect(${DAEMON} ${x11_regex} ${WITH_X11})
+expect(${CLI} ${libcamera_regex} OFF)
+expect(${CLI} ${x11_regex} OFF)
+foreach(binary IN LISTS OTHERS)
+  if(NOT WITH_LIBCAMERA)
+    expect(${binary} ${libcamera_regex} OFF)
+  endif()
+  if(NOT WITH_X11)
+    expect(${binary} ${x11_regex} OFF)
+  endif()
+endforeach()
+
+# Headers: /usr/include/X11/... and .../libcamera/... in any object's dependency file.
+function(expect_no_header_of backend header_regex)
+  file(GLOB_RECURSE depfiles ${DEPFILES_UNDER}/*.o.d)
+  if(NOT depfiles)
+    message(SEND_ERROR "no dependency files (*.o.d) under ${DEPFILES_UNDER}: nothing to check")
+    return()
+  endif()
+  set(including "")
+  foreach(depfile IN LISTS depfiles)
+    file(STRINGS ${depfile} hits REGEX "${header_regex}" LIMIT_COUNT 1)
+    if(hits)
+      list(APPEND including ${depfile})
+    endif()
+  endforeach()
+  list(LENGTH depfiles checked)
+  if(including)
+    message(SEND_ERROR "${backend} is off, but these objects include its headers: ${including}")
+  else()
+    message(STATUS "${checked} objects include no ${backend} header")
+  endif()
+endfunction()
+if(DEPFILES_UNDER)
+  if(NOT WITH_LIBCAMERA)
+    expect_no_header_of(libcamera "/libcamera/")
+  endif()
+  if(NOT WITH_X11)
+    expect_no_header_of(X11 "/X11/")
+  endif()
+endif()
