@@ -5,6 +5,8 @@
 #   sudo bash deploy/setup.sh --sanitize   # ... build an ASan/UBSan Debug tree into build-asan/
 #   sudo bash deploy/setup.sh --fuzz       # ... build the libFuzzer harnesses (clang) into build-fuzz/
 #   sudo bash deploy/setup.sh --tests      # ... also what the tests use (Open3D, pytest, Slurm), as deploy/test.sh does
+#   sudo bash deploy/setup.sh --sim-only   # ... without the libcamera and X11 backends (nor their packages)
+#   sudo bash deploy/setup.sh --file-by-file  # ... each source its own compile (no unity build)
 #
 # Idempotent: packages that are already installed are left alone, and when all of them
 # are present apt is not touched at all (no update, no install). The build is incremental.
@@ -12,17 +14,21 @@
 set -euo pipefail
 
 usage() {
-  sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+  sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
 }
 
 sanitize=0
 fuzz=0
 tests=0
+sim_only=0
+file_by_file=0
 for arg in "$@"; do
   case "$arg" in
     --tests) tests=1 ;;
     --sanitize) sanitize=1 ;;
     --fuzz) fuzz=1 ;;
+    --sim-only) sim_only=1 ;;
+    --file-by-file) file_by_file=1 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "setup.sh: unknown option '$arg' (try --help)" >&2; exit 2 ;;
   esac
@@ -35,14 +41,18 @@ cd "$repo_root"
 packages=(
   build-essential cmake pkg-config git
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libopencv-dev libcamera-dev libspdlog-dev nlohmann-json3-dev
+  libopencv-dev libspdlog-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libopenblas-dev libcli11-dev libeigen3-dev
   libassimp-dev assimp-testmodels
   openssl
-  libx11-dev xvfb xauth matchbox-window-manager
   # The Python client (clients/python) and its example's plots.
   python3-grpcio python3-protobuf python3-numpy python3-matplotlib
 )
+if ((!sim_only)); then
+  # The hardware backends (SLTUNE_WITH_LIBCAMERA, SLTUNE_WITH_X11) and the X server
+  # their tests start (tests/devices/hw_x11_test.cc).
+  packages+=(libcamera-dev libx11-dev xvfb xauth matchbox-window-manager)
+fi
 if ((tests)); then
   # A real consumer of the scan files (tests/clients/read_scan_open3d.py), and the
   # Python client's tests (tests/python): test-side only. A single-node Slurm 22.05 for
@@ -81,19 +91,32 @@ else
 fi
 
 jobs="$(nproc)"
+# The same options every time, so that a tree is what this run's flags say (a
+# backend's default, -U..., is ON when its package is found).
+options=()
+if ((sim_only)); then
+  options+=(-DSLTUNE_WITH_LIBCAMERA=OFF -DSLTUNE_WITH_X11=OFF)
+else
+  options+=(-USLTUNE_WITH_LIBCAMERA -USLTUNE_WITH_X11)
+fi
+if ((file_by_file)); then
+  options+=(-DSLTUNE_UNITY_BUILD=OFF)
+else
+  options+=(-DSLTUNE_UNITY_BUILD=ON)
+fi
 if ((fuzz)); then
   # Only the harnesses and what they link (tests/fuzz/CMakeLists.txt); ASan/UBSan on.
   CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 \
-    -DSLTUNE_FUZZ=ON -DSLTUNE_BUILD_TESTS=OFF -DSLTUNE_BUILD_BENCH=OFF
+    -DSLTUNE_FUZZ=ON -DSLTUNE_BUILD_TESTS=OFF -DSLTUNE_BUILD_BENCH=OFF "${options[@]}"
   cmake --build build-fuzz -j"$jobs" --target sltune_fuzzers
 elif ((sanitize)); then
   # The benchmarks are not tests: the sanitizer tree skips them.
   # -g1: line tables for the sanitizers' stack traces without full debug info,
   # which roughly halves compile and link time of the gRPC-heavy files.
   cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 -DSLTUNE_SANITIZE=ON \
-    -DSLTUNE_BUILD_BENCH=OFF
+    -DSLTUNE_BUILD_BENCH=OFF "${options[@]}"
   cmake --build build-asan -j"$jobs"
 else
-  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release "${options[@]}"
   cmake --build build -j"$jobs"
 fi
