@@ -4,8 +4,6 @@
 # options, runs the sessions and maps a Status to its exit codes; the plan's
 # TuningSpec fields are checked through a callback (plan.h's SpecCheck), so a
 # client of another API (the Python client) checks them against its own.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc)
-
 add_library(sltune_sweep
   src/plan_schema.cc
   src/plan.cc
@@ -23,10 +21,6 @@ sltune_unity_build(sltune_sweep)
 target_include_directories(sltune_sweep
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-# Core's headers (Status, limits); status.cc's and json_input.cc's symbols
-# from sltune_core, which provides them today.
 target_link_libraries(sltune_sweep
-  PUBLIC nlohmann_json::nlohmann_json
-    sltune_core_limits  # TODO(i28 merge): sltune_base
-  PRIVATE sltune_warnings sltune::report opencv_core opencv_imgproc
-    sltune::core)  # TODO(i28 merge): sltune_base
+  PUBLIC nlohmann_json::nlohmann_json sltune::base
+  PRIVATE sltune_warnings sltune::report opencv_core opencv_imgproc)
