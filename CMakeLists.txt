@@ -13,7 +13,7 @@ endif()
 
 option(SLTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SLTUNE_BUILD_TESTS "Build the unit tests" ON)
-option(SLTUNE_BUILD_BENCH "Build the benchmarks in tests/bench" ON)
+option(SLTUNE_BUILD_BENCH "Build the benchmarks in tests/bench and the doc generators in tools/" ON)
 option(SLTUNE_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang only; turns on SLTUNE_SANITIZE)" OFF)
 option(SLTUNE_UNITY_BUILD "Compile each library as one unity source (faster clean builds)" ON)
 
@@ -96,6 +96,12 @@ if(SLTUNE_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
   include(GoogleTest)
   add_subdirectory(tests)
+endif()
+
+# The doc generators (sltune-fig9, sltune-scanning-report): programs that
+# regenerate pages of docs/, built with the benchmarks.
+if(SLTUNE_BUILD_BENCH)
+  add_subdirectory(tools)
 endif()
 
 # Installation and the Debian package (bash deploy/package.sh). Executables go to

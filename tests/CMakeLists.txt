@@ -1,5 +1,6 @@
 # Unit tests live under tests/MODULE/, one binary per module (core, devices,
-# server, clients); tests/bench holds the benchmark programs.
+# server, clients); tests/bench holds the benchmark programs
+# (the doc generators are in tools/).
 file(GLOB SLTUNE_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cc)
 add_executable(sltune_core_tests ${SLTUNE_CORE_TEST_SOURCES})
 target_link_libraries(sltune_core_tests PRIVATE sltune::core sltune_warnings GTest::gtest_main nlohmann_json::nlohmann_json)

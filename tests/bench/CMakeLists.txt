@@ -12,20 +12,6 @@ target_link_libraries(sltune_core_bench PRIVATE sltune::core sltune_warnings ${O
 add_executable(sltune_sim_bench sim_bench.cc)
 target_link_libraries(sltune_sim_bench PRIVATE sltune::devices sltune::core sltune_warnings nlohmann_json::nlohmann_json)
 
-# Our own Fig. 9 table (docs/results.md): tunes on the virtual board, scores on
-# the objects scene. Minutes, not seconds: not part of ctest or CI.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
-add_executable(sltune-fig9 fig9.cc)
-target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune_warnings opencv_imgcodecs opencv_imgproc
-                      nlohmann_json::nlohmann_json)
-
-# Issue 16, section 4: docs/scanning.md and docs/scanning/*. Calibrates through
-# the virtual rig, tunes on the board, scans the objects scene with every code
-# and decoder, scores depth in mm. Minutes: not part of ctest or CI.
-add_executable(sltune-scanning-report scanning_report.cc)
-target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::devices sltune::scan sltune_warnings
-                      opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
-
 # Issue 5: 50 concurrent WatchSession clients must leave the iteration rate
 # within 10% of the unwatched rate (in-process daemon over a unix socket).
 find_package(spdlog CONFIG REQUIRED)

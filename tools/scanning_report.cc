@@ -815,7 +815,7 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
 
 constexpr const char* kIntro = R"(# Scanning: what the tuned patterns buy, in millimetres
 
-This page is written by `sltune-scanning-report` (`tests/bench/scanning_report.cc`); do
+This page is written by `sltune-scanning-report` (`tools/scanning_report.cc`); do
 not edit it by hand. Regenerate it and its pictures (in `docs/scanning/`) with one command,
 from the README's build:
 

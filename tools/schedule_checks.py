@@ -1,8 +1,8 @@
 #!/usr/bin/python3
 """Measurements of issue 18 that a sweep (one train and one test rig) does not make.
 
-    /usr/bin/python3 tests/bench/schedule_checks.py robust -o docs/schedule/robust.json
-    /usr/bin/python3 tests/bench/schedule_checks.py warm -o docs/schedule/warm.json
+    /usr/bin/python3 tools/schedule_checks.py robust -o docs/schedule/robust.json
+    /usr/bin/python3 tools/schedule_checks.py warm -o docs/schedule/warm.json
 
 robust: each preset on the low-SNR and subsurface scenes (sim:corner, sim:wax)
 and the realistic board, with held-out metrics every 25 iterations and up to 3
@@ -30,7 +30,7 @@ import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BUILD = os.environ.get("SLTUNE_BUILD", os.path.join(ROOT, "build"))
 sys.path.insert(0, os.path.join(BUILD, "python"))
 
@@ -190,7 +190,7 @@ def main():
         result = robust(client, args.out) if args.what == "robust" else warm(client, args.out, folder)
         result["wall_s"] = time.time() - started
         result["finished_utc"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-        result["command"] = "/usr/bin/python3 tests/bench/schedule_checks.py " + args.what + " -o " + args.out
+        result["command"] = "/usr/bin/python3 tools/schedule_checks.py " + args.what + " -o " + args.out
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:
             json.dump(result, f, indent=1)

@@ -1,0 +1,20 @@
+# The doc generators: programs that regenerate pages of docs/ (their figures and
+# JSON) through the product's own libraries. Not tests and not benchmarks (as
+# COLMAP keeps benchmark/ apart from src/): minutes each, not part of ctest or CI.
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+
+# Our own Fig. 9 table (docs/results.md): tunes on the virtual board, scores on
+# the objects scene.
+add_executable(sltune-fig9 fig9.cc)
+target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune_warnings opencv_imgcodecs opencv_imgproc
+                      nlohmann_json::nlohmann_json)
+
+# Issue 16, section 4: docs/scanning.md and docs/scanning/*. Calibrates through
+# the virtual rig, tunes on the board, scans the objects scene with every code
+# and decoder, scores depth in mm.
+add_executable(sltune-scanning-report scanning_report.cc)
+target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::devices sltune::scan sltune_warnings
+                      opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+
+# schedule_checks.py (docs/tradeoffs/schedule-*.json, docs/presets.md) runs the
+# build's sltuned and Python package; it needs nothing built here.
