@@ -34,9 +34,12 @@ add_library(sltune_devices
   src/checked_files.cc
   src/factory.cc
   src/calibration_capture.cc
+  src/calibration_loop.cc
   src/ground_truth.cc
   src/imaging_adapter.cc
   src/map_images.cc
+  src/scan_pipeline.cc
+  src/sim/evaluation_truth.cc
   src/sim/geometry.cc
   src/sim/noise.cc
   src/sim/renderer.cc

@@ -19,6 +19,7 @@
 #include "sltune/core/ground_truth.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/map_images.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/devices/sim/virtual_rig.h"
 
 namespace sltune::devices {
@@ -26,12 +27,9 @@ namespace {
 
 // The simulator's truth as a column map with NaN where a pixel is not lit.
 std::vector<float> SimTruthColumns(const Rig& rig) {
-  auto truth = sim::TruthOf(rig);
+  auto truth = sim::ValidTruthOf(rig);
   EXPECT_TRUE(truth.ok()) << truth.status().ToString();
-  std::vector<float> out(truth->column.size());
-  for (std::size_t i = 0; i < out.size(); ++i)
-    out[i] = truth->valid[i] ? truth->column[i] : std::numeric_limits<float>::quiet_NaN();
-  return out;
+  return truth.ok() ? truth->column : std::vector<float>{};
 }
 
 std::vector<int> EveryNthRow(int height, int step, int offset) {
