@@ -17,6 +17,7 @@
 #include "sltune/core/decode.h"
 #include "sltune/devices/frame_codec.h"
 #include "sltune/devices/imaging_adapter.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/devices/sim/virtual_rig.h"
 
 namespace sltune::server::manager_internal {
@@ -244,10 +245,8 @@ core::StatusOr<v1::EvaluateResponse> SessionManagerImpl::Evaluate(const v1::Eval
 
   v1::EvaluateResponse response;
   std::vector<float> truth_column;
-  if (auto sim_truth = devices::sim::TruthOf(*rig); sim_truth.ok()) {
-    truth_column = sim_truth->column;
-    for (std::size_t i = 0; i < truth_column.size(); ++i)
-      if (!sim_truth->valid[i]) truth_column[i] = std::numeric_limits<float>::quiet_NaN();
+  if (auto sim_truth = devices::sim::ValidTruthOf(*rig); sim_truth.ok()) {
+    truth_column = std::move(sim_truth->column);
     response.set_truth("simulator");
   } else {
     SLTUNE_RETURN_IF_ERROR(acquire_truth());

@@ -2,17 +2,15 @@
 // chessboard, and depth from a pattern set through that calibration
 // (session_manager_impl.h; docs/calibration.md, docs/scanning.md).
 #include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <limits>
-#include <thread>
 
 #include "session_manager_impl.h"
 #include "sltune/core/decode.h"
-#include "sltune/devices/calibration_capture.h"
+#include "sltune/devices/calibration_loop.h"
 #include "sltune/devices/frame_codec.h"
 #include "sltune/devices/imaging_adapter.h"
-#include "sltune/devices/sim/virtual_rig.h"
+#include "sltune/devices/scan_pipeline.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/calibration_json.h"
 #include "sltune/scan/pose_plausibility.h"
@@ -114,15 +112,78 @@ core::StatusOr<std::vector<int>> PosesToCapture(const v1::CalibrateRequest& requ
   return poses;
 }
 
-// Waits `seconds` for someone to move the board, in steps short enough to
-// notice a cancelled call or a daemon that stops.
-core::Status WaitForBoard(double seconds, const std::function<bool()>& stop) {
-  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < until) {
-    if (stop()) return core::FailedPrecondition(kCalibrationStopped);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+// One captured pose and the loop's verdict on it, as the stream's event.
+v1::CalibrationEvent PoseEvent(const devices::PoseOutcome& outcome, int expected_corners) {
+  v1::CalibrationEvent event;
+  v1::CalibrationPose* pose = event.mutable_pose();
+  pose->set_pose(outcome.index);
+  pose->set_scripted_pose(outcome.captured.scripted_pose);
+  pose->set_corners(outcome.captured.camera_corners);
+  pose->set_expected_corners(expected_corners);
+  pose->set_decoded_pixels(outcome.captured.decoded_pixels);
+  pose->set_accepted(outcome.accepted);
+  pose->set_reason(outcome.reason);
+  if (outcome.assessment) {
+    auto finite_or_zero = [](double v) { return std::isfinite(v) ? v : 0.0; };
+    pose->set_camera_rms_px(finite_or_zero(outcome.assessment->camera_rms_px));
+    pose->set_projector_rms_px(finite_or_zero(outcome.assessment->projector_rms_px));
+    pose->set_camera_coverage(outcome.assessment->camera_coverage);
+    pose->set_projector_coverage(outcome.assessment->projector_coverage);
   }
+  if (outcome.captured.found) *pose->mutable_corners_xy() = CornersToProto(outcome.captured.observation);
+  return event;
+}
+
+v1::CalibrationEvent ResultEvent(const scan::Calibration& calibration) {
+  v1::CalibrationEvent event;
+  v1::CalibrationResult* result = event.mutable_result();
+  result->set_calibration_json(scan::CalibrationToJson(calibration));
+  result->set_camera_rms_px(calibration.camera.rms_px);
+  result->set_projector_rms_px(calibration.projector.rms_px);
+  result->set_stereo_rms_px(calibration.stereo_rms_px);
+  result->set_baseline_m(calibration.baseline_m());
+  result->set_poses_used(calibration.poses_used);
+  result->set_corners_used(calibration.corners_used);
+  return event;
+}
+
+// The calibration's camera must be the images' (Scan's and Decode's check).
+core::Status CheckCalibrationFitsImages(const scan::Calibration& calibration, int width, int height) {
+  if (calibration.camera.width != width || calibration.camera.height != height)
+    return core::InvalidArgument("calibration_json is for a " + std::to_string(calibration.camera.width) + " x " +
+                                 std::to_string(calibration.camera.height) + " camera, the images are " +
+                                 std::to_string(width) + " x " + std::to_string(height));
   return core::Status::Ok();
+}
+
+v1::ScanGeometry GeometryToProto(const scan::Calibration& calibration, const scan::DepthMap& depth, int width,
+                                 int height) {
+  v1::ScanGeometry out;
+  *out.mutable_depth() = ScanImage(width, height, depth.depth_m);
+  out.mutable_points()->Reserve(static_cast<int>(3 * depth.points.size()));
+  for (const cv::Point3f& p : depth.points) {
+    out.add_points(p.x);
+    out.add_points(p.y);
+    out.add_points(p.z);
+  }
+  out.mutable_point_pixels()->Assign(depth.pixel_index.begin(), depth.pixel_index.end());
+  v1::ScanCounts* counts = out.mutable_counts();
+  counts->set_pixels(static_cast<std::int64_t>(width) * height);
+  counts->set_points(depth.counts.points);
+  counts->set_undecided(depth.counts.undecided);
+  counts->set_grazing(depth.counts.grazing);
+  counts->set_behind(depth.counts.behind);
+  counts->set_out_of_range(depth.counts.out_of_range);
+  counts->set_outside_projector(depth.counts.outside_projector);
+  counts->set_unconverged(depth.counts.unconverged);
+  v1::CameraIntrinsics* camera = out.mutable_camera();
+  camera->set_width(width);
+  camera->set_height(height);
+  camera->set_fx(calibration.camera.matrix(0, 0));
+  camera->set_fy(calibration.camera.matrix(1, 1));
+  camera->set_cx(calibration.camera.matrix(0, 2));
+  camera->set_cy(calibration.camera.matrix(1, 2));
+  return out;
 }
 
 }  // namespace
@@ -174,68 +235,26 @@ core::Status SessionManagerImpl::Calibrate(const v1::CalibrateRequest& request, 
     std::lock_guard lock(mutex_);
     return shutting_down_ || cancelled();
   };
-  devices::CalibrationCaptureOptions capture;
-  capture.board = *board;
-  const int total = static_cast<int>(poses->size());
-  for (int i = 0; i < total; ++i) {
-    const int scripted = (*poses)[static_cast<std::size_t>(i)];
-    if (scripted < 0 && i > 0 && request.live_interval_s() > 0) {
-      emit(ProgressEvent(i, total, "move the board", request.live_interval_s()));
-      SLTUNE_RETURN_IF_ERROR(WaitForBoard(request.live_interval_s(), stop));
-    }
-    auto captured = devices::CaptureCalibrationPose(*rig, owner, scripted, capture, [&](std::string_view phase) {
-      if (stop()) return core::FailedPrecondition(kCalibrationStopped);
-      emit(ProgressEvent(i, total, phase));
-      return core::Status::Ok();
-    });
-    if (!captured.ok()) return WithPrefix(captured.status(), RigPrefix(spec));
-    v1::CalibrationEvent event;
-    v1::CalibrationPose* pose = event.mutable_pose();
-    pose->set_pose(i);
-    pose->set_scripted_pose(scripted);
-    pose->set_corners(captured->camera_corners);
-    pose->set_expected_corners(static_cast<int>(corners));
-    pose->set_decoded_pixels(captured->decoded_pixels);
-    if (!captured->found) {
-      pose->set_accepted(false);
-      pose->set_reason(captured->failure);
-    } else {
-      auto assessed = scan::AssessPose(kept, captured->observation, *board, camera_size, projector_size);
-      if (!assessed.ok()) {
-        pose->set_accepted(false);
-        pose->set_reason(assessed.status().message());
-      } else {
-        auto finite_or_zero = [](double v) { return std::isfinite(v) ? v : 0.0; };
-        pose->set_accepted(!assessed->adds_nothing);
-        pose->set_reason(assessed->why);
-        pose->set_camera_rms_px(finite_or_zero(assessed->camera_rms_px));
-        pose->set_projector_rms_px(finite_or_zero(assessed->projector_rms_px));
-        pose->set_camera_coverage(assessed->camera_coverage);
-        pose->set_projector_coverage(assessed->projector_coverage);
-        if (!assessed->adds_nothing) kept.push_back(captured->observation);
-      }
-      *pose->mutable_corners_xy() = CornersToProto(captured->observation);
-    }
-    emit(event);
-  }
+  devices::CalibrationLoopOptions loop;
+  loop.capture.board = *board;
+  loop.poses = std::move(*poses);
+  loop.live_interval_s = request.live_interval_s();
+  loop.capture_error_prefix = RigPrefix(spec);
+  devices::CalibrationLoopCallbacks callbacks;
+  callbacks.stop = stop;
+  callbacks.stopped_message = kCalibrationStopped;
+  callbacks.progress = [&](int pose, int total, std::string_view phase, double wait_s) {
+    emit(ProgressEvent(pose, total, phase, wait_s));
+  };
+  callbacks.pose = [&](const devices::PoseOutcome& outcome) { emit(PoseEvent(outcome, static_cast<int>(corners))); };
+  auto captured = devices::CaptureCalibrationPoses(*rig, owner, std::move(kept), loop, callbacks);
+  if (!captured.ok()) return captured.status();
   (void)rig->Release(owner);
   LetGoOfRig(spec, owner);  // the rig is free while the calibration computes
 
-  if (static_cast<int>(kept.size()) < scan::CalibrationOptions{}.min_poses) return core::Status::Ok();
-  if (stop()) return core::FailedPrecondition(kCalibrationStopped);
-  emit(ProgressEvent(total, total, "calibrating"));
-  auto calibration = scan::Calibrate(kept, *board, camera_size, projector_size, scan::CalibrationOptions{});
-  if (!calibration.ok()) return WithPrefix(calibration.status(), "calibration: ");
-  v1::CalibrationEvent event;
-  v1::CalibrationResult* result = event.mutable_result();
-  result->set_calibration_json(scan::CalibrationToJson(*calibration));
-  result->set_camera_rms_px(calibration->camera.rms_px);
-  result->set_projector_rms_px(calibration->projector.rms_px);
-  result->set_stereo_rms_px(calibration->stereo_rms_px);
-  result->set_baseline_m(calibration->baseline_m());
-  result->set_poses_used(calibration->poses_used);
-  result->set_corners_used(calibration->corners_used);
-  emit(event);
+  auto calibration = devices::FitCalibration(*captured, loop, callbacks);
+  if (!calibration.ok()) return calibration.status();
+  if (*calibration) emit(ResultEvent(**calibration));  // none: too few poses kept
   return core::Status::Ok();
 }
 
@@ -260,38 +279,10 @@ core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(const v1::Tria
 core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
                                                       const std::vector<float>& column, int width, int height,
                                                       const scan::TriangulationOptions& options) {
-  if (calibration.camera.width != width || calibration.camera.height != height)
-    return core::InvalidArgument("calibration_json is for a " + std::to_string(calibration.camera.width) + " x " +
-                                 std::to_string(calibration.camera.height) + " camera, the images are " +
-                                 std::to_string(width) + " x " + std::to_string(height));
+  SLTUNE_RETURN_IF_ERROR(CheckCalibrationFitsImages(calibration, width, height));
   auto depth = scan::Triangulate(calibration, column, width, height, options);
   if (!depth.ok()) return WithPrefix(depth.status(), "triangulation: ");
-  v1::ScanGeometry out;
-  *out.mutable_depth() = ScanImage(width, height, depth->depth_m);
-  out.mutable_points()->Reserve(static_cast<int>(3 * depth->points.size()));
-  for (const cv::Point3f& p : depth->points) {
-    out.add_points(p.x);
-    out.add_points(p.y);
-    out.add_points(p.z);
-  }
-  out.mutable_point_pixels()->Assign(depth->pixel_index.begin(), depth->pixel_index.end());
-  v1::ScanCounts* counts = out.mutable_counts();
-  counts->set_pixels(static_cast<std::int64_t>(width) * height);
-  counts->set_points(depth->counts.points);
-  counts->set_undecided(depth->counts.undecided);
-  counts->set_grazing(depth->counts.grazing);
-  counts->set_behind(depth->counts.behind);
-  counts->set_out_of_range(depth->counts.out_of_range);
-  counts->set_outside_projector(depth->counts.outside_projector);
-  counts->set_unconverged(depth->counts.unconverged);
-  v1::CameraIntrinsics* camera = out.mutable_camera();
-  camera->set_width(width);
-  camera->set_height(height);
-  camera->set_fx(calibration.camera.matrix(0, 0));
-  camera->set_fy(calibration.camera.matrix(1, 1));
-  camera->set_cx(calibration.camera.matrix(0, 2));
-  camera->set_cy(calibration.camera.matrix(1, 2));
-  return out;
+  return GeometryToProto(calibration, *depth, width, height);
 }
 
 core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest& request) {
@@ -335,33 +326,23 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
 
-  const auto capture_start = std::chrono::steady_clock::now();
-  std::vector<float> images;
-  SLTUNE_RETURN_IF_ERROR(WithPrefix(system.Capture(patterns->patterns, &images), RigPrefix(spec)));
-  const auto decode_start = std::chrono::steady_clock::now();
-  const core::ImageStack stack{k, height, width, images};
-  auto map = core::Decode(*decoder, patterns->patterns, stack, *options);
-  if (!map.ok()) return WithPrefix(map.status(), "decode: ");
-  auto column = core::RefineColumns(*decoder, patterns->patterns, stack, *map, core::SubcolumnOptions{});
-  if (!column.ok()) return WithPrefix(column.status(), "sub-column refinement: ");
-  const auto triangulate_start = std::chrono::steady_clock::now();
-  auto geometry = TriangulatedGeometry(*calibration, *column, width, height, *triangulation);
-  if (!geometry.ok()) return geometry.status();
-  const auto end = std::chrono::steady_clock::now();
-
+  SLTUNE_RETURN_IF_ERROR(CheckCalibrationFitsImages(*calibration, width, height));
+  devices::ScanOptions scan_options;
+  scan_options.decode = *options;
+  scan_options.triangulation = *triangulation;
+  scan_options.capture_error_prefix = RigPrefix(spec);
+  auto scanned = devices::ScanThroughRig(system, patterns->patterns, *decoder, *calibration, scan_options);
+  if (!scanned.ok()) return scanned.status();
+  const std::vector<float>& images = scanned->images;
   const std::size_t plane = static_cast<std::size_t>(width) * height;
-  std::vector<float> intensity(plane, 0.0f);
-  for (int i = 0; i < k; ++i)
-    for (std::size_t p = 0; p < plane; ++p) intensity[p] += images[static_cast<std::size_t>(i) * plane + p] / k;
 
   v1::ScanResponse response;
-  *response.mutable_geometry() = std::move(*geometry);
-  *response.mutable_intensity() = ScanImage(width, height, intensity);
-  *response.mutable_column() = ScanImage(width, height, *column);
-  using Seconds = std::chrono::duration<double>;
-  response.set_capture_s(Seconds(decode_start - capture_start).count());
-  response.set_decode_s(Seconds(triangulate_start - decode_start).count());
-  response.set_triangulate_s(Seconds(end - triangulate_start).count());
+  *response.mutable_geometry() = GeometryToProto(*calibration, scanned->depth, width, height);
+  *response.mutable_intensity() = ScanImage(width, height, scanned->intensity);
+  *response.mutable_column() = ScanImage(width, height, scanned->column);
+  response.set_capture_s(scanned->timings.capture_s);
+  response.set_decode_s(scanned->timings.decode_s + scanned->timings.refine_s);
+  response.set_triangulate_s(scanned->timings.triangulate_s);
   v1::PatternSet projected = patterns->proto;
   projected.set_rig(spec);
   projected.set_decoder(decoder->spec().ToString());
@@ -385,13 +366,10 @@ core::StatusOr<v1::ScanResponse> SessionManagerImpl::Scan(const v1::ScanRequest&
     }
   }
   if (request.return_truth()) {
-    auto truth = devices::sim::TruthOf(*rig);
+    auto truth = devices::sim::ValidTruthOf(*rig);
     if (!truth.ok())
       return core::InvalidArgument("return_truth needs a virtual rig; " + RigPrefix(spec) + "is not one");
-    std::vector<float> truth_depth = truth->depth;
-    for (std::size_t p = 0; p < plane; ++p)
-      if (!truth->valid[p]) truth_depth[p] = std::numeric_limits<float>::quiet_NaN();
-    *response.mutable_truth_depth() = ScanImage(width, height, truth_depth);
+    *response.mutable_truth_depth() = ScanImage(width, height, truth->depth);
   }
   return response;
 }
