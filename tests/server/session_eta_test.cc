@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "event_queue.h"
 #include "sltune/server/session_manager.h"
 #include "small_sessions.h"
 
