@@ -3,18 +3,22 @@
 //
 // For each rig (default: sim:calib, sim:board, sim:objects; real: their
 // _real presets), in-process like sltune-fig9 (no daemon):
-//  1. calibrates through the rig, as `sltune calibrate` does: every scripted
-//     pose of the calibration scene captured by devices::CaptureCalibrationPose
+//  1. calibrates through the rig by the daemon's own loop
+//     (devices::CalibrateThroughRig, as `sltune calibrate`): every scripted pose
+//     of the calibration scene captured by devices::CaptureCalibrationPose
 //     (lit image, Gray + phase shift along columns and rows, projector corners
-//     by local homographies), then scan::Calibrate. Never the simulator's
-//     geometry; that is only read afterwards to report the calibration's error.
+//     by local homographies) and kept only if scan::AssessPose finds that it
+//     adds something, then scan::Calibrate over the kept ones. Never the
+//     simulator's geometry; that is only read afterwards to report the
+//     calibration's error.
 //  2. builds K = 4 codes: auto-tuned by optical SGD on the board (tol:0, with
 //     its jointly trained ZNCC-NN_5), MPS16, Hamiltonian and a la carte, and
 //     for each fixed code a ZNCC-NN_5 tuned on the board with the patterns
 //     frozen, from the board's through-the-rig ground truth (as sltune-fig9);
 //  3. scans the objects scene with every (code, decoder in {ZNCC_5,
-//     ZNCC-NN_5}): K captures, core::Decode, core::RefineColumns,
-//     scan::Triangulate through the calibration of step 1, scan::EncodePly and
+//     ZNCC-NN_5}) by the daemon's own pipeline (devices::ScanThroughRig: K
+//     captures, core::Decode, core::RefineColumns, scan::Triangulate through
+//     the calibration of step 1), then scan::EncodePly and
 //     cloud.ply written to a scratch directory, timed from the start of the
 //     capture to the written file; scored by scan::ScoreDepth against the
 //     simulator's depth over the pixels it marks valid;
@@ -63,9 +67,11 @@
 #include "sltune/core/float_environment.h"
 #include "sltune/core/ground_truth.h"
 #include "sltune/core/tuning.h"
-#include "sltune/devices/calibration_capture.h"
+#include "sltune/devices/calibration_loop.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/rig.h"
+#include "sltune/devices/scan_pipeline.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/depth_score.h"
@@ -197,23 +203,6 @@ Geometry CalibratedGeometry(const scan::Calibration& c) {
   return g;
 }
 
-// The scene's geometry as a calibration (no poses, no distortion: the virtual
-// rig has none), for the triangulation's own floor.
-scan::Calibration TrueCalibration(const devices::sim::Scene& s, const scan::BoardSpec& board) {
-  const Geometry g = TruthGeometry(s);
-  scan::Calibration c;
-  c.board = board;
-  c.camera.width = s.camera.width;
-  c.camera.height = s.camera.height;
-  c.camera.matrix = cv::Matx33d(g.camera.fx, 0, g.camera.cx, 0, g.camera.fy, g.camera.cy, 0, 0, 1);
-  c.projector.width = s.projector.columns;
-  c.projector.height = s.projector.rows;
-  c.projector.matrix = cv::Matx33d(g.projector.fx, 0, g.projector.cx, 0, g.projector.fy, g.projector.cy, 0, 0, 1);
-  c.R = g.R_cv;
-  c.T = g.T_cv;
-  return c;
-}
-
 bool SameDevices(const devices::sim::Scene& a, const devices::sim::Scene& b) {
   const Geometry x = TruthGeometry(a), y = TruthGeometry(b);
   return x.camera.fx == y.camera.fx && x.camera.fy == y.camera.fy && x.camera.cx == y.camera.cx &&
@@ -229,7 +218,8 @@ struct CalibrationRun {
   scan::Calibration calibration;
   int poses_offered = 0;
   int poses_found = 0;                // CaptureCalibrationPose found every corner
-  std::vector<std::string> refused;   // "pose 3: why", for poses not found
+  int poses_kept = 0;                 // and scan::AssessPose found that they add something
+  std::vector<std::string> refused;   // "pose 3: why", for poses not found or not kept
   double seconds = 0;
   Geometry truth, fitted;
   bool truth_matches_scan_rig = true;  // the calibration scene's devices are the scanned scene's
@@ -250,36 +240,57 @@ json GeometryJson(const Geometry& g) {
   return j;
 }
 
-CalibrationRun CalibrateThroughRig(const RigNames& names, int max_poses, const devices::sim::Scene& scan_scene) {
+json PoseJson(const devices::PoseOutcome& o) {
+  auto finite_or_null = [](double v) { return std::isfinite(v) ? json(v) : json(); };
+  json j = {{"pose", o.captured.scripted_pose}, {"found", o.captured.found}, {"failure", o.captured.failure},
+            {"camera_corners", o.captured.camera_corners}, {"decoded_pixels", o.captured.decoded_pixels},
+            {"accepted", o.accepted}, {"reason", o.reason}};
+  if (o.assessment) {
+    j["camera_rms_px"] = finite_or_null(o.assessment->camera_rms_px);
+    j["projector_rms_px"] = finite_or_null(o.assessment->projector_rms_px);
+    j["camera_coverage"] = o.assessment->camera_coverage;
+    j["projector_coverage"] = o.assessment->projector_coverage;
+  }
+  return j;
+}
+
+// The calibration scene's scripted poses through the daemon's own loop
+// (AssessPose keeps a pose only if it adds something), with the defaults of
+// `sltune calibrate` (its board, every scripted pose).
+CalibrationRun CalibrateRig(const RigNames& names, int max_poses, const devices::sim::Scene& scan_scene) {
   CalibrationRun run;
   const auto t0 = Clock::now();
   auto rig = Require(devices::CreateRig("sim:" + names.calib), names.calib);
   Require(rig->Acquire(kOwner), "acquire " + names.calib);
   const devices::RigDescription d = rig->Describe();
-  const devices::CalibrationCaptureOptions options{};
+  devices::CalibrationLoopOptions options;
   run.poses_offered = std::min(d.scripted_poses, max_poses);
-  std::vector<scan::PoseObservation> observations;
-  for (int p = 0; p < run.poses_offered; ++p) {
-    const auto tp = Clock::now();
-    const devices::CapturedPose pose =
-        Require(devices::CaptureCalibrationPose(*rig, kOwner, p, options), "capture pose " + std::to_string(p));
-    std::printf("[%s] calibration pose %d: %s (%d camera corners, %lld decoded pixels, %.1f s)\n", names.key.c_str(), p,
-                pose.found ? "found" : ("refused: " + pose.failure).c_str(), pose.camera_corners, pose.decoded_pixels,
-                Seconds(tp, Clock::now()));
+  for (int p = 0; p < run.poses_offered; ++p) options.poses.push_back(p);
+  devices::CalibrationLoopCallbacks callbacks;
+  auto pose_start = Clock::now();
+  callbacks.pose = [&](const devices::PoseOutcome& o) {
+    const int p = o.captured.scripted_pose;
+    const std::string verdict = !o.captured.found ? "not found: " + o.reason
+                                : o.accepted      ? "kept: " + o.reason
+                                                  : "refused: " + o.reason;
+    std::printf("[%s] calibration pose %d: %s (%d camera corners, %lld decoded pixels, %.1f s)\n", names.key.c_str(),
+                p, verdict.c_str(), o.captured.camera_corners, o.captured.decoded_pixels,
+                Seconds(pose_start, Clock::now()));
     std::fflush(stdout);
-    run.report["captured_poses"].push_back({{"pose", p}, {"found", pose.found}, {"failure", pose.failure},
-                                            {"camera_corners", pose.camera_corners},
-                                            {"decoded_pixels", pose.decoded_pixels}});
-    if (pose.found) {
-      observations.push_back(pose.observation);
-      ++run.poses_found;
-    } else {
-      run.refused.push_back("pose " + std::to_string(p) + ": " + pose.failure);
-    }
+    run.report["captured_poses"].push_back(PoseJson(o));
+    run.poses_found += o.captured.found;
+    run.poses_kept += o.accepted;
+    if (!o.accepted) run.refused.push_back("pose " + std::to_string(p) + ": " + o.reason);
+    pose_start = Clock::now();
+  };
+  const devices::CalibrationThroughRig calibrated =
+      Require(devices::CalibrateThroughRig(*rig, kOwner, {}, options, callbacks), "calibrate " + names.calib);
+  if (!calibrated.calibration) {
+    std::cerr << "calibrate " << names.calib << ": only " << calibrated.poses.kept.size()
+              << " poses kept, fewer than the fit needs\n";
+    std::exit(1);
   }
-  const cv::Size camera_size(d.camera_width, d.camera_height), projector_size(d.projector_columns, d.projector_rows);
-  run.calibration = Require(scan::Calibrate(observations, options.board, camera_size, projector_size),
-                            "calibrate " + names.calib);
+  run.calibration = *calibrated.calibration;
   run.seconds = Seconds(t0, Clock::now());
   const auto calib_scene = Require(devices::sim::SceneOf(*rig), "scene of " + names.calib);
   Require(rig->Release(kOwner), "release " + names.calib);
@@ -302,6 +313,7 @@ CalibrationRun CalibrateThroughRig(const RigNames& names, int max_poses, const d
   j["rms_px"] = {{"camera", c.camera.rms_px}, {"projector", c.projector.rms_px}, {"stereo", c.stereo_rms_px}};
   j["poses_offered"] = run.poses_offered;
   j["poses_found"] = run.poses_found;
+  j["poses_kept"] = run.poses_kept;
   j["poses_used"] = c.poses_used;
   j["corners_used"] = c.corners_used;
   for (const scan::PoseReport& p : c.poses)
@@ -430,28 +442,17 @@ ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const 
   ScanResult r;
   r.code = code.name;
   r.decoder = dec_name;
-  const int w = objects.system->width(), h = objects.system->height(), k = code.patterns.num_patterns();
   const std::filesystem::path dir = scratch / (code.file + "_" + dec_name);
   std::filesystem::create_directories(dir);
 
   const auto t0 = Clock::now();
-  std::vector<float> images;
-  Require(objects.system->Capture(code.patterns, &images), "capture " + code.name);
-  const auto t1 = Clock::now();
-  const core::ImageStack stack{k, h, w, images};
-  const core::CorrespondenceMap map = Require(core::Decode(decoder, code.patterns, stack, core::DecodeOptions{}),
-                                              "decode " + code.name);
-  const auto t2 = Clock::now();
-  const std::vector<float> columns = Require(core::RefineColumns(decoder, code.patterns, stack, map),
-                                             "refine " + code.name);
-  const auto t3 = Clock::now();
-  const scan::DepthMap depth = Require(scan::Triangulate(calibration, columns, w, h), "triangulate " + code.name);
+  // The daemon's Scan pipeline with its default options.
+  const devices::RigScan scanned =
+      Require(devices::ScanThroughRig(*objects.system, code.patterns, decoder, calibration), "scan " + code.name);
   const auto t4 = Clock::now();
-  // The pixel's intensity in the PLY: its mean over the K captures.
-  std::vector<float> intensity(static_cast<std::size_t>(w) * h, 0.0f);
-  for (int i = 0; i < k; ++i)
-    for (std::size_t p = 0; p < intensity.size(); ++p) intensity[p] += images[i * intensity.size() + p] / k;
-  const std::string ply = Require(scan::EncodePly(depth, intensity), "encode PLY");
+  const scan::DepthMap& depth = scanned.depth;
+  const std::vector<float>& columns = scanned.column;
+  const std::string ply = Require(scan::EncodePly(depth, scanned.intensity), "encode PLY");
   {
     std::ofstream out(dir / "cloud.ply", std::ios::binary | std::ios::trunc);
     out.write(ply.data(), static_cast<std::streamsize>(ply.size()));
@@ -462,10 +463,10 @@ ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const 
     }
   }
   const auto t5 = Clock::now();
-  r.capture_s = Seconds(t0, t1);
-  r.decode_s = Seconds(t1, t2);
-  r.refine_s = Seconds(t2, t3);
-  r.triangulate_s = Seconds(t3, t4);
+  r.capture_s = scanned.timings.capture_s;
+  r.decode_s = scanned.timings.decode_s;
+  r.refine_s = scanned.timings.refine_s;
+  r.triangulate_s = scanned.timings.triangulate_s;
   r.ply_s = Seconds(t4, t5);
   r.seconds = Seconds(t0, t5);
   r.ply_bytes = static_cast<long long>(ply.size());
@@ -699,7 +700,7 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
   const auto objects_scene = Require(devices::sim::SceneOf(*objects.rig), "scene of " + names.objects);
 
   // 1. Calibration through the rig.
-  run.calibration = CalibrateThroughRig(names, settings.max_poses, objects_scene);
+  run.calibration = CalibrateRig(names, settings.max_poses, objects_scene);
 
   // 2. The codes and their decoders, tuned on the board.
   RigHandle board = OpenPreset(names.board);
@@ -744,21 +745,17 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
   Require(board.rig->Release(kOwner), "release " + names.board);
 
   // 3. Scans of the objects scene.
-  const auto truth = Require(devices::sim::TruthOf(*objects.rig), "truth of " + names.objects);
-  std::vector<float> truth_depth = truth.depth;
-  for (std::size_t i = 0; i < truth_depth.size(); ++i)
-    if (!truth.valid[i]) truth_depth[i] = std::numeric_limits<float>::quiet_NaN();
+  const auto truth = Require(devices::sim::ValidTruthOf(*objects.rig), "truth of " + names.objects);
+  const std::vector<float>& truth_depth = truth.depth;
   const core::Decoder zncc5 = Require(core::Decoder::Create(Require(core::DecoderSpec::Parse("zncc5"), "zncc5"),
                                                             kPatterns), "zncc5");
-  std::vector<float> truth_column = truth.column;
-  for (std::size_t i = 0; i < truth_column.size(); ++i)
-    if (!truth.valid[i]) truth_column[i] = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float>& truth_column = truth.column;
   // The floor the calibration sets: the simulator's own columns (no decoding
   // error) triangulated through the fitted calibration, and through the true
   // geometry (the triangulation's own error).
   {
     const int w = objects.system->width(), h = objects.system->height();
-    const scan::Calibration truth_cal = TrueCalibration(objects_scene, run.calibration.calibration.board);
+    const scan::Calibration truth_cal = devices::sim::TrueCalibration(objects_scene, run.calibration.calibration.board);
     for (const auto& [key, cal] : {std::pair<std::string, const scan::Calibration*>{"fitted", &run.calibration.calibration},
                                    std::pair<std::string, const scan::Calibration*>{"truth", &truth_cal}}) {
       const scan::DepthMap m = Require(scan::Triangulate(*cal, truth_column, w, h), "triangulate the true columns");
@@ -830,11 +827,14 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
 
 1. **Calibration through the rig, not from the simulator's truth.** The calibration scene
    (a 9 x 6 inner-corner chessboard of 3 cm squares at its scripted poses) is captured
-   pose by pose as `sltune calibrate` does ([calibration.md](calibration.md), "The
-   procedure"): a lit image for the camera's corners, Gray + phase-shift codes along the
-   projector's columns and along its rows, the projector's corners by local homographies
-   (`devices::CaptureCalibrationPose`), then `scan::Calibrate` (OpenCV's
-   `calibrateCamera` for each device, then `stereoCalibrate`). The simulator's geometry is
+   pose by pose by the loop `sltune calibrate` runs in the daemon
+   (`devices::CalibrateThroughRig`; [calibration.md](calibration.md), "The procedure"): a
+   lit image for the camera's corners, Gray + phase-shift codes along the projector's
+   columns and along its rows, the projector's corners by local homographies
+   (`devices::CaptureCalibrationPose`); a pose is kept only if `scan::AssessPose` finds
+   that it adds a new tilt or new image area to the poses kept before it; then
+   `scan::Calibrate` over the kept poses (OpenCV's `calibrateCamera` for each device, then
+   `stereoCalibrate`). The simulator's geometry is
    read only afterwards, to report the calibration's error in the table below. The
    calibration scene has the same camera and projector as the scanned scene.
 2. **Codes, K = 4 images each**: *auto-tuned*, optical SGD on the board scene with the
@@ -846,10 +846,10 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
    `core::TuneDecoder`, from the board's ground truth through the rig; for the
    auto-tuned code: its own). No optimiser sees the scanned scene.
 3. **Scan** of the objects scene (shapes at 0.9-1.5 m with occlusions and shadows) with
-   every code and decoder: K captures, `core::Decode`, sub-column refinement
-   (`core::RefineColumns`, default: parabola), `scan::Triangulate` (camera ray against the
-   decoded column's plane, default options) through the calibration of step 1,
-   `scan::EncodePly` and `cloud.ply` written to a scratch directory. The time is from the
+   every code and decoder by the pipeline of the daemon's `Scan` (`devices::ScanThroughRig`):
+   K captures, `core::Decode`, sub-column refinement (`core::RefineColumns`, default:
+   parabola), `scan::Triangulate` (camera ray against the decoded column's plane, default
+   options) through the calibration of step 1; then `scan::EncodePly` and `cloud.ply` written to a scratch directory. The time is from the
    start of the first capture to the written PLY, on the machine below.
 4. **Score**: `scan::ScoreDepth` of the scan's camera-frame z against the simulator's depth
    (`sim::TruthOf`), over the pixels the simulator marks valid (a surface seen by the
@@ -897,6 +897,51 @@ scan (capture, decode, refine, triangulate, PLY) are in `results.json`.
 
 std::string Fixed(double v, int digits) { return Format("%.*f", digits, v); }
 
+// The figures of the page before issue 28 (2026-12-18, 1000 iterations), whose
+// calibration kept every pose the capture found (no scan::AssessPose): the
+// note "What changed" compares this run with them.
+struct EarlierPage {
+  const char* rig_key;
+  int poses_used;
+  double baseline_error_mm, max_focal_error_percent, floor_median_mm, tuned_median_mm, tuned_within_1mm_percent;
+};
+constexpr EarlierPage kEarlierPages[] = {{"default", 10, 0.004, 0.106, 1.59, 1.65, 29.9},
+                                         {"real", 10, 0.073, 0.030, 1.04, 2.47, 23.6}};
+
+// Since issue 28 the page calibrates and scans by the daemon's own functions;
+// what that changed in the numbers, rig by rig, from this run's figures.
+std::string WhatChangedNote(const std::vector<RigRun>& runs) {
+  std::ostringstream s;
+  s << "\n## What changed with issue 28\n\n"
+       "Until issue 28 this page calibrated on every pose whose corners the capture found, while `sltune "
+       "calibrate` keeps a pose only if `scan::AssessPose` finds that it adds something, so the page's claim to "
+       "calibrate as `sltune calibrate` does was not true. Now both run one loop (`devices::CalibrateThroughRig`) "
+       "and one scan pipeline (`devices::ScanThroughRig`), and the page's numbers are the product's. Against the "
+       "page of 2026-12-18:";
+  for (const RigRun& r : runs)
+    for (const EarlierPage& before : kEarlierPages) {
+      if (r.names.key != before.rig_key) continue;
+      const CalibrationRun& c = r.calibration;
+      const json& errors = c.report["errors"];
+      const ScanResult& tuned = r.scans.at("auto-tuned").at("zncc-nn5");
+      s << " **" << r.names.title << "**: " << c.poses_kept << " of " << c.poses_found << " found poses kept by "
+        << "`scan::AssessPose`";
+      if (c.poses_kept < c.poses_found) s << " (the others add no new tilt or image area; listed above)";
+      s << ", " << c.calibration.poses_used << " used by the fit (before: " << before.poses_used << "); baseline error "
+        << Format("%.3f", errors["baseline_mm"].get<double>()) << " mm (before " << Format("%.3f", before.baseline_error_mm)
+        << "), largest focal error " << Format("%.3f%%", 100 * errors["max_focal_relative"].get<double>())
+        << " (before " << Format("%.3f%%", before.max_focal_error_percent) << "); the calibration's own share of "
+        << "the depth error " << Fixed(c.report["true_columns_triangulated"]["fitted"]["median_abs_error_mm"].get<double>(), 2)
+        << " mm (before " << Fixed(before.floor_median_mm, 2) << "); the auto-tuned patterns with their ZNCC-NN_5 "
+        << Fixed(tuned.score.median_abs_error_mm, 2) << " mm median |error| and " << Percent(tuned.within_1mm_of_valid())
+        << " within 1 mm (before " << Fixed(before.tuned_median_mm, 2) << " mm, "
+        << Format("%.1f%%", before.tuned_within_1mm_percent) << ").";
+    }
+  s << " The scan's steps are the ones the page ran before, so its figures move only with the calibration, "
+       "with anything else that changed in the product since that run, and with the times of a shared machine.\n";
+  return s.str();
+}
+
 std::string CalibrationTable(const CalibrationRun& c) {
   std::ostringstream s;
   const Geometry& t = c.truth;
@@ -930,9 +975,9 @@ std::string CalibrationTable(const CalibrationRun& c) {
   s << "\nReprojection RMS: camera " << Fixed(cal.camera.rms_px, 3) << " px, projector "
     << Fixed(cal.projector.rms_px, 3) << " px, stereo " << Fixed(cal.stereo_rms_px, 3) << " px. Poses: "
     << c.poses_offered << " captured, " << c.poses_found << " with every corner found in both devices, "
-    << cal.poses_used << " used by the fit; " << cal.corners_used << " corners used. Calibration time "
+    << c.poses_kept << " kept by `scan::AssessPose`, " << cal.poses_used << " used by the fit; " << cal.corners_used << " corners used. Calibration time "
     << Fixed(c.seconds, 0) << " s.";
-  for (const std::string& r : c.refused) s << " Refused: " << r << ".";
+  for (const std::string& r : c.refused) s << " Not kept: " << r << ".";
   for (std::size_t i = 0; i < cal.poses.size(); ++i)
     if (!cal.poses[i].used) s << " Dropped by the fit: pose " << i << " (" << cal.poses[i].dropped_because << ").";
   const json& tg = c.report["targets"];
@@ -1094,6 +1139,7 @@ void WritePage(const std::filesystem::path& page, const std::filesystem::path& o
     s << "; the whole rig " << Fixed(r.seconds, 0) << " s.\n";
   }
   s << kTimeNote;
+  s << WhatChangedNote(runs);
   std::ofstream out(page, std::ios::trunc);
   out << s.str();
   if (!out) {
