@@ -47,6 +47,7 @@
 #include "sltune/core/tuning.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/rig.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/core/float_environment.h"
 
@@ -83,10 +84,7 @@ RigHandle OpenRig(std::unique_ptr<devices::Rig> rig) {
   h.rig = std::move(rig);
   Require(h.rig->Acquire("fig9"), "acquire");
   h.system = std::make_unique<devices::RigImagingSystem>(*h.rig, "fig9");
-  auto truth = Require(devices::sim::TruthOf(*h.rig), "truth");
-  h.truth = truth.column;
-  for (std::size_t i = 0; i < h.truth.size(); ++i)
-    if (!truth.valid[i]) h.truth[i] = std::numeric_limits<float>::quiet_NaN();
+  h.truth = Require(devices::sim::ValidTruthOf(*h.rig), "truth").column;
   return h;
 }
 
