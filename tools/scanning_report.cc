@@ -926,7 +926,7 @@ std::string WhatChangedNote(const std::vector<RigRun>& runs) {
       const ScanResult& tuned = r.scans.at("auto-tuned").at("zncc-nn5");
       s << " **" << r.names.title << "**: " << c.poses_kept << " of " << c.poses_found << " found poses kept by "
         << "`scan::AssessPose`";
-      if (c.poses_kept < c.poses_found) s << " (the others add no new tilt or image area; listed above)";
+      if (c.poses_kept < c.poses_found) s << " (not kept: no new tilt or image area; listed above)";
       s << ", " << c.calibration.poses_used << " used by the fit (before: " << before.poses_used << "); baseline error "
         << Format("%.3f", errors["baseline_mm"].get<double>()) << " mm (before " << Format("%.3f", before.baseline_error_mm)
         << "), largest focal error " << Format("%.3f%%", 100 * errors["max_focal_relative"].get<double>())
