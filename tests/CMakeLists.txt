@@ -1,7 +1,7 @@
 # Unit tests live under tests/MODULE/, one binary per module (core, devices,
 # server, clients); tests/support is what they share (temporary folders, the
 # small board, the daemon and CLI as processes); tests/bench holds the benchmark
-# programs.
+# programs (the doc generators are in tools/).
 add_subdirectory(support)
 
 file(GLOB SLTUNE_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cc)

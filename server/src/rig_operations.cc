@@ -15,6 +15,7 @@
 #include "sltune/devices/frame_codec.h"
 #include "sltune/devices/hw/rig_check.h"
 #include "sltune/devices/imaging_adapter.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "spec_convert.h"
 
@@ -93,10 +94,8 @@ core::StatusOr<v1::EvaluateResponse> RigOperationsImpl::Evaluate(
 
   v1::EvaluateResponse response;
   std::vector<float> truth_column;
-  if (auto sim_truth = devices::sim::TruthOf(*rig); sim_truth.ok()) {
-    truth_column = sim_truth->column;
-    for (std::size_t i = 0; i < truth_column.size(); ++i)
-      if (!sim_truth->valid[i]) truth_column[i] = std::numeric_limits<float>::quiet_NaN();
+  if (auto sim_truth = devices::sim::ValidTruthOf(*rig); sim_truth.ok()) {
+    truth_column = std::move(sim_truth->column);
     response.set_truth("simulator");
   } else {
     SLTUNE_RETURN_IF_ERROR(acquire_truth());
