@@ -1,6 +1,6 @@
 // The one-off rig operations (rig_operations_impl.h): Evaluate and Decode,
 // patterns and a decoder scored on a rig or applied to a client's images, and
-// CheckRig. Calibrate and Scan: session_scanning.cc.
+// CheckRig. Calibrate and Scan: rig_scanning.cc.
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -1,7 +1,7 @@
 // The rig operations (sltune/server/rig_operations.h) on the session manager's rig lender
 // (rig_lender.h) and its sessions' results (result_source.h). Their bodies:
 //   rig_operations.cc    Evaluate, Decode and CheckRig
-//   session_scanning.cc  Calibrate and Scan
+//   rig_scanning.cc      Calibrate and Scan
 #pragma once
 
 #include <functional>
