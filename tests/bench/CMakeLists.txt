@@ -4,7 +4,7 @@ add_executable(sltune_core_bench core_bench.cc)
 target_include_directories(sltune_core_bench SYSTEM PRIVATE ${OpenBLAS_INCLUDE_DIRS})
 # The GemmProbe (core/src/gemm.h) measures how sharp each state's softmax is.
 target_include_directories(sltune_core_bench PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
-target_link_libraries(sltune_core_bench PRIVATE sltune::core sltune_warnings ${OpenBLAS_LIBRARIES}
+target_link_libraries(sltune_core_bench PRIVATE sltune::core sltune::report sltune_warnings ${OpenBLAS_LIBRARIES}
                       Eigen3::Eigen nlohmann_json::nlohmann_json)
 
 # The virtual rig's speed (issue 3, section 5): images/s and the cost of each
@@ -23,5 +23,5 @@ target_link_libraries(sltune_watchers_bench PRIVATE sltune::server sltune_warnin
 # whether a session is as fast at its end (a trained, sharp softmax) as at its start.
 add_executable(sltune_session_bench session_bench.cc)
 target_include_directories(sltune_session_bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
-target_link_libraries(sltune_session_bench PRIVATE sltune::server sltune::client sltune_warnings spdlog::spdlog
+target_link_libraries(sltune_session_bench PRIVATE sltune::server sltune::client sltune::report sltune_warnings spdlog::spdlog
                       nlohmann_json::nlohmann_json)

@@ -49,7 +49,7 @@
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/penalty.h"
 #include "sltune/core/tuning.h"
-#include "cpu_model.h"
+#include "sltune/report/machine.h"
 
 namespace {
 
@@ -541,7 +541,7 @@ int main(int argc, char** argv) {
   out["floors"] = {{"training_step_to_square_sgemm", kStepFloor},
                    {"trained_vs_random", kTrainedFloor}};
   out["failures"] = failures;
-  out["cpu"] = sltune::bench::CpuModel();
+  out["cpu"] = sltune::report::CpuModel();
   out["denormals_flushed_in_main"] = DenormalsFlushed();
   out["config"] = {{"width", width}, {"height", height}, {"N", n_cols},
                    {"K", k},         {"p", p},           {"reps", reps}};

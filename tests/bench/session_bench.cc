@@ -38,9 +38,9 @@
 #include "event_queue.h"
 #include "sltune/client/spec.h"
 #include "sltune/core/float_environment.h"
+#include "sltune/report/machine.h"
 #include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.grpc.pb.h"
-#include "cpu_model.h"
 
 namespace {
 
@@ -230,7 +230,7 @@ int main(int argc, char** argv) {
   const json report = {
       {"bench", "session"},
       {"rig", "sim:board"},
-      {"cpu", sltune::bench::CpuModel()},
+      {"cpu", sltune::report::CpuModel()},
       {"hardware_threads", std::thread::hardware_concurrency()},
       {"rig_rate_hz_for_share", kRigRateHz},
       {"floors",
