@@ -1,12 +1,13 @@
 # sltune_report (sltune::report): what every picture and generated page of the
 # project draws and prints with: axes, the palette, canvases and PNG bytes,
-# markdown tables, numbers as text, facts about the machine, and writing the
+# colour scales, markdown tables, numbers as text, facts about the machine, and writing the
 # files. OpenCV and core's base (Status) only: no gRPC, protobuf or CLI11, so
 # the doc generators, which link core and devices, use it as the CLI does.
 
 add_library(sltune_report
   src/canvas.cc
   src/axes.cc
+  src/colour_scale.cc
   src/line_plot.cc
   src/markdown.cc
   src/numbers.cc

@@ -1,14 +1,16 @@
 // sltune::report: axes, ticks, ranges, the palette, markdown tables, numbers,
-// machine facts, files and the line plot.
+// machine facts, files, the line plot and the colour scale.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "sltune/report/axes.h"
 #include "sltune/report/canvas.h"
+#include "sltune/report/colour_scale.h"
 #include "sltune/report/files.h"
 #include "sltune/report/line_plot.h"
 #include "sltune/report/machine.h"
@@ -106,6 +108,8 @@ TEST(ReportMachineTest, CpuModelFromCpuinfo) {
   EXPECT_EQ(CpuModelOf("processor : 0\nHardware : BCM2835\n"), "unknown");
   EXPECT_FALSE(CpuModel().empty());
   EXPECT_GE(CoreCount(), 0u);
+  EXPECT_GE(UsableCores(), 1);
+  if (CoreCount() > 0) EXPECT_LE(UsableCores(), static_cast<int>(CoreCount()));
 }
 
 TEST(ReportFilesTest, WritesReadsAndSaysWhyNot) {
@@ -149,6 +153,44 @@ TEST(ReportLinePlotTest, DrawsEachSeriesInItsPaletteColour) {
   // No values at all: the picture says so in the no-value colour.
   const std::string empty = LinePlotPng(LinePlot{"empty", "x", "y", false, {}});
   EXPECT_EQ(empty.substr(1, 3), "PNG");
+}
+
+TEST(ReportColourScaleTest, MapsValuesToTurboLevelsClampedAtTheEnds) {
+  const ColourScale scale{0, 10, "mm", true};
+  cv::Mat ramp(1, 256, CV_8U), turbo;
+  for (int i = 0; i < 256; ++i) ramp.at<unsigned char>(0, i) = static_cast<unsigned char>(i);
+  cv::applyColorMap(ramp, turbo, cv::COLORMAP_TURBO);
+  EXPECT_EQ(scale.ColourOf(0), turbo.at<cv::Vec3b>(0, 0));
+  EXPECT_EQ(scale.ColourOf(5), turbo.at<cv::Vec3b>(0, 128));  // 127.5 rounds up
+  EXPECT_EQ(scale.ColourOf(10), turbo.at<cv::Vec3b>(0, 255));
+  EXPECT_EQ(scale.ColourOf(25), scale.ColourOf(10));  // above the scale: the top colour
+  EXPECT_EQ(scale.ColourOf(-3), scale.ColourOf(0));
+  const ColourScale shifted{100, 200, "", false};
+  EXPECT_EQ(shifted.ColourOf(150), scale.ColourOf(5));
+  EXPECT_NE(scale.ColourOf(0), scale.ColourOf(10));
+}
+
+TEST(ReportColourScaleTest, BarRunsFromTheTopColourDownToTheBottomOneWithTicks) {
+  cv::Mat canvas(200, 160, CV_8UC3, kWhite);
+  const ColourScale scale{0, 10, "mm", true};
+  const cv::Rect bar(20, 10, 20, 101);
+  DrawColourBar(canvas, scale, bar, "|error|");
+  const auto at = [&](int x, int y) { return canvas.at<cv::Vec3b>(y, x); };
+  EXPECT_EQ(at(30, 11), scale.ColourOf(10 * (1 - 1.0 / 100)));  // inside the frame, near the top
+  EXPECT_EQ(at(30, 109), scale.ColourOf(10 * (1 - 99.0 / 100)));
+  EXPECT_EQ(at(30, 60), scale.ColourOf(5));
+  EXPECT_EQ(at(20, 60), cv::Vec3b(0, 0, 0));   // the frame
+  EXPECT_EQ(at(42, 10), cv::Vec3b(0, 0, 0));   // the top tick
+  EXPECT_EQ(at(42, 110), cv::Vec3b(0, 0, 0));  // the bottom tick
+  // The tick labels (">=10 mm" the widest) are drawn right of the ticks.
+  int ink = 0;
+  for (int y = 0; y < 30; ++y)
+    for (int x = 48; x < 48 + TextWidth(">=10 mm", 0.42); ++x)
+      ink += at(x, y) != cv::Vec3b(255, 255, 255);
+  EXPECT_GT(ink, 20);
+  // A swatch is a filled square of its colour.
+  DrawSwatch(canvas, {10, 190}, kNoValue, "no value");
+  EXPECT_EQ(at(17, 183), cv::Vec3b(200, 200, 200));
 }
 
 }  // namespace

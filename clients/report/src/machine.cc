@@ -1,5 +1,8 @@
 #include "sltune/report/machine.h"
 
+#include <sched.h>
+#include <unistd.h>
+
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -26,5 +29,12 @@ std::string CpuModel() {
 }
 
 unsigned CoreCount() { return std::thread::hardware_concurrency(); }
+
+int UsableCores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return CPU_COUNT(&set);
+  return static_cast<int>(sysconf(_SC_NPROCESSORS_ONLN));
+}
 
 }  // namespace sltune::report

@@ -12,5 +12,9 @@ std::string CpuModel();
 std::string CpuModelOf(const std::string& cpuinfo);
 // Hardware threads (std::thread::hardware_concurrency; 0 when unknown).
 unsigned CoreCount();
+// The cores this process may run on, as `nproc` counts them (its CPU affinity;
+// the online CPUs where that is unknown): a shared machine or a container can
+// give fewer than CoreCount().
+int UsableCores();
 
 }  // namespace sltune::report
