@@ -11,9 +11,11 @@ target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune::r
 # Issue 16, section 4: docs/scanning.md and docs/scanning/*. Calibrates through
 # the virtual rig, tunes on the board, scans the objects scene with every code
 # and decoder, scores depth in mm.
-add_executable(sltune-scanning-report scanning_report.cc)
-target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::devices sltune::scan sltune_warnings
-                      opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+# Its parts are in scanning_report/ (main.cc says which step is where).
+add_executable(sltune-scanning-report scanning_report/main.cc scanning_report/calibration.cc
+               scanning_report/runs.cc scanning_report/figures.cc scanning_report/page.cc)
+target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::devices sltune::scan sltune::report
+                      sltune_warnings opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 
 # schedule_checks.py (docs/tradeoffs/schedule-*.json, docs/presets.md) runs the
 # build's sltuned and Python package; it needs nothing built here.
