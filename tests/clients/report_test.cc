@@ -109,7 +109,9 @@ TEST(ReportMachineTest, CpuModelFromCpuinfo) {
   EXPECT_FALSE(CpuModel().empty());
   EXPECT_GE(CoreCount(), 0u);
   EXPECT_GE(UsableCores(), 1);
-  if (CoreCount() > 0) EXPECT_LE(UsableCores(), static_cast<int>(CoreCount()));
+  if (CoreCount() > 0) {
+    EXPECT_LE(UsableCores(), static_cast<int>(CoreCount()));
+  }
 }
 
 TEST(ReportFilesTest, WritesReadsAndSaysWhyNot) {
