@@ -3,7 +3,7 @@
 // the poses kept so far (a pose that adds nothing, e.g. a repeat, is refused),
 // then scan::Calibrate over the kept ones. The one home of that loop: the
 // daemon's Calibrate (which turns each outcome into its stream's event) and
-// the doc generators (tools/scanning_report.cc) call it, so a page calibrates
+// the doc generators (tools/scanning_report/) call it, so a page calibrates
 // as `sltune calibrate` does.
 #pragma once
 

@@ -2,7 +2,7 @@
 // rig, core::Decode, core::RefineColumns and scan::Triangulate through a
 // calibration, plus each pixel's mean intensity over the captures. The one
 // home of that pipeline: the daemon's Scan and the doc generators
-// (tools/scanning_report.cc) call it, so a page's numbers are the product's.
+// (tools/scanning_report/) call it, so a page's numbers are the product's.
 #pragma once
 
 #include <string>
