@@ -50,7 +50,7 @@ class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEv
   std::mutex mutex_;
   std::deque<v1::CalibrationEvent> pending_;  // front: the write in flight when writing_
   bool writing_ = false;
-  bool broken_ = false;      // a write failed: the client is gone, drop the rest
+  bool broken_ = false;  // a write failed: the client is gone, drop the rest
   bool job_done_ = false;
   bool finished_ = false;
   grpc::Status final_status_;

@@ -40,8 +40,8 @@
 #include "session_manager_testing.h"
 #include "session_name.h"
 #include "shown.h"
-#include "spec_convert.h"
 #include "sltune/core/range_check.h"
+#include "spec_convert.h"
 
 namespace sltune::server::manager_internal {
 namespace {
@@ -49,7 +49,8 @@ namespace {
 // Started and not yet ended: the rig or a slot is (or will be) held, except
 // by a PAUSED session without a worker (kept across a restart until resumed).
 bool IsActive(v1::SessionState state) {
-  return state == v1::SESSION_STATE_QUEUED || state == v1::SESSION_STATE_RUNNING || state == v1::SESSION_STATE_PAUSED;
+  return state == v1::SESSION_STATE_QUEUED || state == v1::SESSION_STATE_RUNNING ||
+         state == v1::SESSION_STATE_PAUSED;
 }
 
 std::string NewSessionId() {
@@ -58,8 +59,9 @@ std::string NewSessionId() {
   std::tm utc{};
   gmtime_r(&now, &utc);
   char text[64];
-  std::snprintf(text, sizeof text, "s-%04d%02d%02d-%02d%02d%02d-%04x", utc.tm_year + 1900, utc.tm_mon + 1, utc.tm_mday,
-                utc.tm_hour, utc.tm_min, utc.tm_sec, static_cast<unsigned>(rng() & 0xffff));
+  std::snprintf(text, sizeof text, "s-%04d%02d%02d-%02d%02d%02d-%04x", utc.tm_year + 1900,
+                utc.tm_mon + 1, utc.tm_mday, utc.tm_hour, utc.tm_min, utc.tm_sec,
+                static_cast<unsigned>(rng() & 0xffff));
   return text;
 }
 
@@ -74,9 +76,11 @@ core::Status SessionManagerImpl::Load() {
   SLTUNE_RETURN_IF_ERROR(MakeDirectory(sessions_dir));
   std::error_code error;
   std::vector<fs::path> folders;
-  for (auto it = fs::directory_iterator(sessions_dir, error); !error && it != fs::directory_iterator(); it.increment(error))
+  for (auto it = fs::directory_iterator(sessions_dir, error);
+       !error && it != fs::directory_iterator(); it.increment(error))
     if (std::error_code kind_error; it->is_directory(kind_error)) folders.push_back(it->path());
-  if (error) return core::Internal("cannot list '" + sessions_dir.string() + "': " + error.message());
+  if (error)
+    return core::Internal("cannot list '" + sessions_dir.string() + "': " + error.message());
   std::sort(folders.begin(), folders.end());
 
   std::vector<Session*> to_resume;
@@ -89,9 +93,11 @@ core::Status SessionManagerImpl::Load() {
       continue;
     }
     auto spec = ResolveStoredSpec(loaded.meta.spec, loaded.meta.rig, loaded.meta.projector_columns,
-                                  loaded.meta.camera_width, loaded.meta.camera_height);  // presets, budget, cost
+                                  loaded.meta.camera_width,
+                                  loaded.meta.camera_height);  // presets, budget, cost
     if (!spec.ok()) {
-      spdlog::error("skipping session folder '{}': its spec is refused: {}", folder.string(), spec.status().message());
+      spdlog::error("skipping session folder '{}': its spec is refused: {}", folder.string(),
+                    spec.status().message());
       continue;
     }
     auto s = std::make_unique<Session>();
@@ -110,9 +116,11 @@ core::Status SessionManagerImpl::Load() {
     s->info.set_created_unix_ms(s->meta.created_unix_ms);
     s->info.set_checkpoint_interval(s->meta.checkpoint_interval);
     s->info.set_queue_position(0);
-    if (s->info.state() == v1::SESSION_STATE_UNSPECIFIED) s->info.set_state(v1::SESSION_STATE_CREATED);
+    if (s->info.state() == v1::SESSION_STATE_UNSPECIFIED)
+      s->info.set_state(v1::SESSION_STATE_CREATED);
     const auto checkpoints = s->store->ListCheckpoints();
-    s->info.set_last_checkpoint_iteration(checkpoints.empty() ? -1 : checkpoints.back().iteration());
+    s->info.set_last_checkpoint_iteration(checkpoints.empty() ? -1
+                                                              : checkpoints.back().iteration());
     {
       std::lock_guard events_lock(s->events_mutex);
       int done = 0;
@@ -139,8 +147,9 @@ core::Status SessionManagerImpl::Load() {
     // A pause is the user's (or a full disk's) and outlives the daemon: it
     // stays PAUSED, without a worker, until resumed.
     if (previous == v1::SESSION_STATE_QUEUED || previous == v1::SESSION_STATE_RUNNING) {
-      SetStateLocked(session, v1::SESSION_STATE_INTERRUPTED,
-                     std::string("the daemon stopped while the session was ") + SessionStateName(previous));
+      SetStateLocked(
+          session, v1::SESSION_STATE_INTERRUPTED,
+          std::string("the daemon stopped while the session was ") + SessionStateName(previous));
     }
     spdlog::info("loaded session {} ({}, iteration {}, last checkpoint {})", session.meta.id,
                  SessionStateName(session.info.state()), session.info.iteration(),
@@ -196,7 +205,8 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
     std::lock_guard lock(mutex_);
     specs = lender_.pool().KnownSpecs();
     for (const auto& [id, s] : sessions_)
-      if (IsActive(s->info.state()) && std::find(specs.begin(), specs.end(), s->meta.rig) == specs.end())
+      if (IsActive(s->info.state()) &&
+          std::find(specs.begin(), specs.end(), s->meta.rig) == specs.end())
         specs.push_back(s->meta.rig);
     described.resize(specs.size());
     for (std::size_t i = 0; i < specs.size(); ++i)
@@ -256,7 +266,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   if (request.rig().empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
   int checkpoint_interval = options_.default_checkpoint_interval;
   if (request.has_checkpoint_interval()) {
-    SLTUNE_RETURN_IF_ERROR(core::CheckInRange("checkpoint_interval", request.checkpoint_interval(), core::kIntervalRange));
+    SLTUNE_RETURN_IF_ERROR(core::CheckInRange("checkpoint_interval", request.checkpoint_interval(),
+                                              core::kIntervalRange));
     checkpoint_interval = request.checkpoint_interval();
   }
   // The one resolution of the spec.
@@ -265,7 +276,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   auto rig = GetRig(request.rig());
   if (!rig.ok()) return RigArgumentError(rig.status());
   if (rig->camera_width() < 1 || rig->camera_height() < 2)
-    return core::InvalidArgument(RigPrefix(request.rig()) + "the camera must be at least 1 x 2 pixels");
+    return core::InvalidArgument(RigPrefix(request.rig()) +
+                                 "the camera must be at least 1 x 2 pixels");
   // The budget needs the rig's N; the cost is shown as expected_cost (spec_convert.h).
   auto for_rig = FitSpecToRig(*resolved, BudgetOf(request.spec()), *rig);
   if (!for_rig.ok()) return for_rig.status();
@@ -285,7 +297,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   }
   std::string id = NewSessionId();
   std::error_code exists_error;
-  while (sessions_.count(id) || fs::exists(options_.state_dir / "sessions" / id, exists_error)) id = NewSessionId();
+  while (sessions_.count(id) || fs::exists(options_.state_dir / "sessions" / id, exists_error))
+    id = NewSessionId();
 
   auto s = std::make_unique<Session>();
   s->meta.id = id;
@@ -304,11 +317,12 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
     // The store removed what it had made; the client hears the cause without our paths.
     spdlog::error("CreateSession: session {}: {} (in {})", id, store.status().message(),
                   (options_.state_dir / "sessions" / id).string());
-    return core::Status(store.status().code(),
-                        store.status().code() == core::StatusCode::kResourceExhausted
-                            ? "cannot create the session: the state directory's disk is full"
-                            : "cannot create the session: its folder in the state directory cannot be written (the "
-                              "daemon's log says why)");
+    return core::Status(
+        store.status().code(),
+        store.status().code() == core::StatusCode::kResourceExhausted
+            ? "cannot create the session: the state directory's disk is full"
+            : "cannot create the session: its folder in the state directory cannot be written (the "
+              "daemon's log says why)");
   }
   s->store = std::move(*store);
   s->info.set_id(id);
@@ -328,17 +342,20 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
     if (!written.ok()) {
       LogStoreError(*s, written.status());
       (void)s->store->RemoveAll();  // best effort: the client hears the write error
-      return core::Status(written.status().code(), "cannot create the session: its warm start could not be written (the "
-                                                   "daemon's log says why)");
+      return core::Status(written.status().code(),
+                          "cannot create the session: its warm start could not be written (the "
+                          "daemon's log says why)");
     }
     s->info.set_last_checkpoint_iteration(0);
   }
   Session& session = *s;
   sessions_.emplace(id, std::move(s));
   SetStateLocked(session, v1::SESSION_STATE_CREATED,
-                 "created on rig " + session.meta.rig + (warm ? ", warm start from " + warm->source : std::string()));
+                 "created on rig " + session.meta.rig +
+                     (warm ? ", warm start from " + warm->source : std::string()));
   if (request.start()) {
-    if (core::Status status = StartLocked(session, !request.wait_for_rig()); !status.ok()) return status;
+    if (core::Status status = StartLocked(session, !request.wait_for_rig()); !status.ok())
+      return status;
   }
   return SnapshotLocked(session);
 }
@@ -346,12 +363,15 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
 core::Status SessionManagerImpl::StartLocked(Session& s, bool check_rig_busy) {
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
   const v1::SessionState state = s.info.state();
-  if (state != v1::SESSION_STATE_CREATED && state != v1::SESSION_STATE_STOPPED && state != v1::SESSION_STATE_INTERRUPTED)
-    return core::FailedPrecondition("session " + s.meta.id + " is " + SessionStateName(state) +
-                                    ": only CREATED, STOPPED or INTERRUPTED sessions can be started");
+  if (state != v1::SESSION_STATE_CREATED && state != v1::SESSION_STATE_STOPPED &&
+      state != v1::SESSION_STATE_INTERRUPTED)
+    return core::FailedPrecondition(
+        "session " + s.meta.id + " is " + SessionStateName(state) +
+        ": only CREATED, STOPPED or INTERRUPTED sessions can be started");
   if (check_rig_busy) {
     if (std::string busy = lender_.BusyReasonLocked(s.meta.rig); !busy.empty())
-      return core::FailedPrecondition(busy + " (the session asked not to wait: wait_for_rig = false)");
+      return core::FailedPrecondition(busy +
+                                      " (the session asked not to wait: wait_for_rig = false)");
   }
   EnqueueLocked(s, state == v1::SESSION_STATE_CREATED
                        ? "started"
@@ -396,10 +416,12 @@ void SessionManagerImpl::ScheduleLocked() {
                                                            : "worker slot granted");
     try {
       s->worker = std::thread([this, s] { RunWorker(s); });
-    } catch (const std::system_error& error) {  // out of threads: this session fails, the daemon goes on
+    } catch (
+        const std::system_error& error) {  // out of threads: this session fails, the daemon goes on
       s->worker_active = false;
       lender_.pool().Release(id, s->meta.rig);
-      SetStateLocked(*s, v1::SESSION_STATE_FAILED, std::string("cannot start a worker thread: ") + error.what());
+      SetStateLocked(*s, v1::SESSION_STATE_FAILED,
+                     std::string("cannot start a worker thread: ") + error.what());
     }
   }
   // Queue positions moved.
@@ -422,7 +444,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Pause(const std::string& id) {
   if (!s.ok()) return s.status();
   Session& session = **s;
   if (session.info.state() != v1::SESSION_STATE_RUNNING)
-    return core::FailedPrecondition("session " + id + " is " + SessionStateName(session.info.state()) +
+    return core::FailedPrecondition("session " + id + " is " +
+                                    SessionStateName(session.info.state()) +
                                     ": only a RUNNING session can be paused");
   session.pause_requested = true;
   if (session.job) session.job->Pause();
@@ -436,7 +459,8 @@ core::StatusOr<v1::Session> SessionManagerImpl::Resume(const std::string& id) {
   if (!s.ok()) return s.status();
   Session& session = **s;
   if (session.info.state() != v1::SESSION_STATE_PAUSED)
-    return core::FailedPrecondition("session " + id + " is " + SessionStateName(session.info.state()) +
+    return core::FailedPrecondition("session " + id + " is " +
+                                    SessionStateName(session.info.state()) +
                                     ": only a PAUSED session can be resumed");
   if (!session.worker_active) {
     // Paused before a restart: its worker is gone; it resumes from its last checkpoint.
@@ -488,13 +512,14 @@ std::vector<v1::Session> SessionManagerImpl::List(const v1::ListSessionsRequest&
   std::lock_guard lock(mutex_);
   std::vector<v1::Session> out;
   for (const auto& [id, s] : sessions_) {
-    if (request.states_size() > 0 &&
-        std::find(request.states().begin(), request.states().end(), s->info.state()) == request.states().end())
+    if (request.states_size() > 0 && std::find(request.states().begin(), request.states().end(),
+                                               s->info.state()) == request.states().end())
       continue;
     out.push_back(SnapshotLocked(*s));
   }
   std::sort(out.begin(), out.end(), [](const v1::Session& a, const v1::Session& b) {
-    if (a.created_unix_ms() != b.created_unix_ms()) return a.created_unix_ms() > b.created_unix_ms();
+    if (a.created_unix_ms() != b.created_unix_ms())
+      return a.created_unix_ms() > b.created_unix_ms();
     return a.id() > b.id();
   });
   return out;
@@ -508,7 +533,8 @@ core::Status SessionManagerImpl::Delete(const std::string& id) {
     if (!found.ok()) return found.status();
     Session& s = **found;
     if (IsActive(s.info.state()) || s.worker_active)
-      return core::FailedPrecondition("session " + id + " is " + SessionStateName(s.info.state()) + ": stop it first");
+      return core::FailedPrecondition("session " + id + " is " + SessionStateName(s.info.state()) +
+                                      ": stop it first");
     JoinWorkerLocked(s);
     {
       std::lock_guard events_lock(s.events_mutex);
@@ -542,7 +568,8 @@ void SessionManagerImpl::Shutdown() {
     }
   }
   worker_ended_.wait(lock, [&] {
-    return std::none_of(sessions_.begin(), sessions_.end(), [](const auto& entry) { return entry.second->worker_active; });
+    return std::none_of(sessions_.begin(), sessions_.end(),
+                        [](const auto& entry) { return entry.second->worker_active; });
   });
   for (auto& [id, s] : sessions_) {
     JoinWorkerLocked(*s);
@@ -554,28 +581,33 @@ void SessionManagerImpl::Shutdown() {
   spdlog::info("session manager shut down");
 }
 
-
 // ---------------------------------------------------------------------------
 // Watching
 
-core::StatusOr<std::shared_ptr<WatcherQueue>> SessionManagerImpl::Watch(const v1::WatchSessionRequest& request) {
+core::StatusOr<std::shared_ptr<WatcherQueue>> SessionManagerImpl::Watch(
+    const v1::WatchSessionRequest& request) {
   int max_queue = request.max_queue() == 0 ? WatcherQueue::kDefaultMaxQueue : request.max_queue();
   if (max_queue < 1 || max_queue > WatcherQueue::kMaxMaxQueue)
-    return core::InvalidArgument("max_queue must be in [1, " + std::to_string(WatcherQueue::kMaxMaxQueue) +
-                                 "] (0 = default " + std::to_string(WatcherQueue::kDefaultMaxQueue) + "), got " +
+    return core::InvalidArgument("max_queue must be in [1, " +
+                                 std::to_string(WatcherQueue::kMaxMaxQueue) + "] (0 = default " +
+                                 std::to_string(WatcherQueue::kDefaultMaxQueue) + "), got " +
                                  std::to_string(request.max_queue()));
   if (request.from_iteration() < -1)
-    return core::InvalidArgument("from_iteration must be -1 (live only) or >= 0, got " + std::to_string(request.from_iteration()));
-  const double rate_hz =
-      request.has_max_iteration_rate_hz() ? request.max_iteration_rate_hz() : WatcherQueue::kDefaultMaxIterationRateHz;
-  if (rate_hz != 0 && !(rate_hz >= WatcherQueue::kMinMaxIterationRateHz && rate_hz <= WatcherQueue::kMaxMaxIterationRateHz))
+    return core::InvalidArgument("from_iteration must be -1 (live only) or >= 0, got " +
+                                 std::to_string(request.from_iteration()));
+  const double rate_hz = request.has_max_iteration_rate_hz()
+                             ? request.max_iteration_rate_hz()
+                             : WatcherQueue::kDefaultMaxIterationRateHz;
+  if (rate_hz != 0 && !(rate_hz >= WatcherQueue::kMinMaxIterationRateHz &&
+                        rate_hz <= WatcherQueue::kMaxMaxIterationRateHz))
     return core::InvalidArgument("max_iteration_rate_hz must be 0 (every iteration) or in [" +
                                  core::FormatNumber(WatcherQueue::kMinMaxIterationRateHz) + ", " +
-                                 core::FormatNumber(WatcherQueue::kMaxMaxIterationRateHz) + "] Hz, got " +
-                                 core::FormatNumber(rate_hz));
-  const auto min_interval = rate_hz == 0 ? WatcherQueue::Clock::duration::zero()
-                                         : std::chrono::duration_cast<WatcherQueue::Clock::duration>(
-                                               std::chrono::duration<double>(1.0 / rate_hz));
+                                 core::FormatNumber(WatcherQueue::kMaxMaxIterationRateHz) +
+                                 "] Hz, got " + core::FormatNumber(rate_hz));
+  const auto min_interval = rate_hz == 0
+                                ? WatcherQueue::Clock::duration::zero()
+                                : std::chrono::duration_cast<WatcherQueue::Clock::duration>(
+                                      std::chrono::duration<double>(1.0 / rate_hz));
   std::lock_guard lock(mutex_);
   auto found = RequireLocked(request.session_id());
   if (!found.ok()) return found.status();
@@ -607,37 +639,43 @@ using manager_internal::SessionManagerImpl;
 
 core::Status DaemonOptions::Check() const {
   if (state_dir.empty()) return core::InvalidArgument("state_dir is required");
-  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_running_virtual", max_running_virtual, kMaxRunningVirtualRange));
   SLTUNE_RETURN_IF_ERROR(
-      core::CheckInRange("default_checkpoint_interval", default_checkpoint_interval, core::kIntervalRange));
-  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
+      core::CheckInRange("max_running_virtual", max_running_virtual, kMaxRunningVirtualRange));
+  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("default_checkpoint_interval",
+                                            default_checkpoint_interval, core::kIntervalRange));
   SLTUNE_RETURN_IF_ERROR(
-      core::CheckInRange("max_checkpoint_failures", max_checkpoint_failures, kMaxCheckpointFailuresRange));
-  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("rig_open_timeout_s", rig_open_timeout_s, kRigOpenTimeoutRange));
+      core::CheckInRange("max_history_events", max_history_events, kMaxHistoryEventsRange));
+  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("max_checkpoint_failures", max_checkpoint_failures,
+                                            kMaxCheckpointFailuresRange));
+  SLTUNE_RETURN_IF_ERROR(
+      core::CheckInRange("rig_open_timeout_s", rig_open_timeout_s, kRigOpenTimeoutRange));
   for (std::size_t i = 0; i < rigs.size(); ++i)
     if (rigs[i].empty()) return core::InvalidArgument("rigs[" + std::to_string(i) + "] is empty");
   for (std::size_t i = 0; i < exclusive_rigs.size(); ++i)
-    if (exclusive_rigs[i].empty()) return core::InvalidArgument("exclusive_rigs[" + std::to_string(i) + "] is empty");
+    if (exclusive_rigs[i].empty())
+      return core::InvalidArgument("exclusive_rigs[" + std::to_string(i) + "] is empty");
   for (std::size_t i = 0; i < scene_dirs.size(); ++i)
     if (!scene_dirs[i].is_absolute())
-      return core::InvalidArgument("scene_dirs[" + std::to_string(i) + "] must be an absolute folder, got '" +
-                                   scene_dirs[i].string() + "'");
+      return core::InvalidArgument("scene_dirs[" + std::to_string(i) +
+                                   "] must be an absolute folder, got '" + scene_dirs[i].string() +
+                                   "'");
   return core::Status::Ok();
 }
 
-core::StatusOr<std::unique_ptr<SessionManager>> OpenSessionManagerWithRigFactory(const DaemonOptions& options,
-                                                                                 RigFactory factory,
-                                                                                 SpecDescriber describe) {
+core::StatusOr<std::unique_ptr<SessionManager>> OpenSessionManagerWithRigFactory(
+    const DaemonOptions& options, RigFactory factory, SpecDescriber describe) {
   SLTUNE_RETURN_IF_ERROR(options.Check());
-  auto manager = std::make_unique<SessionManagerImpl>(options, std::move(factory), std::move(describe));
+  auto manager =
+      std::make_unique<SessionManagerImpl>(options, std::move(factory), std::move(describe));
   SLTUNE_RETURN_IF_ERROR(manager->Load());
   return std::unique_ptr<SessionManager>(std::move(manager));
 }
 
 core::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Open(const DaemonOptions& options) {
-  return OpenSessionManagerWithRigFactory(options, [](const std::string& spec, const devices::RigOpenOptions& limits) {
-    return devices::CreateRig(spec, limits);
-  });
+  return OpenSessionManagerWithRigFactory(
+      options, [](const std::string& spec, const devices::RigOpenOptions& limits) {
+        return devices::CreateRig(spec, limits);
+      });
 }
 
 }  // namespace sltune::server

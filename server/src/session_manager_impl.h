@@ -30,7 +30,6 @@
 #include "rig_operations_impl.h"
 #include "rig_pool.h"
 #include "shown.h"
-#include "state_store.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/eta.h"
@@ -41,6 +40,7 @@
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/triangulation.h"
 #include "sltune/server/session_manager.h"
+#include "state_store.h"
 
 // A named namespace, not an anonymous one: four files share these.
 namespace sltune::server::manager_internal {
@@ -56,7 +56,8 @@ inline bool IsEnded(v1::SessionState state) {
 }
 
 inline std::int64_t NowUnixMs() {
-  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 
@@ -64,7 +65,8 @@ inline std::int64_t NowUnixMs() {
 // Restore checks, and no captures.
 class OfflineSystem final : public core::ImagingSystem {
  public:
-  OfflineSystem(int columns, int width, int height) : columns_(columns), width_(width), height_(height) {}
+  OfflineSystem(int columns, int width, int height)
+      : columns_(columns), width_(width), height_(height) {}
   int num_columns() const override { return columns_; }
   int width() const override { return width_; }
   int height() const override { return height_; }
@@ -101,9 +103,10 @@ struct Session {
   bool stop_requested = false;
   bool shutdown_requested = false;
   bool pause_requested = false;
-  core::TuningJob* job = nullptr;  // the worker's job while it runs
+  core::TuningJob* job = nullptr;                   // the worker's job while it runs
   CaptureAccounting* capture_accounting = nullptr;  // the worker's, while it holds the rig
-  std::optional<core::PatternSet> patterns;  // the newest patterns and decoder of this process's jobs
+  std::optional<core::PatternSet>
+      patterns;  // the newest patterns and decoder of this process's jobs
   std::optional<core::Decoder> decoder;
   int snapshot_iteration = 0;
   // The last iteration's end, or the start of the run (MakeJob) or of a resume.
@@ -139,10 +142,12 @@ class SessionManagerImpl final : public SessionManager {
  public:
   SessionManagerImpl(const DaemonOptions& options, RigFactory factory, SpecDescriber describe)
       : options_(options),
-        describe_(describe ? std::move(describe)
-                           : SpecDescriber([](const std::string& spec) { return DescribeSpec(spec, nullptr); })),
+        describe_(describe ? std::move(describe) : SpecDescriber([](const std::string& spec) {
+          return DescribeSpec(spec, nullptr);
+        })),
         lender_(options_, std::move(factory), mutex_, [this] { ScheduleLocked(); }),
-        rig_operations_(lender_, [this](const v1::GetResultRequest& request) { return LoadResult(request); }) {}
+        rig_operations_(
+            lender_, [this](const v1::GetResultRequest& request) { return LoadResult(request); }) {}
   ~SessionManagerImpl() override { Shutdown(); }
 
   core::Status Load();
@@ -158,7 +163,8 @@ class SessionManagerImpl final : public SessionManager {
   core::StatusOr<v1::Session> Get(const std::string& id) override;
   std::vector<v1::Session> List(const v1::ListSessionsRequest& request) override;
   core::Status Delete(const std::string& id) override;
-  core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(const v1::WatchSessionRequest& request) override;
+  core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(
+      const v1::WatchSessionRequest& request) override;
   core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override;
   core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) override;
   core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override;
@@ -204,7 +210,8 @@ class SessionManagerImpl final : public SessionManager {
     return *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
   }
   // Results.
-  static core::StatusOr<OfflineJob> RestoreOffline(const SessionMeta& meta, const core::SessionSpec& spec,
+  static core::StatusOr<OfflineJob> RestoreOffline(const SessionMeta& meta,
+                                                   const core::SessionSpec& spec,
                                                    const std::string& bytes);
   core::StatusOr<SessionResult> LoadResult(const v1::GetResultRequest& request);
 
@@ -212,9 +219,11 @@ class SessionManagerImpl final : public SessionManager {
   // started from those patterns (and decoder), and where they came from.
   struct WarmStartCheckpoint {
     std::string bytes;
-    std::string source;  // "session s-...", "session s-... checkpoint c-...", "a pattern set", "code mps16"
+    std::string
+        source;  // "session s-...", "session s-... checkpoint c-...", "a pattern set", "code mps16"
   };
-  core::StatusOr<WarmStartCheckpoint> MakeWarmStart(const v1::WarmStart& warm, const core::SessionSpec& spec,
+  core::StatusOr<WarmStartCheckpoint> MakeWarmStart(const v1::WarmStart& warm,
+                                                    const core::SessionSpec& spec,
                                                     const v1::RigInfo& rig);
 
   const DaemonOptions options_;

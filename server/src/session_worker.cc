@@ -1,6 +1,4 @@
 // The worker thread of one run of a session (session_manager_impl.h).
-#include "session_manager_impl.h"
-
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -8,9 +6,10 @@
 #include <exception>
 #include <optional>
 
-#include "spec_convert.h"
+#include "session_manager_impl.h"
 #include "sltune/core/float_environment.h"
 #include "sltune/devices/imaging_adapter.h"
+#include "spec_convert.h"
 
 namespace sltune::server::manager_internal {
 namespace {
@@ -30,7 +29,8 @@ struct SessionManagerImpl::WorkerRun {
   std::unique_ptr<devices::Rig> own_rig;  // a virtual rig of this run's own
   devices::Rig* rig = nullptr;            // own_rig's, or the pool's exclusive one
   bool acquired = false;
-  std::optional<CaptureAccounting> capture_accounting;  // the rig's counters for Session and PhaseTimes
+  std::optional<CaptureAccounting>
+      capture_accounting;  // the rig's counters for Session and PhaseTimes
   std::unique_ptr<devices::RigImagingSystem> system;
   std::unique_ptr<core::TuningJob> job;
   std::string failure;  // "" while nothing failed
@@ -87,7 +87,9 @@ bool SessionManagerImpl::MakeJob(WorkerRun& run) {
   s->decoder = job.decoder();
   s->snapshot_iteration = job.iteration();
   if (!restored_from.empty())
-    EmitState(*s, s->info.state(), "resumed from checkpoint " + restored_from + " at iteration " + std::to_string(job.iteration()));
+    EmitState(*s, s->info.state(),
+              "resumed from checkpoint " + restored_from + " at iteration " +
+                  std::to_string(job.iteration()));
   s->job = &job;
   // A run's clock starts here: taking the rig and restoring are not iterations.
   s->last_tick = std::chrono::steady_clock::now();
@@ -117,8 +119,10 @@ std::string SessionManagerImpl::RestoreNewestCheckpoint(WorkerRun& run) {
       refused = WithPrefix(restored.status(), "checkpoint " + it->checkpoint_id() + ": ");
     }
     const bool older = std::next(it) != checkpoints.rend();
-    const std::string warning = refused.message() + (older ? "; falling back to the previous checkpoint " + std::next(it)->checkpoint_id()
-                                                           : "; no older checkpoint: starting from iteration 0");
+    const std::string warning =
+        refused.message() +
+        (older ? "; falling back to the previous checkpoint " + std::next(it)->checkpoint_id()
+               : "; no older checkpoint: starting from iteration 0");
     spdlog::warn("session {}: {}", run.id, warning);
     std::lock_guard lock(mutex_);
     s->info.set_warning(warning);
@@ -128,7 +132,8 @@ std::string SessionManagerImpl::RestoreNewestCheckpoint(WorkerRun& run) {
     std::lock_guard lock(mutex_);
     if (s->info.iteration() > 0) {
       // E.g. a crash before the first checkpoint.
-      const std::string warning = "no checkpoint to resume iteration " + std::to_string(s->info.iteration()) +
+      const std::string warning = "no checkpoint to resume iteration " +
+                                  std::to_string(s->info.iteration()) +
                                   " from: starting from iteration 0";
       spdlog::warn("session {}: {}", run.id, warning);
       s->info.set_warning(warning);
@@ -142,11 +147,13 @@ std::string SessionManagerImpl::RestoreNewestCheckpoint(WorkerRun& run) {
 void SessionManagerImpl::RunJob(WorkerRun& run) {
   core::TuningJob& job = *run.job;
   Session* s = run.s;
-  job.SetCallback([this, s, &job](const core::IterationReport& report) { OnIteration(*s, job, report); });
+  job.SetCallback(
+      [this, s, &job](const core::IterationReport& report) { OnIteration(*s, job, report); });
   core::Status run_status;
   try {
     run_status = job.Run();
-  } catch (const std::exception& error) {  // e.g. out of memory: this session fails, the daemon goes on
+  } catch (
+      const std::exception& error) {  // e.g. out of memory: this session fails, the daemon goes on
     run_status = core::Internal(std::string("internal error: ") + error.what());
   }
   if (!run_status.ok()) run.failure = run_status.message();
@@ -181,8 +188,10 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
     if (run.job->finished()) {
       outcome = v1::SESSION_STATE_FINISHED;
       reason = run.job->converged()
-                   ? run.job->converged_reason() + "; stopped after " + std::to_string(run.job->iteration()) + " of " +
-                         std::to_string(s->spec.total_iterations()) + " iterations (until_converged)"
+                   ? run.job->converged_reason() + "; stopped after " +
+                         std::to_string(run.job->iteration()) + " of " +
+                         std::to_string(s->spec.total_iterations()) +
+                         " iterations (until_converged)"
                    : "all " + std::to_string(s->spec.total_iterations()) + " iterations done";
     } else if (shutdown && paused) {
       // A pause outlives the daemon: the next start keeps it PAUSED.
@@ -207,12 +216,15 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
     if (run.job->iteration() != last_checkpoint && worth_keeping) {
       // The result must be on disk (written and fsynced) before FINISHED is reported.
       if (core::Status written = WriteCheckpoint(*s, *run.job); !written.ok()) {
-        const std::string lost = "its checkpoint at iteration " + std::to_string(run.job->iteration()) +
-                                 " could not be written (" +
-                                 (written.code() == core::StatusCode::kResourceExhausted ? "the disk is full"
-                                                                                         : "see the warning") +
-                                 ")" + (last_checkpoint >= 0 ? "; the last one kept is at iteration " + std::to_string(last_checkpoint)
-                                                     : std::string("; no checkpoint of it is kept"));
+        const std::string lost =
+            "its checkpoint at iteration " + std::to_string(run.job->iteration()) +
+            " could not be written (" +
+            (written.code() == core::StatusCode::kResourceExhausted ? "the disk is full"
+                                                                    : "see the warning") +
+            ")" +
+            (last_checkpoint >= 0
+                 ? "; the last one kept is at iteration " + std::to_string(last_checkpoint)
+                 : std::string("; no checkpoint of it is kept"));
         if (outcome == v1::SESSION_STATE_FINISHED) {
           outcome = v1::SESSION_STATE_FAILED;
           reason = "all iterations done, but " + lost;
@@ -281,15 +293,15 @@ core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& jo
 void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, int iteration,
                                                      const core::Status& failure) {
   // The log has the folder's path; the message (also the client's) names the file without it.
-  spdlog::error("session {}: checkpoint at iteration {} failed: {} (in {})", s.meta.id, iteration, failure.message(),
-                s.store->dir().string());
+  spdlog::error("session {}: checkpoint at iteration {} failed: {} (in {})", s.meta.id, iteration,
+                failure.message(), s.store->dir().string());
   const int failures = s.info.checkpoint_failures() + 1;
   s.info.set_checkpoint_failures(failures);
   const std::string where = "sessions/" + s.meta.id + "/checkpoints";
   const std::string why = WhyNotWritten(failure);
-  const std::string warning = "checkpoint at iteration " + std::to_string(iteration) + " failed: " + why + " (" +
-                              where + " in the state directory; " + std::to_string(failures) + " in a row; " +
-                              failure.message() + ")";
+  const std::string warning = "checkpoint at iteration " + std::to_string(iteration) +
+                              " failed: " + why + " (" + where + " in the state directory; " +
+                              std::to_string(failures) + " in a row; " + failure.message() + ")";
   s.info.set_warning(warning);
   EmitWarning(s, warning);
   if (failures >= options_.max_checkpoint_failures) {
@@ -303,7 +315,8 @@ void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, int iteration,
   }
 }
 
-void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report) {
+void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job,
+                                     const core::IterationReport& report) {
   {
     std::lock_guard lock(mutex_);
     const auto now = std::chrono::steady_clock::now();
@@ -328,7 +341,8 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job, const cor
     v1::SessionEvent iteration_event;
     *iteration_event.mutable_iteration() = ToIterationEvent(report);
     iteration_event.mutable_iteration()->set_eta_s(eta_s);
-    if (s.capture_accounting) s.capture_accounting->Update(&s.info, iteration_event.mutable_iteration()->mutable_times());
+    if (s.capture_accounting)
+      s.capture_accounting->Update(&s.info, iteration_event.mutable_iteration()->mutable_times());
     Emit(s, std::move(iteration_event));
     if (report.has_metrics) {
       *s.info.mutable_last_metrics() = ToProto(report.heldout);

@@ -1,9 +1,9 @@
 #include "state_store.h"
 
-#include <spdlog/spdlog.h>
-
 #include <fcntl.h>
+#include <google/protobuf/util/json_util.h>
 #include <openssl/evp.h>
+#include <spdlog/spdlog.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
@@ -16,12 +16,10 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
-#include <optional>
-#include <stdexcept>
-#include <sstream>
-
-#include <google/protobuf/util/json_util.h>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
 
 #include "shown.h"
 #include "sltune/core/json_input.h"
@@ -52,9 +50,10 @@ std::string Named(const fs::path& path) {
 // our bugs); other errors are INTERNAL.
 core::Status ErrnoStatus(const std::string& what, const fs::path& path) {
   const int error = errno;
-  const std::string message =
-      what + " " + Named(path) + ": " + std::strerror(error) + " (errno " + std::to_string(error) + ")";
-  return error == ENOSPC || error == EDQUOT ? core::ResourceExhausted(message) : core::Internal(message);
+  const std::string message = what + " " + Named(path) + ": " + std::strerror(error) + " (errno " +
+                              std::to_string(error) + ")";
+  return error == ENOSPC || error == EDQUOT ? core::ResourceExhausted(message)
+                                            : core::Internal(message);
 }
 
 core::Status WriteAll(int fd, std::string_view bytes, const fs::path& path) {
@@ -97,17 +96,22 @@ template <typename Message>
 core::StatusOr<std::string> ToJson(const Message& message) {
   std::string out;
   const auto status = google::protobuf::util::MessageToJsonString(message, &out, FileJsonOptions());
-  if (!status.ok()) return core::Internal("cannot print " + message.GetTypeName() + " as JSON: " + status.ToString());
+  if (!status.ok())
+    return core::Internal("cannot print " + message.GetTypeName() +
+                          " as JSON: " + status.ToString());
   return out;
 }
 
 template <typename Message>
 core::Status FromJson(std::string_view text, Message* message) {
   google::protobuf::util::JsonParseOptions options;
-  options.ignore_unknown_fields = true;  // files of a newer daemon still load
+  options.ignore_unknown_fields = true;                  // files of a newer daemon still load
   SLTUNE_RETURN_IF_ERROR(core::CheckJsonNesting(text));  // protobuf's parser recurses per level
-  const auto status = google::protobuf::util::JsonStringToMessage(std::string(text), message, options);
-  if (!status.ok()) return core::InvalidArgument(core::ShownBare(status.ToString(), 200));  // it may quote the input
+  const auto status =
+      google::protobuf::util::JsonStringToMessage(std::string(text), message, options);
+  if (!status.ok())
+    return core::InvalidArgument(
+        core::ShownBare(status.ToString(), 200));  // it may quote the input
   return core::Status::Ok();
 }
 
@@ -133,29 +137,33 @@ core::StatusOr<std::string> MetaToJson(const SessionMeta& meta) {
 // required); a float or one outside [low, high] is refused, never converted
 // (nlohmann's get<int64_t>() of 1e26 is undefined behaviour; fuzz_session_files).
 template <typename Int>
-Int IntegerMember(const nlohmann::json& j, const char* key, std::optional<Int> fallback, Int low, Int high) {
+Int IntegerMember(const nlohmann::json& j, const char* key, std::optional<Int> fallback, Int low,
+                  Int high) {
   const auto it = j.find(key);
   if (it == j.end()) {
     if (fallback) return *fallback;
     throw std::invalid_argument(std::string(key) + " is missing");
   }
-  // nlohmann stores a non-negative integer as unsigned: compare it unsigned, so that 2^64 - 1 is not -1.
+  // nlohmann stores a non-negative integer as unsigned: compare it unsigned, so that 2^64 - 1 is
+  // not -1.
   bool fits = false;
   if (it->is_number_unsigned()) {
     const std::uint64_t value = it->get<std::uint64_t>();
-    fits = value <= static_cast<std::uint64_t>(high) && (low <= 0 || value >= static_cast<std::uint64_t>(low));
+    fits = value <= static_cast<std::uint64_t>(high) &&
+           (low <= 0 || value >= static_cast<std::uint64_t>(low));
   } else if (it->is_number_integer()) {
     fits = it->get<std::int64_t>() >= low && it->get<std::int64_t>() <= high;
   }
   if (!fits)
-    throw std::invalid_argument(std::string(key) + " must be an integer in [" + std::to_string(low) + ", " +
-                                std::to_string(high) + "]");
+    throw std::invalid_argument(std::string(key) + " must be an integer in [" +
+                                std::to_string(low) + ", " + std::to_string(high) + "]");
   return static_cast<Int>(it->get<std::int64_t>());
 }
 
 core::Status MetaFromJson(const std::string& text, const fs::path& path, SessionMeta* meta) {
   const auto parsed = core::ParseJsonInput(text);
-  if (!parsed.ok()) return core::InvalidArgument("'" + path.string() + "': " + parsed.status().message());
+  if (!parsed.ok())
+    return core::InvalidArgument("'" + path.string() + "': " + parsed.status().message());
   const nlohmann::json& j = *parsed;
   if (!j.is_object()) return core::InvalidArgument("'" + path.string() + "' is not a JSON object");
   try {
@@ -163,8 +171,10 @@ core::Status MetaFromJson(const std::string& text, const fs::path& path, Session
     meta->name = j.value("name", std::string());
     meta->rig = j.at("rig").get<std::string>();
     constexpr int kMaxInt = std::numeric_limits<int>::max();
-    meta->checkpoint_interval = IntegerMember<int>(j, "checkpoint_interval", std::nullopt, 1, kMaxInt);
-    meta->created_unix_ms = IntegerMember<std::int64_t>(j, "created_unix_ms", 0, 0, std::numeric_limits<std::int64_t>::max());
+    meta->checkpoint_interval =
+        IntegerMember<int>(j, "checkpoint_interval", std::nullopt, 1, kMaxInt);
+    meta->created_unix_ms = IntegerMember<std::int64_t>(j, "created_unix_ms", 0, 0,
+                                                        std::numeric_limits<std::int64_t>::max());
     meta->wait_for_rig = j.value("wait_for_rig", true);
     meta->projector_columns = IntegerMember<int>(j, "projector_columns", 0, 0, kMaxInt);
     meta->camera_width = IntegerMember<int>(j, "camera_width", 0, 0, kMaxInt);
@@ -212,7 +222,8 @@ core::Status WriteFileAtomically(const fs::path& path, std::string_view bytes, i
   core::Status status = WriteAll(fd, bytes, temp);
   if (status.ok() && ::fsync(fd) != 0) status = ErrnoStatus("cannot fsync", temp);
   ::close(fd);
-  if (status.ok() && ::rename(temp.c_str(), path.c_str()) != 0) status = ErrnoStatus("cannot rename over", path);
+  if (status.ok() && ::rename(temp.c_str(), path.c_str()) != 0)
+    status = ErrnoStatus("cannot rename over", path);
   if (!status.ok()) {
     ::unlink(temp.c_str());
     return status;
@@ -223,7 +234,8 @@ core::Status WriteFileAtomically(const fs::path& path, std::string_view bytes, i
 core::Status MakeDirectory(const fs::path& path, int mode) {
   std::error_code error;
   if (fs::is_directory(path, error)) return core::Status::Ok();
-  if (!path.parent_path().empty() && path.parent_path() != path) SLTUNE_RETURN_IF_ERROR(MakeDirectory(path.parent_path(), mode));
+  if (!path.parent_path().empty() && path.parent_path() != path)
+    SLTUNE_RETURN_IF_ERROR(MakeDirectory(path.parent_path(), mode));
   if (::mkdir(path.c_str(), static_cast<mode_t>(mode)) != 0 && errno != EEXIST)
     return ErrnoStatus("cannot create folder", path);
   return core::Status::Ok();
@@ -235,7 +247,8 @@ SessionStore::~SessionStore() {
   if (progress_fd_ >= 0) ::close(progress_fd_);
 }
 
-core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const fs::path& dir, const SessionMeta& meta) {
+core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const fs::path& dir,
+                                                                   const SessionMeta& meta) {
   std::error_code error;
   if (fs::exists(dir, error)) return core::Internal("the session folder exists already");
   // A half-made folder (a full disk) is removed: the next load must not find it.
@@ -255,7 +268,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const fs::pat
   return made;
 }
 
-core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path& dir, Loaded* loaded) {
+core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path& dir,
+                                                                 Loaded* loaded) {
   auto meta_text = ReadFile(dir / kSessionFile);
   if (!meta_text.ok()) return meta_text.status();
   SLTUNE_RETURN_IF_ERROR(MetaFromJson(*meta_text, dir / kSessionFile, &loaded->meta));
@@ -277,8 +291,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
       ++line_number;
       if (newline == std::string::npos) {
         // A line without its newline is the torn tail of a write cut short by a crash.
-        loaded->warnings.push_back("ignored the torn last line " + std::to_string(line_number) + " of " +
-                                   kProgressFile);
+        loaded->warnings.push_back("ignored the torn last line " + std::to_string(line_number) +
+                                   " of " + kProgressFile);
         break;
       }
       const std::string_view line(text->data() + start, newline - start);
@@ -287,8 +301,8 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
         if (FromJson(line, &event).ok())
           loaded->events.push_back(std::move(event));
         else
-          loaded->warnings.push_back("ignored unreadable line " + std::to_string(line_number) + " of " +
-                                     kProgressFile);
+          loaded->warnings.push_back("ignored unreadable line " + std::to_string(line_number) +
+                                     " of " + kProgressFile);
       }
       start = newline + 1;
       good_end = start;
@@ -296,15 +310,16 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
     if (good_end < text->size()) {
       // Cut the torn tail so the next append starts on a line of its own.
       if (::truncate(progress.c_str(), static_cast<off_t>(good_end)) != 0)
-        loaded->warnings.push_back(std::string("cannot truncate the torn line of ") + kProgressFile + ": " +
-                                   std::strerror(errno));
+        loaded->warnings.push_back(std::string("cannot truncate the torn line of ") +
+                                   kProgressFile + ": " + std::strerror(errno));
     }
   }
 
   // Temporaries of writes a crash cut short are never valid: remove them.
   std::error_code error;
   for (const fs::path& folder : {dir, dir / kCheckpointDir}) {
-    for (auto it = fs::directory_iterator(folder, error); !error && it != fs::directory_iterator(); it.increment(error))
+    for (auto it = fs::directory_iterator(folder, error); !error && it != fs::directory_iterator();
+         it.increment(error))
       if (it->path().extension() == ".tmp") fs::remove(it->path(), error);
   }
   SLTUNE_RETURN_IF_ERROR(MakeDirectory(dir / kCheckpointDir));
@@ -382,11 +397,14 @@ core::Status SessionStore::AppendEvent(const v1::SessionEvent& event) {
 
 core::Status SessionStore::SyncProgress() {
   std::lock_guard lock(mutex_);
-  if (progress_fd_ >= 0 && ::fdatasync(progress_fd_) != 0) return ErrnoStatus("cannot fsync", dir_ / kProgressFile);
+  if (progress_fd_ >= 0 && ::fdatasync(progress_fd_) != 0)
+    return ErrnoStatus("cannot fsync", dir_ / kProgressFile);
   return core::Status::Ok();
 }
 
-fs::path SessionStore::CheckpointPath(const std::string& id) const { return dir_ / kCheckpointDir / (id + ".ckpt"); }
+fs::path SessionStore::CheckpointPath(const std::string& id) const {
+  return dir_ / kCheckpointDir / (id + ".ckpt");
+}
 
 std::int64_t SessionStore::CheckpointSpaceMargin() const {
   constexpr std::int64_t kBlock = 4096;
@@ -402,20 +420,22 @@ std::int64_t SessionStore::FreeBytes() const {
   return static_cast<std::int64_t>(fs_info.f_bavail) * static_cast<std::int64_t>(fs_info.f_frsize);
 }
 
-core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration, std::string_view bytes) {
+core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration,
+                                                                 std::string_view bytes) {
   const std::string id = CheckpointId(iteration);
   const fs::path path = CheckpointPath(id);
   // The size is known: a disk that cannot hold it is refused before a byte is written.
   const std::int64_t needed = static_cast<std::int64_t>(bytes.size()) + CheckpointSpaceMargin();
   if (const std::int64_t free = FreeBytes(); free >= 0 && free < needed)
-    return core::ResourceExhausted("cannot write checkpoint " + id + ": it needs " + std::to_string(needed) +
-                                   " bytes, the state directory's file system has " + std::to_string(free) +
-                                   " free (ENOSPC)");
+    return core::ResourceExhausted(
+        "cannot write checkpoint " + id + ": it needs " + std::to_string(needed) +
+        " bytes, the state directory's file system has " + std::to_string(free) + " free (ENOSPC)");
   const std::string hex = Sha256Hex(bytes);
   // The checkpoint first, then its checksum: a crash between the two leaves a
   // mismatch, which refuses the new file and falls back to the previous one.
   SLTUNE_RETURN_IF_ERROR(WriteFileAtomically(path, bytes));
-  SLTUNE_RETURN_IF_ERROR(WriteFileAtomically(path.string() + ".sha256", hex + "  " + id + ".ckpt\n"));
+  SLTUNE_RETURN_IF_ERROR(
+      WriteFileAtomically(path.string() + ".sha256", hex + "  " + id + ".ckpt\n"));
   {
     std::lock_guard lock(mutex_);
     const std::int64_t progress = ProgressBytesLocked();
@@ -437,8 +457,8 @@ core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration, 
 std::vector<v1::CheckpointInfo> SessionStore::ListCheckpoints() const {
   std::vector<v1::CheckpointInfo> out;
   std::error_code error;
-  for (auto it = fs::directory_iterator(dir_ / kCheckpointDir, error); !error && it != fs::directory_iterator();
-       it.increment(error)) {
+  for (auto it = fs::directory_iterator(dir_ / kCheckpointDir, error);
+       !error && it != fs::directory_iterator(); it.increment(error)) {
     const fs::path& path = it->path();
     if (path.extension() != ".ckpt") continue;
     const std::string id = path.stem().string();
@@ -455,12 +475,14 @@ std::vector<v1::CheckpointInfo> SessionStore::ListCheckpoints() const {
       info.set_checksum("sha256:" + sha->substr(0, sha->find_first_of(" \n")));
     out.push_back(std::move(info));
   }
-  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.iteration() < b.iteration(); });
+  std::sort(out.begin(), out.end(),
+            [](const auto& a, const auto& b) { return a.iteration() < b.iteration(); });
   return out;
 }
 
 core::StatusOr<std::string> ReadCheckpointFile(const fs::path& session_dir, const std::string& id) {
-  if (!ParseCheckpointId(id)) return core::InvalidArgument("checkpoint_id must be of the form c-IIIIIIII, got " + Shown(id));
+  if (!ParseCheckpointId(id))
+    return core::InvalidArgument("checkpoint_id must be of the form c-IIIIIIII, got " + Shown(id));
   const fs::path path = session_dir / kCheckpointDir / (id + ".ckpt");
   std::error_code error;
   // Messages go to clients: they name the checkpoint, never a path on the
@@ -479,14 +501,17 @@ core::StatusOr<std::string> ReadCheckpointFile(const fs::path& session_dir, cons
   const std::string expected = stored->substr(0, stored->find_first_of(" \n"));
   const std::string actual = Sha256Hex(*bytes);
   if (expected != actual) {
-    spdlog::warn("checkpoint {} refused: checksum mismatch (stored sha256:{}, file sha256:{})", path.string(), expected,
-                 actual);
-    return core::FailedPrecondition("checkpoint " + id + " refused: checksum mismatch (the file is corrupted)");
+    spdlog::warn("checkpoint {} refused: checksum mismatch (stored sha256:{}, file sha256:{})",
+                 path.string(), expected, actual);
+    return core::FailedPrecondition("checkpoint " + id +
+                                    " refused: checksum mismatch (the file is corrupted)");
   }
   return std::move(*bytes);
 }
 
-core::StatusOr<std::string> SessionStore::ReadCheckpoint(const std::string& id) const { return ReadCheckpointFile(dir_, id); }
+core::StatusOr<std::string> SessionStore::ReadCheckpoint(const std::string& id) const {
+  return ReadCheckpointFile(dir_, id);
+}
 
 void SessionStore::PruneCheckpoints(int keep) {
   const auto all = ListCheckpoints();

@@ -1,10 +1,11 @@
 // The state directory on disk (docs/state-directory.md):
 //
 //   STATE/sessions/ID/session.json     what was asked for, written once
-//   STATE/sessions/ID/status.json      the latest v1::Session (state, iteration, ...), replaced atomically
-//   STATE/sessions/ID/progress.jsonl   one v1::SessionEvent per line (protobuf JSON), append-only
-//   STATE/sessions/ID/checkpoints/c-IIIIIIII.ckpt         core::TuningJob::Checkpoint() bytes
-//   STATE/sessions/ID/checkpoints/c-IIIIIIII.ckpt.sha256  "HEX  c-IIIIIIII.ckpt\n" (sha256sum -c reads it)
+//   STATE/sessions/ID/status.json      the latest v1::Session (state, iteration, ...), replaced
+//   atomically STATE/sessions/ID/progress.jsonl   one v1::SessionEvent per line (protobuf JSON),
+//   append-only STATE/sessions/ID/checkpoints/c-IIIIIIII.ckpt         core::TuningJob::Checkpoint()
+//   bytes STATE/sessions/ID/checkpoints/c-IIIIIIII.ckpt.sha256  "HEX  c-IIIIIIII.ckpt\n" (sha256sum
+//   -c reads it)
 //
 // Replaced files (session.json, status.json, checkpoints and their checksums)
 // are written to NAME.tmp, fsynced, renamed over NAME, and the directory is
@@ -41,7 +42,7 @@ struct SessionMeta {
   std::string id;
   std::string name;
   std::string rig;
-  v1::TuningSpec spec;           // as given (unset fields stay unset)
+  v1::TuningSpec spec;  // as given (unset fields stay unset)
   int checkpoint_interval = 50;
   std::int64_t created_unix_ms = 0;
   bool wait_for_rig = true;
@@ -57,13 +58,15 @@ using core::ParseCheckpointId;
 // Lower-case hex SHA-256 (OpenSSL EVP).
 std::string Sha256Hex(std::string_view bytes);
 // NAME.tmp, fsync, rename over NAME, fsync the directory.
-core::Status WriteFileAtomically(const std::filesystem::path& path, std::string_view bytes, int mode = 0640);
+core::Status WriteFileAtomically(const std::filesystem::path& path, std::string_view bytes,
+                                 int mode = 0640);
 // Creates a directory (and parents) with `mode`; OK when it exists.
 core::Status MakeDirectory(const std::filesystem::path& path, int mode = 0750);
 
 // What SessionStore::ReadCheckpoint does, given the session's folder (so a
 // caller can read without holding on to the store).
-core::StatusOr<std::string> ReadCheckpointFile(const std::filesystem::path& session_dir, const std::string& id);
+core::StatusOr<std::string> ReadCheckpointFile(const std::filesystem::path& session_dir,
+                                               const std::string& id);
 
 // Blocks set aside in each session's folder (the file `reserve`) so that its
 // pause or end can still be written to status.json when the disk is full
@@ -81,15 +84,17 @@ class SessionStore {
  public:
   struct Loaded {
     SessionMeta meta;
-    std::optional<v1::Session> status;   // nullopt when status.json is missing or unreadable
+    std::optional<v1::Session> status;     // nullopt when status.json is missing or unreadable
     std::vector<v1::SessionEvent> events;  // progress.jsonl, in file order
-    std::vector<std::string> warnings;   // e.g. a torn last line that was ignored
+    std::vector<std::string> warnings;     // e.g. a torn last line that was ignored
   };
 
   // Creates STATE/sessions/ID with checkpoints/ and writes session.json.
-  static core::StatusOr<std::unique_ptr<SessionStore>> Create(const std::filesystem::path& dir, const SessionMeta& meta);
+  static core::StatusOr<std::unique_ptr<SessionStore>> Create(const std::filesystem::path& dir,
+                                                              const SessionMeta& meta);
   // Reads an existing folder. Fails (naming the path) when session.json is missing or unreadable.
-  static core::StatusOr<std::unique_ptr<SessionStore>> Open(const std::filesystem::path& dir, Loaded* loaded);
+  static core::StatusOr<std::unique_ptr<SessionStore>> Open(const std::filesystem::path& dir,
+                                                            Loaded* loaded);
   ~SessionStore();
   SessionStore(const SessionStore&) = delete;
   SessionStore& operator=(const SessionStore&) = delete;
