@@ -34,6 +34,12 @@ endfunction()
 # Warnings for our own targets only (third-party headers come in as system includes).
 add_library(sltune_warnings INTERFACE)
 target_compile_options(sltune_warnings INTERFACE -Wall -Wextra -Wshadow -Wnon-virtual-dtor)
+# Clang checks the locking annotations (server/src/thread_annotations.h):
+# guarded state touched without its lock, or a *Locked function called
+# without it, fails the build (the fuzzing tree is clang: .ci/run).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  target_compile_options(sltune_warnings INTERFACE -Wthread-safety -Werror=thread-safety)
+endif()
 
 # Vector width of our own kernels. Default: AVX2 + FMA (x86-64-v3) when the
 # build machine has them, the ISA OpenBLAS's sgemm uses here, so the bench's
