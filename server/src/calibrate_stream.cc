@@ -32,15 +32,17 @@ void CalibrateReactor::Run() {
 }
 
 void CalibrateReactor::Emit(const v1::CalibrationEvent& event) {
+  const v1::CalibrationEvent* first = nullptr;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (broken_ || finished_) return;
     pending_.push_back(event);
     if (writing_) return;
     writing_ = true;
+    first = &pending_.front();
   }
   // The front stays in pending_ (a deque keeps its address) until OnWriteDone.
-  StartWrite(&pending_.front());
+  StartWrite(first);
 }
 
 void CalibrateReactor::OnWriteDone(bool ok) {
@@ -48,7 +50,7 @@ void CalibrateReactor::OnWriteDone(bool ok) {
   bool finish = false;
   grpc::Status status;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     pending_.pop_front();
     if (!ok) {
       broken_ = true;  // the client is gone; OnCancel follows or has run
@@ -73,7 +75,7 @@ void CalibrateReactor::OnCancel() { cancelled_.store(true); }
 
 void CalibrateReactor::FinishWhenWritten(const grpc::Status& status) {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     job_done_ = true;
     final_status_ = status;
     if (writing_ || finished_) return;  // OnWriteDone finishes after the last write

@@ -14,10 +14,10 @@
 #include <atomic>
 #include <deque>
 #include <functional>
-#include <mutex>
 
 #include "sltune/server/rig_operations.h"
 #include "sltune/v1/tuner.grpc.pb.h"
+#include "thread_annotations.h"
 
 namespace sltune::server {
 
@@ -36,8 +36,8 @@ class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEv
   void OnDone() override { delete this; }
 
  private:
-  void Emit(const v1::CalibrationEvent& event);
-  void FinishWhenWritten(const grpc::Status& status);
+  void Emit(const v1::CalibrationEvent& event) SLTUNE_EXCLUDES(mutex_);
+  void FinishWhenWritten(const grpc::Status& status) SLTUNE_EXCLUDES(mutex_);
 
   RigOperations& operations_;
   const v1::CalibrateRequest request_;
@@ -47,13 +47,15 @@ class CalibrateReactor final : public grpc::ServerWriteReactor<v1::CalibrationEv
   const core::Status arrival_check_;
   const std::function<bool()> shutting_down_;
   std::atomic<bool> cancelled_{false};
-  std::mutex mutex_;
-  std::deque<v1::CalibrationEvent> pending_;  // front: the write in flight when writing_
-  bool writing_ = false;
-  bool broken_ = false;  // a write failed: the client is gone, drop the rest
-  bool job_done_ = false;
-  bool finished_ = false;
-  grpc::Status final_status_;
+  Mutex mutex_;
+  // Front: the write in flight when writing_ (a deque keeps its address).
+  std::deque<v1::CalibrationEvent> pending_ SLTUNE_GUARDED_BY(mutex_);
+  bool writing_ SLTUNE_GUARDED_BY(mutex_) = false;
+  bool broken_ SLTUNE_GUARDED_BY(mutex_) =
+      false;  // a write failed: the client is gone, drop the rest
+  bool job_done_ SLTUNE_GUARDED_BY(mutex_) = false;
+  bool finished_ SLTUNE_GUARDED_BY(mutex_) = false;
+  grpc::Status final_status_ SLTUNE_GUARDED_BY(mutex_);
 };
 
 }  // namespace sltune::server

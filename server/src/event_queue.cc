@@ -27,7 +27,7 @@ void WatcherQueue::Push(const v1::SessionEvent& event) {
   auto shared = std::make_shared<SharedEvent>();
   shared->event = event;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (cancelled_ || finished_) return;
     // A hold made here is released by TryPop once due (no dispatcher to wake).
     if (!PushLocked(std::move(shared), event.live(), event.coalesced()).notify) return;
@@ -104,7 +104,7 @@ bool WatcherQueue::FlushHeldLocked() {
 std::optional<WatcherQueue::Clock::time_point> WatcherQueue::ReleaseHeld() {
   bool added = false;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (!held_ || cancelled_) return std::nullopt;
     if (clock_() < held_until_) return held_until_;  // early (the clock is the queue's)
     added = FlushHeldLocked();
@@ -114,13 +114,13 @@ std::optional<WatcherQueue::Clock::time_point> WatcherQueue::ReleaseHeld() {
 }
 
 bool WatcherQueue::holding() const {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   return held_.has_value();
 }
 
 WatcherQueue::Added WatcherQueue::Append(
     const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   Added added;
   if (cancelled_ || finished_) return added;
   for (const auto& shared : events) {
@@ -141,7 +141,7 @@ WatcherQueue::Added WatcherQueue::Append(
 
 void WatcherQueue::Finish() {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (finished_) return;
     FlushHeldLocked();
     finished_ = true;
@@ -150,12 +150,12 @@ void WatcherQueue::Finish() {
 }
 
 bool WatcherQueue::cancelled() const {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   return cancelled_;
 }
 
 bool WatcherQueue::PopLocal(WatcherEvent* event) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   // A held iteration that is due goes out even if its timer has not fired yet.
   if (events_.empty() && held_ && !cancelled_ && clock_() >= held_until_) FlushHeldLocked();
   if (events_.empty()) return false;
@@ -172,7 +172,7 @@ bool WatcherQueue::TryPop(WatcherEvent* event) {
   // fan-out thread having run.
   std::shared_ptr<EventFanout> source;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     source = source_.lock();
   }
   if (!source) return false;
@@ -188,17 +188,17 @@ bool WatcherQueue::TryPop(v1::SessionEvent* event) {
 }
 
 bool WatcherQueue::Done() const {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   return cancelled_ || (finished_ && events_.empty());
 }
 
 void WatcherQueue::SetNotify(std::function<void()> notify) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   notify_ = std::move(notify);
 }
 
 void WatcherQueue::Cancel() {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   cancelled_ = true;
   events_.clear();
   held_.reset();
@@ -207,14 +207,14 @@ void WatcherQueue::Cancel() {
 }
 
 std::size_t WatcherQueue::size() const {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   return events_.size();
 }
 
 void WatcherQueue::Notify() {
   std::function<void()> notify;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     notify = notify_;
   }
   // Called outside the lock so that a notify that pops at once cannot deadlock.
@@ -232,7 +232,7 @@ FanoutDispatcher::~FanoutDispatcher() { Stop(); }
 void FanoutDispatcher::Schedule(std::shared_ptr<EventFanout> fanout) {
   bool queued = false;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (!stopping_) {
       scheduled_.push_back(fanout);
       queued = true;
@@ -240,7 +240,7 @@ void FanoutDispatcher::Schedule(std::shared_ptr<EventFanout> fanout) {
   }
   // Notified outside the lock: woken with it held, the thread would only block on it.
   if (queued)
-    wake_.notify_one();
+    wake_.NotifyOne();
   else
     fanout->Deliver();
 }
@@ -248,31 +248,33 @@ void FanoutDispatcher::Schedule(std::shared_ptr<EventFanout> fanout) {
 void FanoutDispatcher::WakeAt(WatcherQueue::Clock::time_point when,
                               std::weak_ptr<WatcherQueue> queue) {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (stopping_) return;
     timers_.push_back(Timer{when, std::move(queue)});
     std::push_heap(timers_.begin(), timers_.end(), std::greater<>{});
   }
-  wake_.notify_one();  // it may be sooner than what the thread waits for
+  wake_.NotifyOne();  // it may be sooner than what the thread waits for
 }
 
 void FanoutDispatcher::Stop() {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     stopping_ = true;
   }
-  wake_.notify_one();
+  wake_.NotifyOne();
   if (thread_.joinable()) thread_.join();
 }
 
 void FanoutDispatcher::Loop() {
-  std::unique_lock lock(mutex_);
+  MutexLock lock(mutex_);
   for (;;) {
-    const auto ready = [this] { return stopping_ || !scheduled_.empty(); };
+    const auto ready = [this]() SLTUNE_REQUIRES(mutex_) {
+      return stopping_ || !scheduled_.empty();  // more to run, or the end
+    };
     if (timers_.empty())
-      wake_.wait(lock, ready);
+      wake_.Wait(lock, ready);
     else
-      wake_.wait_until(lock, timers_.front().when, ready);
+      wake_.WaitUntil(lock, timers_.front().when, ready);
     if (stopping_ && scheduled_.empty()) return;  // nothing left to run; timers are dropped
     std::vector<std::shared_ptr<EventFanout>> batch;
     batch.swap(scheduled_);
@@ -283,7 +285,7 @@ void FanoutDispatcher::Loop() {
       due.push_back(std::move(timers_.back().queue));
       timers_.pop_back();
     }
-    lock.unlock();
+    lock.Unlock();
     // Deliveries first: a held iteration they flush needs no release.
     for (const auto& fanout : batch) fanout->Deliver();
     batch.clear();  // a fan-out may die here: not under our lock
@@ -297,7 +299,7 @@ void FanoutDispatcher::Loop() {
         again.push_back(Timer{std::max(*when, now + std::chrono::milliseconds(1)), weak});
     }
     due.clear();
-    lock.lock();
+    lock.Lock();
     for (Timer& timer : again) {
       timers_.push_back(std::move(timer));
       std::push_heap(timers_.begin(), timers_.end(), std::greater<>{});
@@ -312,10 +314,10 @@ EventFanout::EventFanout(FanoutDispatcher* dispatcher) : dispatcher_(dispatcher)
 void EventFanout::Add(const std::shared_ptr<WatcherQueue>& queue) {
   std::vector<std::shared_ptr<WatcherQueue>> to_notify;
   {
-    std::lock_guard lock(deliver_mutex_);
+    MutexLock lock(deliver_mutex_);
     to_notify = DeliverLocked(/*finish_all=*/false);
     {
-      std::lock_guard queue_lock(queue->mutex_);
+      MutexLock queue_lock(queue->mutex_);
       queue->source_ = weak_from_this();
     }
     watchers_.push_back(queue);
@@ -330,7 +332,7 @@ void EventFanout::Publish(const v1::SessionEvent& event, bool ends) {
   if (watcher_count_.load() == 0) return;
   bool schedule = false;
   {
-    std::lock_guard lock(pending_mutex_);
+    MutexLock lock(pending_mutex_);
     pending_.push_back(Pending{event, ends});
     has_pending_.store(true);
     schedule = !scheduled_;
@@ -346,7 +348,7 @@ void EventFanout::Publish(const v1::SessionEvent& event, bool ends) {
 void EventFanout::FinishAll() {
   std::vector<std::shared_ptr<WatcherQueue>> to_notify;
   {
-    std::lock_guard lock(deliver_mutex_);
+    MutexLock lock(deliver_mutex_);
     to_notify = DeliverLocked(/*finish_all=*/true);
   }
   for (const auto& q : to_notify) q->Notify();
@@ -357,7 +359,7 @@ bool EventFanout::Deliver() {
   {
     // Taken even when nothing is pending: a delivery in progress on another
     // thread (which already took the pending events) is complete once we hold it.
-    std::lock_guard lock(deliver_mutex_);
+    MutexLock lock(deliver_mutex_);
     if (has_pending_.load()) to_notify = DeliverLocked(/*finish_all=*/false);
   }
   // Outside our locks: a notify may pop, and popping may call Deliver.
@@ -368,14 +370,15 @@ bool EventFanout::Deliver() {
 std::vector<std::shared_ptr<WatcherQueue>> EventFanout::DeliverLocked(bool finish_all) {
   std::vector<Pending> batch;
   {
-    std::lock_guard lock(pending_mutex_);
+    MutexLock lock(pending_mutex_);
     batch.swap(pending_);
     scheduled_ = false;
     has_pending_.store(false);
   }
   std::erase_if(watchers_, [](const auto& queue) { return queue->cancelled(); });
   std::vector<std::shared_ptr<WatcherQueue>> to_notify;
-  auto hand_out = [&](const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish) {
+  using SharedEvents = std::vector<std::shared_ptr<const SharedEvent>>;
+  auto hand_out = [&](const SharedEvents& events, bool finish) SLTUNE_REQUIRES(deliver_mutex_) {
     for (const auto& queue : watchers_) {
       const WatcherQueue::Added added = queue->Append(events, finish);
       if (added.notify) to_notify.push_back(queue);
@@ -384,7 +387,7 @@ std::vector<std::shared_ptr<WatcherQueue>> EventFanout::DeliverLocked(bool finis
     }
     if (finish) watchers_.clear();
   };
-  std::vector<std::shared_ptr<const SharedEvent>> events;
+  SharedEvents events;
   for (Pending& pending : batch) {
     if (watchers_.empty()) break;
     auto shared = std::make_shared<SharedEvent>();

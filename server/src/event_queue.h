@@ -33,22 +33,26 @@
 // comes first. So a watcher sees the newest iteration at most one interval
 // late, never an event out of order, and a fast session costs it a bounded
 // number of writes per second.
+//
+// Lock order (clang checks the GUARDED_BY/REQUIRES of thread_annotations.h):
+// a session's events_mutex (Publish, Add) -> EventFanout::deliver_mutex_ ->
+// EventFanout::pending_mutex_, WatcherQueue::mutex_, FanoutDispatcher::mutex_.
+// A queue's notify runs with none of these held.
 #pragma once
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "sltune/server/session_manager.h"
+#include "thread_annotations.h"
 
 namespace sltune::server {
 
@@ -134,32 +138,38 @@ class WatcherQueue final {
     bool notify = false;                    // an entry was added (coalescing adds none)
     std::optional<Clock::time_point> hold;  // an iteration is held until then
   };
-  Added PushLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced);
+  Added PushLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced)
+      SLTUNE_REQUIRES(mutex_);
   // The bound's part of PushLocked. True when an entry was added.
-  bool QueueLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced);
+  bool QueueLocked(std::shared_ptr<const SharedEvent> shared, bool live, std::int64_t coalesced)
+      SLTUNE_REQUIRES(mutex_);
   // Replaces the newest queued live iteration event; false when there is none.
   bool ReplaceNewestIterationLocked(std::shared_ptr<const SharedEvent>& shared,
-                                    std::int64_t coalesced);
+                                    std::int64_t coalesced) SLTUNE_REQUIRES(mutex_);
   // Queues the held iteration, if any. True when an entry was added.
-  bool FlushHeldLocked();
+  bool FlushHeldLocked() SLTUNE_REQUIRES(mutex_);
   // From the fan-out: a batch in order, then maybe the end.
-  Added Append(const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish);
-  bool PopLocal(WatcherEvent* event);
-  void Notify();
+  Added Append(const std::vector<std::shared_ptr<const SharedEvent>>& events, bool finish)
+      SLTUNE_EXCLUDES(mutex_);
+  bool PopLocal(WatcherEvent* event) SLTUNE_EXCLUDES(mutex_);
+  void Notify() SLTUNE_EXCLUDES(mutex_);
 
   const int max_queue_;
   const Clock::duration min_iteration_interval_;
   const std::function<Clock::time_point()> clock_;
-  mutable std::mutex mutex_;
-  std::deque<WatcherEvent> events_;
-  int live_queued_ = 0;
-  std::optional<WatcherEvent> held_;  // a live iteration waiting for its interval
-  Clock::time_point held_until_{};
-  std::optional<Clock::time_point> last_iteration_;  // when the last live iteration was queued
-  bool finished_ = false;
-  bool cancelled_ = false;
-  std::function<void()> notify_;
-  std::weak_ptr<EventFanout> source_;  // the fan-out feeding this queue, if any
+  mutable Mutex mutex_;
+  std::deque<WatcherEvent> events_ SLTUNE_GUARDED_BY(mutex_);
+  int live_queued_ SLTUNE_GUARDED_BY(mutex_) = 0;
+  std::optional<WatcherEvent> held_
+      SLTUNE_GUARDED_BY(mutex_);  // a live iteration waiting for its interval
+  Clock::time_point held_until_ SLTUNE_GUARDED_BY(mutex_) = {};
+  // When the last live iteration was queued.
+  std::optional<Clock::time_point> last_iteration_ SLTUNE_GUARDED_BY(mutex_);
+  bool finished_ SLTUNE_GUARDED_BY(mutex_) = false;
+  bool cancelled_ SLTUNE_GUARDED_BY(mutex_) = false;
+  std::function<void()> notify_ SLTUNE_GUARDED_BY(mutex_);
+  std::weak_ptr<EventFanout> source_
+      SLTUNE_GUARDED_BY(mutex_);  // the fan-out feeding this queue, if any
 };
 
 // The thread that runs the fan-outs (one per SessionManager): sessions'
@@ -172,12 +182,13 @@ class FanoutDispatcher {
   FanoutDispatcher& operator=(const FanoutDispatcher&) = delete;
 
   // Runs fanout->Deliver() on the fan-out thread; after Stop(), at once.
-  void Schedule(std::shared_ptr<EventFanout> fanout);
+  void Schedule(std::shared_ptr<EventFanout> fanout) SLTUNE_EXCLUDES(mutex_);
   // Runs queue->ReleaseHeld() on the fan-out thread at `when` (if the queue
   // still exists then); after Stop(), never (FinishAll flushes held events).
-  void WakeAt(WatcherQueue::Clock::time_point when, std::weak_ptr<WatcherQueue> queue);
+  void WakeAt(WatcherQueue::Clock::time_point when, std::weak_ptr<WatcherQueue> queue)
+      SLTUNE_EXCLUDES(mutex_);
   // Runs what is scheduled, then joins the thread. Idempotent.
-  void Stop();
+  void Stop() SLTUNE_EXCLUDES(mutex_);
 
  private:
   struct Timer {
@@ -185,13 +196,13 @@ class FanoutDispatcher {
     std::weak_ptr<WatcherQueue> queue;
     bool operator>(const Timer& other) const { return when > other.when; }
   };
-  void Loop();
+  void Loop() SLTUNE_EXCLUDES(mutex_);
 
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  std::vector<std::shared_ptr<EventFanout>> scheduled_;
-  std::vector<Timer> timers_;  // a min-heap on `when`
-  bool stopping_ = false;
+  Mutex mutex_;
+  CondVar wake_;
+  std::vector<std::shared_ptr<EventFanout>> scheduled_ SLTUNE_GUARDED_BY(mutex_);
+  std::vector<Timer> timers_ SLTUNE_GUARDED_BY(mutex_);  // a min-heap on `when`
+  bool stopping_ SLTUNE_GUARDED_BY(mutex_) = false;
   std::thread thread_;
 };
 
@@ -205,14 +216,14 @@ class EventFanout : public std::enable_shared_from_this<EventFanout> {
 
   // Hands what is pending to the current watchers, then adds `queue`: it gets
   // the events published from now on.
-  void Add(const std::shared_ptr<WatcherQueue>& queue);
+  void Add(const std::shared_ptr<WatcherQueue>& queue) SLTUNE_EXCLUDES(deliver_mutex_);
   // The session's thread: O(1) whatever the number of watchers. `ends`: the
   // session has ended with this event; its watchers are finished after it.
-  void Publish(const v1::SessionEvent& event, bool ends);
+  void Publish(const v1::SessionEvent& event, bool ends) SLTUNE_EXCLUDES(pending_mutex_);
   // Hands out what is pending, then finishes every watcher and forgets them.
-  void FinishAll();
+  void FinishAll() SLTUNE_EXCLUDES(deliver_mutex_);
   // Hands what is pending to the watchers. True when there was something.
-  bool Deliver();
+  bool Deliver() SLTUNE_EXCLUDES(deliver_mutex_);
 
  private:
   struct Pending {
@@ -220,18 +231,19 @@ class EventFanout : public std::enable_shared_from_this<EventFanout> {
     bool ends = false;
   };
   // With deliver_mutex_ held; returns the queues to notify.
-  std::vector<std::shared_ptr<WatcherQueue>> DeliverLocked(bool finish_all);
+  std::vector<std::shared_ptr<WatcherQueue>> DeliverLocked(bool finish_all)
+      SLTUNE_REQUIRES(deliver_mutex_);
 
   FanoutDispatcher* const dispatcher_;
   // Publish <-> Deliver hand-off: held for O(1) work only.
-  std::mutex pending_mutex_;
-  std::vector<Pending> pending_;
-  bool scheduled_ = false;
+  Mutex pending_mutex_;
+  std::vector<Pending> pending_ SLTUNE_GUARDED_BY(pending_mutex_);
+  bool scheduled_ SLTUNE_GUARDED_BY(pending_mutex_) = false;
   std::atomic<bool> has_pending_{false};
   std::atomic<int> watcher_count_{0};
   // One delivery at a time, in order; guards watchers_.
-  std::mutex deliver_mutex_;
-  std::vector<std::shared_ptr<WatcherQueue>> watchers_;
+  Mutex deliver_mutex_;
+  std::vector<std::shared_ptr<WatcherQueue>> watchers_ SLTUNE_GUARDED_BY(deliver_mutex_);
 };
 
 }  // namespace sltune::server

@@ -40,11 +40,10 @@ void HeldRig::Return() {
 
 // ---- RigLender -------------------------------------------------------------
 
-RigLender::RigLender(const DaemonOptions& options, RigFactory factory, std::mutex& mutex,
+RigLender::RigLender(const DaemonOptions& options, RigFactory factory,
                      std::function<void()> on_let_go)
     : options_(options),
       factory_(std::move(factory)),
-      mutex_(mutex),
       on_let_go_(std::move(on_let_go)),
       pool_(options.rigs, options.exclusive_rigs, options.max_running_virtual) {}
 
@@ -74,12 +73,12 @@ core::StatusOr<std::unique_ptr<devices::Rig>> RigLender::Open(const std::string&
 
 core::StatusOr<devices::Rig*> RigLender::OpenExclusive(const std::string& spec) {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (devices::Rig* opened = pool_.OpenedRig(spec)) return opened;
   }
   auto opened = Open(spec);
   if (!opened.ok()) return opened.status();
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   // Opened by another caller meanwhile (a GetRig): that one is kept.
   if (!pool_.OpenedRig(spec)) pool_.SetOpenedRig(spec, std::move(*opened));
   return pool_.OpenedRig(spec);
@@ -87,7 +86,7 @@ core::StatusOr<devices::Rig*> RigLender::OpenExclusive(const std::string& spec) 
 
 core::StatusOr<devices::Rig*> RigLender::OpenForHolder(const std::string& spec,
                                                        std::unique_ptr<devices::Rig>* own_rig) {
-  if (pool_.IsExclusive(spec)) return OpenExclusive(spec);  // fixed at construction: no lock needed
+  if (IsExclusive(spec)) return OpenExclusive(spec);
   auto opened = Open(spec);
   if (!opened.ok()) return opened.status();
   *own_rig = std::move(*opened);
@@ -96,9 +95,9 @@ core::StatusOr<devices::Rig*> RigLender::OpenForHolder(const std::string& spec,
 
 core::StatusOr<HeldRig> RigLender::Hold(const std::string& spec, const std::string& kind) {
   std::string owner = kind + "-" + std::to_string(++holds_);
-  const bool exclusive = pool_.IsExclusive(spec);
+  const bool exclusive = IsExclusive(spec);
   if (exclusive) {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (cancellation_->cancelled()) return core::FailedPrecondition(kRigCancelReason);
     if (!pool_.TryHold(owner, spec)) return core::FailedPrecondition(BusyReasonLocked(spec));
   }
@@ -112,9 +111,14 @@ core::StatusOr<HeldRig> RigLender::Hold(const std::string& spec, const std::stri
 }
 
 void RigLender::LetGo(const std::string& spec, const std::string& owner) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   pool_.Release(owner, spec);
   if (on_let_go_) on_let_go_();  // sessions waiting for the rig
+}
+
+bool RigLender::IsExclusive(const std::string& spec) const {
+  MutexLock lock(mutex_);
+  return pool_.IsExclusive(spec);
 }
 
 v1::RigInfo RigLender::WithStateLocked(v1::RigInfo info) const {
@@ -134,7 +138,7 @@ v1::RigInfo RigLender::WithStateLocked(v1::RigInfo info) const {
 }
 
 v1::RigInfo RigLender::WithState(v1::RigInfo info) const {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   return WithStateLocked(std::move(info));
 }
 

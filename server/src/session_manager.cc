@@ -1,14 +1,26 @@
 // The session manager: sessions as jobs on worker threads, their state
 // directory, the rig pool's queue and the watchers' queues (session_manager.h).
 //
-// Locking. One mutex (mutex_) guards every session's state, the rig pool and
-// the session map; each session's event history and fan-out have their own
-// mutex (events_mutex), always taken after mutex_ when both are held. The rig
-// lender guards the pool with mutex_ too (rig_lender.h). Worker
-// threads take mutex_ only briefly, once per iteration; checkpoints are
+// Locking. One mutex (mutex(), which is the rig lender's: rig_lender.h)
+// guards every session's state, the rig pool and the session map; each
+// session's event history and fan-out have their own mutex (events_mutex).
+// The order, outermost first (a lock is only taken while holding ones above
+// it, never below):
+//   1. mutex()
+//   2. a session's events_mutex
+//   3. its SessionStore's mutex (AppendEvent, WriteStatus: state_store.h);
+//      its EventFanout's deliver_mutex_, then that fan-out's pending_mutex_,
+//      a WatcherQueue's mutex_ and the FanoutDispatcher's mutex_ (event_queue.h)
+// A watcher's notify runs with none of them held. Clang checks the
+// annotations (thread_annotations.h: GUARDED_BY on the guarded members,
+// REQUIRES on the *Locked methods, EXCLUDES on what takes a lock itself) with
+// -Wthread-safety as an error; the order itself only this comment states
+// (clang checks ACQUIRED_AFTER only under -Wthread-safety-beta, and not
+// between objects). Worker
+// threads take mutex() only briefly, once per iteration; checkpoints are
 // serialised and written outside it. Opening a rig, describing one from its
 // scene file (ListRigs, GetRig), restoring a job and evaluating happen
-// outside mutex_ too.
+// outside mutex() too.
 //
 // History after a resume. A session that resumes from checkpoint c repeats
 // iterations c, c+1, ... that it may have run before (a crash loses at most
@@ -84,7 +96,7 @@ core::Status SessionManagerImpl::Load() {
   std::sort(folders.begin(), folders.end());
 
   std::vector<Session*> to_resume;
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   for (const fs::path& folder : folders) {
     SessionStore::Loaded loaded;
     auto store = SessionStore::Open(folder, &loaded);
@@ -122,7 +134,7 @@ core::Status SessionManagerImpl::Load() {
     s->info.set_last_checkpoint_iteration(checkpoints.empty() ? -1
                                                               : checkpoints.back().iteration());
     {
-      std::lock_guard events_lock(s->events_mutex);
+      MutexLock events_lock(s->events_mutex);
       int done = 0;
       for (v1::SessionEvent& event : loaded.events) {
         int iteration = done;
@@ -202,7 +214,7 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
   std::vector<std::string> specs;
   std::vector<std::optional<core::StatusOr<v1::RigInfo>>> described;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     specs = lender_.pool().KnownSpecs();
     for (const auto& [id, s] : sessions_)
       if (IsActive(s->info.state()) &&
@@ -215,7 +227,7 @@ std::vector<v1::RigInfo> SessionManagerImpl::ListRigs() {
   }
   for (std::size_t i = 0; i < specs.size(); ++i)
     if (!described[i]) described[i] = DescribeUnopened(specs[i]);
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   std::vector<v1::RigInfo> out;
   for (std::size_t i = 0; i < specs.size(); ++i) {
     const std::string& spec = specs[i];
@@ -239,22 +251,22 @@ core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) 
   // A client's scene file is read here, through the checked descriptor.
   auto checked = lender_.CheckAllowed(spec);
   if (!checked.ok()) return checked.status();
-  if (lender_.pool().IsExclusive(spec) && !RigPool::IsVirtualSpec(spec)) {
+  if (lender_.IsExclusive(spec) && !RigPool::IsVirtualSpec(spec)) {
     auto opened = lender_.OpenExclusive(spec);
     if (!opened.ok()) return opened.status();
   }
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     if (const devices::Rig* opened = lender_.pool().OpenedRig(spec)) {
       auto info = DescribeSpec(spec, opened);  // no I/O
       if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
       return lender_.WithStateLocked(*info);
     }
   }
-  // Not under mutex_: describe_ may read a scene file.
+  // Not under mutex(): describe_ may read a scene file.
   auto info = *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
   if (!info.ok()) return WithPrefix(info.status(), RigPrefix(spec));
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   return lender_.WithStateLocked(*info);
 }
 
@@ -289,7 +301,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
     warm = std::move(*made);
   }
 
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
   if (request.start() && !request.wait_for_rig()) {
     if (std::string busy = lender_.BusyReasonLocked(request.rig()); !busy.empty())
@@ -390,7 +402,7 @@ void SessionManagerImpl::EnqueueLocked(Session& s, const std::string& reason) {
 }
 
 void SessionManagerImpl::JoinWorkerLocked(Session& s) {
-  // Only after the worker's last locked section, so it never needs mutex_ again.
+  // Only after the worker's last locked section, so it never needs mutex() again.
   if (s.worker.joinable() && !s.worker_active) {
     if (s.worker.get_id() == std::this_thread::get_id())
       s.worker.detach();
@@ -431,7 +443,7 @@ void SessionManagerImpl::ScheduleLocked() {
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Start(const std::string& id) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   auto s = RequireLocked(id);
   if (!s.ok()) return s.status();
   SLTUNE_RETURN_IF_ERROR(StartLocked(**s, !(*s)->meta.wait_for_rig));
@@ -439,7 +451,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Start(const std::string& id) {
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Pause(const std::string& id) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   auto s = RequireLocked(id);
   if (!s.ok()) return s.status();
   Session& session = **s;
@@ -454,7 +466,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Pause(const std::string& id) {
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Resume(const std::string& id) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   auto s = RequireLocked(id);
   if (!s.ok()) return s.status();
   Session& session = **s;
@@ -477,7 +489,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Resume(const std::string& id) {
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Stop(const std::string& id) {
-  std::unique_lock lock(mutex_);
+  MutexLock lock(mutex());
   auto found = RequireLocked(id);
   if (!found.ok()) return found.status();
   Session& s = **found;
@@ -496,20 +508,20 @@ core::StatusOr<v1::Session> SessionManagerImpl::Stop(const std::string& id) {
   s.stop_requested = true;
   if (s.job) s.job->Stop();
   // The worker writes a checkpoint and ends within an iteration.
-  worker_ended_.wait(lock, [&] { return !s.worker_active; });
+  worker_ended_.Wait(lock, [&]() SLTUNE_REQUIRES(mutex()) { return !s.worker_active; });
   JoinWorkerLocked(s);
   return SnapshotLocked(s);
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Get(const std::string& id) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   auto s = RequireLocked(id);
   if (!s.ok()) return s.status();
   return SnapshotLocked(**s);
 }
 
 std::vector<v1::Session> SessionManagerImpl::List(const v1::ListSessionsRequest& request) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   std::vector<v1::Session> out;
   for (const auto& [id, s] : sessions_) {
     if (request.states_size() > 0 && std::find(request.states().begin(), request.states().end(),
@@ -528,7 +540,7 @@ std::vector<v1::Session> SessionManagerImpl::List(const v1::ListSessionsRequest&
 core::Status SessionManagerImpl::Delete(const std::string& id) {
   std::unique_ptr<Session> removed;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     auto found = RequireLocked(id);
     if (!found.ok()) return found.status();
     Session& s = **found;
@@ -537,7 +549,7 @@ core::Status SessionManagerImpl::Delete(const std::string& id) {
                                       ": stop it first");
     JoinWorkerLocked(s);
     {
-      std::lock_guard events_lock(s.events_mutex);
+      MutexLock events_lock(s.events_mutex);
       if (s.fanout) s.fanout->FinishAll();
     }
     if (core::Status removed_all = s.store->RemoveAll(); !removed_all.ok()) {
@@ -555,7 +567,7 @@ void SessionManagerImpl::Shutdown() {
   // First: rig opens, remote leases and captures in progress end now, so that
   // no wait a client started holds up the workers below or an RPC.
   lender_.Cancel();
-  std::unique_lock lock(mutex_);
+  MutexLock lock(mutex());
   if (shut_down_) return;
   shutting_down_ = true;
   for (auto& [id, s] : sessions_) {
@@ -567,13 +579,13 @@ void SessionManagerImpl::Shutdown() {
       if (s->job) s->job->Stop();
     }
   }
-  worker_ended_.wait(lock, [&] {
+  worker_ended_.Wait(lock, [&]() SLTUNE_REQUIRES(mutex()) {
     return std::none_of(sessions_.begin(), sessions_.end(),
                         [](const auto& entry) { return entry.second->worker_active; });
   });
   for (auto& [id, s] : sessions_) {
     JoinWorkerLocked(*s);
-    std::lock_guard events_lock(s->events_mutex);
+    MutexLock events_lock(s->events_mutex);
     if (s->fanout) s->fanout->FinishAll();
   }
   fanout_dispatcher_.Stop();
@@ -608,12 +620,12 @@ core::StatusOr<std::shared_ptr<WatcherQueue>> SessionManagerImpl::Watch(
                                 ? WatcherQueue::Clock::duration::zero()
                                 : std::chrono::duration_cast<WatcherQueue::Clock::duration>(
                                       std::chrono::duration<double>(1.0 / rate_hz));
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   auto found = RequireLocked(request.session_id());
   if (!found.ok()) return found.status();
   Session& s = **found;
   auto queue = std::make_shared<WatcherQueue>(max_queue, min_interval);
-  std::lock_guard events_lock(s.events_mutex);
+  MutexLock events_lock(s.events_mutex);
   if (request.from_iteration() >= 0) {
     for (const HistoryEntry& entry : s.history) {
       if (entry.iteration < request.from_iteration()) continue;

@@ -11,13 +11,11 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -41,6 +39,7 @@
 #include "sltune/scan/triangulation.h"
 #include "sltune/server/session_manager.h"
 #include "state_store.h"
+#include "thread_annotations.h"
 
 // A named namespace, not an anonymous one: four files share these.
 namespace sltune::server::manager_internal {
@@ -96,7 +95,8 @@ struct Session {
   core::SessionSpec spec;
   std::unique_ptr<SessionStore> store;
 
-  // Guarded by the manager's mutex_.
+  // Guarded by the manager's mutex() (the analysis cannot say so here: a
+  // Session does not know its manager; the *Locked functions REQUIRE it).
   v1::Session info;
   std::thread worker;
   bool worker_active = false;  // from launch until the worker's last locked section
@@ -120,19 +120,19 @@ struct Session {
   std::string
       pending_pause_reason;  // max_checkpoint_failures reached: the worker pauses at a safe point
 
-  // Guarded by events_mutex.
-  std::mutex events_mutex;
-  std::deque<HistoryEntry> history;
-  std::int64_t next_sequence = 1;
-  int max_recorded_iteration = -1;
-  std::shared_ptr<EventFanout> fanout;  // made by the first Watch
+  // Taken after the manager's mutex() when both are held (never before).
+  Mutex events_mutex;
+  std::deque<HistoryEntry> history SLTUNE_GUARDED_BY(events_mutex);
+  std::int64_t next_sequence SLTUNE_GUARDED_BY(events_mutex) = 1;
+  int max_recorded_iteration SLTUNE_GUARDED_BY(events_mutex) = -1;
+  std::shared_ptr<EventFanout> fanout SLTUNE_GUARDED_BY(events_mutex);  // made by the first Watch
 };
 
 // A failure of the session's store in the daemon's log: the message names
 // the file (state_store.h), the line adds the session's folder.
 void LogStoreError(const Session& s, const core::Status& status);
 // Appends to a session's history with the superseding rule of session_manager.cc's file comment.
-void Record(Session& s, HistoryEntry entry, int max_history);
+void Record(Session& s, HistoryEntry entry, int max_history) SLTUNE_REQUIRES(s.events_mutex);
 // Why a file of a session's store was not written, in a message: "the disk
 // is full" (ENOSPC, EDQUOT: RESOURCE_EXHAUSTED from state_store.cc) or "it
 // cannot be written".
@@ -145,66 +145,86 @@ class SessionManagerImpl final : public SessionManager {
         describe_(describe ? std::move(describe) : SpecDescriber([](const std::string& spec) {
           return DescribeSpec(spec, nullptr);
         })),
-        lender_(options_, std::move(factory), mutex_, [this] { ScheduleLocked(); }),
+        lender_(options_, std::move(factory),
+                [this]() SLTUNE_REQUIRES(mutex()) { ScheduleLocked(); }),
         rig_operations_(
             lender_, [this](const v1::GetResultRequest& request) { return LoadResult(request); }) {}
   ~SessionManagerImpl() override { Shutdown(); }
 
-  core::Status Load();
+  core::Status Load() SLTUNE_EXCLUDES(mutex());
 
-  void Shutdown() override;
-  std::vector<v1::RigInfo> ListRigs() override;
-  core::StatusOr<v1::RigInfo> GetRig(const std::string& spec) override;
-  core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) override;
-  core::StatusOr<v1::Session> Start(const std::string& id) override;
-  core::StatusOr<v1::Session> Pause(const std::string& id) override;
-  core::StatusOr<v1::Session> Resume(const std::string& id) override;
-  core::StatusOr<v1::Session> Stop(const std::string& id) override;
-  core::StatusOr<v1::Session> Get(const std::string& id) override;
-  std::vector<v1::Session> List(const v1::ListSessionsRequest& request) override;
-  core::Status Delete(const std::string& id) override;
+  void Shutdown() override SLTUNE_EXCLUDES(mutex());
+  std::vector<v1::RigInfo> ListRigs() override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::RigInfo> GetRig(const std::string& spec) override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) override
+      SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::Session> Start(const std::string& id) override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::Session> Pause(const std::string& id) override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::Session> Resume(const std::string& id) override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::Session> Stop(const std::string& id) override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::Session> Get(const std::string& id) override SLTUNE_EXCLUDES(mutex());
+  std::vector<v1::Session> List(const v1::ListSessionsRequest& request) override
+      SLTUNE_EXCLUDES(mutex());
+  core::Status Delete(const std::string& id) override SLTUNE_EXCLUDES(mutex());
   core::StatusOr<std::shared_ptr<WatcherQueue>> Watch(
-      const v1::WatchSessionRequest& request) override;
-  core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override;
-  core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) override;
-  core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override;
+      const v1::WatchSessionRequest& request) override SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::PatternSet> GetPatterns(const v1::GetResultRequest& request) override
+      SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::DecoderWeights> GetDecoder(const v1::GetResultRequest& request) override
+      SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::ListCheckpointsResponse> ListCheckpoints(const std::string& id) override
+      SLTUNE_EXCLUDES(mutex());
   RigOperations& rig_operations() override { return rig_operations_; }
 
  private:
-  // All *Locked methods need mutex_ held.
-  Session* FindLocked(const std::string& id);
-  core::StatusOr<Session*> RequireLocked(const std::string& id);
-  v1::Session SnapshotLocked(const Session& s) const;
-  void Emit(Session& s, v1::SessionEvent event);
-  void EmitState(Session& s, v1::SessionState state, const std::string& reason);
-  void EmitWarning(Session& s, const std::string& warning);
+  // Locking (session_manager.cc's file comment). The one mutex is the rig
+  // lender's (rig_lender.h): it guards the pool the sessions queue in, so a
+  // grant and a state change stay one step. Order: mutex(), then a session's
+  // events_mutex; never the other way. The *Locked methods need mutex() held
+  // (SLTUNE_REQUIRES, checked by clang's -Wthread-safety).
+  Mutex& mutex() const SLTUNE_RETURN_CAPABILITY(lender_.mutex()) { return lender_.mutex(); }
+  Session* FindLocked(const std::string& id) SLTUNE_REQUIRES(mutex());
+  core::StatusOr<Session*> RequireLocked(const std::string& id) SLTUNE_REQUIRES(mutex());
+  v1::Session SnapshotLocked(const Session& s) const SLTUNE_REQUIRES(mutex());
+  // With mutex() held; they take s.events_mutex.
+  void Emit(Session& s, v1::SessionEvent event) SLTUNE_REQUIRES(mutex())
+      SLTUNE_EXCLUDES(s.events_mutex);
+  void EmitState(Session& s, v1::SessionState state, const std::string& reason)
+      SLTUNE_REQUIRES(mutex()) SLTUNE_EXCLUDES(s.events_mutex);
+  void EmitWarning(Session& s, const std::string& warning) SLTUNE_REQUIRES(mutex())
+      SLTUNE_EXCLUDES(s.events_mutex);
   // Writes status.json first; when it cannot, the state's reason says so.
-  void SetStateLocked(Session& s, v1::SessionState state, const std::string& reason);
-  core::Status WriteStatusLocked(Session& s, bool may_use_reserve = false);
+  void SetStateLocked(Session& s, v1::SessionState state, const std::string& reason)
+      SLTUNE_REQUIRES(mutex());
+  core::Status WriteStatusLocked(Session& s, bool may_use_reserve = false) SLTUNE_REQUIRES(mutex());
   enum class StateFile { kStatus, kProgress };
-  void NoteStateFileWriteLocked(Session& s, StateFile file, const core::Status& written);
+  void NoteStateFileWriteLocked(Session& s, StateFile file, const core::Status& written)
+      SLTUNE_REQUIRES(mutex());
   // The pause NoteStateFileWriteLocked or NoteCheckpointFailureLocked asked for, between
   // iterations.
-  void PauseForStateWritesLocked(Session& s, core::TuningJob& job);
+  void PauseForStateWritesLocked(Session& s, core::TuningJob& job) SLTUNE_REQUIRES(mutex());
   // QUEUED, for a start or for resuming a pause the worker no longer holds.
-  void EnqueueLocked(Session& s, const std::string& reason);
-  core::Status StartLocked(Session& s, bool check_rig_busy);
-  void ScheduleLocked();
-  void JoinWorkerLocked(Session& s);
+  void EnqueueLocked(Session& s, const std::string& reason) SLTUNE_REQUIRES(mutex());
+  core::Status StartLocked(Session& s, bool check_rig_busy) SLTUNE_REQUIRES(mutex());
+  void ScheduleLocked() SLTUNE_REQUIRES(mutex());
+  void JoinWorkerLocked(Session& s) SLTUNE_REQUIRES(mutex());
 
   // The worker thread of one run of a session (session_worker.cc), in phases.
   struct WorkerRun;
-  void RunWorker(Session* s);
-  bool TakeRig(WorkerRun& run);
-  bool MakeJob(WorkerRun& run);
-  std::string RestoreNewestCheckpoint(WorkerRun& run);
-  void RunJob(WorkerRun& run);
-  void EndRun(WorkerRun& run);
-  void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report);
-  core::Status WriteCheckpoint(Session& s, core::TuningJob& job);
-  void NoteCheckpointFailureLocked(Session& s, int iteration, const core::Status& failure);
-  // An unopened rig's RigInfo, without mutex_ (it may read a scene file).
-  core::StatusOr<v1::RigInfo> DescribeUnopened(const std::string& spec) const {
+  void RunWorker(Session* s) SLTUNE_EXCLUDES(mutex());
+  bool TakeRig(WorkerRun& run) SLTUNE_EXCLUDES(mutex());
+  bool MakeJob(WorkerRun& run) SLTUNE_EXCLUDES(mutex());
+  std::string RestoreNewestCheckpoint(WorkerRun& run) SLTUNE_EXCLUDES(mutex());
+  void RunJob(WorkerRun& run) SLTUNE_EXCLUDES(mutex());
+  void EndRun(WorkerRun& run) SLTUNE_EXCLUDES(mutex());
+  void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report)
+      SLTUNE_EXCLUDES(mutex());
+  core::Status WriteCheckpoint(Session& s, core::TuningJob& job) SLTUNE_EXCLUDES(mutex());
+  void NoteCheckpointFailureLocked(Session& s, int iteration, const core::Status& failure)
+      SLTUNE_REQUIRES(mutex());
+  // An unopened rig's RigInfo, without mutex() (it may read a scene file).
+  core::StatusOr<v1::RigInfo> DescribeUnopened(const std::string& spec) const
+      SLTUNE_EXCLUDES(mutex()) {
     auto checked = lender_.CheckAllowed(spec);
     if (!checked.ok()) return checked.status();
     return *checked ? DescribeSpec(spec, nullptr, checked->get()) : describe_(spec);
@@ -213,30 +233,32 @@ class SessionManagerImpl final : public SessionManager {
   static core::StatusOr<OfflineJob> RestoreOffline(const SessionMeta& meta,
                                                    const core::SessionSpec& spec,
                                                    const std::string& bytes);
-  core::StatusOr<SessionResult> LoadResult(const v1::GetResultRequest& request);
+  core::StatusOr<SessionResult> LoadResult(const v1::GetResultRequest& request)
+      SLTUNE_EXCLUDES(mutex());
 
   // CreateSessionRequest.warm_start: the checkpoint at iteration 0 of a job
   // started from those patterns (and decoder), and where they came from.
   struct WarmStartCheckpoint {
     std::string bytes;
-    std::string
-        source;  // "session s-...", "session s-... checkpoint c-...", "a pattern set", "code mps16"
+    // "session s-...", "session s-... checkpoint c-...", "a pattern set", "code mps16"
+    std::string source;
   };
   core::StatusOr<WarmStartCheckpoint> MakeWarmStart(const v1::WarmStart& warm,
                                                     const core::SessionSpec& spec,
-                                                    const v1::RigInfo& rig);
+                                                    const v1::RigInfo& rig)
+      SLTUNE_EXCLUDES(mutex());
 
   const DaemonOptions options_;
-  const SpecDescriber describe_;  // unopened specs, without mutex_ (it may read a scene file)
-  std::mutex mutex_;
-  std::condition_variable worker_ended_;
-  // The rig pool (under mutex_), opens and their cancellation at Shutdown.
+  const SpecDescriber describe_;  // unopened specs, without mutex() (it may read a scene file)
+  CondVar worker_ended_;          // with mutex(): a worker's last locked section is done
+  // The rig pool (under mutex()), opens and their cancellation at Shutdown;
+  // its mutex is mutex().
   RigLender lender_;
   RigOperationsImpl rig_operations_;
   FanoutDispatcher fanout_dispatcher_;  // before sessions_: their fan-outs may use it until they go
-  std::map<std::string, std::unique_ptr<Session>> sessions_;
-  bool shutting_down_ = false;
-  bool shut_down_ = false;
+  std::map<std::string, std::unique_ptr<Session>> sessions_ SLTUNE_GUARDED_BY(mutex());
+  bool shutting_down_ SLTUNE_GUARDED_BY(mutex()) = false;
+  bool shut_down_ SLTUNE_GUARDED_BY(mutex()) = false;
 };
 
 }  // namespace sltune::server::manager_internal

@@ -27,7 +27,7 @@ core::StatusOr<SessionResult> SessionManagerImpl::LoadResult(const v1::GetResult
   std::vector<v1::CheckpointInfo> checkpoints;
   fs::path dir;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     auto found = RequireLocked(request.session_id());
     if (!found.ok()) return found.status();
     const Session& s = **found;
@@ -90,7 +90,7 @@ core::StatusOr<v1::DecoderWeights> SessionManagerImpl::GetDecoder(
 
 core::StatusOr<v1::ListCheckpointsResponse> SessionManagerImpl::ListCheckpoints(
     const std::string& id) {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   auto found = RequireLocked(id);
   if (!found.ok()) return found.status();
   v1::ListCheckpointsResponse out;

@@ -55,7 +55,7 @@ void LogStoreError(const Session& s, const core::Status& status) {
 void SessionManagerImpl::Emit(Session& s, v1::SessionEvent event) {
   core::Status appended;
   {
-    std::lock_guard lock(s.events_mutex);
+    MutexLock lock(s.events_mutex);
     event.set_sequence(s.next_sequence++);
     event.set_unix_ms(NowUnixMs());
     event.set_live(true);

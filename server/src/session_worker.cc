@@ -60,7 +60,7 @@ bool SessionManagerImpl::TakeRig(WorkerRun& run) {
     return false;
   }
   run.acquired = true;
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   run.capture_accounting.emplace(*run.rig, run.s->info);
   run.s->capture_accounting = &*run.capture_accounting;
   return true;
@@ -80,7 +80,7 @@ bool SessionManagerImpl::MakeJob(WorkerRun& run) {
     run.job = std::move(*created);
   }
   core::TuningJob& job = *run.job;
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   s->info.set_iteration(job.iteration());
   s->info.set_captures(job.captures());
   s->patterns = job.patterns();
@@ -124,12 +124,12 @@ std::string SessionManagerImpl::RestoreNewestCheckpoint(WorkerRun& run) {
         (older ? "; falling back to the previous checkpoint " + std::next(it)->checkpoint_id()
                : "; no older checkpoint: starting from iteration 0");
     spdlog::warn("session {}: {}", run.id, warning);
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     s->info.set_warning(warning);
     EmitWarning(*s, warning);
   }
   if (checkpoints.empty()) {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     if (s->info.iteration() > 0) {
       // E.g. a crash before the first checkpoint.
       const std::string warning = "no checkpoint to resume iteration " +
@@ -165,10 +165,10 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   bool stop = false, shutdown = false, paused = false;
   std::string pause_reason;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     s->job = nullptr;
     stop = s->stop_requested;
-    // Shutdown cancels rig waits before it takes mutex_ to mark the
+    // Shutdown cancels rig waits before it takes mutex() to mark the
     // sessions, so a capture it cut short can end the run before
     // shutdown_requested is set: that run is the shutdown's too, not a
     // FAILED session that a restart would never resume.
@@ -206,7 +206,7 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
     }
     int last_checkpoint = -1;
     {
-      std::lock_guard lock(mutex_);
+      MutexLock lock(mutex());
       last_checkpoint = s->info.last_checkpoint_iteration();
     }
     // Iteration 0 has nothing worth keeping, unless it is the result: a
@@ -237,14 +237,14 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   run.job.reset();
   run.system.reset();
   if (run.capture_accounting) {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     run.capture_accounting->Update(&s->info, nullptr);
     s->capture_accounting = nullptr;
   }
   if (run.acquired) (void)run.rig->Release(run.id);
   run.own_rig.reset();
 
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   lender_.pool().Release(run.id, run.rig_spec);
   s->worker_active = false;
   s->pause_requested = false;
@@ -258,14 +258,14 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   SetStateLocked(*s, outcome, reason);
   if (outcome == v1::SESSION_STATE_FAILED) spdlog::error("session {} failed: {}", run.id, reason);
   ScheduleLocked();
-  worker_ended_.notify_all();
+  worker_ended_.NotifyAll();
 }
 
 core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& job) {
   const int iteration = job.iteration();
   auto info = s.store->WriteCheckpoint(iteration, job.Checkpoint());
   const std::int64_t free_bytes = s.store->FreeBytes();  // on this thread: GetSession does no I/O
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex());
   s.info.set_state_dir_free_bytes(free_bytes);
   if (!info.ok()) {
     NoteCheckpointFailureLocked(s, iteration, info.status());
@@ -318,7 +318,7 @@ void SessionManagerImpl::NoteCheckpointFailureLocked(Session& s, int iteration,
 void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job,
                                      const core::IterationReport& report) {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     const auto now = std::chrono::steady_clock::now();
     // Since the previous iteration ended, with the checkpoint written after it
     // (Resume and MakeJob restart the tick: a pause is not running time).
@@ -359,7 +359,7 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job,
   }
   if (job.iteration() % s.meta.checkpoint_interval == 0) {
     (void)WriteCheckpoint(s, job);  // failures: NoteCheckpointFailureLocked
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex());
     PauseForStateWritesLocked(s, job);
   }
 }

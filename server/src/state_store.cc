@@ -331,6 +331,7 @@ core::StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const fs::path&
 
 core::Status SessionStore::OpenProgress() {
   const fs::path path = dir_ / kProgressFile;
+  MutexLock lock(mutex_);
   progress_fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0640);
   if (progress_fd_ < 0) return ErrnoStatus("cannot open", path);
   progress_at_checkpoint_ = ProgressBytesLocked();  // the first interval is measured from here
@@ -344,7 +345,7 @@ std::int64_t SessionStore::ProgressBytesLocked() const {
 }
 
 core::Status SessionStore::EnsureReserve() {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   const fs::path path = dir_ / kReserveFile;
   struct stat info {};
   if (::stat(path.c_str(), &info) == 0 && info.st_size >= kStateReserveBytes)
@@ -372,7 +373,7 @@ core::Status SessionStore::WriteStatus(const v1::Session& session, bool may_use_
   stored.clear_resolved_spec();
   auto json = ToJson(stored);
   if (!json.ok()) return json.status();
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   const std::string text = *json + "\n";
   core::Status written = WriteFileAtomically(dir_ / kStatusFile, text);
   if (written.code() == core::StatusCode::kResourceExhausted && may_use_reserve &&
@@ -390,13 +391,13 @@ core::Status SessionStore::AppendEvent(const v1::SessionEvent& event) {
   const auto status = google::protobuf::util::MessageToJsonString(event, &line);
   if (!status.ok()) return core::Internal("cannot print an event as JSON: " + status.ToString());
   line.push_back('\n');
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   if (progress_fd_ < 0) return core::FailedPrecondition("the progress log is closed");
   return WriteAll(progress_fd_, line, dir_ / kProgressFile);
 }
 
 core::Status SessionStore::SyncProgress() {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   if (progress_fd_ >= 0 && ::fdatasync(progress_fd_) != 0)
     return ErrnoStatus("cannot fsync", dir_ / kProgressFile);
   return core::Status::Ok();
@@ -409,7 +410,7 @@ fs::path SessionStore::CheckpointPath(const std::string& id) const {
 std::int64_t SessionStore::CheckpointSpaceMargin() const {
   constexpr std::int64_t kBlock = 4096;
   const auto blocks = [](std::int64_t bytes) { return (bytes + kBlock - 1) / kBlock * kBlock; };
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   return kBlock + 2 * blocks(status_bytes_) + blocks(2 * progress_per_interval_) +
          kCheckpointSpaceSlack;
 }
@@ -437,7 +438,7 @@ core::StatusOr<v1::CheckpointInfo> SessionStore::WriteCheckpoint(int iteration,
   SLTUNE_RETURN_IF_ERROR(
       WriteFileAtomically(path.string() + ".sha256", hex + "  " + id + ".ckpt\n"));
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     const std::int64_t progress = ProgressBytesLocked();
     if (progress_at_checkpoint_ >= 0 && progress >= progress_at_checkpoint_)
       progress_per_interval_ = progress - progress_at_checkpoint_;
@@ -524,7 +525,7 @@ void SessionStore::PruneCheckpoints(int keep) {
 }
 
 core::Status SessionStore::RemoveAll() {
-  std::lock_guard lock(mutex_);
+  MutexLock lock(mutex_);
   if (progress_fd_ >= 0) ::close(progress_fd_);
   progress_fd_ = -1;
   std::error_code error;

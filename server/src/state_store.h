@@ -25,7 +25,6 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -34,6 +33,7 @@
 #include "sltune/core/checkpoint_id.h"
 #include "sltune/core/status.h"
 #include "sltune/v1/tuner.pb.h"
+#include "thread_annotations.h"
 
 namespace sltune::server {
 
@@ -141,17 +141,19 @@ class SessionStore {
 
  private:
   explicit SessionStore(std::filesystem::path dir);
-  core::Status OpenProgress();
+  // Once, as the store is made (Create, Open): takes the mutex.
+  core::Status OpenProgress() SLTUNE_EXCLUDES(mutex_);
 
-  std::int64_t ProgressBytesLocked() const;
+  std::int64_t ProgressBytesLocked() const SLTUNE_REQUIRES(mutex_);
 
   const std::filesystem::path dir_;
-  mutable std::mutex mutex_;
-  int progress_fd_ = -1;
-  std::int64_t status_bytes_ = 0;  // the last status.json written
-  std::int64_t progress_at_checkpoint_ =
-      -1;  // progress.jsonl's size at the last checkpoint; -1 before one
-  std::int64_t progress_per_interval_ = 0;  // what it grew by between the last two
+  mutable Mutex mutex_;
+  int progress_fd_ SLTUNE_GUARDED_BY(mutex_) = -1;
+  std::int64_t status_bytes_ SLTUNE_GUARDED_BY(mutex_) = 0;  // the last status.json written
+  // progress.jsonl's size at the last checkpoint; -1 before one.
+  std::int64_t progress_at_checkpoint_ SLTUNE_GUARDED_BY(mutex_) = -1;
+  std::int64_t progress_per_interval_ SLTUNE_GUARDED_BY(mutex_) =
+      0;  // what it grew by between the last two
 };
 
 }  // namespace sltune::server

@@ -14,7 +14,7 @@ namespace sltune::server {
 void WatchPumps::Schedule(WatchReactor* reactor) {
   bool post = false;
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     pumps_.push_back(reactor);
     post = !posted_;
     posted_ = true;
@@ -28,7 +28,7 @@ void WatchPumps::RunPumps() {
   for (;;) {
     std::vector<WatchReactor*> batch;
     {
-      std::lock_guard lock(mutex_);
+      MutexLock lock(mutex_);
       batch.swap(pumps_);
       if (batch.empty()) {
         posted_ = false;
@@ -43,7 +43,7 @@ void WatchPumps::RunPumps() {
 
 WatchReactor::WatchReactor(const Host& host, const v1::WatchSessionRequest& request)
     : host_(host), request_(request), wake_(std::make_shared<Wake>()) {
-  wake_->reactor = this;
+  wake_->reactor = this;  // not shared yet (constructors are not analysed)
   if (request_.max_queue() == 0) request_.set_max_queue(WatcherQueue::kDefaultMaxQueue);
   ++host_.open_streams;
 }
@@ -59,7 +59,7 @@ void WatchReactor::Begin() {
   }();
   if (!queue.ok()) return FinishAsOwner(Logged("WatchSession", queue.status()));
   {
-    std::lock_guard lock(wake_->mutex);
+    MutexLock lock(wake_->mutex);
     queue_ = *queue;
   }
   queue_->SetNotify([wake = wake_] { OnQueueNotify(*wake); });
@@ -79,11 +79,11 @@ void WatchReactor::OnCancel() {
   std::shared_ptr<WatcherQueue> queue;
   bool finish_now = false;
   {
-    std::lock_guard lock(wake_->mutex);
-    cancelled_ = true;
+    MutexLock lock(wake_->mutex);
+    wake_->cancelled = true;
     queue = queue_;
-    if (!busy_ && !finished_) {
-      busy_ = true;
+    if (!wake_->busy && !wake_->finished) {
+      wake_->busy = true;
       finish_now = true;
     }
   }
@@ -95,7 +95,7 @@ void WatchReactor::OnCancel() {
 void WatchReactor::OnDone() {
   std::shared_ptr<WatcherQueue> queue;
   {
-    std::lock_guard lock(wake_->mutex);
+    MutexLock lock(wake_->mutex);
     wake_->reactor = nullptr;  // a late notify finds nobody
     queue = queue_;
   }
@@ -107,13 +107,13 @@ void WatchReactor::OnDone() {
 void WatchReactor::OnQueueNotify(Wake& wake) {
   WatchReactor* reactor = nullptr;
   {
-    std::lock_guard lock(wake.mutex);
-    if (wake.reactor == nullptr || wake.reactor->finished_) return;
-    if (wake.reactor->busy_) {
-      wake.reactor->notified_ = true;  // the owner pops again before letting go
+    MutexLock lock(wake.mutex);
+    if (wake.reactor == nullptr || wake.finished) return;
+    if (wake.busy) {
+      wake.notified = true;  // the owner pops again before letting go
       return;
     }
-    wake.reactor->busy_ = true;
+    wake.busy = true;
     reactor = wake.reactor;
   }
   // Alive until it finishes, and only its owner (now this pump) can finish it.
@@ -121,16 +121,16 @@ void WatchReactor::OnQueueNotify(Wake& wake) {
 }
 
 bool WatchReactor::IsCancelled() {
-  std::lock_guard lock(wake_->mutex);
-  return cancelled_;
+  MutexLock lock(wake_->mutex);
+  return wake_->cancelled;
 }
 
 void WatchReactor::Pump() {
   for (;;) {
     {
-      std::lock_guard lock(wake_->mutex);
-      notified_ = false;
-      if (cancelled_) break;
+      MutexLock lock(wake_->mutex);
+      wake_->notified = false;
+      if (wake_->cancelled) break;
     }
     if (PopNext()) {
       StartWrite(&write_);  // OnWriteDone continues, on a gRPC thread
@@ -141,9 +141,9 @@ void WatchReactor::Pump() {
       // should tell apart: it may reconnect to the restarted daemon).
       return FinishAsOwner(host_.shutting_down() ? kShuttingDown : grpc::Status::OK);
     }
-    std::lock_guard lock(wake_->mutex);
-    if (!notified_) {
-      busy_ = false;
+    MutexLock lock(wake_->mutex);
+    if (!wake_->notified) {
+      wake_->busy = false;
       return;
     }
   }
@@ -168,9 +168,9 @@ bool WatchReactor::PopNext() {
 
 void WatchReactor::FinishAsOwner(const grpc::Status& status) {
   {
-    std::lock_guard lock(wake_->mutex);
-    if (finished_) return;
-    finished_ = true;
+    MutexLock lock(wake_->mutex);
+    if (wake_->finished) return;
+    wake_->finished = true;
   }
   Finish(status);
 }

@@ -8,6 +8,10 @@
 //
 // Lifetime: gRPC deletes the reactor in OnDone; the queue's notify may run
 // later and finds nobody (Wake).
+//
+// Locks (thread_annotations.h). A stream's Wake::mutex and WatchPumps' mutex_
+// are leaves: each is held for a few assignments, never while calling the
+// session manager, the queue or the other one.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -15,11 +19,11 @@
 #include <atomic>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <vector>
 
 #include "sltune/server/session_manager.h"
 #include "sltune/v1/tuner.grpc.pb.h"
+#include "thread_annotations.h"
 #include "worker_pool.h"
 
 namespace sltune::server {
@@ -40,15 +44,16 @@ class WatchPumps {
   void RunPumps();
 
   WorkerPool pool_;  // one thread: pops for watch streams that were idle
-  std::mutex mutex_;
-  std::vector<WatchReactor*> pumps_;  // waiting for the stream thread
-  bool posted_ = false;               // a RunPumps task is posted and has not emptied pumps_ yet
+  Mutex mutex_;
+  std::vector<WatchReactor*> pumps_ SLTUNE_GUARDED_BY(mutex_);  // waiting for the stream thread
+  // A RunPumps task is posted and has not emptied pumps_ yet.
+  bool posted_ SLTUNE_GUARDED_BY(mutex_) = false;
 };
 
 // One stream. Exactly one party at a time may touch the writer: whoever set
-// `busy_` (the initial Watch call, a pump, or the write in flight). The queue's
+// `busy` (the initial Watch call, a pump, or the write in flight). The queue's
 // notify (on the fan-out's thread, or on whichever thread popped) never
-// writes: when the stream is busy it only leaves a note (`notified_`) for the
+// writes: when the stream is busy it only leaves a note (`notified`) for the
 // current owner; when idle it claims the stream and hands it to the stream
 // thread. Finish is called once, by the owner, or by OnCancel when nobody owns
 // the stream.
@@ -76,10 +81,17 @@ class WatchReactor final : public grpc::ServerWriteReactor<grpc::ByteBuffer> {
   void OnDone() override;
 
  private:
-  // Shared with the queue's notify, which may run after the reactor is gone.
+  // Shared with the queue's notify, which may run after the reactor is gone:
+  // the stream's ownership flags live here, next to the mutex guarding them,
+  // so that the notify (which reaches them through `wake`, not the reactor)
+  // and the reactor lock the same named capability.
   struct Wake {
-    std::mutex mutex;
-    WatchReactor* reactor = nullptr;
+    Mutex mutex;
+    WatchReactor* reactor SLTUNE_GUARDED_BY(mutex) = nullptr;
+    bool busy SLTUNE_GUARDED_BY(mutex) = true;  // Begin owns the stream first
+    bool notified SLTUNE_GUARDED_BY(mutex) = false;
+    bool cancelled SLTUNE_GUARDED_BY(mutex) = false;
+    bool finished SLTUNE_GUARDED_BY(mutex) = false;
   };
 
   // On the fan-out's thread (or a popping one): must not block and never writes.
@@ -97,11 +109,6 @@ class WatchReactor final : public grpc::ServerWriteReactor<grpc::ByteBuffer> {
   std::shared_ptr<WatcherQueue> queue_;  // set once by Begin, under wake_->mutex
   v1::SessionEvent event_;               // scratch for events serialized here
   grpc::ByteBuffer write_;               // the write in flight
-  // Under wake_->mutex.
-  bool busy_ = true;  // Begin owns the stream first
-  bool notified_ = false;
-  bool cancelled_ = false;
-  bool finished_ = false;
 };
 
 }  // namespace sltune::server

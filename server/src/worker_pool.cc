@@ -34,11 +34,11 @@ bool WorkerPool::TryPost(std::function<void()> task) {
 
 bool WorkerPool::Enqueue(std::function<void()> task, bool bounded) {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (!stopping_) {
       if (bounded && max_queued_ > 0 && tasks_.size() >= max_queued_) return false;
       tasks_.push_back(std::move(task));
-      wake_.notify_one();
+      wake_.NotifyOne();
       return true;
     }
   }
@@ -48,11 +48,11 @@ bool WorkerPool::Enqueue(std::function<void()> task, bool bounded) {
 
 void WorkerPool::Stop() {
   {
-    std::lock_guard lock(mutex_);
+    MutexLock lock(mutex_);
     if (stopping_) return;
     stopping_ = true;
   }
-  wake_.notify_all();
+  wake_.NotifyAll();
   for (auto& thread : threads_) thread.join();
 }
 
@@ -61,8 +61,8 @@ void WorkerPool::Loop() {
   for (;;) {
     std::function<void()> task;
     {
-      std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
+      MutexLock lock(mutex_);
+      wake_.Wait(lock, [this]() SLTUNE_REQUIRES(mutex_) { return stopping_ || !tasks_.empty(); });
       if (tasks_.empty()) return;  // stopping, and nothing left to run
       task = std::move(tasks_.front());
       tasks_.pop_front();

@@ -3,14 +3,14 @@
 // denormals (float_environment.h): decode and evaluation requests compute here.
 #pragma once
 
-#include <condition_variable>
 #include <cstddef>
 #include <deque>
 #include <functional>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "thread_annotations.h"
 
 namespace sltune::server {
 
@@ -26,23 +26,23 @@ class WorkerPool {
   WorkerPool(int threads, std::string name, std::size_t max_queued);
   // Runs `task` on a pool thread; after Stop(), on the caller's thread (a
   // posted task often finishes an RPC, so it must never be dropped).
-  void Post(std::function<void()> task);
+  void Post(std::function<void()> task) SLTUNE_EXCLUDES(mutex_);
   // As Post, but false (and `task` not run) when max_queued tasks wait already.
-  bool TryPost(std::function<void()> task);
+  bool TryPost(std::function<void()> task) SLTUNE_EXCLUDES(mutex_);
   // Runs the tasks already posted, then joins the threads. Idempotent.
-  void Stop();
+  void Stop() SLTUNE_EXCLUDES(mutex_);
 
  private:
-  void Loop();
+  void Loop() SLTUNE_EXCLUDES(mutex_);
   // Post's and TryPost's one path: queued, refused when `bounded` and full, or
   // run here after Stop().
-  bool Enqueue(std::function<void()> task, bool bounded);
+  bool Enqueue(std::function<void()> task, bool bounded) SLTUNE_EXCLUDES(mutex_);
 
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  std::deque<std::function<void()>> tasks_;
-  std::size_t max_queued_ = 0;
-  bool stopping_ = false;
+  Mutex mutex_;
+  CondVar wake_;
+  std::deque<std::function<void()>> tasks_ SLTUNE_GUARDED_BY(mutex_);
+  std::size_t max_queued_ = 0;  // set once, at construction
+  bool stopping_ SLTUNE_GUARDED_BY(mutex_) = false;
   std::vector<std::thread> threads_;
 };
 

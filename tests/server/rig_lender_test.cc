@@ -7,7 +7,6 @@
 
 #include <atomic>
 #include <chrono>
-#include <mutex>
 #include <thread>
 
 #include "result_source.h"
@@ -55,9 +54,8 @@ DaemonOptions LenderOptions(bool exclusive) {
 TEST(RigLender, AHeldRigIsReleasedAndLetGoWhenItGoesOutOfScope) {
   const DaemonOptions options = LenderOptions(/*exclusive=*/true);
   FactoryCalls calls;
-  std::mutex mutex;
   int let_go = 0;
-  RigLender lender(options, CountingFactory(calls), mutex, [&] { ++let_go; });
+  RigLender lender(options, CountingFactory(calls), [&] { ++let_go; });
   devices::Rig* lent = nullptr;
   {
     auto held = lender.Hold(kLentRig, "evaluate");
@@ -67,7 +65,7 @@ TEST(RigLender, AHeldRigIsReleasedAndLetGoWhenItGoesOutOfScope) {
     lent = &held->rig();
     EXPECT_EQ(lent->state(), devices::RigState::kAcquired);
     {
-      std::lock_guard lock(mutex);
+      MutexLock lock(lender.mutex());
       EXPECT_EQ(lender.pool().Holder(kLentRig), "evaluate-1");
     }
     // A second hold does not wait: it is refused at once, naming the holder.
@@ -80,7 +78,7 @@ TEST(RigLender, AHeldRigIsReleasedAndLetGoWhenItGoesOutOfScope) {
   EXPECT_EQ(let_go, 1);  // sessions waiting for the rig are scheduled
   EXPECT_EQ(lent->state(), devices::RigState::kAvailable);
   {
-    std::lock_guard lock(mutex);
+    MutexLock lock(lender.mutex());
     EXPECT_EQ(lender.pool().Holder(kLentRig), "");
   }
   // The exclusive rig is opened once and lent again, now free.
@@ -99,9 +97,8 @@ TEST(RigLender, AHeldRigIsReleasedAndLetGoWhenItGoesOutOfScope) {
 TEST(RigLender, OpensWithinTheDaemonsTimeoutAndAVirtualRigPerHold) {
   const DaemonOptions options = LenderOptions(/*exclusive=*/false);
   FactoryCalls calls;
-  std::mutex mutex;
   int let_go = 0;
-  RigLender lender(options, CountingFactory(calls), mutex, [&] { ++let_go; });
+  RigLender lender(options, CountingFactory(calls), [&] { ++let_go; });
   auto first = lender.Hold(kLentRig, "evaluate");
   auto second = lender.Hold(kLentRig, "evaluate");
   ASSERT_TRUE(first.ok() && second.ok());
@@ -120,9 +117,8 @@ TEST(RigLender, OpensWithinTheDaemonsTimeoutAndAVirtualRigPerHold) {
 TEST(RigLender, CancelEndsAHoldWaitingForItsOpenAndRefusesNewOnes) {
   const DaemonOptions options = LenderOptions(/*exclusive=*/true);
   FactoryCalls calls;
-  std::mutex mutex;
   int let_go = 0;
-  RigLender lender(options, CountingFactory(calls, /*block=*/true), mutex, [&] { ++let_go; });
+  RigLender lender(options, CountingFactory(calls, /*block=*/true), [&] { ++let_go; });
   core::Status waited = core::Status::Ok();
   const auto start = std::chrono::steady_clock::now();
   std::thread holder([&] {
@@ -137,7 +133,7 @@ TEST(RigLender, CancelEndsAHoldWaitingForItsOpenAndRefusesNewOnes) {
   EXPECT_THAT(waited.message(), HasSubstr("the daemon is shutting down"));
   EXPECT_EQ(let_go, 1);  // the failed hold let go of the rig
   {
-    std::lock_guard lock(mutex);
+    MutexLock lock(lender.mutex());
     EXPECT_EQ(lender.pool().Holder(kLentRig), "");
   }
   EXPECT_TRUE(lender.cancelled());
