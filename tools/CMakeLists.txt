@@ -16,6 +16,8 @@ add_executable(sltune-scanning-report scanning_report/main.cc scanning_report/ca
                scanning_report/runs.cc scanning_report/figures.cc scanning_report/page.cc)
 target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::devices sltune::scan sltune::report
                       sltune_warnings opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+# require.h: what every generator does with a failed step.
+target_include_directories(sltune-scanning-report PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # schedule_checks.py (docs/tradeoffs/schedule-*.json, docs/presets.md) runs the
 # build's sltuned and Python package; it needs nothing built here.

@@ -52,6 +52,7 @@
 #include "sltune/core/float_environment.h"
 #include "sltune/report/line_plot.h"
 #include "sltune/report/markdown.h"
+#include "require.h"
 #include "sltune/report/numbers.h"
 
 namespace {
@@ -59,21 +60,7 @@ namespace {
 using namespace sltune;
 using Clock = std::chrono::steady_clock;
 
-template <typename T>
-T Require(core::StatusOr<T> v, const std::string& what) {
-  if (!v.ok()) {
-    std::cerr << what << ": " << v.status().ToString() << "\n";
-    std::exit(1);
-  }
-  return std::move(*v);
-}
-
-void Require(const core::Status& s, const std::string& what) {
-  if (!s.ok()) {
-    std::cerr << what << ": " << s.ToString() << "\n";
-    std::exit(1);
-  }
-}
+using tools::Require;
 
 // A rig with its adapter, acquired for the whole run.
 struct RigHandle {

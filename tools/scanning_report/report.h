@@ -25,6 +25,7 @@
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/depth_score.h"
+#include "require.h"
 #include "sltune/scan/triangulation.h"
 
 namespace sltune::scanning_report {
@@ -42,22 +43,7 @@ inline double SecondsBetween(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-// The value, or the program ends with `what` and the status's message.
-template <typename T>
-T Require(core::StatusOr<T> v, const std::string& what) {
-  if (!v.ok()) {
-    std::cerr << what << ": " << v.status().ToString() << "\n";
-    std::exit(1);
-  }
-  return std::move(*v);
-}
-
-inline void Require(const core::Status& s, const std::string& what) {
-  if (!s.ok()) {
-    std::cerr << what << ": " << s.ToString() << "\n";
-    std::exit(1);
-  }
-}
+using tools::Require;
 
 struct RigNames {
   std::string key;    // "default", "real"
