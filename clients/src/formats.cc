@@ -72,8 +72,8 @@ std::string ReadFile(const std::filesystem::path& path) {
 }
 
 nlohmann::json ParseJsonText(const std::string& text, const std::string& source) {
-  auto parsed = core::ParseJsonInput(text);
-  if (!parsed.ok()) FormatError(source + ": " + parsed.status().message());
+  auto parsed = core::ParseJsonInputFrom(text, source);
+  if (!parsed.ok()) FormatError(parsed.status().message());
   return std::move(*parsed);
 }
 

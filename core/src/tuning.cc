@@ -65,46 +65,44 @@ Status CheckTuningField(const TuningField& field, double value, double low_field
   return CheckInRange(field.Path(), value, range);
 }
 
-// One line per field with a range, in kTuningFields' order (as Ceres'
-// OPTION_GT: the row names the field in its own message).
+namespace {
+
+// The value of a real field by its row's name (init_high's low end, init_low).
+double PlainRealField(const SessionSpec& spec, std::string_view name) {
+  double found = 0.0;
+  VisitPlainTuningFields(spec, [&](std::string_view field, const auto& value) {
+    if constexpr (std::is_same_v<std::decay_t<decltype(value)>, double>)
+      if (field == name) found = value;
+  });
+  return found;
+}
+
+}  // namespace
+
+// Every plain field with a range, in kTuningFields' order (as Ceres'
+// OPTION_GT: the row names the field in its own message); bools and the seed
+// have none.
 Status SessionSpec::Check() const {
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("num_patterns"), num_patterns));
   SLTUNE_RETURN_IF_ERROR(decoder.Check());
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("tau"), tau));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("learning_rate"), optimizer.learning_rate));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("lr_decay_every"), optimizer.decay_every));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("lr_decay_factor"), optimizer.decay_factor));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("iterations"), iterations));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("minibatch_fraction"), minibatch_fraction));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("holdout_fraction"), holdout_fraction));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_stride"), jacobian.stride));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_step"), jacobian.step));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_samples"), jacobian.samples));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("jacobian_interval"), jacobian_interval));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("ground_truth_interval"), ground_truth_interval));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("shift_interval"), shift_interval));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("band_limit"), band_limit));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("init_low"), init_low));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("init_high"), init_high, init_low));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("refinement_iterations"), refinement_iterations));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("refinement_tau"), refinement_tau));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("eval_interval"), eval_interval));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("rmsprop_initial_mean_square"),
-                                          optimizer.rmsprop_initial_mean_square));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("nonfinite_retries"), nonfinite_retries));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("convergence_window"), convergence.window));
-  SLTUNE_RETURN_IF_ERROR(
-      CheckTuningField(TuningFieldNamed("convergence_margin"), convergence.margin));
-  SLTUNE_RETURN_IF_ERROR(CheckTuningField(TuningFieldNamed("jacobian_change"), jacobian_change));
+  Status first = Status::Ok();
+  VisitPlainTuningFields(*this, [&](std::string_view name, const auto& value) {
+    if (!first.ok()) return;
+    const TuningField* row = FindTuningField(name);
+    if (row == nullptr) {
+      first = Internal("SessionSpec field " + std::string(name) + " has no row in kTuningFields");
+      return;
+    }
+    using T = std::decay_t<decltype(value)>;
+    if (row->range.kind == TuningFieldRange::Kind::kNone || std::is_same_v<T, bool>) return;
+    if constexpr (std::is_same_v<T, double>) {
+      first = row->range.low_field.empty()
+                  ? CheckTuningField(*row, value)
+                  : CheckTuningField(*row, value, PlainRealField(*this, row->range.low_field));
+    } else if constexpr (!std::is_same_v<T, bool>) {
+      first = CheckTuningField(*row, value);
+    }
+  });
+  SLTUNE_RETURN_IF_ERROR(first);
   // What no row holds: the optimiser's kind and its own constants.
   SLTUNE_RETURN_IF_ERROR(optimizer.Check());
   if (until_converged) {

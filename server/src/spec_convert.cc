@@ -9,6 +9,9 @@
 #include <cmath>
 #include <cstdint>
 #include <string_view>
+#include <type_traits>
+
+#include <google/protobuf/descriptor.h>
 
 #include "shown.h"
 #include "sltune/core/cost.h"
@@ -93,38 +96,68 @@ core::Status ResolveDecoderAndOptimizer(const v1::TuningSpec& in, core::SessionS
   return core::Status::Ok();
 }
 
-// The numeric and bool fields, copied as they are: core checks them.
-void CopyNumbers(const v1::TuningSpec& in, core::SessionSpec* spec) {
-  if (in.has_num_patterns()) spec->num_patterns = in.num_patterns();
-  if (in.has_tau()) spec->tau = in.tau();
-  if (in.has_learning_rate()) spec->optimizer.learning_rate = in.learning_rate();
-  if (in.has_lr_decay_every()) spec->optimizer.decay_every = in.lr_decay_every();
-  if (in.has_lr_decay_factor()) spec->optimizer.decay_factor = in.lr_decay_factor();
-  if (in.has_iterations()) spec->iterations = in.iterations();
-  if (in.has_minibatch_fraction()) spec->minibatch_fraction = in.minibatch_fraction();
-  if (in.has_holdout_fraction()) spec->holdout_fraction = in.holdout_fraction();
-  if (in.has_jacobian_stride()) spec->jacobian.stride = in.jacobian_stride();
-  if (in.has_jacobian_step()) spec->jacobian.step = in.jacobian_step();
-  if (in.has_jacobian_samples()) spec->jacobian.samples = in.jacobian_samples();
-  if (in.has_jacobian_hadamard()) spec->jacobian.hadamard = in.jacobian_hadamard();
-  if (in.has_jacobian_interval()) spec->jacobian_interval = in.jacobian_interval();
-  if (in.has_ground_truth_interval()) spec->ground_truth_interval = in.ground_truth_interval();
-  if (in.has_shift_interval()) spec->shift_interval = in.shift_interval();
-  if (in.has_circular_shifts()) spec->circular_shifts = in.circular_shifts();
-  if (in.has_band_limit()) spec->band_limit = in.band_limit();
-  if (in.has_init_low()) spec->init_low = in.init_low();
-  if (in.has_init_high()) spec->init_high = in.init_high();
-  if (in.has_refinement_iterations()) spec->refinement_iterations = in.refinement_iterations();
-  if (in.has_refinement_tau()) spec->refinement_tau = in.refinement_tau();
-  if (in.has_eval_interval()) spec->eval_interval = in.eval_interval();
-  if (in.has_seed()) spec->seed = in.seed();
-  if (in.has_rmsprop_initial_mean_square())
-    spec->optimizer.rmsprop_initial_mean_square = in.rmsprop_initial_mean_square();
-  if (in.has_nonfinite_retries()) spec->nonfinite_retries = in.nonfinite_retries();
-  if (in.has_until_converged()) spec->until_converged = in.until_converged();
-  if (in.has_convergence_window()) spec->convergence.window = in.convergence_window();
-  if (in.has_convergence_margin()) spec->convergence.margin = in.convergence_margin();
-  if (in.has_jacobian_change()) spec->jacobian_change = in.jacobian_change();
+using google::protobuf::FieldDescriptor;
+
+// The protobuf type that holds a SessionSpec member of type T.
+template <typename T>
+constexpr FieldDescriptor::CppType WireTypeOf() {
+  if constexpr (std::is_same_v<T, bool>) return FieldDescriptor::CPPTYPE_BOOL;
+  else if constexpr (std::is_same_v<T, double>) return FieldDescriptor::CPPTYPE_DOUBLE;
+  else if constexpr (std::is_same_v<T, std::uint64_t>) return FieldDescriptor::CPPTYPE_UINT64;
+  else if constexpr (std::is_same_v<T, std::int64_t>) return FieldDescriptor::CPPTYPE_INT64;
+  else {
+    static_assert(std::is_same_v<T, int>, "a SessionSpec field is an int, int64, uint64, double or bool");
+    return FieldDescriptor::CPPTYPE_INT32;
+  }
+}
+
+// The TuningSpec field of a SessionSpec member of type T, by the row's name:
+// INTERNAL when the proto has no such field or holds another type (a
+// mistake in VisitPlainTuningFields, which spec_convert_test catches).
+template <typename T>
+core::StatusOr<const FieldDescriptor*> WireFieldOf(std::string_view name) {
+  const FieldDescriptor* field = v1::TuningSpec::descriptor()->FindFieldByName(std::string(name));
+  if (field == nullptr)
+    return core::Internal("SessionSpec field " + std::string(name) + " is not in TuningSpec");
+  if (field->cpp_type() != WireTypeOf<T>() || field->is_repeated())
+    return core::Internal("TuningSpec." + std::string(name) + " is a " + field->cpp_type_name() +
+                          ", not SessionSpec's type");
+  return field;
+}
+
+template <typename T>
+T ReadWireField(const v1::TuningSpec& in, const FieldDescriptor& field) {
+  const auto* reflection = in.GetReflection();
+  if constexpr (std::is_same_v<T, bool>) return reflection->GetBool(in, &field);
+  else if constexpr (std::is_same_v<T, double>) return reflection->GetDouble(in, &field);
+  else if constexpr (std::is_same_v<T, std::uint64_t>) return reflection->GetUInt64(in, &field);
+  else if constexpr (std::is_same_v<T, std::int64_t>) return reflection->GetInt64(in, &field);
+  else return reflection->GetInt32(in, &field);
+}
+
+template <typename T>
+void WriteWireField(const FieldDescriptor& field, T value, v1::TuningSpec* out) {
+  const auto* reflection = out->GetReflection();
+  if constexpr (std::is_same_v<T, bool>) reflection->SetBool(out, &field, value);
+  else if constexpr (std::is_same_v<T, double>) reflection->SetDouble(out, &field, value);
+  else if constexpr (std::is_same_v<T, std::uint64_t>) reflection->SetUInt64(out, &field, value);
+  else if constexpr (std::is_same_v<T, std::int64_t>) reflection->SetInt64(out, &field, value);
+  else reflection->SetInt32(out, &field, value);
+}
+
+// The number and bool fields given, copied as they are (core checks them),
+// by core::VisitPlainTuningFields' one line per field.
+core::Status CopyNumbers(const v1::TuningSpec& in, core::SessionSpec* spec) {
+  core::Status first = core::Status::Ok();
+  core::VisitPlainTuningFields(*spec, [&](std::string_view name, auto& value) {
+    using T = std::decay_t<decltype(value)>;
+    auto field = WireFieldOf<T>(name);
+    if (!field.ok()) first = field.status();
+    if (!first.ok()) return;
+    if (in.GetReflection()->HasField(in, *field))
+      value = ReadWireField<T>(in, **field);
+  });
+  return first;
 }
 
 }  // namespace
@@ -143,7 +176,7 @@ core::StatusOr<core::SessionSpec> ResolveSpec(const v1::TuningSpec& in) {
   }
   SLTUNE_RETURN_IF_ERROR(ResolvePenalty(in, &spec));
   SLTUNE_RETURN_IF_ERROR(ResolveDecoderAndOptimizer(in, &spec));
-  CopyNumbers(in, &spec);
+  SLTUNE_RETURN_IF_ERROR(CopyNumbers(in, &spec));
   // The budget's fields; the budget itself needs the rig's N (FitSpecToRig).
   SLTUNE_RETURN_IF_ERROR(BudgetOf(in).Check());
   SLTUNE_RETURN_IF_ERROR(spec.Check());
@@ -227,7 +260,6 @@ core::StatusOr<SpecForRig> ResolveStoredSpec(const v1::TuningSpec& in, const std
 
 v1::TuningSpec ToProto(const core::SessionSpec& spec) {
   v1::TuningSpec out;
-  out.set_num_patterns(spec.num_patterns);
   out.set_penalty(spec.penalty);
   if (spec.penalty_table) {
     v1::PenaltyTable& table = *out.mutable_penalty_table();
@@ -236,36 +268,13 @@ v1::TuningSpec ToProto(const core::SessionSpec& spec) {
     table.set_default_(spec.penalty_table->default_value);
   }
   out.set_decoder(spec.decoder.ToString());
-  out.set_tau(spec.tau);
   out.set_optimizer(spec.optimizer.kind == core::OptimizerOptions::Kind::kAdam ? v1::OPTIMIZER_KIND_ADAM
                                                                                 : v1::OPTIMIZER_KIND_RMSPROP);
-  out.set_learning_rate(spec.optimizer.learning_rate);
-  out.set_lr_decay_every(spec.optimizer.decay_every);
-  out.set_lr_decay_factor(spec.optimizer.decay_factor);
-  out.set_iterations(spec.iterations);
-  out.set_minibatch_fraction(spec.minibatch_fraction);
-  out.set_holdout_fraction(spec.holdout_fraction);
-  out.set_jacobian_stride(spec.jacobian.stride);
-  out.set_jacobian_step(spec.jacobian.step);
-  out.set_jacobian_samples(spec.jacobian.samples);
-  out.set_jacobian_hadamard(spec.jacobian.hadamard);
-  out.set_jacobian_interval(spec.jacobian_interval);
-  out.set_ground_truth_interval(spec.ground_truth_interval);
-  out.set_shift_interval(spec.shift_interval);
-  out.set_circular_shifts(spec.circular_shifts);
-  out.set_band_limit(spec.band_limit);
-  out.set_init_low(spec.init_low);
-  out.set_init_high(spec.init_high);
-  out.set_refinement_iterations(spec.refinement_iterations);
-  out.set_refinement_tau(spec.refinement_tau);
-  out.set_eval_interval(spec.eval_interval);
-  out.set_seed(spec.seed);
-  out.set_rmsprop_initial_mean_square(spec.optimizer.rmsprop_initial_mean_square);
-  out.set_nonfinite_retries(spec.nonfinite_retries);
-  out.set_until_converged(spec.until_converged);
-  out.set_convergence_window(spec.convergence.window);
-  out.set_convergence_margin(spec.convergence.margin);
-  out.set_jacobian_change(spec.jacobian_change);
+  core::VisitPlainTuningFields(spec, [&](std::string_view name, const auto& value) {
+    // ResolveSpec refused the spec of a field without its wire field.
+    using T = std::decay_t<decltype(value)>;
+    if (auto field = WireFieldOf<T>(name); field.ok()) WriteWireField(**field, value, &out);
+  });
   return out;
 }
 

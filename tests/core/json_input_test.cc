@@ -1,4 +1,4 @@
-// core::CheckJsonNesting, ParseJsonInput, ShownJson (json_input.h) and the
+// core::CheckJsonNesting, ParseJsonInput(From), ShownJson (json_input.h) and the
 // terminal-safe escaping of core::Shown (shown.h): the bounds every reader of
 // outside JSON and every message about a client's value rely on.
 #include "sltune/core/json_input.h"
@@ -50,6 +50,19 @@ TEST(JsonNesting, BracketsInStringsAndCommentsDoNotCount) {
   EXPECT_FALSE(CheckJsonNesting("// " + brackets + "\n{}")
                    .ok());  // not JSON without comments, refused either way
   EXPECT_TRUE(ParseJsonInput("// a comment [[[\n{\"x\": 1}", /*comments=*/true).ok());
+}
+
+TEST(JsonNesting, ParseFromPrefixesEveryErrorWithItsSource) {
+  const auto bad = ParseJsonInputFrom("{\"a\": ", "plan.json");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(bad.status().message().rfind("plan.json: not valid JSON at line 1, column", 0), 0u);
+  const auto deep = ParseJsonInputFrom(Nested(kMaxJsonDepth + 1), "slice 2");
+  EXPECT_EQ(deep.status().message(),
+            "slice 2: not valid JSON at line 1, column 65: nested deeper than 64 levels");
+  const auto good = ParseJsonInputFrom("{\"a\": [1, 2]}", "plan.json");
+  ASSERT_TRUE(good.ok());
+  EXPECT_EQ((*good)["a"][1], 2);
 }
 
 TEST(JsonNesting, ParseErrorsNameAPositionNeverTheBytes) {

@@ -19,6 +19,8 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "sltune/core/presets.h"
 #include "sltune/core/tuning.h"
@@ -308,6 +310,64 @@ TEST(SpecConvert, EveryRowsRangeIsRefusedJustOutsideItAndItsEndsPass) {
     }
   }
   EXPECT_GE(refused, 50);
+}
+
+// Each plain row (a number or a bool that SessionSpec holds) has one line in
+// core::VisitPlainTuningFields, in the rows' order, and that line is all a new
+// field needs for its copy both ways: set alone to a value other than its
+// default, every such field comes back from ResolveSpec and ToProto with it.
+TEST(SpecConvert, EveryPlainRowIsVisitedOnceAndCopiedBothWays) {
+  using google::protobuf::FieldDescriptor;
+  const std::set<std::string> budget = {"max_captures", "max_rig_minutes", "capture_rate_hz"};
+  std::vector<std::string> plain_rows;
+  for (const core::TuningField& row : core::kTuningFields) {
+    const bool plain = row.kind == core::TuningFieldKind::kInteger || row.kind == core::TuningFieldKind::kReal ||
+                       row.kind == core::TuningFieldKind::kBool;
+    if (plain && !budget.count(std::string(row.name))) plain_rows.emplace_back(row.name);
+  }
+  std::vector<std::string> visited;
+  const core::SessionSpec defaults;
+  core::VisitPlainTuningFields(defaults, [&](std::string_view name, const auto&) { visited.emplace_back(name); });
+  EXPECT_EQ(visited, plain_rows);
+
+  for (const std::string& name : plain_rows) {
+    const core::TuningField& row = *core::FindTuningField(name);
+    v1::TuningSpec proto;
+    const FieldDescriptor* field = proto.GetDescriptor()->FindFieldByName(name);
+    ASSERT_NE(field, nullptr) << name;
+    const double fallback = row.default_value.number;
+    double value = 0;
+    if (field->cpp_type() == FieldDescriptor::CPPTYPE_BOOL) {
+      proto.GetReflection()->SetBool(&proto, field, fallback == 0.0);
+      value = fallback == 0.0 ? 1 : 0;
+    } else if (field->cpp_type() == FieldDescriptor::CPPTYPE_UINT64) {
+      value = fallback + 1;
+      proto.GetReflection()->SetUInt64(&proto, field, static_cast<std::uint64_t>(value));
+    } else {
+      const bool integer = row.range.kind == core::TuningFieldRange::Kind::kInteger;
+      const double step = integer ? 1.0 : (fallback != 0.0 ? fallback * 0.01 : 0.01);
+      const auto inside = [&](double v) {
+        return integer ? row.range.integer.Contains(static_cast<long long>(v)) : row.range.real.Contains(v);
+      };
+      value = inside(fallback + step) ? fallback + step : fallback - step;
+      ASSERT_TRUE(inside(value)) << name;
+      ASSERT_TRUE(SetNumber(&proto, name, value)) << name;
+    }
+    const auto resolved = ResolveSpec(proto);
+    ASSERT_TRUE(resolved.ok()) << name << ": " << resolved.status().message();
+    const v1::TuningSpec back = ToProto(*resolved);
+    double got = 0;
+    switch (field->cpp_type()) {
+      case FieldDescriptor::CPPTYPE_INT32: got = back.GetReflection()->GetInt32(back, field); break;
+      case FieldDescriptor::CPPTYPE_INT64: got = static_cast<double>(back.GetReflection()->GetInt64(back, field)); break;
+      case FieldDescriptor::CPPTYPE_UINT64: got = static_cast<double>(back.GetReflection()->GetUInt64(back, field)); break;
+      case FieldDescriptor::CPPTYPE_DOUBLE: got = back.GetReflection()->GetDouble(back, field); break;
+      case FieldDescriptor::CPPTYPE_BOOL: got = back.GetReflection()->GetBool(back, field) ? 1 : 0; break;
+      default: ADD_FAILURE() << name << ": an unexpected type";
+    }
+    EXPECT_EQ(got, value) << name;
+    EXPECT_NE(got, fallback) << name;
+  }
 }
 
 // The rows' defaults are core's: an empty spec resolves to them.

@@ -70,9 +70,11 @@ Status ReadKey(const json& object, const std::string& key, T* value, const std::
 }
 
 Status CheckKeys(const json& object, const std::vector<KeySchema>& keys, const std::string& where) {
-  for (const auto& [key, unused] : object.items())
+  for (const auto& item : object.items()) {
+    const std::string& key = item.key();
     if (std::none_of(keys.begin(), keys.end(), [&](const KeySchema& k) { return k.name == key; }))
       return InvalidArgument(where + ": unknown field \"" + key + "\"");
+  }
   return Status::Ok();
 }
 

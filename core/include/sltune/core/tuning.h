@@ -47,6 +47,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "sltune/core/convergence.h"
@@ -114,6 +115,49 @@ struct SessionSpec {
   Status Check() const;
   int total_iterations() const { return iterations + refinement_iterations; }
 };
+
+// SessionSpec's number and bool fields by their row's name (tuning_fields.h),
+// in proto order: the one line per field that SessionSpec::Check, the
+// server's copy from the wire (ResolveSpec) and to it (ToProto) all walk.
+// `visit(name, member)` gets a reference to an int, std::int64_t,
+// std::uint64_t, double or bool; Spec is SessionSpec or const SessionSpec.
+// Not here: the text, choice and message fields (penalty, penalty_table,
+// decoder, optimizer, preset), which have their own parsers, and the
+// capture budget's fields (CaptureBudget). tests/server/spec_convert_test.cc
+// fails when a row of kind integer, real or bool is in neither place.
+template <typename Spec, typename Visit>
+  requires std::same_as<std::remove_const_t<Spec>, SessionSpec>
+void VisitPlainTuningFields(Spec& spec, Visit&& visit) {
+  visit("num_patterns", spec.num_patterns);
+  visit("tau", spec.tau);
+  visit("learning_rate", spec.optimizer.learning_rate);
+  visit("lr_decay_every", spec.optimizer.decay_every);
+  visit("lr_decay_factor", spec.optimizer.decay_factor);
+  visit("iterations", spec.iterations);
+  visit("minibatch_fraction", spec.minibatch_fraction);
+  visit("holdout_fraction", spec.holdout_fraction);
+  visit("jacobian_stride", spec.jacobian.stride);
+  visit("jacobian_step", spec.jacobian.step);
+  visit("jacobian_samples", spec.jacobian.samples);
+  visit("jacobian_hadamard", spec.jacobian.hadamard);
+  visit("jacobian_interval", spec.jacobian_interval);
+  visit("ground_truth_interval", spec.ground_truth_interval);
+  visit("shift_interval", spec.shift_interval);
+  visit("circular_shifts", spec.circular_shifts);
+  visit("band_limit", spec.band_limit);
+  visit("init_low", spec.init_low);
+  visit("init_high", spec.init_high);
+  visit("refinement_iterations", spec.refinement_iterations);
+  visit("refinement_tau", spec.refinement_tau);
+  visit("eval_interval", spec.eval_interval);
+  visit("seed", spec.seed);
+  visit("rmsprop_initial_mean_square", spec.optimizer.rmsprop_initial_mean_square);
+  visit("nonfinite_retries", spec.nonfinite_retries);
+  visit("until_converged", spec.until_converged);
+  visit("convergence_window", spec.convergence.window);
+  visit("convergence_margin", spec.convergence.margin);
+  visit("jacobian_change", spec.jacobian_change);
+}
 
 // A TuningSpec field's range check (tuning_fields.h): "spec.NAME must be in
 // RANGE, got VALUE", core's one range check (range_check.h) with the row's

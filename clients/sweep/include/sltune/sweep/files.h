@@ -11,7 +11,6 @@
 namespace sltune::sweep {
 
 core::StatusOr<nlohmann::json> ReadJsonFile(const std::filesystem::path& path);
-// Parses `text` (core::ParseJsonInput's limits); errors start with `source`.
-core::StatusOr<nlohmann::json> ParseJson(const std::string& text, const std::string& source);
+// Text from elsewhere is parsed with core::ParseJsonInputFrom (json_input.h).
 
 }  // namespace sltune::sweep

@@ -48,6 +48,18 @@ StatusOr<JsonT> ParseJsonInput(std::string_view text, bool comments = false) {
   }
 }
 
+// ParseJsonInput of text read from `source` (a file's path, "the plan"):
+// every error message starts with "<source>: ", so that the reader of a
+// message knows which of several inputs it is about.
+template <typename JsonT = nlohmann::json>
+StatusOr<JsonT> ParseJsonInputFrom(std::string_view text, std::string_view source,
+                                   bool comments = false) {
+  StatusOr<JsonT> parsed = ParseJsonInput<JsonT>(text, comments);
+  if (!parsed.ok())
+    return Status(parsed.status().code(), std::string(source) + ": " + parsed.status().message());
+  return parsed;
+}
+
 // A JSON value in a message: a scalar as its short, escaped prefix
 // (ShownBare of its text); an array or object by its kind and size only, so
 // that a refusal never serialises a large value to show 64 bytes of it.

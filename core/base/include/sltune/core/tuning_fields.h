@@ -4,6 +4,7 @@
 //     whose messages name the API's field ("spec.tau must be in (0, 1e+06],
 //     got -1"), so the server passes them on as they are;
 //   - the server: ResolveSpec copies the fields and calls Check, nothing more;
+//     VisitPlainTuningFields (tuning.h) is the copy's one line per field;
 //   - the CLI: one flag per row (`sltune start --tau`), its help formatted from
 //     the row ("softmax temperature, default 200, (0, 1e+06]");
 //   - the tests: the proto's comments state each row's range and default
@@ -15,9 +16,12 @@
 //     {.name = "shift_amplitude", .kind = TuningFieldKind::kReal,
 //      .help = "fraction of N a shift may move", .range = Closed(0, 1), .default_value = 1.0},
 //     optional double shift_amplitude = 38;  // fraction of N a shift may move, default 1, [0, 1]
-// then the core member that holds it (initialised with TuningDefault), its
-// line in SessionSpec::Check (CheckTuningField) and its copy in ResolveSpec
-// and ToProto; the tests above fail until all of them are there.
+// then the core member that holds it (initialised with TuningDefault) and,
+// for a number or a bool, its line in core::VisitPlainTuningFields (tuning.h),
+// from which SessionSpec::Check checks it against the row and the server
+// copies it from and to the wire by the row's name (protobuf reflection);
+// the tests above fail until all of them are there. A text, choice or message
+// field has a parser of its own (ResolveSpec's ResolvePenalty and the like).
 //
 // Header-only and dependency-free (limits.h): the CLI, which links only the
 // API and core's header-only parts, builds its flags from it.

@@ -45,6 +45,13 @@ struct CameraFrame {
   std::int64_t timestamp_ns = 0;  // the device's capture time (monotonic where the device says so), 0 = unknown
 };
 
+// A setting the device reports at run time: the value now and its range.
+struct CameraControlRange {
+  double value = 0;
+  double min = 0;
+  double max = 0;
+};
+
 class Camera {
  public:
   virtual ~Camera() = default;
@@ -59,6 +66,18 @@ class Camera {
   // The next frame the device delivers (blocks until there is one).
   virtual core::StatusOr<CameraFrame> Grab() = 0;
   virtual core::Status Stop() = 0;
+  // Exposure at run time (the rig's exposure assistant), in microseconds: the
+  // value now and the range the device reports. A camera that cannot say:
+  // FAILED_PRECONDITION naming it (the default).
+  virtual core::StatusOr<CameraControlRange> exposure_us() const {
+    return core::FailedPrecondition("camera " + name() + " does not report its exposure");
+  }
+  // Sets the exposure (auto exposure off), streaming or not; the next frame
+  // grabbed after it returns was exposed with it. Outside the range the device
+  // reports, or not finite: INVALID_ARGUMENT naming the value and the range.
+  virtual core::Status SetExposureUs(double /*exposure_us*/) {
+    return core::FailedPrecondition("camera " + name() + " cannot set its exposure at run time");
+  }
 
  protected:
   Camera() = default;
