@@ -1,8 +1,8 @@
 #!/usr/bin/python3
 """Measurements of issue 18 that a sweep (one train and one test rig) does not make.
 
-    /usr/bin/python3 tools/schedule_checks.py robust -o docs/schedule/robust.json
-    /usr/bin/python3 tools/schedule_checks.py warm -o docs/schedule/warm.json
+    /usr/bin/python3 tools/schedule_checks.py robust -o docs/tradeoffs/schedule-robust.json
+    /usr/bin/python3 tools/schedule_checks.py warm -o docs/tradeoffs/schedule-warm.json
 
 robust: each preset on the low-SNR and subsurface scenes (sim:corner, sim:wax)
 and the realistic board, with held-out metrics every 25 iterations and up to 3
