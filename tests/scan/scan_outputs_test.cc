@@ -206,6 +206,34 @@ TEST(ScanOutputs, PreviewIsAPngOfTheRequestedSizeWithTheCloudInIt) {
   EXPECT_EQ(RenderCloudPreview(map, {8, 240}).status().message(), "preview width must be in [16, 8192], got 8");
 }
 
+// The labels and the colour bar have their own space: the band above the
+// cloud holds no point, and the bar runs from red (near, top) to blue (far).
+TEST(ScanOutputs, PreviewKeepsItsLabelsAndColourBarClearOfThePoints) {
+  const DepthMap map = SmallMap();
+  const auto png = RenderCloudPreview(map, {480, 360});
+  ASSERT_TRUE(png.ok()) << png.status().ToString();
+  const cv::Mat image = cv::imdecode(std::vector<unsigned char>(png->begin(), png->end()), cv::IMREAD_COLOR);
+  ASSERT_EQ(image.size(), cv::Size(480, 360));
+  const auto saturated = [](const cv::Vec3b& p) {
+    return std::max({std::abs(p[0] - p[1]), std::abs(p[1] - p[2]), std::abs(p[0] - p[2])}) > 40;
+  };
+  int in_band = 0, in_cloud = 0;
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < 480 - 92; ++x) (y < 44 ? in_band : in_cloud) += saturated(image.at<cv::Vec3b>(y, x));
+  EXPECT_EQ(in_band, 0);
+  EXPECT_GT(in_cloud, 480 * 360 / 10);
+  // The bar's middle column (x = 480 - 92 + 10 + 7), just inside its frame.
+  const cv::Vec3b top = image.at<cv::Vec3b>(44 + 16 + 2, 480 - 92 + 17);
+  const cv::Vec3b bottom = image.at<cv::Vec3b>(360 - 16 - 3, 480 - 92 + 17);
+  EXPECT_GT(top[2], top[0]) << "near end is red (BGR)";
+  EXPECT_GT(bottom[0], bottom[2]) << "far end is blue";
+  // A thumbnail has no room for them: all of it is cloud, labels over it.
+  const auto small = RenderCloudPreview(map, {160, 120});
+  ASSERT_TRUE(small.ok());
+  EXPECT_EQ(cv::imdecode(std::vector<unsigned char>(small->begin(), small->end()), cv::IMREAD_COLOR).size(),
+            cv::Size(160, 120));
+}
+
 TEST(ScanOutputs, EmptyMapsEncode) {
   DepthMap map;
   map.width = 64;

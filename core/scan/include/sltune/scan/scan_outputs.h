@@ -53,7 +53,10 @@ std::string EncodeOpen3dIntrinsics(const Calibration& calibration);
 // axis through the cloud's median point, orthographic, fitted to the
 // cloud's 1st-99th percentiles; coloured by camera z (cv::COLORMAP_TURBO over
 // the 2nd-98th percentiles, near = red), nearest point wins each pixel
-// (z-buffer), with the depth range written in a corner. An empty cloud gives
+// (z-buffer). From 368 x 132 pixels on, the labels (point count, depth range)
+// sit in a band above the cloud and a colour bar in metres in a margin to its
+// right, where no point can cover them; a smaller preview is all cloud, with
+// the labels written over it. An empty cloud gives
 // a dark image saying "no points". Errors: INVALID_ARGUMENT for a side of
 // `size` outside kPreviewSideRange. Cost: a sort-free pass over the points,
 // two partial sorts for the percentiles (~20 ms for 300 000 points).
