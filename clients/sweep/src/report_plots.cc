@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 
 #include "sltune/report/axes.h"
@@ -105,6 +106,24 @@ std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::stri
   return report::EncodePng(canvas);
 }
 
+namespace {
+
+// A label beside a marker at `p`: the first of four places (right above,
+// right below, left above, left below) whose box overlaps no placed label and
+// no marker; none, when all four do (the point keeps its marker, unnamed).
+std::optional<cv::Rect> PlaceLabel(cv::Point p, int width, const std::vector<cv::Rect>& taken) {
+  const cv::Point corners[] = {{p.x + 7, p.y - 16}, {p.x + 7, p.y + 4}, {p.x - 7 - width, p.y - 16},
+                               {p.x - 7 - width, p.y + 4}};
+  for (const cv::Point& corner : corners) {
+    const cv::Rect box(corner.x, corner.y, width, 12);
+    if (std::none_of(taken.begin(), taken.end(), [&](const cv::Rect& b) { return (b & box).area() > 0; }))
+      return box;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
 std::string FrontsPng(const std::vector<Row>& rows, const std::vector<std::string>& families) {
   cv::Mat canvas = ReportCanvas(1000, 620, "Pareto fronts on captures, one per schedule family");
   std::vector<double> xs, ys;
@@ -113,14 +132,23 @@ std::string FrontsPng(const std::vector<Row>& rows, const std::vector<std::strin
       xs.push_back(static_cast<double>(r.captures)), ys.push_back(100 * r.exact);
   const Axes axes = AccuracyAxes(xs, ys);
   axes.Draw(canvas, "captures during tuning (log scale)", kAccuracyLabel);
-  std::vector<cv::Rect> labels;  // placed so far: a label that would overlap one is left out
+  // Each family's front, then the labels of every front's points, placed
+  // clear of the markers of all families and of one another.
+  struct FrontPoint {
+    cv::Point at;
+    std::string id;
+  };
+  std::vector<FrontPoint> front_points;
+  std::vector<cv::Rect> taken;  // markers and placed labels
   for (std::size_t f = 0; f < families.size(); ++f) {
     const cv::Scalar& colour = SeriesColour(f);
     const std::vector<Row> members = report_rows::OfFamily(rows, families[f]);
     for (const Row& r : members)
-      if (r.captures > 0)
-        cv::circle(canvas, axes.Map(static_cast<double>(r.captures), 100 * r.exact), 3, colour, 1,
-                   cv::LINE_AA);
+      if (r.captures > 0) {
+        const cv::Point p = axes.Map(static_cast<double>(r.captures), 100 * r.exact);
+        cv::circle(canvas, p, 3, colour, 1, cv::LINE_AA);
+        taken.emplace_back(p.x - 3, p.y - 3, 7, 7);
+      }
     std::vector<std::pair<double, double>> line;
     for (int i : report_rows::ParetoFront(members, report_rows::CapturesCost)) {
       const Row& r = members[static_cast<std::size_t>(i)];
@@ -128,15 +156,17 @@ std::string FrontsPng(const std::vector<Row>& rows, const std::vector<std::strin
       line.emplace_back(static_cast<double>(r.captures), 100 * r.exact);
       const cv::Point p = axes.Map(line.back().first, line.back().second);
       cv::circle(canvas, p, 5, colour, -1, cv::LINE_AA);
-      const cv::Rect box(p.x + 7, p.y - 16, TextWidth(r.id, 0.34), 12);
-      if (std::none_of(labels.begin(), labels.end(),
-                       [&](const cv::Rect& b) { return (b & box).area() > 0; })) {
-        Text(canvas, r.id, {p.x + 7, p.y - 6}, 0.34, kLabelGrey);
-        labels.push_back(box);
-      }
+      taken.emplace_back(p.x - 5, p.y - 5, 11, 11);
+      front_points.push_back({p, r.id});
     }
     axes.Polyline(canvas, line, colour, 2);
     LegendLine(canvas, 70 + 22 * static_cast<int>(f), colour, families[f] + " front");
+  }
+  for (const FrontPoint& point : front_points) {
+    const std::optional<cv::Rect> box = PlaceLabel(point.at, TextWidth(point.id, 0.34), taken);
+    if (!box) continue;
+    Text(canvas, point.id, {box->x, box->y + 10}, 0.34, kLabelGrey);
+    taken.push_back(*box);
   }
   Text(canvas, "open circles: every point", {797, 70 + 22 * static_cast<int>(families.size())},
        0.38);
