@@ -54,6 +54,7 @@
 #include "sltune/report/markdown.h"
 #include "require.h"
 #include "sltune/report/numbers.h"
+#include "sltune/report/spectrum.h"
 
 namespace {
 
@@ -202,24 +203,20 @@ void WritePatterns(const std::string& path, const core::PatternSet& p) {
   cv::imwrite(path, img);
 }
 
-// Mean magnitude spectrum of the K patterns (DC removed), bins 1..N/2.
+// Mean magnitude spectrum of the K patterns (report::MagnitudeSpectrum, the
+// one `sltune patterns plot` draws), bins 1..N/2.
 Curve Spectrum(const core::PatternSet& p) {
   const int n = p.num_columns();
-  Curve c;
-  std::vector<double> mag(n / 2 + 1, 0.0);
+  std::vector<double> mean(n / 2 + 1, 0.0);
   for (int k = 0; k < p.num_patterns(); ++k) {
-    cv::Mat row(1, n, CV_64F);
-    for (int i = 0; i < n; ++i) row.at<double>(0, i) = p.at(k, i);
-    cv::Mat f;
-    cv::dft(row, f, cv::DFT_COMPLEX_OUTPUT);
-    for (int b = 1; b <= n / 2; ++b) {
-      const cv::Vec2d v = f.at<cv::Vec2d>(0, b);
-      mag[b] += std::hypot(v[0], v[1]) / p.num_patterns();
-    }
+    const std::vector<double> magnitude =
+        report::MagnitudeSpectrum(p.values().subspan(static_cast<std::size_t>(k) * n, static_cast<std::size_t>(n)));
+    for (int b = 1; b <= n / 2; ++b) mean[b] += magnitude[b] / p.num_patterns();
   }
+  Curve c;
   for (int b = 1; b <= n / 2; ++b) {
     c.x.push_back(b);
-    c.y.push_back(mag[b]);
+    c.y.push_back(mean[b]);
   }
   return c;
 }

@@ -13,6 +13,7 @@ add_library(sltune_report
   src/numbers.cc
   src/machine.cc
   src/files.cc
+  src/spectrum.cc
 )
 add_library(sltune::report ALIAS sltune_report)
 sltune_unity_build(sltune_report)

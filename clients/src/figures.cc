@@ -8,6 +8,7 @@
 #include "sltune/report/axes.h"
 #include "sltune/report/canvas.h"
 #include "sltune/report/palette.h"
+#include "sltune/report/spectrum.h"
 
 namespace sltune::client {
 namespace {
@@ -104,7 +105,7 @@ cv::Mat DrawSpectra(const v1::PatternSet& patterns, const std::string& title) {
   constexpr int kPanelHeight = 120, kPitch = 185;
   cv::Mat canvas = FigureCanvas(900, 50 + k * kPitch, title);
   for (int p = 0; p < patterns.num_patterns(); ++p) {
-    const std::vector<double> magnitude = MagnitudeSpectrum(PatternRow(patterns, p));
+    const std::vector<double> magnitude = report::MagnitudeSpectrum(PatternRow(patterns, p));
     double hi = 1e-9;
     for (std::size_t f = 1; f < magnitude.size(); ++f) hi = std::max(hi, magnitude[f]);
     Axes axes;
@@ -124,24 +125,6 @@ cv::Mat DrawSpectra(const v1::PatternSet& patterns, const std::string& title) {
 }
 
 }  // namespace
-
-std::vector<double> MagnitudeSpectrum(const std::vector<float>& pattern) {
-  const int n = static_cast<int>(pattern.size());
-  if (n == 0) return {};
-  double mean = 0;
-  for (float v : pattern) mean += v;
-  mean /= n;
-  cv::Mat signal(1, n, CV_64F);
-  for (int i = 0; i < n; ++i) signal.at<double>(0, i) = pattern[static_cast<std::size_t>(i)] - mean;
-  cv::Mat spectrum;
-  cv::dft(signal, spectrum, cv::DFT_COMPLEX_OUTPUT);
-  std::vector<double> magnitude(static_cast<std::size_t>(n / 2 + 1));
-  for (int f = 0; f <= n / 2; ++f) {
-    const cv::Vec2d c = spectrum.at<cv::Vec2d>(0, f);
-    magnitude[static_cast<std::size_t>(f)] = std::hypot(c[0], c[1]);
-  }
-  return magnitude;
-}
 
 std::string LossCurvePng(const Curve& loss, const Curve& heldout_exact, const std::string& title) {
   return report::EncodePng(DrawLossCurve(loss, heldout_exact, title));

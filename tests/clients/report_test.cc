@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <numbers>
+#include <vector>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -17,9 +19,24 @@
 #include "sltune/report/markdown.h"
 #include "sltune/report/numbers.h"
 #include "sltune/report/palette.h"
+#include "sltune/report/spectrum.h"
 
 namespace sltune::report {
 namespace {
+
+// A cosine of 8 cycles over 64 columns on an offset: all its energy in bin 8
+// (|X_8| = N/2 of its amplitude), the offset removed, nothing elsewhere.
+TEST(ReportSpectrumTest, ACosineIsOneBinAndTheMeanIsRemoved) {
+  std::vector<float> pattern(64);
+  for (int i = 0; i < 64; ++i)
+    pattern[static_cast<std::size_t>(i)] = 0.5f + 0.25f * static_cast<float>(std::cos(2 * std::numbers::pi * 8 * i / 64));
+  const std::vector<double> magnitude = MagnitudeSpectrum(pattern);
+  ASSERT_EQ(magnitude.size(), 33u);
+  for (std::size_t f = 0; f < magnitude.size(); ++f)
+    EXPECT_NEAR(magnitude[f], f == 8 ? 0.25 * 32 : 0.0, 1e-5) << f;
+  EXPECT_TRUE(MagnitudeSpectrum(std::vector<float>{}).empty());
+  EXPECT_EQ(MagnitudeSpectrum(std::vector<float>{1.0f}), std::vector<double>{0.0});
+}
 
 TEST(ReportMarkdownTest, PadsColumnsToTheWidestCell) {
   EXPECT_EQ(MarkdownTable({{"code", "exact"}, {"MPS16", "7.7%"}, {"auto-tuned", "92.4%"}}),

@@ -22,7 +22,5 @@ std::string PatternsPlotPng(const v1::PatternSet& patterns, const std::string& t
 // One panel per pattern: |DFT| (log scale, DC removed) against frequency in
 // cycles per column, 0 .. 0.5 (Nyquist).
 std::string SpectraPng(const v1::PatternSet& patterns, const std::string& title);
-// Magnitude spectrum of one pattern: |X_f| for f = 0 .. N/2, mean removed.
-std::vector<double> MagnitudeSpectrum(const std::vector<float>& pattern);
 
 }  // namespace sltune::client
