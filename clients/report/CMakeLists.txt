@@ -14,6 +14,7 @@ add_library(sltune_report
   src/machine.cc
   src/files.cc
   src/spectrum.cc
+  src/value_map.cc
 )
 add_library(sltune::report ALIAS sltune_report)
 sltune_unity_build(sltune_report)

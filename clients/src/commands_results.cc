@@ -1,5 +1,6 @@
 // patterns get, decoder get, plot, eval, decode.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -14,6 +15,7 @@
 #include "sltune/client/terminal.h"
 #include "sltune/client/watch.h"
 #include "sltune/report/files.h"
+#include "sltune/report/value_map.h"
 
 namespace sltune::client {
 namespace {
@@ -70,6 +72,15 @@ Response FetchResult(Connection& connection, Method method, const char* rpc,
   return response;
 }
 
+// A map the daemon sent, as a picture (report::ValueMapPng); one it cannot
+// draw (a size that does not match its values) is the daemon's fault.
+std::string MapPicture(const std::vector<float>& values, int width, int height, const report::ColourScale& scale,
+                       const std::string& title, const std::string& no_value) {
+  auto png = report::ValueMapPng(values, width, height, scale, title, no_value);
+  if (!png.ok()) throw CommandError(ExitCode::kServerError, title + ": " + png.status().message());
+  return std::move(*png);
+}
+
 }  // namespace
 
 v1::PatternSet FetchPatterns(Connection& connection, const std::string& session_id,
@@ -104,16 +115,28 @@ std::vector<std::filesystem::path> WriteEvaluationMaps(const std::filesystem::pa
                                                        const v1::EvaluateResponse& response) {
   MakeDirectory(dir);
   std::vector<std::filesystem::path> written;
-  // Error PNG: 0 .. kErrorScale columns (larger errors saturate), so that
-  // small errors stay visible; disparity PNG: its own range.
+  // The PNGs are for the eye (ValueMapPng: colour bar, no value in grey); the
+  // .npy files hold the values. Errors over 0 .. kErrorScale columns (larger
+  // ones in the top colour), so that small errors stay visible; disparity
+  // over its 1st-99th percentiles, so that a few outliers do not flatten it.
   constexpr float kErrorScale = 10.0f;
+  std::string what = prefix;  // "tuned_zncc-nn5_" -> "tuned zncc-nn5: "
+  std::replace(what.begin(), what.end(), '_', ' ');
+  if (!what.empty()) what = what.substr(0, what.size() - 1) + ": ";
   auto write_map = [&](const std::string& name, const v1::FloatImage& image, bool is_error) {
     if (image.width() <= 0 || image.height() <= 0) return;
     const std::vector<float> values = Values(image);
-    auto [lo, hi] = FiniteRange(values);
-    if (is_error) lo = 0, hi = kErrorScale;
+    report::ColourScale scale{0, kErrorScale, "columns", /*open_top=*/true};
+    std::string title = what + "|decoded - true column|";
+    std::string no_value = "no value (undecided, or no truth)";
+    if (!is_error) {
+      const auto [lo, hi] = report::QuantileRange(values, 0.01, 0.99);
+      scale = report::ColourScale{lo, hi, "columns"};
+      title = what + "disparity, decoded column - x (1st-99th percentile, beyond clamped)";
+      no_value = "no value (undecided)";
+    }
     const auto png = dir / (prefix + name + ".png"), npy = dir / (prefix + name + ".npy");
-    WritePng(png, FloatMapToImage16(values, image.width(), image.height(), lo, hi));
+    WriteFile(png, MapPicture(values, image.width(), image.height(), scale, title, no_value));
     WriteFile(npy, EncodeNpyFloat32(values, {static_cast<std::size_t>(image.height()),
                                              static_cast<std::size_t>(image.width())}));
     written.push_back(png);
@@ -363,13 +386,15 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     column_values.reserve(columns.size());
     for (std::int32_t c : columns) column_values.push_back(c >= 0 ? static_cast<float>(c) : NAN);
     const std::vector<float> disparity = Values(response.disparity());
-    const auto [lo, hi] = FiniteRange(disparity);
+    const auto [lo, hi] = report::QuantileRange(disparity, 0.01, 0.99);
     std::vector<std::filesystem::path> written = {
         dir / "correspondence.png", dir / "correspondence.npy", dir / "disparity.png",
         dir / "disparity.npy",      dir / "score.npy",          dir / "subcolumn.npy"};
     WritePng(written[0], ColumnMapToImage16(columns, w, h));
     WriteFile(written[1], EncodeNpyFloat32(column_values, shape));
-    WritePng(written[2], FloatMapToImage16(disparity, w, h, lo, hi));
+    WriteFile(written[2], MapPicture(disparity, w, h, report::ColourScale{lo, hi, "columns"},
+                                     "disparity, decoded column - x (1st-99th percentile, beyond clamped)",
+                                     "no value (undecided)"));
     WriteFile(written[3], EncodeNpyFloat32(disparity, shape));
     WriteFile(written[4], EncodeNpyFloat32(Values(response.score()), shape));
     WriteFile(written[5], EncodeNpyFloat32(Values(response.subcolumn()), shape));

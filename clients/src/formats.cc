@@ -433,30 +433,6 @@ std::string PatternsToNpy(const v1::PatternSet& patterns) {
 
 // ---- maps ------------------------------------------------------------------------------
 
-Image16 FloatMapToImage16(const std::vector<float>& values, int width, int height, float lo,
-                          float hi) {
-  Image16 image;
-  image.width = width;
-  image.height = height;
-  image.pixels.assign(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0);
-  const float span = hi > lo ? hi - lo : 1.0f;
-  for (std::size_t i = 0; i < image.pixels.size() && i < values.size(); ++i) {
-    if (!std::isfinite(values[i])) continue;
-    const float t = std::clamp((values[i] - lo) / span, 0.0f, 1.0f);
-    image.pixels[i] = static_cast<std::uint16_t>(1 + std::lround(t * 65534.0f));
-  }
-  return image;
-}
-
-std::pair<float, float> FiniteRange(const std::vector<float>& values) {
-  float lo = INFINITY, hi = -INFINITY;
-  for (float v : values)
-    if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
-  if (!(lo <= hi)) return {0.0f, 1.0f};  // no finite value
-  if (lo == hi) return {lo, lo + 1.0f};
-  return {lo, hi};
-}
-
 Image16 ColumnMapToImage16(const std::vector<std::int32_t>& columns, int width, int height) {
   Image16 image;
   image.width = width;

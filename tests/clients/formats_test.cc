@@ -228,16 +228,6 @@ TEST(PngTest, BandsRoundTripWithin16BitQuantisation) {
   for (int i = 0; i < patterns.values_size(); ++i) EXPECT_NEAR(back.values(i), patterns.values(i), 0.5 / 65535 + 1e-7);
 }
 
-TEST(MapTest, FloatMapScalesAndMarksNan) {
-  const Image16 image = FloatMapToImage16({0.0f, 10.0f, NAN, 5.0f, 20.0f, -3.0f}, 3, 2, 0.0f, 10.0f);
-  EXPECT_EQ(image.at(0, 0), 1);
-  EXPECT_EQ(image.at(1, 0), 65535);
-  EXPECT_EQ(image.at(2, 0), 0);
-  EXPECT_EQ(image.at(0, 1), 32768);
-  EXPECT_EQ(image.at(1, 1), 65535);  // clamped
-  EXPECT_EQ(image.at(2, 1), 1);      // clamped
-}
-
 TEST(MapTest, ColumnMapIsColumnPlusOneAndZeroWhenUndecided) {
   const Image16 image = ColumnMapToImage16({0, 5, -1, 1023}, 2, 2);
   EXPECT_EQ(image.at(0, 0), 1);
@@ -280,12 +270,6 @@ TEST(CameraImageTest, GreyPngsBecomeFramesAndOtherBytesAreRefused) {
     }
     EXPECT_THROW(DecodePng16(bytes), CommandError);
   }
-}
-
-TEST(MapTest, FiniteRange) {
-  EXPECT_EQ(FiniteRange({NAN, 2.0f, -1.0f, INFINITY}), (std::pair<float, float>{-1.0f, 2.0f}));
-  EXPECT_EQ(FiniteRange({NAN}), (std::pair<float, float>{0.0f, 1.0f}));
-  EXPECT_EQ(FiniteRange({3.0f, 3.0f}), (std::pair<float, float>{3.0f, 4.0f}));
 }
 
 // JSON nested 10^5 and 10^6 levels deep in the files the CLI reads: refused

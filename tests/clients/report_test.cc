@@ -20,6 +20,7 @@
 #include "sltune/report/numbers.h"
 #include "sltune/report/palette.h"
 #include "sltune/report/spectrum.h"
+#include "sltune/report/value_map.h"
 
 namespace sltune::report {
 namespace {
@@ -36,6 +37,52 @@ TEST(ReportSpectrumTest, ACosineIsOneBinAndTheMeanIsRemoved) {
     EXPECT_NEAR(magnitude[f], f == 8 ? 0.25 * 32 : 0.0, 1e-5) << f;
   EXPECT_TRUE(MagnitudeSpectrum(std::vector<float>{}).empty());
   EXPECT_EQ(MagnitudeSpectrum(std::vector<float>{1.0f}), std::vector<double>{0.0});
+}
+
+// A map picture: its pixels 1:1 below the title in the scale's colours, no
+// value in kNoValue, and a size that does not match its values refused.
+TEST(ReportValueMapTest, PixelsInTheScalesColoursAndNoValueInItsOwn) {
+  const int w = 40, h = 30;
+  std::vector<float> values(static_cast<std::size_t>(w * h));
+  for (int i = 0; i < w * h; ++i) values[static_cast<std::size_t>(i)] = static_cast<float>(i % w) / 4.0f;  // 0 .. 9.75
+  values[0] = NAN;
+  values[1] = INFINITY;
+  values[2] = 25.0f;  // beyond the top: the top colour
+  const ColourScale scale{0, 10, "columns", /*open_top=*/true};
+  const auto png = ValueMapPng(values, w, h, scale, "error", "no value");
+  ASSERT_TRUE(png.ok()) << png.status().ToString();
+  const cv::Mat image = cv::imdecode(std::vector<unsigned char>(png->begin(), png->end()), cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  const auto pixel = [&](int x, int y) { return image.at<cv::Vec3b>(40 + y, 10 + x); };
+  const cv::Vec3b grey(static_cast<uchar>(kNoValue[0]), static_cast<uchar>(kNoValue[1]), static_cast<uchar>(kNoValue[2]));
+  EXPECT_EQ(pixel(0, 0), grey);
+  EXPECT_EQ(pixel(1, 0), grey);
+  EXPECT_EQ(pixel(2, 0), scale.ColourOf(10));
+  EXPECT_EQ(pixel(20, 5), scale.ColourOf(5));
+  EXPECT_EQ(pixel(39, 29), scale.ColourOf(9.75));
+  EXPECT_NE(scale.ColourOf(0), grey);
+  EXPECT_EQ(ValueMapPng(values, w, h + 1, scale, "error", "").status().message(),
+            "map: 1200 values for 40 x 31 pixels");
+  EXPECT_EQ(ValueMapPng(values, 0, h, scale, "error", "").status().message(),
+            "map width must be in [1, 16384], got 0");
+}
+
+// Quantile ranges ignore non-finite values and a few outliers.
+TEST(ReportValueMapTest, QuantileRangesIgnoreOutliersAndNonFiniteValues) {
+  std::vector<float> values(1000);
+  for (int i = 0; i < 1000; ++i) values[static_cast<std::size_t>(i)] = static_cast<float>(i % 100);
+  values[5] = 1e6f;
+  values[6] = -1e6f;
+  values[7] = NAN;
+  const auto [lo, hi] = QuantileRange(values, 0.01, 0.99);
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LE(lo, 2.0);
+  EXPECT_GE(hi, 97.0);
+  EXPECT_LE(hi, 99.0);
+  EXPECT_EQ(QuantileRange(std::vector<float>{NAN, INFINITY}, 0.01, 0.99), (std::pair<double, double>{0.0, 1.0}));
+  const auto [one_lo, one_hi] = QuantileRange(std::vector<float>{3.0f, 3.0f}, 0.01, 0.99);
+  EXPECT_LT(one_lo, 3.0);
+  EXPECT_GT(one_hi, 3.0);
 }
 
 TEST(ReportMarkdownTest, PadsColumnsToTheWidestCell) {

@@ -96,11 +96,7 @@ std::string PatternsToNpy(const v1::PatternSet& patterns);
 
 // ---- maps ------------------------------------------------------------------------
 
-// A float map for looking at, as a 16-bit image: NaN -> 0, values in [lo, hi]
-// -> 1 .. 65535 linearly (clamped). Exact values go to .npy.
-Image16 FloatMapToImage16(const std::vector<float>& values, int width, int height, float lo, float hi);
-// [min, max] of the finite values; (0, 1) when there are none, (v, v + 1) when all equal v.
-std::pair<float, float> FiniteRange(const std::vector<float>& values);
+// Float maps for looking at: sltune/report/value_map.h (exact values go to .npy).
 // Correspondence map as 16-bit: column + 1, 0 where undecided (column < 0).
 Image16 ColumnMapToImage16(const std::vector<std::int32_t>& columns, int width, int height);
 
