@@ -1,7 +1,12 @@
 #include "sltune/client/cli.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <optional>
+#include <string>
+#include <vector>
 
+#include "command_suggestions.h"
 #include "commands.h"
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/terminal.h"
@@ -46,6 +51,15 @@ int RunCli(int argc, const char* const* argv) {
 
   try {
     app.parse(argc, argv);
+  } catch (const CLI::RequiredError& e) {
+    // A missing or misspelt command: say which, and what the commands are.
+    const std::vector<std::string> args(argv + std::min(argc, 1), argv + argc);
+    if (const std::optional<std::string> message = MissingCommandMessage(app, args)) {
+      std::fprintf(stderr, "sltune: %s\n", TerminalSafe(*message).c_str());
+      return ToInt(ExitCode::kUsage);
+    }
+    app.exit(e);
+    return ToInt(ExitCode::kUsage);
   } catch (const CLI::ParseError& e) {
     const int printed = app.exit(e);  // prints help or the parse error
     return printed == 0 ? ToInt(ExitCode::kOk) : ToInt(ExitCode::kUsage);
