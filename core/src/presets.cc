@@ -1,5 +1,8 @@
 #include "sltune/core/presets.h"
 
+#include <algorithm>
+#include <cctype>
+
 #include "sltune/core/shown.h"
 
 namespace sltune::core {
@@ -82,8 +85,14 @@ std::string SessionPresetNames() {
 }
 
 StatusOr<SessionPreset> FindSessionPreset(std::string_view name) {
+  // Any case: "Balanced" is balanced (the names differ in more than case).
+  const auto same = [](std::string_view a, std::string_view b) {
+    return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+             return std::tolower(static_cast<unsigned char>(x)) == std::tolower(static_cast<unsigned char>(y));
+           });
+  };
   for (const SessionPreset& p : SessionPresets())
-    if (p.name == name) return p;
+    if (same(p.name, name)) return p;
   return InvalidArgument("preset must be one of " + SessionPresetNames() + ", got " + Shown(name));
 }
 

@@ -143,7 +143,16 @@ TEST(SessionPresets, UnknownNameListsTheAllowedOnes) {
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("fast, balanced, accurate, paper"), std::string::npos) << s.message();
   EXPECT_NE(s.message().find("quick"), std::string::npos) << s.message();
-  EXPECT_FALSE(FindSessionPreset("Fast").ok());  // exact names
+  EXPECT_FALSE(FindSessionPreset("fas").ok());
+  EXPECT_FALSE(FindSessionPreset("fast ").ok());
+}
+
+TEST(SessionPresets, NamesAreFoundInAnyCase) {
+  for (const char* name : {"Balanced", "BALANCED", "bAlAnCeD"}) {
+    const auto preset = FindSessionPreset(name);
+    ASSERT_TRUE(preset.ok()) << name;
+    EXPECT_EQ(preset->name, "balanced");
+  }
 }
 
 TEST(CaptureBudget, ChecksItsFieldsAndConvertsMinutes) {

@@ -50,8 +50,8 @@ struct SessionPreset {
 const std::vector<SessionPreset>& SessionPresets();
 // "fast, balanced, accurate, paper".
 std::string SessionPresetNames();
-// A preset by name (exact, lower case). Unknown: INVALID_ARGUMENT naming the
-// allowed names.
+// A preset by name, in any case ("Balanced"). Unknown: INVALID_ARGUMENT
+// naming the allowed names.
 StatusOr<SessionPreset> FindSessionPreset(std::string_view name);
 
 }  // namespace sltune::core
