@@ -33,7 +33,7 @@ int RunCli(int argc, const char* const* argv) {
   app.fallthrough();
   auto globals = std::make_shared<GlobalOptions>();
   app.add_option("--server", globals->server,
-                 "sltuned's address: unix:/path/sltuned.sock or HOST:PORT (TLS); default $SLTUNE_SERVER, else the "
+                 "sltuned's address: unix:/path/sltuned.sock (or the bare path) or HOST:PORT (TLS); default $SLTUNE_SERVER, else the "
                  "daemon's default socket (" + DefaultSocketAddress() + ")");
   app.add_option("--token-file", globals->token_file,
                  "file with the bearer token for a TCP server (default $SLTUNE_TOKEN_FILE)");

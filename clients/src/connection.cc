@@ -37,9 +37,16 @@ std::string DefaultSocketAddress() {
 }
 
 std::string ResolveServerAddress(const std::string& flag) {
-  if (!flag.empty()) return flag;
+  // A bare path is a Unix socket, as sltuned --listen takes it: gRPC would
+  // read "/run/x.sock" as a host name and fail in DNS.
+  const auto with_scheme = [](std::string address) {
+    if (!address.empty() && (address[0] == '/' || address.rfind("./", 0) == 0 || address.rfind("../", 0) == 0))
+      return "unix:" + address;
+    return address;
+  };
+  if (!flag.empty()) return with_scheme(flag);
   const char* env = std::getenv("SLTUNE_SERVER");
-  if (env && *env) return env;
+  if (env && *env) return with_scheme(env);
   return DefaultSocketAddress();
 }
 

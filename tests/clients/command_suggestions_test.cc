@@ -28,9 +28,9 @@ TEST(CommandSuggestions, SlipsAbbreviationsAndPrefixesFindTheirCommand) {
 
 // What the user sees, through the CLI's own entry point (no daemon needed).
 std::string StderrOf(const std::vector<std::string>& args, int* code) {
-  testing::internal::CaptureStderr();
+  ::testing::internal::CaptureStderr();
   *code = RunCli(args);
-  return testing::internal::GetCapturedStderr();
+  return ::testing::internal::GetCapturedStderr();
 }
 
 TEST(CommandSuggestions, TheCliNamesTheWordTheClosestCommandAndTheList) {

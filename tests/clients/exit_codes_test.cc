@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "sltune/client/cli.h"
+#include "sltune/client/connection.h"
 #include "sltune/client/exit_codes.h"
 
 namespace sltune::client {
@@ -86,6 +87,20 @@ TEST(CliExitTest, UnreachableServer) {
   EXPECT_EQ(RunCli({"sltune", "--server", kNoServer, "status", "s-1", "--json"}), 2);
   EXPECT_EQ(RunCli({"sltune", "--server", kNoServer, "start", "--rig", "sim:board", "--iterations", "10"}), 2);
   EXPECT_EQ(RunCli({"sltune", "--server", kNoServer, "watch", "s-1"}), 2);
+}
+
+// A bare path is a Unix socket (as sltuned --listen takes it), not a host
+// name that gRPC would send to DNS (issue 33).
+TEST(CliExitTest, ABarePathIsAUnixSocket) {
+  EXPECT_EQ(ResolveServerAddress("/run/x/sltuned.sock"), "unix:/run/x/sltuned.sock");
+  EXPECT_EQ(ResolveServerAddress("./sltuned.sock"), "unix:./sltuned.sock");
+  EXPECT_EQ(ResolveServerAddress("unix:/run/x.sock"), "unix:/run/x.sock");
+  EXPECT_EQ(ResolveServerAddress("pi.lab:50051"), "pi.lab:50051");
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(RunCli({"sltune", "--server", "/nonexistent/sltuned.sock", "ls"}), 2);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("unix:/nonexistent/sltuned.sock"), std::string::npos) << err;
+  EXPECT_EQ(err.find("DNS"), std::string::npos) << err;
 }
 
 TEST(CliExitTest, BadSpecFileIsInvalidArgument) {

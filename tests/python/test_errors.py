@@ -56,3 +56,13 @@ def test_no_daemon_raises_unavailable(tmp_path):
     with sltune.Client("unix:" + str(tmp_path / "nobody.sock")) as client:
         with pytest.raises(sltune.Unavailable):
             client.version()
+
+
+def test_a_bare_socket_path_reaches_the_daemon_as_the_clis_does(daemon):
+    """A bare path is a unix socket, for the Python client as for the CLI (issue 33)."""
+    address, _ = daemon
+    assert address.startswith("unix:")
+    with sltune.Client(address[len("unix:"):]) as client:
+        assert client.version().api == "sltune.v1"
+    assert sltune._channel.resolve_server("./x.sock") == "unix:./x.sock"
+    assert sltune._channel.resolve_server("host:50051") == "host:50051"

@@ -35,10 +35,17 @@ def default_socket_address() -> str:
 
 
 def resolve_server(server: str | None) -> str:
-    """``server`` when given, else ``$SLTUNE_SERVER``, else :func:`default_socket_address`."""
-    if server:
-        return server
-    return os.environ.get("SLTUNE_SERVER") or default_socket_address()
+    """``server`` when given, else ``$SLTUNE_SERVER``, else :func:`default_socket_address`.
+
+    A bare path (``/run/x.sock``, ``./x.sock``) is a Unix socket, as ``sltuned
+    --listen`` takes it (gRPC would read it as a host name); the CLI does the same.
+    """
+    address = server or os.environ.get("SLTUNE_SERVER") or ""
+    if not address:
+        return default_socket_address()
+    if address.startswith(("/", "./", "../")):
+        return "unix:" + address
+    return address
 
 
 def is_unix_address(address: str) -> bool:

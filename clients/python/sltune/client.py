@@ -57,7 +57,7 @@ class Client:
     """A connection to sltuned.
 
     Args:
-        server: ``unix:/path/sltuned.sock`` or ``HOST:PORT`` (TLS). Default:
+        server: ``unix:/path/sltuned.sock`` (or the bare path) or ``HOST:PORT`` (TLS). Default:
             ``$SLTUNE_SERVER``, else the daemon's default socket (the first that
             exists of ``$RUNTIME_DIRECTORY/sltuned.sock``,
             ``$XDG_RUNTIME_DIR/sltune/sltuned.sock``, ``/run/sltune/sltuned.sock``).

@@ -17,7 +17,8 @@ namespace sltune::client {
 // exists of $RUNTIME_DIRECTORY/sltuned.sock, $XDG_RUNTIME_DIR/sltune/sltuned.sock
 // and /run/sltune/sltuned.sock; when none exists, the first of them.
 std::string DefaultSocketAddress();
-// --server when given, else $SLTUNE_SERVER, else DefaultSocketAddress().
+// --server when given, else $SLTUNE_SERVER, else DefaultSocketAddress(); a
+// bare path ("/run/x.sock", "./x.sock") is a Unix socket: "unix:" + path.
 std::string ResolveServerAddress(const std::string& flag);
 // "unix:/path" or "unix:///path".
 bool IsUnixAddress(const std::string& address);
