@@ -89,6 +89,35 @@ TEST(SweepPlanTest, DefaultPlanSharesTheBaseAndSlicesPartitionIt) {
   EXPECT_NE(Parsed(DefaultPlanJson(false), "scaled", 0.5).hash, plan.hash);
 }
 
+// Any scale in the documented range parses the built-in plans: a checkpoint
+// that is no multiple of the scaled interval moves to the nearest one (or the
+// session's end), and every kept checkpoint is one (issue 33: 0.05 and 0.25
+// failed on points[13]).
+TEST(SweepPlanTest, EveryScaleInTheRangeParsesTheBuiltInPlans) {
+  for (const bool presets : {false, true})
+    for (const double scale : {0.01, 0.05, 0.1, 0.25, 0.33, 0.5, 0.77, 1.0, 2.5, 7.0}) {
+      const core::StatusOr<Plan> plan = ParsePlan(DefaultPlanJson(presets), "built-in", scale);
+      ASSERT_TRUE(plan.ok()) << scale << ": " << plan.status().message();
+      for (const Group& group : plan->groups)
+        for (int checkpoint : group.checkpoints) {
+          EXPECT_EQ(checkpoint % plan->checkpoint_interval, 0) << scale;
+          EXPECT_GT(checkpoint, 0) << scale;
+          EXPECT_LT(checkpoint, group.iterations) << scale;
+        }
+    }
+  // Unscaled, a checkpoint off the interval is still refused.
+  json bad = DefaultPlanJson(false);
+  for (json& point : bad["points"])
+    if (point.contains("checkpoint")) {
+      point["checkpoint"] = point["checkpoint"].get<int>() + 1;
+      break;
+    }
+  const core::StatusOr<Plan> refused = ParsePlan(bad, "plan.json");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("must be a multiple of checkpoint_interval"), std::string::npos)
+      << refused.status().message();
+}
+
 TEST(SweepPlanTest, TheTunedFamilySharesItsSessions) {
   const Plan plan = Parsed(DefaultPlanJson(true), "default");
   auto group = [&](const char* id) {

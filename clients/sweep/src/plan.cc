@@ -162,12 +162,21 @@ int SessionIterations(const json& spec) {
 
 // The point's checkpoint against its session: kept as a checkpoint of the
 // group, or turned into the end (-1) when it is the session's last iteration.
-Status PlaceCheckpoint(const std::string& where, int checkpoint_interval, Point* point,
+// `scaled`: the plan's counts were scaled (--iterations-scale), so that a
+// checkpoint that was a multiple of the interval may no longer be one of the
+// scaled interval: it is rounded to the nearest multiple (at least one), and
+// becomes the end when that reaches the session's iterations.
+Status PlaceCheckpoint(const std::string& where, int checkpoint_interval, bool scaled, Point* point,
                        Group* group) {
   if (point->checkpoint < 0) return Status::Ok();
   if (group->iterations < 0)
     return InvalidArgument(
         where + ".checkpoint: needs the session's iterations in its spec (a preset sets its own)");
+  if (scaled && point->checkpoint > 0 && point->checkpoint < group->iterations &&
+      point->checkpoint % checkpoint_interval != 0) {
+    const long multiple = std::max(1L, std::lround(static_cast<double>(point->checkpoint) / checkpoint_interval));
+    point->checkpoint = static_cast<int>(std::min<long>(multiple * checkpoint_interval, group->iterations));
+  }
   if (point->checkpoint > group->iterations)
     return InvalidArgument(
         where + ".checkpoint must be in [1, " + std::to_string(group->iterations) +
@@ -256,7 +265,8 @@ core::StatusOr<Plan> ParsePlan(const json& in, const std::string& source, double
     }
     point.group = found->second;
     Group& group = plan.groups[static_cast<std::size_t>(point.group)];
-    SLTUNE_RETURN_IF_ERROR(PlaceCheckpoint(where, plan.checkpoint_interval, &point, &group));
+    SLTUNE_RETURN_IF_ERROR(
+        PlaceCheckpoint(where, plan.checkpoint_interval, iterations_scale != 1, &point, &group));
     group.points.push_back(static_cast<int>(plan.points.size()));
     plan.points.push_back(std::move(point));
   }

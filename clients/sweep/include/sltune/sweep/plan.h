@@ -95,8 +95,10 @@ nlohmann::json DefaultPlanJson(bool with_presets);
 // Validates a plan (errors name `source` and the field: "plan.json:
 // points[3].checkpoint: ...") and derives groups and hash. `iterations_scale`
 // (in (0, 100]) multiplies base and point iteration counts, lr_decay_every
-// and checkpoints (rounded, at least 1 where nonzero), and becomes part of the
-// plan (and its hash). `check_spec`, when given, checks every effective spec.
+// and checkpoints (rounded, at least 1 where nonzero; a checkpoint then also to
+// the nearest multiple of the scaled checkpoint_interval, or the session's end
+// when that reaches it, so that any scale in the range works), and becomes
+// part of the plan (and its hash). `check_spec`, when given, checks every effective spec.
 core::StatusOr<Plan> ParsePlan(const nlohmann::json& json, const std::string& source,
                                double iterations_scale = 1, const SpecCheck& check_spec = {});
 // The canonical JSON of a plan (what plan.json holds; ParsePlan reads it back
