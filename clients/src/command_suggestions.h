@@ -11,12 +11,6 @@
 
 namespace sltune::client {
 
-// The candidate closest to `typed` by edit distance (insertions, deletions,
-// substitutions and swaps of neighbours, case ignored) among those that are a
-// slip (at most a third of the longer word away) or an abbreviation either
-// way ("ls" for "list"); or the one candidate `typed` is a prefix of.
-std::optional<std::string> ClosestName(std::string_view typed, const std::vector<std::string>& candidates);
-
 // After a parse that ended in CLI11's RequiredError on a missing subcommand:
 // the message for the deepest command that was parsed, naming the word the
 // user typed in a command's place (if any) and the closest command, then the

@@ -1,6 +1,6 @@
 # sltune_base (sltune::base): the vocabulary every module shares and nothing
 # more: Status/StatusOr, the API's limits and their range checks, number
-# formatting, how a value is shown in a message, JSON input with positions,
+# formatting, how a value is shown in a message (and the name a user probably meant), JSON input with positions,
 # checkpoint ids, and the denormal-flushing parallel loop. Its headers keep the
 # spelling "sltune/core/..." but live in their own folder, so a target that
 # links only sltune::base (the CLI) cannot include core's computation headers:
@@ -12,6 +12,7 @@ add_library(sltune_base
   src/json_input.cc
   src/shown.cc
   src/float_environment.cc
+  src/closest_name.cc
 )
 add_library(sltune::base ALIAS sltune_base)
 sltune_unity_build(sltune_base)

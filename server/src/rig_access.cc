@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cctype>
+#include <optional>
 #include <string_view>
 
 #include "shown.h"
+#include "sltune/core/closest_name.h"
 #include "sltune/devices/hw/rig_spec.h"
 #include "sltune/devices/sim/scene.h"
 
@@ -79,6 +81,19 @@ core::StatusOr<CheckedSource> AdmitRigSpec(const std::string& spec,
     const std::vector<std::string> presets = devices::sim::PresetNames();
     if (std::find(presets.begin(), presets.end(), path_text) != presets.end())
       return CheckedSource();
+    // A word of a preset's letters, not a path: a preset misspelt ("sim:bord"),
+    // which is unknown rather than a file the daemon may not open.
+    const bool word = !path_text.empty() && path_text.size() <= 64 &&
+                      std::all_of(path_text.begin(), path_text.end(), [](unsigned char c) {
+                        return std::isalnum(c) || c == '_' || c == '-';
+                      });
+    if (word) {
+      const std::optional<std::string> closest = core::ClosestName(path_text, presets);
+      return core::NotFound(RigPrefix(spec) + "no such preset" +
+                            (closest ? " (did you mean sim:" + *closest + "?)" : std::string()) +
+                            "; presets: " + devices::sim::PresetNameList() +
+                            "; a scene file is named by its absolute path inside one of the daemon's scene_dirs");
+    }
   } else {
     // replay:FOLDER?columns=...: the folder is what comes before the options,
     // as the factory reads it (one parser).

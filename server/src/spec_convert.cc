@@ -194,7 +194,9 @@ core::CaptureBudget BudgetOf(const v1::TuningSpec& in) {
 }
 
 core::Status RigArgumentError(const core::Status& lookup) {
-  if (lookup.ok() || lookup.code() == core::StatusCode::kFailedPrecondition) return lookup;
+  if (lookup.ok() || lookup.code() == core::StatusCode::kFailedPrecondition ||
+      lookup.code() == core::StatusCode::kNotFound)
+    return lookup;
   return core::Status(core::StatusCode::kInvalidArgument, lookup.message());
 }
 

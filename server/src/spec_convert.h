@@ -74,8 +74,9 @@ core::StatusOr<SpecForRig> FitSpecToRig(const core::SessionSpec& resolved, const
 // EstimateCost's answer: the fitted spec's cost, the resolved spec and the rig.
 v1::EstimateCostResponse EstimateCostResponseFor(const SpecForRig& fitted, const v1::RigInfo& rig);
 // A rig lookup's failure as the error of a request that names the rig:
-// INVALID_ARGUMENT (an unknown or unusable spec), except FAILED_PRECONDITION
-// (the rig exists but cannot serve now), which stays. OK stays OK.
+// INVALID_ARGUMENT (an unusable spec), except NOT_FOUND (no such rig: a
+// misspelt preset, the CLI's exit 3) and FAILED_PRECONDITION (the rig exists
+// but cannot serve now), which stay. OK stays OK.
 core::Status RigArgumentError(const core::Status& lookup);
 // A stored session's spec (session.json) with the rig shape recorded at
 // creation. Folders written before the shape was recorded (N = 0) resolve

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "sltune/client/cli.h"
+#include "sltune/core/closest_name.h"
 
 namespace sltune::client {
 namespace {
@@ -16,14 +17,14 @@ const std::vector<std::string> kTop = {"version", "rigs", "start", "status", "pa
                                        "rm",      "ls",   "watch", "plot",   "eval",  "rig",    "scan"};
 
 TEST(CommandSuggestions, SlipsAbbreviationsAndPrefixesFindTheirCommand) {
-  EXPECT_EQ(ClosestName("lst", kTop), "ls");
-  EXPECT_EQ(ClosestName("list", kTop), "ls");
-  EXPECT_EQ(ClosestName("statsu", kTop), "status");
-  EXPECT_EQ(ClosestName("STOP", kTop), "stop");
-  EXPECT_EQ(ClosestName("wat", kTop), "watch");  // the one command it begins
-  EXPECT_EQ(ClosestName("remove", kTop), "rm");
-  EXPECT_EQ(ClosestName("calibrate", kTop), std::nullopt);
-  EXPECT_EQ(ClosestName("", kTop), std::nullopt);
+  EXPECT_EQ(core::ClosestName("lst", kTop), "ls");
+  EXPECT_EQ(core::ClosestName("list", kTop), "ls");
+  EXPECT_EQ(core::ClosestName("statsu", kTop), "status");
+  EXPECT_EQ(core::ClosestName("STOP", kTop), "stop");
+  EXPECT_EQ(core::ClosestName("wat", kTop), "watch");  // the one command it begins
+  EXPECT_EQ(core::ClosestName("remove", kTop), "rm");
+  EXPECT_EQ(core::ClosestName("calibrate", kTop), std::nullopt);
+  EXPECT_EQ(core::ClosestName("", kTop), std::nullopt);
 }
 
 // What the user sees, through the CLI's own entry point (no daemon needed).

@@ -513,7 +513,7 @@ TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   EXPECT_EQ(invalid.exit_code, 4) << invalid.err;
   EXPECT_NE(invalid.err.find("iterations"), std::string::npos) << invalid.err;
   const CliResult unknown_rig = Cli(daemon, {"start", "--rig", "sim:no-such-preset"});
-  EXPECT_TRUE(unknown_rig.exit_code == 3 || unknown_rig.exit_code == 4) << unknown_rig.exit_code << unknown_rig.err;
+  EXPECT_EQ(unknown_rig.exit_code, 3) << unknown_rig.err;  // an unknown rig (docs/cli.md's table)
   std::ofstream(out / "bad-spec.json") << R"({"num_patterns": 4, "learning_rat": 0.1})";
   const CliResult bad_spec = Cli(daemon, {"start", "--rig", rig_, "--spec", (out / "bad-spec.json").string()});
   EXPECT_EQ(bad_spec.exit_code, 4);

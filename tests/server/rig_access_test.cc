@@ -55,6 +55,21 @@ TEST_F(RigAccessTest, PresetsDevicesAndConfiguredSpecsPass) {
       << "the administrator's own rig list";
 }
 
+// A word after sim: that is no preset is a misspelt preset: NOT_FOUND (an
+// unknown rig), with the closest preset when there is one (issue 33).
+TEST_F(RigAccessTest, AMisspeltPresetIsUnknownAndNamesTheClosest) {
+  const core::Status bord = Check("sim:bord");
+  EXPECT_EQ(bord.code(), core::StatusCode::kNotFound);
+  EXPECT_NE(bord.message().find("no such preset (did you mean sim:board?); presets: board, objects"), std::string::npos)
+      << bord.message();
+  EXPECT_NE(Check("sim:Objects_Real").message().find("did you mean sim:objects_real?"), std::string::npos);
+  const core::Status far = Check("sim:xyzzy");
+  EXPECT_EQ(far.code(), core::StatusCode::kNotFound);
+  EXPECT_EQ(far.message().find("did you mean"), std::string::npos) << far.message();
+  // A path (a '/' or a '.') stays a file the daemon may not open.
+  EXPECT_EQ(Check("sim:bord.json").code(), core::StatusCode::kInvalidArgument);
+}
+
 // remote:...?token_file=PATH&ca=PATH would have the daemon read a file the
 // client names (the helper's review of issue 15): only a configured spec may.
 TEST_F(RigAccessTest, RemoteSpecsNameFilesOnlyWhenConfigured) {

@@ -320,7 +320,7 @@ TEST_F(SessionManagerTest, BadArgumentsNameTheFieldAndUnknownSessionsAreNotFound
   request.clear_rig();
   EXPECT_NE(manager->Create(request).status().message().find("rig is required"), std::string::npos);
   request.set_rig("sim:nosuchpreset");
-  EXPECT_EQ(manager->Create(request).status().code(), core::StatusCode::kInvalidArgument);
+  EXPECT_EQ(manager->Create(request).status().code(), core::StatusCode::kNotFound);
   request.set_rig("camera0");
   EXPECT_EQ(manager->Create(request).status().code(), core::StatusCode::kInvalidArgument);
   request.set_rig("v4l2:/dev/no-such-video-device");
