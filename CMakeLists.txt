@@ -98,7 +98,7 @@ endif()
 # without the package is an error. Off, devices/src/hw/absent/<name>.cc stands
 # in and opening such a device is a FAILED_PRECONDITION naming the option. A
 # simulator-only build (a sweep pod, a CI box) sets both OFF and needs neither
-# package. A new backend (the GenICam camera of the next issue) is a line here,
+# package. A new backend (as the GenICam camera was) is a line here,
 # one in devices/CMakeLists.txt, a folder devices/src/hw/<name>/ and its stub
 # devices/src/hw/absent/<name>.cc (docs/hardware.md, "Backends in a build").
 macro(sltune_hardware_backend name pkg_module doc)
@@ -122,7 +122,7 @@ macro(sltune_hardware_backend name pkg_module doc)
 endmacro()
 sltune_hardware_backend(LIBCAMERA libcamera "libcamera cameras (libcamera:ID rigs)")
 sltune_hardware_backend(X11 x11 "the X11 projector window and screen camera (libcamera: and v4l2: rigs)")
-# sltune_hardware_backend(GENICAM <pkg-config module> "GenICam cameras")  # the next issue
+sltune_hardware_backend(GENICAM aravis-0.8 "GenICam cameras through Aravis (genicam:ID rigs)")
 
 # The version has one home, project() above: sltune/version.h (SLTUNE_VERSION)
 # for every target that prints or reports it (link sltune_version).

@@ -5,7 +5,7 @@
 #   sudo bash deploy/setup.sh --sanitize   # ... build an ASan/UBSan Debug tree into build-asan/
 #   sudo bash deploy/setup.sh --fuzz       # ... build the libFuzzer harnesses (clang) into build-fuzz/
 #   sudo bash deploy/setup.sh --tests      # ... also what the tests use (Open3D, pytest, Slurm), as deploy/test.sh does
-#   sudo bash deploy/setup.sh --sim-only   # ... without the libcamera and X11 backends (nor their packages)
+#   sudo bash deploy/setup.sh --sim-only   # ... without the libcamera, X11 and GenICam backends (nor their packages)
 #   sudo bash deploy/setup.sh --file-by-file  # ... each source its own compile (no unity build)
 #
 # Idempotent: packages that are already installed are left alone, and when all of them
@@ -49,9 +49,11 @@ packages=(
   python3-grpcio python3-protobuf python3-numpy python3-matplotlib
 )
 if ((!sim_only)); then
-  # The hardware backends (SLTUNE_WITH_LIBCAMERA, SLTUNE_WITH_X11) and the X server
-  # their tests start (tests/devices/hw_x11_test.cc).
-  packages+=(libcamera-dev libx11-dev xvfb xauth matchbox-window-manager)
+  # The hardware backends (SLTUNE_WITH_LIBCAMERA, SLTUNE_WITH_X11, SLTUNE_WITH_GENICAM)
+  # and the X server their tests start (tests/devices/hw_x11_test.cc). Debian 12's
+  # aravis-0.8.pc requires libusb-1.0 without libaravis-dev depending on its -dev
+  # package: without libusb-1.0-0-dev pkg-config finds no aravis-0.8.
+  packages+=(libcamera-dev libx11-dev libaravis-dev libusb-1.0-0-dev xvfb xauth matchbox-window-manager)
 fi
 if ((tests)); then
   # A real consumer of the scan files (tests/clients/read_scan_open3d.py), and the
@@ -59,6 +61,8 @@ if ((tests)); then
   # deploy/slurm/sweep.sbatch (tests/python/test_slurm.py starts its own daemons; the
   # packages' services are not used), the Job API's models for deploy/k8s/*.yaml.
   packages+=(python3-open3d python3-pytest slurmctld slurmd slurm-client munge python3-kubernetes python3-yaml)
+  # Aravis's GigE Vision camera simulator, arv-fake-gv-camera-0.8 (tests/devices/genicam/).
+  packages+=(aravis-tools)
 fi
 if ((fuzz)); then
   # libFuzzer is clang's: -fsanitize=fuzzer links libclang_rt.fuzzer from libclang-rt-14-dev.
@@ -95,9 +99,9 @@ jobs="$(nproc)"
 # backend's default, -U..., is ON when its package is found).
 options=()
 if ((sim_only)); then
-  options+=(-DSLTUNE_WITH_LIBCAMERA=OFF -DSLTUNE_WITH_X11=OFF)
+  options+=(-DSLTUNE_WITH_LIBCAMERA=OFF -DSLTUNE_WITH_X11=OFF -DSLTUNE_WITH_GENICAM=OFF)
 else
-  options+=(-USLTUNE_WITH_LIBCAMERA -USLTUNE_WITH_X11)
+  options+=(-USLTUNE_WITH_LIBCAMERA -USLTUNE_WITH_X11 -USLTUNE_WITH_GENICAM)
 fi
 if ((file_by_file)); then
   options+=(-DSLTUNE_UNITY_BUILD=OFF)

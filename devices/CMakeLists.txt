@@ -111,7 +111,7 @@ function(sltune_devices_backend name)
 endfunction()
 sltune_devices_backend(Libcamera PkgConfig::SLTUNE_LIBCAMERA)
 sltune_devices_backend(X11 PkgConfig::SLTUNE_X11)
-# The next issue's GenICam camera: sltune_devices_backend(Genicam <its link target>).
+sltune_devices_backend(Genicam PkgConfig::SLTUNE_GENICAM)
 
 # Which backends this build has, for code and tests that must know
 # (sltune/devices/backends.h, generated; rewritten only when it changes).

@@ -27,6 +27,19 @@ if(SLTUNE_DEVICES_TEST_SOURCES)
   gtest_discover_tests(sltune_devices_tests DISCOVERY_TIMEOUT 60)
 endif()
 
+# GenICam cameras against Aravis's GigE Vision simulator (tests/devices/genicam/):
+# every simulated camera binds UDP 127.0.0.1:3956, GigE Vision's control port,
+# so within a ctest run these tests take a lock (one at a time) and live apart
+# from the other device tests, which need not wait for them.
+if(SLTUNE_WITH_GENICAM)
+  file(GLOB SLTUNE_GENICAM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/devices/genicam/*.cc)
+  add_executable(sltune_genicam_tests ${SLTUNE_GENICAM_TEST_SOURCES})
+  target_link_libraries(sltune_genicam_tests PRIVATE sltune::devices sltune::core sltune_test_support sltune_warnings GTest::gtest_main
+    PkgConfig::SLTUNE_GENICAM)
+  gtest_discover_tests(sltune_genicam_tests DISCOVERY_TIMEOUT 60
+    PROPERTIES RESOURCE_LOCK sltune_gvcp_loopback TIMEOUT 120)
+endif()
+
 file(GLOB SLTUNE_SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*.cc)
 if(SLTUNE_SERVER_TEST_SOURCES)
   add_executable(sltune_server_tests ${SLTUNE_SERVER_TEST_SOURCES})
@@ -82,6 +95,6 @@ if(CMAKE_GENERATOR MATCHES "Makefiles")  # Ninja keeps its dependencies in .ninj
 endif()
 add_test(NAME Build.HardwareLibrariesFollowTheBackendOptions
   COMMAND ${CMAKE_COMMAND} -DREADELF=${SLTUNE_READELF} -DWITH_LIBCAMERA=${SLTUNE_WITH_LIBCAMERA}
-    -DWITH_X11=${SLTUNE_WITH_X11} -DDAEMON=$<TARGET_FILE:sltuned> -DCLI=$<TARGET_FILE:sltune>
+    -DWITH_X11=${SLTUNE_WITH_X11} -DWITH_GENICAM=${SLTUNE_WITH_GENICAM} -DDAEMON=$<TARGET_FILE:sltuned> -DCLI=$<TARGET_FILE:sltune>
     "-DOTHERS=${SLTUNE_LINK_CHECKED_PROGRAMS}" ${SLTUNE_DEPFILES_CHECK}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_hardware_libraries.cmake)

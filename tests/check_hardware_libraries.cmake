@@ -7,7 +7,7 @@
 # off includes that backend's headers (the compilers' dependency files, with
 # Makefile generators): such a tree builds where the packages are missing,
 # although the CI machine has them installed.
-#   cmake -DREADELF=... -DWITH_LIBCAMERA=ON|OFF -DWITH_X11=ON|OFF
+#   cmake -DREADELF=... -DWITH_LIBCAMERA=ON|OFF -DWITH_X11=ON|OFF -DWITH_GENICAM=ON|OFF
 #         -DDAEMON=... -DCLI=... "-DOTHERS=a;b" [-DDEPFILES_UNDER=DIR]
 #         -P check_hardware_libraries.cmake
 function(needed_libraries binary out)
@@ -44,16 +44,22 @@ endfunction()
 
 set(libcamera_regex "^libcamera(-base)?\\.so")
 set(x11_regex "^libX11\\.so")
+set(genicam_regex "^libaravis-0\\.8\\.so")
 expect(${DAEMON} ${libcamera_regex} ${WITH_LIBCAMERA})
 expect(${DAEMON} ${x11_regex} ${WITH_X11})
+expect(${DAEMON} ${genicam_regex} ${WITH_GENICAM})
 expect(${CLI} ${libcamera_regex} OFF)
 expect(${CLI} ${x11_regex} OFF)
+expect(${CLI} ${genicam_regex} OFF)
 foreach(binary IN LISTS OTHERS)
   if(NOT WITH_LIBCAMERA)
     expect(${binary} ${libcamera_regex} OFF)
   endif()
   if(NOT WITH_X11)
     expect(${binary} ${x11_regex} OFF)
+  endif()
+  if(NOT WITH_GENICAM)
+    expect(${binary} ${genicam_regex} OFF)
   endif()
 endforeach()
 
@@ -84,5 +90,8 @@ if(DEPFILES_UNDER)
   endif()
   if(NOT WITH_X11)
     expect_no_header_of(X11 "/X11/")
+  endif()
+  if(NOT WITH_GENICAM)
+    expect_no_header_of(Aravis "/aravis-0\\.8/")
   endif()
 endif()

@@ -139,17 +139,25 @@ void AddVersionCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   });
 }
 
-// `sltune rigs [SPEC]`: the rigs the daemon can use, or one described.
+// `sltune rigs [SPEC] [--discover]`: the rigs the daemon can use, or one
+// described; with --discover also the cameras on the daemon's host.
 void AddRigsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   CLI::App* rigs = app.add_subcommand("rigs", "list the rigs the daemon can use, or describe one");
   auto rig_spec = std::make_shared<std::string>();
+  auto discover = std::make_shared<bool>(false);
   rigs->add_option("spec", *rig_spec, "describe this rig (e.g. sim:board); opens it if the daemon has not yet");
-  rigs->callback([globals, rig_spec] {
+  rigs->add_flag("--discover", *discover,
+                 "also list the cameras on the daemon's host (GenICam, V4L2, libcamera) with the spec that names "
+                 "each (takes a second or two)");
+  rigs->callback([globals, rig_spec, discover] {
+    if (*discover && !rig_spec->empty()) throw CommandError(ExitCode::kUsage, "--discover lists every rig: give no SPEC");
     auto connection = globals->Connect();
     auto context = connection->NewContext(kUnaryTimeoutS);
     v1::ListRigsResponse response;
     if (rig_spec->empty()) {
-      connection->Check(connection->stub().ListRigs(context.get(), {}, &response), "ListRigs");
+      v1::ListRigsRequest request;
+      request.set_discover_cameras(*discover);
+      connection->Check(connection->stub().ListRigs(context.get(), request, &response), "ListRigs");
     } else {
       v1::GetRigRequest request;
       request.set_spec(*rig_spec);
@@ -170,6 +178,12 @@ void AddRigsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals
                       std::to_string(rig.queued_sessions_size())});
     }
     std::printf("%s", RenderTable(rows).c_str());
+    if (!*discover) return;
+    std::vector<std::vector<std::string>> cameras = {{"CAMERA", "KIND", "SPEC", "DESCRIPTION"}};
+    for (const v1::DiscoveredCamera& camera : response.cameras())
+      cameras.push_back({camera.id(), camera.kind(), camera.kind() + ":" + camera.id() + "?...", camera.description()});
+    std::printf("\n%s", cameras.size() > 1 ? RenderTable(cameras).c_str() : "no camera found on the daemon's host\n");
+    for (const std::string& note : response.discovery_notes()) std::printf("note: %s\n", note.c_str());
   });
 }
 

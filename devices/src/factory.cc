@@ -27,13 +27,13 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec, const RigO
                                                    ": " + rig.status().message());
     return rig;
   }
-  constexpr std::array<std::string_view, 3> kHardware = {"libcamera:", "v4l2:", "replay:"};
+  constexpr std::array<std::string_view, 4> kHardware = {"libcamera:", "v4l2:", "genicam:", "replay:"};
   for (std::string_view kind : kHardware)
     if (spec.starts_with(kind)) return internal::CreateHardwareRig(spec, options.checked.get());
   if (spec.starts_with("remote:")) return internal::CreateRemoteRig(spec, options);
   return core::InvalidArgument("unknown rig spec " + core::Shown(spec, core::kMaxShownRigSpecBytes) +
                                "; accepted: sim:PRESET (" + sim::PresetNameList() +
-                               "), sim:PATH.json, libcamera:CAMERA, v4l2:DEVICE, replay:FOLDER, remote:HOST:PORT");
+                               "), sim:PATH.json, libcamera:CAMERA, v4l2:DEVICE, genicam:DEVICE_ID, replay:FOLDER, remote:HOST:PORT");
 }
 
 }  // namespace sltune::devices

@@ -9,7 +9,7 @@
 namespace sltune::devices::internal {
 
 // A projector window and a camera on this host: "libcamera:...", "v4l2:...",
-// "replay:..." (devices/src/hw/). With `checked` holding a replay folder,
+// "genicam:...", "replay:..." (devices/src/hw/). With `checked` holding a replay folder,
 // the replay reads that descriptor, not the spec's path.
 core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec,
                                                        const CheckedRigSource* checked = nullptr);

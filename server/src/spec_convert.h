@@ -15,6 +15,7 @@
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/penalty.h"
 #include "sltune/core/tuning.h"
+#include "sltune/devices/hw/discovery.h"
 #include "sltune/scan/board.h"
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/triangulation.h"
@@ -77,6 +78,9 @@ v1::EstimateCostResponse EstimateCostResponseFor(const SpecForRig& fitted, const
 // INVALID_ARGUMENT (an unknown or unusable spec), except FAILED_PRECONDITION
 // (the rig exists but cannot serve now), which stays. OK stays OK.
 core::Status RigArgumentError(const core::Status& lookup);
+
+// ListRigs with discover_cameras: what devices::hw::DiscoverCameras found.
+void AddDiscoveredCameras(const devices::hw::CameraDiscovery& found, v1::ListRigsResponse* response);
 // A stored session's spec (session.json) with the rig shape recorded at
 // creation. Folders written before the shape was recorded (N = 0) resolve
 // without rig (no budget, an empty cost) unless they name a budget.

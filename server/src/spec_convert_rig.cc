@@ -12,6 +12,16 @@
 
 namespace sltune::server {
 
+void AddDiscoveredCameras(const devices::hw::CameraDiscovery& found, v1::ListRigsResponse* response) {
+  for (const devices::hw::DiscoveredCamera& camera : found.cameras) {
+    v1::DiscoveredCamera* out = response->add_cameras();
+    out->set_kind(camera.kind);
+    out->set_id(camera.id);
+    out->set_description(camera.description);
+  }
+  for (const std::string& note : found.notes) response->add_discovery_notes(note);
+}
+
 v1::FloatImage ToImage(int width, int height, const std::vector<float>& values) {
   v1::FloatImage image;
   image.set_width(width);

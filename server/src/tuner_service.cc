@@ -13,6 +13,7 @@
 #include "request_limits.h"
 #include "rig_pool.h"
 #include "shown.h"
+#include "sltune/devices/hw/discovery.h"
 #include "sltune/server/version.h"
 #include "spec_convert.h"
 #include "watch_reactor.h"
@@ -171,11 +172,15 @@ grpc::ServerUnaryReactor* TunerService::GetVersion(grpc::CallbackServerContext* 
 grpc::ServerUnaryReactor* TunerService::ListRigs(grpc::CallbackServerContext* context,
                                                  const v1::ListRigsRequest* request,
                                                  v1::ListRigsResponse* response) {
-  // The io pool: describing a rig may read its scene file.
-  return Serve(context, "ListRigs", *request, Where::kIo, nullptr, [this, response] {
-    for (auto& rig : manager_.ListRigs()) *response->add_rigs() = std::move(rig);
-    return core::Status::Ok();
-  });
+  // The io pool: describing a rig may read its scene file. Discovering
+  // cameras blocks for a second or so: the rig pool, as opening a device.
+  const bool discover = request->discover_cameras();
+  return Serve(context, "ListRigs", *request, discover ? Where::kRig : Where::kIo, nullptr,
+               [this, response, discover] {
+                 for (auto& rig : manager_.ListRigs()) *response->add_rigs() = std::move(rig);
+                 if (discover) AddDiscoveredCameras(devices::hw::DiscoverCameras(), response);
+                 return core::Status::Ok();
+               });
 }
 
 grpc::ServerUnaryReactor* TunerService::GetRig(grpc::CallbackServerContext* context, const v1::GetRigRequest* request,

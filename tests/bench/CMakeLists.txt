@@ -25,3 +25,13 @@ add_executable(sltune_session_bench session_bench.cc)
 target_include_directories(sltune_session_bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(sltune_session_bench PRIVATE sltune::server sltune::client sltune::report sltune_warnings spdlog::spdlog
                       nlohmann_json::nlohmann_json)
+
+# Issue 29: a session through the GigE Vision stack (an in-process Aravis fake
+# camera streaming the virtual rig's images) against the virtual rig directly:
+# capture rate ratio, held-out exact, lost-packet runs; --table writes docs/genicam.md.
+if(SLTUNE_WITH_GENICAM)
+  add_executable(sltune_genicam_bench genicam_bench.cc ${PROJECT_SOURCE_DIR}/tests/devices/genicam/fake_gv_camera.cc
+                 ${PROJECT_SOURCE_DIR}/tests/devices/genicam/virtual_genicam_rig.cc)
+  target_link_libraries(sltune_genicam_bench PRIVATE sltune::devices sltune::core sltune_warnings
+                        nlohmann_json::nlohmann_json PkgConfig::SLTUNE_GENICAM)
+endif()

@@ -413,6 +413,14 @@ TEST_F(DaemonEndToEndTest, CommandsAndExitCodes) {
   ASSERT_EQ(rigs.exit_code, 0) << rigs.err;
   EXPECT_NE(rigs.out.find("sim:board"), std::string::npos) << rigs.out;
   EXPECT_EQ(Cli(daemon, {"rigs", rig_}).exit_code, 0);
+  // The cameras of the daemon's host: a table (possibly empty) after the rigs; never with a SPEC.
+  const CliResult discovered = Cli(daemon, {"rigs", "--discover"}, 60);
+  ASSERT_EQ(discovered.exit_code, 0) << discovered.err;
+  EXPECT_NE(discovered.out.find("sim:board"), std::string::npos) << discovered.out;
+  EXPECT_TRUE(discovered.out.find("CAMERA") != std::string::npos ||
+              discovered.out.find("no camera found") != std::string::npos)
+      << discovered.out;
+  EXPECT_NE(Cli(daemon, {"rigs", "--discover", rig_}).exit_code, 0);
 
   // A short session, to the end with --wait.
   const CliResult waited = Cli(daemon, {"start", "--rig", rig_, "--iterations", "30", "--checkpoint-interval", "10",

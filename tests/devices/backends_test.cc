@@ -1,4 +1,5 @@
-// The optional hardware backends (SLTUNE_WITH_LIBCAMERA, SLTUNE_WITH_X11):
+// The optional hardware backends (SLTUNE_WITH_LIBCAMERA, SLTUNE_WITH_X11,
+// SLTUNE_WITH_GENICAM):
 // a build without one still links its functions, which refuse with
 // FAILED_PRECONDITION naming the option; a build with one never says so.
 // Each tree checks the branch it was configured with (CI builds both).
@@ -37,6 +38,25 @@ TEST(HardwareBackends, LibcameraIsThereOrRefusesNamingItsOption) {
     EXPECT_TRUE(NamesOption(camera.status(), "SLTUNE_WITH_LIBCAMERA=ON"))
         << camera.status().ToString();
   }
+}
+
+TEST(HardwareBackends, GenicamIsThereOrRefusesNamingItsOption) {
+  const auto camera = OpenGenicamCamera("sltune-no-such-genicam-camera");
+  ASSERT_FALSE(camera.ok());
+  if (kWithGenicam) {
+    EXPECT_FALSE(NamesOption(camera.status(), "SLTUNE_WITH_GENICAM")) << camera.status().ToString();
+    EXPECT_EQ(camera.status().code(), StatusCode::kNotFound) << camera.status().ToString();
+  } else {
+    EXPECT_EQ(ListGenicamCameras().status().code(), StatusCode::kFailedPrecondition);
+    EXPECT_EQ(camera.status().code(), StatusCode::kFailedPrecondition);
+    EXPECT_TRUE(NamesOption(camera.status(), "SLTUNE_WITH_GENICAM=ON")) << camera.status().ToString();
+  }
+  // The spec parses either way; opening names the missing camera or the option.
+  const auto rig = CreateRig("genicam:sltune-no-such-genicam-camera?trigger=software");
+  ASSERT_FALSE(rig.ok());
+  EXPECT_NE(rig.status().message().find(kWithGenicam ? "sltune-no-such-genicam-camera" : "SLTUNE_WITH_GENICAM"),
+            std::string::npos)
+      << rig.status().ToString();
 }
 
 TEST(HardwareBackends, X11IsThereOrRefusesNamingItsOption) {

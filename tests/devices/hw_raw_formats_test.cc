@@ -60,6 +60,36 @@ TEST(HwRawFormats, Csi2PackedTenAndTwelveBits) {
   EXPECT_EQ(binned->pixels[0], static_cast<float>(4095 + 1 + 100 + 2000) * 0.25f / 4095.0f);
 }
 
+// GenICam's packed formats: the pixels' bits back to back, least significant first.
+TEST(HwRawFormats, GenicamPackedTenAndTwelveBits) {
+  // Mono10p: 4 pixels in 5 bytes. Values 1, 1023, 512, 0 -> bits (LSB first)
+  // 1000000000 1111111111 0000000001 0000000000 (bit 0 first), i.e. bytes 0x01 0xFC 0x0F 0x20 0x00.
+  const std::vector<std::uint8_t> ten = {0x01, 0xFC, 0x0F, 0x20, 0x00, /*padding*/ 0xAA};
+  auto image = RawToLuminance(ten, "Mono10p", 4, 1, 6);
+  ASSERT_TRUE(image.ok()) << image.status().ToString();
+  EXPECT_EQ(image->bit_depth, 10);
+  EXPECT_EQ(image->pixels[0], 1 / 1023.0f);
+  EXPECT_EQ(image->pixels[1], 1023 / 1023.0f);
+  EXPECT_EQ(image->pixels[2], 512 / 1023.0f);
+  EXPECT_EQ(image->pixels[3], 0 / 1023.0f);
+  // Mono12p: 2 pixels in 3 bytes: 0xABC, 0x123 -> 0xBC, 0x3A, 0x12.
+  const std::vector<std::uint8_t> twelve = {0xBC, 0x3A, 0x12, 0xFF, 0x0F, 0x00};
+  auto packed = RawToLuminance(twelve, "Mono12p", 2, 2, 3);
+  ASSERT_TRUE(packed.ok()) << packed.status().ToString();
+  EXPECT_EQ(packed->pixels[0], 0xABC / 4095.0f);
+  EXPECT_EQ(packed->pixels[1], 0x123 / 4095.0f);
+  EXPECT_EQ(packed->pixels[2], 0xFFF / 4095.0f);
+  EXPECT_EQ(packed->pixels[3], 0 / 4095.0f);
+  // A row of 4 Mono10p pixels needs 5 bytes; Mono16 is 16 bits deep.
+  EXPECT_EQ(RawToLuminance(ten, "Mono10p", 4, 1, 4).status().code(), StatusCode::kInvalidArgument);
+  const std::vector<std::uint8_t> sixteen = {0xFF, 0xFF, 0x00, 0x80};
+  auto deep = RawToLuminance(sixteen, "Mono16", 2, 1, 4);
+  ASSERT_TRUE(deep.ok());
+  EXPECT_EQ(deep->bit_depth, 16);
+  EXPECT_EQ(deep->pixels[0], 1.0f);
+  EXPECT_EQ(deep->pixels[1], 0x8000 / 65535.0f);
+}
+
 TEST(HwRawFormats, BayerSixteenBitContainersAreBinned) {
   // SRGGB10, 4 x 2: two cells.
   std::vector<std::uint8_t> data;

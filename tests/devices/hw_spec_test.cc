@@ -99,6 +99,53 @@ TEST(HwRigSpec, ErrorsNameTheField) {
   }
 }
 
+TEST(HwRigSpec, GenicamFields) {
+  auto spec = ParseHardwareRigSpec(
+      "genicam:Basler-21234567?display=:0&format=Mono12p&exposure=16667&gain=-1.5&black_level=4&trigger=hardware:Line1"
+      "&packet_size=8192&packet_resend=0&frame_timeout=500&max_discards=20&code=0");
+  ASSERT_TRUE(spec.ok()) << spec.status().ToString();
+  EXPECT_EQ(spec->kind, "genicam");
+  EXPECT_EQ(spec->source, "Basler-21234567");
+  EXPECT_EQ(spec->rig.kind, "genicam");
+  EXPECT_EQ(spec->camera.pixel_format, "Mono12p");
+  EXPECT_EQ(spec->camera.exposure_us, 16667);
+  EXPECT_EQ(spec->camera.gain, 0);  // GenICam's gain is the camera's units, not a factor:
+  EXPECT_EQ(spec->genicam.gain, -1.5);
+  EXPECT_EQ(spec->genicam.black_level, 4);
+  EXPECT_EQ(spec->genicam.trigger, GenicamOptions::Trigger::kHardware);
+  EXPECT_EQ(spec->genicam.trigger_line, "Line1");
+  EXPECT_EQ(GenicamTriggerName(spec->genicam), "hardware:Line1");
+  EXPECT_EQ(spec->genicam.packet_size, 8192);
+  EXPECT_FALSE(spec->genicam.packet_resend);
+  EXPECT_EQ(spec->genicam.frame_timeout_ms, 500);
+  EXPECT_EQ(spec->genicam.max_discards, 20);
+  auto plain = ParseHardwareRigSpec("genicam:Aravis-Fake-GV01?packet_size=auto");
+  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  EXPECT_EQ(plain->genicam.trigger, GenicamOptions::Trigger::kSoftware);
+  EXPECT_EQ(plain->genicam.packet_size, 0);
+  EXPECT_FALSE(plain->genicam.gain.has_value());
+  EXPECT_TRUE(plain->genicam.packet_resend);
+  EXPECT_EQ(ParseHardwareRigSpec("genicam:X?trigger=free")->genicam.trigger, GenicamOptions::Trigger::kFree);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"genicam:", "names no camera (genicam:DEVICE_ID"},
+      {"genicam:X?trigger=line1", "field 'trigger': 'line1' is not software, free or hardware:LINE"},
+      {"genicam:X?trigger=hardware:", "field 'trigger'"},
+      {"genicam:X?packet_size=100", "field 'packet_size': 100 is outside [576, 16384]"},
+      {"genicam:X?frame_timeout=1", "field 'frame_timeout'"},
+      {"genicam:X?max_discards=101", "field 'max_discards'"},
+      {"genicam:X?gain=loud", "field 'gain': 'loud' is not a number"},
+      {"genicam:X?black_level=nan", "field 'black_level'"},
+      {"v4l2:0?trigger=software", "field 'trigger': unknown for v4l2 rigs"},
+  };
+  for (const auto& [text, needle] : cases) {
+    auto bad = ParseHardwareRigSpec(text);
+    ASSERT_FALSE(bad.ok()) << text;
+    EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument) << text;
+    EXPECT_NE(bad.status().message().find(needle), std::string::npos)
+        << text << " -> " << bad.status().message() << " (wanted '" << needle << "')";
+  }
+}
+
 TEST(HwRigSpec, ScreenRectangles) {
   auto rect = ScreenRect::Parse("800x600+10+20");
   ASSERT_TRUE(rect.ok());

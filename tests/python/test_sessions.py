@@ -87,3 +87,13 @@ def test_a_warm_start_begins_from_another_sessions_patterns_and_a_mismatch_names
         client.start("sim:board", warm_start=source, num_patterns=5, iterations=2)
     with pytest.raises(sltune.NotFound, match="warm_start.patterns.session"):
         client.start("sim:board", warm_start=(source, "c-00999999"), iterations=2)
+
+
+def test_discover_cameras_lists_the_rigs_and_the_hosts_cameras(client):
+    found = client.discover_cameras()
+    assert "sim:board" in [rig.spec for rig in found.rigs]
+    for camera in found.cameras:
+        assert camera.kind in ("genicam", "v4l2", "libcamera")
+        assert camera.id
+    # Without asking, no discovery.
+    assert "sim:board" in [rig.spec for rig in client.rigs()]

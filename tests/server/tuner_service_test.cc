@@ -19,6 +19,7 @@
 #include <limits>
 #include <thread>
 
+#include "sltune/devices/backends.h"
 #include "tuner_server.h"
 #include "tuner_service_test_util.h"
 
@@ -527,6 +528,23 @@ TEST_F(EngineTest, VersionRigsHealthAndReflection) {
   bool has_board = false;
   for (const auto& rig : rigs.rigs()) has_board = has_board || rig.spec() == "sim:board";
   EXPECT_TRUE(has_board);
+  EXPECT_EQ(rigs.cameras_size(), 0);  // discovery only when asked
+  EXPECT_EQ(rigs.discovery_notes_size(), 0);
+  // Asked: the rigs still, and whatever the host has, with a note for each backend that could not look.
+  v1::ListRigsRequest discover;
+  discover.set_discover_cameras(true);
+  v1::ListRigsResponse found;
+  ASSERT_TRUE(Call(*stub_, &v1::Tuner::Stub::ListRigs, discover, &found).ok());
+  EXPECT_EQ(found.rigs_size(), rigs.rigs_size());
+  for (const v1::DiscoveredCamera& camera : found.cameras()) {
+    EXPECT_TRUE(camera.kind() == "genicam" || camera.kind() == "v4l2" || camera.kind() == "libcamera") << camera.kind();
+    EXPECT_FALSE(camera.id().empty());
+  }
+  if (!devices::kWithGenicam) {
+    bool named = false;
+    for (const std::string& note : found.discovery_notes()) named = named || note.find("SLTUNE_WITH_GENICAM") != std::string::npos;
+    EXPECT_TRUE(named);
+  }
 
   v1::GetRigRequest get_rig;
   get_rig.set_spec("sim:board");

@@ -114,6 +114,12 @@ class Client:
         """The rigs the daemon can use (RigInfo messages)."""
         return list(self._call("ListRigs", pb.ListRigsRequest()).rigs)
 
+    def discover_cameras(self) -> pb.ListRigsResponse:
+        """The rigs, and the cameras on the daemon's host (GenICam, V4L2, libcamera):
+        `.cameras` (kind, id, description; the spec is KIND:ID?...) and
+        `.discovery_notes` (backends that could not look). Takes a second or two."""
+        return self._call("ListRigs", pb.ListRigsRequest(discover_cameras=True))
+
     def rig(self, spec: str) -> pb.RigInfo:
         return self._call("GetRig", pb.GetRigRequest(spec=spec))
 

@@ -1,4 +1,4 @@
-// CreateRig() for "libcamera:...", "v4l2:...", "replay:..." specs
+// CreateRig() for "libcamera:...", "v4l2:...", "genicam:...", "replay:..." specs
 // (docs/devices.md, "Hardware rigs"): the camera is opened first, so that a
 // missing camera is reported before the display is even looked at.
 #include "rig_factories.h"
@@ -60,6 +60,7 @@ core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec,
   core::StatusOr<std::unique_ptr<hw::Camera>> camera = core::Internal("unreachable");
   if (parsed->kind == "libcamera") camera = hw::OpenLibcameraCamera(parsed->source);
   else if (parsed->kind == "v4l2") camera = hw::OpenV4l2Camera(parsed->source);
+  else if (parsed->kind == "genicam") camera = hw::OpenGenicamCamera(parsed->source, parsed->genicam);
   else if (checked && checked->replay_folder)
     camera = hw::OpenReplayCameraAt(checked->replay_folder.Dup(), parsed->source, parsed->replay);
   else camera = hw::OpenReplayCamera(parsed->source, parsed->replay);

@@ -38,9 +38,11 @@ std::string ProjectorCameraRigStats::ToString() const {
   char text[512];
   std::snprintf(text, sizeof text,
                 "latency %d frames, black %.3f, white %.3f, %lld patterns at %.2f Hz (camera %.2f Hz), "
-                "%lld frames grabbed, %lld waited, %lld dropped (%lld stale, %lld unreadable), %lld patterns retried",
+                "%lld frames grabbed, %lld waited, %lld dropped (%lld stale, %lld unreadable, %lld by the camera), "
+                "%lld patterns retried",
                 latency_frames, black_level, white_level, patterns, capture_rate_hz, camera_rate_hz, frames_grabbed,
-                frames_waited, dropped_frames, stale_frames, unreadable_frames, retried_patterns);
+                frames_waited, dropped_frames, stale_frames, unreadable_frames, camera_discarded_frames,
+                retried_patterns);
   return text;
 }
 
@@ -191,6 +193,13 @@ class ProjectorCameraRig final : public Rig {
     if (in_capture) ++capture_grabs_;
     std::lock_guard lock(stats_mutex_);
     ++stats_.frames_grabbed;
+    stats_.last_sequence = frame->sequence;
+    stats_.last_timestamp_ns = frame->timestamp_ns;
+    if (in_capture && frame->discarded > 0) {
+      stats_.camera_discarded_frames += frame->discarded;
+      stats_.dropped_frames += frame->discarded;
+      camera_discards_in_pattern_ += frame->discarded;
+    }
     return frame;
   }
 
@@ -430,6 +439,7 @@ class ProjectorCameraRig final : public Rig {
   core::StatusOr<CameraFrame> ShowAndGrab(std::span<const float> top, PatternAxis axis, bool verify, int budget) {
     const bool coded = verify && options_.code_rows > 0;
     const std::vector<float> strip = coded ? CodeStrip((sequence_ + 1) % code_modulus()) : std::vector<float>{};
+    camera_discards_in_pattern_ = 0;
     SLTUNE_RETURN_IF_ERROR(Show(top, strip, axis));
     const int expected = static_cast<int>(sequence_ % code_modulus());
     SLTUNE_RETURN_IF_ERROR(Wait(latency_ + options_.settle_frames, true));
@@ -437,10 +447,9 @@ class ProjectorCameraRig final : public Rig {
     for (int attempt = 0; attempt <= budget; ++attempt) {
       auto frame = Grab(true);
       if (!frame.ok()) return frame.status();
-      if (!coded) return frame;
-      const int seen = ReadCode(frame->image);
+      const int seen = coded ? ReadCode(frame->image) : expected;
       if (seen == expected) {
-        if (attempt > 0) {
+        if (attempt > 0 || camera_discards_in_pattern_ > 0) {
           std::lock_guard lock(stats_mutex_);
           ++stats_.retried_patterns;
         }
@@ -485,6 +494,7 @@ class ProjectorCameraRig final : public Rig {
   int latency_ = 0;
   long long sequence_ = 0;        // frames shown; the frame code shows it modulo 2^code_bits
   long long capture_grabs_ = 0;   // grabs inside captures (the camera rate's numerator)
+  long long camera_discards_in_pattern_ = 0;  // frames the camera threw away for the pattern being captured
   long long recorded_ = 0;
   std::vector<int> cell_of_pixel_;  // per camera pixel: the code cell it reads, -1 = none
   std::vector<float> dark_;         // the camera's black frame at calibration

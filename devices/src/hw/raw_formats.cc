@@ -5,8 +5,10 @@ namespace sltune::devices::hw {
 namespace {
 
 // How a format's bytes become luminance.
-enum class Layout { kMono8, kMono16, kMonoCsi2p10, kMonoCsi2p12, kBayer8, kBayer16, kBayerCsi2p10, kBayerCsi2p12,
-                    kYuyv, kUyvy, kYPlane, kRgb24, kRgbx32Last, kRgbx32First };
+// kMonoLsb10/12: GenICam's Mono10p/Mono12p, the pixels' bits one after
+// another, least significant first (not the CSI-2 layout of R10_CSI2P).
+enum class Layout { kMono8, kMono16, kMonoCsi2p10, kMonoCsi2p12, kMonoLsb10, kMonoLsb12, kBayer8, kBayer16,
+                    kBayerCsi2p10, kBayerCsi2p12, kYuyv, kUyvy, kYPlane, kRgb24, kRgbx32Last, kRgbx32First };
 
 struct Entry {
   const char* name;
@@ -18,6 +20,8 @@ struct Entry {
 constexpr Entry kEntries[] = {
     {"R12", Layout::kMono16, 12}, {"R10", Layout::kMono16, 10}, {"R10_CSI2P", Layout::kMonoCsi2p10, 10},
     {"R8", Layout::kMono8, 8},
+    // GenICam-only layouts, by their PFNC names (the GenICam camera maps the rest to the names above).
+    {"Mono16", Layout::kMono16, 16}, {"Mono12p", Layout::kMonoLsb12, 12}, {"Mono10p", Layout::kMonoLsb10, 10},
     {"SRGGB16", Layout::kBayer16, 16}, {"SGRBG16", Layout::kBayer16, 16}, {"SGBRG16", Layout::kBayer16, 16},
     {"SBGGR16", Layout::kBayer16, 16},
     {"SRGGB12", Layout::kBayer16, 12}, {"SGRBG12", Layout::kBayer16, 12}, {"SGBRG12", Layout::kBayer16, 12},
@@ -48,7 +52,8 @@ bool IsBayer(Layout layout) {
 }
 bool IsRaw(Layout layout) {
   return IsBayer(layout) || layout == Layout::kMono8 || layout == Layout::kMono16 ||
-         layout == Layout::kMonoCsi2p10 || layout == Layout::kMonoCsi2p12;
+         layout == Layout::kMonoCsi2p10 || layout == Layout::kMonoCsi2p12 || layout == Layout::kMonoLsb10 ||
+         layout == Layout::kMonoLsb12;
 }
 
 const Entry* FindEntry(std::string_view name) {
@@ -72,6 +77,8 @@ std::size_t RowBytes(Layout layout, int width) {
     case Layout::kBayerCsi2p10: return (w + 3) / 4 * 5;
     case Layout::kMonoCsi2p12:
     case Layout::kBayerCsi2p12: return (w + 1) / 2 * 3;
+    case Layout::kMonoLsb10: return (10 * w + 7) / 8;
+    case Layout::kMonoLsb12: return (12 * w + 7) / 8;
     case Layout::kRgb24: return 3 * w;
     case Layout::kRgbx32Last:
     case Layout::kRgbx32First: return 4 * w;
@@ -95,6 +102,14 @@ unsigned RawValue(const std::uint8_t* row, int x, Layout layout) {
     case Layout::kBayerCsi2p12: {  // 2 pixels in 3 bytes
       const std::uint8_t* group = row + (x / 2) * 3;
       return (static_cast<unsigned>(group[x % 2]) << 4) | ((group[2] >> (4 * (x % 2))) & 15u);
+    }
+    case Layout::kMonoLsb10:
+    case Layout::kMonoLsb12: {  // a value of more than 8 bits always spans the two bytes read
+      const unsigned bits = layout == Layout::kMonoLsb10 ? 10u : 12u;
+      const std::size_t first_bit = static_cast<std::size_t>(x) * bits;
+      const std::uint8_t* at = row + first_bit / 8;
+      const unsigned word = at[0] | (static_cast<unsigned>(at[1]) << 8);
+      return (word >> (first_bit % 8)) & ((1u << bits) - 1u);
     }
     case Layout::kYuyv: return row[2 * x];
     case Layout::kUyvy: return row[2 * x + 1];

@@ -3,6 +3,7 @@
 
 #include <charconv>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "sltune/core/shown.h"
@@ -14,6 +15,15 @@ namespace {
 // Specs come from clients: messages show a cut, escaped prefix of each part.
 std::string ShownHwSpec(std::string_view spec) {
   return core::Shown(spec, core::kMaxShownRigSpecBytes);
+}
+
+// 'TEXT', shown safely. Built by appending: GCC 12 warns (-Wrestrict, a false
+// positive) on "'" + std::string&& once inlined into these callers.
+std::string Quoted(std::string_view text) {
+  std::string out = "'";
+  out += core::ShownBare(text);
+  out += "'";
+  return out;
 }
 
 struct Fields {
@@ -33,7 +43,7 @@ struct Fields {
     const std::string& text = it->second;
     const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
     if (error != std::errc() || end != text.data() + text.size())
-      return Error(key, "'" + core::ShownBare(text) + "' is not an integer");
+      return Error(key, Quoted(text) + " is not an integer");
     if (value < lo || value > hi)
       return Error(key, core::ShownBare(text) + " is outside [" + std::to_string(lo) + ", " +
                             std::to_string(hi) + "]");
@@ -52,7 +62,7 @@ struct Fields {
       used = 0;
     }
     if (used == 0 || used != text.size())
-      return Error(key, "'" + core::ShownBare(text) + "' is not a number");
+      return Error(key, Quoted(text) + " is not a number");
     if (!(value >= lo && value <= hi))
       return Error(key, core::ShownBare(text) + " is outside [" + core::FormatNumber(lo) + ", " +
                             core::FormatNumber(hi) + "]");
@@ -65,7 +75,7 @@ struct Fields {
     if (it->second == "1" || it->second == "true" || it->second == "yes") *out = true;
     else if (it->second == "0" || it->second == "false" || it->second == "no") *out = false;
     else
-      return Error(key, "'" + core::ShownBare(it->second) + "' is not 0/1");
+      return Error(key, Quoted(it->second) + " is not 0/1");
     return core::Status::Ok();
   }
 };
@@ -74,10 +84,46 @@ const std::set<std::string> kDeviceKeys = {"display", "screen", "depth",   "colu
                                            "settle",  "retries", "latency", "max_latency", "flashes", "width",
                                            "height",  "format", "exposure", "gain",        "record"};
 const std::set<std::string> kReplayKeys = {"columns", "rows", "bits", "loop"};
+// A GenICam camera's own settings, on top of the device keys.
+const std::set<std::string> kGenicamKeys = {"black_level", "trigger", "packet_size", "packet_resend", "frame_timeout",
+                                            "max_discards"};
 
 std::string KeyList(const std::set<std::string>& keys) {
   std::string out;
   for (const std::string& key : keys) out += (out.empty() ? "" : ", ") + key;
+  return out;
+}
+
+// gain and black_level are in the camera's units (checked against its range
+// when it is opened); the rest as GenicamOptions::Check says.
+core::StatusOr<HardwareRigSpec> ParseGenicamFields(const Fields& fields, HardwareRigSpec out) {
+  GenicamOptions& g = out.genicam;
+  for (const auto& [key, target] : {std::pair<const char*, std::optional<double>*>{"gain", &g.gain},
+                                    std::pair<const char*, std::optional<double>*>{"black_level", &g.black_level}}) {
+    if (!fields.Has(key)) continue;
+    double value = 0;
+    SLTUNE_RETURN_IF_ERROR(fields.Number(key, -1e6, 1e6, &value));
+    *target = value;
+  }
+  if (fields.Has("trigger")) {
+    const std::string& trigger = fields.values.at("trigger");
+    constexpr std::string_view kHardware = "hardware:";
+    if (trigger == "software") g.trigger = GenicamOptions::Trigger::kSoftware;
+    else if (trigger == "free") g.trigger = GenicamOptions::Trigger::kFree;
+    else if (trigger.starts_with(kHardware) && trigger.size() > kHardware.size() && trigger.size() <= 64) {
+      g.trigger = GenicamOptions::Trigger::kHardware;
+      g.trigger_line = trigger.substr(kHardware.size());
+    } else {
+      return fields.Error("trigger", Quoted(trigger) + " is not software, free or hardware:LINE (e.g. hardware:Line1)");
+    }
+  }
+  if (fields.Has("packet_size") && fields.values.at("packet_size") != "auto")
+    SLTUNE_RETURN_IF_ERROR(fields.Int("packet_size", 576, 16384, &g.packet_size));
+  SLTUNE_RETURN_IF_ERROR(fields.Bool("packet_resend", &g.packet_resend));
+  SLTUNE_RETURN_IF_ERROR(fields.Int("frame_timeout", 10, 60000, &g.frame_timeout_ms));
+  SLTUNE_RETURN_IF_ERROR(fields.Int("max_discards", 0, 100, &g.max_discards));
+  if (core::Status checked = g.Check(); !checked.ok())
+    return core::InvalidArgument("rig spec " + ShownHwSpec(fields.spec) + ": " + checked.message());
   return out;
 }
 
@@ -89,12 +135,12 @@ core::StatusOr<HardwareRigSpec> ParseHardwareRigSpec(std::string_view spec_view)
   const std::size_t colon = spec.find(':');
   if (colon == std::string::npos)
     return core::InvalidArgument("rig spec " + ShownHwSpec(spec) +
-                                 " has no KIND: prefix (libcamera:, v4l2:, replay:)");
+                                 " has no KIND: prefix (libcamera:, v4l2:, genicam:, replay:)");
   out.kind = spec.substr(0, colon);
-  if (out.kind != "libcamera" && out.kind != "v4l2" && out.kind != "replay")
+  if (out.kind != "libcamera" && out.kind != "v4l2" && out.kind != "genicam" && out.kind != "replay")
     return core::InvalidArgument("rig spec " + ShownHwSpec(spec) + ": kind '" +
                                  core::ShownBare(out.kind) +
-                                 "' is not a hardware rig (libcamera, v4l2, replay)");
+                                 "' is not a hardware rig (libcamera, v4l2, genicam, replay)");
   const std::size_t question = spec.find('?', colon + 1);
   out.source = spec.substr(colon + 1, question == std::string::npos ? std::string::npos : question - colon - 1);
   if (out.source.empty())
@@ -102,9 +148,11 @@ core::StatusOr<HardwareRigSpec> ParseHardwareRigSpec(std::string_view spec_view)
         "rig spec " + ShownHwSpec(spec) + " names no " +
         (out.kind == "libcamera" ? std::string("camera (libcamera:ID or libcamera:INDEX)")
          : out.kind == "v4l2"    ? std::string("device (v4l2:/dev/videoN or v4l2:N)")
+         : out.kind == "genicam" ? std::string("camera (genicam:DEVICE_ID, as `sltune rigs --discover` lists it)")
                                  : std::string("folder (replay:FOLDER)")));
   Fields fields{spec, {}};
-  const std::set<std::string>& allowed = out.kind == "replay" ? kReplayKeys : kDeviceKeys;
+  std::set<std::string> allowed = out.kind == "replay" ? kReplayKeys : kDeviceKeys;
+  if (out.kind == "genicam") allowed.insert(kGenicamKeys.begin(), kGenicamKeys.end());
   if (question != std::string::npos) {
     std::string_view query = std::string_view(spec).substr(question + 1);
     while (!query.empty()) {
@@ -160,8 +208,9 @@ core::StatusOr<HardwareRigSpec> ParseHardwareRigSpec(std::string_view spec_view)
     return fields.Error(out.camera.width == 0 ? "width" : "height", "width and height go together");
   if (fields.Has("format")) out.camera.pixel_format = fields.values.at("format");
   SLTUNE_RETURN_IF_ERROR(fields.Number("exposure", 1, 10e6, &out.camera.exposure_us));
-  SLTUNE_RETURN_IF_ERROR(fields.Number("gain", 0.01, 1000, &out.camera.gain));
   if (fields.Has("record")) out.rig.record_folder = fields.values.at("record");
+  if (out.kind == "genicam") return ParseGenicamFields(fields, std::move(out));
+  SLTUNE_RETURN_IF_ERROR(fields.Number("gain", 0.01, 1000, &out.camera.gain));
   return out;
 }
 

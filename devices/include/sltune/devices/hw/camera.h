@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,9 @@ struct CameraFrame {
   CameraImage image;            // luminance in [0, 1], image.bit_depth bits
   std::uint64_t sequence = 0;   // the device's frame counter (gaps = frames the device dropped)
   std::int64_t timestamp_ns = 0;  // the device's capture time (monotonic where the device says so), 0 = unknown
+  // Frames the camera received and threw away to deliver this one (incomplete,
+  // timed out, or not the frame it asked for); the rig counts them as dropped.
+  int discarded = 0;
 };
 
 // A setting the device reports at run time: the value now and its range.
@@ -89,6 +93,55 @@ class Camera {
 core::StatusOr<std::unique_ptr<Camera>> OpenLibcameraCamera(const std::string& id);
 // The ids of the cameras libcamera sees (empty without cameras).
 core::StatusOr<std::vector<std::string>> ListLibcameraCameras();
+
+// GenICam cameras (GigE Vision, USB3 Vision) through Aravis 0.8
+// (docs/hardware.md, "GenICam cameras"). How frames are taken:
+//  - kSoftware: each Grab() drains what the stream holds, executes
+//    TriggerSoftware and returns the buffer of the next frame id; a buffer
+//    with another id is never returned.
+//  - kHardware: TriggerSource = `trigger_line` (e.g. the projector's trigger
+//    out wired to Line1), TriggerActivation RisingEdge; Grab() returns the
+//    next complete frame (the rig's latency and frame code order them).
+//  - kFree: free-running; Grab() returns the next complete frame.
+// An incomplete buffer (lost GVSP packets), a frame later than
+// `frame_timeout_ms` or an unexpected frame id is discarded and, triggered,
+// the trigger fired again, at most `max_discards` times per Grab(); they are
+// counted in CameraFrame::discarded. A camera that stops answering (control
+// lost, a GVCP command fails) makes Grab() fail with FAILED_PRECONDITION naming it.
+struct GenicamOptions {
+  enum class Trigger { kSoftware, kHardware, kFree };
+  Trigger trigger = Trigger::kSoftware;
+  std::string trigger_line = "Line1";  // kHardware: the TriggerSource entry
+  // In the camera's own units, checked against the range it reports; unset = leave it.
+  // (CameraSettings::gain is a linear factor, which GenICam's Gain, in dB, is not.)
+  std::optional<double> gain;         // Gain, or GainRaw on cameras that have only that
+  std::optional<double> black_level;  // BlackLevel, or BlackLevelRaw
+  int packet_size = 0;         // GigE Vision: GVSP packet bytes, [576, 16384]; 0 = negotiated with the camera
+  bool packet_resend = true;   // GigE Vision: ask the camera to resend lost packets
+  int frame_timeout_ms = 2000;  // a frame not complete this long after it was asked for is timed out, [10, 60000]
+  int max_discards = 8;         // discarded frames tolerated per Grab() before it fails, [0, 100]
+  core::Status Check() const;
+};
+// "software", "hardware:LineN", "free" (what the rig spec's trigger= holds).
+std::string GenicamTriggerName(const GenicamOptions& options);
+
+// `id` is a device id as arv-tool-0.8 lists it ("Aravis-Fake-SERIAL",
+// "Basler-21234567"), or a camera's serial number, MAC or IP address as
+// discovery reports them; an IPv4 address also reaches a camera that
+// discovery does not (another subnet). Opening takes the camera's control
+// channel (GigE Vision): a camera another application controls is refused.
+core::StatusOr<std::unique_ptr<Camera>> OpenGenicamCamera(const std::string& id, const GenicamOptions& options = {});
+
+struct GenicamDeviceInfo {
+  std::string id;        // what OpenGenicamCamera takes
+  std::string vendor, model, serial;
+  std::string physical_id;  // the MAC address (GigE Vision) or the USB device
+  std::string address;   // IP address (GigE Vision) or USB path
+  std::string protocol;  // "GigEVision", "USB3Vision"
+};
+// The GenICam cameras Aravis discovers now (GigE Vision discovery waits about
+// a second for answers).
+core::StatusOr<std::vector<GenicamDeviceInfo>> ListGenicamCameras();
 
 // A V4L2 device (webcams, HDMI capture dongles) through OpenCV's VideoCapture.
 // `device` is a path ("/dev/video0") or an index ("0").

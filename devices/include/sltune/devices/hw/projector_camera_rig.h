@@ -14,12 +14,18 @@
 // `latency + settle` frames pass, grab, read the frame number; a frame showing
 // an earlier number (stale) or no readable number (torn, mid-transition) is
 // dropped and the next frame grabbed, up to `retries` per pattern. Without a
-// frame code only the latency and settle frames protect the order.
+// frame code only the latency and settle frames protect the order. A camera
+// that throws frames away itself (a GenICam camera's incomplete or untriggered
+// buffers, CameraFrame::discarded) has them counted as dropped, and the
+// pattern as retried. A triggered camera (GenICam trigger=software) makes
+// each grab one frame it triggered after the pattern was shown: the latency
+// then counts triggered frames.
 // Row patterns (CaptureOptions::axis kRows, supports_rows when the projector
 // can_show_rows()): one value per projector row above the strip, drawn across
 // the same centred columns as column patterns; the rest of the capture alike.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -58,11 +64,16 @@ struct ProjectorCameraRigStats {
   long long frames_waited = 0;   // latency + settle grabs discarded by design
   long long stale_frames = 0;    // dropped: showed an earlier frame number
   long long unreadable_frames = 0;  // dropped: no readable frame number
-  long long dropped_frames = 0;  // stale + unreadable
+  // Dropped by the camera itself (CameraFrame::discarded: incomplete, timed
+  // out, not the frame it triggered), in captures; set-up's are not counted.
+  long long camera_discarded_frames = 0;
+  long long dropped_frames = 0;  // stale + unreadable + camera_discarded
   long long retried_patterns = 0;  // patterns that needed at least one more grab
   double capture_seconds = 0;    // time inside captures
   double capture_rate_hz = 0;    // patterns / capture_seconds: the achieved rate
   double camera_rate_hz = 0;     // frames_grabbed / capture_seconds
+  std::uint64_t last_sequence = 0;   // the camera's frame id of the last frame grabbed
+  std::int64_t last_timestamp_ns = 0;  // ... and its timestamp (the camera's clock; 0 = unknown)
   std::string ToString() const;
 };
 

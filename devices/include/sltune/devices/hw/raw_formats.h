@@ -1,8 +1,11 @@
 // Camera buffer formats sltune turns into luminance: the conversions of the
-// libcamera camera, by libcamera format name, for anyone holding a raw frame
-// buffer (tests, an agent's own capture code).
+// libcamera and GenICam cameras, by libcamera format name (and GenICam's PFNC
+// name for the layouts libcamera has no name for), for anyone holding a raw
+// frame buffer (tests, an agent's own capture code).
 //
-//   mono raw   R8, R10, R12 (16-bit little-endian containers), R10_CSI2P (packed)
+//   mono raw   R8, R10, R12 (16-bit little-endian containers), R10_CSI2P (packed);
+//              GenICam's Mono16, Mono10p and Mono12p (bits packed least significant
+//              first, no padding: a row of W pixels takes ceil(W bits / 8) bytes)
 //   Bayer raw  S{RGGB,GRBG,GBRG,BGGR}{8,10,12,16}, ...10_CSI2P, ...12_CSI2P: each
 //              2 x 2 cell averaged (linear, half resolution, the sensor's bit depth)
 //   YUV        NV12, NV21, NV16, NV61, YUV420, YVU420, YUV422 (the Y plane),

@@ -1,0 +1,190 @@
+// Issue 29: a tuning session through the real GigE Vision stack against the
+// same session on the virtual rig directly (tests/devices/genicam/
+// virtual_genicam_rig.h: the virtual rig as the optics, an in-process Aravis
+// fake camera streaming its images over GVSP on loopback, the GenICam camera
+// software-triggered in the projector-camera rig), and the same through a
+// lossy link. Prints JSON: held-out exact, captures, capture rate, the
+// capture rate through the stack as a ratio of the direct one (both measured
+// in this run), and per loss ratio the frames the camera dropped and grabbed
+// again. With --table FILE also writes that as a page (docs/genicam.md).
+//
+//   sltune_genicam_bench [--preset balanced] [--scene board] [--iterations N]
+//                        [--lost 0.002,0.01] [--table docs/genicam.md]
+//
+// Needs the GenICam backend; binds UDP 127.0.0.1:3956 (no other fake GigE
+// Vision camera may run meanwhile).
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "../devices/genicam/virtual_genicam_rig.h"
+#include "sltune/core/presets.h"
+#include "sltune/core/tuning.h"
+#include "sltune/devices/hw/projector_camera_rig.h"
+#include "sltune/devices/imaging_adapter.h"
+#include "sltune/devices/rig.h"
+
+namespace {
+
+using sltune::devices::Rig;
+namespace hw = sltune::devices::hw;
+using Clock = std::chrono::steady_clock;
+
+[[noreturn]] void Die(const std::string& message) {
+  std::fprintf(stderr, "sltune_genicam_bench: %s\n", message.c_str());
+  std::exit(1);
+}
+
+struct Run {
+  std::string rig;
+  double lost_ratio = 0;
+  bool ok = false;
+  std::string failure;
+  double heldout_exact = 0;
+  long long captures = 0;
+  double capture_rate_hz = 0;  // the rig's: patterns / seconds inside captures
+  double seconds = 0;          // the whole session
+  long long dropped = 0, retried = 0;
+};
+
+Run RunSession(Rig& rig, const sltune::core::SessionSpec& spec) {
+  Run run;
+  run.rig = rig.Describe().spec;
+  const auto start = Clock::now();
+  if (auto acquired = rig.Acquire("bench"); !acquired.ok()) Die(acquired.ToString());
+  sltune::devices::RigImagingSystem system(rig, "bench");
+  auto job = sltune::core::TuningJob::Create(spec, system);
+  if (!job.ok()) Die(job.status().ToString());
+  double exact = -1;
+  (*job)->SetCallback([&](const sltune::core::IterationReport& r) {
+    if (r.has_metrics) exact = r.heldout.exact;
+  });
+  const sltune::core::Status ran = (*job)->Run();
+  run.ok = ran.ok();
+  run.failure = ran.ok() ? "" : ran.message();
+  run.heldout_exact = exact;
+  run.captures = system.captures();
+  const sltune::devices::CaptureStats stats = rig.capture_stats();
+  run.capture_rate_hz = stats.rate_hz();
+  run.dropped = stats.dropped;
+  run.retried = stats.retried;
+  (void)rig.Release("bench");
+  run.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  return run;
+}
+
+nlohmann::json ToJson(const Run& run) {
+  return {{"rig", run.rig},         {"lost_ratio", run.lost_ratio}, {"ok", run.ok},
+          {"failure", run.failure}, {"heldout_exact", run.heldout_exact}, {"captures", run.captures},
+          {"capture_rate_hz", run.capture_rate_hz}, {"seconds", run.seconds}, {"dropped", run.dropped},
+          {"retried", run.retried}};
+}
+
+std::string Fixed(double value, int digits) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", digits, value);
+  return text;
+}
+
+std::string Table(const std::string& preset, const std::string& scene, int iterations, const Run& direct,
+                  const Run& genicam, const std::vector<Run>& lossy) {
+  std::ostringstream out;
+  out << "# GenICam through GigE Vision: a session direct and through the stack\n\n"
+      << "Written by `sltune_genicam_bench --preset " << preset << " --scene " << scene
+      << (iterations > 0 ? " --iterations " + std::to_string(iterations) : std::string())
+      << " --table docs/genicam.md` (tests/bench/genicam_bench.cc; build/bin after a build with the GenICam backend "
+         "and the benchmarks). The same session, same seed, on the virtual rig `sim:"
+      << scene
+      << "` directly, and on a `genicam:` rig whose camera is an Aravis fake GigE Vision camera in the bench's "
+         "process streaming that virtual rig's images (Mono8, the virtual camera's own 8 bits) over GVCP/GVSP on "
+         "loopback, software-triggered (docs/hardware.md, \"GenICam cameras\"). The two cannot match bit for bit: "
+         "the GenICam rig's set-up (levels and latency flashes) makes captures of its own, which draw from the "
+         "virtual rig's noise stream, so the sessions see different camera noise; held-out exact differs by that "
+         "noise. Capture rates are the rigs' own (patterns per second inside captures); the ratio is measured in "
+         "the same run. Lost-packet runs drop that share of GVSP packets (no resend); every frame with a lost "
+         "packet is dropped by the camera and grabbed again, never handed to the optimiser.\n\n"
+      << "| rig | lost packets | held-out exact | captures | capture rate (Hz) | frames dropped and grabbed again | "
+         "patterns retried | session (s) | result |\n"
+      << "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  auto row = [&](const std::string& name, const Run& run) {
+    out << "| " << name << " | " << (run.lost_ratio > 0 ? Fixed(100 * run.lost_ratio, 1) + " %" : "0") << " | "
+        << Fixed(run.heldout_exact, 3) << " | " << run.captures << " | " << Fixed(run.capture_rate_hz, 1) << " | "
+        << run.dropped << " | " << run.retried << " | " << Fixed(run.seconds, 1) << " | "
+        << (run.ok ? "finished" : "failed: " + run.failure) << " |\n";
+  };
+  row("`sim:" + scene + "` direct", direct);
+  row("`genicam:` through GigE Vision", genicam);
+  for (const Run& run : lossy) row("`genicam:` through GigE Vision", run);
+  out << "\nCapture rate through the stack / direct: "
+      << Fixed(direct.capture_rate_hz > 0 ? genicam.capture_rate_hz / direct.capture_rate_hz : 0, 3)
+      << " (the triggered round trip per frame: GVCP command, the fake camera's poll, GVSP transfer).\n";
+  return out.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string preset = "balanced", scene = "board", table;
+  int iterations = 0;
+  std::vector<double> lost = {0.002, 0.01};
+  for (int i = 1; i < argc; ++i) {
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) Die(std::string(argv[i]) + " needs a value");
+      return argv[++i];
+    };
+    if (!std::strcmp(argv[i], "--preset")) preset = value();
+    else if (!std::strcmp(argv[i], "--scene")) scene = value();
+    else if (!std::strcmp(argv[i], "--iterations")) iterations = std::atoi(value().c_str());
+    else if (!std::strcmp(argv[i], "--table")) table = value();
+    else if (!std::strcmp(argv[i], "--lost")) {
+      lost.clear();
+      std::stringstream list(value());
+      for (std::string item; std::getline(list, item, ',');)
+        if (!item.empty()) lost.push_back(std::atof(item.c_str()));
+    } else {
+      Die(std::string("unknown option ") + argv[i]);
+    }
+  }
+  auto found = sltune::core::FindSessionPreset(preset);
+  if (!found.ok()) Die(found.status().ToString());
+  sltune::core::SessionSpec spec = found->Spec();
+  if (iterations > 0) spec.iterations = iterations;
+
+  auto open = [&]() {
+    auto rig = sltune::devices::CreateRig("sim:" + scene);
+    if (!rig.ok()) Die(rig.status().ToString());
+    return std::move(*rig);
+  };
+  auto direct_rig = open();
+  const Run direct = RunSession(*direct_rig, spec);
+  auto through = [&](double ratio) {
+    auto made = hw::testing::MakeVirtualGenicamRig(open(), ratio);
+    if (!made.ok()) Die(made.status().ToString());
+    Run run = RunSession(*(*made)->rig, spec);
+    run.lost_ratio = ratio;
+    return run;
+  };
+  const Run genicam = through(0);
+  std::vector<Run> lossy;
+  for (double ratio : lost) lossy.push_back(through(ratio));
+
+  nlohmann::json out = {{"preset", preset}, {"scene", scene}, {"iterations", spec.iterations},
+                        {"direct", ToJson(direct)}, {"genicam", ToJson(genicam)}};
+  out["capture_rate_ratio"] = direct.capture_rate_hz > 0 ? genicam.capture_rate_hz / direct.capture_rate_hz : 0.0;
+  out["heldout_exact_difference"] = genicam.heldout_exact - direct.heldout_exact;
+  for (const Run& run : lossy) out["lost"].push_back(ToJson(run));
+  std::printf("%s\n", out.dump(2).c_str());
+  if (!table.empty()) {
+    std::ofstream file(table);
+    file << Table(preset, scene, iterations, direct, genicam, lossy);
+    if (!file) Die("cannot write " + table);
+  }
+  return direct.ok && genicam.ok ? 0 : 1;
+}
