@@ -9,7 +9,10 @@
 // again. With --table FILE also writes that as a page (docs/genicam.md).
 //
 //   sltune_genicam_bench [--preset balanced] [--scene board] [--iterations N]
-//                        [--lost 0.002,0.01] [--table docs/genicam.md]
+//                        [--lost 0.0005,0.002,0.01] [--lost-iterations 30] [--table docs/genicam.md]
+//
+// The lost-packet runs are shorter (--lost-iterations): each frame with a
+// lost packet costs the stream's frame retention or the frame timeout.
 //
 // Needs the GenICam backend; binds UDP 127.0.0.1:3956 (no other fake GigE
 // Vision camera may run meanwhile).
@@ -44,6 +47,7 @@ using Clock = std::chrono::steady_clock;
 
 struct Run {
   std::string rig;
+  int iterations = 0;
   double lost_ratio = 0;
   bool ok = false;
   std::string failure;
@@ -57,6 +61,7 @@ struct Run {
 Run RunSession(Rig& rig, const sltune::core::SessionSpec& spec) {
   Run run;
   run.rig = rig.Describe().spec;
+  run.iterations = spec.iterations;
   const auto start = Clock::now();
   if (auto acquired = rig.Acquire("bench"); !acquired.ok()) Die(acquired.ToString());
   sltune::devices::RigImagingSystem system(rig, "bench");
@@ -81,7 +86,7 @@ Run RunSession(Rig& rig, const sltune::core::SessionSpec& spec) {
 }
 
 nlohmann::json ToJson(const Run& run) {
-  return {{"rig", run.rig},         {"lost_ratio", run.lost_ratio}, {"ok", run.ok},
+  return {{"rig", run.rig},         {"iterations", run.iterations}, {"lost_ratio", run.lost_ratio}, {"ok", run.ok},
           {"failure", run.failure}, {"heldout_exact", run.heldout_exact}, {"captures", run.captures},
           {"capture_rate_hz", run.capture_rate_hz}, {"seconds", run.seconds}, {"dropped", run.dropped},
           {"retried", run.retried}};
@@ -93,33 +98,36 @@ std::string Fixed(double value, int digits) {
   return text;
 }
 
-std::string Table(const std::string& preset, const std::string& scene, int iterations, const Run& direct,
+std::string Table(const std::string& command, const std::string& scene, const Run& direct, const Run& shifted,
                   const Run& genicam, const std::vector<Run>& lossy) {
   std::ostringstream out;
   out << "# GenICam through GigE Vision: a session direct and through the stack\n\n"
-      << "Written by `sltune_genicam_bench --preset " << preset << " --scene " << scene
-      << (iterations > 0 ? " --iterations " + std::to_string(iterations) : std::string())
-      << " --table docs/genicam.md` (tests/bench/genicam_bench.cc; build/bin after a build with the GenICam backend "
-         "and the benchmarks). The same session, same seed, on the virtual rig `sim:"
+      << "Written by `" << command
+      << "` (tests/bench/genicam_bench.cc, in build/bin/ after a build with the GenICam backend and the "
+         "benchmarks). The same session, same seed, on the virtual rig `sim:"
       << scene
       << "` directly, and on a `genicam:` rig whose camera is an Aravis fake GigE Vision camera in the bench's "
          "process streaming that virtual rig's images (Mono8, the virtual camera's own 8 bits) over GVCP/GVSP on "
          "loopback, software-triggered (docs/hardware.md, \"GenICam cameras\"). The two cannot match bit for bit: "
          "the GenICam rig's set-up (levels and latency flashes) makes captures of its own, which draw from the "
-         "virtual rig's noise stream, so the sessions see different camera noise; held-out exact differs by that "
-         "noise. Capture rates are the rigs' own (patterns per second inside captures); the ratio is measured in "
+         "virtual rig's noise stream, so the sessions see different camera noise. The second row is the noise "
+         "control: the same direct session after as many captures as that set-up makes; its distance from the "
+         "first row is what noise alone does to held-out exact. Capture rates are the rigs' own (patterns per second inside captures); the ratio is measured in "
          "the same run. Lost-packet runs drop that share of GVSP packets (no resend); every frame with a lost "
-         "packet is dropped by the camera and grabbed again, never handed to the optimiser.\n\n"
-      << "| rig | lost packets | held-out exact | captures | capture rate (Hz) | frames dropped and grabbed again | "
-         "patterns retried | session (s) | result |\n"
-      << "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+         "packet is dropped by the camera and grabbed again, never handed to the optimiser; they are shorter "
+         "sessions (each incomplete frame costs the stream's 100 ms frame retention or the 200 ms frame timeout), "
+         "so their held-out exact is not comparable with the full runs'.\n\n"
+      << "| rig | lost packets | iterations | held-out exact | captures | capture rate (Hz) | frames dropped and "
+         "grabbed again | patterns retried | session (s) | result |\n"
+      << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   auto row = [&](const std::string& name, const Run& run) {
-    out << "| " << name << " | " << (run.lost_ratio > 0 ? Fixed(100 * run.lost_ratio, 1) + " %" : "0") << " | "
-        << Fixed(run.heldout_exact, 3) << " | " << run.captures << " | " << Fixed(run.capture_rate_hz, 1) << " | "
+    out << "| " << name << " | " << (run.lost_ratio > 0 ? Fixed(100 * run.lost_ratio, 2) + " %" : "0") << " | "
+        << run.iterations << " | " << Fixed(run.heldout_exact, 3) << " | " << run.captures << " | " << Fixed(run.capture_rate_hz, 1) << " | "
         << run.dropped << " | " << run.retried << " | " << Fixed(run.seconds, 1) << " | "
         << (run.ok ? "finished" : "failed: " + run.failure) << " |\n";
   };
   row("`sim:" + scene + "` direct", direct);
+  row("`sim:" + scene + "` direct, noise stream shifted", shifted);
   row("`genicam:` through GigE Vision", genicam);
   for (const Run& run : lossy) row("`genicam:` through GigE Vision", run);
   out << "\nCapture rate through the stack / direct: "
@@ -132,8 +140,10 @@ std::string Table(const std::string& preset, const std::string& scene, int itera
 
 int main(int argc, char** argv) {
   std::string preset = "balanced", scene = "board", table;
-  int iterations = 0;
-  std::vector<double> lost = {0.002, 0.01};
+  int iterations = 0, lost_iterations = 30;
+  std::vector<double> lost = {0.0005, 0.002, 0.01};
+  std::string command = "sltune_genicam_bench";
+  for (int i = 1; i < argc; ++i) command += std::string(" ") + argv[i];
   for (int i = 1; i < argc; ++i) {
     auto value = [&]() -> std::string {
       if (i + 1 >= argc) Die(std::string(argv[i]) + " needs a value");
@@ -142,6 +152,7 @@ int main(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--preset")) preset = value();
     else if (!std::strcmp(argv[i], "--scene")) scene = value();
     else if (!std::strcmp(argv[i], "--iterations")) iterations = std::atoi(value().c_str());
+    else if (!std::strcmp(argv[i], "--lost-iterations")) lost_iterations = std::atoi(value().c_str());
     else if (!std::strcmp(argv[i], "--table")) table = value();
     else if (!std::strcmp(argv[i], "--lost")) {
       lost.clear();
@@ -164,26 +175,46 @@ int main(int argc, char** argv) {
   };
   auto direct_rig = open();
   const Run direct = RunSession(*direct_rig, spec);
-  auto through = [&](double ratio) {
+  auto through = [&](double ratio, const sltune::core::SessionSpec& with, long long* set_up_captures) {
     auto made = hw::testing::MakeVirtualGenicamRig(open(), ratio);
     if (!made.ok()) Die(made.status().ToString());
-    Run run = RunSession(*(*made)->rig, spec);
+    if (set_up_captures != nullptr) *set_up_captures = (*made)->renderer->capture_stats().frames;
+    Run run = RunSession(*(*made)->rig, with);
     run.lost_ratio = ratio;
     return run;
   };
-  const Run genicam = through(0);
+  long long set_up_captures = 0;
+  const Run genicam = through(0, spec, &set_up_captures);
+  // The noise control: the same session direct, after as many captures as
+  // the GenICam rig's set-up made on its virtual rig (levels, latency
+  // flashes), so that it meets the noise stream shifted as the GenICam
+  // session did. Its distance from the first run is what noise alone does.
+  auto shifted_rig = open();
+  {
+    if (auto acquired = shifted_rig->Acquire("shift"); !acquired.ok()) Die(acquired.ToString());
+    const sltune::core::PatternSet flat(1, shifted_rig->Describe().projector_columns, 0.5f);
+    for (long long i = 0; i < set_up_captures; ++i)
+      if (auto captured = shifted_rig->Capture("shift", flat); !captured.ok()) Die(captured.status().ToString());
+    (void)shifted_rig->Release("shift");
+  }
+  Run shifted = RunSession(*shifted_rig, spec);
+  shifted.rig += " (noise shifted by " + std::to_string(set_up_captures) + " captures)";
+  sltune::core::SessionSpec short_spec = spec;
+  if (lost_iterations > 0) short_spec.iterations = lost_iterations;
   std::vector<Run> lossy;
-  for (double ratio : lost) lossy.push_back(through(ratio));
+  for (double ratio : lost) lossy.push_back(through(ratio, short_spec, nullptr));
 
   nlohmann::json out = {{"preset", preset}, {"scene", scene}, {"iterations", spec.iterations},
-                        {"direct", ToJson(direct)}, {"genicam", ToJson(genicam)}};
+                        {"direct", ToJson(direct)}, {"direct_noise_shifted", ToJson(shifted)},
+                        {"genicam", ToJson(genicam)}};
   out["capture_rate_ratio"] = direct.capture_rate_hz > 0 ? genicam.capture_rate_hz / direct.capture_rate_hz : 0.0;
   out["heldout_exact_difference"] = genicam.heldout_exact - direct.heldout_exact;
+  out["heldout_exact_noise_difference"] = shifted.heldout_exact - direct.heldout_exact;
   for (const Run& run : lossy) out["lost"].push_back(ToJson(run));
   std::printf("%s\n", out.dump(2).c_str());
   if (!table.empty()) {
     std::ofstream file(table);
-    file << Table(preset, scene, iterations, direct, genicam, lossy);
+    file << Table(command, scene, direct, shifted, genicam, lossy);
     if (!file) Die("cannot write " + table);
   }
   return direct.ok && genicam.ok ? 0 : 1;

@@ -1,12 +1,16 @@
 #include "fake_gv_camera.h"
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cstring>
 #include <chrono>
 #include <thread>
@@ -41,7 +45,30 @@ core::Status WaitUntilDiscovered(const std::string& id, double seconds, const st
                                   "); is another fake GigE Vision camera bound to 127.0.0.1:3956?");
 }
 
+namespace {
+
+// A simulator whose control port is taken answers discovery (on the shared
+// broadcast socket) but never gets its commands: the other one does. Refuse
+// to start then, naming the port.
+core::Status ControlPortFree() {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  if (fd < 0) return core::Internal(std::string("socket: ") + strerror(errno));
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(3956);
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const bool free = bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+  close(fd);
+  if (!free)
+    return core::FailedPrecondition("UDP 127.0.0.1:3956 is taken (another GigE Vision camera or simulator runs: "
+                                    "`ss -ulpn | grep 3956`); the GenICam tests need it to themselves");
+  return core::Status::Ok();
+}
+
+}  // namespace
+
 core::StatusOr<std::unique_ptr<FakeCameraProcess>> FakeCameraProcess::Start(double lost_per_thousand) {
+  SLTUNE_RETURN_IF_ERROR(ControlPortFree());
   const std::string serial = UniqueSerial();
   std::vector<std::string> args = {"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", serial};
   if (lost_per_thousand > 0) {
@@ -87,6 +114,7 @@ void FakeCameraProcess::Kill() {
 FakeCameraProcess::~FakeCameraProcess() { Kill(); }
 
 core::StatusOr<std::unique_ptr<InProcessFakeCamera>> InProcessFakeCamera::Start(Fill fill, double trigger_hz) {
+  SLTUNE_RETURN_IF_ERROR(ControlPortFree());
   std::unique_ptr<InProcessFakeCamera> fake(new InProcessFakeCamera());
   const std::string serial = UniqueSerial();
   fake->id_ = "Aravis-Fake-" + serial;

@@ -81,7 +81,7 @@ core::StatusOr<std::unique_ptr<VirtualGenicamRig>> MakeVirtualGenicamRig(std::un
   out->fake->SetLostRatio(lost_ratio);
   GenicamOptions options;
   options.packet_resend = false;   // the fake camera does not resend
-  options.frame_timeout_ms = 500;  // frames come within milliseconds; a lost leader is found by the timeout
+  options.frame_timeout_ms = 200;  // frames come within milliseconds; a lost leader is found by the timeout
   options.max_discards = 30;
   auto camera = OpenGenicamCamera(out->fake->id(), options);
   if (!camera.ok()) return camera.status();
