@@ -122,7 +122,7 @@ std::string Table(const std::string& command, const std::string& scene, const Ru
       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   auto row = [&](const std::string& name, const Run& run) {
     out << "| " << name << " | " << (run.lost_ratio > 0 ? Fixed(100 * run.lost_ratio, 2) + " %" : "0") << " | "
-        << run.iterations << " | " << Fixed(run.heldout_exact, 3) << " | " << run.captures << " | " << Fixed(run.capture_rate_hz, 1) << " | "
+        << run.iterations << " | " << (run.heldout_exact >= 0 ? Fixed(run.heldout_exact, 3) : std::string("-")) << " | " << run.captures << " | " << Fixed(run.capture_rate_hz, 1) << " | "
         << run.dropped << " | " << run.retried << " | " << Fixed(run.seconds, 1) << " | "
         << (run.ok ? "finished" : "failed: " + run.failure) << " |\n";
   };
@@ -177,7 +177,15 @@ int main(int argc, char** argv) {
   const Run direct = RunSession(*direct_rig, spec);
   auto through = [&](double ratio, const sltune::core::SessionSpec& with, long long* set_up_captures) {
     auto made = hw::testing::MakeVirtualGenicamRig(open(), ratio);
-    if (!made.ok()) Die(made.status().ToString());
+    if (!made.ok()) {  // a link too lossy for the rig's set-up is a result too
+      Run failed;
+      failed.rig = "genicam (set-up)";
+      failed.iterations = with.iterations;
+      failed.lost_ratio = ratio;
+      failed.failure = "rig set-up: " + made.status().message();
+      if (set_up_captures != nullptr) Die(made.status().ToString());
+      return failed;
+    }
     if (set_up_captures != nullptr) *set_up_captures = (*made)->renderer->capture_stats().frames;
     Run run = RunSession(*(*made)->rig, with);
     run.lost_ratio = ratio;
