@@ -23,6 +23,7 @@ add_library(sltune_core
   src/cost.cc
   src/eta.cc
   src/convergence.cc
+  src/frame_stats.cc
 )
 add_library(sltune::core ALIAS sltune_core)
 sltune_unity_build(sltune_core)

@@ -40,6 +40,9 @@ add_library(sltune_devices
   src/imaging_adapter.cc
   src/map_images.cc
   src/scan_pipeline.cc
+  src/setup_frame.cc
+  src/setup_preview.cc
+  src/exposure_search.cc
   src/sim/evaluation_truth.cc
   src/sim/geometry.cc
   src/sim/noise.cc

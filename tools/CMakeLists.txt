@@ -21,3 +21,10 @@ target_include_directories(sltune-scanning-report PRIVATE ${CMAKE_CURRENT_SOURCE
 
 # schedule_checks.py (docs/tradeoffs/schedule-*.json, docs/presets.md) runs the
 # build's sltuned and Python package; it needs nothing built here.
+
+# Issue 29: the preview figure of docs/hardware.md (set-up step 5), from the
+# same calls as the daemon's PreviewRig, on the virtual rig.
+add_executable(sltune-setup-preview setup_preview.cc)
+target_link_libraries(sltune-setup-preview PRIVATE sltune::core sltune::devices sltune::report sltune_warnings
+                      opencv_imgcodecs opencv_imgproc)
+target_include_directories(sltune-setup-preview PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -46,6 +46,8 @@ void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glo
 void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 // rig check (commands_rigs.cc)
 void AddRigCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
+// rig show, rig preview, rig exposure (commands_rig_setup.cc), under `rig`
+void AddRigSetupCommands(CLI::App& rig, const std::shared_ptr<GlobalOptions>& globals);
 // calibrate, scan (commands_scanning.cc)
 void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 // The table of what became of a scan's pixels.

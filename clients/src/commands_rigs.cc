@@ -1,4 +1,5 @@
-// rig check: what a rig can do, measured by the daemon (CheckRig).
+// rig check: what a rig can do, measured by the daemon (CheckRig). The set-up
+// commands (rig show, preview, exposure) are in commands_rig_setup.cc.
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -78,6 +79,7 @@ void AddRigCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals
     }
     std::printf("%s", RenderRigCheck(report).c_str());
   });
+  AddRigSetupCommands(*rig, globals);
 }
 
 }  // namespace sltune::client

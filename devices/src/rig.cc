@@ -3,7 +3,9 @@
 #include <chrono>
 #include <cmath>
 
+#include "sltune/core/range_check.h"
 #include "sltune/core/shown.h"
+#include "sltune/devices/setup_frame.h"
 
 namespace sltune::devices {
 
@@ -158,6 +160,101 @@ CaptureStats Rig::capture_stats() const {
     counted = counted_;
   }
   return DoCaptureStats(counted);
+}
+
+// ---- set-up operations ------------------------------------------------------
+
+namespace {
+
+core::Status CannotSetUp(const RigDescription& desc, const char* what, const char* flag) {
+  return core::FailedPrecondition("rig " + core::Shown(desc.spec, core::kMaxShownRigSpecBytes) + " cannot " + what +
+                                  " (the rig describes " + flag + " = false)");
+}
+
+}  // namespace
+
+core::Status Rig::Enter(std::string_view owner, const char* what) {
+  std::lock_guard lock(mutex_);
+  if (state_ != RigState::kAcquired)
+    return core::FailedPrecondition(std::string(what) + " needs an acquired rig; it is " + RigStateName(state_));
+  if (owner_ != owner)
+    return core::FailedPrecondition("rig is held by '" + owner_ + "', not '" + std::string(owner) + "'");
+  if (in_hook_) return core::FailedPrecondition("rig is being acquired or released by '" + owner_ + "'");
+  state_ = RigState::kCapturing;
+  return core::Status::Ok();
+}
+
+void Rig::Leave() {
+  std::lock_guard lock(mutex_);
+  state_ = RigState::kAcquired;
+}
+
+core::Status Rig::Show(std::string_view owner, const SetupFrame& frame) {
+  SLTUNE_RETURN_IF_ERROR(DoCheckSetup(/*exposure=*/false));
+  const RigDescription desc = DoDescribe();
+  if (!desc.supports_setup_frames) return CannotSetUp(desc, "show set-up frames", "supports_setup_frames");
+  SLTUNE_RETURN_IF_ERROR(frame.Check(desc.projector_columns, desc.projector_rows));
+  SLTUNE_RETURN_IF_ERROR(Enter(owner, "showing a frame"));
+  core::Status shown = DoShow(frame);
+  Leave();
+  return shown;
+}
+
+core::StatusOr<CameraImage> Rig::Grab(std::string_view owner) {
+  SLTUNE_RETURN_IF_ERROR(DoCheckSetup(/*exposure=*/false));
+  const RigDescription desc = DoDescribe();
+  if (!desc.supports_setup_frames) return CannotSetUp(desc, "grab a preview frame", "supports_setup_frames");
+  SLTUNE_RETURN_IF_ERROR(Enter(owner, "grabbing a frame"));
+  auto image = DoGrab();
+  Leave();
+  return image;
+}
+
+core::StatusOr<ExposureSetting> Rig::Exposure(std::string_view owner) {
+  SLTUNE_RETURN_IF_ERROR(DoCheckSetup(/*exposure=*/true));
+  const RigDescription desc = DoDescribe();
+  if (!desc.supports_exposure) return CannotSetUp(desc, "report its camera's exposure", "supports_exposure");
+  SLTUNE_RETURN_IF_ERROR(Enter(owner, "reading the exposure"));
+  auto setting = DoExposure();
+  Leave();
+  return setting;
+}
+
+core::Status Rig::SetExposure(std::string_view owner, double exposure_us) {
+  SLTUNE_RETURN_IF_ERROR(DoCheckSetup(/*exposure=*/true));
+  const RigDescription desc = DoDescribe();
+  if (!desc.supports_exposure) return CannotSetUp(desc, "set its camera's exposure", "supports_exposure");
+  SLTUNE_RETURN_IF_ERROR(core::CheckInRange("exposure_us", exposure_us, core::kExposureUsRange));
+  SLTUNE_RETURN_IF_ERROR(Enter(owner, "setting the exposure"));
+  core::Status set = [&]() -> core::Status {
+    auto now = DoExposure();
+    if (!now.ok()) return now.status();
+    if (!(exposure_us >= now->min_us && exposure_us <= now->max_us))
+      return core::InvalidArgument("exposure_us must be in [" + core::FormatNumber(now->min_us) + ", " +
+                                   core::FormatNumber(now->max_us) + "] microseconds (the camera's range), got " +
+                                   core::FormatNumber(exposure_us));
+    return DoSetExposure(exposure_us);
+  }();
+  Leave();
+  return set;
+}
+
+// Never reached for a rig whose description does not allow them.
+core::Status Rig::DoShow(const SetupFrame& /*frame*/) {
+  return core::FailedPrecondition("rig " + core::Shown(DoDescribe().spec, core::kMaxShownRigSpecBytes) +
+                                  " shows no set-up frames");
+}
+core::StatusOr<CameraImage> Rig::DoGrab() {
+  return core::FailedPrecondition("rig " + core::Shown(DoDescribe().spec, core::kMaxShownRigSpecBytes) +
+                                  " grabs no preview frames");
+}
+core::StatusOr<ExposureSetting> Rig::DoExposure() {
+  return core::FailedPrecondition("rig " + core::Shown(DoDescribe().spec, core::kMaxShownRigSpecBytes) +
+                                  " does not report its exposure");
+}
+core::Status Rig::DoSetExposure(double /*exposure_us*/) {
+  return core::FailedPrecondition("rig " + core::Shown(DoDescribe().spec, core::kMaxShownRigSpecBytes) +
+                                  " cannot set its exposure");
 }
 
 }  // namespace sltune::devices

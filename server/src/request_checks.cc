@@ -3,12 +3,15 @@
 #include "request_checks.h"
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "event_queue.h"
 #include "session_name.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/penalty.h"
+#include "sltune/core/range_check.h"
+#include "sltune/core/setup_limits.h"
 #include "sltune/devices/hw/rig_check.h"
 #include "spec_convert.h"
 
@@ -177,6 +180,46 @@ core::Status CheckRigCheckRequest(const v1::CheckRigRequest& request) {
   if (request.has_stride()) {
     SLTUNE_RETURN_IF_ERROR(CheckRange("stride", request.stride(), devices::hw::kMinCheckStride,
                                       devices::hw::kMaxCheckStride));
+  }
+  return core::Status::Ok();
+}
+
+namespace {
+
+// The frame's kind is one the API names; its other fields are checked by the
+// rig (devices::SetupFrame::Check), which knows the projector's size.
+core::Status CheckSetupFrameKind(const v1::SetupFrame& frame) {
+  if (!v1::SetupFrameKind_IsValid(frame.kind()))
+    return core::InvalidArgument("frame.kind: not a SetupFrameKind, got " + std::to_string(frame.kind()));
+  return core::Status::Ok();
+}
+
+}  // namespace
+
+core::Status CheckShowOnRigRequest(const v1::ShowOnRigRequest& request) {
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
+  SLTUNE_RETURN_IF_ERROR(CheckSetupFrameKind(request.frame()));
+  // Exactly +0 is unset (the default); -0 is a value, and refused.
+  if (request.timeout_s() != 0.0 || std::signbit(request.timeout_s()))
+    SLTUNE_RETURN_IF_ERROR(core::CheckInRange("timeout_s", request.timeout_s(), core::kShowTimeoutRange));
+  return core::Status::Ok();
+}
+
+core::Status CheckPreviewRigRequest(const v1::PreviewRigRequest& request) {
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
+  return CheckSetupFrameKind(request.frame());
+}
+
+core::Status CheckRigExposureRequest(const v1::RigExposureRequest& request) {
+  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
+  if (request.find() && request.has_exposure_us())
+    return core::InvalidArgument("exposure_us: give either find or exposure_us, not both");
+  if (request.has_exposure_us())
+    SLTUNE_RETURN_IF_ERROR(core::CheckInRange("exposure_us", request.exposure_us(), core::kExposureUsRange));
+  if (request.has_max_steps()) {
+    if (!request.find()) return core::InvalidArgument("max_steps: only with find");
+    SLTUNE_RETURN_IF_ERROR(
+        core::CheckInRange("max_steps", static_cast<long long>(request.max_steps()), core::kExposureStepsRange));
   }
   return core::Status::Ok();
 }

@@ -27,6 +27,9 @@ core::Status CheckCreateRequest(const v1::CreateSessionRequest& request);
 core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request);
 core::Status CheckWatchRequest(const v1::WatchSessionRequest& request);
 core::Status CheckRigCheckRequest(const v1::CheckRigRequest& request);
+core::Status CheckShowOnRigRequest(const v1::ShowOnRigRequest& request);
+core::Status CheckPreviewRigRequest(const v1::PreviewRigRequest& request);
+core::Status CheckRigExposureRequest(const v1::RigExposureRequest& request);
 // A TuningSpec's penalty table: at most one entry per column offset
 // (CreateSession, EstimateCost).
 core::Status CheckPenaltyTableSize(const v1::TuningSpec& spec);

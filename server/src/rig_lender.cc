@@ -40,6 +40,16 @@ void HeldRig::Return() {
 
 // ---- RigLender -------------------------------------------------------------
 
+std::string HolderInWords(const std::string& holder) {
+  // One-off holders are "KIND-N" (RigLender::Hold); anything else is a session.
+  static const std::pair<const char*, const char*> kKinds[] = {
+      {"evaluate-", "an evaluation"}, {"rig-check-", "a rig check"},   {"rig-show-", "a rig show"},
+      {"rig-preview-", "a preview"},  {"rig-exposure-", "an exposure search"}};
+  for (const auto& [prefix, words] : kKinds)
+    if (holder.rfind(prefix, 0) == 0) return std::string(words) + " (" + holder + ")";
+  return "session " + holder;
+}
+
 RigLender::RigLender(const DaemonOptions& options, RigFactory factory,
                      std::function<void()> on_let_go)
     : options_(options),
@@ -146,10 +156,7 @@ std::string RigLender::BusyReasonLocked(const std::string& spec) const {
   if (!pool_.IsExclusive(spec)) return "";
   const std::string holder = pool_.Holder(spec);
   if (!holder.empty())
-    return "rig " + ShownRigSpec(spec) + " is held by " +
-           (holder.rfind("evaluate-", 0) == 0    ? "an evaluation (" + holder + ")"
-            : holder.rfind("rig-check-", 0) == 0 ? "a rig check (" + holder + ")"
-                                                 : "session " + holder);
+    return "rig " + ShownRigSpec(spec) + " is held by " + HolderInWords(holder);
   const auto queued = pool_.Queued(spec);
   if (!queued.empty())
     return "rig " + ShownRigSpec(spec) + " has " + std::to_string(queued.size()) +

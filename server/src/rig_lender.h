@@ -32,6 +32,9 @@ inline constexpr const char* kRigCancelReason = "the daemon is shutting down";
 
 class RigLender;
 
+// How a message names a holder: "a rig show (rig-show-3)", "session s-...".
+std::string HolderInWords(const std::string& holder);
+
 // A rig lent for one operation, for its owner ("evaluate-3"): the pool's
 // exclusive rig, held (nobody else gets it until it is returned), or a fresh
 // virtual rig of its own. Returned (released when acquired, and let go) when

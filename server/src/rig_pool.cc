@@ -123,6 +123,8 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     info.set_bit_depth(d.bit_depth);
     info.set_supports_rows(d.supports_rows);
     info.set_scripted_poses(d.scripted_poses);
+    info.set_supports_setup_frames(d.supports_setup_frames);
+    info.set_supports_exposure(d.supports_exposure);
     return info;
   }
   if (info.is_virtual()) {
@@ -135,6 +137,8 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     info.set_camera_height(scene->camera.height);
     info.set_bit_depth(scene->camera.bits);
     info.set_supports_rows(true);  // the virtual rig projects both axes
+    info.set_supports_setup_frames(true);  // and shows set-up frames with an exposure knob
+    info.set_supports_exposure(true);
     info.set_scripted_poses(scene->scripted_poses());
   }
   return info;

@@ -12,7 +12,9 @@
 #include "request_checks.h"
 #include "request_limits.h"
 #include "rig_pool.h"
+#include "show_stream.h"
 #include "shown.h"
+#include "sltune/core/setup_limits.h"
 #include "sltune/server/version.h"
 #include "spec_convert.h"
 #include "watch_reactor.h"
@@ -92,6 +94,7 @@ TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
                 static_cast<std::size_t>(std::max(1, options.max_queued_rig_calls))),
       compute_pool_(options.compute_threads, "rpc-compute"),
       calibration_pool_(1, "rpc-calibrate", 1),
+      show_pool_(core::kMaxConcurrentShows, "rpc-show"),
       watch_host_{manager, watch_pumps_, open_watch_streams_,
                   [this] { return shutting_down_.load(); }} {}
 
@@ -105,6 +108,7 @@ void TunerService::StopWorkers() {
   compute_pool_.Stop();
   watch_pumps_.Stop();
   calibration_pool_.Stop();
+  show_pool_.Stop();
 }
 
 grpc::ServerUnaryReactor* TunerService::Serve(grpc::CallbackServerContext* context, const char* rpc,
@@ -380,6 +384,54 @@ grpc::ServerUnaryReactor* TunerService::Scan(grpc::CallbackServerContext* contex
   return Serve(
       context, "Scan", *request, Where::kCompute, [request] { return CheckScanRequest(*request); },
       [this, request, response] { return Reply(rig_operations_.Scan(*request), response); });
+}
+
+grpc::ServerWriteReactor<v1::ShowOnRigEvent>* TunerService::ShowOnRig(grpc::CallbackServerContext* /*context*/,
+                                                                        const v1::ShowOnRigRequest* request) {
+  // Counted from here to the reactor's OnDone: a show that is refused counts until it is done too.
+  const int open = ++open_shows_;
+  auto* reactor = new ShowReactor(
+      rig_operations_, *request, [this] { return shutting_down_.load(); }, [this] { --open_shows_; });
+  if (shutting_down_.load()) {
+    reactor->Finish(kShuttingDown);
+    return reactor;
+  }
+  if (core::Status invalid = Guarded("ShowOnRig", [request] {
+        SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(*request));
+        return CheckShowOnRigRequest(*request);
+      });
+      !invalid.ok()) {
+    reactor->Finish(Logged("ShowOnRig", invalid));
+    return reactor;
+  }
+  if (open > core::kMaxConcurrentShows) {
+    reactor->Finish(Logged("ShowOnRig", core::ResourceExhausted(
+                                            std::to_string(core::kMaxConcurrentShows) +
+                                            " rig shows are running (the daemon's limit); stop one first")));
+    return reactor;
+  }
+  // Each show waits for its end on a thread of its own (at most kMaxConcurrentShows).
+  show_pool_.Post([reactor] { reactor->Run(); });
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* TunerService::PreviewRig(grpc::CallbackServerContext* context,
+                                                   const v1::PreviewRigRequest* request,
+                                                   v1::PreviewRigResponse* response) {
+  // A grab: a device or an agent may take a while (the rig pool), a virtual rig does not.
+  return Serve(
+      context, "PreviewRig", *request, ForRig(request->rig()), [request] { return CheckPreviewRigRequest(*request); },
+      [this, request, response] { return Reply(rig_operations_.PreviewRig(*request), response); });
+}
+
+grpc::ServerUnaryReactor* TunerService::RigExposure(grpc::CallbackServerContext* context,
+                                                    const v1::RigExposureRequest* request,
+                                                    v1::RigExposureResponse* response) {
+  // The exposure search grabs up to max_steps frames: compute pool, like CheckRig's captures.
+  return Serve(
+      context, "RigExposure", *request, request->find() ? Where::kCompute : ForRig(request->rig()),
+      [request] { return CheckRigExposureRequest(*request); },
+      [this, request, response] { return Reply(rig_operations_.RigExposure(*request), response); });
 }
 
 }  // namespace sltune::server

@@ -133,6 +133,13 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
                                                             const v1::CalibrateRequest* request) override;
   grpc::ServerUnaryReactor* Scan(grpc::CallbackServerContext* context, const v1::ScanRequest* request,
                                  v1::ScanResponse* response) override;
+  // A write reactor whose job holds the rig until the client cancels (show_stream.h).
+  grpc::ServerWriteReactor<v1::ShowOnRigEvent>* ShowOnRig(grpc::CallbackServerContext* context,
+                                                          const v1::ShowOnRigRequest* request) override;
+  grpc::ServerUnaryReactor* PreviewRig(grpc::CallbackServerContext* context, const v1::PreviewRigRequest* request,
+                                       v1::PreviewRigResponse* response) override;
+  grpc::ServerUnaryReactor* RigExposure(grpc::CallbackServerContext* context, const v1::RigExposureRequest* request,
+                                        v1::RigExposureResponse* response) override;
 
  private:
   enum class Where { kInline, kIo, kRig, kCompute };
@@ -155,6 +162,9 @@ class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<
   WatchPumps watch_pumps_;  // the stream thread
   // Calibrations hold a rig for tens of seconds to minutes: one at a time, one waiting.
   WorkerPool calibration_pool_;
+  // Shows wait for their end on a thread each: at most core::kMaxConcurrentShows.
+  WorkerPool show_pool_;
+  std::atomic<int> open_shows_{0};
   std::atomic<int> open_watch_streams_{0};
   std::atomic<bool> shutting_down_{false};
   const WatchReactor::Host watch_host_;  // what the watch streams use of the service

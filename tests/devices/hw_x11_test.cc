@@ -20,6 +20,7 @@
 #include "sltune/devices/hw/rig_check.h"
 #include "sltune/devices/hw/screen_camera.h"
 #include "sltune/devices/rig.h"
+#include "sltune/devices/setup_frame.h"
 
 extern char** environ;
 
@@ -521,6 +522,47 @@ TEST_F(HwX11Test, RowPatternsAreConstantAlongEachProjectorRow) {
   EXPECT_EQ(made.rig->Capture("t", RandomPatterns(1, 512, 3), {PatternAxis::kRows, -1}).status().code(),
             StatusCode::kInvalidArgument);
   EXPECT_TRUE(made.rig->Capture("t", RandomPatterns(1, 512, 3)).ok());
+}
+
+// Set-up frames (issue 29): a checker drawn through the projector's 2-D
+// frames and a stripes frame, each grabbed after the rig's latency (a screen
+// camera two frames late), pixel for pixel; the frame-code strip dark. A
+// screen camera reports no exposure, so the rig says so.
+TEST_F(HwX11Test, SetUpFramesAreShownAndGrabbedAfterTheLatency) {
+  ScreenCameraOptions camera_options;
+  camera_options.delay_frames = 2;
+  ProjectorCameraRigOptions options;
+  options.columns = 512;
+  auto made = MakeScreenRig(display(), camera_options, options);
+  ASSERT_TRUE(made.status.ok()) << made.status.ToString();
+  const RigDescription d = made.rig->Describe();
+  EXPECT_TRUE(d.supports_setup_frames);
+  EXPECT_FALSE(d.supports_exposure);
+  ASSERT_TRUE(made.rig->Acquire("t").ok());
+  SetupFrame checker;
+  checker.kind = SetupFrameKind::kChecker;
+  checker.square = 16;
+  SetupFrame stripes;
+  stripes.kind = SetupFrameKind::kColumns;
+  stripes.stripes = 8;
+  for (const SetupFrame& frame : {checker, stripes, checker}) {
+    SCOPED_TRACE(frame.ToString());
+    ASSERT_TRUE(made.rig->Show("t", frame).ok());
+    auto image = made.rig->Grab("t");
+    ASSERT_TRUE(image.ok()) << image.status().ToString();
+    const std::vector<float> want = RenderSetupFrame(frame, 512, d.projector_rows);
+    long long mismatches = 0;
+    for (int y = 0; y < 360; ++y)
+      for (int x = 0; x < 640; ++x) {
+        const bool inside = y < d.projector_rows && x >= 64 && x < 64 + 512;
+        const float expected = inside ? want[static_cast<std::size_t>(y) * 512 + (x - 64)] : 0.0f;
+        mismatches += image->pixels[static_cast<std::size_t>(y) * 640 + x] != expected;
+      }
+    EXPECT_EQ(mismatches, 0);
+  }
+  EXPECT_EQ(made.rig->Exposure("t").status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_EQ(made.rig->capture_stats().frames, 0);
+  EXPECT_TRUE(made.rig->Release("t").ok());
 }
 
 // record=FOLDER writes the accepted frames; replay:FOLDER gives them back exactly.

@@ -37,7 +37,7 @@ CONTROL = "\x1b]0;pwned\x07\r\n\x7f\u009b2J" + "Z" * 300
 # (core::kMaxShownRigSpecBytes).
 MAX_SHOWN, MAX_SHOWN_RIG_SPEC = 64, 200
 MAX_DEPTH = 6  # message nesting the walk follows (the API nests 4 deep)
-STREAMING = ("WatchSession", "Calibrate")
+STREAMING = ("WatchSession", "Calibrate", "ShowOnRig")
 
 
 def string_paths(descriptor):

@@ -97,6 +97,20 @@ class FakeSessionManager final : public SessionManager, public RigOperations {
     *report.mutable_rig() = ListRigs().front();
     return report;
   }
+  // Set-up calls: the real ones are tested through the daemon (tests/clients/rig_setup_e2e_test.cc).
+  core::Status ShowOnRig(const v1::ShowOnRigRequest& /*request*/, const ShowSink& /*emit*/,
+                         const std::function<bool(double)>& /*wait_for_stop*/) override {
+    Note("ShowOnRig");
+    return core::FailedPrecondition("the fake manager shows nothing");
+  }
+  core::StatusOr<v1::PreviewRigResponse> PreviewRig(const v1::PreviewRigRequest& /*request*/) override {
+    Note("PreviewRig");
+    return core::FailedPrecondition("the fake manager has no camera");
+  }
+  core::StatusOr<v1::RigExposureResponse> RigExposure(const v1::RigExposureRequest& /*request*/) override {
+    Note("RigExposure");
+    return core::FailedPrecondition("the fake manager has no camera");
+  }
 
   core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) override {
     Note("Create");

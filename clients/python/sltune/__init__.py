@@ -13,10 +13,10 @@ NotFound, ...) with the gRPC status code and the daemon's message. The
 generated protobuf modules are in ``sltune.v1``.
 """
 
-from .client import Client, Session
+from .client import Client, RigShow, Session
 from .errors import *  # noqa: F401,F403  (the exception classes)
 from .errors import SltuneError
-from .types import (Calibration, CheckpointEvent, Decoder, EvaluateResult, Event, IterationEvent, Metrics,
-                    MetricsEvent, ScanResult, SessionInfo, StateEvent, WarningEvent)
+from .types import (Calibration, CheckpointEvent, Decoder, EvaluateResult, Event, Exposure, IterationEvent,
+                    Metrics, MetricsEvent, Preview, ScanResult, SessionInfo, StateEvent, WarningEvent)
 
 from ._version import __version__  # the project's version, written by CMake

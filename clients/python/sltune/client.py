@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _channel
 from .errors import Cancelled, DeadlineExceeded, FailedPrecondition, from_rpc_error
-from .types import (Calibration, Decoder, EvaluateResult, Event, Metrics, ScanResult, SessionInfo,
+from .types import (Exposure, Preview, Calibration, Decoder, EvaluateResult, Event, Metrics, ScanResult, SessionInfo,
                     event_from_proto, float_image, frame, frame_array, pattern_set, patterns_array)
 from .v1 import tuner_pb2 as pb
 from .v1 import tuner_pb2_grpc
@@ -211,6 +211,60 @@ class Client:
         return Calibration(result.calibration_json, result.camera_rms_px, result.projector_rms_px,
                            result.stereo_rms_px, result.baseline_m, result.poses_used, result.corners_used)
 
+    # ---- setting a rig up (docs/hardware.md, "Set-up, step by step") -------------
+
+    _FRAME_KINDS = ("white", "black", "gray", "checker", "columns", "rows", "pattern")
+
+    @classmethod
+    def _setup_frame(cls, frame: str, level: float, square: int, stripes: int, pattern) -> pb.SetupFrame:
+        if frame == "grey":
+            frame = "gray"
+        if frame not in cls._FRAME_KINDS:
+            raise ValueError(f"frame must be one of {', '.join(cls._FRAME_KINDS)}, got {frame!r}")
+        message = pb.SetupFrame(kind=pb.SetupFrameKind.Value("SETUP_FRAME_KIND_" + frame.upper()), level=level,
+                                square=square, stripes=stripes)
+        if pattern is not None:
+            message.pattern.extend(np.asarray(pattern, dtype=np.float32).ravel().tolist())
+        return message
+
+    def show(self, rig: str, frame: str = "white", *, level: float = 0.5, square: int = 0, stripes: int = 0,
+             pattern=None, timeout: float = 0.0) -> "RigShow":
+        """Puts a set-up frame on ``rig``'s projector and holds the rig (ShowOnRig) until the
+        returned RigShow is stopped (``stop()``, or leaving its ``with`` block) or ``timeout``
+        seconds pass (0 = the daemon's default). ``frame``: white, black, gray (``level``),
+        checker (``square`` px), columns / rows (a ramp, or ``stripes`` px wide stripes),
+        pattern (``pattern``: N values in [0, 1]). Returns once the frame is shown."""
+        request = pb.ShowOnRigRequest(rig=rig, frame=self._setup_frame(frame, level, square, stripes, pattern),
+                                      timeout_s=timeout)
+        call = self._stub.ShowOnRig(request, metadata=self._metadata)
+        try:
+            first = next(call)
+        except StopIteration:
+            raise FailedPrecondition("the show ended before its frame was shown", call="ShowOnRig") from None
+        except grpc.RpcError as error:
+            raise from_rpc_error(error, "ShowOnRig") from None
+        return RigShow(call, first)
+
+    def preview(self, rig: str, frame: str = "white", *, level: float = 0.5, square: int = 0, stripes: int = 0,
+                pattern=None, png: bool = True) -> Preview:
+        """One camera frame of ``rig`` (PreviewRig): under a show of the rig, of what it shows;
+        otherwise ``frame`` is shown first. Levels, saturated fraction, focus measure,
+        histogram, and the PNG bytes (saturated pixels red) unless ``png`` is False."""
+        request = pb.PreviewRigRequest(rig=rig, frame=self._setup_frame(frame, level, square, stripes, pattern),
+                                       without_png=not png)
+        return Preview.from_proto(self._call("PreviewRig", request, timeout=None))
+
+    def exposure(self, rig: str, *, find: bool = False, exposure_us: Optional[float] = None,
+                 max_steps: Optional[int] = None) -> Exposure:
+        """The camera's exposure (RigExposure): read it, set ``exposure_us``, or ``find`` it
+        (white at 80-90 % of full scale, under 0.1 % saturated), with the line that keeps it."""
+        request = pb.RigExposureRequest(rig=rig, find=find)
+        if exposure_us is not None:
+            request.exposure_us = exposure_us
+        if max_steps is not None:
+            request.max_steps = max_steps
+        return Exposure.from_proto(self._call("RigExposure", request, timeout=None))
+
     def scan(self, rig: str, calibration: Union[Calibration, str], patterns: Patterns,
              decoder: DecoderArg = None, *, num_patterns: int = 0, return_images: bool = False,
              return_truth: bool = False, min_cos_incidence: Optional[float] = None,
@@ -260,6 +314,38 @@ class Client:
         if isinstance(decoder, str):
             return pb.DecoderSource(spec=decoder)
         return pb.DecoderSource()
+
+
+class RigShow:
+    """A frame held on a rig by :meth:`Client.show`: ``holder`` names the hold (as the
+    daemon's messages do), ``frame`` what is shown. ``stop()`` (or the end of a ``with``
+    block) ends the call, and the daemon releases the rig."""
+
+    def __init__(self, call, first: pb.ShowOnRigEvent):
+        self._call = call
+        self.holder = first.holder
+        self.frame = first.frame
+        self.timeout_s = first.timeout_s
+
+    def __enter__(self) -> "RigShow":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def stop(self) -> None:
+        self._call.cancel()
+
+    def wait(self) -> bool:
+        """Blocks until the show ends; True when it ended at its timeout."""
+        ended = False
+        try:
+            for event in self._call:
+                ended = ended or event.ended
+        except grpc.RpcError as error:
+            if error.code() != grpc.StatusCode.CANCELLED:
+                raise from_rpc_error(error, "ShowOnRig") from None
+        return ended
 
 
 class Session:

@@ -238,3 +238,46 @@ class Calibration:
     baseline_m: float
     poses_used: int
     corners_used: int
+
+
+@dataclass(frozen=True)
+class Preview:
+    """One camera frame of a rig being set up (PreviewRig). Levels are fractions of full
+    scale; ``focus`` is the variance of the Laplacian over the lit area (higher is sharper)."""
+    width: int
+    height: int
+    bit_depth: int
+    png: bytes
+    histogram: np.ndarray  # int64 counts of equal bins over [0, 1]
+    black_level: float
+    white_level: float
+    saturated_fraction: float
+    lit_fraction: float
+    focus: float
+    mean: float
+    shown: str
+
+    @staticmethod
+    def from_proto(r: pb.PreviewRigResponse) -> "Preview":
+        return Preview(r.width, r.height, r.bit_depth, bytes(r.png), np.array(r.histogram, dtype=np.int64),
+                       r.black_level, r.white_level, r.saturated_fraction, r.lit_fraction, r.focus, r.mean,
+                       r.shown)
+
+
+@dataclass(frozen=True)
+class Exposure:
+    """A camera's exposure in microseconds (RigExposure), its range, and ``keep``: the spec
+    field or scene-file line that makes it the rig's; after a search, its last levels and
+    every exposure tried as (exposure_us, white_level, saturated_fraction)."""
+    exposure_us: float
+    min_us: float
+    max_us: float
+    keep: str
+    white_level: float = 0.0
+    saturated_fraction: float = 0.0
+    steps: tuple = ()
+
+    @staticmethod
+    def from_proto(r: pb.RigExposureResponse) -> "Exposure":
+        return Exposure(r.exposure_us, r.min_us, r.max_us, r.keep, r.white_level, r.saturated_fraction,
+                        tuple((s.exposure_us, s.white_level, s.saturated_fraction) for s in r.steps))

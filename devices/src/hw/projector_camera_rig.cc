@@ -11,6 +11,9 @@
 #include <numeric>
 #include <opencv2/imgcodecs.hpp>
 
+#include "sltune/core/format_number.h"
+#include "sltune/devices/setup_frame.h"
+
 namespace sltune::devices::hw {
 
 core::Status ProjectorCameraRigOptions::Check() const {
@@ -75,6 +78,7 @@ class ProjectorCameraRig final : public Rig {
                                    std::to_string(options_.code_bits) + " frame-code bits");
     column_offset_ = (width - columns_) / 2;
     format_ = camera_->format();
+    camera_exposure_ = camera_->exposure_us().ok();
     SLTUNE_RETURN_IF_ERROR(camera_->Start());
     SLTUNE_RETURN_IF_ERROR(MeasureLatency());
     if (options_.code_rows > 0) {
@@ -112,8 +116,56 @@ class ProjectorCameraRig final : public Rig {
     d.camera_height = format_.height;
     d.bit_depth = format_.bit_depth;
     d.supports_rows = projector_->can_show_rows();
+    d.supports_setup_frames = true;
+    d.supports_exposure = camera_exposure_;
     return d;
   }
+
+  // Set-up frames: 1-D ones as a capture shows them (centred columns, black
+  // margins), the checker through the projector's 2-D frames; the frame-code
+  // strip dark.
+  core::Status DoShow(const SetupFrame& frame) override {
+    const int band = projector_->height() - strip_rows();
+    const std::vector<float> dark_strip = strip_rows() > 0 ? Uniform(0.0f) : std::vector<float>{};
+    if (auto line = SetupFrameAsLine(frame, columns_, band)) {
+      if (line->axis == PatternAxis::kRows) return Show(line->values, dark_strip, PatternAxis::kRows);
+      std::vector<float> row(static_cast<std::size_t>(projector_->width()), 0.0f);
+      std::copy(line->values.begin(), line->values.end(), row.begin() + column_offset_);
+      return Show(row, dark_strip);
+    }
+    SLTUNE_RETURN_IF_ERROR(projector_->ShowImage(RenderSetupFrame(frame, columns_, band), column_offset_, columns_,
+                                                 dark_strip, strip_rows()));
+    ++sequence_;
+    std::lock_guard lock(stats_mutex_);
+    ++stats_.frames_shown;
+    return core::Status::Ok();
+  }
+
+  // A frame exposed after the last Show: the latency and settle frames pass first.
+  core::StatusOr<CameraImage> DoGrab() override {
+    for (int i = 0; i < latency_ + options_.settle_frames; ++i) {
+      auto waited = Grab(false);
+      if (!waited.ok()) return waited.status();
+    }
+    auto frame = Grab(false);
+    if (!frame.ok()) return frame.status();
+    return std::move(frame->image);
+  }
+
+  core::StatusOr<ExposureSetting> DoExposure() override {
+    auto range = camera_->exposure_us();
+    if (!range.ok()) return range.status();
+    ExposureSetting e;
+    e.value_us = range->value;
+    e.min_us = range->min;
+    e.max_us = range->max;
+    e.keep = "exposure=" + core::FormatNumber(std::round(range->value)) +
+             " (a field of the rig spec: " + options_.kind + ":...?...&exposure=" +
+             core::FormatNumber(std::round(range->value)) + ", docs/devices.md)";
+    return e;
+  }
+
+  core::Status DoSetExposure(double exposure_us) override { return camera_->SetExposureUs(exposure_us); }
 
   core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
                                                      const CaptureOptions& capture) override {
@@ -483,6 +535,7 @@ class ProjectorCameraRig final : public Rig {
   int columns_ = 0;
   int column_offset_ = 0;
   int latency_ = 0;
+  bool camera_exposure_ = false;  // the camera reports its exposure (set-up: supports_exposure)
   long long sequence_ = 0;        // frames shown; the frame code shows it modulo 2^code_bits
   long long capture_grabs_ = 0;   // grabs inside captures (the camera rate's numerator)
   long long recorded_ = 0;

@@ -1,10 +1,18 @@
 // V4L2 cameras (webcams, HDMI capture dongles) through OpenCV's VideoCapture
 // with the V4L2 backend. The device node is checked before OpenCV sees it, so
 // a missing camera is a clear error, not an OpenCV warning and a dead object.
+#include <fcntl.h>
+#include <linux/videodev2.h>
+#include <sys/ioctl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <filesystem>
 #include <opencv2/videoio.hpp>
+
+#include "sltune/core/format_number.h"
 
 #include "opencv_frames.h"
 #include "sltune/devices/hw/camera.h"
@@ -96,6 +104,46 @@ class V4l2Camera final : public Camera {
     frame.timestamp_ns = static_cast<std::int64_t>(capture_.get(cv::CAP_PROP_POS_MSEC) * 1e6);
     return frame;
   }
+  // exposure_time_absolute, in units of 100 us (V4L2_CID_EXPOSURE_ABSOLUTE):
+  // its range from the driver (VIDIOC_QUERYCTRL on a second descriptor, which
+  // V4L2 allows for controls), its value and setting through OpenCV's
+  // CAP_PROP_EXPOSURE, which passes those units through.
+  core::StatusOr<CameraControlRange> exposure_us() const override {
+    const int fd = ::open(device_.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) return core::FailedPrecondition("v4l2: cannot open '" + device_ + "' to read its exposure control");
+    v4l2_queryctrl query{};
+    query.id = V4L2_CID_EXPOSURE_ABSOLUTE;
+    const bool found = ::ioctl(fd, VIDIOC_QUERYCTRL, &query) == 0 && !(query.flags & V4L2_CTRL_FLAG_DISABLED);
+    v4l2_control control{};
+    control.id = V4L2_CID_EXPOSURE_ABSOLUTE;
+    const bool read = found && ::ioctl(fd, VIDIOC_G_CTRL, &control) == 0;
+    ::close(fd);
+    if (!found)
+      return core::FailedPrecondition("v4l2: '" + device_ + "' has no exposure_time_absolute control");
+    CameraControlRange range;
+    range.min = 100.0 * query.minimum;
+    range.max = 100.0 * query.maximum;
+    range.value = 100.0 * (read ? control.value : query.default_value);
+    return range;
+  }
+  core::Status SetExposureUs(double value_us) override {
+    auto range = exposure_us();
+    if (!range.ok()) return range.status();
+    if (!(value_us >= range->min && value_us <= range->max))
+      return core::InvalidArgument("v4l2: '" + device_ + "': exposure_us must be in [" +
+                                   core::FormatNumber(range->min) + ", " + core::FormatNumber(range->max) +
+                                   "] (exposure_time_absolute, 100 us units), got " + core::FormatNumber(value_us));
+    try {
+      if (!capture_.set(cv::CAP_PROP_AUTO_EXPOSURE, 1))  // 1 = manual in V4L2's exposure menu
+        return core::FailedPrecondition("v4l2: '" + device_ + "' would not switch auto exposure off");
+      if (!capture_.set(cv::CAP_PROP_EXPOSURE, std::round(value_us / 100.0)))
+        return core::FailedPrecondition("v4l2: '" + device_ + "' refused exposure " + core::FormatNumber(value_us) + " us");
+    } catch (const cv::Exception& e) {
+      return core::Internal("v4l2: setting the exposure of '" + device_ + "': " + e.what());
+    }
+    return core::Status::Ok();
+  }
+
   core::Status Stop() override {
     try {
       capture_.release();

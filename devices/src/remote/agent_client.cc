@@ -10,6 +10,7 @@
 
 #include "remote_common.h"
 #include "sltune/devices/frame_codec.h"
+#include "sltune/devices/setup_frame.h"
 #include "sltune/v1/rig.grpc.pb.h"
 
 namespace sltune::devices::remote {
@@ -191,6 +192,8 @@ RpcStatus AgentClient::Describe(double timeout_s, bool wait_for_ready, AgentInfo
   // Without the capability the field means nothing (an older agent never sends it).
   info->rig.supports_rows = has(kRowPatternsCapability);
   info->rig.scripted_poses = has(kScriptedPosesCapability) ? std::max(0, reply.scripted_poses()) : 0;
+  info->rig.supports_setup_frames = has(kSetupFramesCapability);
+  info->rig.supports_exposure = has(kExposureCapability);
   return {};
 }
 
@@ -286,6 +289,59 @@ RpcStatus AgentClient::Capture(std::string_view lease_id, const core::PatternSet
     return {RpcCode::kDataLoss, "the agent sent " + std::to_string(got) + " frames for " +
                                     std::to_string(patterns.num_patterns()) + " patterns"};
   }
+  return {};
+}
+
+RpcStatus AgentClient::ShowFrame(std::string_view lease_id, const SetupFrame& frame, double timeout_s) {
+  auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
+  v1::ShowFrameRequest request;
+  request.set_lease_id(std::string(lease_id));
+  v1::ProjectorFrame* wire = request.mutable_frame();
+  wire->set_kind(SetupFrameKindName(frame.kind));
+  wire->set_level(frame.level);
+  wire->set_square(frame.square);
+  wire->set_stripes(frame.stripes);
+  wire->mutable_pattern()->Add(frame.pattern.begin(), frame.pattern.end());
+  v1::ShowFrameResponse reply;
+  return FromGrpc(impl_->stub->ShowFrame(context.get(), request, &reply));
+}
+
+RpcStatus AgentClient::GrabFrame(std::string_view lease_id, double timeout_s, const RigDescription& expected,
+                                 CameraImage* image) {
+  auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
+  v1::GrabFrameRequest request;
+  request.set_lease_id(std::string(lease_id));
+  v1::CapturedFrame frame;
+  const grpc::Status status = impl_->stub->GrabFrame(context.get(), request, &frame);
+  if (!status.ok()) return FromGrpc(status);
+  if (frame.width() != expected.camera_width || frame.height() != expected.camera_height)
+    return {RpcCode::kDataLoss, "the grabbed frame is " + std::to_string(frame.width()) + "x" +
+                                    std::to_string(frame.height()) + "; the agent described its camera as " +
+                                    std::to_string(expected.camera_width) + "x" +
+                                    std::to_string(expected.camera_height)};
+  auto decoded = DecodeFrame(static_cast<FrameFormat>(frame.format()), frame.width(), frame.height(),
+                             frame.bit_depth(), frame.data());
+  if (!decoded.ok()) return {RpcCode::kDataLoss, "the grabbed frame: " + decoded.status().message()};
+  *image = std::move(*decoded);
+  return {};
+}
+
+RpcStatus AgentClient::Exposure(std::string_view lease_id, double set_us, double timeout_s,
+                                ExposureSetting* setting) {
+  auto context = impl_->NewContext(timeout_s);
+  const CancelWhenCancelled cancel_call(impl_->cancellation, *context);
+  v1::ExposureRequest request;
+  request.set_lease_id(std::string(lease_id));
+  if (set_us >= 0) request.set_exposure_us(set_us);
+  v1::ExposureReply reply;
+  const grpc::Status status = impl_->stub->Exposure(context.get(), request, &reply);
+  if (!status.ok()) return FromGrpc(status);
+  setting->value_us = reply.exposure_us();
+  setting->min_us = reply.min_us();
+  setting->max_us = reply.max_us();
+  setting->keep = "on the agent (" + impl_->target + "): " + reply.keep();
   return {};
 }
 

@@ -109,6 +109,14 @@ class AgentClient {
   RpcStatus Capture(std::string_view lease_id, const core::PatternSet& patterns, const CaptureOptions& options,
                     double timeout_s, const RigDescription& expected, std::vector<CameraImage>* images,
                     std::vector<FrameInfo>* frames = nullptr);
+  // Set-up calls (the "setup_frames" and "exposure" capabilities; that the
+  // agent has them is the caller's check). GrabFrame checks the frame's size
+  // against `expected` (kDataLoss otherwise); Exposure sets `set_us` first
+  // when it is >= 0.
+  RpcStatus ShowFrame(std::string_view lease_id, const SetupFrame& frame, double timeout_s);
+  RpcStatus GrabFrame(std::string_view lease_id, double timeout_s, const RigDescription& expected,
+                      CameraImage* image);
+  RpcStatus Exposure(std::string_view lease_id, double set_us, double timeout_s, ExposureSetting* setting);
   // grpc.health.v1.Health/Check for `service` ("" = the whole server).
   RpcStatus CheckHealth(std::string_view service, double timeout_s, bool* serving);
 

@@ -16,6 +16,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <deque>
+#include <functional>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -25,8 +26,10 @@
 #include <thread>
 
 #include "sltune/devices/frame_codec.h"
+#include "sltune/devices/setup_frame.h"
 #include "remote_common.h"
 #include "sltune/core/float_environment.h"
+#include "sltune/core/shown.h"
 #include "sltune/v1/rig.grpc.pb.h"
 #include "sltune/version.h"
 
@@ -105,12 +108,16 @@ std::string HostOf(std::string_view address) {
 
 class CaptureReactor;
 
-// One capture waiting for, or running on, the worker.
+// One capture waiting for, or running on, the worker; or a set-up call
+// (ShowFrame, GrabFrame, Exposure): `setup` runs there and fills the reply,
+// and `unary` is finished with its status once the lease is free again.
 struct CaptureJob {
   std::string lease_id;
   core::PatternSet patterns;
   CaptureOptions options;
   CaptureReactor* reactor = nullptr;
+  std::function<grpc::Status()> setup;
+  grpc::ServerUnaryReactor* unary = nullptr;
 };
 
 // Streams one Capture's frames: the worker hands it the images, then each
@@ -218,6 +225,8 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
         reply->add_capabilities(kScriptedPosesCapability);
         reply->set_scripted_poses(description_.scripted_poses);
       }
+      if (description_.supports_setup_frames) reply->add_capabilities(kSetupFramesCapability);
+      if (description_.supports_exposure) reply->add_capabilities(kExposureCapability);
       std::lock_guard lock(mutex_);
       ExpireLocked(Clock::now());
       if (lease_ && !lease_->released) reply->set_holder(lease_->holder);
@@ -287,10 +296,71 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
                               "has finished");
       if (status.ok()) {
         lease_->capturing = true;
-        jobs_.push_back({lease_->id, std::move(patterns), options, reactor});
+        jobs_.push_back({lease_->id, std::move(patterns), options, reactor, {}, nullptr});
         cv_.notify_all();
       }
     }
+    if (!status.ok()) reactor->Finish(status);
+    return reactor;
+  }
+
+  // Set-up calls run on the worker, like captures (a grab blocks on the
+  // device), one at a time per lease; the local rig checks frames and values.
+  grpc::ServerUnaryReactor* ShowFrame(grpc::CallbackServerContext* context, const v1::ShowFrameRequest* request,
+                                      v1::ShowFrameResponse*) override {
+    grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+    grpc::Status status = Authenticate(context);
+    SetupFrame frame;
+    if (status.ok()) status = FrameOf(request->frame(), &frame);
+    const std::string lease_id = request->lease_id();
+    if (status.ok())
+      status = QueueSetup(lease_id, reactor, [this, lease_id, frame] { return ToGrpc(rig_->Show(lease_id, frame)); });
+    if (!status.ok()) reactor->Finish(status);
+    return reactor;
+  }
+
+  grpc::ServerUnaryReactor* GrabFrame(grpc::CallbackServerContext* context, const v1::GrabFrameRequest* request,
+                                      v1::CapturedFrame* reply) override {
+    grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+    grpc::Status status = Authenticate(context);
+    const std::string lease_id = request->lease_id();
+    if (status.ok())
+      status = QueueSetup(lease_id, reactor, [this, reply, lease_id] {
+        auto image = rig_->Grab(lease_id);
+        if (!image.ok()) return ToGrpc(image.status());
+        EncodedFrame encoded = EncodeFrame(*image);
+        reply->set_timestamp_unix_us(UnixMicros());
+        reply->set_width(encoded.width);
+        reply->set_height(encoded.height);
+        reply->set_bit_depth(encoded.bit_depth);
+        reply->set_format(static_cast<v1::FrameFormat>(encoded.format));
+        reply->set_data(std::move(encoded.data));
+        return grpc::Status::OK;
+      });
+    if (!status.ok()) reactor->Finish(status);
+    return reactor;
+  }
+
+  grpc::ServerUnaryReactor* Exposure(grpc::CallbackServerContext* context, const v1::ExposureRequest* request,
+                                     v1::ExposureReply* reply) override {
+    grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+    grpc::Status status = Authenticate(context);
+    const std::string lease_id = request->lease_id();
+    const std::optional<double> set =
+        request->has_exposure_us() ? std::optional<double>(request->exposure_us()) : std::nullopt;
+    if (status.ok())
+      status = QueueSetup(lease_id, reactor, [this, reply, lease_id, set] {
+        if (set) {
+          if (core::Status done = rig_->SetExposure(lease_id, *set); !done.ok()) return ToGrpc(done);
+        }
+        auto now = rig_->Exposure(lease_id);
+        if (!now.ok()) return ToGrpc(now.status());
+        reply->set_exposure_us(now->value_us);
+        reply->set_min_us(now->min_us);
+        reply->set_max_us(now->max_us);
+        reply->set_keep(now->keep);
+        return grpc::Status::OK;
+      });
     if (!status.ok()) reactor->Finish(status);
     return reactor;
   }
@@ -382,6 +452,39 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
     return grpc::Status::OK;
   }
 
+  grpc::Status FrameOf(const v1::ProjectorFrame& wire, SetupFrame* frame) const {
+    const auto kind = ParseSetupFrameKind(wire.kind());
+    if (!kind)
+      return {grpc::StatusCode::INVALID_ARGUMENT,
+              "frame.kind must be white, black, gray, checker, columns, rows or pattern, got '" +
+                  core::Shown(wire.kind()) + "'"};
+    frame->kind = *kind;
+    frame->level = wire.level();
+    frame->square = wire.square() == 0 ? core::kDefaultCheckerSquare : wire.square();
+    frame->stripes = wire.stripes();
+    frame->pattern.assign(wire.pattern().begin(), wire.pattern().end());
+    return grpc::Status::OK;
+  }
+
+  // Queues a set-up call for the live lease `lease_id` (one call at a time per lease, as captures).
+  grpc::Status QueueSetup(const std::string& lease_id, grpc::ServerUnaryReactor* unary,
+                          std::function<grpc::Status()> run) {
+    std::lock_guard lock(mutex_);
+    ExpireLocked(Clock::now());
+    grpc::Status status = FindLiveLeaseLocked(lease_id);
+    if (status.ok() && lease_->capturing)
+      status = grpc::Status(grpc::StatusCode::ABORTED, "a call on this lease is still running; retry when it has finished");
+    if (!status.ok()) return status;
+    lease_->capturing = true;
+    CaptureJob job;
+    job.lease_id = lease_->id;
+    job.setup = std::move(run);
+    job.unary = unary;
+    jobs_.push_back(std::move(job));
+    cv_.notify_all();
+    return grpc::Status::OK;
+  }
+
   grpc::Status AcquireLease(const std::string& holder, v1::RigLease* reply) {
     if (holder.empty() || holder.size() > kMaxHolderLength)
       return {grpc::StatusCode::INVALID_ARGUMENT, "holder must be 1 to " + std::to_string(kMaxHolderLength) +
@@ -448,6 +551,19 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
         CaptureJob job = std::move(jobs_.front());
         jobs_.pop_front();
         lock.unlock();
+        if (job.setup) {
+          const grpc::Status status = job.setup();
+          lock.lock();
+          if (lease_ && lease_->id == job.lease_id) {
+            lease_->capturing = false;
+            lease_->expires = Clock::now() + lease_ttl_;
+            if (lease_->released) EndLeaseLocked("released by its holder during a set-up call");
+          }
+          lock.unlock();
+          job.unary->Finish(status);  // once the lease takes the next call
+          lock.lock();
+          continue;
+        }
         auto images = rig_->Capture(job.lease_id, job.patterns, job.options);
         const std::int64_t unix_us = UnixMicros();
         lock.lock();

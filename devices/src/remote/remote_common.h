@@ -15,6 +15,8 @@ namespace sltune::devices::remote {
 // the first sltune.v1; a request needing one goes only to an agent that has it.
 inline constexpr const char* kRowPatternsCapability = "row_patterns";      // RigCaptureRequest.axis = ROWS
 inline constexpr const char* kScriptedPosesCapability = "scripted_poses";  // RigCaptureRequest.pose
+inline constexpr const char* kSetupFramesCapability = "setup_frames";      // ShowFrame, GrabFrame
+inline constexpr const char* kExposureCapability = "exposure";             // Exposure
 
 // True for names that reach only this host: localhost, ::1 and 127.0.0.0/8.
 inline bool IsLoopbackHost(std::string_view host) {

@@ -17,6 +17,7 @@
 
 #include "agent_client.h"
 #include "remote_common.h"
+#include "sltune/devices/setup_frame.h"
 #include "rig_factories.h"
 #include "sltune/core/shown.h"
 
@@ -280,6 +281,45 @@ class RemoteRig final : public Rig {
     }
   }
 
+  // Set-up calls go only to an agent that announced them (an older one
+  // answers UNIMPLEMENTED): refused here, naming the agent and the capability.
+  core::Status DoCheckSetup(bool exposure) const override {
+    if (exposure ? description_.supports_exposure : description_.supports_setup_frames) return core::Status::Ok();
+    return core::FailedPrecondition(
+        "remote rig " + ShownSpec(spec_) + ": the agent at " + client_->target() + " (version " +
+        core::Shown(agent_version_) + ", serving " + core::Shown(agent_spec_, core::kMaxShownRigSpecBytes) +
+        ") lacks the capability '" + (exposure ? kExposureCapability : kSetupFramesCapability) + "' for " +
+        (exposure ? "the camera's exposure" : "set-up frames (rig show, rig preview)") +
+        ": an older agent, or a rig that cannot; upgrade the agent");
+  }
+
+  // One attempt each: a person is watching, and tries again.
+  core::Status DoShow(const SetupFrame& frame) override {
+    return SetupCall("showing a set-up frame failed", [&](const std::string& lease_id) {
+      return client_->ShowFrame(lease_id, frame, options_.rpc_timeout_s);
+    });
+  }
+  core::StatusOr<CameraImage> DoGrab() override {
+    CameraImage image;
+    SLTUNE_RETURN_IF_ERROR(SetupCall("grabbing a preview frame failed", [&](const std::string& lease_id) {
+      return client_->GrabFrame(lease_id, options_.capture_timeout_s, description_, &image);
+    }));
+    return image;
+  }
+  core::StatusOr<ExposureSetting> DoExposure() override {
+    ExposureSetting setting;
+    SLTUNE_RETURN_IF_ERROR(SetupCall("reading the exposure failed", [&](const std::string& lease_id) {
+      return client_->Exposure(lease_id, -1, options_.rpc_timeout_s, &setting);
+    }));
+    return setting;
+  }
+  core::Status DoSetExposure(double exposure_us) override {
+    ExposureSetting setting;
+    return SetupCall("setting the exposure failed", [&](const std::string& lease_id) {
+      return client_->Exposure(lease_id, exposure_us, options_.rpc_timeout_s, &setting);
+    });
+  }
+
  private:
   bool Cancelled() const { return cancellation_ && cancellation_->cancelled(); }
   // A back-off pause, cut short when the rig's waits are cancelled.
@@ -313,6 +353,25 @@ class RemoteRig final : public Rig {
       message += " (give the agent's bearer token with token_file=PATH in the rig spec)";
     if (first_error.code != last_error.code) message += "; first error: " + first_error.ToString();
     return core::Status(CoreCodeOf(last_error.code), message);
+  }
+
+  // A set-up call on the lease of the rig's owner, once.
+  template <typename Call>
+  core::Status SetupCall(const char* what, const Call& call) {
+    const Clock::time_point start = Clock::now();
+    std::string lease_id;
+    RpcStatus status;
+    {
+      std::lock_guard lock(lease_mutex_);
+      status = EnsureLeaseLocked(owner(), &lease_id);
+    }
+    if (status.ok()) status = call(lease_id);
+    if (status.ok()) return core::Status::Ok();
+    if (status.code == RpcCode::kNotFound) {
+      std::lock_guard lock(lease_mutex_);
+      if (lease_ && lease_->lease_id == lease_id) lease_.reset();  // lost: the next call acquires anew
+    }
+    return Failure(what, 1, start, status, status, /*retryable=*/false);
   }
 
   // Takes the lease for `rig_owner` unless it is held already. Called with

@@ -124,11 +124,14 @@ inline float Sample(const float* radiance, int stride, float u, std::uint8_t lvl
 struct FinishParams {
   float k0, k1, qmax, inv_qmax;
   const float* resp;
+  float exposure;  // the camera's exposure relative to the scene's (1 = as the scene says)
 };
 
 // Noise, saturation, response, quantisation of one pixel's mean value.
 template <bool kNoise, bool kResponse>
 inline float Finish(float m, const FinishParams& fp, FastRng& rng, const Ziggurat& zig) {
+  // Exposure integrates light before noise and saturation; 1 leaves m untouched (bit for bit).
+  if (fp.exposure != 1.0f) m *= fp.exposure;
   if constexpr (kNoise) m += std::sqrt(m * fp.k1 + fp.k0) * zig.Normal(rng);
   m = std::min(std::max(m, 0.0f), 1.0f);
   if constexpr (kResponse) {
@@ -421,7 +424,7 @@ void MeanRows(const cv::Range& range, int w, int stride, const float* rad, const
 void Renderer::RenderFused(const StaticFrame& frame, const float* coord, int stride, const core::PatternSet& patterns,
                            std::uint64_t capture_index, std::vector<CameraImage>* out) {
   const int k = patterns.num_patterns();
-  const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data()};
+  const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data(), exposure_};
   const int levels_stride = frame.num_levels * stride;
   const bool levels = frame.num_levels > 1;
   const float* rad = radiance_.data();
@@ -494,7 +497,7 @@ void Renderer::RenderStaged(const StaticFrame& frame, const float* coord, int st
   const std::size_t m = static_cast<std::size_t>(w_) * h_;
   mean_.resize(m);
   if (has_indirect_) srcf_.resize(m);
-  const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data()};
+  const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data(), exposure_};
   const bool levels = frame.num_levels > 1;
   const int stripes = std::max(1, h_ / 8);
   for (int p = 0; p < k; ++p) {
@@ -526,6 +529,88 @@ void Renderer::RenderStaged(const StaticFrame& frame, const float* coord, int st
       }
     }, stripes);
   }
+}
+
+namespace {
+
+// Bilinear sample of `m` (rows x columns, CV_32F) at sub-column u, sub-row v.
+inline float Bilinear(const cv::Mat& m, float u, float v) {
+  const int x0 = std::clamp(static_cast<int>(u), 0, m.cols - 1), y0 = std::clamp(static_cast<int>(v), 0, m.rows - 1);
+  const int x1 = std::min(x0 + 1, m.cols - 1), y1 = std::min(y0 + 1, m.rows - 1);
+  const float wx = std::clamp(u - static_cast<float>(x0), 0.0f, 1.0f);
+  const float wy = std::clamp(v - static_cast<float>(y0), 0.0f, 1.0f);
+  const float* r0 = m.ptr<float>(y0);
+  const float* r1 = m.ptr<float>(y1);
+  const float top = r0[x0] + wx * (r0[x1] - r0[x0]);
+  const float bottom = r1[x0] + wx * (r1[x1] - r1[x0]);
+  return top + wy * (bottom - top);
+}
+
+}  // namespace
+
+core::Status Renderer::RenderImage(std::span<const float> frame, std::uint64_t capture_index, CameraImage* out) {
+  const StaticFrame& f = base_;
+  const int cols = n_, rows = scene_.projector.rows;
+  if (frame.size() != static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows))
+    return core::InvalidArgument("virtual rig: a projector frame has " + std::to_string(frame.size()) +
+                                 " values; the projector has " + std::to_string(cols) + " x " + std::to_string(rows));
+  // The projector's radiance of each pixel, then defocus: a round Gaussian of
+  // each level's sigma, zero beyond the frame (as BlurLine does along one axis).
+  const int qmax = (1 << scene_.projector.bits) - 1;
+  cv::Mat lin(rows, cols, CV_32F);
+  for (int y = 0; y < rows; ++y) {
+    float* dst = lin.ptr<float>(y);
+    for (int x = 0; x < cols; ++x) {
+      const float v = frame[static_cast<std::size_t>(y) * cols + x];
+      dst[x] = proj_lut_[static_cast<std::size_t>(std::clamp(static_cast<int>(std::lround(v * static_cast<float>(qmax))), 0, qmax))];
+    }
+  }
+  std::vector<cv::Mat> levels(static_cast<std::size_t>(f.num_levels));
+  for (int l = 0; l < f.num_levels; ++l) {
+    const double sigma = f.level_sigma[static_cast<std::size_t>(l)];
+    if (sigma < 0.05) {
+      levels[static_cast<std::size_t>(l)] = lin;
+    } else {
+      cv::GaussianBlur(lin, levels[static_cast<std::size_t>(l)], cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+    }
+  }
+  const std::size_t m = static_cast<std::size_t>(w_) * h_;
+  mean_.resize(m);
+  if (has_indirect_) srcf_.resize(m);
+  const bool multi = f.num_levels > 1;
+  core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& r) {
+    for (int y = r.start; y < r.end; ++y)
+      for (int x = 0; x < w_; ++x) {
+        const std::size_t i = static_cast<std::size_t>(y) * w_ + x;
+        float s = Bilinear(levels[multi ? f.lvl[i] : 0], f.col[i], f.row[i]);
+        if (multi) s += f.lvlw[i] * (Bilinear(levels[static_cast<std::size_t>(f.lvl[i]) + 1], f.col[i], f.row[i]) - s);
+        mean_[i] = f.a[i] * s + f.b[i];
+        if (has_indirect_) srcf_[i] = f.src[i] * s;
+      }
+  });
+  if (has_indirect_) Indirect(f);
+  if (scene_.camera.lens_blur > 0.0) {
+    cv::Mat means(h_, w_, CV_32F, mean_.data());
+    cv::GaussianBlur(means, means, cv::Size(0, 0), scene_.camera.lens_blur, scene_.camera.lens_blur,
+                     cv::BORDER_REFLECT_101);
+  }
+  out->width = w_;
+  out->height = h_;
+  out->bit_depth = scene_.camera.bits;
+  out->pixels.resize(m);
+  const FinishParams fp{k0_, k1_, qmax_, 1.0f / qmax_, resp_lut_.data(), exposure_};
+  const std::uint64_t seed = scene_.seed;
+  float* dst = out->pixels.data();
+  core::ParallelFor(cv::Range(0, h_), [&](const cv::Range& r) {
+    if (noise_) {
+      if (response_) FinishRows<true, true>(r, w_, 0, mean_.data(), fp, seed, capture_index, dst);
+      else FinishRows<true, false>(r, w_, 0, mean_.data(), fp, seed, capture_index, dst);
+    } else {
+      if (response_) FinishRows<false, true>(r, w_, 0, mean_.data(), fp, seed, capture_index, dst);
+      else FinishRows<false, false>(r, w_, 0, mean_.data(), fp, seed, capture_index, dst);
+    }
+  });
+  return core::Status::Ok();
 }
 
 }  // namespace sltune::devices::sim::internal

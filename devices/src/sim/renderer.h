@@ -55,6 +55,16 @@ class Renderer {
   // the number of threads, the axis and the pose.
   core::Status Render(const core::PatternSet& patterns, const CaptureOptions& options, std::uint64_t capture_index,
                       std::vector<CameraImage>* out);
+  // One image of a 2-D projector frame (a set-up frame: rows x columns values
+  // in [0, 1], row-major) on the scene as written: the same radiometry as
+  // Render, with the frame sampled at each pixel's (sub-column, sub-row) and
+  // defocus as a round Gaussian. Noise seeded by (scene seed, capture_index).
+  core::Status RenderImage(std::span<const float> frame, std::uint64_t capture_index, CameraImage* out);
+  // The camera's exposure relative to the scene's camera.exposure (1 = as
+  // written, the default: captures bit for bit as without it); scales the
+  // light integrated before noise, saturation and quantisation.
+  void set_exposure(float relative) { exposure_ = relative; }
+  float exposure() const { return exposure_; }
 
  private:
   Renderer() = default;
@@ -91,6 +101,7 @@ class Renderer {
   float k0_ = 0, k1_ = 0;              // variance = k1 * mean + k0 (full-scale units)
   std::vector<float> resp_lut_;        // response on [0, 1], kRespSize + 1 entries
   float qmax_ = 255.0f;
+  float exposure_ = 1.0f;              // relative to the scene's (set_exposure)
 
   // Scratch (captures are serialised by the rig's state machine).
   std::vector<float> radiance_;        // K * num_levels * (length + 1)

@@ -1,10 +1,23 @@
 #include "sltune/devices/sim/virtual_rig.h"
 
+#include <cmath>
+
 #include "renderer.h"
+#include "sltune/core/format_number.h"
+#include "sltune/devices/setup_frame.h"
 
 namespace sltune::devices::sim {
 
 namespace {
+
+// The virtual camera's exposure in microseconds: the scene's camera.exposure
+// (a unitless scale, docs/virtual-rig.md) times this; the range a rig
+// reports is this many times shorter or longer than the scene's.
+constexpr double kExposureUnitUs = 10000;
+constexpr double kExposureRangeFactor = 1000;
+// Preview grabs draw noise seeds apart from the captures' (whose sequence
+// they must not shift: a session's images do not depend on a preview before it).
+constexpr std::uint64_t kGrabSeeds = std::uint64_t{1} << 63;
 
 class VirtualRig final : public Rig {
  public:
@@ -26,7 +39,46 @@ class VirtualRig final : public Rig {
     d.bit_depth = s.camera.bits;
     d.supports_rows = true;
     d.scripted_poses = s.scripted_poses();
+    d.supports_setup_frames = true;
+    d.supports_exposure = true;
     return d;
+  }
+
+  core::Status DoShow(const SetupFrame& frame) override {
+    const Scene& s = renderer_->scene();
+    shown_ = RenderSetupFrame(frame, s.projector.columns, s.projector.rows);
+    return core::Status::Ok();
+  }
+
+  core::StatusOr<CameraImage> DoGrab() override {
+    const Scene& s = renderer_->scene();
+    // Nothing shown yet: the projector is dark.
+    if (shown_.empty()) shown_.assign(static_cast<std::size_t>(s.projector.columns) * s.projector.rows, 0.0f);
+    CameraImage image;
+    try {
+      SLTUNE_RETURN_IF_ERROR(renderer_->RenderImage(shown_, kGrabSeeds | grabs_++, &image));
+    } catch (const std::exception& e) {
+      return core::Internal(std::string("virtual rig: rendering a preview failed: ") + e.what());
+    }
+    return image;
+  }
+
+  core::StatusOr<ExposureSetting> DoExposure() override {
+    const double base = renderer_->scene().camera.exposure;
+    ExposureSetting e;
+    e.value_us = exposure_us_ > 0 ? exposure_us_ : base * kExposureUnitUs;
+    e.min_us = base * kExposureUnitUs / kExposureRangeFactor;
+    e.max_us = base * kExposureUnitUs * kExposureRangeFactor;
+    e.keep = "\"camera\": {\"exposure\": " + core::FormatNumber(e.value_us / kExposureUnitUs) +
+             "} in the scene file (docs/virtual-rig.md; 1 = " + core::FormatNumber(kExposureUnitUs) + " us)";
+    return e;
+  }
+
+  core::Status DoSetExposure(double exposure_us) override {
+    exposure_us_ = exposure_us;  // reported as set; the renderer's float is relative to the scene's
+    renderer_->set_exposure(
+        static_cast<float>(exposure_us / (renderer_->scene().camera.exposure * kExposureUnitUs)));
+    return core::Status::Ok();
   }
 
   core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
@@ -45,6 +97,9 @@ class VirtualRig final : public Rig {
   std::string spec_;
   std::unique_ptr<internal::Renderer> renderer_;
   std::uint64_t captures_ = 0;  // seeds each capture's noise
+  std::uint64_t grabs_ = 0;     // seeds each preview grab's
+  std::vector<float> shown_;    // the set-up frame shown, rows x columns ("" = none yet)
+  double exposure_us_ = 0;      // set by SetExposure; 0 = the scene's
 };
 
 const VirtualRig* AsVirtual(const Rig& rig) { return dynamic_cast<const VirtualRig*>(&rig); }

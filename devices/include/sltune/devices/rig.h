@@ -33,6 +33,14 @@
 // returned, seconds inside captures); DoCaptureStats adds what only the device
 // knows (frames it dropped and re-grabbed, patterns it captured again).
 //
+// Set-up operations (docs/devices.md, "Set-up frames and exposure"): Show()
+// puts a SetupFrame on the projector and leaves it there, Grab() returns one
+// camera frame of whatever is shown, Exposure()/SetExposure() read and set
+// the camera's exposure. They need the rig Acquired by the caller, like
+// Capture, and a rig says in its description whether it can
+// (supports_setup_frames, supports_exposure); one that cannot is refused with
+// FAILED_PRECONDITION naming it, before the device is touched.
+//
 // Ownership: rigs are created by CreateRig() and owned through unique_ptr; the
 // tuning loop borrows a Rig& for the duration of a session.
 #pragma once
@@ -77,6 +85,19 @@ struct RigDescription {
   int bit_depth = 8;          // camera quantisation, bits per pixel
   bool supports_rows = false;  // captures with PatternAxis::kRows are possible
   int scripted_poses = 0;      // target poses CaptureOptions::pose may name; 0 for every real rig
+  bool supports_setup_frames = false;  // Show() and Grab() work (set-up frames, the preview)
+  bool supports_exposure = false;      // Exposure() and SetExposure() work
+};
+
+// The camera's exposure, in microseconds: the value now, the range the device
+// reports, and how to keep a value (a spec field, a scene-file field).
+struct ExposureSetting {
+  double value_us = 0;
+  double min_us = 0;
+  double max_us = 0;
+  // What makes the current value the rig's from its start, e.g.
+  // "exposure=8000 (a field of the rig spec: libcamera:0?...&exposure=8000)".
+  std::string keep;
 };
 
 // Counters of a rig's captures since it was created. Deltas of two readings
@@ -100,6 +121,8 @@ struct CameraImage {
   int bit_depth = 8;
   std::vector<float> pixels;
 };
+
+struct SetupFrame;  // sltune/devices/setup_frame.h
 
 class Rig {
  public:
@@ -126,6 +149,20 @@ class Rig {
   // Counters since creation (any state, any thread).
   CaptureStats capture_stats() const;
 
+  // Set-up (the file comment): the rig Acquired by `owner` (FAILED_PRECONDITION
+  // otherwise), and supports_setup_frames / supports_exposure (FAILED_PRECONDITION
+  // naming the rig otherwise). Show refuses a frame that fails
+  // SetupFrame::Check for this projector (INVALID_ARGUMENT); the frame stays
+  // shown until the next Show or Capture. Grab returns a frame exposed after
+  // the last Show (a projector-camera rig waits its latency and settle frames)
+  // and is not counted in capture_stats(). SetExposure refuses a value that
+  // is not in core::kExposureUsRange or outside the range Exposure() reports
+  // (INVALID_ARGUMENT naming exposure_us and the range).
+  core::Status Show(std::string_view owner, const SetupFrame& frame);
+  core::StatusOr<CameraImage> Grab(std::string_view owner);
+  core::StatusOr<ExposureSetting> Exposure(std::string_view owner);
+  core::Status SetExposure(std::string_view owner, double exposure_us);
+
  protected:
   Rig() = default;
   virtual RigDescription DoDescribe() const = 0;
@@ -147,11 +184,27 @@ class Rig {
   // `counted` is what the base class counted (frames, seconds); a rig adds
   // its device's counters (dropped, retried). Must not block.
   virtual CaptureStats DoCaptureStats(CaptureStats counted) const { return counted; }
+  // A device's own refusal of a set-up call, checked first (a remote rig
+  // names the agent that lacks the capability); `exposure`: Exposure or
+  // SetExposure, else Show or Grab. Must not block.
+  virtual core::Status DoCheckSetup(bool /*exposure*/) const { return core::Status::Ok(); }
+  // Set-up hooks, called like DoCapture (the rig busy, state Capturing) and
+  // only when the description allows them; `frame` passed Check.
+  virtual core::Status DoShow(const SetupFrame& frame);
+  virtual core::StatusOr<CameraImage> DoGrab();
+  virtual core::StatusOr<ExposureSetting> DoExposure();
+  // `exposure_us` is within the range DoExposure reported.
+  virtual core::Status DoSetExposure(double exposure_us);
 
  private:
   mutable std::mutex mutex_;
   RigState state_ = RigState::kAvailable;
   std::string owner_;
+  // Marks the rig Capturing for `owner`'s set-up call `what` ("show", "grab",
+  // ...) after the state checks; Leave() returns it to Acquired.
+  core::Status Enter(std::string_view owner, const char* what);
+  void Leave();
+
   bool in_hook_ = false;  // DoAcquire or DoRelease is running
   CaptureStats counted_;  // frames and seconds (under mutex_)
 };

@@ -18,6 +18,7 @@
 #include <mutex>
 
 #include "libcamera_manager.h"
+#include "sltune/core/format_number.h"
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/raw_formats.h"
 
@@ -201,9 +202,48 @@ class LibcameraCamera final : public Camera {
       converted = Convert(buffer, &frame.image);
     }
     request->reuse(libcamera::Request::ReuseBuffers);
+    // After SetExposureUs every request carries the new controls once more.
+    if (requeue_controls_ > 0) {
+      SetControls(request->controls(), false);
+      --requeue_controls_;
+    }
     if (camera_->queueRequest(request) != 0) return core::Internal(name() + ": re-queueing a request failed");
     if (!converted.ok()) return converted;
+    // Frames of requests queued before an exposure change are not handed out.
+    if (stale_frames_ > 0) {
+      --stale_frames_;
+      return Grab();
+    }
     return frame;
+  }
+
+  // ExposureTime (microseconds): the range of the camera's ControlInfo; the
+  // value the one set, or the control's default while auto exposure runs.
+  core::StatusOr<CameraControlRange> exposure_us() const override {
+    const libcamera::ControlInfoMap& controls = camera_->controls();
+    auto it = controls.find(libcamera::controls::ExposureTime.id());
+    if (it == controls.end()) return core::FailedPrecondition(name() + ": the camera has no ExposureTime control");
+    const libcamera::ControlInfo& info = it->second;
+    CameraControlRange range;
+    range.min = info.min().get<std::int32_t>();
+    range.max = info.max().get<std::int32_t>();
+    range.value = settings_.exposure_us > 0 ? settings_.exposure_us
+                                            : static_cast<double>(info.def().get<std::int32_t>());
+    return range;
+  }
+  core::Status SetExposureUs(double value_us) override {
+    auto range = exposure_us();
+    if (!range.ok()) return range.status();
+    if (!(value_us >= range->min && value_us <= range->max))
+      return core::InvalidArgument(name() + ": exposure_us must be in [" + core::FormatNumber(range->min) + ", " +
+                                   core::FormatNumber(range->max) + "] (ExposureTime's range), got " +
+                                   core::FormatNumber(value_us));
+    settings_.exposure_us = value_us;  // AeEnable off with it (SetControls)
+    if (running_) {
+      requeue_controls_ = static_cast<int>(requests_.size());
+      stale_frames_ = static_cast<int>(requests_.size());
+    }
+    return core::Status::Ok();
   }
 
   core::Status Stop() override {
@@ -297,6 +337,8 @@ class LibcameraCamera final : public Camera {
 
   std::shared_ptr<libcamera::Camera> camera_;
   CameraSettings settings_;
+  int requeue_controls_ = 0;  // requests still to be given the controls again (an exposure change)
+  int stale_frames_ = 0;      // frames still to drop: queued before an exposure change
   CameraFormat format_;
   const RawFormatInfo* info_ = nullptr;
   libcamera::Stream* stream_ = nullptr;

@@ -129,6 +129,30 @@ class X11Projector final : public Projector {
 
   bool can_show_rows() const override { return true; }
 
+  core::Status ShowImage(std::span<const float> image, int first_column, int columns, std::span<const float> strip,
+                         int strip_rows) override {
+    SLTUNE_RETURN_IF_ERROR(CheckStrip(strip, strip_rows));
+    const int band = rect_.height - strip_rows;
+    if (first_column < 0 || columns < 0 || first_column + columns > rect_.width)
+      return core::InvalidArgument("projector: columns [" + std::to_string(first_column) + ", " +
+                                   std::to_string(first_column + columns) + ") of a frame are outside [0, " +
+                                   std::to_string(rect_.width) + ")");
+    if (image.size() != static_cast<std::size_t>(band) * static_cast<std::size_t>(columns))
+      return core::InvalidArgument("projector: a 2-D frame has " + std::to_string(image.size()) + " values for " +
+                                   std::to_string(columns) + " x " + std::to_string(band) + " pixels");
+    DropEvents();
+    const unsigned long black = PixelOf(0.0f);
+    for (int y = 0; y < band; ++y) {
+      row_pixels_.assign(static_cast<std::size_t>(rect_.width), black);
+      for (int x = 0; x < columns; ++x)
+        row_pixels_[static_cast<std::size_t>(first_column + x)] =
+            PixelOf(image[static_cast<std::size_t>(y) * columns + x]);
+      WritePixelRow(y);
+    }
+    if (strip_rows > 0) FillRows(strip, band, rect_.height);
+    return Present();
+  }
+
  private:
   unsigned long PixelOf(float value) const {
     const float v = std::clamp(std::isnan(value) ? 0.0f : value, 0.0f, 1.0f);

@@ -34,6 +34,17 @@ class RigOperations {
                                  const std::function<bool()>& cancelled) = 0;
   virtual core::StatusOr<v1::ScanResponse> Scan(const v1::ScanRequest& request) = 0;
 
+  // Setting a rig up (tuner.proto's ShowOnRig, PreviewRig, RigExposure).
+  // ShowOnRig holds the rig with the frame shown, hands `emit` the first
+  // event, then calls `wait_for_stop(seconds)` (true: stopped, the client
+  // went away or the daemon stops; false: the seconds passed) until the
+  // timeout passes, and releases the rig on every path out.
+  using ShowSink = std::function<void(const v1::ShowOnRigEvent& event)>;
+  virtual core::Status ShowOnRig(const v1::ShowOnRigRequest& request, const ShowSink& emit,
+                                 const std::function<bool(double seconds)>& wait_for_stop) = 0;
+  virtual core::StatusOr<v1::PreviewRigResponse> PreviewRig(const v1::PreviewRigRequest& request) = 0;
+  virtual core::StatusOr<v1::RigExposureResponse> RigExposure(const v1::RigExposureRequest& request) = 0;
+
  protected:
   RigOperations() = default;
 };

@@ -55,6 +55,15 @@ class Projector {
   virtual core::Status ShowRows(std::span<const float> rows, int first_column, int columns,
                                 std::span<const float> strip, int strip_rows) = 0;
   virtual bool can_show_rows() const = 0;
+  // Shows a 2-D frame (a set-up checkerboard): `image` holds `columns` values
+  // per row for each of rows [0, height - strip_rows), row-major, drawn in
+  // columns [first_column, first_column + columns) with black elsewhere; the
+  // strip as in Show. Values in [0, 1] (clamped). A projector that cannot
+  // refuses (FAILED_PRECONDITION, the default).
+  virtual core::Status ShowImage(std::span<const float> /*image*/, int /*first_column*/, int /*columns*/,
+                                 std::span<const float> /*strip*/, int /*strip_rows*/) {
+    return core::FailedPrecondition("projector " + name() + " cannot draw 2-D frames");
+  }
 
  protected:
   Projector() = default;
