@@ -31,7 +31,7 @@ namespace {
 using namespace sltune;
 using report::Printed;
 
-constexpr double kExposureUs = 25000;  // 2.5 x the scene's: white saturates on the brightest squares
+constexpr double kExposureUs = 16000;  // 1.6 x the scene's: the brightest squares saturate
 constexpr int kSquare = 32;
 
 // The histogram: bars over [0, 1] of full scale, counts on a linear axis.
@@ -105,9 +105,9 @@ int main(int argc, char** argv) {
   const std::string png = tools::Require(devices::PreviewPng(image), "the preview PNG");
   const cv::Mat frame = cv::imdecode(std::vector<std::uint8_t>(png.begin(), png.end()), cv::IMREAD_COLOR);
 
-  const int margin = 20, top = 56, panel = 360;
+  const int margin = 20, top = 70, panel = 360;
   cv::Mat canvas = report::Canvas(margin * 3 + frame.cols + panel, top + frame.rows + margin,
-                                  "sltune rig preview sim:board: checker of 32 px squares, exposure 25000 us",
+                                  "sltune rig preview sim:board: checker of 32 px squares, exposure " + report::Printed("%.0f", kExposureUs) + " us",
                                   {margin, 32}, 0.7);
   frame.copyTo(canvas(cv::Rect(margin, top, frame.cols, frame.rows)));
   report::Text(canvas, Printed("camera frame, %d x %d, %d bit", image.width, image.height, image.bit_depth),

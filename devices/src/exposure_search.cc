@@ -79,7 +79,8 @@ core::StatusOr<ExposureSearchResult> FindExposure(Rig& rig, std::string_view own
     }
     // A proposal outside the bracket (a non-linear camera): its geometric middle.
     if (too_dark > 0 && too_bright > 0 && !(next > too_dark && next < too_bright)) next = std::sqrt(too_dark * too_bright);
-    exposure = std::clamp(next, lo_limit, hi_limit);
+    // Whole microseconds (libcamera's ExposureTime is an integer; V4L2's unit is 100 us).
+    exposure = std::clamp(std::max(1.0, std::round(next)), lo_limit, hi_limit);
   }
   const ExposureStep& last = result.steps.back();
   return core::FailedPrecondition("exposure: no exposure met the target (white at " +

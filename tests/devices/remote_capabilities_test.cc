@@ -37,6 +37,8 @@ class ColumnsOnlyRig final : public Rig {
     d.spec = "fake:columns-only";
     d.supports_rows = false;
     d.scripted_poses = 0;
+    d.supports_setup_frames = false;  // nor set-up calls (issue 29): no capability at all
+    d.supports_exposure = false;
     return d;
   }
   core::StatusOr<std::vector<CameraImage>> DoCapture(const core::PatternSet& patterns,
@@ -139,12 +141,14 @@ TEST(RemoteCapabilities, TheAgentRefusesWhatItsRigCannotAndChecksTheLengthPerAxi
   EXPECT_TRUE(Has(status.message, "no scripted poses")) << status.ToString();
   EXPECT_EQ(captures->load(), 0);
 
-  // An agent whose rig has rows and poses announces both and checks each axis's length and the pose.
+  // An agent whose rig has rows and poses announces both (and the virtual rig's
+  // set-up calls, remote_setup_test.cc) and checks each axis's length and the pose.
   auto agent = ServeOnLoopback(OpenOrFail("sim:calib"));
   ASSERT_NE(agent, nullptr);
   AgentClient client(LoopbackChannel(*agent));
   ASSERT_TRUE(client.Describe(10, true, &info).ok());
-  EXPECT_EQ(info.capabilities, (std::vector<std::string>{"row_patterns", "scripted_poses"}));
+  EXPECT_EQ(info.capabilities,
+            (std::vector<std::string>{"row_patterns", "scripted_poses", "setup_frames", "exposure"}));
   EXPECT_TRUE(info.rig.supports_rows);
   EXPECT_EQ(info.rig.scripted_poses, 10);
   ASSERT_TRUE(client.Acquire("tester", 5, &lease).ok());
