@@ -10,6 +10,7 @@ add_library(sltune_core
   src/decoder.cc
   src/loss.cc
   src/decode.cc
+  src/lit_mask.cc
   src/optimizer.cc
   src/metrics.cc
   src/gemm.cc

@@ -50,6 +50,8 @@ void AddRigCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals
 void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 // The table of what became of a scan's pixels.
 void PrintScanCounts(const v1::ScanCounts& counts);
+// The levels a lit mask was set from, one line.
+void PrintLitLevels(const v1::LitLevels& lit);
 // demo
 void AddDemoCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 

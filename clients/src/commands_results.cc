@@ -245,6 +245,11 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     DecodeFlags decode;
   };
   auto eval_options = std::make_shared<EvalOptions>();
+  // Tuning needs ZNCC-NN weights: without --decoder (and --session), zncc-nn5's.
+  auto eval_decoder_choice = [](const EvalOptions& o) -> std::string {
+    if (o.decoder.empty() && o.tune > 0 && o.patterns.session_id.empty()) return "zncc-nn5";
+    return o.decoder;
+  };
   CLI::App* eval = app.add_subcommand("eval",
                                       "project patterns on a rig, decode, and score against its "
                                       "ground truth (the simulator's on sim:)");
@@ -252,22 +257,23 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   eval_options->patterns.AddOptions(eval);
   eval->add_option("--decoder", eval_options->decoder,
                    "session (the session's, default with --session), a spec (zncc, zncc5, "
-                   "zncc-nn5; default zncc5 "
+                   "zncc-nn5; default zncc5, or zncc-nn5 with --tune-decoder, "
                    "otherwise) or a decoder JSON file (from `decoder get`)");
   eval->add_option("--tune-decoder", eval_options->tune,
-                   "first tune ZNCC-NN weights for the patterns on the rig, N iterations")
+                   "first tune ZNCC-NN weights for the patterns on the rig, N iterations (without --decoder: "
+                   "zncc-nn5's)")
       ->check(CLI::Range(0, 100000));
   eval->add_option("--maps", eval_options->maps,
                    "write error and disparity maps (PNG 16-bit and .npy) into this directory");
   eval->add_option("--save-decoder", eval_options->save_decoder,
                    "write the decoder used (after tuning) as JSON");
   eval_options->decode.AddOptions(eval);
-  eval->callback([globals, eval_options] {
+  eval->callback([globals, eval_options, eval_decoder_choice] {
     v1::EvaluateRequest request;
     request.set_rig(eval_options->rig);
     *request.mutable_patterns() = eval_options->patterns.ToProto();
-    *request.mutable_decoder() =
-        DecoderFrom(eval_options->decoder, eval_options->patterns, eval_options->tune);
+    *request.mutable_decoder() = DecoderFrom(eval_decoder_choice(*eval_options), eval_options->patterns,
+                                             eval_options->tune);
     *request.mutable_options() = eval_options->decode.ToProto();
     request.set_return_maps(!eval_options->maps.empty());
     auto connection = globals->Connect();
@@ -304,10 +310,11 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     std::string decoder, out = ".";
     std::vector<std::string> images;
     int bit_depth = 0, num_columns = 0;
-    std::string calibration;
+    std::string calibration, black, white;
     PatternChoice patterns;
     DecodeFlags decode;
     TriangulationFlags triangulation;
+    LitFlags lit;
   };
   auto decode_options = std::make_shared<DecodeCommandOptions>();
   CLI::App* decode = app.add_subcommand("decode",
@@ -337,6 +344,13 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
                    "`sltune scan` writes")
       ->check(CLI::ExistingFile);
   decode_options->triangulation.AddOptions(decode);
+  decode->add_option("--black", decode_options->black,
+                     "a black frame of the scene (`sltune scan --save-images` writes black.png): with --white, only "
+                     "the pixels the projector lit are decided")
+      ->check(CLI::ExistingFile);
+  decode->add_option("--white", decode_options->white, "the white frame that goes with --black (white.png)")
+      ->check(CLI::ExistingFile);
+  decode_options->lit.AddOptions(decode);
   decode->callback([globals, decode_options] {
     v1::DecodeRequest request;
     *request.mutable_patterns() = decode_options->patterns.ToProto();
@@ -345,6 +359,13 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     for (const std::string& path : decode_options->images)
       *request.add_images() = FrameFromFile(path, decode_options->bit_depth);
     request.set_num_columns(decode_options->num_columns);
+    if (decode_options->black.empty() != decode_options->white.empty())
+      throw CommandError(ExitCode::kUsage, "--black and --white go together");
+    if (!decode_options->black.empty() && !decode_options->lit.off) {
+      *request.mutable_black_image() = FrameFromFile(decode_options->black, decode_options->bit_depth);
+      *request.mutable_white_image() = FrameFromFile(decode_options->white, decode_options->bit_depth);
+      *request.mutable_lit() = decode_options->lit.ToProto();
+    }
     if (!decode_options->calibration.empty()) {
       request.set_calibration_json(ReadFile(decode_options->calibration));
       *request.mutable_triangulation() = decode_options->triangulation.ToProto();
@@ -378,8 +399,10 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
         written.push_back(path);
     }
     if (globals->json) {
-      std::printf("{\"width\": %d, \"height\": %d, \"decided_pixels\": %lld, \"out\": \"%s\"%s}\n",
-                  w, h, static_cast<long long>(response.decided_pixels()), dir.string().c_str(),
+      std::printf("{\"width\": %d, \"height\": %d, \"decided_pixels\": %lld, \"unlit_pixels\": %lld, "
+                  "\"out\": \"%s\"%s}\n",
+                  w, h, static_cast<long long>(response.decided_pixels()),
+                  static_cast<long long>(response.unlit_pixels()), dir.string().c_str(),
                   response.has_geometry()
                       ? (", \"counts\": " + ToJson(response.geometry().counts())).c_str()
                       : "");
@@ -388,6 +411,10 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     std::printf("decoded %lld of %lld pixels (%d x %d)\n",
                 static_cast<long long>(response.decided_pixels()), static_cast<long long>(w) * h, w,
                 h);
+    if (response.lit().enabled()) {
+      PrintLitLevels(response.lit());
+      std::printf("%lld pixels not lit: not decided\n", static_cast<long long>(response.unlit_pixels()));
+    }
     if (response.has_geometry()) PrintScanCounts(response.geometry().counts());
     PrintWritten(written);
   });

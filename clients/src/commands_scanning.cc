@@ -122,6 +122,7 @@ void PrintScanCounts(const v1::ScanCounts& counts) {
   const double pixels = static_cast<double>(std::max<long long>(1, counts.pixels()));
   auto share = [&](long long n) { return Printed("%lld (%.1f%%)", n, 100.0 * static_cast<double>(n) / pixels); };
   std::printf("%s", RenderTable({{"points", share(counts.points())},
+                                 {"unlit (no projector light)", share(counts.unlit())},
                                  {"undecided", share(counts.undecided())},
                                  {"grazing", share(counts.grazing())},
                                  {"behind", share(counts.behind())},
@@ -129,6 +130,15 @@ void PrintScanCounts(const v1::ScanCounts& counts) {
                                  {"outside the projector", share(counts.outside_projector())},
                                  {"unconverged", share(counts.unconverged())}})
                         .c_str());
+}
+
+void PrintLitLevels(const v1::LitLevels& lit) {
+  if (!lit.enabled()) {
+    std::printf("lit check off: every pixel decided, lit or not\n");
+    return;
+  }
+  std::printf("lit: white - black above %.4f (noise %.4f%s, lit contrast %.4f)\n", lit.threshold(), lit.noise(),
+              lit.noise_measured() ? " measured" : " given", lit.contrast());
 }
 
 void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
@@ -202,6 +212,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     PatternChoice patterns;
     DecodeFlags decode;
     TriangulationFlags triangulation;
+    LitFlags lit;
   };
   auto scan_options = std::make_shared<ScanOptions>();
   CLI::App* scan = app.add_subcommand(
@@ -218,9 +229,10 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
   scan->add_flag("--score", scan_options->score,
                  "a virtual rig: score the depth against the simulator's (median error, within 1 mm and 0.5%)");
   scan->add_flag("--save-images", scan_options->save_images,
-                 "also write the K captures as capture_K.png (8-bit, or 16-bit with the camera's levels), which "
-                 "`sltune decode --calibration` reads back");
+                 "also write the K captures as capture_K.png (8-bit, or 16-bit with the camera's levels), and the "
+                 "lit check's black.png and white.png, which `sltune decode --calibration` reads back");
   scan_options->decode.AddOptions(scan);
+  scan_options->lit.AddOptions(scan);
   scan_options->triangulation.AddOptions(scan);
   scan->callback([globals, scan_options] {
     const ScanOptions& o = *scan_options;
@@ -231,6 +243,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     *request.mutable_options() = o.decode.ToProto();
     request.set_calibration_json(ReadFile(o.calibration));
     *request.mutable_triangulation() = o.triangulation.ToProto();
+    *request.mutable_lit() = o.lit.ToProto();
     request.set_return_truth(o.score);
     request.set_return_images(o.save_images);
     auto connection = globals->Connect();
@@ -244,17 +257,26 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       written.push_back(std::filesystem::path(o.out) / Printed("capture_%02d.png", i));
       WriteFile(written.back(), FrameToPng(response.images(i)));
     }
+    if (response.has_black_image()) {
+      for (const auto& [name, frame] : {std::pair{"black.png", &response.black_image()},
+                                        std::pair{"white.png", &response.white_image()}}) {
+        written.push_back(std::filesystem::path(o.out) / name);
+        WriteFile(written.back(), FrameToPng(*frame));
+      }
+    }
     const scan::DepthScore score = o.score ? ScoreDepth(response.geometry().depth(), response.truth_depth()) : scan::DepthScore{};
     if (globals->json) {
       std::printf("{\"counts\": %s, \"capture_s\": %.4f, \"decode_s\": %.4f, \"triangulate_s\": %.4f, "
                   "\"capture_to_ply_s\": %.4f",
                   ToJson(response.geometry().counts()).c_str(), response.capture_s(), response.decode_s(),
                   response.triangulate_s(), total_s);
+      std::printf(", \"lit\": %s", ToJson(response.lit()).c_str());
       if (o.score)
         std::printf(", \"score\": {\"valid_pixels\": %lld, \"scanned\": %lld, \"median_abs_error_mm\": %.4f, "
-                    "\"within_1mm\": %.4f, \"within_half_percent\": %.4f}",
+                    "\"within_1mm\": %.4f, \"within_half_percent\": %.4f, \"beyond_10mm\": %lld, "
+                    "\"points_off_truth\": %lld}",
                     score.valid_pixels, score.scanned, score.median_abs_error_mm, score.within_1mm,
-                    score.within_half_percent);
+                    score.within_half_percent, score.beyond_10mm, score.points_off_truth);
       std::printf(", \"out\": \"%s\"}\n", o.out.c_str());
       return;
     }
@@ -262,12 +284,14 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
                 "written PLY %.2f s\n",
                 o.rig.c_str(), response.patterns().num_patterns(), response.decoder().kind().c_str(),
                 response.capture_s(), response.decode_s(), response.triangulate_s(), total_s);
+    PrintLitLevels(response.lit());
     PrintScanCounts(response.geometry().counts());
     if (o.score)
       std::printf("against the simulator's depth (%lld valid pixels, %lld scanned): median error %.2f mm, %.1f%% "
-                  "within 1 mm, %.1f%% within 0.5%% of the depth\n",
+                  "within 1 mm, %.1f%% within 0.5%% of the depth, %lld more than 10 mm off; %lld points on pixels "
+                  "the simulator marks not lit\n",
                   score.valid_pixels, score.scanned, score.median_abs_error_mm, 100 * score.within_1mm,
-                  100 * score.within_half_percent);
+                  100 * score.within_half_percent, score.beyond_10mm, score.points_off_truth);
     for (const auto& path : written) std::printf("wrote %s\n", path.string().c_str());
   });
 }

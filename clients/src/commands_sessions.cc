@@ -139,6 +139,30 @@ void AddVersionCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   });
 }
 
+// `sltune rigs SPEC`: one rig, a line per fact (docs/cli.md lists them).
+std::string DescribeRig(const v1::RigInfo& rig) {
+  std::string state = v1::RigState_Name(rig.state());
+  state = state.substr(std::min(state.size(), std::string("RIG_STATE_").size()));
+  std::string queued;
+  for (const std::string& id : rig.queued_sessions()) queued += (queued.empty() ? "" : ", ") + id;
+  const std::vector<std::vector<std::string>> rows = {
+      {"rig", rig.spec()},
+      {"kind", rig.kind()},
+      {"simulated", rig.simulated() ? "yes (the simulator's images)" : "no"},
+      {"scheduling", rig.is_virtual() ? "virtual: runs concurrently with other sessions" : "one session at a time"},
+      {"projector", std::to_string(rig.projector_columns()) + " columns (N) x " + std::to_string(rig.projector_rows()) +
+                        " rows"},
+      {"camera", std::to_string(rig.camera_width()) + " x " + std::to_string(rig.camera_height()) + ", " +
+                     std::to_string(rig.bit_depth()) + " bit"},
+      {"rows", rig.supports_rows() ? "supported (patterns along rows: calibration works)"
+                                   : "not supported (no calibration)"},
+      {"scripted poses", std::to_string(rig.scripted_poses())},
+      {"state", state},
+      {"holder", rig.holder().empty() ? "-" : rig.holder()},
+      {"queued", queued.empty() ? "-" : queued}};
+  return RenderTable(rows);
+}
+
 // `sltune rigs [SPEC]`: the rigs the daemon can use, or one described.
 void AddRigsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   CLI::App* rigs = app.add_subcommand("rigs", "list the rigs the daemon can use, or describe one");
@@ -157,6 +181,10 @@ void AddRigsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals
     }
     if (globals->json) {
       if (rig_spec->empty()) PrintJson(response); else PrintJson(response.rigs(0));
+      return;
+    }
+    if (!rig_spec->empty()) {
+      std::printf("%s", DescribeRig(response.rigs(0)).c_str());
       return;
     }
     std::vector<std::vector<std::string>> rows = {{"RIG", "KIND", "N", "CAMERA", "BITS", "STATE", "HOLDER", "QUEUED"}};

@@ -9,7 +9,9 @@
 
 #include "sltune/client/exit_codes.h"
 #include "sltune/client/formats.h"
+#include "printed.h"
 #include "sltune/client/spec.h"
+#include "sltune/core/limits.h"
 #include "sltune/v1/tuner.pb.h"
 
 namespace sltune::client {
@@ -21,7 +23,7 @@ inline bool EndsWith(const std::string& text, const std::string& suffix) {
 // Where a command's patterns come from: exactly one of --session, --code, --patterns.
 struct PatternChoice {
   std::string session_id, checkpoint_id, code, file;
-  int num_patterns = 4;
+  int num_patterns = 0;  // 0: not given, the code's own K (the daemon's PatternSource rule)
 
   void AddOptions(CLI::App* command) {
     command->add_option("--session", session_id, "a session's patterns (and, by default, its decoder)");
@@ -29,7 +31,11 @@ struct PatternChoice {
     command->add_option("--code", code, "a classic code: mps16, hamiltonian, gray, alacarte");
     command->add_option("--patterns", file, "a pattern file (docs/pattern-format.md), as `patterns get --format json`")
         ->check(CLI::ExistingFile);
-    command->add_option("-K,--num-patterns", num_patterns, "K for --code")->check(CLI::Range(2, 32));
+    command
+        ->add_option("-K,--num-patterns", num_patterns,
+                     "K for --code (default the code's own: 4; gray: B + 2 without inverses, 2B with them, "
+                     "B = bits of N, e.g. 12 or 20 for N = 1024)")
+        ->check(CLI::Range(2, 32));
   }
   v1::PatternSource ToProto() const {
     const int given = !session_id.empty() + !code.empty() + !file.empty();
@@ -86,6 +92,42 @@ struct DecodeFlags {
     options.set_max_column(max_column);
     options.set_min_score(min_score);
     options.set_min_feature_std(min_feature_std);
+    return options;
+  }
+};
+
+// Which pixels a scan counts as lit (LitOptions, core/lit_mask.h; unset = the
+// daemon's defaults, which the help names from core's one home).
+struct LitFlags {
+  bool off = false;
+  double noise_sigmas = -1, contrast_fraction = -1, noise = -1;  // < 0: not given
+
+  void AddOptions(CLI::App* command) {
+    command->add_flag("--no-lit-check", off,
+                      "decide every pixel, lit or not (no black and white frames; points may lie in shadows)");
+    command
+        ->add_option("--lit-sigmas", noise_sigmas,
+                     Printed("lit: white - black must exceed this many noise deviations (default %g)",
+                             core::kDefaultLitNoiseSigmas))
+        ->check(CLI::Range(core::kLitNoiseSigmasRange.lo, core::kLitNoiseSigmasRange.hi));
+    command
+        ->add_option("--lit-fraction", contrast_fraction,
+                     Printed("lit: ... and this fraction of the rig's lit contrast; lower keeps more of dark "
+                             "surfaces, higher drops more of the light scattered into shadows (default %g)",
+                             core::kDefaultLitContrastFraction))
+        ->check(CLI::Range(core::kLitContrastFractionRange.lo, core::kLitContrastFractionRange.hi));
+    command
+        ->add_option("--lit-noise", noise,
+                     "lit: the camera noise at black, [0, 1] units, e.g. `sltune rig check`'s (default: measured "
+                     "from the black frame)")
+        ->check(CLI::Range(core::kLitNoiseRange.lo, core::kLitNoiseRange.hi));
+  }
+  v1::LitOptions ToProto() const {
+    v1::LitOptions options;
+    if (off) options.set_disabled(true);
+    if (noise_sigmas >= 0) options.set_noise_sigmas(noise_sigmas);
+    if (contrast_fraction >= 0) options.set_min_contrast_fraction(contrast_fraction);
+    if (noise >= 0) options.set_noise(noise);
     return options;
   }
 };

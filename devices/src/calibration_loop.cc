@@ -1,5 +1,6 @@
 #include "sltune/devices/calibration_loop.h"
 
+#include <algorithm>
 #include <chrono>
 #include <thread>
 #include <utility>
@@ -29,9 +30,14 @@ core::Status WaitForTheBoard(double seconds, const CalibrationLoopCallbacks& cal
   return core::Status::Ok();
 }
 
-// AssessPose's verdict on a found pose, against the poses kept so far.
+// AssessPose's verdict on a found pose, against the poses kept so far. A
+// scripted pose that adds nothing is kept all the same (docs/calibration.md,
+// step 4): the scene chose it and an unattended run cannot move the board
+// elsewhere, so refusing it only throws away views that average the corners'
+// noise; the rule is for live poses, where a person repeats a view by
+// accident. The same scripted pose twice (`repeat`) is still refused.
 void JudgePose(const std::vector<scan::PoseObservation>& kept,
-               const CalibrationLoopOptions& options, const CalibrationPoses& poses,
+               const CalibrationLoopOptions& options, const CalibrationPoses& poses, bool repeat,
                PoseOutcome& outcome) {
   auto assessed = scan::AssessPose(kept, outcome.captured.observation, options.capture.board,
                                    poses.camera_size, poses.projector_size, options.contribution);
@@ -40,8 +46,11 @@ void JudgePose(const std::vector<scan::PoseObservation>& kept,
     outcome.reason = assessed.status().message();
     return;
   }
-  outcome.accepted = !assessed->adds_nothing;
-  outcome.reason = assessed->why;
+  const bool scripted = outcome.captured.scripted_pose >= 0;
+  outcome.accepted = !assessed->adds_nothing || (scripted && !repeat);
+  outcome.reason = assessed->adds_nothing && outcome.accepted
+                       ? "kept as a scripted pose although it " + assessed->why
+                       : assessed->why;
   outcome.assessment = std::move(*assessed);
 }
 
@@ -59,6 +68,7 @@ core::StatusOr<CalibrationPoses> CaptureCalibrationPoses(
   out.camera_size = cv::Size(described.camera_width, described.camera_height);
   out.projector_size = cv::Size(described.projector_columns, described.projector_rows);
   const int total = static_cast<int>(options.poses.size());
+  std::vector<int> kept_scripted;  // scripted poses kept so far
   for (int i = 0; i < total; ++i) {
     const int scripted = options.poses[static_cast<std::size_t>(i)];
     if (scripted < 0 && i > 0 && options.live_interval_s > 0) {
@@ -80,8 +90,12 @@ core::StatusOr<CalibrationPoses> CaptureCalibrationPoses(
     if (!outcome.captured.found)
       outcome.reason = outcome.captured.failure;
     else
-      JudgePose(out.kept, options, out, outcome);
-    if (outcome.accepted) out.kept.push_back(outcome.captured.observation);
+      JudgePose(out.kept, options, out,
+                std::find(kept_scripted.begin(), kept_scripted.end(), scripted) != kept_scripted.end(), outcome);
+    if (outcome.accepted) {
+      out.kept.push_back(outcome.captured.observation);
+      if (scripted >= 0) kept_scripted.push_back(scripted);
+    }
     if (callbacks.pose) callbacks.pose(outcome);
     out.outcomes.push_back(std::move(outcome));
   }

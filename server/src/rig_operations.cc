@@ -15,6 +15,7 @@
 #include "sltune/devices/frame_codec.h"
 #include "sltune/devices/hw/rig_check.h"
 #include "sltune/devices/imaging_adapter.h"
+#include "sltune/devices/scan_pipeline.h"
 #include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "spec_convert.h"
@@ -45,6 +46,59 @@ class CaptureTimer final : public core::ImagingSystem {
   core::ImagingSystem& inner_;
   double seconds_ = 0;
 };
+
+// One frame of a Decode request as [0, 1] values, checked against the API's
+// rules and the size of images[0] (`field` names it in the errors); its
+// significant bits (32 for float) into *bits_used when given.
+core::StatusOr<std::vector<float>> FrameValues(const v1::Frame& frame, const std::string& field, int width,
+                                               int height, int* bits_used = nullptr) {
+  const std::size_t plane = static_cast<std::size_t>(width) * height;
+  if (frame.width() != width || frame.height() != height)
+    return core::InvalidArgument(field + " must be " + std::to_string(width) + " x " +
+                                 std::to_string(height) + " like images[0], got " +
+                                 std::to_string(frame.width()) + " x " +
+                                 std::to_string(frame.height()));
+  // The API's own rules first (bit_depth 0 = the format's width, GRAY16 uses
+  // at least 8 bits, tuner.proto), then the one frame codec, which checks the
+  // size and every value (levels within 2^bit_depth - 1, floats in [0, 1]).
+  int bits = frame.bit_depth();
+  switch (frame.format()) {
+    case v1::PIXEL_FORMAT_GRAY8:
+      if (bits == 0) bits = 8;
+      if (bits < 1 || bits > 8)
+        return core::InvalidArgument(field +
+                                     ".bit_depth must be in [1, 8] for GRAY8 (0 = 8), got " +
+                                     std::to_string(frame.bit_depth()));
+      break;
+    case v1::PIXEL_FORMAT_GRAY16_LE:
+      if (bits == 0) bits = 16;
+      if (bits < 8 || bits > 16)
+        return core::InvalidArgument(
+            field + ".bit_depth must be in [8, 16] for GRAY16_LE (0 = 16), got " +
+            std::to_string(frame.bit_depth()));
+      break;
+    case v1::PIXEL_FORMAT_GRAY32F_LE:
+      bits = 32;
+      break;  // ignored for float (tuner.proto)
+    default:
+      return core::InvalidArgument(
+          field +
+          ".format must be PIXEL_FORMAT_GRAY8, PIXEL_FORMAT_GRAY16_LE or "
+          "PIXEL_FORMAT_GRAY32F_LE, got " +
+          std::to_string(static_cast<int>(frame.format())));
+  }
+  const auto format = static_cast<devices::FrameFormat>(frame.format());
+  const std::size_t bytes_per_pixel = static_cast<std::size_t>(devices::BytesPerPixel(format));
+  if (frame.data().size() != plane * bytes_per_pixel)
+    return core::InvalidArgument(field + ".data must hold width x height x " +
+                                 std::to_string(bytes_per_pixel) + " = " +
+                                 std::to_string(plane * bytes_per_pixel) + " bytes, got " +
+                                 std::to_string(frame.data().size()));
+  auto image = devices::DecodeFrame(format, width, height, bits, frame.data());
+  if (!image.ok()) return WithPrefix(image.status(), field + ".data: ");
+  if (bits_used) *bits_used = bits;
+  return std::move(image->pixels);
+}
 
 }  // namespace
 
@@ -158,53 +212,27 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
                                  std::to_string(plane * k));
   std::vector<float> data(plane * k);
   for (int i = 0; i < k; ++i) {
-    const v1::Frame& frame = request.images(i);
-    const std::string field = "images[" + std::to_string(i) + "]";
-    if (frame.width() != width || frame.height() != height)
-      return core::InvalidArgument(field + " must be " + std::to_string(width) + " x " +
-                                   std::to_string(height) + " like images[0], got " +
-                                   std::to_string(frame.width()) + " x " +
-                                   std::to_string(frame.height()));
-    // The API's own rules first (bit_depth 0 = the format's width, GRAY16 uses
-    // at least 8 bits, tuner.proto), then the one frame codec, which checks the
-    // size and every value (levels within 2^bit_depth - 1, floats in [0, 1]).
-    int bits = frame.bit_depth();
-    switch (frame.format()) {
-      case v1::PIXEL_FORMAT_GRAY8:
-        if (bits == 0) bits = 8;
-        if (bits < 1 || bits > 8)
-          return core::InvalidArgument(field +
-                                       ".bit_depth must be in [1, 8] for GRAY8 (0 = 8), got " +
-                                       std::to_string(frame.bit_depth()));
-        break;
-      case v1::PIXEL_FORMAT_GRAY16_LE:
-        if (bits == 0) bits = 16;
-        if (bits < 8 || bits > 16)
-          return core::InvalidArgument(
-              field + ".bit_depth must be in [8, 16] for GRAY16_LE (0 = 16), got " +
-              std::to_string(frame.bit_depth()));
-        break;
-      case v1::PIXEL_FORMAT_GRAY32F_LE:
-        bits = 32;
-        break;  // ignored for float (tuner.proto)
-      default:
-        return core::InvalidArgument(
-            field +
-            ".format must be PIXEL_FORMAT_GRAY8, PIXEL_FORMAT_GRAY16_LE or "
-            "PIXEL_FORMAT_GRAY32F_LE, got " +
-            std::to_string(static_cast<int>(frame.format())));
-    }
-    const auto format = static_cast<devices::FrameFormat>(frame.format());
-    const std::size_t bytes_per_pixel = static_cast<std::size_t>(devices::BytesPerPixel(format));
-    if (frame.data().size() != plane * bytes_per_pixel)
-      return core::InvalidArgument(field + ".data must hold width x height x " +
-                                   std::to_string(bytes_per_pixel) + " = " +
-                                   std::to_string(plane * bytes_per_pixel) + " bytes, got " +
-                                   std::to_string(frame.data().size()));
-    auto image = devices::DecodeFrame(format, width, height, bits, frame.data());
-    if (!image.ok()) return WithPrefix(image.status(), field + ".data: ");
-    std::copy(image->pixels.begin(), image->pixels.end(),
-              data.begin() + static_cast<std::ptrdiff_t>(plane * i));
+    auto values = FrameValues(request.images(i), "images[" + std::to_string(i) + "]", width, height);
+    if (!values.ok()) return values.status();
+    std::copy(values->begin(), values->end(), data.begin() + static_cast<std::ptrdiff_t>(plane * i));
+  }
+  // The lit mask's frames, both or neither.
+  if (request.has_black_image() != request.has_white_image())
+    return core::InvalidArgument("black_image and white_image: give both or neither, got only " +
+                                 std::string(request.has_black_image() ? "black_image" : "white_image"));
+  std::optional<core::LitMeasurement> lit;
+  if (request.has_black_image()) {
+    int bits = 0;
+    auto black = FrameValues(request.black_image(), "black_image", width, height, &bits);
+    if (!black.ok()) return black.status();
+    auto white = FrameValues(request.white_image(), "white_image", width, height);
+    if (!white.ok()) return white.status();
+    auto lit_options = LitOptionsOfRequest(request.lit());
+    if (!lit_options.ok()) return lit_options.status();
+    lit_options->enabled = true;  // the frames are the request to use them
+    auto measured = core::MeasureLit(*black, *white, width, height, bits, *lit_options);
+    if (!measured.ok()) return WithPrefix(measured.status(), "lit: ");
+    lit = std::move(*measured);
   }
   // The calibration before the work: a bad file costs the client nothing.
   std::optional<scan::Calibration> calibration;
@@ -220,6 +248,7 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
   const core::ImageStack stack{k, height, width, data};
   auto map = core::Decode(*decoder, patterns->patterns, stack, *options);
   if (!map.ok()) return WithPrefix(map.status(), "decode: ");
+  if (lit) devices::KeepLitPixels(*lit, &*map);
   auto subcolumn =
       core::RefineColumns(*decoder, patterns->patterns, stack, *map, core::SubcolumnOptions{});
   if (!subcolumn.ok()) return WithPrefix(subcolumn.status(), "sub-column refinement: ");
@@ -237,11 +266,20 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
   *response.mutable_score() = ToImage(width, height, map->score);
   *response.mutable_disparity() = ToImage(width, height, disparity);
   response.set_decided_pixels(decided);
+  if (lit) {
+    *response.mutable_lit() = ToProto(&*lit);
+    response.set_unlit_pixels(lit->unlit);
+  }
   *response.mutable_subcolumn() = ToImage(width, height, *subcolumn);
   if (calibration) {
     auto geometry = TriangulatedGeometry(*calibration, *subcolumn, width, height, *triangulation);
     if (!geometry.ok()) return geometry.status();
     *response.mutable_geometry() = std::move(*geometry);
+    if (lit) {  // Triangulate saw the unlit pixels as undecided (NaN columns)
+      v1::ScanCounts* counts = response.mutable_geometry()->mutable_counts();
+      counts->set_unlit(lit->unlit);
+      counts->set_undecided(counts->undecided() - lit->unlit);
+    }
     std::vector<float> intensity(plane, 0.0f);
     for (int i = 0; i < k; ++i)
       for (std::size_t p = 0; p < plane; ++p)

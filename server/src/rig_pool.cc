@@ -113,6 +113,7 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
   info.set_spec(spec);
   info.set_kind(spec.substr(0, spec.find(':')));
   info.set_is_virtual(RigPool::IsVirtualSpec(spec));
+  info.set_simulated(RigPool::IsVirtualSpec(spec));
   if (opened) {
     const devices::RigDescription d = opened->Describe();
     info.set_kind(d.kind);
@@ -123,6 +124,7 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     info.set_bit_depth(d.bit_depth);
     info.set_supports_rows(d.supports_rows);
     info.set_scripted_poses(d.scripted_poses);
+    info.set_simulated(d.simulated);
     return info;
   }
   if (info.is_virtual()) {

@@ -207,6 +207,8 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   if (!calibration.ok()) return calibration.status();
   auto triangulation = TriangulationOfRequest(request.triangulation());
   if (!triangulation.ok()) return triangulation.status();
+  auto lit = LitOptionsOfRequest(request.lit());
+  if (!lit.ok()) return lit.status();
 
   auto held = lender_.Hold(spec, "scan");  // released and let go on every path out
   if (!held.ok()) return held.status();
@@ -240,6 +242,8 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   devices::ScanOptions scan_options;
   scan_options.decode = *options;
   scan_options.triangulation = *triangulation;
+  scan_options.lit = *lit;
+  scan_options.camera_bits = d.bit_depth;
   scan_options.capture_error_prefix = RigPrefix(spec);
   auto scanned = devices::ScanThroughRig(system, patterns->patterns, *decoder, *calibration, scan_options);
   if (!scanned.ok()) return scanned.status();
@@ -258,21 +262,27 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   projected.set_decoder(decoder->spec().ToString());
   *response.mutable_patterns() = std::move(projected);
   *response.mutable_decoder() = ToProto(*decoder);
+  *response.mutable_lit() = ToProto(scan_options.lit.enabled ? &scanned->lit : nullptr);
   if (request.return_images()) {
-    for (int i = 0; i < k; ++i) {
+    // As the rig delivered them: its bit depth's levels.
+    auto encode = [&](std::vector<float>::const_iterator first, v1::Frame* frame) {
       devices::CameraImage image;
       image.width = width;
       image.height = height;
       image.bit_depth = d.bit_depth;
-      const auto first = images.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(i) * plane);
       image.pixels.assign(first, first + static_cast<std::ptrdiff_t>(plane));
       const devices::EncodedFrame encoded = devices::EncodeFrame(image);
-      v1::Frame* frame = response.add_images();
       frame->set_width(encoded.width);
       frame->set_height(encoded.height);
       frame->set_bit_depth(encoded.bit_depth);
       frame->set_format(static_cast<v1::PixelFormat>(encoded.format));
       frame->set_data(encoded.data);
+    };
+    for (int i = 0; i < k; ++i)
+      encode(images.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(i) * plane), response.add_images());
+    if (scan_options.lit.enabled) {
+      encode(scanned->black.cbegin(), response.mutable_black_image());
+      encode(scanned->white.cbegin(), response.mutable_white_image());
     }
   }
   if (request.return_truth()) {

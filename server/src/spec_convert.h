@@ -10,6 +10,7 @@
 
 #include "sltune/core/cost.h"
 #include "sltune/core/decode.h"
+#include "sltune/core/lit_mask.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/metrics.h"
 #include "sltune/core/pattern_set.h"
@@ -124,5 +125,9 @@ core::StatusOr<scan::TriangulationOptions> TriangulationOfRequest(
 // points and their pixels, the counts, and the camera's intrinsics.
 v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& calibration,
                          int width, int height);
+// LitOptions (unset: core's defaults), checked: INVALID_ARGUMENT names "lit.FIELD".
+core::StatusOr<core::LitOptions> LitOptionsOfRequest(const v1::LitOptions& options);
+// What set a lit mask (zero and enabled = false when `lit` is null).
+v1::LitLevels ToProto(const core::LitMeasurement* lit);
 
 }  // namespace sltune::server

@@ -131,6 +131,7 @@ v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& c
   counts->set_out_of_range(depth.counts.out_of_range);
   counts->set_outside_projector(depth.counts.outside_projector);
   counts->set_unconverged(depth.counts.unconverged);
+  counts->set_unlit(depth.counts.unlit);
   v1::CameraIntrinsics* camera = out.mutable_camera();
   camera->set_width(width);
   camera->set_height(height);
@@ -138,6 +139,27 @@ v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& c
   camera->set_fy(calibration.camera.matrix(1, 1));
   camera->set_cx(calibration.camera.matrix(0, 2));
   camera->set_cy(calibration.camera.matrix(1, 2));
+  return out;
+}
+
+core::StatusOr<core::LitOptions> LitOptionsOfRequest(const v1::LitOptions& in) {
+  core::LitOptions options;
+  if (in.has_disabled()) options.enabled = !in.disabled();
+  if (in.has_noise_sigmas()) options.noise_sigmas = in.noise_sigmas();
+  if (in.has_min_contrast_fraction()) options.min_contrast_fraction = in.min_contrast_fraction();
+  if (in.has_noise()) options.noise = in.noise();
+  SLTUNE_RETURN_IF_ERROR(options.Check());  // its messages name "lit.FIELD"
+  return options;
+}
+
+v1::LitLevels ToProto(const core::LitMeasurement* lit) {
+  v1::LitLevels out;
+  if (lit == nullptr) return out;
+  out.set_enabled(true);
+  out.set_noise(lit->noise);
+  out.set_noise_measured(lit->noise_measured);
+  out.set_contrast(lit->contrast);
+  out.set_threshold(lit->threshold);
   return out;
 }
 

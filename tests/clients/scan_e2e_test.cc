@@ -74,16 +74,17 @@ TEST_F(ScanEndToEndTest, CalibrateScanDecodeAndOpen3dReadsTheFiles) {
   EXPECT_EQ(file.at("poses_used").get<int>(), 4);
 
   // A scan of sim:objects (the same camera and projector) with a code that
-  // decodes 98% of the pixels exactly (Gray, K = 12), so that the depth
-  // checks the geometry, not the code (docs/scanning.md compares codes).
+  // decodes 98% of the pixels exactly (Gray, K = 12: its own K without -K,
+  // issue 30), so that the depth checks the geometry, not the code
+  // (docs/scanning.md compares codes).
   const auto scan = dir_.path() / "scan";
   const CliResult scanned = Cli({"--json", "scan", "sim:objects", "--calibration", cal.string(), "--code", "gray",
-                                 "-K", "12", "--decoder", "zncc", "--score", "--save-images", "-o", scan.string()});
+                                 "--decoder", "zncc", "--score", "--save-images", "-o", scan.string()});
   ASSERT_EQ(scanned.exit_code, 0) << scanned.err << scanned.out;
   const json summary = json::parse(scanned.out);
   const json& counts = summary.at("counts");
   auto count = [&](const char* key) { return std::stoll(counts.value(key, std::string("0"))); };
-  EXPECT_EQ(count("points") + count("undecided") + count("grazing") + count("behind") + count("out_of_range") +
+  EXPECT_EQ(count("points") + count("unlit") + count("undecided") + count("grazing") + count("behind") + count("out_of_range") +
                 count("outside_projector") + count("unconverged"),
             count("pixels"));
   EXPECT_EQ(count("pixels"), 640 * 480);
@@ -91,8 +92,12 @@ TEST_F(ScanEndToEndTest, CalibrateScanDecodeAndOpen3dReadsTheFiles) {
   const json& score = summary.at("score");
   EXPECT_LT(score.at("median_abs_error_mm").get<double>(), 3.0) << summary.dump();
   EXPECT_GT(score.at("within_half_percent").get<double>(), 0.95) << summary.dump();
+  // The lit check (on by default): the shadows' pixels are counted unlit and get no point.
+  EXPECT_GT(count("unlit"), 0) << summary.dump();
+  EXPECT_EQ(score.at("points_off_truth").get<long long>(), 0) << summary.dump();
+  EXPECT_GT(summary.at("lit").value("threshold", 0.0), 0.0) << summary.dump();
   for (const char* name : {"cloud.ply", "depth.png", "depth.npy", "intrinsics.json", "cloud.png", "capture_00.png",
-                           "capture_11.png"})
+                           "capture_11.png", "black.png", "white.png"})
     EXPECT_TRUE(std::filesystem::exists(scan / name)) << name;
   const NpyFloat32 depth = DecodeNpyFloat32(ReadFile(scan / "depth.npy"));
   ASSERT_EQ(depth.shape, (std::vector<std::size_t>{480, 640}));
@@ -102,8 +107,9 @@ TEST_F(ScanEndToEndTest, CalibrateScanDecodeAndOpen3dReadsTheFiles) {
 
   // The saved captures decoded again through the same calibration: the same depth, bit for bit.
   const auto decoded = dir_.path() / "decoded";
-  std::vector<std::string> args = {"decode", "--code", "gray", "-K", "12", "--decoder", "zncc", "--num-columns", "1024",
-                                   "--calibration", cal.string(), "-o", decoded.string()};
+  std::vector<std::string> args = {"decode", "--code", "gray", "--decoder", "zncc", "--num-columns", "1024",
+                                   "--calibration", cal.string(), "-o", decoded.string(),
+                                   "--black", (scan / "black.png").string(), "--white", (scan / "white.png").string()};
   for (int k = 0; k < 12; ++k) {
     char name[32];
     std::snprintf(name, sizeof name, "capture_%02d.png", k);
@@ -125,6 +131,28 @@ TEST_F(ScanEndToEndTest, CalibrateScanDecodeAndOpen3dReadsTheFiles) {
   const json read = json::parse(ReadText(dir_.path() / "open3d.out"));
   EXPECT_EQ(read.at("points").get<long long>(), count("points"));
   EXPECT_NEAR(read.at("fx").get<double>(), file.at("camera").at("fx").get<double>(), 1e-9);
+}
+
+// Issue 30's small mismatches that the CLI shows: `rigs SPEC` prints the
+// rig's row support and scripted poses (docs/cli.md), and `eval
+// --tune-decoder` without --decoder tunes zncc-nn5 (its help) instead of
+// refusing zncc5.
+TEST_F(ScanEndToEndTest, RigsSpecShowsRowsAndPosesAndEvalTunesZnccNnByDefault) {
+  const CliResult rig = Cli({"rigs", "sim:calib"});
+  ASSERT_EQ(rig.exit_code, 0) << rig.err;
+  EXPECT_NE(rig.out.find("scripted poses"), std::string::npos) << rig.out;
+  EXPECT_NE(rig.out.find("supported (patterns along rows"), std::string::npos) << rig.out;
+  EXPECT_NE(rig.out.find("simulated"), std::string::npos) << rig.out;
+  const CliResult listed = Cli({"--json", "rigs", "sim:calib"});
+  ASSERT_EQ(listed.exit_code, 0) << listed.err;
+  const json info = json::parse(listed.out);
+  const int poses = info.value("scripted_poses", 0);
+  EXPECT_GT(poses, 0);
+  EXPECT_NE(rig.out.find("scripted poses  " + std::to_string(poses)), std::string::npos) << rig.out;
+
+  const CliResult tuned = Cli({"--json", "eval", "--rig", "sim:board", "--code", "hamiltonian", "--tune-decoder", "2"});
+  ASSERT_EQ(tuned.exit_code, 0) << tuned.err;
+  EXPECT_EQ(json::parse(tuned.out).at("decoder").value("kind", std::string()), "zncc-nn5") << tuned.out;
 }
 
 TEST_F(ScanEndToEndTest, RefusesWhatCannotWork) {

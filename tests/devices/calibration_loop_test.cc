@@ -1,5 +1,6 @@
 // The calibration loop through the virtual rig (devices/calibration_loop.h):
 // a repeated pose is refused by scan::AssessPose and the fit uses the others,
+// every distinct scripted pose is kept even when it adds nothing,
 // the per-pose callback comes once per pose in order, the stop predicate ends
 // the loop, and too few kept poses give no fit.
 #include "sltune/devices/calibration_loop.h"
@@ -64,6 +65,30 @@ TEST(CalibrationLoopTest, ARepeatedPoseIsRefusedAndTheOthersCalibrate) {
   ASSERT_FALSE(phases.empty());
   EXPECT_EQ(phases.front().rfind("0 ", 0), 0u) << phases.front();
   EXPECT_EQ(phases.back(), "4 calibrating");
+}
+
+// A scripted run keeps every scripted pose whose board it found, also one
+// that AssessPose finds adds nothing (sim:calib has one: before this rule the
+// loop kept 9 of its 10 poses, docs/scanning.md).
+TEST(CalibrationLoopTest, EveryScriptedPoseIsKeptEvenOneThatAddsNothing) {
+  std::unique_ptr<Rig> rig = AcquiredCalib();
+  ASSERT_NE(rig, nullptr);
+  CalibrationLoopOptions options;
+  for (int pose = 0; pose < rig->Describe().scripted_poses; ++pose) options.poses.push_back(pose);
+  ASSERT_GE(options.poses.size(), 4u);
+  auto captured = CaptureCalibrationPoses(*rig, kLoopOwner, {}, options);
+  ASSERT_TRUE(captured.ok()) << captured.status().ToString();
+  int adding_nothing = 0;
+  for (const PoseOutcome& outcome : captured->outcomes) {
+    ASSERT_TRUE(outcome.captured.found) << outcome.index << ": " << outcome.reason;
+    EXPECT_TRUE(outcome.accepted) << outcome.index << ": " << outcome.reason;
+    if (outcome.assessment && outcome.assessment->adds_nothing) {
+      ++adding_nothing;
+      EXPECT_NE(outcome.reason.find("kept as a scripted pose"), std::string::npos) << outcome.reason;
+    }
+  }
+  EXPECT_GE(adding_nothing, 1) << "sim:calib scripts a pose that adds nothing: the rule must have been met";
+  EXPECT_EQ(captured->kept.size(), options.poses.size());
 }
 
 TEST(CalibrationLoopTest, TheStopPredicateEndsTheLoop) {

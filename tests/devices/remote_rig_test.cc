@@ -297,6 +297,9 @@ TEST(RemoteRig, CapturesEqualALocalVirtualRigBitForBit) {
   EXPECT_EQ(r.camera_width, l.camera_width);
   EXPECT_EQ(r.camera_height, l.camera_height);
   EXPECT_EQ(r.bit_depth, l.bit_depth);
+  // The agent advertises is_virtual: the remote rig says its images are simulated.
+  EXPECT_TRUE(l.simulated);
+  EXPECT_TRUE(r.simulated);
   ASSERT_TRUE(local->Acquire("t").ok());
   ASSERT_TRUE(remote->Acquire("t").ok());
   // Three captures: the simulator seeds each capture's noise with its capture

@@ -30,9 +30,9 @@ struct ObjectsRig {
   scan::Calibration calibration;  // the scene's own geometry
 };
 
-ObjectsRig OpenObjects() {
+ObjectsRig OpenObjects(const std::string& spec = "sim:objects") {
   ObjectsRig out;
-  auto rig = CreateRig("sim:objects");
+  auto rig = CreateRig(spec);
   EXPECT_TRUE(rig.ok()) << rig.status().ToString();
   if (!rig.ok()) return out;
   out.rig = std::move(*rig);
@@ -75,7 +75,7 @@ TEST(ScanPipelineTest, GrayThroughTheTrueGeometryMatchesTheMaskedTruth) {
   EXPECT_GT(scanned->timings.capture_s + scanned->timings.decode_s + scanned->timings.triangulate_s,
             0);
   const scan::TriangulationCounts& counts = scanned->depth.counts;
-  EXPECT_EQ(counts.points + counts.undecided + counts.grazing + counts.behind +
+  EXPECT_EQ(counts.points + counts.unlit + counts.undecided + counts.grazing + counts.behind +
                 counts.out_of_range + counts.outside_projector + counts.unconverged,
             static_cast<long long>(plane));
   EXPECT_GT(counts.points, static_cast<long long>(plane / 2));
@@ -89,6 +89,68 @@ TEST(ScanPipelineTest, GrayThroughTheTrueGeometryMatchesTheMaskedTruth) {
   EXPECT_GT(score.scanned, score.valid_pixels * 9 / 10);
   EXPECT_LT(score.median_abs_error_mm, 3.0);
   EXPECT_GT(score.within_half_percent, 0.95);
+}
+
+// Points on pixels the projector never lit, and the valid pixels that got a
+// point, of one scan scored against the simulator's valid mask.
+struct ShadowScore {
+  long long points_off_truth = 0, scanned = 0, unlit = 0;
+};
+ShadowScore ScanShadows(const std::string& spec, bool lit_check) {
+  ShadowScore out;
+  ObjectsRig objects = OpenObjects(spec);
+  EXPECT_NE(objects.rig, nullptr);
+  if (objects.rig == nullptr) return out;
+  EXPECT_TRUE(objects.rig->Acquire(kScanOwner).ok());
+  RigImagingSystem system(*objects.rig, kScanOwner);
+  core::HamiltonianSpec hamiltonian;
+  hamiltonian.num_columns = system.num_columns();
+  hamiltonian.num_patterns = 4;
+  auto patterns = core::MakeHamiltonian(hamiltonian);
+  EXPECT_TRUE(patterns.ok()) << patterns.status().ToString();
+  if (!patterns.ok()) return out;
+  ScanOptions options;
+  options.lit.enabled = lit_check;
+  options.camera_bits = objects.rig->Describe().bit_depth;
+  auto scanned = ScanThroughRig(system, *patterns, ZnccDecoder(4), objects.calibration, options);
+  EXPECT_TRUE(scanned.ok()) << scanned.status().ToString();
+  if (!scanned.ok()) return out;
+  auto truth = sim::ValidTruthOf(*objects.rig);
+  EXPECT_TRUE(truth.ok());
+  if (!truth.ok()) return out;
+  const scan::DepthScore score = scan::ScoreDepth(scanned->depth.depth_m, truth->depth);
+  const scan::TriangulationCounts& c = scanned->depth.counts;
+  EXPECT_EQ(c.points + c.unlit + c.undecided + c.grazing + c.behind + c.out_of_range + c.outside_projector +
+                c.unconverged,
+            static_cast<long long>(scanned->width) * scanned->height);
+  EXPECT_EQ(c.unlit, scanned->lit.unlit);
+  EXPECT_EQ(scanned->black.empty(), !lit_check);
+  return {score.points_off_truth, score.scanned, c.unlit};
+}
+
+// Issue 30: a scan decided every pixel, so the projector's shadows became
+// points (about 6000 on sim:objects with this code). With the lit check (the
+// default) none is left, and at least 99% of the valid pixels keep a point.
+TEST(ScanPipelineTest, NoPointsWhereTheProjectorNeverShone) {
+  const ShadowScore before = ScanShadows("sim:objects", false);
+  const ShadowScore after = ScanShadows("sim:objects", true);
+  EXPECT_GT(before.points_off_truth, 1000) << "the scene has shadows: the check must matter";
+  EXPECT_EQ(before.unlit, 0);
+  EXPECT_EQ(after.points_off_truth, 0);
+  EXPECT_GT(after.unlit, before.points_off_truth);
+  EXPECT_GE(after.scanned, before.scanned * 99 / 100) << before.scanned << " valid pixels with a point before";
+}
+
+// The real-like rig scatters 10% of the light into the shadows and blurs
+// their edges: most of the shadows' points go, at no cost to the lit pixels
+// (measured: 9358 points on never-lit pixels before, about 1900 after, all
+// within two pixels of a lit one; docs/scanning.md).
+TEST(ScanPipelineTest, MostShadowPointsGoOnTheRealLikeRig) {
+  const ShadowScore before = ScanShadows("sim:objects_real", false);
+  const ShadowScore after = ScanShadows("sim:objects_real", true);
+  EXPECT_GT(before.points_off_truth, 5000);
+  EXPECT_LT(after.points_off_truth, before.points_off_truth / 3);
+  EXPECT_GE(after.scanned, before.scanned * 99 / 100);
 }
 
 TEST(ScanPipelineTest, ErrorsSayWhichStepFailed) {

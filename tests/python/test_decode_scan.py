@@ -35,6 +35,9 @@ def test_scan_arrays_and_counts(client, scan):
     assert counts["pixels"] == shape[0] * shape[1]
     assert counts["points"] == len(scan.points) == np.count_nonzero(np.isfinite(scan.depth)) > 1000
     assert sum(v for k, v in counts.items() if k != "pixels") == counts["pixels"]
+    # The lit check: no point where the simulator has no truth (shadows, outside the projector).
+    assert counts["unlit"] > 0
+    assert np.count_nonzero(np.isfinite(scan.depth) & ~np.isfinite(scan.truth_depth)) == 0
     y, x = np.divmod(scan.point_pixels, shape[1])
     np.testing.assert_array_equal(scan.points[:, 2], scan.depth[y, x])
     both = np.isfinite(scan.depth) & np.isfinite(scan.truth_depth)
@@ -47,7 +50,8 @@ def test_scan_arrays_and_counts(client, scan):
 def test_decode_of_the_daemons_captures_gives_the_scans_columns(client, scan):
     """The scan's own K captures, uploaded again: the same columns, bit for bit."""
     rig = client.rig(RIG)
-    kwargs = dict(num_columns=rig.projector_columns, bit_depth=scan.bit_depth)
+    assert scan.black is not None and scan.white is not None  # the lit check's frames
+    kwargs = dict(num_columns=rig.projector_columns, bit_depth=scan.bit_depth, black=scan.black, white=scan.white)
     subcolumn = client.decode(scan.images, "mps16", "zncc5", subcolumn=True, **kwargs)
     np.testing.assert_array_equal(subcolumn, scan.column)  # NaN where undecided, in both
     column = client.decode(scan.images, "mps16", "zncc5", **kwargs)

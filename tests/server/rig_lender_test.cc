@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "result_source.h"
+#include "rig_pool.h"
 #include "sltune/devices/rig.h"
 
 namespace sltune::server {
@@ -161,6 +162,41 @@ v1::GetResultRequest ResultOf(const std::string& session, const std::string& che
   request.set_session_id(session);
   request.set_checkpoint_id(checkpoint);
   return request;
+}
+
+// A rig as a remote agent serving a simulator describes itself (RemoteRig).
+class AgentServedSimulator final : public devices::Rig {
+ protected:
+  devices::RigDescription DoDescribe() const override {
+    devices::RigDescription d;
+    d.spec = "remote:127.0.0.1:7300";
+    d.kind = "remote";
+    d.projector_columns = 64;
+    d.projector_rows = 48;
+    d.camera_width = 32;
+    d.camera_height = 24;
+    d.simulated = true;
+    return d;
+  }
+  core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet&,
+                                                              const devices::CaptureOptions&) override {
+    return core::Internal("not used");
+  }
+};
+
+// Issue 30: an agent that advertises is_virtual was listed with nothing that
+// said so. RigInfo.simulated carries it; is_virtual stays the scheduling
+// class (a remote rig runs one session at a time, whatever it serves).
+TEST(DescribeSpec, ARemoteRigServingASimulatorIsSimulatedButNotRunConcurrently) {
+  AgentServedSimulator rig;
+  auto info = DescribeSpec("remote:127.0.0.1:7300", &rig);
+  ASSERT_TRUE(info.ok()) << info.status().ToString();
+  EXPECT_TRUE(info->simulated());
+  EXPECT_FALSE(info->is_virtual());
+  auto preset = DescribeSpec("sim:board", nullptr);
+  ASSERT_TRUE(preset.ok()) << preset.status().ToString();
+  EXPECT_TRUE(preset->simulated());
+  EXPECT_TRUE(preset->is_virtual());
 }
 
 TEST(ResultSource, ReadsEachSessionResultOnceForPatternsAndDecoder) {

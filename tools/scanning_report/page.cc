@@ -32,8 +32,9 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
    (`devices::CalibrateThroughRig`; [calibration.md](calibration.md), "The procedure"): a
    lit image for the camera's corners, Gray + phase-shift codes along the projector's
    columns and along its rows, the projector's corners by local homographies
-   (`devices::CaptureCalibrationPose`); a pose is kept only if `scan::AssessPose` finds
-   that it adds a new tilt or new image area to the poses kept before it; then
+   (`devices::CaptureCalibrationPose`); `scan::AssessPose` judges whether a pose adds a
+   new tilt or new image area to the poses kept before it, and a scripted pose is kept
+   either way (only a live one that adds nothing is refused); then
    `scan::Calibrate` over the kept poses (OpenCV's `calibrateCamera` for each device, then
    `stereoCalibrate`). The simulator's geometry is
    read only afterwards, to report the calibration's error in the table below. The
@@ -48,7 +49,8 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
    auto-tuned code: its own). No optimiser sees the scanned scene.
 3. **Scan** of the objects scene (shapes at 0.9-1.5 m with occlusions and shadows) with
    every code and decoder by the pipeline of the daemon's `Scan` (`devices::ScanThroughRig`):
-   K captures, `core::Decode`, sub-column refinement (`core::RefineColumns`, default:
+   K captures and a black and a white frame, `core::Decode` of the pixels the projector
+   lit (below), sub-column refinement (`core::RefineColumns`, default:
    parabola), `scan::Triangulate` (camera ray against the decoded column's plane, default
    options) through the calibration of step 1; then `scan::EncodePly` and `cloud.ply` written to a scratch directory. The time is from the
    start of the first capture to the written PLY, on the machine below.
@@ -58,8 +60,29 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
    over the valid pixels that got a point; *within 1 mm* and *within 0.5%* (of the true
    depth) are fractions of **all** valid pixels, so a valid pixel without a point counts
    as a miss; *points* counts every triangulated point, including those on pixels that
-   are not scored. The pixels left out by the triangulation are counted by kind
-   (undecided: no decoded column; grazing; outside the projector's rows; other).
+   are not scored; *points on never-lit pixels* counts the points on pixels the simulator
+   does not mark valid (its shadows, outside the projector's frame), and *points > 10 mm
+   off* the valid pixels whose point lies more than 10 mm from the true depth. The
+   pixels left out are counted by kind (unlit: the scan's lit check refused them, below;
+   undecided: no decoded column; grazing; outside the projector's rows; other).
+
+**Pixels the projector never lit.** A decoder matches any pixel's K values to some
+column, so a pixel in the projector's shadow, which sees only noise or light scattered
+from its surroundings, would become a point as confident as any. Every scan (the
+daemon's `Scan`, `sltune scan`, `sltune decode --calibration` given the scan's black and
+white frames, and this page) therefore captures a black and a white frame with the K
+patterns (two captures more: the one signal that does not depend on the code, where a
+code's own range at a pixel depends on its column, and a white-lit texture besides) and
+decides only the pixels whose white - black exceeds
+max(Z x sqrt(2) x noise, F x contrast) (`core::MeasureLit`): *noise* is the camera's at
+the black level, measured in the black frame (the robust spread of neighbouring pixels'
+differences, at least the quantisation's), or given (`--lit-noise`, e.g. `sltune rig
+check`'s figure); *contrast* is the rig's lit contrast, the median white - black of the
+pixels above the noise term. The noise term (Z = 5 deviations, `--lit-sigmas`) refuses
+pixels with no light at all; the contrast term (F = 0.25, `--lit-fraction`) the pixels
+only interreflections reach. Lower F keeps more of dark and grazing surfaces, higher F
+removes more of the light scattered into shadows; `--no-lit-check` decides every pixel.
+The refused pixels are counted *unlit* (in `ScanCounts`, the CLI's table and its JSON).
 )";
 
 constexpr const char* kCalibrationIntro = R"(
@@ -234,7 +257,8 @@ std::string CalibrationParagraph(const CalibrationRun& c) {
 std::string ResultsTable(const RigRun& r) {
   std::vector<std::vector<std::string>> rows = {
       {"code", "decoder", "median \\|error\\| (mm)", "within 1 mm", "within 0.5%", "points",
-       "left out: undecided / grazing / outside projector / other", "capture to PLY (s)",
+       "points on never-lit pixels", "points > 10 mm off",
+       "left out: unlit / undecided / grazing / outside projector / other", "capture to PLY (s)",
        "median \\|column error\\|"}};
   for (const Code& c : r.codes)
     for (const std::string d : {"zncc5", "zncc-nn5"}) {
@@ -245,7 +269,8 @@ std::string ResultsTable(const RigRun& r) {
       rows.push_back({c.name, dec, Fixed(x.score.median_abs_error_mm, 2),
                       report::Percent(x.within_1mm_of_valid()),
                       report::Percent(x.within_half_percent_of_valid()), std::to_string(n.points),
-                      std::to_string(n.undecided) + " / " + std::to_string(n.grazing) + " / " +
+                      std::to_string(x.score.points_off_truth), std::to_string(x.score.beyond_10mm),
+                      std::to_string(n.unlit) + " / " + std::to_string(n.undecided) + " / " + std::to_string(n.grazing) + " / " +
                           std::to_string(n.outside_projector) + " / " +
                           std::to_string(n.behind + n.out_of_range + n.unconverged),
                       Fixed(x.seconds, 2), Fixed(x.median_column_error, 2)});

@@ -88,9 +88,12 @@ ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const 
   Require(report::MakeDirectories(dir), "scratch directory");
 
   const auto t0 = Clock::now();
-  // The daemon's Scan pipeline with its default options.
+  // The daemon's Scan pipeline with its default options (the lit check on,
+  // with the camera's quantisation floor, as the daemon's Scan sets it).
+  devices::ScanOptions options;
+  options.camera_bits = objects.rig->Describe().bit_depth;
   const devices::RigScan scanned =
-      Require(devices::ScanThroughRig(*objects.system, code.patterns, decoder, calibration),
+      Require(devices::ScanThroughRig(*objects.system, code.patterns, decoder, calibration, options),
               "scan " + code.name);
   const auto t4 = Clock::now();
   const scan::DepthMap& depth = scanned.depth;
@@ -156,12 +159,15 @@ json ScanJson(const ScanResult& r) {
           {"within_1mm_of_scanned", r.score.within_1mm},
           {"within_half_percent_of_scanned", r.score.within_half_percent},
           {"points", c.points},
+          {"points_on_never_lit_pixels", r.score.points_off_truth},
+          {"points_beyond_10mm", r.score.beyond_10mm},
           {"median_abs_column_error",
            std::isfinite(r.median_column_error) ? json(r.median_column_error) : json()},
           {"within_1_column_of_valid", r.within_1_column},
           {"counts",
            {{"decoded", c.decoded},
             {"points", c.points},
+            {"unlit", c.unlit},
             {"undecided", c.undecided},
             {"grazing", c.grazing},
             {"behind", c.behind},

@@ -171,10 +171,13 @@ class Client:
                               decoder=Decoder.from_proto(r.decoder), capture_s=r.capture_s, decode_s=r.decode_s)
 
     def decode(self, images: np.ndarray, patterns: Patterns, decoder: DecoderArg = None, *,
-               num_columns: int = 0, bit_depth: Optional[int] = None, subcolumn: bool = False) -> np.ndarray:
+               num_columns: int = 0, bit_depth: Optional[int] = None, subcolumn: bool = False,
+               black: Optional[np.ndarray] = None, white: Optional[np.ndarray] = None) -> np.ndarray:
         """Decodes K camera images (K, H, W) into each pixel's projector column, (H, W)
         float32 with NaN where undecided; ``subcolumn=True``: refined to sub-column.
-        ``num_columns``: N, needed only for a classic code's name."""
+        ``num_columns``: N, needed only for a classic code's name. ``black`` and
+        ``white`` (both or neither, (H, W) like the images, e.g. a scan's): only the
+        pixels they say the projector lit are decided (docs/scanning.md)."""
         stack = np.asarray(images)
         if stack.ndim != 3:
             raise ValueError(f"images: expected a (K, H, W) array, got shape {stack.shape}")
@@ -182,6 +185,11 @@ class Client:
                                    images=[frame(image, bit_depth) for image in stack], num_columns=num_columns)
         if decoder is not None:
             request.decoder.CopyFrom(self._decoder_source(decoder))
+        if (black is None) != (white is None):
+            raise ValueError("black and white: give both or neither")
+        if black is not None:
+            request.black_image.CopyFrom(frame(black, bit_depth))
+            request.white_image.CopyFrom(frame(white, bit_depth))
         r = self._call("Decode", request, timeout=None)
         if subcolumn:
             return float_image(r.subcolumn)
@@ -236,7 +244,9 @@ class Client:
                           intrinsics=intrinsics, intensity=float_image(r.intensity), column=float_image(r.column),
                           images=images, bit_depth=r.images[0].bit_depth if len(r.images) else 0,
                           truth_depth=float_image(r.truth_depth), capture_s=r.capture_s,
-                          decode_s=r.decode_s, triangulate_s=r.triangulate_s)
+                          decode_s=r.decode_s, triangulate_s=r.triangulate_s,
+                          black=frame_array(r.black_image) if r.HasField("black_image") else None,
+                          white=frame_array(r.white_image) if r.HasField("white_image") else None)
 
     # ---- argument conversions -------------------------------------------------------
 

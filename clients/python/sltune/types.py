@@ -216,7 +216,7 @@ class ScanResult:
     depth: np.ndarray                   # (H, W) metres along the camera's z, NaN = no point
     points: np.ndarray                  # (M, 3) x y z metres, camera frame (x right, y down, z forward)
     point_pixels: np.ndarray            # (M,) y * W + x of each point
-    counts: dict                        # pixels, points, undecided, grazing, behind, ... (ScanCounts)
+    counts: dict                        # pixels, points, unlit, undecided, grazing, behind, ... (ScanCounts)
     intrinsics: dict                    # width, height, fx, fy, cx, cy of the calibration's camera
     intensity: np.ndarray               # (H, W) mean of the K captures, [0, 1]
     column: np.ndarray                  # (H, W) sub-column projector column, NaN = undecided
@@ -226,6 +226,9 @@ class ScanResult:
     capture_s: float
     decode_s: float
     triangulate_s: float
+    # return_images with the lit check: its black and white frames (H, W), as the captures
+    black: Optional[np.ndarray] = None
+    white: Optional[np.ndarray] = None
 
 
 @dataclass(frozen=True)

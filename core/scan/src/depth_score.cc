@@ -12,7 +12,10 @@ DepthScore ScoreDepth(const std::vector<float>& depth, const std::vector<float>&
   long long within_1mm = 0, within_relative = 0;
   for (std::size_t i = 0; i < truth.size(); ++i) {
     const double t = truth[i];
-    if (!std::isfinite(t)) continue;
+    if (!std::isfinite(t)) {
+      score.points_off_truth += std::isfinite(depth[i]);
+      continue;
+    }
     ++score.valid_pixels;
     const double z = depth[i];
     if (!std::isfinite(z)) continue;
@@ -20,6 +23,7 @@ DepthScore ScoreDepth(const std::vector<float>& depth, const std::vector<float>&
     errors_mm.push_back(1000.0 * error);
     within_1mm += error <= 1e-3;
     within_relative += error <= 0.005 * t;
+    score.beyond_10mm += error > 10e-3;
   }
   score.scanned = static_cast<long long>(errors_mm.size());
   if (errors_mm.empty()) return score;

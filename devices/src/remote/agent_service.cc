@@ -201,7 +201,7 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
     if (status.ok()) {
       reply->set_spec(description_.spec);
       reply->set_kind(description_.kind);
-      reply->set_is_virtual(description_.kind == "sim");
+      reply->set_is_virtual(description_.simulated);
       reply->set_projector_columns(description_.projector_columns);
       reply->set_projector_rows(description_.projector_rows);
       reply->set_camera_width(description_.camera_width);

@@ -137,6 +137,7 @@ class RemoteRig final : public Rig {
     description_ = info.rig;
     description_.spec = spec_;
     description_.kind = "remote";
+    description_.simulated = info.is_virtual;  // what the agent serves
     keeper_ = std::thread([this] { KeeperLoop(); });
   }
 

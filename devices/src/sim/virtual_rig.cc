@@ -19,6 +19,7 @@ class VirtualRig final : public Rig {
     RigDescription d;
     d.spec = spec_;
     d.kind = "sim";
+    d.simulated = true;
     d.projector_columns = s.projector.columns;
     d.projector_rows = s.projector.rows;
     d.camera_width = s.camera.width;

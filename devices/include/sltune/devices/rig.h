@@ -77,6 +77,9 @@ struct RigDescription {
   int bit_depth = 8;          // camera quantisation, bits per pixel
   bool supports_rows = false;  // captures with PatternAxis::kRows are possible
   int scripted_poses = 0;      // target poses CaptureOptions::pose may name; 0 for every real rig
+  // The images come from the simulator: a virtual rig, or a remote agent
+  // serving one (its RigAgent Describe says is_virtual).
+  bool simulated = false;
 };
 
 // Counters of a rig's captures since it was created. Deltas of two readings

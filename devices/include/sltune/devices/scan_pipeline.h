@@ -1,6 +1,7 @@
 // One scan through a rig (docs/scanning.md): the patterns captured through the
-// rig, core::Decode, core::RefineColumns and scan::Triangulate through a
-// calibration, plus each pixel's mean intensity over the captures. The one
+// rig with a black and a white frame, core::Decode on the pixels the
+// projector lit (core::MeasureLit), core::RefineColumns and scan::Triangulate
+// through a calibration, plus each pixel's mean intensity over the captures. The one
 // home of that pipeline: the daemon's Scan and the doc generators
 // (tools/scanning_report/) call it, so a page's numbers are the product's.
 #pragma once
@@ -10,6 +11,7 @@
 
 #include "sltune/core/decode.h"
 #include "sltune/core/imaging.h"
+#include "sltune/core/lit_mask.h"
 #include "sltune/core/status.h"
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/triangulation.h"
@@ -20,6 +22,9 @@ struct ScanOptions {
   core::DecodeOptions decode;
   core::SubcolumnOptions subcolumn;
   scan::TriangulationOptions triangulation;
+  // Which pixels count as lit (lit.enabled: two more captures, black and white).
+  core::LitOptions lit;
+  int camera_bits = 0;  // the camera's bit depth, for the noise's quantisation floor (0 = none)
   // Put before the errors of the capture (the rig's own), so that the caller's
   // messages name its rig, e.g. the daemon's `rig "sim:objects": `.
   std::string capture_error_prefix;
@@ -36,15 +41,20 @@ struct RigScan {
   std::vector<float> images;     // the captures, [k][y][x], in [0, 1]
   std::vector<float> column;     // the refined projector column, NaN = undecided
   std::vector<float> intensity;  // the mean of the K captures
-  scan::DepthMap depth;          // Triangulate's depth, points and counts
+  // With options.lit.enabled: the black and white frames and what they say
+  // (else empty, and every pixel counts as lit).
+  std::vector<float> black, white;
+  core::LitMeasurement lit;
+  scan::DepthMap depth;          // Triangulate's depth, points and counts (unlit included)
   ScanTimings timings;
 };
 
 // Scans with `patterns` (N = system.num_columns()) decoded by `decoder`,
-// through `calibration`, whose camera must be the system's size. Errors: the
-// capture's (after options.capture_error_prefix), and those of the decode,
-// the refinement and the triangulation prefixed "decode: ", "sub-column
-// refinement: " and "triangulation: ".
+// through `calibration`, whose camera must be the system's size. A pixel the
+// lit mask refuses gets no column (NaN) and is counted unlit, not undecided.
+// Errors: the capture's (after options.capture_error_prefix), and those of
+// the lit mask, the decode, the refinement and the triangulation prefixed
+// "lit: ", "decode: ", "sub-column refinement: " and "triangulation: ".
 core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
                                        const core::PatternSet& patterns,
                                        const core::Decoder& decoder,
@@ -55,5 +65,10 @@ core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
 // intensity in a scan's cloud.
 std::vector<float> MeanIntensity(const std::vector<float>& images, int num_patterns,
                                  std::size_t plane);
+
+// Refuses the pixels `lit` does not mark (column -1, score NaN): what a scan
+// does between Decode and RefineColumns. lit.lit must be empty (no mask) or
+// the map's size.
+void KeepLitPixels(const core::LitMeasurement& lit, core::CorrespondenceMap* map);
 
 }  // namespace sltune::devices

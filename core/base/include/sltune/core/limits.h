@@ -112,4 +112,11 @@ inline constexpr RealRange kCaptureRateRange = OpenClosed(0, kMaxCaptureRateHz);
 inline constexpr IntRange kMaxCapturesRange{1, 1000000000000000LL};
 inline constexpr RealRange kMaxRigMinutesRange = OpenClosed(0, 1e9);
 
+// ---- a scan's lit mask (lit_mask.h): its options' defaults and ranges -------
+inline constexpr double kDefaultLitNoiseSigmas = 5.0;
+inline constexpr RealRange kLitNoiseSigmasRange = Closed(0.0, 100.0);
+inline constexpr double kDefaultLitContrastFraction = 0.25;
+inline constexpr RealRange kLitContrastFractionRange = Closed(0.0, 1.0);
+inline constexpr RealRange kLitNoiseRange = Closed(0.0, 1.0);  // 0 = measured
+
 }  // namespace sltune::core

@@ -13,6 +13,10 @@ struct DepthScore {
   double median_abs_error_mm = 0;    // over `scanned`; 0 when none
   double within_1mm = 0;             // fraction of `scanned` with |error| <= 1 mm
   double within_half_percent = 0;    // fraction of `scanned` with |error| <= 0.5% of the true depth
+  long long beyond_10mm = 0;         // of `scanned`, with |error| > 10 mm
+  // Pixels with a scanned depth but no true one: on the virtual rig, points
+  // on pixels the projector never lit (shadows, outside its frame).
+  long long points_off_truth = 0;
 };
 
 // `depth` and `truth` in metres, one per pixel, NaN = none; sizes must match

@@ -37,13 +37,16 @@ struct TriangulationOptions {
   core::Status Check() const;
 };
 
-// Every camera pixel lands in exactly one of: undecided, or decoded; and a
-// decoded pixel in exactly one of points, grazing, behind, out_of_range,
-// outside_projector, unconverged.
+// Every camera pixel lands in exactly one of: unlit, undecided, or decoded;
+// and a decoded pixel in exactly one of points, grazing, behind,
+// out_of_range, outside_projector, unconverged. Triangulate itself never
+// counts a pixel unlit: a scan (devices/scan_pipeline.h) moves the pixels its
+// lit mask (core/lit_mask.h) refused from undecided to unlit.
 struct TriangulationCounts {
   long long decoded = 0;       // a finite column inside the projector's [-0.5, N - 0.5]
   long long points = 0;        // triangulated and kept
   long long undecided = 0;     // NaN, or a column outside the projector
+  long long unlit = 0;         // the projector did not light the pixel (a scan's lit mask)
   long long grazing = 0;       // |n_c . r| < min_cos_incidence
   long long behind = 0;        // behind the camera or the projector (t <= 0, or projector z <= 0)
   long long out_of_range = 0;  // camera z outside [min_depth_m, max_depth_m]
