@@ -216,7 +216,7 @@ std::string CalibrationParagraph(const CalibrationRun& c) {
     << Fixed(cal.projector.rms_px, 3) << " px, stereo " << Fixed(cal.stereo_rms_px, 3)
     << " px. Poses: " << c.poses_offered << " captured, " << c.poses_found
     << " with every corner found in both devices, " << c.poses_kept
-    << " kept by `scan::AssessPose`, " << cal.poses_used << " used by the fit; " << cal.corners_used
+    << " kept (a scripted pose whenever its board was found, docs/calibration.md step 4), " << cal.poses_used << " used by the fit; " << cal.corners_used
     << " corners used. Calibration time " << Fixed(c.seconds, 0) << " s.";
   for (const std::string& r : c.refused) s << " Not kept: " << r << ".";
   for (std::size_t i = 0; i < cal.poses.size(); ++i)
