@@ -52,6 +52,8 @@ void AddRigSetupCommands(CLI::App& rig, const std::shared_ptr<GlobalOptions>& gl
 void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 // The table of what became of a scan's pixels.
 void PrintScanCounts(const v1::ScanCounts& counts);
+// The levels a lit mask was set from, one line.
+void PrintLitLevels(const v1::LitLevels& lit);
 // demo
 void AddDemoCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 

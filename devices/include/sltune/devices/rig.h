@@ -87,6 +87,9 @@ struct RigDescription {
   int scripted_poses = 0;      // target poses CaptureOptions::pose may name; 0 for every real rig
   bool supports_setup_frames = false;  // Show() and Grab() work (set-up frames, the preview)
   bool supports_exposure = false;      // Exposure() and SetExposure() work
+  // The images come from the simulator: a virtual rig, or a remote agent
+  // serving one (its RigAgent Describe says is_virtual).
+  bool simulated = false;
 };
 
 // The camera's exposure, in microseconds: the value now, the range the device
