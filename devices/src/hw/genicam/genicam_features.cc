@@ -89,7 +89,12 @@ core::StatusOr<std::string> Features::SetNumber(const std::vector<const char*>& 
                                  JoinOrNone(asked) + " feature");
   auto range = NumberRange(feature);
   if (!range.ok()) return range.status();
-  const std::string interval = "[" + core::FormatNumber(range->min) + ", " + core::FormatNumber(range->max) + "]";
+  // Appended piece by piece: GCC 12 warns (-Wrestrict, a false positive) on "[" + string.
+  std::string interval = "[";
+  interval += core::FormatNumber(range->min);
+  interval += ", ";
+  interval += core::FormatNumber(range->max);
+  interval += "]";
   if (!std::isfinite(value) || value < range->min || value > range->max)
     return core::InvalidArgument(who_ + ": " + key + "=" + core::FormatNumber(value) + ": " + feature +
                                  " is outside the camera's range " + interval);
