@@ -11,18 +11,15 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include <atomic>
-#include <condition_variable>
-#include <deque>
 #include <functional>
-#include <mutex>
 
+#include "job_stream_reactor.h"
 #include "sltune/server/rig_operations.h"
 #include "sltune/v1/tuner.grpc.pb.h"
 
 namespace sltune::server {
 
-class ShowReactor final : public grpc::ServerWriteReactor<v1::ShowOnRigEvent> {
+class ShowReactor final : public JobStreamReactor<v1::ShowOnRigEvent> {
  public:
   // `operations` must outlive the reactor; `shutting_down` tells the job the
   // daemon stops; `on_done` runs once the reactor is done (the service's count).
@@ -32,29 +29,21 @@ class ShowReactor final : public grpc::ServerWriteReactor<v1::ShowOnRigEvent> {
   // The job, on a pool thread: holds the rig, then finishes the stream.
   void Run();
 
-  void OnWriteDone(bool ok) override;
   void OnCancel() override;
   void OnDone() override;
 
  private:
-  void Emit(const v1::ShowOnRigEvent& event);
+  bool cancelled() SLTUNE_EXCLUDES(stop_mutex_);
   // True once stopped (cancelled, or the daemon stops); false after `seconds`.
-  bool WaitForStop(double seconds);
-  void FinishWhenWritten(const grpc::Status& status);
+  bool WaitForStop(double seconds) SLTUNE_EXCLUDES(stop_mutex_);
 
   RigOperations& operations_;
   const v1::ShowOnRigRequest request_;
   const std::function<bool()> shutting_down_;
   const std::function<void()> on_done_;
-  std::mutex mutex_;
-  std::condition_variable stop_;
-  bool cancelled_ = false;
-  std::deque<v1::ShowOnRigEvent> pending_;  // front: the write in flight when writing_
-  bool writing_ = false;
-  bool broken_ = false;
-  bool job_done_ = false;
-  bool finished_ = false;
-  grpc::Status final_status_;
+  Mutex stop_mutex_;
+  CondVar stop_;  // OnCancel wakes WaitForStop
+  bool cancelled_ SLTUNE_GUARDED_BY(stop_mutex_) = false;
 };
 
 }  // namespace sltune::server

@@ -92,7 +92,11 @@ std::unique_ptr<GenicamRig> MakeRig(double lost_ratio) {
   GenicamOptions options;
   options.packet_resend = false;  // the fake camera does not resend
   options.max_discards = 30;
-  options.frame_timeout_ms = 200;  // frames come within milliseconds; a lost leader is found by the timeout
+  // Frames come within milliseconds; with lost packets a lost leader is found
+  // by the timeout. Without losses the default: a loaded machine (ctest -j2)
+  // can starve the in-process camera's thread for longer than 200 ms, and a
+  // frame timed out then is a discard the lossless test does not expect.
+  options.frame_timeout_ms = lost_ratio > 0 ? 200 : GenicamOptions{}.frame_timeout_ms;
   auto camera = OpenGenicamCamera(out->fake->id(), options);
   EXPECT_TRUE(camera.ok()) << camera.status().ToString();
   if (!camera.ok()) return nullptr;
@@ -160,7 +164,8 @@ TEST(GenicamRig, SoftwareTriggeredCapturesThroughGigEVision) {
   EXPECT_EQ(stats->patterns, 6);
   EXPECT_EQ(stats->dropped_frames, 0) << stats->ToString();
   EXPECT_EQ(stats->camera_discarded_frames, 0);
-  EXPECT_GT(stats->last_sequence, before->last_sequence);
+  // Frame ids are GigE Vision's 16-bit block ids here: they may wrap.
+  EXPECT_NE(stats->last_sequence, before->last_sequence);
   EXPECT_GT(stats->last_timestamp_ns, 0);
   EXPECT_EQ(rig.capture_stats().dropped, 0);
   ASSERT_TRUE(rig.Release("test").ok());
