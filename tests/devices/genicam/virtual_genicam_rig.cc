@@ -81,7 +81,10 @@ core::StatusOr<std::unique_ptr<VirtualGenicamRig>> MakeVirtualGenicamRig(std::un
   out->fake->SetLostRatio(lost_ratio);
   GenicamOptions options;
   options.packet_resend = false;   // the fake camera does not resend
-  options.frame_timeout_ms = 200;  // frames come within milliseconds; a lost leader is found by the timeout
+  // Frames come within milliseconds; with lost packets a lost leader is found
+  // by the timeout. Lossless, the default: a loaded machine can starve the
+  // in-process camera's thread past 200 ms, which would be a discard.
+  options.frame_timeout_ms = lost_ratio > 0 ? 200 : GenicamOptions{}.frame_timeout_ms;
   options.max_discards = 30;
   auto camera = OpenGenicamCamera(out->fake->id(), options);
   if (!camera.ok()) return camera.status();
