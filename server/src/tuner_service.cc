@@ -37,6 +37,26 @@ grpc::Status CutShortByShutdown(const char* rpc, const core::Status& status) {
   return {grpc::StatusCode::UNAVAILABLE, BoundedMessage("sltuned is shutting down (" + status.message() + ")")};
 }
 
+// A job stream's admission (Calibrate, ShowOnRig): while the daemon stops, or
+// when the request's strings or `check` refuse it, the stream finishes with
+// that status and false is returned; true: the caller posts the job.
+template <typename Reactor, typename Request, typename Check>
+bool AdmitJobStream(Reactor* reactor, const char* rpc, const Request& request, Check check, bool shutting_down) {
+  if (shutting_down) {
+    reactor->Finish(kShuttingDown);
+    return false;
+  }
+  if (core::Status invalid = Guarded(rpc, [&] {
+        SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(request));
+        return check(request);
+      });
+      !invalid.ok()) {
+    reactor->Finish(Logged(rpc, invalid));
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 // A failure in our code must fail the call, not the daemon.
@@ -365,18 +385,8 @@ grpc::ServerWriteReactor<v1::CalibrationEvent>* TunerService::Calibrate(grpc::Ca
                                                                         const v1::CalibrateRequest* request) {
   auto* reactor =
       new CalibrateReactor(rig_operations_, *request, [this] { return shutting_down_.load(); });
-  if (shutting_down_.load()) {
-    reactor->Finish(kShuttingDown);
+  if (!AdmitJobStream(reactor, "Calibrate", *request, CheckCalibrateRequest, shutting_down_.load()))
     return reactor;
-  }
-  if (core::Status invalid = Guarded("Calibrate", [request] {
-        SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(*request));
-        return CheckCalibrateRequest(*request);
-      });
-      !invalid.ok()) {
-    reactor->Finish(Logged("Calibrate", invalid));
-    return reactor;
-  }
   if (!calibration_pool_.TryPost([reactor] { reactor->Run(); })) {
     reactor->Finish(Logged("Calibrate", core::ResourceExhausted("a calibration is running and another waits (the "
                                                                 "daemon runs one at a time); try again later")));
@@ -397,18 +407,8 @@ grpc::ServerWriteReactor<v1::ShowOnRigEvent>* TunerService::ShowOnRig(grpc::Call
   const int open = ++open_shows_;
   auto* reactor = new ShowReactor(
       rig_operations_, *request, [this] { return shutting_down_.load(); }, [this] { --open_shows_; });
-  if (shutting_down_.load()) {
-    reactor->Finish(kShuttingDown);
+  if (!AdmitJobStream(reactor, "ShowOnRig", *request, CheckShowOnRigRequest, shutting_down_.load()))
     return reactor;
-  }
-  if (core::Status invalid = Guarded("ShowOnRig", [request] {
-        SLTUNE_RETURN_IF_ERROR(CheckRequestStrings(*request));
-        return CheckShowOnRigRequest(*request);
-      });
-      !invalid.ok()) {
-    reactor->Finish(Logged("ShowOnRig", invalid));
-    return reactor;
-  }
   if (open > core::kMaxConcurrentShows) {
     reactor->Finish(Logged("ShowOnRig", core::ResourceExhausted(
                                             std::to_string(core::kMaxConcurrentShows) +
