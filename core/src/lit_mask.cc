@@ -4,18 +4,14 @@
 #include <cmath>
 #include <string>
 
+#include "sltune/core/quantile.h"
 #include "sltune/core/range_check.h"
 
 namespace sltune::core {
 namespace {
 
 // The median of `values` (reordered); 0 when empty.
-double MedianOf(std::vector<float>& values) {
-  if (values.empty()) return 0;
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), middle, values.end());
-  return *middle;
-}
+double MedianOf(std::vector<float>& values) { return QuantileInPlace(std::span<float>(values), 0.5); }
 
 }  // namespace
 

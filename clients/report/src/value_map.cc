@@ -4,6 +4,7 @@
 #include <cmath>
 #include <vector>
 
+#include "sltune/core/quantile.h"
 #include "sltune/core/range_check.h"
 #include "sltune/report/canvas.h"
 
@@ -21,12 +22,8 @@ std::pair<double, double> QuantileRange(std::span<const float> values, double lo
   for (float v : values)
     if (std::isfinite(v)) finite.push_back(v);
   if (finite.empty()) return {0.0, 1.0};
-  const auto at = [&](double q) {
-    const auto k = static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(finite.size() - 1) + 0.5);
-    std::nth_element(finite.begin(), finite.begin() + k, finite.end());
-    return static_cast<double>(finite[static_cast<std::size_t>(k)]);
-  };
-  double lo = at(low), hi = at(high);
+  double lo = core::QuantileInPlace(std::span<float>(finite), low);
+  double hi = core::QuantileInPlace(std::span<float>(finite), high);
   if (!(hi > lo)) {  // one value: a range around it
     const double half = std::max(0.5, std::abs(lo) * 1e-3);
     lo -= half;

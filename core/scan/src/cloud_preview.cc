@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "depth_map_check.h"
+#include "sltune/core/quantile.h"
 #include "sltune/core/range_check.h"
 #include "sltune/scan/scan_outputs.h"
 
@@ -20,11 +21,7 @@ const cv::Scalar kPreviewBackground(24, 24, 24);
 const cv::Scalar kPreviewText(235, 235, 235);
 
 // The value at fraction `q` of `values` (reordered).
-float Percentile(std::vector<float>& values, double q) {
-  const auto k = static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(values.size() - 1) + 0.5);
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  return values[static_cast<std::size_t>(k)];
-}
+float Percentile(std::vector<float>& values, double q) { return core::QuantileInPlace(std::span<float>(values), q); }
 
 core::StatusOr<std::string> EncodePreviewPng(const cv::Mat& image) {
   std::vector<unsigned char> bytes;

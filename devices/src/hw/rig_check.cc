@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "sltune/core/jacobian.h"
+#include "sltune/core/quantile.h"
 #include "sltune/devices/ground_truth.h"
 #include "sltune/devices/hw/projector_camera_rig.h"
 #include "sltune/devices/imaging_adapter.h"
@@ -28,12 +29,7 @@ class ScopedRelease {
   std::string owner_;
 };
 
-double Median(std::vector<float> values) {
-  if (values.empty()) return 0;
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), middle, values.end());
-  return *middle;
-}
+double Median(std::vector<float> values) { return core::QuantileInPlace(std::span<float>(values), 0.5); }
 
 }  // namespace
 
