@@ -117,7 +117,7 @@ TunerService::TunerService(SessionManager& manager, TunerServiceOptions options)
       calibration_pool_(1, "rpc-calibrate", 1),
       show_pool_(core::kMaxConcurrentShows, "rpc-show"),
       watch_host_{manager, watch_pumps_, open_watch_streams_,
-                  [this] { return shutting_down_.load(); }} {}
+                  [this] { return shutting_down_.load(); }, options_.watch_before_idle} {}
 
 TunerService::~TunerService() { StopWorkers(); }
 

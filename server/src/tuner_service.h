@@ -67,6 +67,10 @@ struct TunerServiceOptions {
   // The rig pool: rig opens at once, and how many more calls may wait.
   int rig_threads = 2;
   int max_queued_rig_calls = 8;
+  // Tests only (empty in the daemon): runs on the thread that owns a watch
+  // stream when it found nothing to write and is about to let the stream go
+  // idle, so that a test can land a cancel in that window (watch_stream_test).
+  std::function<void()> watch_before_idle;
 };
 
 class TunerService final : public v1::Tuner::WithRawCallbackMethod_WatchSession<v1::Tuner::CallbackService> {

@@ -141,7 +141,11 @@ void WatchReactor::Pump() {
       // should tell apart: it may reconnect to the restarted daemon).
       return FinishAsOwner(host_.shutting_down() ? kShuttingDown : grpc::Status::OK);
     }
+    if (host_.before_idle) host_.before_idle();
     MutexLock lock(wake_->mutex);
+    // A cancel that came while we owned the stream left the finishing to us:
+    // letting go now would leave nobody to finish it.
+    if (wake_->cancelled) break;
     if (!wake_->notified) {
       wake_->busy = false;
       return;

@@ -66,6 +66,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<grpc::ByteBuffer> {
     std::atomic<int>& open_streams;  // counted from construction to OnDone
     // True once the daemon stops: a stream that ends then finishes UNAVAILABLE.
     std::function<bool()> shutting_down;
+    std::function<void()> before_idle;  // TunerServiceOptions::watch_before_idle
   };
 
   WatchReactor(const Host& host, const v1::WatchSessionRequest& request);

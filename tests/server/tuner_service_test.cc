@@ -2,8 +2,8 @@
 //
 // Part 1 runs on FakeSessionManager (tuner_service_test_util.h): what the
 // service itself owes: argument checks naming the field, status mapping, work
-// off the callback threads, exceptions contained, and WatchSession's stream
-// mechanics (order, cancellation, cleanup, shutdown).
+// off the callback threads, exceptions contained. WatchSession's stream
+// mechanics are watch_stream_test.cc's.
 // Part 2 runs on the real SessionManager with a temporary state directory and
 // tiny sessions on the virtual board: every RPC end to end, NOT_FOUND and
 // FAILED_PRECONDITION, watch history then live events, cancellation while the
@@ -45,26 +45,9 @@ v1::SessionRequest Id(const std::string& id) {
     EXPECT_THAT(expect_status_.error_message(), HasSubstr(text));                 \
   } while (0)
 
-v1::SessionEvent IterationEvent(int iteration) {
-  v1::SessionEvent event;
-  event.set_live(true);
-  event.set_sequence(iteration + 1);
-  event.mutable_iteration()->set_iteration(iteration);
-  return event;
-}
-
 // ---- part 1: the service on a fake manager ----------------------------------------------
 
-class FakeServiceTest : public FakeManagerServiceTest {
- protected:
-  std::string CreateFakeSession() {
-    v1::CreateSessionRequest request;
-    request.set_rig("sim:board");
-    v1::Session session;
-    EXPECT_TRUE(Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session).ok());
-    return session.id();
-  }
-};
+using FakeServiceTest = FakeManagerServiceTest;
 
 TEST(ToGrpcStatus, MapsEveryCodeAndKeepsTheMessage) {
   EXPECT_TRUE(ToGrpcStatus(core::Status::Ok()).ok());
@@ -271,189 +254,6 @@ TEST_F(FakeServiceTest, AnExceptionFailsTheCallNotTheDaemon) {
   manager_.throw_in_list_rigs = false;
   EXPECT_TRUE(Call(*stub_, &v1::Tuner::Stub::ListRigs, v1::ListRigsRequest(), &rigs).ok());
   EXPECT_EQ(rigs.rigs_size(), 1);
-}
-
-TEST_F(FakeServiceTest, WatchDeliversEveryEventInOrderThenFinishesOk) {
-  const std::string id = CreateFakeSession();
-  grpc::ClientContext context;
-  v1::WatchSessionRequest request;
-  request.set_session_id(id);
-  request.set_max_queue(65536);  // no coalescing: every event must arrive
-  auto reader = stub_->WatchSession(&context, request);
-  reader->WaitForInitialMetadata();  // sent once the watch is registered, before any event
-  EXPECT_EQ(manager_.last_watch_request().session_id(), id);
-  auto queue = manager_.WatchQueue(0);
-  ASSERT_NE(queue, nullptr);
-
-  // Bursts and pauses, so that events arrive both while a write is in flight
-  // (the notify leaves a note) and while the stream is idle (a pump is posted).
-  constexpr int kEvents = 2000;
-  std::thread producer([&] {
-    for (int i = 0; i < kEvents; ++i) {
-      queue->Push(IterationEvent(i));
-      if (i % 100 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-    queue->Finish();
-  });
-  int next = 0;
-  v1::SessionEvent event;
-  while (reader->Read(&event)) {
-    ASSERT_EQ(event.iteration().iteration(), next);
-    EXPECT_EQ(event.coalesced(), 0);
-    ++next;
-  }
-  producer.join();
-  EXPECT_EQ(next, kEvents);
-  const grpc::Status status = reader->Finish();
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  EXPECT_TRUE(testing::Eventually([&] { return server_->service().open_watch_streams() == 0; }));
-}
-
-TEST_F(FakeServiceTest, ASlowWatcherGetsCoalescedEventsAndNeverBlocksTheProducer) {
-  const std::string id = CreateFakeSession();
-  grpc::ClientContext context;
-  v1::WatchSessionRequest request;
-  request.set_session_id(id);
-  request.set_max_queue(4);
-  auto reader = stub_->WatchSession(&context, request);
-  auto queue = manager_.WatchQueue(0);
-  ASSERT_NE(queue, nullptr);
-  // The client reads nothing while 5000 events are pushed: Push never waits.
-  constexpr int kEvents = 5000;
-  for (int i = 0; i < kEvents; ++i) queue->Push(IterationEvent(i));
-  queue->Finish();
-  std::int64_t seen = 0;
-  int last = -1;
-  v1::SessionEvent event;
-  while (reader->Read(&event)) {
-    EXPECT_GT(event.iteration().iteration(), last);
-    last = event.iteration().iteration();
-    seen += 1 + event.coalesced();
-  }
-  EXPECT_TRUE(reader->Finish().ok());
-  EXPECT_EQ(last, kEvents - 1);  // the newest event is never the one dropped
-  EXPECT_EQ(seen, kEvents);      // each dropped one is counted in `coalesced`
-}
-
-TEST_F(FakeServiceTest, ClientCancelCancelsTheQueueAndFreesTheStream) {
-  const std::string id = CreateFakeSession();
-  auto context = std::make_unique<grpc::ClientContext>();
-  v1::WatchSessionRequest request;
-  request.set_session_id(id);
-  auto reader = stub_->WatchSession(context.get(), request);
-  auto queue = manager_.WatchQueue(0);
-  ASSERT_NE(queue, nullptr);
-  queue->Push(IterationEvent(0));
-  v1::SessionEvent event;
-  ASSERT_TRUE(reader->Read(&event));
-  EXPECT_EQ(server_->service().open_watch_streams(), 1);
-
-  context->TryCancel();
-  EXPECT_TRUE(testing::Eventually([&] { return queue->cancelled(); }));
-  EXPECT_TRUE(testing::Eventually([&] { return server_->service().open_watch_streams() == 0; }));
-  // The producer carries on unaffected: pushes into a cancelled queue are dropped.
-  for (int i = 1; i < 100; ++i) queue->Push(IterationEvent(i));
-  EXPECT_EQ(queue->size(), 0u);
-  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
-}
-
-TEST_F(FakeServiceTest, AClientThatVanishesIsCleanedUp) {
-  const std::string id = CreateFakeSession();
-  std::shared_ptr<WatcherQueue> queue;
-  {
-    // Its own connection, dropped without a cancel: what a killed CLI does.
-    grpc::ChannelArguments arguments;
-    arguments.SetInt("grpc.use_local_subchannel_pool", 1);
-    auto channel = grpc::CreateCustomChannel(server_->addresses().front(), grpc::InsecureChannelCredentials(),
-                                             arguments);
-    auto stub = v1::Tuner::NewStub(channel);
-    grpc::ClientContext context;
-    v1::WatchSessionRequest request;
-    request.set_session_id(id);
-    auto reader = stub->WatchSession(&context, request);
-    queue = manager_.WatchQueue(0);
-    ASSERT_NE(queue, nullptr);
-    queue->Push(IterationEvent(0));
-    v1::SessionEvent event;
-    ASSERT_TRUE(reader->Read(&event));
-    context.TryCancel();  // the reader must not outlive its context; the server sees a reset stream
-  }
-  EXPECT_TRUE(testing::Eventually([&] { return queue->cancelled(); }));
-  EXPECT_TRUE(testing::Eventually([&] { return server_->service().open_watch_streams() == 0; }));
-}
-
-TEST_F(FakeServiceTest, ManyWatchersOfOneSessionEachGetTheirEvents) {
-  const std::string id = CreateFakeSession();
-  constexpr int kWatchers = 20;
-  constexpr int kEvents = 200;
-  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
-  std::vector<std::unique_ptr<grpc::ClientReader<v1::SessionEvent>>> readers;
-  for (int w = 0; w < kWatchers; ++w) {
-    contexts.push_back(std::make_unique<grpc::ClientContext>());
-    v1::WatchSessionRequest request;
-    request.set_session_id(id);
-    request.set_max_queue(65536);
-    readers.push_back(stub_->WatchSession(contexts.back().get(), request));
-  }
-  std::vector<std::shared_ptr<WatcherQueue>> queues;
-  for (int w = 0; w < kWatchers; ++w) queues.push_back(manager_.WatchQueue(static_cast<std::size_t>(w)));
-  for (int i = 0; i < kEvents; ++i) {
-    for (auto& queue : queues) queue->Push(IterationEvent(i));
-  }
-  for (auto& queue : queues) queue->Finish();
-  std::vector<std::thread> threads;
-  std::vector<int> counts(kWatchers, 0);
-  for (int w = 0; w < kWatchers; ++w) {
-    threads.emplace_back([&, w] {
-      v1::SessionEvent event;
-      while (readers[static_cast<std::size_t>(w)]->Read(&event)) ++counts[static_cast<std::size_t>(w)];
-      EXPECT_TRUE(readers[static_cast<std::size_t>(w)]->Finish().ok());
-    });
-  }
-  for (auto& thread : threads) thread.join();
-  for (int w = 0; w < kWatchers; ++w) EXPECT_EQ(counts[static_cast<std::size_t>(w)], kEvents) << "watcher " << w;
-  EXPECT_TRUE(testing::Eventually([&] { return server_->service().open_watch_streams() == 0; }));
-}
-
-TEST_F(FakeServiceTest, ShutdownRefusesNewCallsAndEndsStreamsWithUnavailable) {
-  const std::string id = CreateFakeSession();
-  grpc::ClientContext context;
-  v1::WatchSessionRequest request;
-  request.set_session_id(id);
-  auto reader = stub_->WatchSession(&context, request);
-  auto queue = manager_.WatchQueue(0);
-  ASSERT_NE(queue, nullptr);
-
-  server_->BeginShutdown();
-  EXPECT_EQ(testing::HealthStatus(channel_, ""), 2);  // NOT_SERVING
-  v1::Session session;
-  EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::GetSession, Id(id), &session), UNAVAILABLE, "shutting down");
-  manager_.Shutdown();  // finishes the queues, as the real manager does
-  v1::SessionEvent event;
-  while (reader->Read(&event)) {
-  }
-  EXPECT_STATUS(reader->Finish(), UNAVAILABLE, "shutting down");
-  server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
-  EXPECT_EQ(server_->service().open_watch_streams(), 0);
-  EXPECT_FALSE(std::filesystem::exists(dir_.path() / "sltuned.sock"));  // gRPC removes its socket
-}
-
-TEST_F(FakeServiceTest, ServerShutdownWithAnOpenStreamCancelsIt) {
-  const std::string id = CreateFakeSession();
-  grpc::ClientContext context;
-  v1::WatchSessionRequest request;
-  request.set_session_id(id);
-  auto reader = stub_->WatchSession(&context, request);
-  auto queue = manager_.WatchQueue(0);
-  ASSERT_NE(queue, nullptr);
-  // The queue never finishes: only the deadline ends the stream.
-  server_->Shutdown(std::chrono::system_clock::now());
-  EXPECT_EQ(server_->service().open_watch_streams(), 0);
-  EXPECT_TRUE(queue->cancelled());
-  v1::SessionEvent event;
-  while (reader->Read(&event)) {
-  }
-  EXPECT_FALSE(reader->Finish().ok());
 }
 
 // ---- part 2: the real engine ---------------------------------------------------------

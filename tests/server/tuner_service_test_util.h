@@ -463,6 +463,16 @@ class FakeManagerServiceTest : public ::testing::Test {
     stub_ = v1::Tuner::NewStub(channel_);
   }
 
+  // A session on the fake manager, through the service.
+  std::string CreateFakeSession() {
+    v1::CreateSessionRequest request;
+    request.set_rig("sim:board");
+    v1::Session session;
+    grpc::ClientContext context;
+    EXPECT_TRUE(stub_->CreateSession(&context, request, &session).ok());
+    return session.id();
+  }
+
   testing::TempDir dir_;
   testing::FakeSessionManager manager_;
   std::unique_ptr<TunerServer> server_;
