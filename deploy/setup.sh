@@ -60,6 +60,8 @@ if ((tests)); then
   # Python client's tests (tests/python): test-side only. A single-node Slurm 22.05 for
   # deploy/slurm/sweep.sbatch (tests/python/test_slurm.py starts its own daemons; the
   # packages' services are not used), the Job API's models for deploy/k8s/*.yaml.
+  # pip, venv and wheel: tests/python/test_wheel.py builds the wheel and installs it into a venv.
+  packages+=(python3-pip python3-venv python3-wheel python3-setuptools)
   packages+=(python3-open3d python3-pytest slurmctld slurmd slurm-client munge python3-kubernetes python3-yaml)
   # Aravis's GigE Vision camera simulator, arv-fake-gv-camera-0.8 (tests/devices/genicam/).
   packages+=(aravis-tools)

@@ -31,7 +31,9 @@ add_custom_command(
   COMMENT "Generating the Python modules of proto/sltune/v1"
   VERBATIM)
 
+# py.typed: the package's type hints are for checkers to use (PEP 561).
 file(GLOB package_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sltune/*.py)
+list(APPEND package_sources ${CMAKE_CURRENT_SOURCE_DIR}/sltune/py.typed)
 set(copied)
 foreach(source IN LISTS package_sources)
   get_filename_component(name ${source} NAME)
@@ -47,11 +49,21 @@ file(CONFIGURE OUTPUT ${SLTUNE_PYTHON_TREE}/sltune/_version.py
   CONTENT "__version__ = \"${PROJECT_VERSION}\"  # written by clients/python/CMakeLists.txt from project()\n")
 file(CONFIGURE OUTPUT ${SLTUNE_PYTHON_TREE}/sltune/v1/__init__.py
   CONTENT "# The modules of proto/sltune/v1, generated at build time (clients/python/CMakeLists.txt).\n")
+# What a wheel is built from (deploy/package.sh --wheel): build/python is the
+# project directory pip reads, with the generated modules inside.
+foreach(name pyproject.toml README.md)
+  add_custom_command(
+    OUTPUT ${SLTUNE_PYTHON_TREE}/${name}
+    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/${name} ${SLTUNE_PYTHON_TREE}/${name}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}
+    VERBATIM)
+  list(APPEND copied ${SLTUNE_PYTHON_TREE}/${name})
+endforeach()
 add_custom_target(sltune_python ALL DEPENDS ${generated} ${copied})
 
 # The python3-sltune package (its own .deb from the same CPack run: see the top
 # CMakeLists.txt): Debian's path for pure-Python modules under /usr.
 install(DIRECTORY ${SLTUNE_PYTHON_TREE}/sltune DESTINATION lib/python3/dist-packages
-  COMPONENT python FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
+  COMPONENT python FILES_MATCHING PATTERN "*.py" PATTERN "py.typed" PATTERN "__pycache__" EXCLUDE)
 install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/examples/tune_and_plot.py
   DESTINATION share/doc/python3-sltune/examples COMPONENT python)

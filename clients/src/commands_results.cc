@@ -268,34 +268,31 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     DecodeFlags decode;
   };
   auto eval_options = std::make_shared<EvalOptions>();
-  // Tuning needs ZNCC-NN weights: without --decoder (and --session), zncc-nn5's.
-  auto eval_decoder_choice = [](const EvalOptions& o) -> std::string {
-    if (o.decoder.empty() && o.tune > 0 && o.patterns.session_id.empty()) return "zncc-nn5";
-    return o.decoder;
-  };
   CLI::App* eval = app.add_subcommand("eval",
                                       "project patterns on a rig, decode, and score against its "
                                       "ground truth (the simulator's on sim:)");
   eval->add_option("--rig", eval_options->rig, "the rig (default sim:objects)");
   eval_options->patterns.AddOptions(eval);
   eval->add_option("--decoder", eval_options->decoder,
-                   "session (the session's, default with --session), a spec (zncc, zncc5, "
-                   "zncc-nn5; default zncc5, or zncc-nn5 with --tune-decoder, "
-                   "otherwise) or a decoder JSON file (from `decoder get`)");
+                   std::string("session (the session's, default with --session), a spec (zncc, zncc5, "
+                               "zncc-nn5; default ") +
+                       core::kDefaultDecoderSpec + ", or " + core::kDefaultTunedDecoderSpec +
+                       " with --tune-decoder, otherwise) or a decoder JSON file (from `decoder get`)");
   eval->add_option("--tune-decoder", eval_options->tune,
-                   "first tune ZNCC-NN weights for the patterns on the rig, N iterations (without --decoder: "
-                   "zncc-nn5's)")
+                   std::string("first tune ZNCC-NN weights for the patterns on the rig, N iterations (without "
+                               "--decoder: ") +
+                       core::kDefaultTunedDecoderSpec + "'s)")
       ->check(CLI::Range(0, 100000));
   eval->add_option("--maps", eval_options->maps,
                    "write error and disparity maps (PNG 16-bit and .npy) into this directory");
   eval->add_option("--save-decoder", eval_options->save_decoder,
                    "write the decoder used (after tuning) as JSON");
   eval_options->decode.AddOptions(eval);
-  eval->callback([globals, eval_options, eval_decoder_choice] {
+  eval->callback([globals, eval_options] {
     v1::EvaluateRequest request;
     request.set_rig(eval_options->rig);
     *request.mutable_patterns() = eval_options->patterns.ToProto();
-    *request.mutable_decoder() = DecoderFrom(eval_decoder_choice(*eval_options), eval_options->patterns,
+    *request.mutable_decoder() = DecoderFrom(eval_options->decoder, eval_options->patterns,
                                              eval_options->tune);
     *request.mutable_options() = eval_options->decode.ToProto();
     request.set_return_maps(!eval_options->maps.empty());

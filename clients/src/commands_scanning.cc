@@ -224,7 +224,8 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       ->check(CLI::ExistingFile);
   scan_options->patterns.AddOptions(scan);
   scan->add_option("--decoder", scan_options->decoder,
-                   "session (default with --session), a spec (default zncc5 otherwise) or a decoder JSON file");
+                   std::string("session (default with --session), a spec (default ") + core::kDefaultDecoderSpec +
+                       " otherwise) or a decoder JSON file");
   scan->add_option("-o,--out", scan_options->out, "directory to write into (default scan)");
   scan->add_flag("--score", scan_options->score,
                  "a virtual rig: score the depth against the simulator's (median error, within 1 mm and 0.5%)");

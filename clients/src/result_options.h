@@ -57,12 +57,14 @@ struct PatternChoice {
 };
 
 // --decoder: "session" (the session's own), a spec ("zncc5"), or a decoder
-// file (as `decoder get` writes).
+// file (as `decoder get` writes). Without one the source stays unset: the
+// daemon's default (DecoderOrDefault: the session's with --session, else
+// core::kDefaultDecoderSpec, or core::kDefaultTunedDecoderSpec when tuned).
 inline v1::DecoderSource DecoderFrom(const std::string& decoder, const PatternChoice& patterns, int tune_iterations) {
   v1::DecoderSource source;
-  std::string choice = decoder;
-  if (choice.empty()) choice = patterns.session_id.empty() ? "zncc5" : "session";
-  if (choice == "session") {
+  const std::string& choice = decoder;
+  if (choice.empty()) {
+  } else if (choice == "session") {
     if (patterns.session_id.empty()) throw CommandError(ExitCode::kUsage, "--decoder session needs --session");
     source.mutable_session()->set_session_id(patterns.session_id);
     source.mutable_session()->set_checkpoint_id(patterns.checkpoint_id);

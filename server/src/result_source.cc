@@ -7,6 +7,7 @@
 #include "shown.h"
 #include "sltune/core/alacarte.h"
 #include "sltune/core/codes.h"
+#include "sltune/core/limits.h"
 #include "spec_convert.h"
 
 namespace sltune::server {
@@ -151,6 +152,16 @@ core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source
       return core::InvalidArgument("patterns: one of patterns, session or code is required");
   }
   return out;
+}
+
+v1::DecoderSource DecoderOrDefault(const v1::DecoderSource& given, const v1::PatternSource& patterns) {
+  if (given.source_case() != v1::DecoderSource::SOURCE_NOT_SET) return given;
+  v1::DecoderSource chosen = given;  // keeps tune_iterations
+  if (patterns.source_case() == v1::PatternSource::kSession)
+    *chosen.mutable_session() = patterns.session();
+  else
+    chosen.set_spec(given.tune_iterations() > 0 ? core::kDefaultTunedDecoderSpec : core::kDefaultDecoderSpec);
+  return chosen;
 }
 
 core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, int num_patterns,

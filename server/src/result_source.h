@@ -62,5 +62,11 @@ core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source
                                                  ResultSource& results);
 core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, int num_patterns,
                                              ResultSource& results);
+// The decoder of a request that names none (Evaluate, Decode, Scan): the
+// patterns' session's own when they come from a session, else
+// core::kDefaultTunedDecoderSpec when it is to be tuned (tune_iterations > 0),
+// else core::kDefaultDecoderSpec. `given` when it names one. The CLI and the
+// Python client leave the decoder unset to get this.
+v1::DecoderSource DecoderOrDefault(const v1::DecoderSource& given, const v1::PatternSource& patterns);
 
 }  // namespace sltune::server

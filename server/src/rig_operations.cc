@@ -120,7 +120,7 @@ core::StatusOr<v1::EvaluateResponse> RigOperationsImpl::Evaluate(
   auto patterns = ResolvePatterns(request.patterns(), n, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns();
-  auto decoder = ResolveDecoder(request.decoder(), k, results);
+  auto decoder = ResolveDecoder(DecoderOrDefault(request.decoder(), request.patterns()), k, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
@@ -192,7 +192,7 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
       ResolvePatterns(request.patterns(), from_code ? request.num_columns() : 0, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns(), n = patterns->patterns.num_columns();
-  auto decoder = ResolveDecoder(request.decoder(), k, results);
+  auto decoder = ResolveDecoder(DecoderOrDefault(request.decoder(), request.patterns()), k, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();

@@ -226,14 +226,7 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   auto patterns = ResolvePatterns(request.patterns(), n, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns();
-  v1::DecoderSource decoder_source = request.decoder();
-  if (decoder_source.source_case() == v1::DecoderSource::SOURCE_NOT_SET) {
-    if (request.patterns().source_case() == v1::PatternSource::kSession)
-      *decoder_source.mutable_session() = request.patterns().session();
-    else
-      decoder_source.set_spec("zncc5");
-  }
-  auto decoder = ResolveDecoder(decoder_source, k, results);
+  auto decoder = ResolveDecoder(DecoderOrDefault(request.decoder(), request.patterns()), k, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();

@@ -373,8 +373,8 @@ const char* SessionStateName(v1::SessionState state) {
 
 core::Status CheckDecoderRequest(const std::string& field, const v1::DecoderSource& source,
                                  DecoderUse use) {
-  if (source.source_case() == v1::DecoderSource::SOURCE_NOT_SET)
-    return core::InvalidArgument(field + ": one of weights, session or spec is required");
+  // No source is allowed: each use has its default (DecoderOrDefault, and a
+  // warm start's rule in session_results.cc).
   const int iterations = source.tune_iterations();
   const char* without_tuning = use == DecoderUse::kDecode      ? "Decode"
                                : use == DecoderUse::kScan      ? "Scan"

@@ -17,3 +17,6 @@ def test_tune_and_plot_writes_the_loss_and_the_patterns(daemon, tmp_path):
         data = (tmp_path / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10000, name
     assert "wrote" in result.stdout and "FINISHED" in result.stdout
+    assert "preset balanced, 30 iterations" in result.stdout
+    import sltune  # noqa: PLC0415 (the build tree's, conftest puts it on the path)
+    assert sltune.load_patterns(tmp_path / "patterns.json").shape[0] == 4

@@ -959,7 +959,6 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
        }},
       {"patterns.session: session \"s-nope\" not found", [](auto& r) { r.mutable_patterns()->mutable_session()->set_session_id("s-nope"); }},
       {"decoder.spec", [](auto& r) { r.mutable_decoder()->set_spec("nn"); }},
-      {"decoder: one of", [](auto& r) { r.mutable_decoder()->Clear(); }},
       {"decoder.weights.num_patterns", [](auto& r) {
          r.mutable_decoder()->mutable_weights()->set_kind("zncc");
          r.mutable_decoder()->mutable_weights()->set_num_patterns(3);
@@ -980,6 +979,17 @@ TEST_F(SessionManagerTest, EvaluateCodesAndSessionResultsOnTheVirtualRig) {
     EXPECT_NE(refused.status().message().find(c.expected), std::string::npos)
         << "expected '" << c.expected << "' in: " << refused.status().message();
   }
+  // No decoder: the daemon's default (DecoderOrDefault), untrained, or ZNCC-NN_5 when tuned.
+  v1::EvaluateRequest defaulted = request;
+  defaulted.clear_decoder();
+  auto untrained = manager->rig_operations().Evaluate(defaulted);
+  ASSERT_TRUE(untrained.ok()) << untrained.status().ToString();
+  EXPECT_EQ(untrained->decoder().kind(), core::kDefaultDecoderSpec);
+  defaulted.mutable_decoder()->set_tune_iterations(2);
+  auto tuned_default = manager->rig_operations().Evaluate(defaulted);
+  ASSERT_TRUE(tuned_default.ok()) << tuned_default.status().ToString();
+  EXPECT_EQ(tuned_default->decoder().kind(), core::kDefaultTunedDecoderSpec);
+  EXPECT_GT(tuned_default->decoder().params_size(), 0);
 }
 
 TEST_F(SessionManagerTest, DecodeUploadedFramesIntoACorrespondenceMap) {

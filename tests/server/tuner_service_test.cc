@@ -154,8 +154,6 @@ TEST_F(FakeServiceTest, OtherRequestFieldsAreCheckedByName) {
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Evaluate, evaluate, &evaluated), INVALID_ARGUMENT,
                 "patterns.session.session_id: required");
   evaluate.mutable_patterns()->set_code("mps16");
-  EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Evaluate, evaluate, &evaluated), INVALID_ARGUMENT,
-                "decoder: one of weights, session or spec is required");
   evaluate.mutable_decoder()->set_spec("zncc");
   evaluate.mutable_decoder()->set_tune_iterations(100001);
   EXPECT_STATUS(Call(*stub_, &v1::Tuner::Stub::Evaluate, evaluate, &evaluated), INVALID_ARGUMENT,

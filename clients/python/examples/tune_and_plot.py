@@ -3,9 +3,10 @@
 
 A notebook-style script (each ``# %%`` is a cell): it starts a session on
 ``sim:board`` through a running sltuned, follows it to the end, and writes
-``loss.png`` and ``patterns.png``. Run a daemon first (``sltuned &``), then
+``loss.png``, ``patterns.png`` and ``patterns.json`` (the file ``--patterns`` and
+``sltune.load_patterns`` read). Run a daemon first (``sltuned &``), then
 
-    python3 tune_and_plot.py [--server unix:/path/sltuned.sock] [--iterations 300] [--out DIR]
+    python3 tune_and_plot.py [--server unix:/path/sltuned.sock] [--preset balanced] [--iterations N] [--out DIR]
 
 Needs the sltune package (python3-sltune, README "Python") and python3-matplotlib.
 """
@@ -25,23 +26,26 @@ import sltune
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--server", help="sltuned's address (default $SLTUNE_SERVER, else the default socket)")
 parser.add_argument("--rig", default="sim:board")
-parser.add_argument("--iterations", type=int, default=300)
-parser.add_argument("--learning-rate", type=float, default=5e-3, help="the demo's rate (docs/tradeoffs.md)")
-parser.add_argument("--out", default=".", help="folder for loss.png and patterns.png")
+parser.add_argument("--preset", default="balanced", help="the session preset (docs/presets.md recommends balanced)")
+parser.add_argument("--iterations", type=int, default=0, help="0: the preset's")
+parser.add_argument("--out", default=".", help="folder for loss.png, patterns.png and patterns.json")
 args = parser.parse_args()
 
 # %% Start a session and follow it
 client = sltune.Client(args.server)
-session = client.start(args.rig, name="tune_and_plot", num_patterns=4, iterations=args.iterations,
-                       learning_rate=args.learning_rate)
-print(f"session {session.id} on {args.rig}: {args.iterations} iterations")
+spec = dict(num_patterns=4, preset=args.preset)
+if args.iterations:
+    spec["iterations"] = args.iterations
+session = client.start(args.rig, name="tune_and_plot", **spec)
+total = session.info().total_iterations
+print(f"session {session.id} on {args.rig}: preset {args.preset}, {total} iterations")
 iterations, losses, heldout = [], [], []
 for event in session.watch(max_rate=0):  # every iteration, for the curve
     if isinstance(event, sltune.IterationEvent):
         iterations.append(event.iteration)
         losses.append(event.loss)
-        if (event.iteration + 1) % max(1, args.iterations // 10) == 0:
-            print(f"  iteration {event.iteration + 1}/{args.iterations}  loss {event.loss:.4f}  "
+        if (event.iteration + 1) % max(1, total // 10) == 0:
+            print(f"  iteration {event.iteration + 1}/{total}  loss {event.loss:.4f}  "
                   f"ETA {event.eta_s:.0f} s")
     elif isinstance(event, sltune.MetricsEvent):
         heldout.append((event.iteration, event.metrics.exact))
@@ -78,7 +82,9 @@ figure.suptitle(f"K = {patterns.shape[0]} tuned patterns, N = {patterns.shape[1]
 figure.tight_layout()
 patterns_png = os.path.join(args.out, "patterns.png")
 figure.savefig(patterns_png, dpi=120)
+patterns_json = os.path.join(args.out, "patterns.json")
+sltune.save_patterns(patterns_json, patterns, session_id=session.id, rig=args.rig)
 
 if info.last_metrics:
     print(f"held-out rows: {100 * info.last_metrics.exact:.1f}% exact")
-print(f"wrote {loss_png} and {patterns_png}")
+print(f"wrote {loss_png}, {patterns_png} and {patterns_json}")

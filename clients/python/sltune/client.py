@@ -15,9 +15,11 @@ import grpc
 import numpy as np
 
 from . import _channel
+from ._messages import enum_number
 from .errors import Cancelled, DeadlineExceeded, FailedPrecondition, from_rpc_error
-from .types import (Exposure, Preview, Calibration, Decoder, EvaluateResult, Event, Metrics, ScanResult, SessionInfo,
-                    event_from_proto, float_image, frame, frame_array, pattern_set, patterns_array)
+from .types import (CostReport, Exposure, Preview, Calibration, Decoder, EvaluateResult, Event, Metrics,
+                    RigCheckReport, RigDiscovery, RigInfo, ScanResult, SessionInfo, VersionInfo, event_from_proto,
+                    float_image, frame, frame_array, pattern_set, patterns_array)
 from .v1 import tuner_pb2 as pb
 from .v1 import tuner_pb2_grpc
 
@@ -35,17 +37,18 @@ DecoderArg = Union[Decoder, "Session", str, None]
 _CLIENT_FIELDS = ("name", "wait_for_rig", "checkpoint_interval", "warm_start", "warm_decoder")
 
 
-def _tuning_spec(spec: dict) -> pb.TuningSpec:
+def _tuning_spec(spec: dict, call: str = "start") -> pb.TuningSpec:
     """TuningSpec from keyword arguments named like its fields (docs/daemon.md lists
-    each field's default and range; the daemon checks them)."""
+    each field's default and range; the daemon checks them). An enum field takes
+    its value's name in any case, as the CLI does (``optimizer="adam"``)."""
     message = pb.TuningSpec()
     fields = message.DESCRIPTOR.fields_by_name
     for key, value in spec.items():
         if key not in fields:
-            raise TypeError(f"start(): unknown spec field '{key[:40]}'; TuningSpec's fields are: "
+            raise TypeError(f"{call}(): unknown spec field '{key[:40]}'; TuningSpec's fields are: "
                             + ", ".join(sorted(fields)) + "; and " + ", ".join(_CLIENT_FIELDS))
-        if key == "optimizer" and isinstance(value, str):
-            value = pb.OptimizerKind.Value("OPTIMIZER_KIND_" + value.upper())
+        if fields[key].enum_type is not None and isinstance(value, str):
+            value = enum_number(fields[key].enum_type, value, "spec." + key)
         if key == "penalty_table":
             message.penalty_table.CopyFrom(pb.PenaltyTable(**value) if isinstance(value, dict) else value)
             continue
@@ -107,33 +110,56 @@ class Client:
 
     # ---- the daemon and its rigs -------------------------------------------------
 
-    def version(self) -> pb.VersionInfo:
-        return self._call("GetVersion", pb.GetVersionRequest())
+    def version(self) -> VersionInfo:
+        """The daemon's release (``.version``) and API (``.api``, "sltune.v1")."""
+        return VersionInfo.from_proto(self._call("GetVersion", pb.GetVersionRequest()))
 
     def rigs(self) -> list:
-        """The rigs the daemon can use (RigInfo messages)."""
-        return list(self._call("ListRigs", pb.ListRigsRequest()).rigs)
+        """The rigs the daemon can use (RigInfo)."""
+        return [RigInfo.from_proto(rig) for rig in self._call("ListRigs", pb.ListRigsRequest()).rigs]
 
-    def discover_cameras(self) -> pb.ListRigsResponse:
+    def discover_cameras(self) -> RigDiscovery:
         """The rigs, and the cameras on the daemon's host (GenICam, V4L2, libcamera):
         `.cameras` (kind, id, description; the spec is KIND:ID?...) and
         `.discovery_notes` (backends that could not look). Takes a second or two."""
-        return self._call("ListRigs", pb.ListRigsRequest(discover_cameras=True))
+        return RigDiscovery.from_proto(self._call("ListRigs", pb.ListRigsRequest(discover_cameras=True)))
 
-    def rig(self, spec: str) -> pb.RigInfo:
-        return self._call("GetRig", pb.GetRigRequest(spec=spec))
+    def rig(self, spec: str) -> RigInfo:
+        """One rig (``spec`` as the CLI's --rig): geometry, state, holder, capabilities."""
+        return RigInfo.from_proto(self._call("GetRig", pb.GetRigRequest(spec=spec)))
+
+    def check_rig(self, spec: str, *, noise_frames: Optional[int] = None, stride: Optional[int] = None,
+                  measure_support: Optional[bool] = None) -> RigCheckReport:
+        """Measures ``spec`` as `sltune rig check` does (CheckRig): capture rate, latency,
+        black and white levels, noise, the Jacobian's column support against ``stride``
+        and plain-language ``warnings``. ``measure_support=False`` skips the slow part.
+        Unset arguments take the daemon's defaults (tuner.proto states them)."""
+        request = pb.CheckRigRequest(spec=spec)
+        for key, value in (("noise_frames", noise_frames), ("stride", stride), ("measure_support", measure_support)):
+            if value is not None:
+                setattr(request, key, value)
+        return RigCheckReport.from_proto(self._call("CheckRig", request, timeout=None))
+
+    def estimate_cost(self, rig: str, **spec) -> CostReport:
+        """What :meth:`start` with these arguments would cost, without starting it (the
+        dry run of `sltune start --dry-run`): captures by phase, rig and compute seconds,
+        and the resolved spec. ``spec``: as for :meth:`start`; an invalid one raises
+        InvalidArgument as start would."""
+        request = pb.EstimateCostRequest(rig=rig, spec=_tuning_spec(spec, "estimate_cost"))
+        return CostReport.from_proto(self._call("EstimateCost", request, timeout=None))
 
     # ---- sessions ----------------------------------------------------------------
 
-    def start(self, rig: str, *, name: str = "", wait_for_rig: bool = True,
+    def start(self, rig: str, *, name: str = "", wait_for_rig: bool = False,
               checkpoint_interval: Optional[int] = None, warm_start: Optional[Patterns] = None,
               warm_decoder: DecoderArg = None, **spec) -> "Session":
         """Creates a tuning session on ``rig`` and starts it.
 
         ``spec``: TuningSpec fields by name (``num_patterns=4, iterations=300,
         preset="balanced", optimizer="adam", until_converged=True, ...``); unset
-        ones take the paper's defaults. A busy physical rig queues the session
-        (``wait_for_rig=False``: FailedPrecondition instead).
+        ones take the paper's defaults. A busy physical rig raises
+        FailedPrecondition, as `sltune start` does; ``wait_for_rig=True`` queues the
+        session until the rig is free (`sltune start --wait-for-rig`).
 
         ``warm_start``: initial patterns instead of random ones, as for
         :meth:`evaluate` (a Session, ``(Session, checkpoint_id)``, a (K, N) array
@@ -157,15 +183,22 @@ class Client:
         return session
 
     def sessions(self, states: Sequence[str] = ()) -> list:
-        """SessionInfo of every session (only in these states, e.g. ["RUNNING"]), newest first."""
-        request = pb.ListSessionsRequest(states=[pb.SessionState.Value("SESSION_STATE_" + s) for s in states])
+        """SessionInfo of every session (only in these states, in any case, e.g.
+        ["running", "paused"]), newest first."""
+        if isinstance(states, str):
+            states = [states]
+        request = pb.ListSessionsRequest(states=[enum_number(pb.SessionState.DESCRIPTOR, state, f"states[{i}]")
+                                                 for i, state in enumerate(states)])
         return [SessionInfo.from_proto(s) for s in self._call("ListSessions", request).sessions]
 
     # ---- using results -----------------------------------------------------------
 
     def evaluate(self, rig: str, patterns: Patterns, decoder: DecoderArg = None, *, num_patterns: int = 0,
                  tune_iterations: int = 0, return_maps: bool = False) -> EvaluateResult:
-        """Projects ``patterns`` on ``rig``, decodes and scores against its ground truth."""
+        """Projects ``patterns`` on ``rig``, decodes and scores against its ground truth.
+        ``decoder=None``: the daemon's default, as the CLI's: the patterns' session's
+        decoder when they come from a Session, else zncc5 (zncc-nn5 when
+        ``tune_iterations`` > 0)."""
         request = pb.EvaluateRequest(rig=rig, patterns=self._pattern_source(patterns, num_patterns),
                                      return_maps=return_maps)
         if decoder is not None or tune_iterations:
@@ -183,7 +216,8 @@ class Client:
         float32 with NaN where undecided; ``subcolumn=True``: refined to sub-column.
         ``num_columns``: N, needed only for a classic code's name. ``black`` and
         ``white`` (both or neither, (H, W) like the images, e.g. a scan's): only the
-        pixels they say the projector lit are decided (docs/scanning.md)."""
+        pixels they say the projector lit are decided (docs/scanning.md).
+        ``decoder=None``: the patterns' session's decoder, else zncc5 (as :meth:`evaluate`)."""
         stack = np.asarray(images)
         if stack.ndim != 3:
             raise ValueError(f"images: expected a (K, H, W) array, got shape {stack.shape}")
@@ -365,7 +399,12 @@ class RigShow:
 
 
 class Session:
-    """One tuning session of a :class:`Client` (by id; holds no state of its own)."""
+    """One tuning session of a :class:`Client` (by id; holds no state of its own).
+
+    As a context manager (``with client.start(...) as session:``), leaving the
+    block stops the session if it has not ended (StopSession writes a checkpoint
+    first, and :meth:`restart` runs it on), so that an exception or an early
+    ``break`` does not leave it holding the rig."""
 
     def __init__(self, client: Client, session_id: str):
         self.client = client
@@ -373,6 +412,16 @@ class Session:
 
     def __repr__(self) -> str:
         return f"Session({self.id!r})"
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if not self.info().ended:
+            try:
+                self.stop()
+            except FailedPrecondition:
+                pass  # it ended between the two calls
 
     def _request(self) -> pb.SessionRequest:
         return pb.SessionRequest(session_id=self.id)
@@ -399,17 +448,19 @@ class Session:
         """Removes the session and its files (it must not be queued, running or paused)."""
         self.client._call("DeleteSession", self._request())
 
-    def watch(self, from_iteration: int = 0, max_rate: Optional[float] = None) -> Iterator[Event]:
+    def watch(self, from_iteration: int = 0, max_rate: Optional[float] = None,
+              timeout: Optional[float] = None) -> Iterator[Event]:
         """Events as dataclasses (IterationEvent, MetricsEvent, StateEvent,
         CheckpointEvent, WarningEvent): first the recorded history from
         ``from_iteration`` (-1: live events only), then live ones until the session
         ends. ``max_rate``: live iteration events per second at most (default 10;
-        0 = every one; the ones between are coalesced). Leaving the loop early
-        cancels the stream."""
+        0 = every one; the ones between are coalesced). ``timeout``: seconds for the
+        whole stream; past it the loop raises DeadlineExceeded (the session runs
+        on). Leaving the loop early cancels the stream."""
         request = pb.WatchSessionRequest(session_id=self.id, from_iteration=from_iteration)
         if max_rate is not None:
             request.max_iteration_rate_hz = max_rate
-        for message in self.client._stream("WatchSession", request):
+        for message in self.client._stream("WatchSession", request, timeout):
             event = event_from_proto(message)
             if event is not None:
                 yield event

@@ -1,8 +1,8 @@
 """Exceptions: every failed call to sltuned raises an :class:`SltuneError`.
 
 The daemon's message is kept verbatim (for INVALID_ARGUMENT it names the field
-and its allowed range, e.g. ``spec.num_patterns: 99 is outside [2, 32]``), and so
-is the gRPC status code. Each code has its own subclass, so callers can write
+and its allowed range, e.g. ``spec.num_patterns must be in [2, 32], got 99``),
+and so is the gRPC status code. Each code has its own subclass, so callers can write
 ``except sltune.NotFound:``.
 """
 

@@ -7,12 +7,18 @@ are (H, W), row-major; columns are projector columns; NaN marks "no value"
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Optional, Union
 
 import numpy as np
 
+from ._messages import message_dataclass
 from .v1 import tuner_pb2 as pb
+from .v1 import version_pb2
+
+PathLike = Union[str, "os.PathLike[str]"]
 
 
 def state_name(state: int) -> str:
@@ -21,6 +27,21 @@ def state_name(state: int) -> str:
 
 
 ENDED_STATES = frozenset({"FINISHED", "STOPPED", "FAILED"})
+
+# ---- the daemon, its rigs and their costs: the messages' own fields ----------------
+
+VersionInfo = message_dataclass(version_pb2.VersionInfo, "The daemon's release and the API it speaks (GetVersion).")
+RigInfo = message_dataclass(pb.RigInfo, "A rig the daemon can use: geometry, state, holder, capabilities (GetRig).")
+DiscoveredCamera = message_dataclass(pb.DiscoveredCamera, "A camera on the daemon's host (ListRigs with discovery).")
+RigDiscovery = message_dataclass(pb.ListRigsResponse, "The rigs, the host's cameras, and the backends that could "
+                                 "not look (ListRigs with discover_cameras).", name="RigDiscovery")
+RigCheckReport = message_dataclass(pb.RigCheckReport, "What a rig check measured: rate, latency, levels, noise, "
+                                   "the Jacobian's column support, and plain-language warnings (CheckRig).")
+CostEstimate = message_dataclass(pb.CostEstimate, "A session's cost before it runs: captures by phase, rig and "
+                                 "compute seconds (EstimateCost).")
+CostReport = message_dataclass(pb.EstimateCostResponse, "EstimateCost's answer: ``cost`` (a CostEstimate), "
+                               "``resolved_spec`` (the TuningSpec message the session would run) and ``rig``.",
+                               name="CostReport")
 
 
 @dataclass(frozen=True)
@@ -150,6 +171,21 @@ class Decoder:
         return Decoder(d.kind, d.num_patterns, d.neighborhood, np.array(d.params, dtype=np.float32),
                        dict(d.layout), d)
 
+    def save(self, path: PathLike) -> None:
+        """Writes the JSON file `sltune decoder get -o` writes (DecoderWeights' proto3
+        JSON), which ``--decoder FILE`` and :meth:`load` read."""
+        from google.protobuf import json_format  # noqa: PLC0415
+        text = json_format.MessageToJson(self.proto, preserving_proto_field_name=True,
+                                         including_default_value_fields=True, indent=1)
+        with open(path, "w", encoding="utf-8") as out:
+            out.write(text + "\n")
+
+    @staticmethod
+    def load(path: PathLike) -> "Decoder":
+        from google.protobuf import json_format  # noqa: PLC0415
+        with open(path, encoding="utf-8") as source:
+            return Decoder.from_proto(json_format.Parse(source.read(), pb.DecoderWeights()))
+
 
 def float_image(image: pb.FloatImage) -> Optional[np.ndarray]:
     """(H, W) float32, or None when the message is empty."""
@@ -161,6 +197,49 @@ def float_image(image: pb.FloatImage) -> Optional[np.ndarray]:
 def patterns_array(patterns: pb.PatternSet) -> np.ndarray:
     """(K, N) float32: row k is pattern k, column n projector column n."""
     return np.array(patterns.values, dtype=np.float32).reshape(patterns.num_patterns, patterns.num_columns)
+
+
+PATTERN_FILE_FORMAT = "sltune-patterns"  # docs/pattern-format.md; `sltune patterns get` writes it
+
+
+def save_patterns(path: PathLike, patterns: np.ndarray, **provenance) -> None:
+    """Writes (K, N) patterns as docs/pattern-format.md's JSON, the file `sltune
+    patterns get` writes and ``--patterns FILE`` reads; each value as the shortest
+    text that reads back as the same float32. ``provenance``: session_id,
+    iteration, checkpoint_id, rig, decoder."""
+    array = np.asarray(patterns, dtype=np.float32)
+    if array.ndim != 2:
+        raise ValueError(f"patterns: expected a (K, N) array, got shape {array.shape}")
+    known = ("session_id", "iteration", "checkpoint_id", "rig", "decoder")
+    unknown = sorted(set(provenance) - set(known))
+    if unknown:
+        raise TypeError(f"save_patterns(): unknown field {unknown[0][:40]!r}; the provenance fields are "
+                        + ", ".join(known))
+    lines = ["{", f'  "format": "{PATTERN_FILE_FORMAT}",', '  "version": 1,',
+             f'  "num_patterns": {array.shape[0]},', f'  "num_columns": {array.shape[1]},']
+    for key in known:
+        default = 0 if key == "iteration" else ""
+        lines.append(f'  "{key}": {json.dumps(provenance.get(key, default))},')
+    rows = ["    [" + ", ".join(np.format_float_positional(v, unique=True, trim="-") for v in row) + "]"
+            for row in array]
+    lines += ['  "patterns": [', ",\n".join(rows), "  ]", "}"]
+    with open(path, "w", encoding="utf-8") as out:
+        out.write("\n".join(lines) + "\n")
+
+
+def load_patterns(path: PathLike) -> np.ndarray:
+    """(K, N) float32 from a docs/pattern-format.md JSON file (ValueError naming
+    what is wrong otherwise)."""
+    with open(path, encoding="utf-8") as source:
+        document = json.load(source)
+    if not isinstance(document, dict) or document.get("format") != PATTERN_FILE_FORMAT:
+        raise ValueError(f"{os.fspath(path)[:80]}: format: expected {PATTERN_FILE_FORMAT!r}")
+    array = np.asarray(document.get("patterns"), dtype=np.float32)
+    k, n = document.get("num_patterns"), document.get("num_columns")
+    if array.ndim != 2 or array.shape != (k, n):
+        raise ValueError(f"{os.fspath(path)[:80]}: patterns: expected num_patterns x num_columns = {k} x {n} "
+                         f"values, got shape {array.shape}")
+    return array
 
 
 def pattern_set(patterns: np.ndarray) -> pb.PatternSet:
@@ -230,10 +309,49 @@ class ScanResult:
     black: Optional[np.ndarray] = None
     white: Optional[np.ndarray] = None
 
+    def point_grey(self) -> np.ndarray:
+        """(M,) uint8: each point's grey from the mean capture, as `sltune scan`'s
+        cloud.ply colours it (0 for no or negative intensity, 255 at full scale)."""
+        if self.intensity is None:
+            return np.full(len(self.points), 255, dtype=np.uint8)
+        values = self.intensity.ravel()[self.point_pixels].astype(np.float32)
+        grey = np.rint(np.clip(np.nan_to_num(values, nan=0.0), 0.0, 1.0) * np.float32(255.0))
+        return grey.astype(np.uint8)
+
+    def save_ply(self, path: PathLike) -> None:
+        """Writes the points as `sltune scan`'s cloud.ply: binary little-endian PLY,
+        float x y z in metres (camera frame), uchar red green blue = the point's grey."""
+        vertex = np.empty(len(self.points), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
+                                                   ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+        for axis, name in enumerate("xyz"):
+            vertex[name] = self.points[:, axis]
+        grey = self.point_grey()
+        vertex["red"], vertex["green"], vertex["blue"] = grey, grey, grey
+        header = ("ply\nformat binary_little_endian 1.0\ncomment sltune scan: camera frame, metres\n"
+                  f"element vertex {len(vertex)}\n"
+                  "property float x\nproperty float y\nproperty float z\n"
+                  "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")
+        with open(path, "wb") as out:
+            out.write(header.encode("ascii"))
+            out.write(vertex.tobytes())
+
+    def to_open3d(self):
+        """The points as an ``open3d.geometry.PointCloud`` (colours: the grey), where
+        Open3D is importable (it is not a dependency of this package)."""
+        try:
+            import open3d  # noqa: PLC0415 (optional)
+        except ImportError as error:
+            raise ImportError("to_open3d() needs Open3D (pip install open3d); save_ply() needs nothing") from error
+        cloud = open3d.geometry.PointCloud(open3d.utility.Vector3dVector(self.points.astype(np.float64)))
+        grey = self.point_grey().astype(np.float64) / 255.0
+        cloud.colors = open3d.utility.Vector3dVector(np.repeat(grey[:, None], 3, axis=1))
+        return cloud
+
 
 @dataclass(frozen=True)
 class Calibration:
-    """A rig's calibration (docs/calibration.md); write ``json`` to a file as is."""
+    """A rig's calibration (docs/calibration.md); ``save()`` writes the file
+    `sltune calibrate` writes, which `sltune scan --calibration` and :meth:`load` read."""
     json: str
     camera_rms_px: float
     projector_rms_px: float
@@ -241,6 +359,16 @@ class Calibration:
     baseline_m: float
     poses_used: int
     corners_used: int
+
+    def save(self, path: PathLike) -> None:
+        with open(path, "w", encoding="utf-8") as out:
+            out.write(self.json)
+
+    @staticmethod
+    def load(path: PathLike) -> str:
+        """A calibration file's text, as :meth:`Client.scan` takes it."""
+        with open(path, encoding="utf-8") as source:
+            return source.read()
 
 
 @dataclass(frozen=True)

@@ -104,6 +104,11 @@ inline constexpr IntRange kJacobianSamplesRange{1, kMaxJacobianSamples};
 // The decoder's neighbourhood p (odd, decoder.h).
 inline constexpr int kMinNeighborhood = 1;
 inline constexpr int kMaxNeighborhood = 9;
+// The decoder of an Evaluate, Decode or Scan request that names none and whose
+// patterns are not a session's (server/src/result_source.h,
+// DefaultDecoderSource): untrained ZNCC_5, or ZNCC-NN_5 when it is to be tuned.
+inline constexpr char kDefaultDecoderSpec[] = "zncc5";
+inline constexpr char kDefaultTunedDecoderSpec[] = "zncc-nn5";
 
 // ---- the budget (cost.h) ---------------------------------------------------
 inline constexpr double kDefaultCaptureRateHz = 15.0;
