@@ -14,6 +14,7 @@
 #include "sltune/client/watch.h"
 #include "printed.h"
 #include "sltune/core/limits.h"
+#include "termination.h"
 #include "sltune/version.h"
 
 namespace sltune::client {
@@ -89,10 +90,23 @@ void PrintSessionStatus(const v1::Session& s) {
   std::printf("%s", RenderTable(rows).c_str());
 }
 
+// What Ctrl-C (or SIGTERM, SIGHUP) while following a session ends: the CLI,
+// never the session, which the daemon runs on. Said on stderr, so that nobody
+// takes the silence for a stopped session.
+std::string DetachNotice(const std::string& id) {
+  return "sltune: detached from session " + id + ": the session is still running (`sltune stop " + id +
+         "` stops it, `sltune watch " + id + "` follows it again)\n";
+}
+
 // Watches to the end and turns the outcome into the exit: FINISHED returns,
 // FAILED / STOPPED throw with the daemon's reason.
 void WatchToEnd(Connection& connection, const std::string& id, int from_iteration, bool json,
                 std::optional<double> max_iteration_rate_hz = std::nullopt) {
+  const std::string notice = DetachNotice(id);
+  TerminationCleanup detach([&notice] {
+    std::fputs(notice.c_str(), stderr);
+    std::fflush(stderr);
+  });
   WatchOptions options;
   options.from_iteration = from_iteration;
   options.max_iteration_rate_hz = max_iteration_rate_hz;

@@ -46,7 +46,13 @@ v1::WarmStart WarmStartFrom(const std::string& from) {
   v1::WarmStart warm;
   std::error_code error;
   if (std::filesystem::is_regular_file(from, error)) {
-    *warm.mutable_patterns()->mutable_patterns() = PatternsFromJson(ReadFile(from), from);
+    try {
+      *warm.mutable_patterns()->mutable_patterns() = PatternsFromJson(ReadFile(from), from);
+    } catch (const CommandError& refused) {
+      throw CommandError(refused.code(), "--from " + std::string(refused.what()) +
+                                             " (--from takes SESSION[:CHECKPOINT] or a pattern file in the JSON of "
+                                             "docs/pattern-format.md, as `sltune patterns get --format json` writes)");
+    }
     return warm;
   }
   const std::size_t colon = from.find(':');

@@ -4,7 +4,8 @@
 //
 // InstallTerminationHandler (sltune/client/cli.h), first in main(), blocks
 // SIGINT, SIGTERM and SIGHUP in every thread (threads inherit the mask) and
-// starts one thread that waits for them. On one, it runs the registered
+// starts one thread that waits for them (a handler passes on to it those the
+// kernel hands to threads a library started before main()). On one, it runs the registered
 // cleanups, newest first, then ends the process as that signal would have
 // (its default action, re-raised). Without the handler (tests that run the
 // CLI in-process), registrations do nothing.

@@ -3,6 +3,8 @@
 // can tune it as "remote:HOST:PORT" (docs/remote-rigs.md).
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+#include <pthread.h>
+#include <signal.h>
 #include <sys/stat.h>
 
 #include <CLI/CLI.hpp>
@@ -16,6 +18,17 @@
 #include "sltune/core/float_environment.h"
 #include "sltune/devices/rig.h"
 #include "sltune/version.h"
+
+namespace {
+
+// Threads a library started before main() (OpenBLAS's pool) do not have the
+// stop signals blocked: one the kernel hands to them would kill the agent
+// without its orderly stop. Their handler passes it on to the main thread's
+// sigwait (as sltuned does). Async-signal-safe: pthread_kill only.
+pthread_t g_main_thread;
+void ForwardToMain(int signal_number) { ::pthread_kill(g_main_thread, signal_number); }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   // First, so that every thread this program starts inherits it (float_environment.h).
@@ -79,6 +92,12 @@ int main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGTERM);
   sigaddset(&stop_signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  g_main_thread = ::pthread_self();
+  struct sigaction forward {};
+  forward.sa_handler = ForwardToMain;
+  sigfillset(&forward.sa_mask);
+  sigaction(SIGTERM, &forward, nullptr);
+  sigaction(SIGINT, &forward, nullptr);
   std::signal(SIGPIPE, SIG_IGN);  // a client that vanishes mid-write must not kill the agent
 
   auto rig = sltune::devices::CreateRig(rig_spec);

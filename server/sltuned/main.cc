@@ -195,9 +195,15 @@ CLI::Option* AddOverride(CLI::App& app, const std::string& name, std::optional<T
 void AddFlags(CLI::App& app, Flags& flags) {
   app.add_option("-c,--config", flags.config_file, "JSON configuration file (docs/daemon.md); flags override it")
       ->check(CLI::ExistingFile);
-  AddOverride(app, "--state-dir", flags.overrides.state_dir, "Sessions and checkpoints (default: see docs/daemon.md)");
+  // The defaults as this process would take them (config.h's rules, in this
+  // environment), not as a rule to work out.
+  const sltune::server::ConfigEnvironment environment = sltune::server::ConfigEnvironment::Current();
+  AddOverride(app, "--state-dir", flags.overrides.state_dir,
+              "Sessions and checkpoints (default here: " + sltune::server::DefaultStateDir(environment).string() +
+                  "; the rules: docs/daemon.md)");
   AddOverride(app, "--listen", flags.overrides.listen,
-              "Unix socket path (\"unix:\" prefix allowed; \"\" = none). Default $XDG_RUNTIME_DIR/sltune/sltuned.sock");
+              "Unix socket path (\"unix:\" prefix allowed; \"\" = none). Default here: " +
+                  sltune::server::DefaultSocketPath(environment).string() + " (the rules: docs/daemon.md)");
   AddOverride(app, "--tcp", flags.overrides.tcp, "Also listen on HOST:PORT, with TLS and a bearer token");
   AddOverride(app, "--tls-cert", flags.overrides.tls_cert, "PEM certificate chain for --tcp");
   AddOverride(app, "--tls-key", flags.overrides.tls_key, "PEM private key for --tcp");

@@ -9,6 +9,7 @@
 
 #include "shown.h"
 #include "sltune/core/closest_name.h"
+#include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/rig_spec.h"
 #include "sltune/devices/sim/scene.h"
 
@@ -19,15 +20,14 @@ namespace fs = std::filesystem;
 
 // v4l2:/PATH names a device node: it must be a character device (stat, which
 // never blocks, unlike opening a FIFO). The refusal reads the same whether
-// the path exists or not. v4l2:N (an index) names no path.
+// the path exists or not, and as v4l2:N's when no such camera is there
+// (devices::hw::NoV4l2CameraAt): NOT_FOUND. v4l2:N (an index) names no path.
 core::Status CheckV4l2Device(const std::string& spec) {
   const std::string device = spec.substr(5, spec.find('?') == std::string::npos ? std::string::npos : spec.find('?') - 5);
   if (device.empty() || device.front() != '/') return core::Status::Ok();
   struct stat info {};
   if (::stat(device.c_str(), &info) == 0 && S_ISCHR(info.st_mode)) return core::Status::Ok();
-  return core::InvalidArgument(RigPrefix(spec) +
-                               "a V4L2 camera is a character device such as /dev/video0, and this path names "
-                               "none the daemon can use");
+  return core::NotFound(RigPrefix(spec) + devices::hw::NoV4l2CameraAt(core::ShownBare(device, core::kMaxShownRigSpecBytes)));
 }
 
 // remote:...?token_file=PATH&ca=PATH names files on the daemon host, and

@@ -106,6 +106,11 @@ void SessionManagerImpl::SetStateLocked(Session& s, v1::SessionState state,
   s.info.set_state(state);
   s.info.set_state_reason(reason);
   if (state == v1::SESSION_STATE_FAILED) s.info.set_error(reason);
+  // An ended session has nothing left to run: no ETA (0), in every answer and
+  // in status.json, so that no client shows one (`sltune ls`).
+  if (state == v1::SESSION_STATE_FINISHED || state == v1::SESSION_STATE_STOPPED ||
+      state == v1::SESSION_STATE_FAILED || state == v1::SESSION_STATE_INTERRUPTED)
+    s.info.set_eta_s(0);
   // On disk before anyone hears of it; when it cannot be, the report says
   // so, since a restart will act on the state status.json still holds.
   std::string reported = reason;

@@ -237,11 +237,12 @@ TEST(HwV4l2, NoDeviceIsAClearError) {
   auto camera = OpenV4l2Camera("/dev/video-sltune-none");
   ASSERT_FALSE(camera.ok());
   EXPECT_EQ(camera.status().code(), StatusCode::kNotFound);
-  EXPECT_NE(camera.status().message().find("v4l2: no camera at '/dev/video-sltune-none' (found: "),
+  EXPECT_NE(camera.status().message().find("v4l2: no camera at '/dev/video-sltune-none' (a V4L2 camera is a "
+                                           "character device such as /dev/video0; found: "),
             std::string::npos)
       << camera.status().message();
   if (ListV4l2Devices().empty()) {
-    EXPECT_NE(camera.status().message().find("(found: none)"), std::string::npos) << camera.status().message();
+    EXPECT_NE(camera.status().message().find("; found: none)"), std::string::npos) << camera.status().message();
   }
   // An index names /dev/videoN.
   if (!fs::exists("/dev/video97")) {

@@ -16,6 +16,7 @@
 #include <thread>
 #include <vector>
 
+#include "sltune/devices/hw/camera.h"
 #include "sltune/server/session_manager.h"
 #include "small_sessions.h"
 #include "tuner_service_test_util.h"
@@ -188,8 +189,22 @@ TEST_F(RigAccessTest, EverythingElseIsRefusedAlikeAndNothingIsOpened) {
     EXPECT_EQ(status.message().find("TOP-SECRET"), std::string::npos);
     EXPECT_EQ(status.message().find(allowed_.string() + "\""), std::string::npos) << "shows a scene dir";
   }
-  // v4l2: a path that is no character device, existing or not, is refused alike.
+  // v4l2: a path that is no character device, existing or not, is refused alike,
+  // NOT_FOUND, and as v4l2:N is when there is no such camera (one message).
   const std::string v4l2_refusal = "is a character device such as /dev/video0";
+  const core::Status by_path = Check("v4l2:/dev/no-such-video");
+  EXPECT_EQ(by_path.code(), core::StatusCode::kNotFound);
+  EXPECT_NE(by_path.message().find("v4l2: no camera at '/dev/no-such-video' (a V4L2 camera is a character device "
+                                   "such as /dev/video0; found: "),
+            std::string::npos)
+      << by_path.message();
+  auto by_index = devices::hw::OpenV4l2Camera("987");
+  ASSERT_FALSE(by_index.ok());
+  EXPECT_EQ(by_index.status().code(), core::StatusCode::kNotFound);
+  EXPECT_NE(by_index.status().message().find("v4l2: no camera at '/dev/video987' (a V4L2 camera is a character "
+                                             "device such as /dev/video0; found: "),
+            std::string::npos)
+      << by_index.status().message();
   EXPECT_NE(Check("v4l2:" + (allowed_ / "fifo.json").string()).message().find(v4l2_refusal), std::string::npos);
   EXPECT_NE(Check("v4l2:" + (outside_ / "secret.json").string() + "?width=640").message().find(v4l2_refusal),
             std::string::npos);

@@ -174,6 +174,11 @@ std::vector<std::string> ListV4l2Devices() {
   return devices;
 }
 
+std::string NoV4l2CameraAt(const std::string& path) {
+  return "v4l2: no camera at '" + path + "' (a V4L2 camera is a character device such as /dev/video0; found: " +
+         JoinOrNone(ListV4l2Devices()) + ")";
+}
+
 core::StatusOr<std::unique_ptr<Camera>> OpenV4l2Camera(const std::string& device) {
   if (device.empty()) return core::InvalidArgument("v4l2: no device named (e.g. v4l2:/dev/video0)");
   std::string path = device;
@@ -181,7 +186,7 @@ core::StatusOr<std::unique_ptr<Camera>> OpenV4l2Camera(const std::string& device
     path = "/dev/video" + device;
   std::error_code error;
   if (!fs::exists(path, error))
-    return core::NotFound("v4l2: no camera at '" + path + "' (found: " + JoinOrNone(ListV4l2Devices()) + ")");
+    return core::NotFound(NoV4l2CameraAt(path));
   return std::unique_ptr<Camera>(new V4l2Camera(path));
 }
 

@@ -148,6 +148,11 @@ core::StatusOr<std::vector<GenicamDeviceInfo>> ListGenicamCameras();
 core::StatusOr<std::unique_ptr<Camera>> OpenV4l2Camera(const std::string& device);
 // The /dev/video* nodes present.
 std::vector<std::string> ListV4l2Devices();
+// The one refusal of a V4L2 camera that is not there, whichever form named it
+// (v4l2:0 or v4l2:/dev/video0; the daemon's check of a path, server/src/rig_access.cc):
+// "v4l2: no camera at '<path>' (a V4L2 camera is a character device such as
+// /dev/video0; found: ...)". `path` is shown as given: bound it first.
+std::string NoV4l2CameraAt(const std::string& path);
 
 // A folder of PNG images (8- or 16-bit, grey or colour -> luminance), one
 // frame per file, in file-name order. `bit_depth` 0 = the file's (8 or 16);
