@@ -224,7 +224,7 @@ void AddDemoCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals
                                       "compare with classic codes, write pictures "
                                       "(starts a private sltuned when none answers)");
   demo->add_flag("--quick", options->quick,
-                 "about a minute: 100 iterations, no tuned decoders for the classic codes");
+                 "10-20 seconds on 2 cores: 100 iterations, no tuned decoders for the classic codes");
   demo->add_option("--iterations", options->iterations,
                    "tuning iterations (default 300; 100 with --quick)")
       ->check(CLI::Range(1, 100000));
