@@ -43,3 +43,14 @@ def test_the_wheel_installs_into_a_fresh_venv_and_reaches_the_daemon(daemon, tmp
     sys.path.insert(0, os.path.join(BUILD, "python"))
     import sltune  # noqa: PLC0415
     assert version == sltune.__version__
+
+
+def test_packaging_without_a_build_tree_says_what_to_run_first(tmp_path):
+    """A fresh clone has no build/: package.sh says to run deploy/setup.sh first."""
+    (tmp_path / "deploy").mkdir()
+    script = tmp_path / "deploy" / "package.sh"
+    script.write_bytes(open(os.path.join(REPO, "deploy", "package.sh"), "rb").read())
+    for option in ([], ["--wheel"], ["--install-python"]):
+        result = subprocess.run(["bash", str(script)] + option, capture_output=True, text=True, timeout=60)
+        assert result.returncode == 1, result.stderr
+        assert f"no build tree at {tmp_path}/build: run 'bash deploy/setup.sh' first" in result.stderr
