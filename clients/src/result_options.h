@@ -62,16 +62,14 @@ struct PatternChoice {
 // core::kDefaultDecoderSpec, or core::kDefaultTunedDecoderSpec when tuned).
 inline v1::DecoderSource DecoderFrom(const std::string& decoder, const PatternChoice& patterns, int tune_iterations) {
   v1::DecoderSource source;
-  const std::string& choice = decoder;
-  if (choice.empty()) {
-  } else if (choice == "session") {
+  if (decoder == "session") {
     if (patterns.session_id.empty()) throw CommandError(ExitCode::kUsage, "--decoder session needs --session");
     source.mutable_session()->set_session_id(patterns.session_id);
     source.mutable_session()->set_checkpoint_id(patterns.checkpoint_id);
-  } else if (EndsWith(choice, ".json")) {
-    FromJson(ReadFile(choice), choice, source.mutable_weights());
-  } else {
-    source.set_spec(choice);
+  } else if (EndsWith(decoder, ".json")) {
+    FromJson(ReadFile(decoder), decoder, source.mutable_weights());
+  } else if (!decoder.empty()) {
+    source.set_spec(decoder);
   }
   source.set_tune_iterations(tune_iterations);
   return source;

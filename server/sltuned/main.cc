@@ -192,12 +192,13 @@ CLI::Option* AddOverride(CLI::App& app, const std::string& name, std::optional<T
   return app.add_option_function<T>(name, [&target](const T& value) { target = value; }, help);
 }
 
-void AddFlags(CLI::App& app, Flags& flags) {
+// `environment`: this process's (ConfigEnvironment::Current()), which the help
+// shows the defaults of, as DefaultConfig then takes them.
+void AddFlags(CLI::App& app, Flags& flags, const sltune::server::ConfigEnvironment& environment) {
   app.add_option("-c,--config", flags.config_file, "JSON configuration file (docs/daemon.md); flags override it")
       ->check(CLI::ExistingFile);
-  // The defaults as this process would take them (config.h's rules, in this
+  // The defaults as this process takes them (config.h's rules, in this
   // environment), not as a rule to work out.
-  const sltune::server::ConfigEnvironment environment = sltune::server::ConfigEnvironment::Current();
   AddOverride(app, "--state-dir", flags.overrides.state_dir,
               "Sessions and checkpoints (default here: " + sltune::server::DefaultStateDir(environment).string() +
                   "; the rules: docs/daemon.md)");
@@ -389,11 +390,11 @@ int main(int argc, char** argv) {
   sltune::core::FlushDenormals();
   CLI::App app{"sltuned: the sltune daemon. Runs tuning sessions as jobs and serves the sltune.v1.Tuner gRPC API."};
   app.set_version_flag("--version", "sltuned " + sltune::server::Version() + " (api " + sltune::server::ApiName() + ")");
+  const auto environment = sltune::server::ConfigEnvironment::Current();
   Flags flags;
-  AddFlags(app, flags);
+  AddFlags(app, flags, environment);
   CLI11_PARSE(app, argc, argv);
 
-  const auto environment = sltune::server::ConfigEnvironment::Current();
   DaemonConfig config = sltune::server::DefaultConfig(environment);
   if (!flags.config_file.empty()) {
     auto from_file = sltune::server::ApplyConfigFile(flags.config_file, config);

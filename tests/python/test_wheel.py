@@ -6,7 +6,6 @@ from outside the source and build trees."""
 import glob
 import os
 import subprocess
-import sys
 
 from conftest import BUILD, REPO
 
@@ -40,8 +39,7 @@ def test_the_wheel_installs_into_a_fresh_venv_and_reaches_the_daemon(daemon, tmp
     assert where.startswith(str(venv)), where  # the venv's copy, not the build tree's
     version, columns = answer.split()
     assert int(columns) > 0
-    sys.path.insert(0, os.path.join(BUILD, "python"))
-    import sltune  # noqa: PLC0415
+    import sltune  # noqa: PLC0415 (the build tree's: conftest puts it first on sys.path)
     assert version == sltune.__version__
 
 

@@ -453,10 +453,17 @@ inline void StopRealDaemon(std::unique_ptr<SessionManager>& manager, std::unique
 // server on a unix socket in dir_ and a stub to it, all owned by the fixture.
 class FakeManagerServiceTest : public ::testing::Test {
  protected:
-  void SetUp() override {
+  // What SetUp starts the server with; a test fixture may add to it (a
+  // service hook). A hook that uses the derived fixture's members must stop
+  // the server in its TearDown (server_.reset()), before they go.
+  virtual ServerOptions Options() {
     ServerOptions options;
     options.unix_socket = (dir_.path() / "sltuned.sock").string();
-    auto server = TunerServer::Start(manager_, options);
+    return options;
+  }
+
+  void SetUp() override {
+    auto server = TunerServer::Start(manager_, Options());
     ASSERT_TRUE(server.ok()) << server.status().ToString();
     server_ = std::move(*server);
     channel_ = grpc::CreateChannel(server_->addresses().front(), grpc::InsecureChannelCredentials());

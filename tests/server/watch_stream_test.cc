@@ -145,52 +145,51 @@ TEST_F(WatchStreamTest, AClientThatVanishesIsCleanedUp) {
 // go idle when the client's cancel lands. OnCancel sees the stream owned and
 // leaves the finishing to the owner; if the owner let go regardless, nobody
 // would finish the stream and the daemon's shutdown would wait for it forever.
-TEST(WatchStreamRace, ACancelWhileTheOwnerGoesIdleStillFinishesTheStream) {
-  testing::TempDir dir;
-  testing::FakeSessionManager manager;
-  std::atomic<grpc::ClientContext*> cancel_now{nullptr};
-  std::atomic<bool> cancel_landed{false};
-  std::atomic<bool> hook_done{false};
-  std::thread canceller;
-  ServerOptions options;
-  options.unix_socket = (dir.path() / "sltuned.sock").string();
-  options.service.watch_before_idle = [&] {
-    grpc::ClientContext* context = cancel_now.exchange(nullptr);
+class WatchStreamRace : public FakeManagerServiceTest {
+ protected:
+  ServerOptions Options() override {
+    ServerOptions options = FakeManagerServiceTest::Options();
+    options.service.watch_before_idle = [this] { CancelWhileOwned(); };
+    return options;
+  }
+  void TearDown() override { server_.reset(); }  // the hook uses the members below
+
+  // The hook: runs on the stream's owner, about to let the stream go idle.
+  void CancelWhileOwned() {
+    grpc::ClientContext* context = cancel_now_.exchange(nullptr);
     if (context == nullptr) return;
     // From a thread of its own: a client call made on this server thread would
     // not go out until the hook returns.
-    canceller = std::thread([context] { context->TryCancel(); });
+    canceller_ = std::thread([context] { context->TryCancel(); });
     // Until OnCancel has run (it cancels the queue), so that it finds the stream owned.
-    const auto queue = manager.WatchQueue(0);
-    cancel_landed = queue != nullptr && testing::Eventually([&] { return queue->cancelled(); }, std::chrono::seconds(20));
-    hook_done = true;
-  };
-  auto server = TunerServer::Start(manager, options);
-  ASSERT_TRUE(server.ok()) << server.status().ToString();
-  auto stub = v1::Tuner::NewStub(
-      grpc::CreateChannel((*server)->addresses().front(), grpc::InsecureChannelCredentials()));
-  v1::CreateSessionRequest create;
-  create.set_rig("sim:board");
-  v1::Session session;
-  {
-    grpc::ClientContext context;
-    ASSERT_TRUE(stub->CreateSession(&context, create, &session).ok());
+    const auto queue = manager_.WatchQueue(0);
+    cancel_landed_ =
+        queue != nullptr && testing::Eventually([&] { return queue->cancelled(); }, std::chrono::seconds(20));
+    hook_done_ = true;
   }
 
+  std::atomic<grpc::ClientContext*> cancel_now_{nullptr};
+  std::atomic<bool> cancel_landed_{false};
+  std::atomic<bool> hook_done_{false};
+  std::thread canceller_;
+};
+
+TEST_F(WatchStreamRace, ACancelWhileTheOwnerGoesIdleStillFinishesTheStream) {
+  const std::string id = CreateFakeSession();
   grpc::ClientContext context;
-  cancel_now = &context;
+  cancel_now_ = &context;
   v1::WatchSessionRequest request;
-  request.set_session_id(session.id());
-  auto reader = stub->WatchSession(&context, request);
+  request.set_session_id(id);
+  auto reader = stub_->WatchSession(&context, request);
   v1::SessionEvent event;
   while (reader->Read(&event)) {
   }
   EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
-  ASSERT_TRUE(testing::Eventually([&] { return hook_done.load(); }));
-  canceller.join();
-  EXPECT_TRUE(cancel_landed) << "the cancel did not land while the stream was owned";
+  ASSERT_TRUE(testing::Eventually([&] { return hook_done_.load(); }));
+  canceller_.join();
+  EXPECT_TRUE(cancel_landed_) << "the cancel did not land while the stream was owned";
   // Without the fix the daemon's shutdown below would then wait forever: ctest's timeout ends it.
-  EXPECT_TRUE(testing::Eventually([&] { return (*server)->service().open_watch_streams() == 0; },
+  EXPECT_TRUE(testing::Eventually([&] { return server_->service().open_watch_streams() == 0; },
                                   std::chrono::seconds(20)))
       << "a stream cancelled while owned was never finished";
 }

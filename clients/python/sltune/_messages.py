@@ -45,12 +45,11 @@ def enum_number(enum, text: str, field: str) -> int:
     (``"running"``, ``"RUNNING"``, ``"SESSION_STATE_RUNNING"``); InvalidArgument
     naming ``field`` and the allowed names otherwise."""
     prefix = _enum_prefix(enum)
-    wanted = str(text).upper().removeprefix(prefix)
-    names = [v.name.removeprefix(prefix) for v in enum.values if not v.name.endswith("_UNSPECIFIED")]
-    for value in enum.values:
-        if value.name.removeprefix(prefix) == wanted and wanted in names:
-            return value.number
-    raise InvalidArgument(f"{field}: {str(text)[:40]!r} is not one of " + ", ".join(n.lower() for n in names),
+    numbers = {v.name.removeprefix(prefix): v.number for v in enum.values if not v.name.endswith("_UNSPECIFIED")}
+    number = numbers.get(str(text).upper().removeprefix(prefix))
+    if number is not None:
+        return number
+    raise InvalidArgument(f"{field}: {str(text)[:40]!r} is not one of " + ", ".join(n.lower() for n in numbers),
                           call=field.split(".")[0].split("[")[0])
 
 
