@@ -313,6 +313,7 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       v1::EstimateCostRequest estimate_request;
       estimate_request.set_rig(request.rig());
       *estimate_request.mutable_spec() = request.spec();
+      if (request.has_warm_start()) *estimate_request.mutable_warm_start() = request.warm_start();
       v1::EstimateCostResponse estimate;
       auto estimate_context = connection->NewContext(kUnaryTimeoutS);
       const grpc::Status estimated = connection->stub().EstimateCost(estimate_context.get(), estimate_request, &estimate);
@@ -374,6 +375,10 @@ void AddSessionVerbCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>&
         PrintJson(session);
       } else if (rpc_name == "GetSession") {
         PrintSessionStatus(session);
+      } else if (rpc_name == "PauseSession" && session.state() == v1::SESSION_STATE_RUNNING) {
+        std::printf("session %s: pausing: iteration %d is still running and the session pauses when it ends "
+                    "(`sltune status %s` shows PAUSED then)\n",
+                    session.id().c_str(), session.iteration() + 1, session.id().c_str());
       } else {
         std::printf("session %s: %s at iteration %d\n", session.id().c_str(), StateName(session.state()).c_str(),
                     session.iteration());

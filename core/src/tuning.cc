@@ -450,6 +450,12 @@ void TuningJob::NoteStateAndRollbacks(IterationReport* report) {
 
 bool TuningJob::WaitWhilePaused() {
   std::unique_lock lock(pause_mutex_);
+  if (paused_ && !stop_.load() && paused_callback_) {
+    // Outside the lock: the callback may call Resume() or Stop().
+    lock.unlock();
+    paused_callback_(iteration_);
+    lock.lock();
+  }
   pause_cv_.wait(lock, [this] { return !paused_ || stop_.load(); });
   return !stop_.load();
 }

@@ -118,15 +118,30 @@ core::Status CheckPenaltyTableSize(const v1::TuningSpec& spec) {
   return core::Status::Ok();
 }
 
+namespace {
+
+// What a session's creation and its cost estimate share: the rig, the warm
+// start's decoder source and the penalty table's size.
+core::Status CheckRigSpecAndWarmStart(const std::string& rig, const v1::TuningSpec& spec,
+                                      const v1::WarmStart& warm_start) {
+  SLTUNE_RETURN_IF_ERROR(Required("rig", rig));
+  if (warm_start.has_decoder())
+    SLTUNE_RETURN_IF_ERROR(
+        CheckDecoderSource("warm_start.decoder", warm_start.decoder(), DecoderUse::kWarmStart));
+  return CheckPenaltyTableSize(spec);
+}
+
+}  // namespace
+
 // The request's shape only. Its values (checkpoint_interval, the spec, K
 // against the rig) are the manager's to check, once: it resolves the spec.
 core::Status CheckCreateRequest(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
-  SLTUNE_RETURN_IF_ERROR(Required("rig", request.rig()));
-  if (request.warm_start().has_decoder())
-    SLTUNE_RETURN_IF_ERROR(CheckDecoderSource("warm_start.decoder", request.warm_start().decoder(),
-                                              DecoderUse::kWarmStart));
-  return CheckPenaltyTableSize(request.spec());
+  return CheckRigSpecAndWarmStart(request.rig(), request.spec(), request.warm_start());
+}
+
+core::Status CheckEstimateCostRequest(const v1::EstimateCostRequest& request) {
+  return CheckRigSpecAndWarmStart(request.rig(), request.spec(), request.warm_start());
 }
 
 core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request) {

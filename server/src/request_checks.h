@@ -24,6 +24,8 @@ core::Status CheckCalibrateRequest(const v1::CalibrateRequest& request);
 core::Status CheckScanRequest(const v1::ScanRequest& request);
 core::Status CheckDecodeRequest(const v1::DecodeRequest& request);
 core::Status CheckCreateRequest(const v1::CreateSessionRequest& request);
+// Its rig, warm start and penalty table as CheckCreateRequest checks them.
+core::Status CheckEstimateCostRequest(const v1::EstimateCostRequest& request);
 core::Status CheckListSessionsRequest(const v1::ListSessionsRequest& request);
 core::Status CheckWatchRequest(const v1::WatchSessionRequest& request);
 core::Status CheckRigCheckRequest(const v1::CheckRigRequest& request);

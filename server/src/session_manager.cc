@@ -25,7 +25,8 @@
 // History after a resume. A session that resumes from checkpoint c repeats
 // iterations c, c+1, ... that it may have run before (a crash loses at most
 // checkpoint_interval of them). A state event RUNNING with the reason
-// "resumed from checkpoint c-IIIIIIII at iteration c" marks the point; when
+// "resumed from checkpoint c-IIIIIIII at iteration c" (a warm start at 0:
+// "started from its warm start (...)") marks the point; when
 // the repeated iteration i is recorded, the in-memory history drops the
 // superseded iteration and metrics events of iterations >= i and checkpoint
 // events of checkpoints > i, so a watcher replaying history sees every
@@ -273,6 +274,36 @@ core::StatusOr<v1::RigInfo> SessionManagerImpl::GetRig(const std::string& spec) 
 // ---------------------------------------------------------------------------
 // Session lifecycle
 
+core::StatusOr<SessionManagerImpl::PreparedSession> SessionManagerImpl::Prepare(
+    const std::string& rig_spec, const v1::TuningSpec& spec, const v1::WarmStart* warm) {
+  // The one resolution of the spec: rig-independent errors first.
+  auto resolved = ResolveSpec(spec);
+  if (!resolved.ok()) return resolved.status();
+  auto rig = GetRig(rig_spec);
+  if (!rig.ok()) return RigArgumentError(rig.status());
+  if (rig->camera_width() < 1 || rig->camera_height() < 2)
+    return core::InvalidArgument(RigPrefix(rig_spec) + "the camera must be at least 1 x 2 pixels");
+  // The budget needs the rig's N; the cost is shown as expected_cost (spec_convert.h).
+  auto for_rig = FitSpecToRig(*resolved, BudgetOf(spec), *rig);
+  if (!for_rig.ok()) return for_rig.status();
+  PreparedSession prepared{std::move(*rig), std::move(*for_rig), std::nullopt};
+  if (warm) {
+    auto made = MakeWarmStart(*warm, prepared.for_rig.spec, prepared.rig);
+    if (!made.ok()) return made.status();
+    prepared.warm = std::move(*made);
+  }
+  return prepared;
+}
+
+core::StatusOr<v1::EstimateCostResponse> SessionManagerImpl::EstimateCost(
+    const v1::EstimateCostRequest& request) {
+  if (request.rig().empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
+  auto prepared =
+      Prepare(request.rig(), request.spec(), request.has_warm_start() ? &request.warm_start() : nullptr);
+  if (!prepared.ok()) return prepared.status();
+  return EstimateCostResponseFor(prepared->for_rig, prepared->rig);
+}
+
 core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRequest& request) {
   SLTUNE_RETURN_IF_ERROR(CheckSessionName(request.name()));
   if (request.rig().empty()) return core::InvalidArgument("rig is required (e.g. sim:board)");
@@ -282,24 +313,12 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
                                               core::kIntervalRange));
     checkpoint_interval = request.checkpoint_interval();
   }
-  // The one resolution of the spec.
-  auto resolved = ResolveSpec(request.spec());
-  if (!resolved.ok()) return resolved.status();
-  auto rig = GetRig(request.rig());
-  if (!rig.ok()) return RigArgumentError(rig.status());
-  if (rig->camera_width() < 1 || rig->camera_height() < 2)
-    return core::InvalidArgument(RigPrefix(request.rig()) +
-                                 "the camera must be at least 1 x 2 pixels");
-  // The budget needs the rig's N; the cost is shown as expected_cost (spec_convert.h).
-  auto for_rig = FitSpecToRig(*resolved, BudgetOf(request.spec()), *rig);
-  if (!for_rig.ok()) return for_rig.status();
-  const core::SessionSpec* spec = &for_rig->spec;
-  std::optional<WarmStartCheckpoint> warm;
-  if (request.has_warm_start()) {
-    auto made = MakeWarmStart(request.warm_start(), *spec, *rig);
-    if (!made.ok()) return made.status();
-    warm = std::move(*made);
-  }
+  auto prepared = Prepare(request.rig(), request.spec(),
+                          request.has_warm_start() ? &request.warm_start() : nullptr);
+  if (!prepared.ok()) return prepared.status();
+  const v1::RigInfo* rig = &prepared->rig;
+  const core::SessionSpec* spec = &prepared->for_rig.spec;
+  const std::optional<WarmStartCheckpoint>& warm = prepared->warm;
 
   MutexLock lock(mutex());
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
@@ -323,6 +342,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   s->meta.projector_columns = rig->projector_columns();
   s->meta.camera_width = rig->camera_width();
   s->meta.camera_height = rig->camera_height();
+  if (warm) s->meta.warm_start = warm->source;
   s->spec = *spec;
   auto store = SessionStore::Create(options_.state_dir / "sessions" / id, s->meta);
   if (!store.ok()) {
@@ -342,7 +362,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   s->info.set_rig(s->meta.rig);
   *s->info.mutable_spec() = s->meta.spec;
   *s->info.mutable_resolved_spec() = ToProto(s->spec);
-  *s->info.mutable_expected_cost() = for_rig->cost;
+  *s->info.mutable_expected_cost() = prepared->for_rig.cost;
   s->info.set_total_iterations(s->spec.total_iterations());
   s->info.set_created_unix_ms(s->meta.created_unix_ms);
   s->info.set_checkpoint_interval(checkpoint_interval);
@@ -459,10 +479,33 @@ core::StatusOr<v1::Session> SessionManagerImpl::Pause(const std::string& id) {
     return core::FailedPrecondition("session " + id + " is " +
                                     SessionStateName(session.info.state()) +
                                     ": only a RUNNING session can be paused");
-  session.pause_requested = true;
-  if (session.job) session.job->Pause();
-  SetStateLocked(session, v1::SESSION_STATE_PAUSED, "paused by a client");
+  if (!session.pause_requested) {
+    session.pause_requested = true;
+    if (session.job) session.job->Pause();  // else MakeJob passes it on
+  }
+  // The iteration in flight finishes first; the worker turns the session
+  // PAUSED there (OnPausePoint), so the reply's iteration is the one it
+  // resumes at. A longer iteration (a Jacobian on a slow rig) is answered
+  // RUNNING with its pause still pending.
+  const auto deadline = std::chrono::steady_clock::now() + kPauseReplyWait;
+  pause_point_.WaitUntil(lock, deadline, [&]() SLTUNE_REQUIRES(mutex()) {
+    return session.info.state() != v1::SESSION_STATE_RUNNING || !session.worker_active;
+  });
+  const v1::SessionState state = session.info.state();
+  if (state != v1::SESSION_STATE_RUNNING && state != v1::SESSION_STATE_PAUSED)
+    return core::FailedPrecondition("session " + id + " ended " + SessionStateName(state) +
+                                    " before it reached a pause point: " +
+                                    session.info.state_reason());
   return SnapshotLocked(session);
+}
+
+void SessionManagerImpl::OnPausePoint(Session& s) {
+  MutexLock lock(mutex());
+  // A pause for failed state writes is PAUSED already (PauseForStateWritesLocked).
+  if (s.info.state() == v1::SESSION_STATE_RUNNING && s.pause_requested && !s.stop_requested &&
+      !s.shutdown_requested)
+    SetStateLocked(s, v1::SESSION_STATE_PAUSED, "paused by a client");
+  pause_point_.NotifyAll();
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Resume(const std::string& id) {
@@ -471,9 +514,12 @@ core::StatusOr<v1::Session> SessionManagerImpl::Resume(const std::string& id) {
   if (!s.ok()) return s.status();
   Session& session = **s;
   if (session.info.state() != v1::SESSION_STATE_PAUSED)
-    return core::FailedPrecondition("session " + id + " is " +
-                                    SessionStateName(session.info.state()) +
-                                    ": only a PAUSED session can be resumed");
+    return core::FailedPrecondition(
+        "session " + id + " is " + SessionStateName(session.info.state()) +
+        (session.info.state() == v1::SESSION_STATE_RUNNING && session.pause_requested
+             ? " with a pause pending (it takes effect when the iteration in flight ends)"
+             : "") +
+        ": only a PAUSED session can be resumed");
   if (!session.worker_active) {
     // Paused before a restart: its worker is gone; it resumes from its last checkpoint.
     if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");

@@ -38,6 +38,7 @@
 #include "sltune/scan/calibration.h"
 #include "sltune/scan/triangulation.h"
 #include "sltune/server/session_manager.h"
+#include "spec_convert.h"
 #include "state_store.h"
 #include "thread_annotations.h"
 
@@ -47,6 +48,9 @@ namespace sltune::server::manager_internal {
 namespace fs = std::filesystem;
 
 inline constexpr const char* kShutdownReason = "daemon shutdown";
+// PauseSession waits this long for the iteration in flight, below the
+// clients' 30 s unary deadline (kUnaryTimeoutS, UNARY_TIMEOUT_S).
+inline constexpr std::chrono::seconds kPauseReplyWait{20};
 
 // Watch streams close at these.
 inline bool IsEnded(v1::SessionState state) {
@@ -158,6 +162,8 @@ class SessionManagerImpl final : public SessionManager {
   core::StatusOr<v1::RigInfo> GetRig(const std::string& spec) override SLTUNE_EXCLUDES(mutex());
   core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) override
       SLTUNE_EXCLUDES(mutex());
+  core::StatusOr<v1::EstimateCostResponse> EstimateCost(const v1::EstimateCostRequest& request)
+      override SLTUNE_EXCLUDES(mutex());
   core::StatusOr<v1::Session> Start(const std::string& id) override SLTUNE_EXCLUDES(mutex());
   core::StatusOr<v1::Session> Pause(const std::string& id) override SLTUNE_EXCLUDES(mutex());
   core::StatusOr<v1::Session> Resume(const std::string& id) override SLTUNE_EXCLUDES(mutex());
@@ -219,6 +225,8 @@ class SessionManagerImpl final : public SessionManager {
   void EndRun(WorkerRun& run) SLTUNE_EXCLUDES(mutex());
   void OnIteration(Session& s, core::TuningJob& job, const core::IterationReport& report)
       SLTUNE_EXCLUDES(mutex());
+  // The job stopped at a pause point (TuningJob::SetPausedCallback): PAUSED now.
+  void OnPausePoint(Session& s) SLTUNE_EXCLUDES(mutex());
   core::Status WriteCheckpoint(Session& s, core::TuningJob& job) SLTUNE_EXCLUDES(mutex());
   void NoteCheckpointFailureLocked(Session& s, int iteration, const core::Status& failure)
       SLTUNE_REQUIRES(mutex());
@@ -247,10 +255,20 @@ class SessionManagerImpl final : public SessionManager {
                                                     const core::SessionSpec& spec,
                                                     const v1::RigInfo& rig)
       SLTUNE_EXCLUDES(mutex());
+  // What Create and EstimateCost share, in this order: the spec resolved, the
+  // rig looked up, the spec fitted to it (budget, cost), the warm start made.
+  struct PreparedSession {
+    v1::RigInfo rig;
+    SpecForRig for_rig;
+    std::optional<WarmStartCheckpoint> warm;
+  };
+  core::StatusOr<PreparedSession> Prepare(const std::string& rig, const v1::TuningSpec& spec,
+                                          const v1::WarmStart* warm) SLTUNE_EXCLUDES(mutex());
 
   const DaemonOptions options_;
   const SpecDescriber describe_;  // unopened specs, without mutex() (it may read a scene file)
   CondVar worker_ended_;          // with mutex(): a worker's last locked section is done
+  CondVar pause_point_;           // with mutex(): a worker reached a pause point (OnPausePoint)
   // The rig pool (under mutex()), opens and their cancellation at Shutdown;
   // its mutex is mutex().
   RigLender lender_;

@@ -16,6 +16,14 @@ namespace {
 
 constexpr int kKeptCheckpoints = 3;
 
+// Where a run starts: a warm start's iteration-0 checkpoint is named by where
+// its patterns came from, not by its own id.
+std::string RestoredReason(const SessionMeta& meta, const std::string& checkpoint_id, int iteration) {
+  if (iteration == 0 && !meta.warm_start.empty())
+    return "started from its warm start (" + meta.warm_start + ") at iteration 0";
+  return "resumed from checkpoint " + checkpoint_id + " at iteration " + std::to_string(iteration);
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -87,9 +95,7 @@ bool SessionManagerImpl::MakeJob(WorkerRun& run) {
   s->decoder = job.decoder();
   s->snapshot_iteration = job.iteration();
   if (!restored_from.empty())
-    EmitState(*s, s->info.state(),
-              "resumed from checkpoint " + restored_from + " at iteration " +
-                  std::to_string(job.iteration()));
+    EmitState(*s, s->info.state(), RestoredReason(s->meta, restored_from, job.iteration()));
   s->job = &job;
   // A run's clock starts here: taking the rig and restoring are not iterations.
   s->last_tick = std::chrono::steady_clock::now();
@@ -149,6 +155,7 @@ void SessionManagerImpl::RunJob(WorkerRun& run) {
   Session* s = run.s;
   job.SetCallback(
       [this, s, &job](const core::IterationReport& report) { OnIteration(*s, job, report); });
+  job.SetPausedCallback([this, s](int /*iteration*/) { OnPausePoint(*s); });
   core::Status run_status;
   try {
     run_status = job.Run();
@@ -259,6 +266,7 @@ void SessionManagerImpl::EndRun(WorkerRun& run) {
   if (outcome == v1::SESSION_STATE_FAILED) spdlog::error("session {} failed: {}", run.id, reason);
   ScheduleLocked();
   worker_ended_.NotifyAll();
+  pause_point_.NotifyAll();  // a pause that never came: PauseSession answers now
 }
 
 core::Status SessionManagerImpl::WriteCheckpoint(Session& s, core::TuningJob& job) {

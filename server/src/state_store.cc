@@ -130,6 +130,7 @@ core::StatusOr<std::string> MetaToJson(const SessionMeta& meta) {
   j["projector_columns"] = meta.projector_columns;
   j["camera_width"] = meta.camera_width;
   j["camera_height"] = meta.camera_height;
+  if (!meta.warm_start.empty()) j["warm_start"] = meta.warm_start;
   return j.dump(2) + "\n";
 }
 
@@ -179,6 +180,7 @@ core::Status MetaFromJson(const std::string& text, const fs::path& path, Session
     meta->projector_columns = IntegerMember<int>(j, "projector_columns", 0, 0, kMaxInt);
     meta->camera_width = IntegerMember<int>(j, "camera_width", 0, 0, kMaxInt);
     meta->camera_height = IntegerMember<int>(j, "camera_height", 0, 0, kMaxInt);
+    meta->warm_start = j.value("warm_start", std::string());
     SLTUNE_RETURN_IF_ERROR(FromJson(j.at("spec").dump(), &meta->spec));
   } catch (const nlohmann::json::exception& e) {
     return core::InvalidArgument("'" + path.string() + "': " + e.what());

@@ -50,6 +50,9 @@ struct SessionMeta {
   int projector_columns = 0;
   int camera_width = 0;
   int camera_height = 0;
+  // Where a warm-started session's iteration-0 checkpoint came from ("session
+  // s-... checkpoint c-... with its decoder", "code mps16"); "" = none.
+  std::string warm_start;
 };
 
 // CheckpointId, ParseCheckpointId: sltune/core/checkpoint_id.h (the clients use them too).

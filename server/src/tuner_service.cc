@@ -364,21 +364,8 @@ grpc::ServerUnaryReactor* TunerService::EstimateCost(grpc::CallbackServerContext
   // Looking the rig up may open it (a device, a remote agent: the rig pool).
   return Serve(
       context, "EstimateCost", *request, ForRig(request->rig()),
-      [request] {
-        SLTUNE_RETURN_IF_ERROR(Required("rig", request->rig()));
-        return CheckPenaltyTableSize(request->spec());
-      },
-      [this, request, response] {
-        // As CreateSession: the rig-independent errors first, one resolution.
-        auto spec = ResolveSpec(request->spec());
-        if (!spec.ok()) return spec.status();
-        auto rig = manager_.GetRig(request->rig());
-        if (!rig.ok()) return RigArgumentError(rig.status());
-        auto fitted = FitSpecToRig(*spec, BudgetOf(request->spec()), *rig);
-        if (!fitted.ok()) return fitted.status();
-        *response = EstimateCostResponseFor(*fitted, *rig);
-        return core::Status::Ok();
-      });
+      [request] { return CheckEstimateCostRequest(*request); },
+      [this, request, response] { return Reply(manager_.EstimateCost(*request), response); });
 }
 
 grpc::ServerWriteReactor<v1::CalibrationEvent>* TunerService::Calibrate(grpc::CallbackServerContext* /*context*/,

@@ -107,7 +107,7 @@ TEST(SweepPlanTest, BadPlansNameTheField) {
 
   std::tie(code, message) =
       Thrown([&] { ValueOrThrow(sltune::sweep::ParsePlan(DefaultPlanJson(false), "p.json", 0)); });
-  EXPECT_NE(message.find("iterations scale must be in (0, 100]"), std::string::npos) << message;
+  EXPECT_NE(message.find("iterations_scale must be in (0, 100], got "), std::string::npos) << message;
 }
 
 // ---- end to end --------------------------------------------------------------------------

@@ -83,6 +83,16 @@ def test_estimate_cost_is_the_dry_run_and_checks_the_spec(client):
     assert not [s for s in client.sessions() if s.rig == "sim:board" and s.name == "estimate"]
 
 
+def test_estimate_cost_checks_the_warm_start_as_start_does(client):
+    with pytest.raises(sltune.InvalidArgument, match="they are K = 4 patterns, but spec.num_patterns is 6") as dry:
+        client.estimate_cost("sim:board", num_patterns=6, warm_start="mps16")
+    with pytest.raises(sltune.InvalidArgument) as real:
+        client.start("sim:board", num_patterns=6, warm_start="mps16")
+    assert dry.value.message == real.value.message
+    fits = client.estimate_cost("sim:board", num_patterns=4, warm_start="mps16")
+    assert fits.cost.captures == client.estimate_cost("sim:board", num_patterns=4).cost.captures
+
+
 # ---- enum names as the CLI takes them -----------------------------------------------------
 
 def test_states_and_the_optimizer_take_any_case_and_a_wrong_name_is_invalid_argument(client):

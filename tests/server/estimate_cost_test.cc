@@ -2,7 +2,8 @@
 // session manager on a temporary state directory (the virtual board): the
 // estimate is the cost model's, CreateSession resolves presets and budgets the
 // same way (and keeps it across a daemon restart), a budgeted session stays
-// within its budget, and bad input is INVALID_ARGUMENT naming the field.
+// within its budget, bad input is INVALID_ARGUMENT naming the field, and a
+// warm start the start would refuse is refused by the estimate with the same words.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -86,6 +87,58 @@ TEST_F(EstimateCostTest, BadRequestsAreInvalidArgumentNamingTheField) {
   s = Call(*stub_, &v1::Tuner::Stub::CreateSession, create, &session);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("spec.max_captures"));
+}
+
+TEST_F(EstimateCostTest, AWarmStartIsCheckedAsCreateSessionChecksIt) {
+  v1::TuningSpec spec;
+  spec.set_num_patterns(6);
+  v1::WarmStart warm;
+  warm.mutable_patterns()->set_code("mps16");
+  warm.mutable_patterns()->set_num_patterns(4);
+  auto estimate_with = [&](const v1::WarmStart& w, v1::EstimateCostResponse* response) {
+    v1::EstimateCostRequest request;
+    request.set_rig("sim:board");
+    *request.mutable_spec() = spec;
+    *request.mutable_warm_start() = w;
+    return Call(*stub_, &v1::Tuner::Stub::EstimateCost, request, response);
+  };
+  auto create_with = [&](const v1::WarmStart& w) {
+    v1::CreateSessionRequest request;
+    request.set_rig("sim:board");
+    *request.mutable_spec() = spec;
+    *request.mutable_warm_start() = w;
+    v1::Session session;
+    return Call(*stub_, &v1::Tuner::Stub::CreateSession, request, &session);
+  };
+  v1::EstimateCostResponse response;
+  // K = 4 patterns for a K = 6 session.
+  grpc::Status estimated = estimate_with(warm, &response);
+  grpc::Status created = create_with(warm);
+  EXPECT_EQ(estimated.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(estimated.error_message(),
+              HasSubstr("warm_start.patterns: they are K = 4 patterns, but spec.num_patterns is 6"));
+  EXPECT_EQ(estimated.error_code(), created.error_code());
+  EXPECT_EQ(estimated.error_message(), created.error_message());
+  // A session that does not exist.
+  v1::WarmStart missing;
+  missing.mutable_patterns()->mutable_session()->set_session_id("s-00000000-000000-nope");
+  estimated = estimate_with(missing, &response);
+  created = create_with(missing);
+  EXPECT_NE(estimated.error_code(), grpc::StatusCode::OK);
+  EXPECT_EQ(estimated.error_code(), created.error_code());
+  EXPECT_EQ(estimated.error_message(), created.error_message());
+  // A decoder from a session without an id: the request's shape, before any work.
+  v1::WarmStart empty_decoder = warm;
+  empty_decoder.mutable_decoder()->mutable_session();
+  estimated = estimate_with(empty_decoder, &response);
+  EXPECT_EQ(estimated.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(estimated.error_message(), HasSubstr("warm_start.decoder"));
+  // A warm start that fits costs what the session costs without one.
+  spec.set_num_patterns(4);
+  ASSERT_TRUE(estimate_with(warm, &response).ok());
+  v1::EstimateCostResponse plain;
+  ASSERT_TRUE(Estimate(spec, &plain).ok());
+  EXPECT_TRUE(MessageDifferencer::Equals(response.cost(), plain.cost()));
 }
 
 TEST_F(EstimateCostTest, CreateSessionResolvesLikeTheEstimateAndKeepsItAcrossARestart) {

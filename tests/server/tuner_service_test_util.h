@@ -123,6 +123,10 @@ class FakeSessionManager final : public SessionManager, public RigOperations {
     sessions_[session.id()] = session;
     return session;
   }
+  core::StatusOr<v1::EstimateCostResponse> EstimateCost(const v1::EstimateCostRequest& /*request*/) override {
+    Note("EstimateCost");
+    return core::FailedPrecondition("the fake manager estimates no cost");
+  }
   core::StatusOr<v1::Session> Start(const std::string& id) override { return Move(id, "Start", v1::SESSION_STATE_CREATED, v1::SESSION_STATE_RUNNING); }
   core::StatusOr<v1::Session> Pause(const std::string& id) override { return Move(id, "Pause", v1::SESSION_STATE_RUNNING, v1::SESSION_STATE_PAUSED); }
   core::StatusOr<v1::Session> Resume(const std::string& id) override { return Move(id, "Resume", v1::SESSION_STATE_PAUSED, v1::SESSION_STATE_RUNNING); }

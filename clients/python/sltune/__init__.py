@@ -15,6 +15,7 @@ generated protobuf modules are in ``sltune.v1``.
 """
 
 from .client import Client, RigShow, Session
+from .sweep import SweepResults, sweep_report
 from .errors import *  # noqa: F401,F403  (the exception classes)
 from .errors import SltuneError
 from .types import (Calibration, CheckpointEvent, CostEstimate, CostReport, Decoder, DiscoveredCamera,

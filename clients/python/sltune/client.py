@@ -7,6 +7,8 @@ Every method is one or a few calls of the sltune.v1.Tuner service
 
 from __future__ import annotations
 
+import json
+import os
 import time
 from contextlib import closing
 from typing import Iterator, Optional, Sequence, Union
@@ -14,7 +16,7 @@ from typing import Iterator, Optional, Sequence, Union
 import grpc
 import numpy as np
 
-from . import _channel
+from . import _channel, sweep as _sweep
 from ._messages import enum_number
 from .errors import Cancelled, DeadlineExceeded, FailedPrecondition, from_rpc_error
 from .types import (CostReport, Exposure, Preview, Calibration, Decoder, EvaluateResult, Event, Metrics,
@@ -75,6 +77,11 @@ class Client:
     def __init__(self, server: Optional[str] = None, token_file: Optional[str] = None,
                  tls_ca: Optional[str] = None, tls_server_name: Optional[str] = None):
         self.address = _channel.resolve_server(server)
+        self._cli_flags = ["--server", self.address]  # the same daemon, for the CLI the sweeps run
+        for flag, value in (("--token-file", token_file), ("--tls-ca", tls_ca),
+                            ("--tls-server-name", tls_server_name)):
+            if value:
+                self._cli_flags += [flag, value]
         token = _channel.read_token(token_file)
         self._metadata = (("authorization", "Bearer " + token),) if token else ()
         self._channel = _channel.open_channel(self.address, tls_ca, tls_server_name)
@@ -140,13 +147,42 @@ class Client:
                 setattr(request, key, value)
         return RigCheckReport.from_proto(self._call("CheckRig", request, timeout=None))
 
-    def estimate_cost(self, rig: str, **spec) -> CostReport:
+    def estimate_cost(self, rig: str, *, warm_start: Optional[Patterns] = None,
+                      warm_decoder: DecoderArg = None, **spec) -> CostReport:
         """What :meth:`start` with these arguments would cost, without starting it (the
         dry run of `sltune start --dry-run`): captures by phase, rig and compute seconds,
-        and the resolved spec. ``spec``: as for :meth:`start`; an invalid one raises
-        InvalidArgument as start would."""
+        and the resolved spec. ``spec``, ``warm_start`` and ``warm_decoder``: as for
+        :meth:`start`; what start would refuse (an invalid spec, a warm start of another
+        K or N) raises InvalidArgument here too."""
         request = pb.EstimateCostRequest(rig=rig, spec=_tuning_spec(spec, "estimate_cost"))
+        self._set_warm_start(request.warm_start, warm_start, warm_decoder)
         return CostReport.from_proto(self._call("EstimateCost", request, timeout=None))
+
+    # ---- sweeps (the sltune CLI's sweep library: sltune.sweep) -------------------
+
+    def sweep_plan(self, plan: Optional[str] = None, *, iterations_scale: float = 1.0,
+                   slice: str = "0/1") -> dict:
+        """The sweep's points as `sltune sweep plan` prints them: the built-in plan, or
+        the plan file ``plan`` (docs/sweep-plans.md), scaled by ``iterations_scale``
+        ((0, 100]). A bad plan raises InvalidArgument naming the file and the key."""
+        out = _sweep.run_cli(["sweep", "plan", *_sweep.plan_args(plan, iterations_scale, slice)], "sweep_plan")
+        return json.loads(out)
+
+    def sweep(self, out: str, plan: Optional[str] = None, *, iterations_scale: float = 1.0,
+              slice: str = "0/1", parallel: int = 2, decode_repeats: int = 1,
+              only: Optional[Sequence[str]] = None, timeout: Optional[float] = None) -> "_sweep.SweepResults":
+        """Runs a slice of a sweep on this client's daemon (`sltune sweep run --out OUT`),
+        then merges OUT (`sltune sweep merge --allow-missing`, into OUT/merged.json) and
+        returns its results. Resumable: a point whose result is in OUT is not run again.
+        Pass the merged file to :func:`sltune.sweep_report` for the page and plots."""
+        args = ["sweep", "run", "--out", os.fspath(out), "--parallel", str(parallel),
+                "--decode-repeats", str(decode_repeats), *_sweep.plan_args(plan, iterations_scale, slice)]
+        if only:
+            args += ["--only", ",".join(only)]
+        _sweep.run_cli(self._cli_flags + args, "sweep", timeout=timeout)
+        merged = os.path.join(os.fspath(out), "merged.json")
+        _sweep.run_cli(["sweep", "merge", os.fspath(out), "--out", merged, "--allow-missing"], "sweep")
+        return _sweep.SweepResults.load(merged)
 
     # ---- sessions ----------------------------------------------------------------
 
@@ -170,11 +206,16 @@ class Client:
                                           wait_for_rig=wait_for_rig)
         if checkpoint_interval is not None:
             request.checkpoint_interval = checkpoint_interval
-        if warm_start is not None:
-            request.warm_start.patterns.CopyFrom(self._pattern_source(warm_start))
-            if warm_decoder is not None:
-                request.warm_start.decoder.CopyFrom(self._decoder_source(warm_decoder))
+        self._set_warm_start(request.warm_start, warm_start, warm_decoder)
         return Session(self, self._call("CreateSession", request).id)
+
+    def _set_warm_start(self, message: pb.WarmStart, warm_start: Optional[Patterns],
+                        warm_decoder: DecoderArg) -> None:
+        if warm_start is None:
+            return
+        message.patterns.CopyFrom(self._pattern_source(warm_start))
+        if warm_decoder is not None:
+            message.decoder.CopyFrom(self._decoder_source(warm_decoder))
 
     def session(self, session_id: str) -> "Session":
         """An existing session (NotFound when there is none)."""
@@ -431,6 +472,10 @@ class Session:
         return SessionInfo.from_proto(self.client._call("GetSession", self._request()))
 
     def pause(self) -> SessionInfo:
+        """Pauses between iterations (PauseSession): the iteration in flight finishes
+        first, and the reply is PAUSED at the iteration the session resumes at. After
+        20 s of a long iteration the reply is still RUNNING, with the pause pending.
+        FailedPrecondition when the session is not running or ended first."""
         return SessionInfo.from_proto(self.client._call("PauseSession", self._request()))
 
     def resume(self) -> SessionInfo:

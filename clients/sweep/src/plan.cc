@@ -82,9 +82,9 @@ Status ReadPlanHeader(const json& in, const std::string& source, double iteratio
                       Plan* plan) {
   if (!in.is_object()) return InvalidArgument(source + ": a sweep plan must be a JSON object");
   if (!kIterationsScaleRange.Contains(iterations_scale))
-    return InvalidArgument(source + ": iterations scale must be in " +
+    return InvalidArgument(source + ": iterations_scale must be in " +
                            kIterationsScaleRange.Text() + ", got " +
-                           std::to_string(iterations_scale));
+                           core::FormatNumber(iterations_scale));
   SLTUNE_RETURN_IF_ERROR(CheckKeys(in, PlanKeys(), source));
   std::string format;
   int version = 0;

@@ -237,6 +237,11 @@ class TuningJob {
   Status Run();
   // Runs at most `count` more iterations (for tests and stepping).
   Status RunIterations(int count);
+  // Called on Run()'s thread each time a Pause() takes effect: the iteration
+  // in flight is done and Run() is about to wait, at iteration(). Not called
+  // when Stop() came first. Set it before Run().
+  using PausedCallback = std::function<void(int iteration)>;
+  void SetPausedCallback(PausedCallback callback) { paused_callback_ = std::move(callback); }
   void Pause();
   void Resume();
   void Stop();
@@ -311,6 +316,7 @@ class TuningJob {
   ConvergenceMonitor convergence_;  // until_converged (its history is checkpointed)
   std::vector<int> train_rows_, holdout_rows_;
   Callback callback_;
+  PausedCallback paused_callback_;
   JacobianSource jacobian_source_;
 
   std::atomic<bool> stop_{false};

@@ -104,6 +104,9 @@ class SessionManager {
   virtual core::StatusOr<v1::RigInfo> GetRig(const std::string& spec) = 0;
 
   virtual core::StatusOr<v1::Session> Create(const v1::CreateSessionRequest& request) = 0;
+  // What Create with the same rig, spec and warm start would cost, checked as
+  // Create checks them (the same resolution), without creating anything.
+  virtual core::StatusOr<v1::EstimateCostResponse> EstimateCost(const v1::EstimateCostRequest& request) = 0;
   virtual core::StatusOr<v1::Session> Start(const std::string& id) = 0;
   virtual core::StatusOr<v1::Session> Pause(const std::string& id) = 0;
   virtual core::StatusOr<v1::Session> Resume(const std::string& id) = 0;
