@@ -29,7 +29,7 @@ core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec, const RigO
   }
   constexpr std::array<std::string_view, 4> kHardware = {"libcamera:", "v4l2:", "genicam:", "replay:"};
   for (std::string_view kind : kHardware)
-    if (spec.starts_with(kind)) return internal::CreateHardwareRig(spec, options.checked.get());
+    if (spec.starts_with(kind)) return internal::CreateHardwareRig(spec, options);
   if (spec.starts_with("remote:")) return internal::CreateRemoteRig(spec, options);
   return core::InvalidArgument("unknown rig spec " + core::Shown(spec, core::kMaxShownRigSpecBytes) +
                                "; accepted: sim:PRESET (" + sim::PresetNameList() +

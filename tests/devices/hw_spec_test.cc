@@ -102,7 +102,7 @@ TEST(HwRigSpec, ErrorsNameTheField) {
 TEST(HwRigSpec, GenicamFields) {
   auto spec = ParseHardwareRigSpec(
       "genicam:Basler-21234567?display=:0&format=Mono12p&exposure=16667&gain=-1.5&black_level=4&trigger=hardware:Line1"
-      "&packet_size=8192&packet_resend=0&frame_timeout=500&max_discards=20&code=0");
+      "&packet_size=8192&packet_resend=0&frame_timeout=500&max_discards=20&reconnect=7.5&code=0");
   ASSERT_TRUE(spec.ok()) << spec.status().ToString();
   EXPECT_EQ(spec->kind, "genicam");
   EXPECT_EQ(spec->source, "Basler-21234567");
@@ -119,12 +119,14 @@ TEST(HwRigSpec, GenicamFields) {
   EXPECT_FALSE(spec->genicam.packet_resend);
   EXPECT_EQ(spec->genicam.frame_timeout_ms, 500);
   EXPECT_EQ(spec->genicam.max_discards, 20);
+  EXPECT_EQ(spec->genicam.reconnect_s, 7.5);
   auto plain = ParseHardwareRigSpec("genicam:Aravis-Fake-GV01?packet_size=auto");
   ASSERT_TRUE(plain.ok()) << plain.status().ToString();
   EXPECT_EQ(plain->genicam.trigger, GenicamOptions::Trigger::kSoftware);
   EXPECT_EQ(plain->genicam.packet_size, 0);
   EXPECT_FALSE(plain->genicam.gain.has_value());
   EXPECT_TRUE(plain->genicam.packet_resend);
+  EXPECT_EQ(plain->genicam.reconnect_s, 30);
   EXPECT_EQ(ParseHardwareRigSpec("genicam:X?trigger=free")->genicam.trigger, GenicamOptions::Trigger::kFree);
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"genicam:", "names no camera (genicam:DEVICE_ID"},
@@ -133,6 +135,7 @@ TEST(HwRigSpec, GenicamFields) {
       {"genicam:X?packet_size=100", "field 'packet_size': 100 is outside [576, 16384]"},
       {"genicam:X?frame_timeout=1", "field 'frame_timeout'"},
       {"genicam:X?max_discards=101", "field 'max_discards'"},
+      {"genicam:X?reconnect=3601", "field 'reconnect': 3601 is outside [0, 3600]"},
       {"genicam:X?gain=loud", "field 'gain': 'loud' is not a number"},
       {"genicam:X?black_level=nan", "field 'black_level'"},
       {"v4l2:0?trigger=software", "field 'trigger': unknown for v4l2 rigs"},

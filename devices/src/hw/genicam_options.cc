@@ -20,6 +20,7 @@ core::Status GenicamOptions::Check() const {
   if (packet_size != 0) SLTUNE_RETURN_IF_ERROR(range("packet_size", packet_size, 576, 16384));
   SLTUNE_RETURN_IF_ERROR(range("frame_timeout", frame_timeout_ms, 10, 60000));
   SLTUNE_RETURN_IF_ERROR(range("max_discards", max_discards, 0, 100));
+  SLTUNE_RETURN_IF_ERROR(range("reconnect", reconnect_s, 0, 3600));
   if (gain && !std::isfinite(*gain)) return core::InvalidArgument("gain must be a finite number");
   if (black_level && !std::isfinite(*black_level)) return core::InvalidArgument("black_level must be a finite number");
   return core::Status::Ok();

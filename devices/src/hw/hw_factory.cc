@@ -53,10 +53,11 @@ class ReplayRig final : public Rig {
 
 }  // namespace
 
-core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec,
-                                                       const CheckedRigSource* checked) {
+core::StatusOr<std::unique_ptr<Rig>> CreateHardwareRig(std::string_view spec, const RigOpenOptions& options) {
   auto parsed = hw::ParseHardwareRigSpec(spec);
   if (!parsed.ok()) return parsed.status();
+  const CheckedRigSource* checked = options.checked.get();
+  parsed->genicam.cancellation = options.cancellation;
   core::StatusOr<std::unique_ptr<hw::Camera>> camera = core::Internal("unreachable");
   if (parsed->kind == "libcamera") camera = hw::OpenLibcameraCamera(parsed->source);
   else if (parsed->kind == "v4l2") camera = hw::OpenV4l2Camera(parsed->source);

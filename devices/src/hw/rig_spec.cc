@@ -85,8 +85,8 @@ const std::set<std::string> kDeviceKeys = {"display", "screen", "depth",   "colu
                                            "height",  "format", "exposure", "gain",        "record"};
 const std::set<std::string> kReplayKeys = {"columns", "rows", "bits", "loop"};
 // A GenICam camera's own settings, on top of the device keys.
-const std::set<std::string> kGenicamKeys = {"black_level", "trigger", "packet_size", "packet_resend", "frame_timeout",
-                                            "max_discards"};
+const std::set<std::string> kGenicamKeys = {"black_level", "trigger",      "packet_size", "packet_resend",
+                                            "frame_timeout", "max_discards", "reconnect"};
 
 std::string KeyList(const std::set<std::string>& keys) {
   std::string out;
@@ -122,6 +122,7 @@ core::StatusOr<HardwareRigSpec> ParseGenicamFields(const Fields& fields, Hardwar
   SLTUNE_RETURN_IF_ERROR(fields.Bool("packet_resend", &g.packet_resend));
   SLTUNE_RETURN_IF_ERROR(fields.Int("frame_timeout", 10, 60000, &g.frame_timeout_ms));
   SLTUNE_RETURN_IF_ERROR(fields.Int("max_discards", 0, 100, &g.max_discards));
+  SLTUNE_RETURN_IF_ERROR(fields.Number("reconnect", 0, 3600, &g.reconnect_s));
   if (core::Status checked = g.Check(); !checked.ok())
     return core::InvalidArgument("rig spec " + ShownHwSpec(fields.spec) + ": " + checked.message());
   return out;

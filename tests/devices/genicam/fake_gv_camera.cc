@@ -68,12 +68,22 @@ core::Status ControlPortFree() {
 }  // namespace
 
 core::StatusOr<std::unique_ptr<FakeCameraProcess>> FakeCameraProcess::Start(double lost_per_thousand) {
+  std::unique_ptr<FakeCameraProcess> process(new FakeCameraProcess(UniqueSerial(), lost_per_thousand));
+  SLTUNE_RETURN_IF_ERROR(process->Spawn());
+  return process;
+}
+
+core::Status FakeCameraProcess::Restart() {
+  if (pid_ >= 0) return core::FailedPrecondition("the simulator is still running: Kill() it first");
+  return Spawn();
+}
+
+core::Status FakeCameraProcess::Spawn() {
   SLTUNE_RETURN_IF_ERROR(ControlPortFree());
-  const std::string serial = UniqueSerial();
-  std::vector<std::string> args = {"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", serial};
-  if (lost_per_thousand > 0) {
+  std::vector<std::string> args = {"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", serial_};
+  if (lost_per_thousand_ > 0) {
     args.push_back("-r");
-    args.push_back(std::to_string(lost_per_thousand));
+    args.push_back(std::to_string(lost_per_thousand_));
   }
   std::vector<char*> argv;
   for (std::string& arg : args) argv.push_back(arg.data());
@@ -88,9 +98,8 @@ core::StatusOr<std::unique_ptr<FakeCameraProcess>> FakeCameraProcess::Start(doub
   if (spawned != 0)
     return core::FailedPrecondition("cannot start arv-fake-gv-camera-0.8 (install aravis-tools: deploy/setup.sh "
                                     "--tests): " + std::string(strerror(spawned)));
-  std::unique_ptr<FakeCameraProcess> process(new FakeCameraProcess(pid, "Aravis-Fake-" + serial));
-  SLTUNE_RETURN_IF_ERROR(WaitUntilDiscovered(process->id(), 15, [&] { return process->Alive(); }));
-  return process;
+  pid_ = pid;
+  return WaitUntilDiscovered(id_, 15, [this] { return Alive(); });
 }
 
 bool FakeCameraProcess::Alive() {
@@ -114,20 +123,40 @@ void FakeCameraProcess::Kill() {
 FakeCameraProcess::~FakeCameraProcess() { Kill(); }
 
 core::StatusOr<std::unique_ptr<InProcessFakeCamera>> InProcessFakeCamera::Start(Fill fill, double trigger_hz) {
-  SLTUNE_RETURN_IF_ERROR(ControlPortFree());
   std::unique_ptr<InProcessFakeCamera> fake(new InProcessFakeCamera());
-  const std::string serial = UniqueSerial();
-  fake->id_ = "Aravis-Fake-" + serial;
+  fake->serial_ = UniqueSerial();
+  fake->id_ = "Aravis-Fake-" + fake->serial_;
   fake->fill_ = std::move(fill);
-  fake->camera_ = arv_gv_fake_camera_new("127.0.0.1", serial.c_str());
-  if (fake->camera_ == nullptr || !arv_gv_fake_camera_is_running(fake->camera_))
+  fake->trigger_hz_ = trigger_hz;
+  SLTUNE_RETURN_IF_ERROR(fake->Open());
+  return fake;
+}
+
+core::Status InProcessFakeCamera::Open() {
+  SLTUNE_RETURN_IF_ERROR(ControlPortFree());
+  camera_ = arv_gv_fake_camera_new("127.0.0.1", serial_.c_str());
+  if (camera_ == nullptr || !arv_gv_fake_camera_is_running(camera_))
     return core::FailedPrecondition("the in-process fake GigE Vision camera did not start: is another one bound to "
                                     "127.0.0.1:3956?");
-  ArvFakeCamera* camera = arv_gv_fake_camera_get_fake_camera(fake->camera_);
-  arv_fake_camera_set_trigger_frequency(camera, trigger_hz);
-  arv_fake_camera_set_fill_pattern(camera, &InProcessFakeCamera::OnFill, fake.get());
-  SLTUNE_RETURN_IF_ERROR(WaitUntilDiscovered(fake->id_, 15));
-  return fake;
+  ArvFakeCamera* camera = arv_gv_fake_camera_get_fake_camera(camera_);
+  arv_fake_camera_set_trigger_frequency(camera, trigger_hz_);
+  arv_fake_camera_set_fill_pattern(camera, &InProcessFakeCamera::OnFill, this);
+  if (lost_ratio_ > 0) SetLostRatio(lost_ratio_);
+  return WaitUntilDiscovered(id_, 15);
+}
+
+void InProcessFakeCamera::Close() {
+  if (camera_ == nullptr) return;
+  arv_fake_camera_set_fill_pattern(arv_gv_fake_camera_get_fake_camera(camera_), nullptr, nullptr);
+  g_object_unref(camera_);  // stops its thread
+  camera_ = nullptr;
+}
+
+void InProcessFakeCamera::Vanish() { Close(); }
+
+core::Status InProcessFakeCamera::Return() {
+  if (camera_ != nullptr) return core::FailedPrecondition("the fake camera is there: Vanish() it first");
+  return Open();
 }
 
 void InProcessFakeCamera::OnFill(ArvBuffer* buffer, void* self, guint32 /*exposure_us*/, guint32 /*gain*/,
@@ -137,13 +166,11 @@ void InProcessFakeCamera::OnFill(ArvBuffer* buffer, void* self, guint32 /*exposu
   static_cast<InProcessFakeCamera*>(self)->fill_(buffer, data, format);
 }
 
-void InProcessFakeCamera::SetLostRatio(double ratio) { g_object_set(camera_, "gvsp-lost-ratio", ratio, nullptr); }
-
-InProcessFakeCamera::~InProcessFakeCamera() {
-  if (camera_ != nullptr) {
-    arv_fake_camera_set_fill_pattern(arv_gv_fake_camera_get_fake_camera(camera_), nullptr, nullptr);
-    g_object_unref(camera_);  // stops its thread
-  }
+void InProcessFakeCamera::SetLostRatio(double ratio) {
+  lost_ratio_ = ratio;
+  if (camera_ != nullptr) g_object_set(camera_, "gvsp-lost-ratio", ratio, nullptr);
 }
+
+InProcessFakeCamera::~InProcessFakeCamera() { Close(); }
 
 }  // namespace sltune::devices::hw::testing

@@ -39,11 +39,18 @@ class FakeCameraProcess {
   const std::string& id() const { return id_; }  // "Aravis-Fake-SERIAL"
   // SIGKILL and reap: the camera vanishes mid-whatever (no goodbye on the wire).
   void Kill();
+  // After Kill(): the same camera (serial, lost ratio) comes back, and
+  // discovery finds it again.
+  core::Status Restart();
 
  private:
-  FakeCameraProcess(pid_t pid, std::string id) : pid_(pid), id_(std::move(id)) {}
+  FakeCameraProcess(std::string serial, double lost_per_thousand) :
+      serial_(std::move(serial)), lost_per_thousand_(lost_per_thousand), id_("Aravis-Fake-" + serial_) {}
+  core::Status Spawn();
   bool Alive();
 
+  std::string serial_;
+  double lost_per_thousand_ = 0;
   pid_t pid_ = -1;
   std::string id_;
 };
@@ -63,14 +70,23 @@ class InProcessFakeCamera {
   const std::string& id() const { return id_; }
   // The share of GVSP packets the simulator drops from now on, [0, 1].
   void SetLostRatio(double ratio);
+  // The camera is gone (its control and stream ports close: no goodbye on
+  // the wire), then the same camera (serial, fill, lost ratio) is back.
+  void Vanish();
+  core::Status Return();
 
  private:
   InProcessFakeCamera() = default;
+  core::Status Open();
+  void Close();
   static void OnFill(ArvBuffer* buffer, void* self, guint32 exposure_us, guint32 gain, ArvPixelFormat format);
 
   ArvGvFakeCamera* camera_ = nullptr;
   Fill fill_;
+  std::string serial_;
   std::string id_;
+  double trigger_hz_ = 500;
+  double lost_ratio_ = 0;
 };
 
 }  // namespace sltune::devices::hw::testing

@@ -1,17 +1,21 @@
 // The GenICam camera against Aravis's simulator as a process
 // (arv-fake-gv-camera-0.8): discovery, features and their ranges, formats,
 // software-triggered frame ids, lost packets, and the camera killed while
-// streaming. The simulator draws a diagonal ramp that moves with the frame
+// streaming (failing at once, reopened when it comes back, or failing after
+// the reconnect budget). The simulator draws a diagonal ramp that moves with the frame
 // id: at gain 0 and its default exposure, Mono8 pixel (x, y) of frame f is
 // (x + y + f) mod 255, so every frame returned is checked exactly against
 // its own id (a frame patched together from two, or with lost packets,
 // fails that check).
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <string>
+#include <thread>
 
 #include "fake_gv_camera.h"
 #include "sltune/core/format_number.h"
+#include "sltune/devices/cancellation.h"
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/discovery.h"
 
@@ -244,6 +248,7 @@ TEST(GenicamCamera, LostPacketsAreGrabbedAgainNeverReturned) {
 TEST(GenicamCamera, AKilledCameraFailsTheGrabClearly) {
   GenicamOptions options;
   options.frame_timeout_ms = 500;
+  options.reconnect_s = 0;  // fail at once
   Opened opened = OpenSimulated(options);
   ASSERT_NE(opened.camera, nullptr);
   ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
@@ -257,6 +262,97 @@ TEST(GenicamCamera, AKilledCameraFailsTheGrabClearly) {
   EXPECT_TRUE(Contains(frame.status().message(), opened.simulator->id())) << frame.status().message();
   // And stays failed, without hanging, until it is opened again.
   EXPECT_FALSE(opened.camera->Grab().ok());
+}
+
+TEST(GenicamCamera, AKilledCameraThatComesBackIsOpenedAgainAsItWasAndTheGrabDoneAgain) {
+  GenicamOptions options;
+  options.frame_timeout_ms = 500;
+  options.reconnect_s = 30;
+  Opened opened = OpenSimulated(options);
+  ASSERT_NE(opened.camera, nullptr);
+  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
+  ASSERT_TRUE(opened.camera->Start().ok());
+  const auto exposure = opened.camera->exposure_us();
+  ASSERT_TRUE(exposure.ok()) << exposure.status().ToString();
+  const double set = exposure->value == 20000 ? 30000 : 20000;  // not what a fresh simulator starts at
+  ASSERT_TRUE(opened.camera->SetExposureUs(set).ok());
+  ASSERT_TRUE(opened.camera->Grab().ok());
+
+  opened.simulator->Kill();
+  std::thread comes_back([&] {
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    EXPECT_TRUE(opened.simulator->Restart().ok());
+  });
+  auto frame = opened.camera->Grab();  // fails over to the restarted camera
+  comes_back.join();
+  ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+  EXPECT_EQ(frame->image.width, 64);
+  EXPECT_EQ(frame->image.height, 48);
+  const auto after = opened.camera->exposure_us();
+  ASSERT_TRUE(after.ok()) << after.status().ToString();
+  EXPECT_DOUBLE_EQ(after->value, set) << "the exposure set before is set again";
+  // Back at the simulator's own exposure, its frames are its exact ramp again.
+  ASSERT_TRUE(opened.camera->SetExposureUs(exposure->value).ok());
+  auto ramp = opened.camera->Grab();
+  ASSERT_TRUE(ramp.ok()) << ramp.status().ToString();
+  EXPECT_EQ(RampMismatches(*ramp), 0) << "frame " << ramp->sequence;
+}
+
+TEST(GenicamCamera, ACameraThatStaysGoneFailsAfterTheReconnectBudget) {
+  GenicamOptions options;
+  options.frame_timeout_ms = 500;
+  options.reconnect_s = 2;
+  Opened opened = OpenSimulated(options);
+  ASSERT_NE(opened.camera, nullptr);
+  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
+  ASSERT_TRUE(opened.camera->Start().ok());
+  ASSERT_TRUE(opened.camera->Grab().ok());
+  opened.simulator->Kill();
+  auto frame = opened.camera->Grab();
+  ASSERT_FALSE(frame.ok());
+  EXPECT_EQ(frame.status().code(), StatusCode::kFailedPrecondition) << frame.status().ToString();
+  const std::string message = frame.status().message();
+  EXPECT_TRUE(Contains(message, "stopped answering")) << message;
+  EXPECT_TRUE(Contains(message, "not back within reconnect = 2 s")) << message;
+  EXPECT_TRUE(Contains(message, "attempt(s) to open it again; the last: ")) << message;
+  std::printf("camera gone for good: %s\n", message.c_str());
+  // Closed for good: every call says so at once.
+  auto again = opened.camera->Grab();
+  ASSERT_FALSE(again.ok());
+  EXPECT_EQ(again.status().message(), message);
+  EXPECT_FALSE(opened.camera->exposure_us().ok());
+}
+
+TEST(GenicamCamera, ACancellationEndsTheReconnect) {
+  GenicamOptions options;
+  options.frame_timeout_ms = 500;
+  options.reconnect_s = 600;
+  options.cancellation = std::make_shared<Cancellation>();
+  Opened opened = OpenSimulated(options);
+  ASSERT_NE(opened.camera, nullptr);
+  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
+  ASSERT_TRUE(opened.camera->Start().ok());
+  ASSERT_TRUE(opened.camera->Grab().ok());
+  opened.simulator->Kill();
+  std::thread shutdown([&] {
+    std::this_thread::sleep_for(std::chrono::seconds(6));  // inside the reconnect's back-off
+    options.cancellation->Cancel("the daemon is shutting down");
+  });
+  const auto start = std::chrono::steady_clock::now();
+  auto frame = opened.camera->Grab();
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  shutdown.join();
+  ASSERT_FALSE(frame.ok());
+  EXPECT_TRUE(Contains(frame.status().message(), "cancelled: the daemon is shutting down")) << frame.status().message();
+  EXPECT_LT(waited, 60) << "a 600 s reconnect ended by the cancellation";
+}
+
+TEST(GenicamCamera, TheReconnectBudgetIsCheckedAsTheSpecSays) {
+  GenicamOptions options;
+  options.reconnect_s = 3601;
+  EXPECT_EQ(options.Check().message(), "reconnect 3601 is outside [0, 3600]");
+  options.reconnect_s = -1;
+  EXPECT_FALSE(options.Check().ok());
 }
 
 }  // namespace

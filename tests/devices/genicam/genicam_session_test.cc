@@ -4,8 +4,13 @@
 // session on the same virtual rig directly must learn alike. They cannot
 // match bit for bit: the rig's set-up (latency flashes) makes extra
 // captures, which draw from the virtual rig's noise stream, so the two
-// sessions see different camera noise.
+// sessions see different camera noise. A camera that vanishes for a few
+// seconds mid-session is opened again and the session goes on.
 #include <gtest/gtest.h>
+
+#include <chrono>
+#include <functional>
+#include <thread>
 
 #include "../small_board.h"
 #include "sltune/core/tuning.h"
@@ -31,7 +36,7 @@ struct Outcome {
   long long captures = 0;
 };
 
-Outcome RunSession(Rig& rig) {
+Outcome RunSession(Rig& rig, const std::function<void(const core::IterationReport&)>& each = nullptr) {
   Outcome out;
   EXPECT_TRUE(rig.Acquire("session").ok());
   RigImagingSystem system(rig, "session");
@@ -41,6 +46,7 @@ Outcome RunSession(Rig& rig) {
   std::vector<core::IterationReport> reports;
   (*job)->SetCallback([&](const core::IterationReport& r) {
     if (r.has_metrics) reports.push_back(r);
+    if (each) each(r);
   });
   const core::Status ran = (*job)->Run();
   EXPECT_TRUE(ran.ok()) << ran.ToString();
@@ -76,6 +82,39 @@ TEST(GenicamSession, TunesThroughGigEVisionAsOnTheVirtualRigDirectly) {
   // The same optics and the same patterns' start: the same first score up to noise, and both learn.
   EXPECT_NEAR(through.first_exact, on_rig.first_exact, 0.05);
   EXPECT_GT(through.last_exact, through.first_exact);
+  EXPECT_NEAR(through.last_exact, on_rig.last_exact, 0.05);
+}
+
+TEST(GenicamSession, ACameraGoneForSecondsMidSessionIsOpenedAgainAndTheSessionGoesOn) {
+  auto direct = SmallBoard();
+  ASSERT_NE(direct, nullptr);
+  const Outcome on_rig = RunSession(*direct);
+
+  auto made = testing::MakeVirtualGenicamRig(SmallBoard());
+  ASSERT_TRUE(made.ok()) << made.status().ToString();
+  Rig* rig = &*(*made)->rig;
+  testing::InProcessFakeCamera* camera = (*made)->fake.get();
+  std::thread comes_back;
+  const auto gone_at = std::chrono::steady_clock::now();
+  auto vanished_at = gone_at;
+  const Outcome through = RunSession(*rig, [&](const core::IterationReport& report) {
+    if (report.iteration != 10) return;
+    camera->Vanish();  // between iterations: the next capture's first grab finds it gone
+    vanished_at = std::chrono::steady_clock::now();
+    comes_back = std::thread([camera] {
+      std::this_thread::sleep_for(std::chrono::seconds(3));
+      EXPECT_TRUE(camera->Return().ok());
+    });
+  });
+  if (comes_back.joinable()) comes_back.join();
+  ASSERT_NE(vanished_at, gone_at) << "the session never reached iteration 10";
+  std::printf("[genicam session, camera gone 3 s at iteration 10] direct: %.3f -> %.3f, %lld captures; through "
+              "GigE Vision: %.3f -> %.3f, %lld captures\n",
+              on_rig.first_exact, on_rig.last_exact, on_rig.captures, through.first_exact, through.last_exact,
+              through.captures);
+  // RunSession asserted the run OK: nothing failed. Every capture was made once, and it learned as directly.
+  EXPECT_EQ(through.captures, on_rig.captures);
+  EXPECT_EQ(rig->capture_stats().frames, through.captures);
   EXPECT_NEAR(through.last_exact, on_rig.last_exact, 0.05);
 }
 

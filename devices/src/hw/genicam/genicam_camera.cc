@@ -13,7 +13,13 @@
 // count starts again from it. After a timeout the count is unknown: the
 // next complete frame after a trigger fired in this Grab() is taken (every
 // such trigger came after the pattern was shown).
+//
+// A camera that stops answering (Gone) is opened again by its id, configured
+// with the settings and exposure it had, and the grab done again, for up to
+// GenicamOptions::reconnect_s (Reconnect). The pattern is still on the
+// projector, so the new frame shows it.
 #include <arv.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <atomic>
@@ -23,11 +29,13 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "genicam_features.h"
 #include "sltune/core/format_number.h"
 #include "sltune/core/shown.h"
+#include "sltune/devices/cancellation.h"
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/raw_formats.h"
 
@@ -93,24 +101,46 @@ std::int64_t FrameIdDistance(std::uint64_t from, std::uint64_t to) {
   return static_cast<std::int64_t>(to - from);
 }
 
+// An IP address (a camera reached directly, not through discovery).
+bool IsAddress(const std::string& id) {
+  GInetAddress* literal = g_inet_address_new_from_string(id.c_str());
+  if (literal == nullptr) return false;
+  g_object_unref(literal);
+  return true;
+}
+
+// The camera `device_id` names (as discovery lists it, or an address), with
+// its control channel: one another application controls is refused.
+core::StatusOr<GPtr<ArvCamera>> OpenArvCamera(const std::string& device_id, const std::string& shown) {
+  GError* error = nullptr;
+  GPtr<ArvCamera> camera(arv_camera_new(device_id.c_str(), &error));
+  if (camera == nullptr) return core::NotFound("genicam: cannot open camera " + shown + ": " + TakeError(error));
+  ArvDevice* device = arv_camera_get_device(camera.get());
+  if (ARV_IS_GV_DEVICE(device) && !arv_gv_device_is_controller(ARV_GV_DEVICE(device)))
+    return core::FailedPrecondition("genicam: camera " + shown +
+                                    " is controlled by another application (close it, or wait for its heartbeat "
+                                    "to time out)");
+  return camera;
+}
+
 class GenicamCamera final : public Camera {
  public:
   GenicamCamera(GPtr<ArvCamera> camera, std::string id, GenicamOptions options) :
-      camera_(std::move(camera)), id_(std::move(id)), options_(std::move(options)),
-      features_(camera_.get(), "genicam:" + id_) {
-    device_ = arv_camera_get_device(camera_.get());
-    control_lost_handler_ = g_signal_connect(device_, "control-lost", G_CALLBACK(&GenicamCamera::OnControlLost), this);
+      id_(std::move(id)), options_(std::move(options)), features_(nullptr, "genicam:" + id_) {
+    Attach(std::move(camera));
   }
 
   ~GenicamCamera() override {
     (void)Stop();
-    g_signal_handler_disconnect(device_, control_lost_handler_);
+    Detach();
   }
 
   std::string name() const override { return features_.who(); }
 
   core::Status Configure(const CameraSettings& settings) override {
     if (running_) return core::FailedPrecondition(name() + ": stop the camera before configuring it");
+    if (!camera_) return core::FailedPrecondition(lost_);
+    settings_ = settings;
     configured_ = false;
     format_ = CameraFormat{};
     if (settings.gain > 0)
@@ -170,9 +200,12 @@ class GenicamCamera final : public Camera {
   }
 
   core::StatusOr<CameraFrame> Grab() override {
+    if (!camera_) return core::FailedPrecondition(lost_);
     if (!running_) return core::FailedPrecondition(name() + ": start the camera before grabbing");
-    if (control_lost_.load()) return Gone("the camera's control channel was lost (no heartbeat answer)");
-    return options_.trigger == GenicamOptions::Trigger::kSoftware ? GrabTriggered() : GrabNext();
+    auto frame = GrabOnce();
+    if (frame.ok() || !gone_ || options_.reconnect_s <= 0) return frame;
+    SLTUNE_RETURN_IF_ERROR(Reconnect(frame.status()));
+    return GrabOnce();
   }
 
   core::Status Stop() override {
@@ -186,6 +219,7 @@ class GenicamCamera final : public Camera {
   }
 
   core::StatusOr<CameraControlRange> exposure_us() const override {
+    if (!camera_) return core::FailedPrecondition(lost_);
     if (exposure_feature_.empty())
       return core::FailedPrecondition(name() + ": the camera has no ExposureTime or ExposureTimeAbs feature");
     auto range = features_.NumberRange(exposure_feature_);
@@ -194,18 +228,20 @@ class GenicamCamera final : public Camera {
   }
 
   core::Status SetExposureUs(double exposure_us) override {
+    if (!camera_) return core::FailedPrecondition(lost_);
     if (exposure_feature_.empty())
       return core::FailedPrecondition(name() + ": the camera has no ExposureTime or ExposureTimeAbs feature");
     if (auto off = features_.SetEntryIfOffered("ExposureAuto", "Off"); !off.ok()) return off.status();
     auto set = features_.SetNumber({exposure_feature_.c_str()}, exposure_us, "exposure");
     if (!set.ok()) return set.status();
+    exposure_set_ = exposure_us;  // a reconnect sets it again
     // Frames in flight were exposed before: the next Grab() lets them pass.
     flush_ = true;
     return core::Status::Ok();
   }
 
   struct Counters {
-    long long incomplete = 0, timeouts = 0, stale = 0;
+    long long incomplete = 0, timeouts = 0, stale = 0, reconnects = 0;
   };
 
  private:
@@ -213,7 +249,88 @@ class GenicamCamera final : public Camera {
     static_cast<GenicamCamera*>(self)->control_lost_.store(true);
   }
 
-  core::Status Gone(const std::string& why) const {
+  void Attach(GPtr<ArvCamera> camera) {
+    camera_ = std::move(camera);
+    device_ = arv_camera_get_device(camera_.get());
+    features_ = Features(camera_.get(), "genicam:" + id_);
+    control_lost_.store(false);
+    gone_ = false;
+    control_lost_handler_ = g_signal_connect(device_, "control-lost", G_CALLBACK(&GenicamCamera::OnControlLost), this);
+  }
+
+  // Lets go of the camera object (its stream and control channel) without
+  // talking to it: it is gone.
+  void Detach() {
+    running_ = false;
+    configured_ = false;
+    stream_.reset();
+    if (device_ != nullptr && control_lost_handler_ != 0) g_signal_handler_disconnect(device_, control_lost_handler_);
+    control_lost_handler_ = 0;
+    device_ = nullptr;
+    camera_.reset();
+  }
+
+  core::StatusOr<CameraFrame> GrabOnce() {
+    gone_ = false;
+    if (control_lost_.load()) return Gone("the camera's control channel was lost (no heartbeat answer)");
+    return options_.trigger == GenicamOptions::Trigger::kSoftware ? GrabTriggered() : GrabNext();
+  }
+
+  // Opens the camera again, with back-off, until it answers and is streaming
+  // as before, or reconnect_s has passed (or the cancellation came): then
+  // the camera stays closed and every call fails with why.
+  core::Status Reconnect(const core::Status& why) {
+    const std::string budget = "reconnect = " + core::FormatNumber(options_.reconnect_s) + " s";
+    spdlog::warn("{}; opening it again for up to {}", why.message(), budget);
+    const Clock::time_point start = Clock::now();
+    const Clock::time_point give_up =
+        start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.reconnect_s));
+    auto backoff = std::chrono::milliseconds(200);
+    int attempts = 0;
+    std::string last;
+    for (;;) {
+      Detach();
+      ++attempts;
+      const core::Status reopened = Reopen();
+      if (reopened.ok()) {
+        ++counters_.reconnects;
+        spdlog::warn("{}: answering again after {} attempt(s) in {:.1f} s; the grab is done again", name(), attempts,
+                     std::chrono::duration<double>(Clock::now() - start).count());
+        return core::Status::Ok();
+      }
+      last = reopened.message();
+      if (Clock::now() + backoff > give_up) break;
+      if (options_.cancellation ? !options_.cancellation->SleepFor(backoff)
+                                : (std::this_thread::sleep_for(backoff), false)) {
+        last = "cancelled: " + options_.cancellation->reason();
+        break;
+      }
+      backoff = std::min(2 * backoff, std::chrono::milliseconds(2000));
+    }
+    Detach();
+    lost_ = why.message() + "; not back within " + budget + " (" + std::to_string(attempts) +
+            " attempt(s) to open it again; the last: " + last + ")";
+    return core::FailedPrecondition(lost_);
+  }
+
+  core::Status Reopen() {
+    // Aravis opens what its last discovery found; a camera it does not list
+    // is not asked for (that would wait out GVCP timeouts), unless addressed directly.
+    auto found = ListGenicamCameras();
+    if (!found.ok()) return found.status();
+    if (!IsAddress(id_) && std::none_of(found->begin(), found->end(),
+                                        [&](const GenicamDeviceInfo& info) { return info.id == id_; }))
+      return core::NotFound(name() + ": discovery does not find it");
+    auto camera = OpenArvCamera(id_, core::Shown(id_, core::kMaxShownRigSpecBytes));
+    if (!camera.ok()) return camera.status();
+    Attach(std::move(*camera));
+    SLTUNE_RETURN_IF_ERROR(Configure(settings_));
+    if (exposure_set_) SLTUNE_RETURN_IF_ERROR(SetExposureUs(*exposure_set_));
+    return Start();
+  }
+
+  core::Status Gone(const std::string& why) {
+    gone_ = true;
     return core::FailedPrecondition(name() + ": the camera stopped answering: " + why +
                                     " (unplugged, powered off, or its link down?)");
   }
@@ -527,7 +644,7 @@ class GenicamCamera final : public Camera {
     return frame;
   }
 
-  GPtr<ArvCamera> camera_;
+  GPtr<ArvCamera> camera_;        // null once a reconnect gave up (lost_ says why)
   ArvDevice* device_ = nullptr;  // the camera's
   std::string id_;
   GenicamOptions options_;
@@ -548,6 +665,10 @@ class GenicamCamera final : public Camera {
   std::uint64_t last_id_ = 0;
   std::int64_t pending_ = 0;  // triggers fired whose frames have not been seen
   Counters counters_;
+  CameraSettings settings_;             // the last Configure()'s, for a reconnect
+  std::optional<double> exposure_set_;  // the last SetExposureUs(), for a reconnect
+  bool gone_ = false;                   // the last failure was the camera not answering (Gone)
+  std::string lost_;                    // why the camera is closed for good
 };
 
 }  // namespace
@@ -587,24 +708,14 @@ core::StatusOr<std::unique_ptr<Camera>> OpenGenicamCamera(const std::string& id,
     ids.push_back(info.id);
     if (id == info.id || id == info.serial || id == info.physical_id || id == info.address) device_id = info.id;
   }
-  GInetAddress* literal = g_inet_address_new_from_string(id.c_str());
-  if (literal != nullptr) {
-    g_object_unref(literal);
-    if (device_id.empty()) device_id = id;  // a camera on another subnet, addressed directly
-  }
+  if (device_id.empty() && IsAddress(id)) device_id = id;  // a camera on another subnet, addressed directly
   if (device_id.empty())
     return core::NotFound("genicam: no camera " + shown + " (discovery found " +
                           (ids.empty() ? std::string("none") : JoinOrNone(ids)) +
                           "; a camera on another subnet is reached by its IP address)");
-  GError* error = nullptr;
-  GPtr<ArvCamera> camera(arv_camera_new(device_id.c_str(), &error));
-  if (camera == nullptr) return core::NotFound("genicam: cannot open camera " + shown + ": " + TakeError(error));
-  ArvDevice* device = arv_camera_get_device(camera.get());
-  if (ARV_IS_GV_DEVICE(device) && !arv_gv_device_is_controller(ARV_GV_DEVICE(device)))
-    return core::FailedPrecondition("genicam: camera " + shown +
-                                    " is controlled by another application (close it, or wait for its heartbeat "
-                                    "to time out)");
-  return std::unique_ptr<Camera>(new GenicamCamera(std::move(camera), device_id, options));
+  auto camera = OpenArvCamera(device_id, shown);
+  if (!camera.ok()) return camera.status();
+  return std::unique_ptr<Camera>(new GenicamCamera(std::move(*camera), device_id, options));
 }
 
 }  // namespace sltune::devices::hw

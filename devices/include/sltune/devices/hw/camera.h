@@ -120,6 +120,12 @@ struct GenicamOptions {
   bool packet_resend = true;   // GigE Vision: ask the camera to resend lost packets
   int frame_timeout_ms = 2000;  // a frame not complete this long after it was asked for is timed out, [10, 60000]
   int max_discards = 8;         // discarded frames tolerated per Grab() before it fails, [0, 100]
+  // A camera that stops answering is opened again by its id (and configured
+  // as before) for up to this many seconds, with back-off, before Grab()
+  // fails; the grab is then done again. [0, 3600]; 0 = fail at once.
+  double reconnect_s = 30;
+  // Ends the reconnect's waits (the daemon's shutdown); null = never.
+  std::shared_ptr<Cancellation> cancellation;
   core::Status Check() const;
 };
 // "software", "hardware:LineN", "free" (what the rig spec's trigger= holds).
