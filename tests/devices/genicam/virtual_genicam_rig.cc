@@ -1,6 +1,7 @@
 #include "virtual_genicam_rig.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <mutex>
 
@@ -25,18 +26,20 @@ class RenderingProjector final : public Projector {
   std::string name() const override { return "virtual-rig projector"; }
   core::Status Show(std::span<const float> top, std::span<const float> /*strip*/, int strip_rows) override {
     if (strip_rows != 0) return core::FailedPrecondition("the rendering projector draws no frame-code strip (code=0)");
-    core::PatternSet one(1, width_);
-    std::copy(top.begin(), top.end(), one.pattern(0).begin());
-    auto images = renderer_->Capture("renderer", one);
-    if (!images.ok()) return images.status();
-    std::lock_guard lock(mutex_);
-    image_ = std::move((*images)[0]);
-    return core::Status::Ok();
+    return Render(top, PatternAxis::kColumns);
   }
-  core::Status ShowRows(std::span<const float>, int, int, std::span<const float>, int) override {
-    return core::FailedPrecondition("the rendering projector shows columns only");
+  // Row frames over the whole width (what calibration shows).
+  core::Status ShowRows(std::span<const float> rows, int first_column, int columns, std::span<const float> /*strip*/,
+                        int strip_rows) override {
+    if (strip_rows != 0) return core::FailedPrecondition("the rendering projector draws no frame-code strip (code=0)");
+    if (first_column != 0 || columns != width_)
+      return core::FailedPrecondition("the rendering projector shows rows over its whole width only");
+    return Render(rows, PatternAxis::kRows);
   }
-  bool can_show_rows() const override { return false; }
+  bool can_show_rows() const override { return true; }
+  // The scene's scripted pose the frames are rendered at from now on (-1: as
+  // it stands): the board moved by hand between a real calibration's poses.
+  void SetPose(int pose) { pose_.store(pose); }
 
   // The image of the frame shown last, as Mono8 (the fake camera's thread).
   void Draw(int width, int height, unsigned char* data) const {
@@ -51,7 +54,18 @@ class RenderingProjector final : public Projector {
   }
 
  private:
+  core::Status Render(std::span<const float> frame, PatternAxis axis) {
+    core::PatternSet one(1, static_cast<int>(frame.size()));
+    std::copy(frame.begin(), frame.end(), one.pattern(0).begin());
+    auto images = renderer_->Capture("renderer", one, CaptureOptions{axis, pose_.load()});
+    if (!images.ok()) return images.status();
+    std::lock_guard lock(mutex_);
+    image_ = std::move((*images)[0]);
+    return core::Status::Ok();
+  }
+
   Rig* renderer_;
+  std::atomic<int> pose_{-1};
   int width_ = 0, height_ = 0;
   mutable std::mutex mutex_;
   CameraImage image_;
@@ -72,6 +86,7 @@ core::StatusOr<std::unique_ptr<VirtualGenicamRig>> MakeVirtualGenicamRig(std::un
   if (d.bit_depth != 8) return core::FailedPrecondition("the virtual camera must have 8 bits (Mono8 is lossless)");
   auto projector = std::make_unique<RenderingProjector>(out->renderer.get());
   RenderingProjector* shown = projector.get();
+  out->set_pose = [shown](int pose) { shown->SetPose(pose); };
   auto fake = InProcessFakeCamera::Start([shown](ArvBuffer* buffer, unsigned char* data, ArvPixelFormat format) {
     if (format == ARV_PIXEL_FORMAT_MONO_8)
       shown->Draw(arv_buffer_get_image_width(buffer), arv_buffer_get_image_height(buffer), data);

@@ -5,10 +5,12 @@
 // (the virtual cameras' own 8 bits: nothing is lost in the format), and the
 // GenICam camera takes it by software trigger into a projector-camera rig
 // (code=0: the virtual scene shows no strip of ours; settle 0: a triggered
-// frame is never mid-transition). The virtual rig is a black box: only its
+// frame is never mid-transition). Column and row frames (the projector
+// draws rows over its whole width). The virtual rig is a black box: only its
 // Rig interface is used.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -21,6 +23,9 @@ struct VirtualGenicamRig {
   std::unique_ptr<Rig> renderer;  // the virtual rig, held by "renderer"
   std::unique_ptr<InProcessFakeCamera> fake;
   std::unique_ptr<Rig> rig;       // genicam:Aravis-Fake-...
+  // The renderer's scripted pose from now on (-1: as it stands), as a person
+  // moves the board between calibration poses; the rig itself has no poses.
+  std::function<void(int pose)> set_pose;
   ~VirtualGenicamRig();           // the rig before the camera it reads, the renderer last
 };
 
