@@ -298,7 +298,7 @@ TEST(GenicamCamera, AKilledCameraThatComesBackIsOpenedAgainAsItWasAndTheGrabDone
   EXPECT_EQ(RampMismatches(*ramp), 0) << "frame " << ramp->sequence;
 }
 
-TEST(GenicamCamera, ACameraThatStaysGoneFailsAfterTheReconnectBudget) {
+TEST(GenicamCamera, ACameraThatStaysGoneFailsAfterTheReconnectBudgetAndALaterGrabFindsItBack) {
   GenicamOptions options;
   options.frame_timeout_ms = 500;
   options.reconnect_s = 2;
@@ -316,11 +316,16 @@ TEST(GenicamCamera, ACameraThatStaysGoneFailsAfterTheReconnectBudget) {
   EXPECT_TRUE(Contains(message, "not back within reconnect = 2 s")) << message;
   EXPECT_TRUE(Contains(message, "attempt(s) to open it again; the last: ")) << message;
   std::printf("camera gone for good: %s\n", message.c_str());
-  // Closed for good: every call says so at once.
+  // Closed: the calls say so; the next grab tries again, and finds it when it is back.
+  EXPECT_EQ(opened.camera->exposure_us().status().message(), message);
   auto again = opened.camera->Grab();
   ASSERT_FALSE(again.ok());
-  EXPECT_EQ(again.status().message(), message);
-  EXPECT_FALSE(opened.camera->exposure_us().ok());
+  EXPECT_TRUE(Contains(again.status().message(), "stopped answering")) << again.status().message();
+  EXPECT_TRUE(Contains(again.status().message(), "not back within reconnect = 2 s")) << again.status().message();
+  ASSERT_TRUE(opened.simulator->Restart().ok());
+  auto back = opened.camera->Grab();
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(RampMismatches(*back), 0) << "frame " << back->sequence;
 }
 
 TEST(GenicamCamera, ACancellationEndsTheReconnect) {

@@ -194,21 +194,30 @@ class GenicamCamera final : public Camera {
       return core::FailedPrecondition(name() + ": AcquisitionStart: " + TakeError(error));
     }
     running_ = true;
+    want_streaming_ = true;
     synced_ = false;
     pending_ = 0;
     return core::Status::Ok();
   }
 
   core::StatusOr<CameraFrame> Grab() override {
+    if (!camera_ && want_streaming_ && options_.reconnect_s > 0) {
+      // An earlier reconnect gave up: the camera may be back by now (the
+      // daemon keeps a physical rig open for the next session).
+      SLTUNE_RETURN_IF_ERROR(Reconnect(core::FailedPrecondition(gone_why_)));
+      return GrabOnce();
+    }
     if (!camera_) return core::FailedPrecondition(lost_);
     if (!running_) return core::FailedPrecondition(name() + ": start the camera before grabbing");
     auto frame = GrabOnce();
     if (frame.ok() || !gone_ || options_.reconnect_s <= 0) return frame;
+    gone_why_ = frame.status().message();
     SLTUNE_RETURN_IF_ERROR(Reconnect(frame.status()));
     return GrabOnce();
   }
 
   core::Status Stop() override {
+    want_streaming_ = false;
     if (!running_) return core::Status::Ok();
     running_ = false;
     GError* error = nullptr;
@@ -278,7 +287,8 @@ class GenicamCamera final : public Camera {
 
   // Opens the camera again, with back-off, until it answers and is streaming
   // as before, or reconnect_s has passed (or the cancellation came): then
-  // the camera stays closed and every call fails with why.
+  // the camera stays closed, the calls but Grab() fail with why, and the
+  // next Grab() tries again.
   core::Status Reconnect(const core::Status& why) {
     const std::string budget = "reconnect = " + core::FormatNumber(options_.reconnect_s) + " s";
     spdlog::warn("{}; opening it again for up to {}", why.message(), budget);
@@ -644,7 +654,7 @@ class GenicamCamera final : public Camera {
     return frame;
   }
 
-  GPtr<ArvCamera> camera_;        // null once a reconnect gave up (lost_ says why)
+  GPtr<ArvCamera> camera_;        // null after a reconnect gave up (lost_ says why)
   ArvDevice* device_ = nullptr;  // the camera's
   std::string id_;
   GenicamOptions options_;
@@ -668,7 +678,9 @@ class GenicamCamera final : public Camera {
   CameraSettings settings_;             // the last Configure()'s, for a reconnect
   std::optional<double> exposure_set_;  // the last SetExposureUs(), for a reconnect
   bool gone_ = false;                   // the last failure was the camera not answering (Gone)
-  std::string lost_;                    // why the camera is closed for good
+  std::string gone_why_;                // how the camera stopped answering (Gone's message)
+  std::string lost_;                    // why the camera is closed (the last reconnect's failure)
+  bool want_streaming_ = false;         // Start() came after the last Stop(): a reconnect streams again
 };
 
 }  // namespace
