@@ -38,6 +38,14 @@ if(SLTUNE_WITH_GENICAM)
     PkgConfig::SLTUNE_GENICAM)
   gtest_discover_tests(sltune_genicam_tests DISCOVERY_TIMEOUT 60
     PROPERTIES RESOURCE_LOCK sltune_gvcp_loopback TIMEOUT 120)
+  # The GigE Vision rig served as a remote agent, for `sltune calibrate` and
+  # `sltune scan` through a daemon (tests/python/test_genicam_cli.py).
+  add_executable(sltune_genicam_test_agent devices/genicam_agent/main.cc devices/genicam/virtual_genicam_rig.cc
+    devices/genicam/fake_gv_camera.cc)
+  target_link_libraries(sltune_genicam_test_agent PRIVATE sltune::devices sltune::core sltune_warnings
+    PkgConfig::SLTUNE_GENICAM spdlog::spdlog)
+  target_include_directories(sltune_genicam_test_agent PRIVATE ${PROJECT_SOURCE_DIR}/devices/src
+    ${CMAKE_CURRENT_SOURCE_DIR}/devices/genicam)
 endif()
 
 file(GLOB SLTUNE_SERVER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*.cc)

@@ -31,10 +31,16 @@ struct CalibrateOptions {
   bool live = false;         // a virtual rig's scene as it stands, not its scripted poses
 };
 
-void PrintPose(const v1::CalibrationPose& pose, int poses) {
+// "pose 3/10", or an interactive calibration's "pose 3" (each Enter is a call
+// of one pose: `number` counts them, open-ended).
+std::string PoseLabel(int pose, int poses, int number) {
+  return number > 0 ? Printed("pose %d", number) : Printed("pose %d/%d", pose + 1, poses);
+}
+
+void PrintPose(const v1::CalibrationPose& pose, int poses, int number) {
   std::string where = pose.scripted_pose() >= 0 ? Printed(" (scripted pose %d)", pose.scripted_pose()) : "";
-  std::printf("pose %d/%d%s: %d/%d corners, %lld pixels decoded", pose.pose() + 1, poses, where.c_str(), pose.corners(),
-              pose.expected_corners(), static_cast<long long>(pose.decoded_pixels()));
+  std::printf("%s%s: %d/%d corners, %lld pixels decoded", PoseLabel(pose.pose(), poses, number).c_str(), where.c_str(),
+              pose.corners(), pose.expected_corners(), static_cast<long long>(pose.decoded_pixels()));
   if (pose.camera_rms_px() > 0)
     std::printf(", reprojection %.3f px camera, %.3f px projector", pose.camera_rms_px(), pose.projector_rms_px());
   if (pose.camera_coverage() > 0)
@@ -44,22 +50,24 @@ void PrintPose(const v1::CalibrationPose& pose, int poses) {
   std::fflush(stdout);
 }
 
-void PrintProgress(const v1::CalibrationProgress& progress) {
+void PrintProgress(const v1::CalibrationProgress& progress, int number) {
   if (progress.phase() == "move the board") {
     std::printf("move the board: pose %d/%d is captured in %.0f s\n", progress.pose() + 1, progress.poses(),
                 progress.wait_s());
   } else if (progress.phase() == "calibrating") {
     std::printf("calibrating ...\n");
   } else if (isatty(STDOUT_FILENO)) {
-    std::printf("\r\033[Kpose %d/%d: %s ...", progress.pose() + 1, progress.poses(), progress.phase().c_str());
+    std::printf("\r\033[K%s: %s ...", PoseLabel(progress.pose(), progress.poses(), number).c_str(),
+                progress.phase().c_str());
   }
   std::fflush(stdout);
 }
 
 // One Calibrate call: its events printed as they come, the poses it kept
-// appended to `kept`, its result (if any) returned.
+// appended to `kept`, its result (if any) returned. `number` > 0: the
+// interactive pose's number (the call has one pose).
 std::optional<v1::CalibrationResult> RunCalibrate(Connection& connection, const v1::CalibrateRequest& request,
-                                                  std::vector<v1::PoseCorners>* kept, bool json) {
+                                                  std::vector<v1::PoseCorners>* kept, bool json, int number = 0) {
   auto context = connection.NewContext(0);  // as long as the poses take
   auto reader = connection.stub().Calibrate(context.get(), request);
   v1::CalibrationEvent event;
@@ -73,12 +81,12 @@ std::optional<v1::CalibrationResult> RunCalibrate(Connection& connection, const 
     switch (event.event_case()) {
       case v1::CalibrationEvent::kProgress:
         poses = event.progress().poses();
-        if (!json) PrintProgress(event.progress());
+        if (!json) PrintProgress(event.progress(), number);
         break;
       case v1::CalibrationEvent::kPose:
         if (!json) {
           if (isatty(STDOUT_FILENO)) std::printf("\r\033[K");
-          PrintPose(event.pose(), poses);
+          PrintPose(event.pose(), poses, number);
         }
         if (event.pose().accepted()) kept->push_back(event.pose().corners_xy());
         break;
@@ -103,14 +111,14 @@ void PrintCalibration(const v1::CalibrationResult& result, const std::string& ou
 std::optional<v1::CalibrationResult> CalibrateInteractively(Connection& connection, v1::CalibrateRequest request,
                                                             std::vector<v1::PoseCorners>* kept, bool json) {
   std::optional<v1::CalibrationResult> result;
-  for (;;) {
+  for (int number = 1;; ++number) {
     std::fprintf(stderr, "%zu poses kept. Move the board, press Enter; q to finish: ", kept->size());
     std::string line;
     if (!std::getline(std::cin, line) || line == "q" || line == "Q") break;
     request.clear_prior_poses();
     for (const v1::PoseCorners& pose : *kept) *request.add_prior_poses() = pose;
     request.set_live_poses(1);
-    auto latest = RunCalibrate(connection, request, kept, json);
+    auto latest = RunCalibrate(connection, request, kept, json, number);
     if (latest) result = latest;
   }
   return result;

@@ -100,5 +100,6 @@ def test_interactive_calibrate_prompts_keeps_refuses_and_counts_the_poses(daemon
     assert result.stderr.count("Move the board, press Enter; q to finish") == 3, result.stderr  # and once before q
     poses = [line for line in result.stdout.splitlines() if line.startswith("pose ")]
     assert len(poses) == 2 and poses[0].endswith(": kept") and ": refused (" in poses[1], result.stdout
+    assert poses[0].startswith("pose 1: ") and poses[1].startswith("pose 2: "), poses  # counted, not "1/1" each
     assert "1 poses kept: a calibration needs at least 3" in result.stderr, result.stderr
     assert not (tmp_path / "c.json").exists()
