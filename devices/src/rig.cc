@@ -69,6 +69,7 @@ CaptureStats CaptureStats::Since(const CaptureStats& earlier) const {
   delta.frames = frames - earlier.frames;
   delta.dropped = dropped - earlier.dropped;
   delta.retried = retried - earlier.retried;
+  delta.reconnects = reconnects - earlier.reconnects;
   delta.seconds = seconds - earlier.seconds;
   return delta;
 }

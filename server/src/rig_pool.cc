@@ -196,6 +196,7 @@ void SetTotals(const devices::CaptureStats& totals, v1::Session* info) {
   info->set_dropped_frames(totals.dropped);
   info->set_retried_frames(totals.retried);
   info->set_capture_seconds(totals.seconds);
+  info->set_camera_reconnects(totals.reconnects);
 }
 
 }  // namespace
@@ -207,6 +208,7 @@ CaptureAccounting::CaptureAccounting(const devices::Rig& rig, const v1::Session&
   prior_.frames = std::llround(prior.capture_rate_hz() * prior.capture_seconds());
   prior_.dropped = prior.dropped_frames();
   prior_.retried = prior.retried_frames();
+  prior_.reconnects = prior.camera_reconnects();
 }
 
 void CaptureAccounting::Update(v1::Session* info, v1::PhaseTimes* iteration) {
@@ -216,6 +218,7 @@ void CaptureAccounting::Update(v1::Session* info, v1::PhaseTimes* iteration) {
   totals.frames += run.frames;
   totals.dropped += run.dropped;
   totals.retried += run.retried;
+  totals.reconnects += run.reconnects;
   totals.seconds += run.seconds;
   SetTotals(totals, info);
   if (iteration) {

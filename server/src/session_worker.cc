@@ -349,6 +349,7 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job,
     v1::SessionEvent iteration_event;
     *iteration_event.mutable_iteration() = ToIterationEvent(report);
     iteration_event.mutable_iteration()->set_eta_s(eta_s);
+    const std::int64_t reconnects_before = s.info.camera_reconnects();
     if (s.capture_accounting)
       s.capture_accounting->Update(&s.info, iteration_event.mutable_iteration()->mutable_times());
     Emit(s, std::move(iteration_event));
@@ -362,6 +363,15 @@ void SessionManagerImpl::OnIteration(Session& s, core::TuningJob& job,
     if (!report.warning.empty()) {
       s.info.set_warning(report.warning);
       EmitWarning(s, report.warning);
+    }
+    if (s.info.camera_reconnects() > reconnects_before) {
+      // Loud, though the session went on: the daemon's log says when and why.
+      const std::string warning = "iteration " + std::to_string(report.iteration) +
+                                  ": the camera stopped answering and was opened again (" +
+                                  std::to_string(s.info.camera_reconnects()) +
+                                  " time(s) in this session; the daemon's log says when and why)";
+      s.info.set_warning(warning);
+      EmitWarning(s, warning);
     }
     PauseForStateWritesLocked(s, job);
   }

@@ -42,10 +42,10 @@ std::string ProjectorCameraRigStats::ToString() const {
   std::snprintf(text, sizeof text,
                 "latency %d frames, black %.3f, white %.3f, %lld patterns at %.2f Hz (camera %.2f Hz), "
                 "%lld frames grabbed, %lld waited, %lld dropped (%lld stale, %lld unreadable, %lld by the camera), "
-                "%lld patterns retried",
+                "%lld patterns retried, %lld camera reconnects",
                 latency_frames, black_level, white_level, patterns, capture_rate_hz, camera_rate_hz, frames_grabbed,
                 frames_waited, dropped_frames, stale_frames, unreadable_frames, camera_discarded_frames,
-                retried_patterns);
+                retried_patterns, camera_reconnects);
   return text;
 }
 
@@ -213,6 +213,7 @@ class ProjectorCameraRig final : public Rig {
     std::lock_guard lock(stats_mutex_);
     counted.dropped = stats_.dropped_frames;
     counted.retried = stats_.retried_patterns;
+    counted.reconnects = stats_.camera_reconnects;
     return counted;
   }
 
@@ -247,6 +248,7 @@ class ProjectorCameraRig final : public Rig {
     ++stats_.frames_grabbed;
     stats_.last_sequence = frame->sequence;
     stats_.last_timestamp_ns = frame->timestamp_ns;
+    stats_.camera_reconnects += frame->reconnects;
     if (in_capture && frame->discarded > 0) {
       stats_.camera_discarded_frames += frame->discarded;
       stats_.dropped_frames += frame->discarded;

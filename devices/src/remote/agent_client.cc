@@ -268,7 +268,8 @@ RpcStatus AgentClient::Capture(std::string_view lease_id, const core::PatternSet
       } else {
         images->push_back(std::move(*image));
         if (frames)
-          frames->push_back({frame.pattern_index(), frame.sequence(), frame.timestamp_unix_us(), frame.format()});
+          frames->push_back({frame.pattern_index(), frame.sequence(), frame.timestamp_unix_us(), frame.format(),
+                             frame.camera_reconnects()});
       }
     }
   }

@@ -84,6 +84,7 @@ struct FrameInfo {
   std::uint64_t sequence = 0;
   std::int64_t timestamp_unix_us = 0;
   int format = 0;  // FrameFormat number
+  long long camera_reconnects = 0;  // the agent's camera opened again during the capture (frame 0)
 };
 
 class AgentClient {

@@ -126,7 +126,8 @@ struct CaptureJob {
 class CaptureReactor final : public grpc::ServerWriteReactor<v1::CapturedFrame> {
  public:
   // On the worker thread, once, after the device returned.
-  void Deliver(core::StatusOr<std::vector<CameraImage>> images, std::uint64_t first_sequence, std::int64_t unix_us) {
+  void Deliver(core::StatusOr<std::vector<CameraImage>> images, std::uint64_t first_sequence, std::int64_t unix_us,
+               long long camera_reconnects) {
     if (!images.ok()) {
       Finish(ToGrpc(images.status()));
       return;
@@ -134,6 +135,7 @@ class CaptureReactor final : public grpc::ServerWriteReactor<v1::CapturedFrame> 
     images_ = std::move(*images);
     first_sequence_ = first_sequence;
     timestamp_unix_us_ = unix_us;
+    camera_reconnects_ = camera_reconnects;
     WriteNext();
   }
 
@@ -165,6 +167,7 @@ class CaptureReactor final : public grpc::ServerWriteReactor<v1::CapturedFrame> 
     frame_.set_bit_depth(encoded.bit_depth);
     frame_.set_format(static_cast<v1::FrameFormat>(encoded.format));
     frame_.set_data(std::move(encoded.data));
+    if (next_ == 0) frame_.set_camera_reconnects(camera_reconnects_);
     StartWrite(&frame_);
   }
 
@@ -172,6 +175,7 @@ class CaptureReactor final : public grpc::ServerWriteReactor<v1::CapturedFrame> 
   std::size_t next_ = 0;
   std::uint64_t first_sequence_ = 0;
   std::int64_t timestamp_unix_us_ = 0;
+  long long camera_reconnects_ = 0;
   v1::CapturedFrame frame_;
 };
 
@@ -564,7 +568,9 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
           lock.lock();
           continue;
         }
+        const long long reconnects_before = rig_->capture_stats().reconnects;
         auto images = rig_->Capture(job.lease_id, job.patterns, job.options);
+        const long long camera_reconnects = rig_->capture_stats().reconnects - reconnects_before;
         const std::int64_t unix_us = UnixMicros();
         lock.lock();
         const std::uint64_t first_sequence = next_sequence_;
@@ -579,7 +585,8 @@ class RigAgentService final : public v1::RigAgent::CallbackService {
         else
           spdlog::debug("captured {} frames (sequence {}..)", images->size(), first_sequence);
         lock.unlock();
-        job.reactor->Deliver(std::move(images), first_sequence, unix_us);  // outside the lock: it writes
+        job.reactor->Deliver(std::move(images), first_sequence, unix_us,
+                             camera_reconnects);  // outside the lock: it writes
         lock.lock();
         continue;
       }

@@ -208,6 +208,7 @@ class RemoteRig final : public Rig {
   CaptureStats DoCaptureStats(CaptureStats counted) const override {
     counted.dropped = dropped_frames_.load();
     counted.retried = retried_patterns_.load();
+    counted.reconnects = camera_reconnects_.load();
     return counted;
   }
 
@@ -255,6 +256,7 @@ class RemoteRig final : public Rig {
         status = client_->Capture(lease_id, patterns, capture, options_.capture_timeout_s, description_, &images,
                                   &frames);
         if (!status.ok()) dropped_frames_ += static_cast<long long>(frames.size());
+        for (const FrameInfo& frame : frames) camera_reconnects_ += frame.camera_reconnects;
         if (status.ok()) {
           if (attempts > 1)
             spdlog::info("remote rig '{}': capture succeeded on attempt {} after {:.3g} s", spec_, attempts,
@@ -493,6 +495,7 @@ class RemoteRig final : public Rig {
   const std::string holder_suffix_;
   std::atomic<long long> dropped_frames_{0};
   std::atomic<long long> retried_patterns_{0};
+  std::atomic<long long> camera_reconnects_{0};  // the agent's (CapturedFrame.camera_reconnects)
 
   std::mutex keeper_mutex_;
   std::condition_variable keeper_cv_;

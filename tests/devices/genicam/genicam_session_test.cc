@@ -115,6 +115,7 @@ TEST(GenicamSession, ACameraGoneForSecondsMidSessionIsOpenedAgainAndTheSessionGo
   // RunSession asserted the run OK: nothing failed. Every capture was made once, and it learned as directly.
   EXPECT_EQ(through.captures, on_rig.captures);
   EXPECT_EQ(rig->capture_stats().frames, through.captures);
+  EXPECT_EQ(rig->capture_stats().reconnects, 1) << "counted, for the session's warning";
   EXPECT_NEAR(through.last_exact, on_rig.last_exact, 0.05);
 }
 

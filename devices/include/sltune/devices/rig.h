@@ -109,6 +109,7 @@ struct CaptureStats {
   long long frames = 0;   // camera images returned by captures that succeeded (one per pattern)
   long long dropped = 0;  // frames the device received and threw away (stale, torn, a failed attempt's)
   long long retried = 0;  // patterns the device had to capture again (after a dropped frame or a failed attempt)
+  long long reconnects = 0;  // times the camera stopped answering and was opened again (hw::Camera)
   double seconds = 0;     // time inside captures, failed ones included
   // Achieved capture rate: frames / seconds, 0 before any capture.
   double rate_hz() const { return seconds > 0 ? static_cast<double>(frames) / seconds : 0.0; }

@@ -205,7 +205,7 @@ class GenicamCamera final : public Camera {
       // An earlier reconnect gave up: the camera may be back by now (the
       // daemon keeps a physical rig open for the next session).
       SLTUNE_RETURN_IF_ERROR(Reconnect(core::FailedPrecondition(gone_why_)));
-      return GrabOnce();
+      return Reconnected(GrabOnce());
     }
     if (!camera_) return core::FailedPrecondition(lost_);
     if (!running_) return core::FailedPrecondition(name() + ": start the camera before grabbing");
@@ -213,7 +213,7 @@ class GenicamCamera final : public Camera {
     if (frame.ok() || !gone_ || options_.reconnect_s <= 0) return frame;
     gone_why_ = frame.status().message();
     SLTUNE_RETURN_IF_ERROR(Reconnect(frame.status()));
-    return GrabOnce();
+    return Reconnected(GrabOnce());
   }
 
   core::Status Stop() override {
@@ -277,6 +277,11 @@ class GenicamCamera final : public Camera {
     control_lost_handler_ = 0;
     device_ = nullptr;
     camera_.reset();
+  }
+
+  static core::StatusOr<CameraFrame> Reconnected(core::StatusOr<CameraFrame> frame) {
+    if (frame.ok()) frame->reconnects = 1;
+    return frame;
   }
 
   core::StatusOr<CameraFrame> GrabOnce() {

@@ -47,6 +47,9 @@ struct CameraFrame {
   // Frames the camera received and threw away to deliver this one (incomplete,
   // timed out, or not the frame it asked for); the rig counts them as dropped.
   int discarded = 0;
+  // Times the camera was opened again to deliver this frame (it had stopped
+  // answering: GenicamOptions::reconnect_s); the rig counts them.
+  int reconnects = 0;
 };
 
 // A setting the device reports at run time: the value now and its range.

@@ -69,6 +69,7 @@ struct ProjectorCameraRigStats {
   long long camera_discarded_frames = 0;
   long long dropped_frames = 0;  // stale + unreadable + camera_discarded
   long long retried_patterns = 0;  // patterns that needed at least one more grab
+  long long camera_reconnects = 0;  // CameraFrame::reconnects, in captures and set-up alike
   double capture_seconds = 0;    // time inside captures
   double capture_rate_hz = 0;    // patterns / capture_seconds: the achieved rate
   double camera_rate_hz = 0;     // frames_grabbed / capture_seconds
