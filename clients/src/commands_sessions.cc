@@ -244,7 +244,8 @@ void AddStartCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
   CLI::App* start = app.add_subcommand(
       "start", "create a tuning session and start it (--rig, spec flags), or start an existing one again (ID)");
   start->add_option("id", start_options->id,
-                    "start this CREATED, STOPPED or INTERRUPTED session instead (it continues from its last checkpoint)");
+                    "start this CREATED, STOPPED, INTERRUPTED or FAILED session instead (it continues from its last "
+                    "checkpoint)");
   start->add_option("--rig", start_options->rig, "the rig to tune, e.g. sim:board (see `sltune rigs`)");
   start->add_option("--name", start_options->name, "a name for people (default: the id)");
   start->add_option("--spec", start_options->spec_file,

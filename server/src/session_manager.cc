@@ -395,11 +395,13 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
 core::Status SessionManagerImpl::StartLocked(Session& s, bool check_rig_busy) {
   if (shutting_down_) return core::FailedPrecondition("the daemon is shutting down");
   const v1::SessionState state = s.info.state();
+  // A FAILED one too: a camera or an agent that was gone may be back, and
+  // the session continues from its last checkpoint.
   if (state != v1::SESSION_STATE_CREATED && state != v1::SESSION_STATE_STOPPED &&
-      state != v1::SESSION_STATE_INTERRUPTED)
+      state != v1::SESSION_STATE_INTERRUPTED && state != v1::SESSION_STATE_FAILED)
     return core::FailedPrecondition(
         "session " + s.meta.id + " is " + SessionStateName(state) +
-        ": only CREATED, STOPPED or INTERRUPTED sessions can be started");
+        ": only CREATED, STOPPED, INTERRUPTED or FAILED sessions can be started");
   if (check_rig_busy) {
     if (std::string busy = lender_.BusyReasonLocked(s.meta.rig); !busy.empty())
       return core::FailedPrecondition(busy +

@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -18,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <memory>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -27,6 +29,7 @@
 #include "event_queue.h"
 #include "session_manager_testing.h"
 #include "small_sessions.h"
+#include "sltune/core/checkpoint_id.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/server/session_manager.h"
@@ -41,9 +44,12 @@ using test_sessions::TinyManagerSpec;
 constexpr auto kTimeout = 180s;  // generous: the test machine is shared
 
 // A device that dies after a number of captures (a camera unplugged mid session).
+// A camera that dies after `captures_left` captures (the test may give it
+// more: plugged in again).
 class DyingRig final : public devices::Rig {
  public:
-  DyingRig(std::unique_ptr<devices::Rig> inner, int captures_left) : inner_(std::move(inner)), left_(captures_left) {
+  DyingRig(std::unique_ptr<devices::Rig> inner, std::shared_ptr<std::atomic<int>> captures_left)
+      : inner_(std::move(inner)), left_(std::move(captures_left)) {
     (void)inner_->Acquire("dying");
   }
 
@@ -51,13 +57,13 @@ class DyingRig final : public devices::Rig {
   devices::RigDescription DoDescribe() const override { return inner_->Describe(); }
   core::StatusOr<std::vector<devices::CameraImage>> DoCapture(const core::PatternSet& patterns,
                                                               const devices::CaptureOptions& options) override {
-    if (left_-- <= 0) return core::Internal("camera unplugged");
+    if ((*left_)-- <= 0) return core::Internal("camera unplugged");
     return inner_->Capture("dying", patterns, options);
   }
 
  private:
   std::unique_ptr<devices::Rig> inner_;
-  int left_;
+  std::shared_ptr<std::atomic<int>> left_;
 };
 
 class SessionManagerTest : public ::testing::Test {
@@ -454,16 +460,17 @@ TEST_F(SessionManagerTest, VirtualSessionsRunUpToTheLimitAndTheRestQueue) {
   WaitForState(*manager, b->id(), v1::SESSION_STATE_FINISHED);
 }
 
-TEST_F(SessionManagerTest, AFailingDeviceFailsItsSessionAndReleasesTheRig) {
+TEST_F(SessionManagerTest, AFailingDeviceFailsItsSessionReleasesTheRigAndTheSessionContinuesWhenItIsBack) {
   DaemonOptions options = Options();
   options.exclusive_rigs = {rig_};
   std::atomic<int> opened{0};
+  auto captures_left = std::make_shared<std::atomic<int>>(60);
   auto manager = OpenSessionManagerWithRigFactory(options, [&](const std::string& spec, const devices::RigOpenOptions& limits)
                                                                -> core::StatusOr<std::unique_ptr<devices::Rig>> {
     auto inner = devices::CreateRig(spec, limits);
     if (!inner.ok()) return inner.status();
     ++opened;
-    return std::unique_ptr<devices::Rig>(new DyingRig(std::move(*inner), 60));
+    return std::unique_ptr<devices::Rig>(new DyingRig(std::move(*inner), captures_left));
   });
   ASSERT_TRUE(manager.ok()) << manager.status().ToString();
   auto a = (*manager)->Create(Request(1000, true));
@@ -480,9 +487,24 @@ TEST_F(SessionManagerTest, AFailingDeviceFailsItsSessionAndReleasesTheRig) {
   EXPECT_NE(b_failed.error().find("camera unplugged"), std::string::npos);
   EXPECT_EQ((*manager)->GetRig(rig_)->holder(), "");
   EXPECT_EQ(opened.load(), 1) << "one object for an exclusive rig";
-  EXPECT_EQ((*manager)->Start(a->id()).status().code(), core::StatusCode::kFailedPrecondition) << "FAILED is final";
   // The daemon goes on.
   EXPECT_TRUE((*manager)->Create(Request(5, false)).ok());
+  // The camera is plugged in again: the failed session continues from its last checkpoint.
+  const int checkpoint = failed.last_checkpoint_iteration();
+  ASSERT_GE(checkpoint, 0) << "a checkpoint before the camera died";
+  captures_left->store(1000000);
+  auto restarted = (*manager)->Start(a->id());
+  ASSERT_TRUE(restarted.ok()) << restarted.status().ToString();
+  WaitFor(**manager, a->id(), [&](const v1::Session& s) { return s.iteration() >= checkpoint + 3; },
+          "progress after the restart");
+  ASSERT_TRUE((*manager)->Stop(a->id()).ok());
+  const auto reasons = StateReasons(History(**manager, a->id(), 0));
+  const auto has = [&](const std::string& text) {
+    return std::any_of(reasons.begin(), reasons.end(), [&](const std::string& r) { return r.find(text) != std::string::npos; });
+  };
+  EXPECT_TRUE(has("restarted from FAILED")) << ::testing::PrintToString(reasons);
+  EXPECT_TRUE(has("resumed from checkpoint " + core::CheckpointId(checkpoint) + " at iteration " + std::to_string(checkpoint)))
+      << ::testing::PrintToString(reasons);
 }
 
 TEST_F(SessionManagerTest, AfterACrashInterruptedSessionsResumeFromTheirLastCheckpoint) {

@@ -486,7 +486,8 @@ class Session:
         return SessionInfo.from_proto(self.client._call("StopSession", self._request()))
 
     def restart(self) -> SessionInfo:
-        """Starts a created, stopped or interrupted session again (StartSession)."""
+        """Starts a created, stopped, interrupted or failed session again (StartSession): it
+        continues from its last checkpoint."""
         return SessionInfo.from_proto(self.client._call("StartSession", self._request()))
 
     def delete(self) -> None:
