@@ -147,11 +147,44 @@ std::vector<std::filesystem::path> WriteEvaluationMaps(const std::filesystem::pa
   return written;
 }
 
+namespace {
+
+// The projector rows of the session's rig (GetSession, then GetRig), for
+// frames at the projector's resolution.
+int SessionProjectorRows(Connection& connection, const std::string& session_id) {
+  auto context = connection.NewContext(kUnaryTimeoutS);
+  v1::SessionRequest request;
+  request.set_session_id(session_id);
+  v1::Session session;
+  connection.Check(connection.stub().GetSession(context.get(), request, &session), "GetSession " + session_id);
+  auto rig_context = connection.NewContext(kUnaryTimeoutS);
+  v1::GetRigRequest rig_request;
+  rig_request.set_spec(session.rig());
+  v1::RigInfo rig;
+  const grpc::Status status = connection.stub().GetRig(rig_context.get(), rig_request, &rig);
+  if (!status.ok() || rig.projector_rows() < 1)
+    throw CommandError(ExitCode::kInvalid, "--format frames: the projector rows of the session's rig " +
+                                               TerminalSafe(session.rig()) + " are unknown (" +
+                                               TerminalSafe(status.error_message()) + "); give --rows R");
+  return rig.projector_rows();
+}
+
+void WritePatternFrames(const v1::PatternSet& set, int rows, const std::filesystem::path& dir) {
+  MakeDirectory(dir);
+  for (int k = 0; k < set.num_patterns(); ++k) WriteFile(dir / PatternFrameName(k), PatternFramePng(set, k, rows));
+  WriteFile(dir / "frames.json", PatternFramesManifest(set, rows));
+  std::fprintf(stderr, "wrote %d frames of %d x %d (8-bit) and frames.json to %s (iteration %d)\n", set.num_patterns(),
+               set.num_columns(), rows, dir.string().c_str(), set.iteration());
+}
+
+}  // namespace
+
 void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   // ---- patterns get ----
   struct PatternsOptions {
     std::string id, checkpoint, format, output;
     int band_height = 64;
+    int rows = 0;  // frames: 0 = the session's rig's projector rows
   };
   auto patterns_options = std::make_shared<PatternsOptions>();
   CLI::App* patterns = app.add_subcommand("patterns", "a session's patterns");
@@ -164,27 +197,39 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   patterns_get
       ->add_option(
           "--format", patterns_options->format,
-          "json (docs/pattern-format.md), csv, png (K bands, 16-bit), npy (float32 K x N); default "
-          "from -o's extension, else json")
-      ->check(CLI::IsMember({"json", "csv", "png", "npy"}));
+          "json (docs/pattern-format.md), csv, png (K bands, 16-bit), npy (float32 K x N), frames (a folder "
+          "of K projector frames, N x rows 8-bit PNGs, and frames.json); default from -o's extension, else json")
+      ->check(CLI::IsMember({"json", "csv", "png", "npy", "frames"}));
   patterns_get->add_option("-o,--output", patterns_options->output,
                            "file to write (default stdout for json/csv)");
   patterns_get
       ->add_option("--band-height", patterns_options->band_height, "png: rows per pattern band")
       ->check(CLI::Range(1, 4096));
+  patterns_get
+      ->add_option("--rows", patterns_options->rows,
+                   "frames: the frames' height (default: the projector rows of the session's rig)")
+      ->check(CLI::Range(1, 16384));
   patterns_get->callback([globals, patterns_options] {
     std::string format = patterns_options->format;
     const std::string extension =
         std::filesystem::path(patterns_options->output).extension().string();
     if (format.empty()) format = extension.size() > 1 ? extension.substr(1) : "json";
-    if (format != "json" && format != "csv" && format != "png" && format != "npy")
+    if (format != "json" && format != "csv" && format != "png" && format != "npy" && format != "frames")
       throw CommandError(ExitCode::kUsage,
-                         "give --format json|csv|png|npy (cannot tell from " + extension + ")");
+                         "give --format json|csv|png|npy|frames (cannot tell from " + extension + ")");
     if ((format == "png" || format == "npy") && patterns_options->output.empty())
       throw CommandError(ExitCode::kUsage, "--format " + format + " needs -o FILE");
+    if (format == "frames" && (patterns_options->output.empty() || patterns_options->output == "-"))
+      throw CommandError(ExitCode::kUsage, "--format frames needs -o DIR (a folder for the frames)");
     auto connection = globals->Connect();
     const v1::PatternSet set =
         FetchPatterns(*connection, patterns_options->id, patterns_options->checkpoint);
+    if (format == "frames") {
+      const int rows = patterns_options->rows > 0 ? patterns_options->rows
+                                                  : SessionProjectorRows(*connection, patterns_options->id);
+      WritePatternFrames(set, rows, patterns_options->output);
+      return;
+    }
     std::string bytes;
     if (format == "json")
       bytes = PatternsToJson(set);

@@ -4,6 +4,7 @@
 #include <bit>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@
 
 #include "sltune/client/exit_codes.h"
 #include "sltune/core/json_input.h"
+#include "sltune/core/projector_level.h"
 #include "sltune/report/files.h"
 
 namespace sltune::client {
@@ -331,6 +333,33 @@ v1::Frame FrameFromImage(const std::string& bytes, const std::string& source, in
 
 std::string PatternsToPng(const v1::PatternSet& patterns, int band_height) {
   return EncodePng(PatternsToBands(patterns, band_height));
+}
+
+std::string PatternFramePng(const v1::PatternSet& patterns, int k, int rows) {
+  const int n = patterns.num_columns();
+  std::vector<std::uint8_t> row(static_cast<std::size_t>(n));
+  for (int c = 0; c < n; ++c)
+    row[static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(core::ProjectorLevel(patterns.values(k * n + c), 8));
+  std::vector<std::uint8_t> pixels;
+  pixels.reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(rows));
+  for (int y = 0; y < rows; ++y) pixels.insert(pixels.end(), row.begin(), row.end());
+  return EncodePng8(n, rows, pixels);
+}
+
+std::string PatternFrameName(int k) {
+  char name[32];
+  std::snprintf(name, sizeof name, "pattern_%02d.png", k);
+  return name;
+}
+
+std::string PatternFramesManifest(const v1::PatternSet& patterns, int rows) {
+  nlohmann::json files = nlohmann::json::array();
+  for (int k = 0; k < patterns.num_patterns(); ++k) files.push_back(PatternFrameName(k));
+  const nlohmann::json manifest = {{"format", "sltune-pattern-frames"}, {"version", 1},
+                                   {"num_patterns", patterns.num_patterns()}, {"width", patterns.num_columns()},
+                                   {"height", rows}, {"bits", 8}, {"iteration", patterns.iteration()},
+                                   {"files", files}};
+  return manifest.dump(2) + "\n";
 }
 
 // ---- NPY -----------------------------------------------------------------------------

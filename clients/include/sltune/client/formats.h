@@ -72,6 +72,17 @@ v1::PatternSet PatternsFromBands(const Image16& image, int num_patterns);
 // PNG bytes of PatternsToBands.
 std::string PatternsToPng(const v1::PatternSet& patterns, int band_height);
 
+// ---- projector frames (`patterns get --format frames`) --------------------------------
+
+// Pattern k as an 8-bit projector shows it: an N x `rows` grey PNG, column c
+// at core::ProjectorLevel(value, 8) on every row, for other software to play.
+std::string PatternFramePng(const v1::PatternSet& patterns, int k, int rows);
+// "pattern_00.png", ... (two digits: K <= 32).
+std::string PatternFrameName(int k);
+// The folder's frames.json: format "sltune-pattern-frames", version 1,
+// num_patterns, width (N), height (rows), bits (8), iteration, files (in order).
+std::string PatternFramesManifest(const v1::PatternSet& patterns, int rows);
+
 // ---- NumPy .npy (format version 1.0) ---------------------------------------------
 
 // The 10-byte preamble plus the header dict, e.g. for shape (4, 1024):

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <vector>
 
+#include "sltune/core/projector_level.h"
 #include "sltune/devices/hw/projector.h"
 #include "x11_display.h"
 
@@ -155,9 +156,7 @@ class X11Projector final : public Projector {
 
  private:
   unsigned long PixelOf(float value) const {
-    const float v = std::clamp(std::isnan(value) ? 0.0f : value, 0.0f, 1.0f);
-    const unsigned levels = (1u << bits_) - 1u;
-    const unsigned q = static_cast<unsigned>(std::lround(v * static_cast<float>(levels)));
+    const unsigned q = core::ProjectorLevel(value, bits_);
     auto scaled = [&](const ChannelField& field) {
       // Same bits as the visual's channel: as is. Wider channel (8-bit output on a
       // 10-bit visual): replicate the top bits, so full scale stays full scale.
