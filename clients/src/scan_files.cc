@@ -18,6 +18,19 @@
 namespace sltune::client {
 namespace {
 
+// The daemon's normals (ScanGeometry.normals), one per point; empty from an
+// older daemon.
+std::vector<cv::Point3f> Normals(const v1::ScanGeometry& geometry) {
+  std::vector<cv::Point3f> normals;
+  if (geometry.normals_size() != geometry.points_size()) return normals;
+  normals.resize(static_cast<std::size_t>(geometry.normals_size() / 3));
+  for (std::size_t i = 0; i < normals.size(); ++i) {
+    const int at = static_cast<int>(3 * i);
+    normals[i] = {geometry.normals(at), geometry.normals(at + 1), geometry.normals(at + 2)};
+  }
+  return normals;
+}
+
 // The daemon's answer as scan's DepthMap, refusing an inconsistent one.
 scan::DepthMap ToDepthMap(const v1::ScanGeometry& geometry) {
   if (geometry.points_size() != 3 * geometry.point_pixels_size())
@@ -59,7 +72,7 @@ std::vector<std::filesystem::path> WriteScanFiles(const std::filesystem::path& d
   const std::vector<std::filesystem::path> written = {dir / "cloud.ply", dir / "depth.png", dir / "depth.npy",
                                                       dir / "intrinsics.json", dir / "cloud.png"};
   const std::vector<float> grey(intensity.values().begin(), intensity.values().end());
-  WriteFile(written[0], Bytes(scan::EncodePly(map, grey), "cloud.ply"));
+  WriteFile(written[0], Bytes(scan::EncodePly(map, grey, Normals(geometry)), "cloud.ply"));
   WriteFile(written[1], Bytes(scan::EncodeDepthPng(map), "depth.png"));
   WriteFile(written[2], Bytes(scan::EncodeDepthNpy(map), "depth.npy"));
   WriteFile(written[3], scan::EncodeOpen3dIntrinsics(camera_only));

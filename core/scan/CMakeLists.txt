@@ -16,6 +16,7 @@ add_library(sltune_scan
   src/calibration_json.cc
   src/triangulation.cc
   src/scan_outputs.cc
+  src/normals.cc
   src/cloud_preview.cc
   src/depth_score.cc
 )

@@ -5,6 +5,7 @@
 #include <string>
 #include <utility>
 
+#include "sltune/scan/normals.h"
 #include "shown.h"
 #include "sltune/core/format_number.h"
 #include "sltune/scan/calibration_json.h"
@@ -132,6 +133,15 @@ v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& c
     out.add_points(p.z);
   }
   out.mutable_point_pixels()->Assign(depth.pixel_index.begin(), depth.pixel_index.end());
+  // Triangulate's maps are consistent, so EstimateNormals does not refuse them.
+  if (auto normals = scan::EstimateNormals(depth); normals.ok()) {
+    out.mutable_normals()->Reserve(static_cast<int>(3 * normals->size()));
+    for (const cv::Point3f& n : *normals) {
+      out.add_normals(n.x);
+      out.add_normals(n.y);
+      out.add_normals(n.z);
+    }
+  }
   v1::ScanCounts* counts = out.mutable_counts();
   counts->set_pixels(static_cast<std::int64_t>(width) * height);
   counts->set_points(depth.counts.points);

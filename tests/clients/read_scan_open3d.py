@@ -35,6 +35,18 @@ if not np.allclose(points[:, 2], depth[has_depth], rtol=0, atol=1e-6):
     fail("cloud.ply's z differ from depth.npy's (in row-major pixel order)")
 if not cloud.has_colors() or np.asarray(cloud.colors).shape != points.shape:
     fail("cloud.ply has no colours")
+# Its normals: unit (or 0 0 0 where the neighbours do not tell), facing the camera.
+if not cloud.has_normals():
+    fail("cloud.ply has no normals")
+normals = np.asarray(cloud.normals)
+lengths = np.linalg.norm(normals, axis=1)
+known = lengths > 0
+if not np.allclose(lengths[known], 1, atol=1e-5):
+    fail("cloud.ply's normals are not unit length")
+if known.mean() < 0.9:
+    fail(f"only {known.mean():.1%} of the points have a normal")
+if (np.einsum("ij,ij->i", normals[known], points[known]) >= 0).any():
+    fail("a normal in cloud.ply faces away from the camera")
 
 # intrinsics.json: what Open3D itself would write for the same camera.
 intrinsic = o3d.io.read_pinhole_camera_intrinsic(f"{scan}/intrinsics.json")

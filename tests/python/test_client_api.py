@@ -200,8 +200,12 @@ def test_save_ply_writes_the_clis_layout(client, daemon, calibrated, tmp_path):
     strip = [line for line in header.split(b"\n") if not line.startswith(b"element vertex")]
     assert strip == [line for line in cli_header.split(b"\n") if not line.startswith(b"element vertex")]
     assert f"element vertex {len(scan.points)}".encode() in header
-    vertices = np.frombuffer(body, dtype=[("xyz", "<f4", 3), ("rgb", "u1", 3)])
+    assert b"property float nx" in header
+    vertices = np.frombuffer(body, dtype=[("xyz", "<f4", 3), ("normal", "<f4", 3), ("rgb", "u1", 3)])
     np.testing.assert_array_equal(vertices["xyz"], scan.points)
+    np.testing.assert_array_equal(vertices["normal"], scan.normals)
+    lengths = np.linalg.norm(scan.normals, axis=1)
+    assert (lengths[lengths > 0] > 0.99999).all() and (lengths > 0).any()  # the daemon's: unit, or none
     assert np.all(vertices["rgb"][:, 0] == vertices["rgb"][:, 2]) and vertices["rgb"].max() > 0
 
 
@@ -215,6 +219,7 @@ def test_to_open3d_needs_open3d(client, calibrated):
         return
     cloud = scan.to_open3d()
     assert len(cloud.points) == len(scan.points)
+    assert cloud.has_normals() and np.array_equal(np.asarray(cloud.normals), scan.normals.astype(np.float64))
 
 
 def test_the_package_is_typed():

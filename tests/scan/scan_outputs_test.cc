@@ -86,6 +86,34 @@ TEST(ScanOutputs, PlyParsesBack) {
             "intensity must be empty or hold width x height = 1200 values, got 5");
 }
 
+TEST(ScanOutputs, PlyCarriesTheNormalsAfterThePoints) {
+  const DepthMap map = SmallMap();
+  std::vector<cv::Point3f> normals(map.points.size());
+  for (std::size_t i = 0; i < normals.size(); ++i)
+    normals[i] = {0.1f * static_cast<float>(i % 7), -0.5f, -static_cast<float>(i) / static_cast<float>(normals.size())};
+  const auto ply = EncodePly(map, {}, normals);
+  ASSERT_TRUE(ply.ok()) << ply.status().ToString();
+  const std::size_t end = ply->find("end_header\n");
+  ASSERT_NE(end, std::string::npos);
+  const std::string header = ply->substr(0, end);
+  EXPECT_NE(header.find("property float z\nproperty float nx\nproperty float ny\nproperty float nz\n"
+                        "property uchar red\n"),
+            std::string::npos)
+      << header;
+  const std::size_t body = end + std::strlen("end_header\n");
+  ASSERT_EQ(ply->size() - body, map.points.size() * 27);
+  for (std::size_t i = 0; i < map.points.size(); ++i) {
+    const std::size_t at = body + 27 * i;
+    EXPECT_EQ(ReadLittleEndian<float>(*ply, at + 8), map.points[i].z);
+    EXPECT_EQ(ReadLittleEndian<float>(*ply, at + 12), normals[i].x);
+    EXPECT_EQ(ReadLittleEndian<float>(*ply, at + 16), normals[i].y);
+    EXPECT_EQ(ReadLittleEndian<float>(*ply, at + 20), normals[i].z);
+    EXPECT_EQ(static_cast<unsigned char>((*ply)[at + 24]), 255);
+  }
+  EXPECT_EQ(EncodePly(map, {}, std::vector<cv::Point3f>(3)).status().message(),
+            "normals must be empty or hold one per point = " + std::to_string(map.points.size()) + ", got 3");
+}
+
 TEST(ScanOutputs, DepthPngDecodesToRoundedMillimetres) {
   DepthMap map = SmallMap();
   map.depth_m[6 * 40 + 10] = 1.2344999f;  // rounds down

@@ -16,6 +16,7 @@
 #include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/report/files.h"
 #include "sltune/report/numbers.h"
+#include "sltune/scan/normals.h"
 #include "sltune/scan/scan_outputs.h"
 
 namespace sltune::scanning_report {
@@ -98,7 +99,9 @@ ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const 
   const auto t4 = Clock::now();
   const scan::DepthMap& depth = scanned.depth;
   const std::vector<float>& columns = scanned.column;
-  const std::string ply = Require(scan::EncodePly(depth, scanned.intensity), "encode PLY");
+  // As the daemon and `sltune scan` write it: with the normals.
+  const std::vector<cv::Point3f> normals = Require(scan::EstimateNormals(depth), "normals");
+  const std::string ply = Require(scan::EncodePly(depth, scanned.intensity, normals), "encode PLY");
   WriteOrExit(dir / "cloud.ply", ply);
   const auto t5 = Clock::now();
   r.capture_s = scanned.timings.capture_s;

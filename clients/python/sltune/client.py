@@ -381,7 +381,8 @@ class Client:
                           truth_depth=float_image(r.truth_depth), capture_s=r.capture_s,
                           decode_s=r.decode_s, triangulate_s=r.triangulate_s,
                           black=frame_array(r.black_image) if r.HasField("black_image") else None,
-                          white=frame_array(r.white_image) if r.HasField("white_image") else None)
+                          white=frame_array(r.white_image) if r.HasField("white_image") else None,
+                          normals=np.array(g.normals, dtype=np.float32).reshape(-1, 3) if len(g.normals) else None)
 
     # ---- argument conversions -------------------------------------------------------
 

@@ -308,6 +308,9 @@ class ScanResult:
     # return_images with the lit check: its black and white frames (H, W), as the captures
     black: Optional[np.ndarray] = None
     white: Optional[np.ndarray] = None
+    # (M, 3) each point's normal from the daemon (unit, facing the camera; 0 0 0 where
+    # its neighbours do not tell); None from a daemon that sends none
+    normals: Optional[np.ndarray] = None
 
     def point_grey(self) -> np.ndarray:
         """(M,) uint8: each point's grey from the mean capture, as `sltune scan`'s
@@ -320,17 +323,23 @@ class ScanResult:
 
     def save_ply(self, path: PathLike) -> None:
         """Writes the points as `sltune scan`'s cloud.ply: binary little-endian PLY,
-        float x y z in metres (camera frame), uchar red green blue = the point's grey."""
-        vertex = np.empty(len(self.points), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
-                                                   ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+        float x y z in metres (camera frame), float nx ny nz (the daemon's normals, when it
+        sent them), uchar red green blue = the point's grey."""
+        normals = self.normals is not None and len(self.normals) == len(self.points)
+        fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+        fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")] if normals else []
+        vertex = np.empty(len(self.points), dtype=fields + [("red", "u1"), ("green", "u1"), ("blue", "u1")])
         for axis, name in enumerate("xyz"):
             vertex[name] = self.points[:, axis]
+            if normals:
+                vertex["n" + name] = self.normals[:, axis]
         grey = self.point_grey()
         vertex["red"], vertex["green"], vertex["blue"] = grey, grey, grey
         header = ("ply\nformat binary_little_endian 1.0\ncomment sltune scan: camera frame, metres\n"
                   f"element vertex {len(vertex)}\n"
                   "property float x\nproperty float y\nproperty float z\n"
-                  "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")
+                  + ("property float nx\nproperty float ny\nproperty float nz\n" if normals else "")
+                  + "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")
         with open(path, "wb") as out:
             out.write(header.encode("ascii"))
             out.write(vertex.tobytes())
@@ -345,6 +354,8 @@ class ScanResult:
         cloud = open3d.geometry.PointCloud(open3d.utility.Vector3dVector(self.points.astype(np.float64)))
         grey = self.point_grey().astype(np.float64) / 255.0
         cloud.colors = open3d.utility.Vector3dVector(np.repeat(grey[:, None], 3, axis=1))
+        if self.normals is not None and len(self.normals) == len(self.points):
+            cloud.normals = open3d.utility.Vector3dVector(self.normals.astype(np.float64))
         return cloud
 
 

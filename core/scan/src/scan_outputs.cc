@@ -32,30 +32,43 @@ std::uint8_t GreyByte(float intensity) {
 
 }  // namespace
 
-core::StatusOr<std::string> EncodePly(const DepthMap& map, const std::vector<float>& intensity) {
+core::StatusOr<std::string> EncodePly(const DepthMap& map, const std::vector<float>& intensity,
+                                      const std::vector<cv::Point3f>& normals) {
   SLTUNE_RETURN_IF_ERROR(internal::CheckDepthMap(map));
   if (!intensity.empty() && intensity.size() != map.depth_m.size())
     return core::InvalidArgument("intensity must be empty or hold width x height = " +
                                  std::to_string(map.depth_m.size()) + " values, got " + std::to_string(intensity.size()));
-  std::string out =
-      "ply\n"
-      "format binary_little_endian 1.0\n"
-      "comment sltune scan: camera frame, metres\n"
-      "element vertex " +
-      std::to_string(map.points.size()) +
-      "\n"
-      "property float x\n"
-      "property float y\n"
-      "property float z\n"
-      "property uchar red\n"
-      "property uchar green\n"
-      "property uchar blue\n"
-      "end_header\n";
-  out.reserve(out.size() + map.points.size() * 15);
+  if (!normals.empty() && normals.size() != map.points.size())
+    return core::InvalidArgument("normals must be empty or hold one per point = " + std::to_string(map.points.size()) +
+                                 ", got " + std::to_string(normals.size()));
+  const bool with_normals = !normals.empty();
+  std::string out = "ply\n"
+                    "format binary_little_endian 1.0\n"
+                    "comment sltune scan: camera frame, metres\n"
+                    "element vertex " +
+                    std::to_string(map.points.size()) +
+                    "\n"
+                    "property float x\n"
+                    "property float y\n"
+                    "property float z\n" +
+                    std::string(with_normals ? "property float nx\n"
+                                               "property float ny\n"
+                                               "property float nz\n"
+                                             : "") +
+                    "property uchar red\n"
+                    "property uchar green\n"
+                    "property uchar blue\n"
+                    "end_header\n";
+  out.reserve(out.size() + map.points.size() * (with_normals ? 27 : 15));
   for (std::size_t i = 0; i < map.points.size(); ++i) {
     AppendLittleEndian(&out, map.points[i].x);
     AppendLittleEndian(&out, map.points[i].y);
     AppendLittleEndian(&out, map.points[i].z);
+    if (with_normals) {
+      AppendLittleEndian(&out, normals[i].x);
+      AppendLittleEndian(&out, normals[i].y);
+      AppendLittleEndian(&out, normals[i].z);
+    }
     const std::uint8_t grey = intensity.empty() ? 255 : GreyByte(intensity[static_cast<std::size_t>(map.pixel_index[i])]);
     out.append(3, static_cast<char>(grey));
   }

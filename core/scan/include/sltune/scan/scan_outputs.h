@@ -21,12 +21,15 @@
 namespace sltune::scan {
 
 // PLY, "format binary_little_endian 1.0", "element vertex N" with float x y
-// z (metres, camera frame) and uchar red green blue: the grey of `intensity`
-// (width x height row-major, [0, 1], clamped; NaN -> 0) at the point's pixel,
-// replicated, so that Open3D, MeshLab and CloudCompare show it. An empty
-// `intensity` gives white points. Errors: INVALID_ARGUMENT when `intensity`
-// is neither empty nor width x height.
-core::StatusOr<std::string> EncodePly(const DepthMap& map, const std::vector<float>& intensity);
+// z (metres, camera frame), with `normals` float nx ny nz (one per point, as
+// EstimateNormals gives them; 0 0 0 = unknown), and uchar red green blue: the
+// grey of `intensity` (width x height row-major, [0, 1], clamped; NaN -> 0)
+// at the point's pixel, replicated, so that Open3D, MeshLab and CloudCompare
+// show it. An empty `intensity` gives white points, empty `normals` no normal
+// properties. Errors: INVALID_ARGUMENT when `intensity` is neither empty nor
+// width x height, or `normals` neither empty nor one per point.
+core::StatusOr<std::string> EncodePly(const DepthMap& map, const std::vector<float>& intensity,
+                                      const std::vector<cv::Point3f>& normals = {});
 
 // 16-bit greyscale PNG, width x height: camera z in whole millimetres
 // (rounded to nearest), 0 = no value (Open3D's default depth_scale 1000
