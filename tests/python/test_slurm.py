@@ -40,7 +40,9 @@ TINY_PLAN = {
 # Where a Slurm or munge install would put files of its own, had the cluster used a default path.
 SYSTEM_FOLDERS = ("/run", "/var/spool", "/var/log", "/var/lib", "/dev/shm", "/etc/slurm", "/etc/munge",
                   "/var/lib/slurm", "/var/log/slurm", "/var/lib/munge", "/var/log/munge")
-OURS = re.compile(r"slurm|munge|sltune-sweep|slt-")
+# What this test, its cluster and its jobs name (not the other tests' daemons, "slt-py-...",
+# which may come and go beside it).
+OURS = re.compile(r"slurm|munge|sltune-sweep|slt-sweep-|slt-slurm-")
 
 pytestmark = [
     pytest.mark.skipif(bool(missing_programs()),
