@@ -489,16 +489,20 @@ core::StatusOr<v1::Session> SessionManagerImpl::Pause(const std::string& id) {
   // PAUSED there (OnPausePoint), so the reply's iteration is the one it
   // resumes at. A longer iteration (a Jacobian on a slow rig) is answered
   // RUNNING with its pause still pending.
+  // Looked up again after every wake: once its worker has ended, a client's
+  // Delete may have removed the session while this call waited for the lock.
   const auto deadline = std::chrono::steady_clock::now() + kPauseReplyWait;
   pause_point_.WaitUntil(lock, deadline, [&]() SLTUNE_REQUIRES(mutex()) {
-    return session.info.state() != v1::SESSION_STATE_RUNNING || !session.worker_active;
+    const Session* now = FindLocked(id);
+    return now == nullptr || now->info.state() != v1::SESSION_STATE_RUNNING || !now->worker_active;
   });
-  const v1::SessionState state = session.info.state();
+  const Session* now = FindLocked(id);
+  if (now == nullptr) return core::NotFound("session " + id + " was deleted before it reached a pause point");
+  const v1::SessionState state = now->info.state();
   if (state != v1::SESSION_STATE_RUNNING && state != v1::SESSION_STATE_PAUSED)
     return core::FailedPrecondition("session " + id + " ended " + SessionStateName(state) +
-                                    " before it reached a pause point: " +
-                                    session.info.state_reason());
-  return SnapshotLocked(session);
+                                    " before it reached a pause point: " + now->info.state_reason());
+  return SnapshotLocked(*now);
 }
 
 void SessionManagerImpl::OnPausePoint(Session& s) {
@@ -555,10 +559,16 @@ core::StatusOr<v1::Session> SessionManagerImpl::Stop(const std::string& id) {
   }
   s.stop_requested = true;
   if (s.job) s.job->Stop();
-  // The worker writes a checkpoint and ends within an iteration.
-  worker_ended_.Wait(lock, [&]() SLTUNE_REQUIRES(mutex()) { return !s.worker_active; });
-  JoinWorkerLocked(s);
-  return SnapshotLocked(s);
+  // The worker writes a checkpoint and ends within an iteration. Looked up
+  // again after every wake, as in Pause: a Delete may come once it has ended.
+  worker_ended_.Wait(lock, [&]() SLTUNE_REQUIRES(mutex()) {
+    const Session* now = FindLocked(id);
+    return now == nullptr || !now->worker_active;
+  });
+  Session* now = FindLocked(id);
+  if (now == nullptr) return core::NotFound("session " + id + " was deleted while it stopped");
+  JoinWorkerLocked(*now);
+  return SnapshotLocked(*now);
 }
 
 core::StatusOr<v1::Session> SessionManagerImpl::Get(const std::string& id) {

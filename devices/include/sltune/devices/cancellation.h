@@ -1,6 +1,7 @@
 // A one-way switch that stops waits in progress. A rig opened with one
 // (RigOpenOptions::cancellation) gives up waiting for its device or agent
-// (connecting, a lease, a capture, a back-off pause) once it is cancelled,
+// (connecting, a lease, a capture, a back-off pause, a GenICam camera's
+// reconnect) once it is cancelled,
 // and from then on fails at once, saying why. The daemon cancels its one at
 // shutdown, so that no wait a client started outlives shutdown_timeout_s
 // (docs/daemon.md, "Signals and shutdown"). Thread-safe; shared (shared_ptr)
