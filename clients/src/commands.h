@@ -25,6 +25,10 @@ struct GlobalOptions {
   std::unique_ptr<Connection> Connect() const;
 };
 
+// The session `id` as GetSession, StartSession, PauseSession, ResumeSession or
+// StopSession (`rpc`) returns it; throws CommandError with the call's status.
+v1::Session CallSession(Connection& connection, const std::string& rpc, const std::string& id);
+
 // Results of a session (current, or a checkpoint's when checkpoint_id is set).
 v1::PatternSet FetchPatterns(Connection& connection, const std::string& session_id, const std::string& checkpoint_id);
 v1::DecoderWeights FetchDecoder(Connection& connection, const std::string& session_id, const std::string& checkpoint_id);

@@ -152,11 +152,7 @@ namespace {
 // The projector rows of the session's rig (GetSession, then GetRig), for
 // frames at the projector's resolution.
 int SessionProjectorRows(Connection& connection, const std::string& session_id) {
-  auto context = connection.NewContext(kUnaryTimeoutS);
-  v1::SessionRequest request;
-  request.set_session_id(session_id);
-  v1::Session session;
-  connection.Check(connection.stub().GetSession(context.get(), request, &session), "GetSession " + session_id);
+  const v1::Session session = CallSession(connection, "GetSession", session_id);
   auto rig_context = connection.NewContext(kUnaryTimeoutS);
   v1::GetRigRequest rig_request;
   rig_request.set_spec(session.rig());

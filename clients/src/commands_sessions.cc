@@ -26,22 +26,6 @@ std::string LocalTime(std::int64_t unix_ms) {
   return unix_ms <= 0 ? "-" : PrintedTime(unix_ms, "%Y-%m-%d %H:%M:%S", /*utc=*/false);
 }
 
-v1::Session CallSession(Connection& connection, const std::string& rpc, const std::string& id) {
-  auto context = connection.NewContext(kUnaryTimeoutS);
-  v1::SessionRequest request;
-  request.set_session_id(id);
-  v1::Session session;
-  grpc::Status status;
-  auto& stub = connection.stub();
-  if (rpc == "GetSession") status = stub.GetSession(context.get(), request, &session);
-  else if (rpc == "StartSession") status = stub.StartSession(context.get(), request, &session);
-  else if (rpc == "PauseSession") status = stub.PauseSession(context.get(), request, &session);
-  else if (rpc == "ResumeSession") status = stub.ResumeSession(context.get(), request, &session);
-  else if (rpc == "StopSession") status = stub.StopSession(context.get(), request, &session);
-  connection.Check(status, rpc + " " + id);
-  return session;
-}
-
 void PrintSessionStatus(const v1::Session& s) {
   std::vector<std::vector<std::string>> rows = {
       {"id", s.id()},
@@ -489,6 +473,22 @@ void AddCheckpointsCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& 
 }
 
 }  // namespace
+
+v1::Session CallSession(Connection& connection, const std::string& rpc, const std::string& id) {
+  auto context = connection.NewContext(kUnaryTimeoutS);
+  v1::SessionRequest request;
+  request.set_session_id(id);
+  v1::Session session;
+  grpc::Status status;
+  auto& stub = connection.stub();
+  if (rpc == "GetSession") status = stub.GetSession(context.get(), request, &session);
+  else if (rpc == "StartSession") status = stub.StartSession(context.get(), request, &session);
+  else if (rpc == "PauseSession") status = stub.PauseSession(context.get(), request, &session);
+  else if (rpc == "ResumeSession") status = stub.ResumeSession(context.get(), request, &session);
+  else if (rpc == "StopSession") status = stub.StopSession(context.get(), request, &session);
+  connection.Check(status, rpc + " " + id);
+  return session;
+}
 
 void AddSessionCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals) {
   AddVersionCommand(app, globals);

@@ -18,17 +18,22 @@
 namespace sltune::client {
 namespace {
 
+// x y z triples as vectors (ScanGeometry's points and normals); the caller
+// checked that the size is a multiple of 3.
+std::vector<cv::Point3f> XyzVectors(const google::protobuf::RepeatedField<float>& xyz) {
+  std::vector<cv::Point3f> vectors(static_cast<std::size_t>(xyz.size() / 3));
+  for (std::size_t i = 0; i < vectors.size(); ++i) {
+    const int at = static_cast<int>(3 * i);
+    vectors[i] = {xyz.Get(at), xyz.Get(at + 1), xyz.Get(at + 2)};
+  }
+  return vectors;
+}
+
 // The daemon's normals (ScanGeometry.normals), one per point; empty from an
 // older daemon.
 std::vector<cv::Point3f> Normals(const v1::ScanGeometry& geometry) {
-  std::vector<cv::Point3f> normals;
-  if (geometry.normals_size() != geometry.points_size()) return normals;
-  normals.resize(static_cast<std::size_t>(geometry.normals_size() / 3));
-  for (std::size_t i = 0; i < normals.size(); ++i) {
-    const int at = static_cast<int>(3 * i);
-    normals[i] = {geometry.normals(at), geometry.normals(at + 1), geometry.normals(at + 2)};
-  }
-  return normals;
+  if (geometry.normals_size() != geometry.points_size()) return {};
+  return XyzVectors(geometry.normals());
 }
 
 // The daemon's answer as scan's DepthMap, refusing an inconsistent one.
@@ -43,11 +48,7 @@ scan::DepthMap ToDepthMap(const v1::ScanGeometry& geometry) {
   map.height = geometry.depth().height();
   map.depth_m.assign(geometry.depth().values().begin(), geometry.depth().values().end());
   map.pixel_index.assign(geometry.point_pixels().begin(), geometry.point_pixels().end());
-  map.points.resize(map.pixel_index.size());
-  for (std::size_t i = 0; i < map.points.size(); ++i) {
-    const int at = static_cast<int>(3 * i);
-    map.points[i] = {geometry.points(at), geometry.points(at + 1), geometry.points(at + 2)};
-  }
+  map.points = XyzVectors(geometry.points());  // 3 per pixel index, checked above
   return map;
 }
 

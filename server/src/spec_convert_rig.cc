@@ -5,13 +5,26 @@
 #include <string>
 #include <utility>
 
-#include "sltune/scan/normals.h"
 #include "shown.h"
 #include "sltune/core/format_number.h"
 #include "sltune/scan/calibration_json.h"
+#include "sltune/scan/normals.h"
 #include "spec_convert.h"
 
 namespace sltune::server {
+namespace {
+
+// x y z of each vector, in order (ScanGeometry's points and normals).
+void AppendXyz(const std::vector<cv::Point3f>& vectors, google::protobuf::RepeatedField<float>* out) {
+  out->Reserve(out->size() + static_cast<int>(3 * vectors.size()));
+  for (const cv::Point3f& v : vectors) {
+    out->Add(v.x);
+    out->Add(v.y);
+    out->Add(v.z);
+  }
+}
+
+}  // namespace
 
 void AddDiscoveredCameras(const devices::hw::CameraDiscovery& found, v1::ListRigsResponse* response) {
   for (const devices::hw::DiscoveredCamera& camera : found.cameras) {
@@ -126,22 +139,10 @@ v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& c
                          int width, int height) {
   v1::ScanGeometry out;
   *out.mutable_depth() = ToImage(width, height, depth.depth_m);
-  out.mutable_points()->Reserve(static_cast<int>(3 * depth.points.size()));
-  for (const cv::Point3f& p : depth.points) {
-    out.add_points(p.x);
-    out.add_points(p.y);
-    out.add_points(p.z);
-  }
+  AppendXyz(depth.points, out.mutable_points());
   out.mutable_point_pixels()->Assign(depth.pixel_index.begin(), depth.pixel_index.end());
   // Triangulate's maps are consistent, so EstimateNormals does not refuse them.
-  if (auto normals = scan::EstimateNormals(depth); normals.ok()) {
-    out.mutable_normals()->Reserve(static_cast<int>(3 * normals->size()));
-    for (const cv::Point3f& n : *normals) {
-      out.add_normals(n.x);
-      out.add_normals(n.y);
-      out.add_normals(n.z);
-    }
-  }
+  if (auto normals = scan::EstimateNormals(depth); normals.ok()) AppendXyz(*normals, out.mutable_normals());
   v1::ScanCounts* counts = out.mutable_counts();
   counts->set_pixels(static_cast<std::int64_t>(width) * height);
   counts->set_points(depth.counts.points);

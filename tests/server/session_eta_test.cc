@@ -23,26 +23,11 @@ using namespace std::chrono_literals;
 
 class SessionEtaTest : public ::testing::Test {
  protected:
-  std::unique_ptr<SessionManager> Open() const {
-    DaemonOptions options;
-    options.state_dir = root_ / "state";
-    options.max_history_events = 1000;
-    options.scene_dirs = test_sessions::TestSceneDirs();
-    auto manager = SessionManager::Open(options);
-    EXPECT_TRUE(manager.ok()) << manager.status().ToString();
-    return manager.ok() ? std::move(*manager) : nullptr;
-  }
+  std::unique_ptr<SessionManager> Open() const { return test_sessions::OpenTestManager(root_ / "state", 1000); }
 
-  static v1::CreateSessionRequest Request(int iterations) {
-    v1::CreateSessionRequest request;
-    request.set_rig(test_sessions::SmallBoardSpec());
-    // The Jacobian and the ground truth run at iteration 0 only, so the ETA
-    // is known from the first iteration on.
-    *request.mutable_spec() = test_sessions::TinyManagerSpec(iterations);
-    request.set_start(true);
-    request.set_checkpoint_interval(5);
-    return request;
-  }
+  // The Jacobian and the ground truth run at iteration 0 only (TinyManagerSpec),
+  // so the ETA is known from the first iteration on.
+  static v1::CreateSessionRequest Request(int iterations) { return test_sessions::TinyStartRequest(iterations, 5); }
 
   static v1::Session WaitFor(SessionManager& manager, const std::string& id,
                              const std::function<bool(const v1::Session&)>& done,

@@ -24,23 +24,10 @@ using namespace std::chrono_literals;
 
 class SessionPauseTest : public ::testing::Test {
  protected:
-  std::unique_ptr<SessionManager> Open() const {
-    DaemonOptions options;
-    options.state_dir = root_ / "state";
-    options.max_history_events = 100000;
-    options.scene_dirs = test_sessions::TestSceneDirs();
-    auto manager = SessionManager::Open(options);
-    EXPECT_TRUE(manager.ok()) << manager.status().ToString();
-    return manager.ok() ? std::move(*manager) : nullptr;
-  }
+  std::unique_ptr<SessionManager> Open() const { return test_sessions::OpenTestManager(root_ / "state", 100000); }
 
   static v1::CreateSessionRequest Request(int iterations, int checkpoint_interval = 1000) {
-    v1::CreateSessionRequest request;
-    request.set_rig(test_sessions::SmallBoardSpec());
-    *request.mutable_spec() = test_sessions::TinyManagerSpec(iterations);
-    request.set_start(true);
-    request.set_checkpoint_interval(checkpoint_interval);
-    return request;
+    return test_sessions::TinyStartRequest(iterations, checkpoint_interval);
   }
 
   static std::vector<v1::SessionEvent> History(SessionManager& manager, const std::string& id) {

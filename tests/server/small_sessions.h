@@ -7,6 +7,7 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <string>
 #include <thread>
 #include <vector>
@@ -54,6 +55,29 @@ inline sltune::v1::TuningSpec TinyManagerSpec(int iterations) {
   spec.set_shift_interval(3);
   spec.set_eval_interval(4);
   return spec;
+}
+
+// A session manager on `state_dir` whose clients may name the test scene
+// files; the test fails (and this returns null) when it cannot be opened.
+inline std::unique_ptr<SessionManager> OpenTestManager(const std::filesystem::path& state_dir,
+                                                       int max_history_events) {
+  DaemonOptions options;
+  options.state_dir = state_dir;
+  options.max_history_events = max_history_events;
+  options.scene_dirs = TestSceneDirs();
+  auto manager = SessionManager::Open(options);
+  EXPECT_TRUE(manager.ok()) << manager.status().ToString();
+  return manager.ok() ? std::move(*manager) : nullptr;
+}
+
+// A session of TinyManagerSpec on the small board, started at once.
+inline sltune::v1::CreateSessionRequest TinyStartRequest(int iterations, int checkpoint_interval) {
+  sltune::v1::CreateSessionRequest request;
+  request.set_rig(SmallBoardSpec());
+  *request.mutable_spec() = TinyManagerSpec(iterations);
+  request.set_start(true);
+  request.set_checkpoint_interval(checkpoint_interval);
+  return request;
 }
 
 // Every event the manager has recorded for the watch `request` asks for, up to

@@ -63,6 +63,20 @@ CameraSettings SmallMono8() {
   return settings;
 }
 
+// The simulator's camera configured SmallMono8 and streaming, with a first
+// frame grabbed (camera null when any step failed, which the test has seen).
+Opened OpenStreaming(const GenicamOptions& options) {
+  Opened opened = OpenSimulated(options);
+  if (!opened.camera) return opened;
+  const core::Status configured = opened.camera->Configure(SmallMono8());
+  const core::Status started = configured.ok() ? opened.camera->Start() : configured;
+  const bool grabbed = started.ok() && opened.camera->Grab().ok();
+  EXPECT_TRUE(started.ok()) << started.ToString();
+  EXPECT_TRUE(grabbed) << "the first grab";
+  if (!grabbed) opened.camera.reset();
+  return opened;
+}
+
 TEST(GenicamCamera, DiscoveryListsTheSimulator) {
   auto simulator = FakeCameraProcess::Start();
   ASSERT_TRUE(simulator.ok()) << simulator.status().ToString();
@@ -249,11 +263,8 @@ TEST(GenicamCamera, AKilledCameraFailsTheGrabClearly) {
   GenicamOptions options;
   options.frame_timeout_ms = 500;
   options.reconnect_s = 0;  // fail at once
-  Opened opened = OpenSimulated(options);
+  Opened opened = OpenStreaming(options);
   ASSERT_NE(opened.camera, nullptr);
-  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
-  ASSERT_TRUE(opened.camera->Start().ok());
-  ASSERT_TRUE(opened.camera->Grab().ok());
   opened.simulator->Kill();
   auto frame = opened.camera->Grab();
   ASSERT_FALSE(frame.ok());
@@ -268,10 +279,8 @@ TEST(GenicamCamera, AKilledCameraThatComesBackIsOpenedAgainAsItWasAndTheGrabDone
   GenicamOptions options;
   options.frame_timeout_ms = 500;
   options.reconnect_s = 30;
-  Opened opened = OpenSimulated(options);
+  Opened opened = OpenStreaming(options);
   ASSERT_NE(opened.camera, nullptr);
-  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
-  ASSERT_TRUE(opened.camera->Start().ok());
   const auto exposure = opened.camera->exposure_us();
   ASSERT_TRUE(exposure.ok()) << exposure.status().ToString();
   const double set = exposure->value == 20000 ? 30000 : 20000;  // not what a fresh simulator starts at
@@ -302,11 +311,8 @@ TEST(GenicamCamera, ACameraThatStaysGoneFailsAfterTheReconnectBudgetAndALaterGra
   GenicamOptions options;
   options.frame_timeout_ms = 500;
   options.reconnect_s = 2;
-  Opened opened = OpenSimulated(options);
+  Opened opened = OpenStreaming(options);
   ASSERT_NE(opened.camera, nullptr);
-  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
-  ASSERT_TRUE(opened.camera->Start().ok());
-  ASSERT_TRUE(opened.camera->Grab().ok());
   opened.simulator->Kill();
   auto frame = opened.camera->Grab();
   ASSERT_FALSE(frame.ok());
@@ -333,11 +339,8 @@ TEST(GenicamCamera, ACancellationEndsTheReconnect) {
   options.frame_timeout_ms = 500;
   options.reconnect_s = 600;
   options.cancellation = std::make_shared<Cancellation>();
-  Opened opened = OpenSimulated(options);
+  Opened opened = OpenStreaming(options);
   ASSERT_NE(opened.camera, nullptr);
-  ASSERT_TRUE(opened.camera->Configure(SmallMono8()).ok());
-  ASSERT_TRUE(opened.camera->Start().ok());
-  ASSERT_TRUE(opened.camera->Grab().ok());
   opened.simulator->Kill();
   std::thread shutdown([&] {
     std::this_thread::sleep_for(std::chrono::seconds(6));  // inside the reconnect's back-off

@@ -60,10 +60,19 @@ Outcome RunSession(Rig& rig, const std::function<void(const core::IterationRepor
   return out;
 }
 
+// The session on the virtual rig directly, the yardstick of both tests: run
+// once per test process (the same seed gives the same outcome each time).
+const Outcome& OnTheVirtualRig() {
+  static const Outcome outcome = [] {
+    auto direct = SmallBoard();
+    EXPECT_NE(direct, nullptr);
+    return direct ? RunSession(*direct) : Outcome{};
+  }();
+  return outcome;
+}
+
 TEST(GenicamSession, TunesThroughGigEVisionAsOnTheVirtualRigDirectly) {
-  auto direct = SmallBoard();
-  ASSERT_NE(direct, nullptr);
-  const Outcome on_rig = RunSession(*direct);
+  const Outcome& on_rig = OnTheVirtualRig();
 
   auto made = testing::MakeVirtualGenicamRig(SmallBoard());
   ASSERT_TRUE(made.ok()) << made.status().ToString();
@@ -86,28 +95,23 @@ TEST(GenicamSession, TunesThroughGigEVisionAsOnTheVirtualRigDirectly) {
 }
 
 TEST(GenicamSession, ACameraGoneForSecondsMidSessionIsOpenedAgainAndTheSessionGoesOn) {
-  auto direct = SmallBoard();
-  ASSERT_NE(direct, nullptr);
-  const Outcome on_rig = RunSession(*direct);
+  const Outcome& on_rig = OnTheVirtualRig();
 
   auto made = testing::MakeVirtualGenicamRig(SmallBoard());
   ASSERT_TRUE(made.ok()) << made.status().ToString();
   Rig* rig = &*(*made)->rig;
   testing::InProcessFakeCamera* camera = (*made)->fake.get();
   std::thread comes_back;
-  const auto gone_at = std::chrono::steady_clock::now();
-  auto vanished_at = gone_at;
   const Outcome through = RunSession(*rig, [&](const core::IterationReport& report) {
     if (report.iteration != 10) return;
     camera->Vanish();  // between iterations: the next capture's first grab finds it gone
-    vanished_at = std::chrono::steady_clock::now();
     comes_back = std::thread([camera] {
       std::this_thread::sleep_for(std::chrono::seconds(3));
       EXPECT_TRUE(camera->Return().ok());
     });
   });
-  if (comes_back.joinable()) comes_back.join();
-  ASSERT_NE(vanished_at, gone_at) << "the session never reached iteration 10";
+  ASSERT_TRUE(comes_back.joinable()) << "the session never reached iteration 10";
+  comes_back.join();
   std::printf("[genicam session, camera gone 3 s at iteration 10] direct: %.3f -> %.3f, %lld captures; through "
               "GigE Vision: %.3f -> %.3f, %lld captures\n",
               on_rig.first_exact, on_rig.last_exact, on_rig.captures, through.first_exact, through.last_exact,

@@ -201,19 +201,20 @@ class GenicamCamera final : public Camera {
   }
 
   core::StatusOr<CameraFrame> Grab() override {
-    if (!camera_ && want_streaming_ && options_.reconnect_s > 0) {
-      // An earlier reconnect gave up: the camera may be back by now (the
-      // daemon keeps a physical rig open for the next session).
-      SLTUNE_RETURN_IF_ERROR(Reconnect(core::FailedPrecondition(gone_why_)));
-      return Reconnected(GrabOnce());
+    const bool may_reconnect = options_.reconnect_s > 0;
+    if (camera_) {
+      if (!running_) return core::FailedPrecondition(name() + ": start the camera before grabbing");
+      auto frame = GrabOnce();
+      if (frame.ok() || gone_why_.empty() || !may_reconnect) return frame;
+    } else if (!want_streaming_ || !may_reconnect) {
+      return core::FailedPrecondition(lost_);
     }
-    if (!camera_) return core::FailedPrecondition(lost_);
-    if (!running_) return core::FailedPrecondition(name() + ": start the camera before grabbing");
+    // Gone just now, or an earlier reconnect gave up and the camera may be
+    // back by now (the daemon keeps a physical rig open for the next session).
+    SLTUNE_RETURN_IF_ERROR(Reconnect(gone_why_));
     auto frame = GrabOnce();
-    if (frame.ok() || !gone_ || options_.reconnect_s <= 0) return frame;
-    gone_why_ = frame.status().message();
-    SLTUNE_RETURN_IF_ERROR(Reconnect(frame.status()));
-    return Reconnected(GrabOnce());
+    if (frame.ok()) frame->reconnects = 1;
+    return frame;
   }
 
   core::Status Stop() override {
@@ -250,7 +251,7 @@ class GenicamCamera final : public Camera {
   }
 
   struct Counters {
-    long long incomplete = 0, timeouts = 0, stale = 0, reconnects = 0;
+    long long incomplete = 0, timeouts = 0, stale = 0;
   };
 
  private:
@@ -263,7 +264,6 @@ class GenicamCamera final : public Camera {
     device_ = arv_camera_get_device(camera_.get());
     features_ = Features(camera_.get(), "genicam:" + id_);
     control_lost_.store(false);
-    gone_ = false;
     control_lost_handler_ = g_signal_connect(device_, "control-lost", G_CALLBACK(&GenicamCamera::OnControlLost), this);
   }
 
@@ -279,13 +279,8 @@ class GenicamCamera final : public Camera {
     camera_.reset();
   }
 
-  static core::StatusOr<CameraFrame> Reconnected(core::StatusOr<CameraFrame> frame) {
-    if (frame.ok()) frame->reconnects = 1;
-    return frame;
-  }
-
   core::StatusOr<CameraFrame> GrabOnce() {
-    gone_ = false;
+    gone_why_.clear();
     if (control_lost_.load()) return Gone("the camera's control channel was lost (no heartbeat answer)");
     return options_.trigger == GenicamOptions::Trigger::kSoftware ? GrabTriggered() : GrabNext();
   }
@@ -294,9 +289,9 @@ class GenicamCamera final : public Camera {
   // as before, or reconnect_s has passed (or the cancellation came): then
   // the camera stays closed, the calls but Grab() fail with why, and the
   // next Grab() tries again.
-  core::Status Reconnect(const core::Status& why) {
+  core::Status Reconnect(const std::string& why) {
     const std::string budget = "reconnect = " + core::FormatNumber(options_.reconnect_s) + " s";
-    spdlog::warn("{}; opening it again for up to {}", why.message(), budget);
+    spdlog::warn("{}; opening it again for up to {}", why, budget);
     const Clock::time_point start = Clock::now();
     const Clock::time_point give_up =
         start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.reconnect_s));
@@ -308,7 +303,6 @@ class GenicamCamera final : public Camera {
       ++attempts;
       const core::Status reopened = Reopen();
       if (reopened.ok()) {
-        ++counters_.reconnects;
         spdlog::warn("{}: answering again after {} attempt(s) in {:.1f} s; the grab is done again", name(), attempts,
                      std::chrono::duration<double>(Clock::now() - start).count());
         return core::Status::Ok();
@@ -323,7 +317,7 @@ class GenicamCamera final : public Camera {
       backoff = std::min(2 * backoff, std::chrono::milliseconds(2000));
     }
     Detach();
-    lost_ = why.message() + "; not back within " + budget + " (" + std::to_string(attempts) +
+    lost_ = why + "; not back within " + budget + " (" + std::to_string(attempts) +
             " attempt(s) to open it again; the last: " + last + ")";
     return core::FailedPrecondition(lost_);
   }
@@ -345,9 +339,8 @@ class GenicamCamera final : public Camera {
   }
 
   core::Status Gone(const std::string& why) {
-    gone_ = true;
-    return core::FailedPrecondition(name() + ": the camera stopped answering: " + why +
-                                    " (unplugged, powered off, or its link down?)");
+    gone_why_ = name() + ": the camera stopped answering: " + why + " (unplugged, powered off, or its link down?)";
+    return core::FailedPrecondition(gone_why_);
   }
 
   // The first preferred format the camera offers, or the one asked for.
@@ -682,8 +675,7 @@ class GenicamCamera final : public Camera {
   Counters counters_;
   CameraSettings settings_;             // the last Configure()'s, for a reconnect
   std::optional<double> exposure_set_;  // the last SetExposureUs(), for a reconnect
-  bool gone_ = false;                   // the last failure was the camera not answering (Gone)
-  std::string gone_why_;                // how the camera stopped answering (Gone's message)
+  std::string gone_why_;                // the last GrabOnce()'s Gone message, "" when it was no Gone
   std::string lost_;                    // why the camera is closed (the last reconnect's failure)
   bool want_streaming_ = false;         // Start() came after the last Stop(): a reconnect streams again
 };
