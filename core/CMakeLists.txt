@@ -10,6 +10,9 @@ add_library(sltune_core
   src/decoder.cc
   src/loss.cc
   src/decode.cc
+  src/own_code.cc
+  src/column_decoder.cc
+  src/column_consistency.cc
   src/lit_mask.cc
   src/optimizer.cc
   src/metrics.cc

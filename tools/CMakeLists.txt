@@ -13,7 +13,8 @@ target_link_libraries(sltune-fig9 PRIVATE sltune::core sltune::devices sltune::r
 # and decoder, scores depth in mm.
 # Its parts are in scanning_report/ (main.cc says which step is where).
 add_executable(sltune-scanning-report scanning_report/main.cc scanning_report/calibration.cc
-               scanning_report/runs.cc scanning_report/figures.cc scanning_report/page.cc)
+               scanning_report/runs.cc scanning_report/code_cache.cc scanning_report/figures.cc
+               scanning_report/page.cc)
 target_link_libraries(sltune-scanning-report PRIVATE sltune::core sltune::devices sltune::scan sltune::report
                       sltune_warnings opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 # require.h: what every generator does with a failed step.

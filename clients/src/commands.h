@@ -58,6 +58,8 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
 void PrintScanCounts(const v1::ScanCounts& counts);
 // The levels a lit mask was set from, one line.
 void PrintLitLevels(const v1::LitLevels& lit);
+// The neighbourhood check's line: its jump, or that it was off (0).
+void PrintConsistency(double max_column_jump);
 // demo
 void AddDemoCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& globals);
 

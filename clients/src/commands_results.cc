@@ -314,11 +314,7 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
                                       "ground truth (the simulator's on sim:)");
   eval->add_option("--rig", eval_options->rig, "the rig (default sim:objects)");
   eval_options->patterns.AddOptions(eval);
-  eval->add_option("--decoder", eval_options->decoder,
-                   std::string("session (the session's, default with --session), a spec (zncc, zncc5, "
-                               "zncc-nn5; default ") +
-                       core::kDefaultDecoderSpec + ", or " + core::kDefaultTunedDecoderSpec +
-                       " with --tune-decoder, otherwise) or a decoder JSON file (from `decoder get`)");
+  eval->add_option("--decoder", eval_options->decoder, DecoderHelp(true));
   eval->add_option("--tune-decoder", eval_options->tune,
                    std::string("first tune ZNCC-NN weights for the patterns on the rig, N iterations (without "
                                "--decoder: ") +
@@ -376,6 +372,7 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     DecodeFlags decode;
     TriangulationFlags triangulation;
     LitFlags lit;
+    ConsistencyFlags consistency;
   };
   auto decode_options = std::make_shared<DecodeCommandOptions>();
   CLI::App* decode = app.add_subcommand("decode",
@@ -385,8 +382,7 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
       ->required()
       ->check(CLI::ExistingFile);
   decode_options->patterns.AddOptions(decode);
-  decode->add_option("--decoder", decode_options->decoder,
-                     "as for eval: session, a spec, or a decoder JSON file");
+  decode->add_option("--decoder", decode_options->decoder, DecoderHelp(false));
   decode
       ->add_option("--bit-depth", decode_options->bit_depth,
                    "significant bits of 16-bit images (default 16)")
@@ -412,6 +408,7 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
   decode->add_option("--white", decode_options->white, "the white frame that goes with --black (white.png)")
       ->check(CLI::ExistingFile);
   decode_options->lit.AddOptions(decode);
+  decode_options->consistency.AddOptions(decode);
   decode->callback([globals, decode_options] {
     v1::DecodeRequest request;
     *request.mutable_patterns() = decode_options->patterns.ToProto();
@@ -430,6 +427,7 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
     if (!decode_options->calibration.empty()) {
       request.set_calibration_json(ReadFile(decode_options->calibration));
       *request.mutable_triangulation() = decode_options->triangulation.ToProto();
+      *request.mutable_consistency() = decode_options->consistency.ToProto();
     }
     auto connection = globals->Connect();
     auto context = connection->NewContext(0);
@@ -478,7 +476,10 @@ void AddResultCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& glob
       PrintLitLevels(response.lit());
       std::printf("%lld pixels not lit: not decided\n", static_cast<long long>(response.unlit_pixels()));
     }
-    if (response.has_geometry()) PrintScanCounts(response.geometry().counts());
+    if (response.has_geometry()) {
+      PrintConsistency(response.max_column_jump());
+      PrintScanCounts(response.geometry().counts());
+    }
     PrintWritten(written);
   });
 }

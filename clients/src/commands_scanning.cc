@@ -8,6 +8,8 @@
 #include <iostream>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
 #include "printed.h"
 #include "result_options.h"
@@ -131,6 +133,7 @@ void PrintScanCounts(const v1::ScanCounts& counts) {
   auto share = [&](long long n) { return Printed("%lld (%.1f%%)", n, 100.0 * static_cast<double>(n) / pixels); };
   std::printf("%s", RenderTable({{"points", share(counts.points())},
                                  {"unlit (no projector light)", share(counts.unlit())},
+                                 {"inconsistent (not its neighbours' column)", share(counts.inconsistent())},
                                  {"undecided", share(counts.undecided())},
                                  {"grazing", share(counts.grazing())},
                                  {"behind", share(counts.behind())},
@@ -138,6 +141,14 @@ void PrintScanCounts(const v1::ScanCounts& counts) {
                                  {"outside the projector", share(counts.outside_projector())},
                                  {"unconverged", share(counts.unconverged())}})
                         .c_str());
+}
+
+void PrintConsistency(double max_column_jump) {
+  if (max_column_jump <= 0)
+    std::printf("consistency check off: every decided column kept\n");
+  else
+    std::printf("consistency: a column more than %.2f columns from its neighbours' median refused\n",
+                max_column_jump);
 }
 
 void PrintLitLevels(const v1::LitLevels& lit) {
@@ -221,6 +232,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     DecodeFlags decode;
     TriangulationFlags triangulation;
     LitFlags lit;
+    ConsistencyFlags consistency;
   };
   auto scan_options = std::make_shared<ScanOptions>();
   CLI::App* scan = app.add_subcommand(
@@ -231,9 +243,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       ->required()
       ->check(CLI::ExistingFile);
   scan_options->patterns.AddOptions(scan);
-  scan->add_option("--decoder", scan_options->decoder,
-                   std::string("session (default with --session), a spec (default ") + core::kDefaultDecoderSpec +
-                       " otherwise) or a decoder JSON file");
+  scan->add_option("--decoder", scan_options->decoder, DecoderHelp(false));
   scan->add_option("-o,--out", scan_options->out, "directory to write into (default scan)");
   scan->add_flag("--score", scan_options->score,
                  "a virtual rig: score the depth against the simulator's (median error, within 1 mm and 0.5%)");
@@ -242,6 +252,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
                  "lit check's black.png and white.png, which `sltune decode --calibration` reads back");
   scan_options->decode.AddOptions(scan);
   scan_options->lit.AddOptions(scan);
+  scan_options->consistency.AddOptions(scan);
   scan_options->triangulation.AddOptions(scan);
   scan->callback([globals, scan_options] {
     const ScanOptions& o = *scan_options;
@@ -253,6 +264,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     request.set_calibration_json(ReadFile(o.calibration));
     *request.mutable_triangulation() = o.triangulation.ToProto();
     *request.mutable_lit() = o.lit.ToProto();
+    *request.mutable_consistency() = o.consistency.ToProto();
     request.set_return_truth(o.score);
     request.set_return_images(o.save_images);
     auto connection = globals->Connect();
@@ -275,11 +287,13 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     }
     const scan::DepthScore score = o.score ? ScoreDepth(response.geometry().depth(), response.truth_depth()) : scan::DepthScore{};
     if (globals->json) {
-      std::printf("{\"counts\": %s, \"capture_s\": %.4f, \"decode_s\": %.4f, \"triangulate_s\": %.4f, "
-                  "\"capture_to_ply_s\": %.4f",
-                  ToJson(response.geometry().counts()).c_str(), response.capture_s(), response.decode_s(),
+      std::printf("{\"counts\": %s, \"num_patterns\": %d, \"decoder\": %s, \"capture_s\": %.4f, "
+                  "\"decode_s\": %.4f, \"triangulate_s\": %.4f, \"capture_to_ply_s\": %.4f",
+                  ToJson(response.geometry().counts()).c_str(), response.patterns().num_patterns(),
+                  nlohmann::json(response.decoder().kind()).dump().c_str(), response.capture_s(), response.decode_s(),
                   response.triangulate_s(), total_s);
-      std::printf(", \"lit\": %s", ToJson(response.lit()).c_str());
+      std::printf(", \"lit\": %s, \"max_column_jump\": %.4f", ToJson(response.lit()).c_str(),
+                  response.max_column_jump());
       if (o.score)
         std::printf(", \"score\": {\"valid_pixels\": %lld, \"scanned\": %lld, \"median_abs_error_mm\": %.4f, "
                     "\"within_1mm\": %.4f, \"within_half_percent\": %.4f, \"beyond_10mm\": %lld, "
@@ -294,6 +308,7 @@ void AddScanCommands(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
                 o.rig.c_str(), response.patterns().num_patterns(), response.decoder().kind().c_str(),
                 response.capture_s(), response.decode_s(), response.triangulate_s(), total_s);
     PrintLitLevels(response.lit());
+    PrintConsistency(response.max_column_jump());
     PrintScanCounts(response.geometry().counts());
     if (o.score)
       std::printf("against the simulator's depth (%lld valid pixels, %lld scanned): median error %.2f mm, %.1f%% "

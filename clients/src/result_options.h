@@ -28,13 +28,14 @@ struct PatternChoice {
   void AddOptions(CLI::App* command) {
     command->add_option("--session", session_id, "a session's patterns (and, by default, its decoder)");
     command->add_option("--checkpoint", checkpoint_id, "with --session: this checkpoint's (see `sltune checkpoints`)");
-    command->add_option("--code", code, "a classic code: mps16, hamiltonian, gray, alacarte");
+    command->add_option("--code", code, "a classic code: mps16, hamiltonian, gray, gray-ps (Gray + phase shift), alacarte");
     command->add_option("--patterns", file, "a pattern file (docs/pattern-format.md), as `patterns get --format json`")
         ->check(CLI::ExistingFile);
     command
         ->add_option("-K,--num-patterns", num_patterns,
                      "K for --code (default the code's own: 4; gray: B + 2 without inverses, 2B with them, "
-                     "B = bits of N, e.g. 12 or 20 for N = 1024)")
+                     "B = bits of N, e.g. 12 or 20 for N = 1024; gray-ps: 8 phase steps + the Gray bits of its "
+                     "16-column half periods, without or with inverses, e.g. 15 or 22 for N = 1024)")
         ->check(CLI::Range(2, 32));
   }
   v1::PatternSource ToProto() const {
@@ -55,6 +56,17 @@ struct PatternChoice {
     return source;
   }
 };
+
+// --decoder's help, for eval, decode and scan alike: the daemon's
+// DecoderOrDefault rule, in words.
+inline std::string DecoderHelp(bool with_tuning) {
+  return std::string("session (the session's, default with --session), ") + core::kOwnDecoderSpec +
+         " (the code's own decoder, for --code gray or gray-ps; default for gray-ps), a spec (zncc, zncc5, "
+         "zncc-nn5; default " +
+         core::kDefaultDecoderSpec +
+         (with_tuning ? std::string(", or ") + core::kDefaultTunedDecoderSpec + " with --tune-decoder" : "") +
+         ", otherwise) or a decoder JSON file (from `decoder get`)";
+}
 
 // --decoder: "session" (the session's own), a spec ("zncc5"), or a decoder
 // file (as `decoder get` writes). Without one the source stays unset: the
@@ -128,6 +140,39 @@ struct LitFlags {
     if (noise_sigmas >= 0) options.set_noise_sigmas(noise_sigmas);
     if (contrast_fraction >= 0) options.set_min_contrast_fraction(contrast_fraction);
     if (noise >= 0) options.set_noise(noise);
+    return options;
+  }
+};
+
+// --no-consistency-check, --consistency-window, --max-column-jump: the
+// neighbourhood check of a scan's columns (ConsistencyOptions; unset = the
+// daemon's defaults, core/limits.h).
+struct ConsistencyFlags {
+  bool off = false;
+  int window = 0;         // 0: not given
+  double max_jump = -1;   // < 0: not given
+
+  void AddOptions(CLI::App* command) {
+    command->add_flag("--no-consistency-check", off,
+                      "keep every decided column, even one that disagrees with its neighbours (outliers stay)");
+    command
+        ->add_option("--consistency-window", window,
+                     Printed("consistency: the odd window side in pixels whose median a column is checked "
+                             "against (default %d)",
+                             core::kDefaultConsistencyWindow))
+        ->check(CLI::Range(core::kConsistencyWindowRange.lo, core::kConsistencyWindowRange.hi));
+    command
+        ->add_option("--max-column-jump", max_jump,
+                     Printed("consistency: refuse a column farther than this many projector columns from its "
+                             "window's median (default 0 = %g x the calibration's projector fx / camera fx)",
+                             core::kDefaultConsistencySteps))
+        ->check(CLI::Range(core::kConsistencyJumpRange.lo, core::kConsistencyJumpRange.hi));
+  }
+  v1::ConsistencyOptions ToProto() const {
+    v1::ConsistencyOptions options;
+    if (off) options.set_disabled(true);
+    if (window > 0) options.set_window(window);
+    if (max_jump >= 0) options.set_max_jump(max_jump);
     return options;
   }
 };

@@ -80,6 +80,14 @@ void GatherRows(std::span<const float> full, int num_patterns, int width, int he
 StatusOr<EvaluationResult> Evaluate(ImagingSystem& system, const PatternSet& patterns, const Decoder& decoder,
                                     std::span<const float> truth_column, const DecodeOptions& options,
                                     std::span<const int> rows) {
+  ColumnDecodeOptions column_options;
+  column_options.decode = options;
+  return Evaluate(system, patterns, ColumnDecoder(decoder), truth_column, column_options, rows);
+}
+
+StatusOr<EvaluationResult> Evaluate(ImagingSystem& system, const PatternSet& patterns, const ColumnDecoder& decoder,
+                                    std::span<const float> truth_column, const ColumnDecodeOptions& options,
+                                    std::span<const int> rows) {
   SLTUNE_RETURN_IF_ERROR(CheckSetup(system, patterns, truth_column));
   if (decoder.num_patterns() != patterns.num_patterns())
     return InvalidArgument("decoder is for K = " + std::to_string(decoder.num_patterns()) +
@@ -99,7 +107,16 @@ StatusOr<EvaluationResult> Evaluate(ImagingSystem& system, const PatternSet& pat
     stack = compact;
   }
   const int rows_count = static_cast<int>(eval_rows->size());
-  auto map = Decode(decoder, patterns, ImageStack{k_count, rows_count, width, stack}, options);
+  const ImageStack decoded_stack{k_count, rows_count, width, stack};
+  // Integer columns only: a ZNCC decoder's refinement would be work unused.
+  StatusOr<CorrespondenceMap> map = InvalidArgument("");
+  if (const Decoder* zncc = decoder.zncc()) {
+    map = Decode(*zncc, patterns, decoded_stack, options.decode);
+  } else {
+    auto own = DecodeColumns(decoder, patterns, decoded_stack, options);
+    if (!own.ok()) return own.status();
+    map = std::move(own->map);
+  }
   if (!map.ok()) return map.status();
 
   EvaluationResult result;

@@ -1,7 +1,6 @@
 #include "sltune/devices/scan_pipeline.h"
 
 #include <chrono>
-#include <limits>
 
 namespace sltune::devices {
 namespace {
@@ -30,13 +29,29 @@ core::Status CaptureLevels(core::ImagingSystem& system, std::vector<float>* blac
 
 }  // namespace
 
-void KeepLitPixels(const core::LitMeasurement& lit, core::CorrespondenceMap* map) {
-  if (lit.lit.size() != map->column.size()) return;
-  for (std::size_t p = 0; p < map->column.size(); ++p) {
-    if (lit.lit[p]) continue;
-    map->column[p] = -1;
-    map->score[p] = std::numeric_limits<float>::quiet_NaN();
-  }
+double ColumnsPerCameraPixel(const scan::Calibration& calibration) {
+  return calibration.projector.fx() / calibration.camera.fx();
+}
+
+core::StatusOr<double> CheckColumnConsistency(const core::ConsistencyOptions& options,
+                                              const scan::Calibration& calibration, int width, int height,
+                                              std::span<float> column, long long* refused) {
+  *refused = 0;
+  if (!options.enabled) return 0.0;
+  if (core::Status s = options.Check(); !s.ok()) return PrefixedStatus(s, "consistency: ");
+  const double jump = options.JumpFor(ColumnsPerCameraPixel(calibration));
+  auto count = core::RefuseInconsistentColumns(column, width, height, options.window, jump);
+  if (!count.ok()) return PrefixedStatus(count.status(), "consistency: ");
+  *refused = *count;
+  return jump;
+}
+
+core::ColumnDecodeOptions LitDecodeOptions(const core::ColumnDecodeOptions& options,
+                                           const core::LitOptions& lit_options,
+                                           const core::LitMeasurement& lit) {
+  core::ColumnDecodeOptions out = options;
+  out.own = core::OwnCodeThresholds(lit.noise, lit_options.noise_sigmas, options.own);
+  return out;
 }
 
 std::vector<float> MeanIntensity(const std::vector<float>& images, int num_patterns,
@@ -50,7 +65,7 @@ std::vector<float> MeanIntensity(const std::vector<float>& images, int num_patte
 
 core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
                                        const core::PatternSet& patterns,
-                                       const core::Decoder& decoder,
+                                       const core::ColumnDecoder& decoder,
                                        const scan::Calibration& calibration,
                                        const ScanOptions& options) {
   RigScan out;
@@ -58,6 +73,10 @@ core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
   out.height = system.height();
   out.num_patterns = patterns.num_patterns();
   if (options.lit.enabled) SLTUNE_RETURN_IF_ERROR(options.lit.Check());  // before any capture
+  if (options.consistency.enabled)
+    if (core::Status s = options.consistency.Check(); !s.ok()) return PrefixedStatus(s, "consistency: ");
+  if (core::Status s = options.decode.Check(patterns.num_columns()); !s.ok())
+    return PrefixedStatus(s, "decode: ");  // before any capture too
   const auto capture_start = ScanClock::now();
   if (core::Status s = system.Capture(patterns, &out.images); !s.ok())
     return PrefixedStatus(s, options.capture_error_prefix);
@@ -66,33 +85,39 @@ core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
       return PrefixedStatus(s, options.capture_error_prefix);
   }
   const auto decode_start = ScanClock::now();
-  const core::ImageStack stack{out.num_patterns, out.height, out.width, out.images};
-  auto map = core::Decode(decoder, patterns, stack, options.decode);
-  if (!map.ok()) return PrefixedStatus(map.status(), "decode: ");
+  core::ColumnDecodeOptions decode = options.decode;
   if (options.lit.enabled) {
     auto lit = core::MeasureLit(out.black, out.white, out.width, out.height, options.camera_bits, options.lit);
     if (!lit.ok()) return PrefixedStatus(lit.status(), "lit: ");
     out.lit = std::move(*lit);
-    KeepLitPixels(out.lit, &*map);
+    decode = LitDecodeOptions(options.decode, options.lit, out.lit);
   }
-  const auto refine_start = ScanClock::now();
-  auto column = core::RefineColumns(decoder, patterns, stack, *map, options.subcolumn);
-  if (!column.ok()) return PrefixedStatus(column.status(), "sub-column refinement: ");
-  out.column = std::move(*column);
+  const core::ImageStack stack{out.num_patterns, out.height, out.width, out.images};
+  auto columns = core::DecodeColumns(decoder, patterns, stack, decode, out.lit.lit);
+  if (!columns.ok()) return columns.status();
+  out.column = std::move(columns->column);
+  // The neighbourhood check on a copy: `column` stays as decoded.
+  std::vector<float> checked = out.column;
+  long long inconsistent = 0;
+  auto jump = CheckColumnConsistency(options.consistency, calibration, out.width, out.height, checked,
+                                     &inconsistent);
+  if (!jump.ok()) return jump.status();
+  out.max_column_jump = *jump;
   const auto triangulate_start = ScanClock::now();
-  auto depth =
-      scan::Triangulate(calibration, out.column, out.width, out.height, options.triangulation);
+  auto depth = scan::Triangulate(calibration, checked, out.width, out.height, options.triangulation);
   if (!depth.ok()) return PrefixedStatus(depth.status(), "triangulation: ");
   out.depth = std::move(*depth);
-  // Triangulate saw the unlit pixels as undecided (NaN columns).
+  // Triangulate saw the unlit and the inconsistent pixels as undecided (NaN columns).
   out.depth.counts.unlit = out.lit.unlit;
-  out.depth.counts.undecided -= out.lit.unlit;
+  out.depth.counts.inconsistent = inconsistent;
+  out.depth.counts.undecided -= out.lit.unlit + inconsistent;
   const auto end = ScanClock::now();
-  out.intensity =
-      MeanIntensity(out.images, out.num_patterns, static_cast<std::size_t>(out.width) * out.height);
-  out.timings = {
-      ElapsedSeconds(capture_start, decode_start), ElapsedSeconds(decode_start, refine_start),
-      ElapsedSeconds(refine_start, triangulate_start), ElapsedSeconds(triangulate_start, end)};
+  out.intensity = options.lit.enabled
+                      ? out.white
+                      : MeanIntensity(out.images, out.num_patterns,
+                                      static_cast<std::size_t>(out.width) * out.height);
+  out.timings = {ElapsedSeconds(capture_start, decode_start), ElapsedSeconds(decode_start, triangulate_start),
+                 ElapsedSeconds(triangulate_start, end)};
   return out;
 }
 

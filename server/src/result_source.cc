@@ -120,20 +120,12 @@ core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source
           return core::InvalidArgument(
               "patterns.num_patterns must be in [3, 5] for hamiltonian, got " + std::to_string(k));
         made = core::MakeHamiltonian({num_columns, k});
-      } else if (code == "gray") {
-        // A Gray code's K follows from N: without inverses B + 2, with 2B.
-        core::GrayCodeSpec plain{num_columns, false}, inverse{num_columns, true};
-        if (source.num_patterns() == 0 || k == plain.num_patterns()) {
-          made = core::MakeGrayCode(plain);
-        } else if (k == inverse.num_patterns()) {
-          made = core::MakeGrayCode(inverse);
-        } else {
-          return core::InvalidArgument(
-              "patterns.num_patterns for gray with N = " + std::to_string(num_columns) +
-              " must be 0 or " + std::to_string(plain.num_patterns()) + " (no inverses) or " +
-              std::to_string(inverse.num_patterns()) + " (with inverses), got " +
-              std::to_string(k));
-        }
+      } else if (code == "gray" || code == "gray-ps") {
+        // Their K follows from N: 0 or the smaller K without inverses, the larger with.
+        auto own = core::OwnCodeOfName(code, num_columns, source.num_patterns());
+        if (!own.ok()) return WithPrefix(own.status(), "patterns.");
+        made = core::MakeOwnCode(*own);
+        out.own = std::move(*own);
       } else if (code == "alacarte") {
         core::AlaCarteSpec spec;
         spec.num_patterns = k;
@@ -141,7 +133,7 @@ core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source
         made = core::MakeAlaCarte(spec);
       } else {
         return core::InvalidArgument(
-            "patterns.code must be one of mps16, hamiltonian, gray, alacarte, got " + Shown(code));
+            "patterns.code must be one of " + std::string(kPatternCodes) + ", got " + Shown(code));
       }
       if (!made.ok()) return WithPrefix(made.status(), "patterns.code " + code + ": ");
       out.patterns = std::move(*made);
@@ -159,6 +151,9 @@ v1::DecoderSource DecoderOrDefault(const v1::DecoderSource& given, const v1::Pat
   v1::DecoderSource chosen = given;  // keeps tune_iterations
   if (patterns.source_case() == v1::PatternSource::kSession)
     *chosen.mutable_session() = patterns.session();
+  else if (patterns.source_case() == v1::PatternSource::kCode && patterns.code() == "gray-ps" &&
+           given.tune_iterations() == 0)
+    chosen.set_spec(core::kOwnDecoderSpec);  // its phase is its sub-column: no ZNCC decodes it better
   else
     chosen.set_spec(given.tune_iterations() > 0 ? core::kDefaultTunedDecoderSpec : core::kDefaultDecoderSpec);
   return chosen;
@@ -185,6 +180,21 @@ core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, in
     default:
       return core::InvalidArgument("decoder: one of weights, session or spec is required");
   }
+}
+
+core::StatusOr<core::ColumnDecoder> ResolveColumnDecoder(const v1::DecoderSource& source,
+                                                         const ResolvedPatterns& patterns,
+                                                         ResultSource& results) {
+  if (source.source_case() == v1::DecoderSource::kSpec && source.spec() == core::kOwnDecoderSpec) {
+    if (!patterns.own)
+      return core::InvalidArgument(std::string("decoder.spec ") + core::kOwnDecoderSpec +
+                                   " (a code's own decoder) needs patterns.code gray or gray-ps; "
+                                   "other patterns take a ZNCC decoder (zncc5, zncc-nn5, ...)");
+    return core::ColumnDecoder(*patterns.own);
+  }
+  auto decoder = ResolveDecoder(source, patterns.patterns.num_patterns(), results);
+  if (!decoder.ok()) return decoder.status();
+  return core::ColumnDecoder(std::move(*decoder));
 }
 
 }  // namespace sltune::server

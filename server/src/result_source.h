@@ -7,10 +7,13 @@
 
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <utility>
 
+#include "sltune/core/column_decoder.h"
 #include "sltune/core/decoder.h"
+#include "sltune/core/own_code.h"
 #include "sltune/core/pattern_set.h"
 #include "sltune/core/status.h"
 #include "sltune/v1/tuner.pb.h"
@@ -51,10 +54,14 @@ class ResultSource {
       loaded_;  // by (session_id, checkpoint_id)
 };
 
+// The codes PatternSource.code names, as its error lists them.
+inline constexpr char kPatternCodes[] = "mps16, hamiltonian, gray, gray-ps, alacarte";
+
 // A PatternSource resolved: the patterns, and as the API shows them.
 struct ResolvedPatterns {
   core::PatternSet patterns;
   v1::PatternSet proto;
+  std::optional<core::OwnCode> own;  // a code with its own decoder (gray, gray-ps)
 };
 // num_columns 0 = no rig to take N from (Decode without a code). Errors name
 // the request's fields ("patterns.patterns.num_columns must ...").
@@ -62,10 +69,17 @@ core::StatusOr<ResolvedPatterns> ResolvePatterns(const v1::PatternSource& source
                                                  ResultSource& results);
 core::StatusOr<core::Decoder> ResolveDecoder(const v1::DecoderSource& source, int num_patterns,
                                              ResultSource& results);
+// The decoder of Evaluate, Decode and Scan: decoder.spec "own"
+// (core::kOwnDecoderSpec) is the code's own decoder, for patterns from a code
+// that has one; any other source is ResolveDecoder's.
+core::StatusOr<core::ColumnDecoder> ResolveColumnDecoder(const v1::DecoderSource& source,
+                                                         const ResolvedPatterns& patterns,
+                                                         ResultSource& results);
 // The decoder of a request that names none (Evaluate, Decode, Scan): the
 // patterns' session's own when they come from a session, else
 // core::kDefaultTunedDecoderSpec when it is to be tuned (tune_iterations > 0),
-// else core::kDefaultDecoderSpec. `given` when it names one. The CLI and the
+// else "own" for gray-ps (its phase is its sub-column), else
+// core::kDefaultDecoderSpec. `given` when it names one. The CLI and the
 // Python client leave the decoder unset to get this.
 v1::DecoderSource DecoderOrDefault(const v1::DecoderSource& given, const v1::PatternSource& patterns);
 

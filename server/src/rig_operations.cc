@@ -119,8 +119,7 @@ core::StatusOr<v1::EvaluateResponse> RigOperationsImpl::Evaluate(
   ResultSource results = Results();
   auto patterns = ResolvePatterns(request.patterns(), n, results);
   if (!patterns.ok()) return patterns.status();
-  const int k = patterns->patterns.num_patterns();
-  auto decoder = ResolveDecoder(DecoderOrDefault(request.decoder(), request.patterns()), k, results);
+  auto decoder = ResolveColumnDecoder(DecoderOrDefault(request.decoder(), request.patterns()), *patterns, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
@@ -134,16 +133,16 @@ core::StatusOr<v1::EvaluateResponse> RigOperationsImpl::Evaluate(
     return core::Status::Ok();
   };
   if (tune_iterations > 0) {
-    if (!decoder->learnable())
-      return core::InvalidArgument("decoder.tune_iterations needs a zncc-nn decoder, got " +
-                                   decoder->spec().ToString());
+    const core::Decoder* zncc = decoder->zncc();
+    if (zncc == nullptr || !zncc->learnable())
+      return core::InvalidArgument("decoder.tune_iterations needs a zncc-nn decoder, got " + decoder->Name());
     SLTUNE_RETURN_IF_ERROR(acquire_truth());
     core::DecoderTuningSpec tuning;
-    tuning.decoder = decoder->spec();
+    tuning.decoder = zncc->spec();
     tuning.iterations = tune_iterations;
     auto tuned = core::TuneDecoder(system, patterns->patterns, rig_truth->column, tuning);
     if (!tuned.ok()) return WithPrefix(tuned.status(), "decoder tuning: ");
-    decoder = std::move(*tuned);
+    decoder = core::ColumnDecoder(std::move(*tuned));
   }
 
   v1::EvaluateResponse response;
@@ -158,7 +157,9 @@ core::StatusOr<v1::EvaluateResponse> RigOperationsImpl::Evaluate(
   }
   CaptureTimer timed(system);
   const auto evaluate_start = std::chrono::steady_clock::now();
-  auto result = core::Evaluate(timed, patterns->patterns, *decoder, truth_column, *options);
+  core::ColumnDecodeOptions column_options;
+  column_options.decode = *options;
+  auto result = core::Evaluate(timed, patterns->patterns, *decoder, truth_column, column_options);
   if (!result.ok()) return WithPrefix(result.status(), "evaluation: ");
   const double evaluate_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - evaluate_start).count();
@@ -171,7 +172,7 @@ core::StatusOr<v1::EvaluateResponse> RigOperationsImpl::Evaluate(
   }
   v1::PatternSet projected = patterns->proto;
   projected.set_rig(spec);
-  projected.set_decoder(decoder->spec().ToString());
+  projected.set_decoder(decoder->Name());
   *response.mutable_patterns() = std::move(projected);
   *response.mutable_decoder() = ToProto(*decoder);
   return response;
@@ -192,7 +193,7 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
       ResolvePatterns(request.patterns(), from_code ? request.num_columns() : 0, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns(), n = patterns->patterns.num_columns();
-  auto decoder = ResolveDecoder(DecoderOrDefault(request.decoder(), request.patterns()), k, results);
+  auto decoder = ResolveColumnDecoder(DecoderOrDefault(request.decoder(), request.patterns()), *patterns, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
@@ -221,6 +222,8 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
     return core::InvalidArgument("black_image and white_image: give both or neither, got only " +
                                  std::string(request.has_black_image() ? "black_image" : "white_image"));
   std::optional<core::LitMeasurement> lit;
+  core::LitOptions lit_used;
+  std::vector<float> white_frame;  // the texture, when given
   if (request.has_black_image()) {
     int bits = 0;
     auto black = FrameValues(request.black_image(), "black_image", width, height, &bits);
@@ -233,8 +236,12 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
     auto measured = core::MeasureLit(*black, *white, width, height, bits, *lit_options);
     if (!measured.ok()) return WithPrefix(measured.status(), "lit: ");
     lit = std::move(*measured);
+    lit_used = *lit_options;
+    white_frame = std::move(*white);
   }
   // The calibration before the work: a bad file costs the client nothing.
+  auto consistency = ConsistencyOptionsOfRequest(request.consistency());
+  if (!consistency.ok()) return consistency.status();
   std::optional<scan::Calibration> calibration;
   std::optional<scan::TriangulationOptions> triangulation;
   if (!request.calibration_json().empty()) {
@@ -246,12 +253,25 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
     triangulation = *options_parsed;
   }
   const core::ImageStack stack{k, height, width, data};
-  auto map = core::Decode(*decoder, patterns->patterns, stack, *options);
-  if (!map.ok()) return WithPrefix(map.status(), "decode: ");
-  if (lit) devices::KeepLitPixels(*lit, &*map);
-  auto subcolumn =
-      core::RefineColumns(*decoder, patterns->patterns, stack, *map, core::SubcolumnOptions{});
-  if (!subcolumn.ok()) return WithPrefix(subcolumn.status(), "sub-column refinement: ");
+  core::ColumnDecodeOptions column_options;
+  column_options.decode = *options;
+  if (lit) column_options = devices::LitDecodeOptions(column_options, lit_used, *lit);
+  auto decoded = core::DecodeColumns(*decoder, patterns->patterns, stack, column_options,
+                                     lit ? std::span<const std::uint8_t>(lit->lit) : std::span<const std::uint8_t>());
+  if (!decoded.ok()) return decoded.status();
+  const core::CorrespondenceMap* map = &decoded->map;
+  const std::vector<float>* subcolumn = &decoded->column;
+  // With a calibration, the scan's neighbourhood check, so that a scan's
+  // frames give its points (the column map stays as decoded).
+  long long inconsistent = 0;
+  double jump = 0;
+  std::vector<float> checked;
+  if (calibration) {
+    checked = *subcolumn;
+    auto used = devices::CheckColumnConsistency(*consistency, *calibration, width, height, checked, &inconsistent);
+    if (!used.ok()) return used.status();
+    jump = *used;
+  }
   v1::DecodeResponse response;
   response.set_width(width);
   response.set_height(height);
@@ -272,18 +292,19 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
   }
   *response.mutable_subcolumn() = ToImage(width, height, *subcolumn);
   if (calibration) {
-    auto geometry = TriangulatedGeometry(*calibration, *subcolumn, width, height, *triangulation);
+    auto geometry = TriangulatedGeometry(*calibration, checked, width, height, *triangulation);
     if (!geometry.ok()) return geometry.status();
     *response.mutable_geometry() = std::move(*geometry);
-    if (lit) {  // Triangulate saw the unlit pixels as undecided (NaN columns)
-      v1::ScanCounts* counts = response.mutable_geometry()->mutable_counts();
-      counts->set_unlit(lit->unlit);
-      counts->set_undecided(counts->undecided() - lit->unlit);
-    }
-    std::vector<float> intensity(plane, 0.0f);
-    for (int i = 0; i < k; ++i)
-      for (std::size_t p = 0; p < plane; ++p)
-        intensity[p] += data[static_cast<std::size_t>(i) * plane + p] / k;
+    // Triangulate saw the unlit and the inconsistent pixels as undecided (NaN columns).
+    v1::ScanCounts* counts = response.mutable_geometry()->mutable_counts();
+    const long long unlit = lit ? lit->unlit : 0;
+    counts->set_unlit(unlit);
+    counts->set_inconsistent(inconsistent);
+    counts->set_undecided(counts->undecided() - unlit - inconsistent);
+    response.set_max_column_jump(jump);
+    // The texture as a scan gives it: the white frame, else the captures' mean.
+    const std::vector<float> intensity =
+        lit ? white_frame : devices::MeanIntensity(data, k, plane);
     *response.mutable_intensity() = ToImage(width, height, intensity);
   }
   return response;

@@ -209,6 +209,8 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   if (!triangulation.ok()) return triangulation.status();
   auto lit = LitOptionsOfRequest(request.lit());
   if (!lit.ok()) return lit.status();
+  auto consistency = ConsistencyOptionsOfRequest(request.consistency());
+  if (!consistency.ok()) return consistency.status();
 
   auto held = lender_.Hold(spec, "scan");  // released and let go on every path out
   if (!held.ok()) return held.status();
@@ -226,16 +228,17 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   auto patterns = ResolvePatterns(request.patterns(), n, results);
   if (!patterns.ok()) return patterns.status();
   const int k = patterns->patterns.num_patterns();
-  auto decoder = ResolveDecoder(DecoderOrDefault(request.decoder(), request.patterns()), k, results);
+  auto decoder = ResolveColumnDecoder(DecoderOrDefault(request.decoder(), request.patterns()), *patterns, results);
   if (!decoder.ok()) return decoder.status();
   auto options = ResolveOptions(request.has_options(), request.options(), n);
   if (!options.ok()) return options.status();
 
   SLTUNE_RETURN_IF_ERROR(CheckCalibrationFitsImages(*calibration, width, height));
   devices::ScanOptions scan_options;
-  scan_options.decode = *options;
+  scan_options.decode.decode = *options;
   scan_options.triangulation = *triangulation;
   scan_options.lit = *lit;
+  scan_options.consistency = *consistency;
   scan_options.camera_bits = d.bit_depth;
   scan_options.capture_error_prefix = RigPrefix(spec);
   auto scanned = devices::ScanThroughRig(system, patterns->patterns, *decoder, *calibration, scan_options);
@@ -248,14 +251,15 @@ core::StatusOr<v1::ScanResponse> RigOperationsImpl::Scan(const v1::ScanRequest& 
   *response.mutable_intensity() = ToImage(width, height, scanned->intensity);
   *response.mutable_column() = ToImage(width, height, scanned->column);
   response.set_capture_s(scanned->timings.capture_s);
-  response.set_decode_s(scanned->timings.decode_s + scanned->timings.refine_s);
+  response.set_decode_s(scanned->timings.decode_s);
   response.set_triangulate_s(scanned->timings.triangulate_s);
   v1::PatternSet projected = patterns->proto;
   projected.set_rig(spec);
-  projected.set_decoder(decoder->spec().ToString());
+  projected.set_decoder(decoder->Name());
   *response.mutable_patterns() = std::move(projected);
   *response.mutable_decoder() = ToProto(*decoder);
   *response.mutable_lit() = ToProto(scan_options.lit.enabled ? &scanned->lit : nullptr);
+  response.set_max_column_jump(scanned->max_column_jump);
   if (request.return_images()) {
     // As the rig delivered them: its bit depth's levels.
     auto encode = [&](std::vector<float>::const_iterator first, v1::Frame* frame) {

@@ -332,6 +332,15 @@ v1::DecoderWeights ToProto(const core::Decoder& decoder) {
   return out;
 }
 
+v1::DecoderWeights ToProto(const core::ColumnDecoder& decoder) {
+  if (const core::Decoder* zncc = decoder.zncc()) return ToProto(*zncc);
+  v1::DecoderWeights out;  // a code's own decoder has no weights
+  out.set_kind(decoder.Name());
+  out.set_num_patterns(decoder.num_patterns());
+  out.set_neighborhood(1);
+  return out;
+}
+
 core::StatusOr<core::Decoder> FromProto(const v1::DecoderWeights& weights, int num_patterns, const std::string& field) {
   auto spec = core::DecoderSpec::Parse(weights.kind());
   if (!spec.ok()) return core::InvalidArgument(field + ".kind: " + spec.status().message());

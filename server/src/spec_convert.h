@@ -11,6 +11,8 @@
 #include "sltune/core/cost.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/lit_mask.h"
+#include "sltune/core/column_consistency.h"
+#include "sltune/core/column_decoder.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/metrics.h"
 #include "sltune/core/pattern_set.h"
@@ -97,6 +99,8 @@ v1::IterationEvent ToIterationEvent(const core::IterationReport& report);
 
 // A decoder's kind and weights with their block layout.
 v1::DecoderWeights ToProto(const core::Decoder& decoder);
+// kind "own" for a code's own decoder (no params).
+v1::DecoderWeights ToProto(const core::ColumnDecoder& decoder);
 // DecoderWeights -> a decoder for `num_patterns` patterns. `field` prefixes
 // error messages ("decoder.weights").
 core::StatusOr<core::Decoder> FromProto(const v1::DecoderWeights& weights, int num_patterns, const std::string& field);
@@ -132,6 +136,7 @@ v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& c
                          int width, int height);
 // LitOptions (unset: core's defaults), checked: INVALID_ARGUMENT names "lit.FIELD".
 core::StatusOr<core::LitOptions> LitOptionsOfRequest(const v1::LitOptions& options);
+core::StatusOr<core::ConsistencyOptions> ConsistencyOptionsOfRequest(const v1::ConsistencyOptions& options);
 // What set a lit mask (zero and enabled = false when `lit` is null).
 v1::LitLevels ToProto(const core::LitMeasurement* lit);
 

@@ -153,6 +153,7 @@ v1::ScanGeometry ToProto(const scan::DepthMap& depth, const scan::Calibration& c
   counts->set_outside_projector(depth.counts.outside_projector);
   counts->set_unconverged(depth.counts.unconverged);
   counts->set_unlit(depth.counts.unlit);
+  counts->set_inconsistent(depth.counts.inconsistent);
   v1::CameraIntrinsics* camera = out.mutable_camera();
   camera->set_width(width);
   camera->set_height(height);
@@ -170,6 +171,15 @@ core::StatusOr<core::LitOptions> LitOptionsOfRequest(const v1::LitOptions& in) {
   if (in.has_min_contrast_fraction()) options.min_contrast_fraction = in.min_contrast_fraction();
   if (in.has_noise()) options.noise = in.noise();
   SLTUNE_RETURN_IF_ERROR(options.Check());  // its messages name "lit.FIELD"
+  return options;
+}
+
+core::StatusOr<core::ConsistencyOptions> ConsistencyOptionsOfRequest(const v1::ConsistencyOptions& in) {
+  core::ConsistencyOptions options;
+  if (in.has_disabled()) options.enabled = !in.disabled();
+  if (in.has_window()) options.window = in.window();
+  if (in.has_max_jump()) options.max_jump = in.max_jump();
+  SLTUNE_RETURN_IF_ERROR(options.Check());  // its messages name "consistency.FIELD"
   return options;
 }
 

@@ -84,7 +84,7 @@ TEST_F(ScanEndToEndTest, CalibrateScanDecodeAndOpen3dReadsTheFiles) {
   const json summary = json::parse(scanned.out);
   const json& counts = summary.at("counts");
   auto count = [&](const char* key) { return std::stoll(counts.value(key, std::string("0"))); };
-  EXPECT_EQ(count("points") + count("unlit") + count("undecided") + count("grazing") + count("behind") + count("out_of_range") +
+  EXPECT_EQ(count("points") + count("unlit") + count("inconsistent") + count("undecided") + count("grazing") + count("behind") + count("out_of_range") +
                 count("outside_projector") + count("unconverged"),
             count("pixels"));
   EXPECT_EQ(count("pixels"), 640 * 480);
@@ -119,6 +119,19 @@ TEST_F(ScanEndToEndTest, CalibrateScanDecodeAndOpen3dReadsTheFiles) {
   ASSERT_EQ(again.exit_code, 0) << again.err;
   EXPECT_TRUE(ReadFile(decoded / "depth.npy") == ReadFile(scan / "depth.npy")) << "depth.npy differs";
   EXPECT_TRUE(ReadFile(decoded / "cloud.ply") == ReadFile(scan / "cloud.ply")) << "cloud.ply differs";
+
+  // Gray + phase shift at its own K: its own decoder by default, the neighbourhood
+  // check's refusals counted, and no point where the projector never shone.
+  const CliResult phase = Cli({"--json", "scan", "sim:objects", "--calibration", cal.string(), "--code", "gray-ps",
+                               "--score", "-o", (dir_.path() / "phase").string()});
+  ASSERT_EQ(phase.exit_code, 0) << phase.err << phase.out;
+  const json phase_summary = json::parse(phase.out);
+  EXPECT_EQ(phase_summary.at("decoder").get<std::string>(), "own");
+  EXPECT_EQ(phase_summary.at("num_patterns").get<int>(), 15);
+  EXPECT_GT(phase_summary.at("max_column_jump").get<double>(), 1.0);
+  EXPECT_GT(std::stoll(phase_summary.at("counts").value("inconsistent", std::string("0"))), 0);
+  EXPECT_EQ(phase_summary.at("score").at("points_off_truth").get<long long>(), 0);
+  EXPECT_GT(phase_summary.at("score").at("within_half_percent").get<double>(), 0.95) << phase_summary.dump();
 
   // A real consumer reads them: Open3D (python3-open3d).
   const std::string command = Python3() + " " + std::string(SLTUNE_SOURCE_DIR) + "/tests/clients/read_scan_open3d.py " +

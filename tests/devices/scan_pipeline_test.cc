@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "sltune/core/codes.h"
+#include "sltune/core/own_code.h"
 #include "sltune/core/decoder.h"
 #include "sltune/devices/imaging_adapter.h"
 #include "sltune/devices/rig.h"
@@ -70,12 +72,13 @@ TEST(ScanPipelineTest, GrayThroughTheTrueGeometryMatchesTheMaskedTruth) {
   ASSERT_EQ(scanned->images.size(), k * plane);
   ASSERT_EQ(scanned->column.size(), plane);
   ASSERT_EQ(scanned->depth.depth_m.size(), plane);
-  EXPECT_EQ(scanned->intensity, MeanIntensity(scanned->images, k, plane));
+  // The texture is the lit check's white frame: the scene lit, no pattern on it.
+  EXPECT_EQ(scanned->intensity, scanned->white);
   EXPECT_GE(scanned->timings.capture_s, 0);
   EXPECT_GT(scanned->timings.capture_s + scanned->timings.decode_s + scanned->timings.triangulate_s,
             0);
   const scan::TriangulationCounts& counts = scanned->depth.counts;
-  EXPECT_EQ(counts.points + counts.unlit + counts.undecided + counts.grazing + counts.behind +
+  EXPECT_EQ(counts.points + counts.unlit + counts.inconsistent + counts.undecided + counts.grazing + counts.behind +
                 counts.out_of_range + counts.outside_projector + counts.unconverged,
             static_cast<long long>(plane));
   EXPECT_GT(counts.points, static_cast<long long>(plane / 2));
@@ -111,6 +114,7 @@ ShadowScore ScanShadows(const std::string& spec, bool lit_check) {
   if (!patterns.ok()) return out;
   ScanOptions options;
   options.lit.enabled = lit_check;
+  options.consistency.enabled = false;  // the lit check alone: the neighbourhood check removes some shadow points too
   options.camera_bits = objects.rig->Describe().bit_depth;
   auto scanned = ScanThroughRig(system, *patterns, ZnccDecoder(4), objects.calibration, options);
   EXPECT_TRUE(scanned.ok()) << scanned.status().ToString();
@@ -120,7 +124,7 @@ ShadowScore ScanShadows(const std::string& spec, bool lit_check) {
   if (!truth.ok()) return out;
   const scan::DepthScore score = scan::ScoreDepth(scanned->depth.depth_m, truth->depth);
   const scan::TriangulationCounts& c = scanned->depth.counts;
-  EXPECT_EQ(c.points + c.unlit + c.undecided + c.grazing + c.behind + c.out_of_range + c.outside_projector +
+  EXPECT_EQ(c.points + c.unlit + c.inconsistent + c.undecided + c.grazing + c.behind + c.out_of_range + c.outside_projector +
                 c.unconverged,
             static_cast<long long>(scanned->width) * scanned->height);
   EXPECT_EQ(c.unlit, scanned->lit.unlit);
@@ -151,6 +155,73 @@ TEST(ScanPipelineTest, MostShadowPointsGoOnTheRealLikeRig) {
   EXPECT_GT(before.points_off_truth, 5000);
   EXPECT_LT(after.points_off_truth, before.points_off_truth / 3);
   EXPECT_GE(after.scanned, before.scanned * 99 / 100);
+}
+
+// What a scan's column map scores against the simulator's: the median
+// |column error| over the valid pixels with a column, those without one, and
+// the depth's score through the scene's own geometry.
+struct ColumnScore {
+  double median_column_error = std::numeric_limits<double>::quiet_NaN();
+  long long valid_without_column = 0;
+  scan::DepthScore depth;
+};
+ColumnScore ScanColumns(const core::PatternSet& patterns, const core::ColumnDecoder& decoder) {
+  ColumnScore out;
+  ObjectsRig objects = OpenObjects();
+  EXPECT_NE(objects.rig, nullptr);
+  if (objects.rig == nullptr) return out;
+  EXPECT_TRUE(objects.rig->Acquire(kScanOwner).ok());
+  RigImagingSystem system(*objects.rig, kScanOwner);
+  ScanOptions options;
+  options.camera_bits = objects.rig->Describe().bit_depth;
+  auto scanned = ScanThroughRig(system, patterns, decoder, objects.calibration, options);
+  EXPECT_TRUE(scanned.ok()) << scanned.status().ToString();
+  auto truth = sim::ValidTruthOf(*objects.rig);
+  EXPECT_TRUE(truth.ok());
+  if (!scanned.ok() || !truth.ok()) return out;
+  std::vector<double> errors;
+  for (std::size_t p = 0; p < truth->column.size(); ++p) {
+    if (!std::isfinite(truth->column[p])) continue;
+    if (!std::isfinite(scanned->column[p])) {
+      ++out.valid_without_column;
+      continue;
+    }
+    errors.push_back(std::abs(scanned->column[p] - truth->column[p]));
+  }
+  if (!errors.empty()) {
+    std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+    out.median_column_error = errors[errors.size() / 2];
+  }
+  out.depth = scan::ScoreDepth(scanned->depth.depth_m, truth->depth);
+  return out;
+}
+
+// Issue 30: Gray + phase shift decoded by its own decoder (the phase is the
+// sub-column) against the 12-image Gray code matched by ZNCC and refined by
+// the parabola, both through the scene's own geometry on sim:objects:
+// measured 0.023 columns of median error against 0.057, 0.46 mm of depth
+// against 1.09 mm, and 1.3% of the valid pixels without a column (against
+// 0.5%: 0.8% have a sample at the 8-bit camera's full scale, which would
+// bend the phase, and are left undecided).
+TEST(ScanPipelineTest, GrayPhaseShiftByItsOwnDecoderIsTheAccurateCode) {
+  const int n = 1024;
+  auto gray_ps = core::OwnCodeOfName("gray-ps", n, 0);
+  ASSERT_TRUE(gray_ps.ok()) << gray_ps.status().ToString();
+  EXPECT_EQ(gray_ps->num_patterns(), 15);  // 8 steps + 7 bits of 128 half-period stripes
+  auto gray_ps_patterns = core::MakeOwnCode(*gray_ps);
+  ASSERT_TRUE(gray_ps_patterns.ok()) << gray_ps_patterns.status().ToString();
+  core::GrayCodeSpec gray{n, false};
+  auto gray_patterns = core::MakeGrayCode(gray);
+  ASSERT_TRUE(gray_patterns.ok());
+
+  const ColumnScore phase = ScanColumns(*gray_ps_patterns, core::ColumnDecoder(*gray_ps));
+  const ColumnScore bits = ScanColumns(*gray_patterns, ZnccDecoder(gray.num_patterns()));
+  EXPECT_LT(phase.median_column_error, 0.04);
+  EXPECT_LT(phase.median_column_error, 0.6 * bits.median_column_error) << bits.median_column_error;
+  EXPECT_LT(phase.depth.median_abs_error_mm, 0.6 * bits.depth.median_abs_error_mm)
+      << bits.depth.median_abs_error_mm;
+  EXPECT_EQ(phase.depth.points_off_truth, 0);
+  EXPECT_LT(phase.valid_without_column, phase.depth.valid_pixels / 50) << "at most 2% of the valid pixels left out";
 }
 
 TEST(ScanPipelineTest, ErrorsSayWhichStepFailed) {

@@ -103,3 +103,22 @@ def test_interactive_calibrate_prompts_keeps_refuses_and_counts_the_poses(daemon
     assert poses[0].startswith("pose 1: ") and poses[1].startswith("pose 2: "), poses  # counted, not "1/1" each
     assert "1 poses kept: a calibration needs at least 3" in result.stderr, result.stderr
     assert not (tmp_path / "c.json").exists()
+
+
+def test_gray_phase_shift_is_decoded_by_its_phase_and_checked_against_its_neighbours(client, calibration):
+    """gray-ps at its own K takes its own decoder by default; the neighbourhood check
+    refuses columns (counted inconsistent) and can be turned off or loosened."""
+    checked = client.scan("sim:objects", calibration, "gray-ps", return_truth=True)
+    assert checked.counts["inconsistent"] > 0 and checked.max_column_jump > 1.0
+    assert sum(v for k, v in checked.counts.items() if k != "pixels") == checked.counts["pixels"]
+    unchecked = client.scan("sim:objects", calibration, "gray-ps", consistency={"disabled": True})
+    assert unchecked.counts["inconsistent"] == 0 and unchecked.max_column_jump == 0
+    assert unchecked.counts["points"] > checked.counts["points"]
+    loose = client.scan("sim:objects", calibration, "gray-ps", consistency={"max_jump": 1000})
+    assert loose.max_column_jump == 1000 and loose.counts["inconsistent"] < checked.counts["inconsistent"]
+    # Its phase is its sub-column: most points within 0.5 % of the true depth, none in shadow.
+    both = np.isfinite(checked.depth) & np.isfinite(checked.truth_depth)
+    assert np.mean(np.abs(checked.depth[both] - checked.truth_depth[both]) <= 0.005 * checked.truth_depth[both]) > 0.9
+    assert np.count_nonzero(np.isfinite(checked.depth) & ~np.isfinite(checked.truth_depth)) == 0
+    with pytest.raises(sltune.SltuneError, match="needs patterns.code gray or gray-ps"):
+        client.scan("sim:objects", calibration, "hamiltonian", "own", num_patterns=4)

@@ -59,7 +59,11 @@ void WriteOrExit(const std::filesystem::path& path, const std::string& bytes) {
 }
 
 std::string DecoderLabel(const std::string& decoder) {
-  return decoder == "zncc5" ? "ZNCC_5" : "ZNCC-NN_5";
+  if (decoder == "own") return "its own";
+  auto spec = core::DecoderSpec::Parse(decoder);  // "zncc" -> ZNCC_1, "zncc-nn5" -> ZNCC-NN_5
+  if (!spec.ok()) return decoder;
+  return std::string(spec->kind == core::DecoderKind::kZnccNN ? "ZNCC-NN_" : "ZNCC_") +
+         std::to_string(spec->neighborhood);
 }
 
 void WriteErrorGrid(const std::filesystem::path& path, const std::string& title,

@@ -60,7 +60,8 @@ namespace scan = sltune::scan;
 
 void Usage() {
   std::cerr << "usage: sltune-scanning-report [--out DIR] [--page FILE] [--iterations N "
-               "(1..100000)] [--quick] [--rig default|real|both] [--poses N] [--scratch DIR]\n";
+               "(1..100000)] [--quick] [--rig default|real|both] [--poses N] [--scratch DIR] "
+               "[--codes-from DIR]\n";
 }
 
 struct Options {
@@ -87,6 +88,8 @@ std::optional<Options> ParseOptions(int argc, char** argv) {
       o.rig = argv[++i];
     } else if (!std::strcmp(argv[i], "--scratch") && i + 1 < argc) {
       o.scratch = argv[++i];
+    } else if (!std::strcmp(argv[i], "--codes-from") && i + 1 < argc) {
+      settings.codes_from = argv[++i];
     } else if (!std::strcmp(argv[i], "--poses") && i + 1 < argc) {
       poses_arg = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--quick")) {

@@ -49,11 +49,15 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
    auto-tuned code: its own). No optimiser sees the scanned scene.
 3. **Scan** of the objects scene (shapes at 0.9-1.5 m with occlusions and shadows) with
    every code and decoder by the pipeline of the daemon's `Scan` (`devices::ScanThroughRig`):
-   K captures and a black and a white frame, `core::Decode` of the pixels the projector
-   lit (below), sub-column refinement (`core::RefineColumns`, default:
-   parabola), `scan::Triangulate` (camera ray against the decoded column's plane, default
-   options) through the calibration of step 1; then `scan::EncodePly` and `cloud.ply` written to a scratch directory. The time is from the
-   start of the first capture to the written PLY, on the machine below.
+   K captures and a black and a white frame, the pixels the projector lit (below) decoded
+   to sub-columns (`core::DecodeColumns`: `core::Decode` and its parabola refinement
+   `core::RefineColumns` for the ZNCC decoders; a code's own decoder for Gray + phase
+   shift), the neighbourhood check of those columns (below), `scan::Triangulate` (camera
+   ray against the decoded column's plane, default options) through the calibration of
+   step 1; then `scan::EstimateNormals`, `scan::EncodePly` (points, normals, and the white
+   frame as their grey) and `cloud.ply` written to a scratch directory. The time is from
+   the start of the first capture to the written PLY, on the machine below. The classic
+   codes at their own K (Gray, Gray + phase shift) are scanned the same way.
 4. **Score**: `scan::ScoreDepth` of the scan's camera-frame z against the simulator's depth
    (`sim::TruthOf`), over the pixels the simulator marks valid (a surface seen by the
    camera and lit by the projector: not in shadow, inside its frame). *Median |error|* is
@@ -64,7 +68,8 @@ Everything runs in one process on the virtual rig, through the ordinary `Rig` in
    does not mark valid (its shadows, outside the projector's frame), and *points > 10 mm
    off* the valid pixels whose point lies more than 10 mm from the true depth. The
    pixels left out are counted by kind (unlit: the scan's lit check refused them, below;
-   undecided: no decoded column; grazing; outside the projector's rows; other).
+   inconsistent: the neighbourhood check refused their column, below; undecided: no
+   decoded column; grazing; outside the projector's rows; other).
 
 **Pixels the projector never lit.** A decoder matches any pixel's K values to some
 column, so a pixel in the projector's shadow, which sees only noise or light scattered
@@ -83,6 +88,16 @@ pixels with no light at all; the contrast term (F = 0.25, `--lit-fraction`) the 
 only interreflections reach. Lower F keeps more of dark and grazing surfaces, higher F
 removes more of the light scattered into shadows; `--no-lit-check` decides every pixel.
 The refused pixels are counted *unlit* (in `ScanCounts`, the CLI's table and its JSON).
+
+**Columns that disagree with their neighbours.** A lit pixel can still be mismatched: a
+wrong period of a code, light mixed at a depth edge or scattered from elsewhere. A
+surface maps to columns that change smoothly from pixel to pixel, so every scan refuses
+a decided column farther than J columns from the median of the decided columns in its
+5 x 5 window (`core::RefuseInconsistentColumns`; the median of a window is the centre's
+column on any plane, however steep): J = 3 x the rig's projector columns per camera
+pixel, the calibration's projector fx / camera fx (4.25 columns here; `--max-column-jump`,
+`--consistency-window`, `--no-consistency-check`). The refused pixels are counted
+*inconsistent*.
 )";
 
 constexpr const char* kCalibrationIntro = R"(
@@ -116,64 +131,47 @@ pixel is not scored; and the point clouds of each code with ZNCC-NN_5
 constexpr const char* kTimeNote = R"(
 Times are wall-clock on a shared machine while the rest of the run (and possibly other
 work) competes for its cores; read them as the cost's order of magnitude. The parts of each
-scan (capture, decode, refine, triangulate, PLY) are in `results.json`.
+scan (capture, decode with its refinement, triangulate, PLY) are in `results.json`.
 )";
 
 std::string Fixed(double v, int digits) { return report::Printed("%.*f", digits, v); }
 
-// The figures of the page before issue 28 (2026-12-18, 1000 iterations), whose
-// calibration kept every pose the capture found (no scan::AssessPose): the
-// note "What changed" compares this run with them.
+// The figures of the page before issue 30's scan changes (2026-12-24, 1000
+// iterations): the note "What changed" compares this run with them.
 struct EarlierPage {
   const char* rig_key;
   int poses_used;
-  double baseline_error_mm, max_focal_error_percent, floor_median_mm, tuned_median_mm,
-      tuned_within_1mm_percent;
+  double floor_median_mm, tuned_median_mm, tuned_within_1mm_percent;
+  long long tuned_points;
 };
-constexpr EarlierPage kEarlierPages[] = {{"default", 10, 0.004, 0.106, 1.59, 1.65, 29.9},
-                                         {"real", 10, 0.073, 0.030, 1.04, 2.47, 23.6}};
+constexpr EarlierPage kEarlierPages[] = {{"default", 9, 1.64, 1.71, 28.2, 301235},
+                                         {"real", 9, 1.08, 2.47, 23.6, 284959}};
 
-// Since issue 28 the page calibrates and scans by the daemon's own functions;
-// what that changed in the numbers, rig by rig, from this run's figures.
+// What issue 30 changed in the numbers, rig by rig, from this run's figures.
 std::string WhatChangedNote(const std::vector<RigRun>& runs) {
   std::ostringstream s;
-  s << "\n## What changed with issue 28\n\nUntil issue 28 this page calibrated on every pose whose "
-       "corners the capture found, while `sltune calibrate` keeps a pose only if "
-       "`scan::AssessPose` finds that it adds something, so the page's claim to calibrate as "
-       "`sltune calibrate` does was not true. Now both run one loop "
-       "(`devices::CalibrateThroughRig`) and one scan pipeline (`devices::ScanThroughRig`), and "
-       "the page's numbers are the product's. Against the page of 2026-12-18:";
+  s << "\n## What changed with issue 30\n\nSince the page of 2026-12-24 every scan checks that the "
+       "projector lit a pixel (a black and a white frame) and that its column agrees with its "
+       "neighbours', the cloud's grey is the white frame, a scripted calibration keeps every scripted "
+       "pose, and the classic codes are scanned at their own K, with Gray + phase shift decoded by its "
+       "phase.";
   for (const RigRun& r : runs)
     for (const EarlierPage& before : kEarlierPages) {
       if (r.names.key != before.rig_key) continue;
       const CalibrationRun& c = r.calibration;
-      const json& errors = c.report["errors"];
       const ScanResult& tuned = r.scans.at("auto-tuned").at("zncc-nn5");
-      s << " **" << r.names.title << "**: " << c.poses_kept << " of " << c.poses_found
-        << " found poses kept by "
-        << "`scan::AssessPose`";
-      if (c.poses_kept < c.poses_found) s << " (not kept: no new tilt or image area; listed above)";
-      s << ", " << c.calibration.poses_used << " used by the fit (before: " << before.poses_used
-        << "); baseline error " << report::Printed("%.3f", errors["baseline_mm"].get<double>())
-        << " mm (before " << report::Printed("%.3f", before.baseline_error_mm)
-        << "), largest focal error "
-        << report::Printed("%.3f%%", 100 * errors["max_focal_relative"].get<double>())
-        << " (before " << report::Printed("%.3f%%", before.max_focal_error_percent)
-        << "); the calibration's own share of "
-        << "the depth error "
-        << Fixed(
-               c.report["true_columns_triangulated"]["fitted"]["median_abs_error_mm"].get<double>(),
-               2)
+      s << " **" << r.names.title << "**: " << c.calibration.poses_used << " poses used by the fit (before "
+        << before.poses_used << "); the calibration's share of the depth error "
+        << Fixed(c.report["true_columns_triangulated"]["fitted"]["median_abs_error_mm"].get<double>(), 2)
         << " mm (before " << Fixed(before.floor_median_mm, 2)
-        << "); the auto-tuned patterns with their ZNCC-NN_5 "
-        << Fixed(tuned.score.median_abs_error_mm, 2) << " mm median |error| and "
-        << report::Percent(tuned.within_1mm_of_valid()) << " within 1 mm (before "
-        << Fixed(before.tuned_median_mm, 2) << " mm, "
-        << report::Printed("%.1f%%", before.tuned_within_1mm_percent) << ").";
+        << "); the auto-tuned patterns with their ZNCC-NN_5 " << Fixed(tuned.score.median_abs_error_mm, 2)
+        << " mm median |error|, " << report::Percent(tuned.within_1mm_of_valid()) << " within 1 mm and "
+        << tuned.counts.points << " points (before " << Fixed(before.tuned_median_mm, 2) << " mm, "
+        << report::Printed("%.1f%%", before.tuned_within_1mm_percent) << ", " << before.tuned_points
+        << " points, among them those on never-lit pixels and the outliers the checks now refuse).";
     }
-  s << " The scan's steps are the ones the page ran before, so its figures move only with the "
-       "calibration, with anything else that changed in the product since that run, and with the "
-       "times of a shared machine.\n";
+  s << " The tuning is the one the page ran before, so the K = 4 codes move only with the noise of a "
+       "new tuning run (or not at all with `--codes-from`).\n";
   return s.str();
 }
 
@@ -254,12 +252,80 @@ std::string CalibrationParagraph(const CalibrationRun& c) {
   return s.str();
 }
 
+std::string LeftOut(const scan::TriangulationCounts& n) {
+  return std::to_string(n.unlit) + " / " + std::to_string(n.inconsistent) + " / " + std::to_string(n.undecided) +
+         " / " + std::to_string(n.grazing) + " / " + std::to_string(n.outside_projector) + " / " +
+         std::to_string(n.behind + n.out_of_range + n.unconverged);
+}
+
+std::string OffShare(const ScanResult& x) {
+  const double share = x.score.valid_pixels ? static_cast<double>(x.score.beyond_10mm) / x.score.valid_pixels : 0;
+  return std::to_string(x.score.beyond_10mm) + " (" + report::Printed("%.2f%%", 100 * share) + ")";
+}
+
+double OffFraction(const ScanResult& x) {
+  return x.score.valid_pixels ? static_cast<double>(x.score.beyond_10mm) / x.score.valid_pixels : 0;
+}
+
+// The classic codes at their own K, as the K = 4 table.
+std::string ClassicTable(const RigRun& r) {
+  std::vector<std::vector<std::string>> rows = {
+      {"code", "K", "decoder", "median \\|error\\| (mm)", "within 1 mm", "within 0.5%", "points",
+       "points on never-lit pixels", "points > 10 mm off",
+       "left out: unlit / inconsistent / undecided / grazing / outside projector / other", "capture to PLY (s)",
+       "median \\|column error\\|"}};
+  for (const ClassicScan& c : r.classic) {
+    const ScanResult& x = c.result;
+    rows.push_back({c.code, std::to_string(c.num_patterns),
+                    c.decoder == "own" ? std::string("its own (the phase)") : DecoderLabel(c.decoder),
+                    Fixed(x.score.median_abs_error_mm, 2), report::Percent(x.within_1mm_of_valid()),
+                    report::Percent(x.within_half_percent_of_valid()), std::to_string(x.counts.points),
+                    std::to_string(x.score.points_off_truth), OffShare(x), LeftOut(x.counts), Fixed(x.seconds, 2),
+                    Fixed(x.median_column_error, 3)});
+  }
+  return report::MarkdownTable(rows);
+}
+
+// Issue 30's goals on this rig, each met or missed by how much.
+std::string GoalsParagraph(const RigRun& r) {
+  std::ostringstream s;
+  long long never_lit = 0;
+  for (const auto& [code, by_decoder] : r.scans)
+    for (const auto& [d, x] : by_decoder) never_lit = std::max(never_lit, x.score.points_off_truth);
+  for (const ClassicScan& c : r.classic) never_lit = std::max(never_lit, c.result.score.points_off_truth);
+  s << "**Issue 30's goals (" << r.names.title << ").** Points on never-lit pixels: at most " << never_lit
+    << " in any scan above (goal 0: " << (never_lit == 0 ? "met" : "not met") << ")";
+  if (never_lit > 0)
+    s << "; what is left lies at the blurred edges of the shadows, within two pixels of a lit pixel, where "
+         "defocus and scattered light give a shadowed pixel part of a lit neighbour's light";
+  const ScanResult& tuned = r.scans.at("auto-tuned").at("zncc-nn5");
+  s << ". Points more than 10 mm off, auto-tuned with its own decoder: " << OffShare(tuned)
+    << " of the valid pixels; Gray K = 12";
+  bool first = true;
+  for (const ClassicScan& c : r.classic) {
+    if (c.code != "Gray" || c.num_patterns != 12) continue;
+    const double a = OffFraction(tuned), b = OffFraction(c.result);
+    s << (first ? " " : "; ") << "with " << DecoderLabel(c.decoder) << ": " << OffShare(c.result) << " (goal "
+      << (a <= b ? "met" : "not met, by " + report::Printed("%.2f", 100 * (a - b)) + " points") << ")";
+    first = false;
+  }
+  s << ". ";
+  if (r.names.key == "default") {
+    const double share = r.calibration.report["true_columns_triangulated"]["fitted"]["median_abs_error_mm"].get<double>();
+    s << "The calibration's share (the simulator's columns through it): " << Fixed(share, 2)
+      << " mm median (goal at most 0.30 mm: " << (share <= 0.3 ? "met" : "not met, by " + Fixed(share - 0.3, 2) + " mm")
+      << ").";
+  }
+  s << "\n";
+  return s.str();
+}
+
 std::string ResultsTable(const RigRun& r) {
   std::vector<std::vector<std::string>> rows = {
       {"code", "decoder", "median \\|error\\| (mm)", "within 1 mm", "within 0.5%", "points",
        "points on never-lit pixels", "points > 10 mm off",
-       "left out: unlit / undecided / grazing / outside projector / other", "capture to PLY (s)",
-       "median \\|column error\\|"}};
+       "left out: unlit / inconsistent / undecided / grazing / outside projector / other",
+       "capture to PLY (s)", "median \\|column error\\|"}};
   for (const Code& c : r.codes)
     for (const std::string d : {"zncc5", "zncc-nn5"}) {
       const ScanResult& x = r.scans.at(c.name).at(d);
@@ -270,9 +336,7 @@ std::string ResultsTable(const RigRun& r) {
                       report::Percent(x.within_1mm_of_valid()),
                       report::Percent(x.within_half_percent_of_valid()), std::to_string(n.points),
                       std::to_string(x.score.points_off_truth), std::to_string(x.score.beyond_10mm),
-                      std::to_string(n.unlit) + " / " + std::to_string(n.undecided) + " / " + std::to_string(n.grazing) + " / " +
-                          std::to_string(n.outside_projector) + " / " +
-                          std::to_string(n.behind + n.out_of_range + n.unconverged),
+                      LeftOut(n),
                       Fixed(x.seconds, 2), Fixed(x.median_column_error, 2)});
     }
   std::ostringstream s;
@@ -379,8 +443,11 @@ std::string PageText(const std::filesystem::path& page, const std::filesystem::p
   s << "Options: `--iterations N` for the tuning session (default 1000, as in the paper), "
        "`--quick` for a small smoke run (50 iterations, 4 calibration poses, short decoder tuning: "
        "not for this page), `--rig default|real|both` (default both), `--poses N` (calibrate on "
-       "the first N scripted poses; default all), `--scratch DIR` (keep the clouds there; default "
-       "a temporary directory, removed). Every number below is in [`"
+       "the first N scripted poses; default all), `--scratch DIR` (keep the clouds, and the codes "
+       "this run tuned, there; default a temporary directory, removed), `--codes-from DIR` (scan "
+       "with the codes and decoders an earlier run kept in its `--scratch DIR` instead of tuning "
+       "them again: they depend on neither the calibration nor the scan's steps, and tuning is most "
+       "of a run's time). Every number below is in [`"
     << pics << "/results.json`](" << pics << "/results.json).\n";
   s << "\nThis run: " << facts.date << ", " << facts.cpu << ", " << facts.cores
     << " cores (nproc), `" << facts.invocation << "`, " << settings.iterations
@@ -407,9 +474,15 @@ std::string PageText(const std::filesystem::path& page, const std::filesystem::p
     s << "\n### " << r.names.title << " (`sim:" << r.names.objects << "`)\n\n"
       << ResultsTable(r) << "\n"
       << BuyParagraph(r) << "\n";
+    s << "The classic codes at their own K (scanned through the same calibration; Gray's K = 2 + its "
+         "10 bits or 2 x 10 with inverses, Gray + phase shift's 8 steps of a 16-column period and the 7 "
+         "Gray bits of its half periods, without or with inverses):\n\n"
+      << ClassicTable(r) << "\n"
+      << GoalsParagraph(r) << "\n";
     s << "![depth errors, " << r.names.title << "](" << pics << "/" << r.errors_png << ")\n\n";
     s << "![point clouds, " << r.names.title << "](" << pics << "/" << r.clouds_png << ")\n\n";
     const Code& tuned = r.codes.front();
+    s << "The K = 4 codes and their decoders were " << r.codes_source << ". ";
     s << "Cost of the codes on this rig: the tuning session " << Fixed(tuned.tuning_seconds, 0)
       << " s (" << tuned.info["captures"].get<long long>()
       << " captures); each fixed code's ZNCC-NN_5";

@@ -57,6 +57,9 @@ struct Settings {
   int alacarte_iterations = 300;  // MakeAlaCarte's
   int max_poses = 1000;           // calibration poses used (all scripted ones unless --quick)
   bool quick = false;
+  // --codes-from DIR: the codes and decoders an earlier run tuned (its
+  // --scratch DIR's codes/), instead of tuning them again; empty = tune.
+  std::filesystem::path codes_from;
 };
 
 // ---- geometry: the scene's truth in OpenCV's convention (calibration.cc) ----
@@ -118,7 +121,7 @@ struct ScanResult {
   // column): separates the decoding's error from the triangulation's.
   double median_column_error = 0;
   double within_1_column = 0;  // fraction of the scored pixels (undecided = not within)
-  double seconds = 0, capture_s = 0, decode_s = 0, refine_s = 0, triangulate_s = 0, ply_s = 0;
+  double seconds = 0, capture_s = 0, decode_s = 0, triangulate_s = 0, ply_s = 0;
   long long ply_bytes = 0;
   std::vector<float> error_mm;       // |depth - truth| (mm) where both exist, NaN otherwise
   std::vector<std::uint8_t> scored;  // 1 where the simulator marks the pixel valid
@@ -137,11 +140,22 @@ struct ScanResult {
 // Scans by code name, then by decoder ("zncc5", "zncc-nn5").
 using Scans = std::map<std::string, std::map<std::string, ScanResult>>;
 
+// A classic code at its own K (issue 30): Gray with and without inverses,
+// Gray + phase shift decoded by its phase, scanned like the K = 4 codes.
+struct ClassicScan {
+  std::string code;     // "Gray", "Gray + phase shift"
+  int num_patterns = 0;
+  std::string decoder;  // "zncc", "zncc5", "own"
+  ScanResult result;
+};
+
 struct RigRun {
   RigNames names;
   CalibrationRun calibration;
   std::vector<Code> codes;  // auto-tuned first
   Scans scans;
+  std::vector<ClassicScan> classic;
+  std::string codes_source;  // "tuned in this run" or "from DIR (tuned DATE)"
   std::string errors_png, clouds_png;  // file names in the out dir
   double seconds = 0;
   json floor;  // the simulator's columns triangulated: "fitted" and "truth" calibrations
@@ -152,9 +166,17 @@ struct RigRun {
 RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesystem::path& out_dir,
               const std::filesystem::path& scratch);
 
+// ---- the codes of a run, kept for a later one (code_cache.cc) ---------------
+
+// Writes `code` into dir/codes/ (a run's scratch folder, for --codes-from).
+void SaveCode(const std::filesystem::path& dir, const Code& code);
+// The code SaveCode wrote as `file` into dir/codes/; ends the program saying
+// why when it cannot.
+Code LoadCode(const std::filesystem::path& dir, const std::string& file);
+
 // ---- step 4: the pictures (figures.cc) -------------------------------------
 
-// "ZNCC_5" or "ZNCC-NN_5" for "zncc5" or "zncc-nn5".
+// "ZNCC_5", "ZNCC_1", "ZNCC-NN_5" for "zncc5", "zncc", "zncc-nn5"; "its own" for "own".
 std::string DecoderLabel(const std::string& decoder);
 // Rows = codes, columns = decoders; each cell the |depth error| per pixel of a w x h scan.
 void WriteErrorGrid(const std::filesystem::path& path, const std::string& title,

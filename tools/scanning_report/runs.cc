@@ -8,6 +8,7 @@
 #include "report.h"
 #include "sltune/core/alacarte.h"
 #include "sltune/core/codes.h"
+#include "sltune/core/own_code.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/evaluation.h"
 #include "sltune/core/ground_truth.h"
@@ -79,7 +80,7 @@ double Median(std::vector<double> v) {
 }
 
 ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const Code& code,
-                const std::string& dec_name, const core::Decoder& decoder,
+                const std::string& dec_name, const core::ColumnDecoder& decoder,
                 const std::vector<float>& truth_depth, const std::vector<float>& truth_column,
                 const std::filesystem::path& scratch, bool preview) {
   ScanResult r;
@@ -106,7 +107,6 @@ ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const 
   const auto t5 = Clock::now();
   r.capture_s = scanned.timings.capture_s;
   r.decode_s = scanned.timings.decode_s;
-  r.refine_s = scanned.timings.refine_s;
   r.triangulate_s = scanned.timings.triangulate_s;
   r.ply_s = SecondsBetween(t4, t5);
   r.seconds = SecondsBetween(t0, t5);
@@ -171,6 +171,7 @@ json ScanJson(const ScanResult& r) {
            {{"decoded", c.decoded},
             {"points", c.points},
             {"unlit", c.unlit},
+            {"inconsistent", c.inconsistent},
             {"undecided", c.undecided},
             {"grazing", c.grazing},
             {"behind", c.behind},
@@ -181,7 +182,6 @@ json ScanJson(const ScanResult& r) {
           {"phase_seconds",
            {{"capture", r.capture_s},
             {"decode", r.decode_s},
-            {"refine", r.refine_s},
             {"triangulate", r.triangulate_s},
             {"encode_and_write_ply", r.ply_s}}},
           {"ply_bytes", r.ply_bytes}};
@@ -281,6 +281,69 @@ json TrueColumnsTriangulated(const RigHandle& objects, const devices::sim::Scene
   return floor;
 }
 
+// The auto-tuned code and the fixed codes' decoders, tuned on the board, and
+// kept in the scratch folder for a later run.
+void TuneCodes(const RigNames& names, const Settings& settings, const std::filesystem::path& scratch,
+               RigRun* run) {
+  RigHandle board = OpenPreset(names.board);
+  const auto board_gt =
+      Require(core::AcquireGroundTruth(*board.system,
+                                       core::GroundTruthSpec::Default(board.system->num_columns())),
+              "board ground truth");
+  run->codes.push_back(TuneSession(board, settings, names.key));
+  for (Code& c : FixedCodes(board, board_gt.column, settings, names.key))
+    run->codes.push_back(std::move(c));
+  Require(board.rig->Release(kOwner), "release " + names.board);
+  for (const Code& c : run->codes) SaveCode(scratch / names.key, c);
+  run->j["board_ground_truth_valid_pixels"] = board_gt.valid_pixels;
+}
+
+// The classic codes at their own K (issue 30): Gray without and with
+// inverses matched by ZNCC_1 (its sharp bits: a wider neighbourhood smears
+// them; ZNCC_5, the daemon's default, also shown), and Gray + phase shift
+// decoded by its own phase, with and without inverses.
+std::vector<ClassicScan> ScanClassicCodes(RigHandle& objects, const scan::Calibration& calibration,
+                                          const std::vector<float>& truth_depth,
+                                          const std::vector<float>& truth_column,
+                                          const std::filesystem::path& scratch) {
+  const int n = objects.system->num_columns();
+  struct Entry {
+    const char* name;
+    const char* title;
+    int k_form;  // 0: without inverses, 1: with
+    const char* decoder;
+  };
+  const Entry entries[] = {{"gray", "Gray", 0, "zncc"},       {"gray", "Gray", 0, "zncc5"},
+                           {"gray", "Gray", 1, "zncc"},       {"gray-ps", "Gray + phase shift", 0, "own"},
+                           {"gray-ps", "Gray + phase shift", 1, "own"}};
+  std::vector<ClassicScan> out;
+  for (const Entry& e : entries) {
+    const core::OwnCode plain = Require(core::OwnCodeOfName(e.name, n, 0), e.name);
+    core::OwnCode code = plain;
+    if (e.k_form == 1) {
+      const int k_inverse = e.name == std::string("gray") ? 2 * plain.gray.num_bits()
+                                                           : plain.gray_phase_shift.steps +
+                                                                 2 * plain.gray_phase_shift.num_gray_bits();
+      code = Require(core::OwnCodeOfName(e.name, n, k_inverse), e.name);
+    }
+    Code c;
+    c.name = e.title;
+    c.file = std::string(e.name) + "_k" + std::to_string(code.num_patterns());
+    c.patterns = Require(core::MakeOwnCode(code), e.name);
+    const std::string decoder = e.decoder;
+    const core::ColumnDecoder column_decoder =
+        decoder == "own" ? core::ColumnDecoder(code)
+                         : core::ColumnDecoder(Require(
+                               core::Decoder::Create(Require(core::DecoderSpec::Parse(decoder), decoder),
+                                                     code.num_patterns()),
+                               decoder));
+    ClassicScan scan{e.title, code.num_patterns(), decoder, {}};
+    scan.result = Scan(objects, calibration, c, decoder, column_decoder, truth_depth, truth_column, scratch, false);
+    out.push_back(std::move(scan));
+  }
+  return out;
+}
+
 }  // namespace
 
 RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesystem::path& out_dir,
@@ -295,16 +358,15 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
   // 1. Calibration through the rig.
   run.calibration = CalibrateRig(names, settings.max_poses, objects_scene);
 
-  // 2. The codes and their decoders, tuned on the board.
-  RigHandle board = OpenPreset(names.board);
-  const auto board_gt =
-      Require(core::AcquireGroundTruth(*board.system,
-                                       core::GroundTruthSpec::Default(board.system->num_columns())),
-              "board ground truth");
-  run.codes.push_back(TuneSession(board, settings, names.key));
-  for (Code& c : FixedCodes(board, board_gt.column, settings, names.key))
-    run.codes.push_back(std::move(c));
-  Require(board.rig->Release(kOwner), "release " + names.board);
+  // 2. The codes and their decoders, tuned on the board (or an earlier run's).
+  if (!settings.codes_from.empty()) {
+    for (const char* file : {"autotuned", "mps16", "hamiltonian", "alacarte"})
+      run.codes.push_back(LoadCode(settings.codes_from / names.key, file));
+    run.codes_source = "read from `" + settings.codes_from.string() + "` (`--codes-from`)";
+  } else {
+    run.codes_source = "tuned in this run";
+    TuneCodes(names, settings, scratch, &run);
+  }
 
   // 3. Scans of the objects scene.
   const auto truth = Require(devices::sim::ValidTruthOf(*objects.rig), "truth of " + names.objects);
@@ -323,6 +385,8 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
     run.scans[c.name]["zncc-nn5"] = Scan(objects, run.calibration.calibration, c, "zncc-nn5", c.nn,
                                          truth_depth, truth_column, scratch / names.key, true);
   }
+  run.classic = ScanClassicCodes(objects, run.calibration.calibration, truth_depth, truth_column,
+                                 scratch / names.key);
   Require(objects.rig->Release(kOwner), "release " + names.objects);
 
   // 4. Pictures.
@@ -340,7 +404,10 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
   j["scenes"] = {{"calibration", names.calib}, {"tuning", names.board}, {"scanned", names.objects}};
   j["calibration"] = run.calibration.report;
   j["scored_pixels"] = run.scans.begin()->second.begin()->second.score.valid_pixels;
-  j["board_ground_truth_valid_pixels"] = board_gt.valid_pixels;
+  j["codes_source"] = run.codes_source;
+  for (const ClassicScan& c : run.classic)
+    j["classic_scans"].push_back({{"code", c.code}, {"num_patterns", c.num_patterns}, {"decoder", c.decoder},
+                                  {"scan", ScanJson(c.result)}});
   for (const Code& c : run.codes) {
     j["codes"][c.name] = c.info;
     j["codes"][c.name]["pattern_seconds"] = c.tuning_seconds;

@@ -30,10 +30,10 @@ UNARY_TIMEOUT_S = 30.0
 
 # What a pattern argument may be: a (K, N) array, a Session (its current
 # patterns), (Session, checkpoint_id), or a classic code's name ("mps16",
-# "hamiltonian", "gray", "alacarte").
+# "hamiltonian", "gray", "gray-ps", "alacarte").
 Patterns = Union[np.ndarray, "Session", tuple, str]
-# A decoder argument: a Decoder (weights), a Session (its decoder), or an
-# untrained spec ("zncc5", "zncc-nn5").
+# A decoder argument: a Decoder (weights), a Session (its decoder), an
+# untrained spec ("zncc5", "zncc-nn5"), or "own" (gray and gray-ps's own decoder).
 DecoderArg = Union[Decoder, "Session", str, None]
 
 _CLIENT_FIELDS = ("name", "wait_for_rig", "checkpoint_interval", "warm_start", "warm_decoder")
@@ -357,12 +357,18 @@ class Client:
     def scan(self, rig: str, calibration: Union[Calibration, str], patterns: Patterns,
              decoder: DecoderArg = None, *, num_patterns: int = 0, return_images: bool = False,
              return_truth: bool = False, min_cos_incidence: Optional[float] = None,
-             min_depth_m: Optional[float] = None, max_depth_m: Optional[float] = None) -> ScanResult:
+             min_depth_m: Optional[float] = None, max_depth_m: Optional[float] = None,
+             lit: Optional[dict] = None, consistency: Optional[dict] = None) -> ScanResult:
         """Scans: K captures of ``patterns`` on ``rig``, decode, triangulate through
-        ``calibration`` (a Calibration, or the calibration file's text)."""
+        ``calibration`` (a Calibration, or the calibration file's text). ``lit`` and
+        ``consistency``: the lit check's and the neighbourhood check's options by their
+        API names (LitOptions, ConsistencyOptions: e.g. ``{"min_contrast_fraction": 0.4}``,
+        ``{"max_jump": 8}``, ``{"disabled": True}``); unset, the daemon's defaults."""
         text = calibration.json if isinstance(calibration, Calibration) else calibration
         request = pb.ScanRequest(rig=rig, patterns=self._pattern_source(patterns, num_patterns),
-                                 calibration_json=text, return_images=return_images, return_truth=return_truth)
+                                 calibration_json=text, return_images=return_images, return_truth=return_truth,
+                                 lit=pb.LitOptions(**(lit or {})),
+                                 consistency=pb.ConsistencyOptions(**(consistency or {})))
         if decoder is not None:
             request.decoder.CopyFrom(self._decoder_source(decoder))
         for key, value in (("min_cos_incidence", min_cos_incidence), ("min_depth_m", min_depth_m),
@@ -382,7 +388,8 @@ class Client:
                           decode_s=r.decode_s, triangulate_s=r.triangulate_s,
                           black=frame_array(r.black_image) if r.HasField("black_image") else None,
                           white=frame_array(r.white_image) if r.HasField("white_image") else None,
-                          normals=np.array(g.normals, dtype=np.float32).reshape(-1, 3) if len(g.normals) else None)
+                          normals=np.array(g.normals, dtype=np.float32).reshape(-1, 3) if len(g.normals) else None,
+                          max_column_jump=r.max_column_jump)
 
     # ---- argument conversions -------------------------------------------------------
 

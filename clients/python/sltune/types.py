@@ -295,10 +295,10 @@ class ScanResult:
     depth: np.ndarray                   # (H, W) metres along the camera's z, NaN = no point
     points: np.ndarray                  # (M, 3) x y z metres, camera frame (x right, y down, z forward)
     point_pixels: np.ndarray            # (M,) y * W + x of each point
-    counts: dict                        # pixels, points, unlit, undecided, grazing, behind, ... (ScanCounts)
+    counts: dict                        # pixels, points, unlit, inconsistent, undecided, grazing, ... (ScanCounts)
     intrinsics: dict                    # width, height, fx, fy, cx, cy of the calibration's camera
-    intensity: np.ndarray               # (H, W) mean of the K captures, [0, 1]
-    column: np.ndarray                  # (H, W) sub-column projector column, NaN = undecided
+    intensity: np.ndarray               # (H, W) the texture, [0, 1]: the white frame (else the captures' mean)
+    column: np.ndarray                  # (H, W) sub-column projector column as decoded, NaN = undecided
     images: Optional[np.ndarray]        # (K, H, W) the captures (return_images), uint8 or uint16
     bit_depth: int                      # the captures' significant bits (0 without return_images)
     truth_depth: Optional[np.ndarray]   # (H, W) the simulator's depth (return_truth)
@@ -311,9 +311,11 @@ class ScanResult:
     # (M, 3) each point's normal from the daemon (unit, facing the camera; 0 0 0 where
     # its neighbours do not tell); None from a daemon that sends none
     normals: Optional[np.ndarray] = None
+    # the neighbourhood check's jump in projector columns (0: no check)
+    max_column_jump: float = 0.0
 
     def point_grey(self) -> np.ndarray:
-        """(M,) uint8: each point's grey from the mean capture, as `sltune scan`'s
+        """(M,) uint8: each point's grey from the texture, as `sltune scan`'s
         cloud.ply colours it (0 for no or negative intensity, 255 at full scale)."""
         if self.intensity is None:
             return np.full(len(self.points), 255, dtype=np.uint8)

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "sltune/core/column_decoder.h"
 #include "sltune/core/decode.h"
 #include "sltune/core/decoder.h"
 #include "sltune/core/imaging.h"
@@ -46,6 +47,11 @@ struct EvaluationResult {
 // decoded.
 StatusOr<EvaluationResult> Evaluate(ImagingSystem& system, const PatternSet& patterns, const Decoder& decoder,
                                     std::span<const float> truth_column, const DecodeOptions& options = {},
+                                    std::span<const int> rows = {});
+// The same with either decoder family (column_decoder.h); an own decoder's
+// columns are rounded (its sub-column is in DecodeColumns' result).
+StatusOr<EvaluationResult> Evaluate(ImagingSystem& system, const PatternSet& patterns, const ColumnDecoder& decoder,
+                                    std::span<const float> truth_column, const ColumnDecodeOptions& options,
                                     std::span<const int> rows = {});
 
 // ---------------------------------------------------------------------------

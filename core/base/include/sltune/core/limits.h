@@ -106,9 +106,11 @@ inline constexpr int kMinNeighborhood = 1;
 inline constexpr int kMaxNeighborhood = 9;
 // The decoder of an Evaluate, Decode or Scan request that names none and whose
 // patterns are not a session's (server/src/result_source.h,
-// DefaultDecoderSource): untrained ZNCC_5, or ZNCC-NN_5 when it is to be tuned.
+// DecoderOrDefault): untrained ZNCC_5, or ZNCC-NN_5 when it is to be tuned,
+// or for gray-ps the code's own decoder (own_code.h), named kOwnDecoderSpec.
 inline constexpr char kDefaultDecoderSpec[] = "zncc5";
 inline constexpr char kDefaultTunedDecoderSpec[] = "zncc-nn5";
+inline constexpr char kOwnDecoderSpec[] = "own";
 
 // ---- the budget (cost.h) ---------------------------------------------------
 inline constexpr double kDefaultCaptureRateHz = 15.0;
@@ -123,5 +125,11 @@ inline constexpr RealRange kLitNoiseSigmasRange = Closed(0.0, 100.0);
 inline constexpr double kDefaultLitContrastFraction = 0.25;
 inline constexpr RealRange kLitContrastFractionRange = Closed(0.0, 1.0);
 inline constexpr RealRange kLitNoiseRange = Closed(0.0, 1.0);  // 0 = measured
+
+// ---- a scan's neighbourhood check (column_consistency.h) ---------------------
+inline constexpr int kDefaultConsistencyWindow = 5;
+inline constexpr IntRange kConsistencyWindowRange{3, 15};  // odd
+inline constexpr double kDefaultConsistencySteps = 3.0;  // x the columns per camera pixel
+inline constexpr RealRange kConsistencyJumpRange = Closed(0.0, 65536.0);  // 0 = the default
 
 }  // namespace sltune::core

@@ -47,6 +47,7 @@ struct TriangulationCounts {
   long long points = 0;        // triangulated and kept
   long long undecided = 0;     // NaN, or a column outside the projector
   long long unlit = 0;         // the projector did not light the pixel (a scan's lit mask)
+  long long inconsistent = 0;  // its column disagreed with its neighbours' (a scan's neighbourhood check)
   long long grazing = 0;       // |n_c . r| < min_cos_incidence
   long long behind = 0;        // behind the camera or the projector (t <= 0, or projector z <= 0)
   long long out_of_range = 0;  // camera z outside [min_depth_m, max_depth_m]
