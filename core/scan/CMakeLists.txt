@@ -9,6 +9,7 @@
 add_library(sltune_scan
   src/board.cc
   src/camera_corners.cc
+  src/corner_model.cc
   src/projector_corners.cc
   src/calibration.cc
   src/pose_contribution.cc

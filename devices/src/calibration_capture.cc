@@ -2,9 +2,11 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "sltune/core/ground_truth.h"
 #include "sltune/core/shown.h"
@@ -29,6 +31,47 @@ cv::Mat BothAxesMap(const core::GroundTruth& mine, const core::GroundTruth& othe
     }
   }
   return map;
+}
+
+constexpr float kLitLevelStep = 0.9f;
+
+// The lit image at white level `level`: the mean of kLitFrames frames, and
+// per pixel whether any frame reached full scale.
+struct LitImage {
+  cv::Mat mean;       // CV_32F
+  cv::Mat saturated;  // CV_8U, 255 where some frame is at full scale
+};
+
+core::StatusOr<LitImage> CaptureLit(Rig& rig, std::string_view owner, int scripted_pose, const RigDescription& d,
+                                    float level) {
+  const core::PatternSet white(kLitFrames, d.projector_columns, level);
+  auto lit = rig.Capture(owner, white, CaptureOptions{PatternAxis::kColumns, scripted_pose});
+  if (!lit.ok()) return lit.status();
+  LitImage out{cv::Mat::zeros(d.camera_height, d.camera_width, CV_32F),
+               cv::Mat::zeros(d.camera_height, d.camera_width, CV_8U)};
+  for (const CameraImage& image : *lit) {
+    const cv::Mat frame(image.height, image.width, CV_32F, const_cast<float*>(image.pixels.data()));
+    out.mean += frame / static_cast<float>(kLitFrames);
+    out.saturated |= frame >= 1.0f;
+  }
+  return out;
+}
+
+// Saturated pixels in the corners' bounding box grown by one mean corner
+// spacing (the outer corners' fitting windows reach half a square beyond).
+long long SaturatedAroundBoard(const LitImage& lit, const std::vector<cv::Point2f>& corners,
+                               const scan::BoardSpec& board) {
+  double spacing = 0.0;
+  int pairs = 0;
+  for (int j = 0; j < board.inner_rows; ++j)
+    for (int i = 0; i + 1 < board.inner_columns; ++i, ++pairs)
+      spacing += cv::norm(corners[static_cast<std::size_t>(j * board.inner_columns + i + 1)] -
+                          corners[static_cast<std::size_t>(j * board.inner_columns + i)]);
+  const int grow = static_cast<int>(std::ceil(pairs > 0 ? spacing / pairs : 0.0));
+  cv::Rect box = cv::boundingRect(corners);
+  box = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
+        cv::Rect(0, 0, lit.saturated.cols, lit.saturated.rows);
+  return cv::countNonZero(lit.saturated(box));
 }
 
 }  // namespace
@@ -58,20 +101,24 @@ core::StatusOr<CapturedPose> CaptureCalibrationPose(Rig& rig, std::string_view o
   SLTUNE_RETURN_IF_ERROR(step("lit image"));
   // The mean of a few white frames: the corners are the calibration's
   // finest measurement, and averaging cuts the camera noise under them.
-  const core::PatternSet white(kLitFrames, d.projector_columns, 1.0f);
-  auto lit = rig.Capture(owner, white, CaptureOptions{PatternAxis::kColumns, scripted_pose});
-  if (!lit.ok()) return lit.status();
-  cv::Mat lit_image = cv::Mat::zeros(d.camera_height, d.camera_width, CV_32F);
-  for (const CameraImage& image : *lit) {
-    const cv::Mat frame(image.height, image.width, CV_32F, const_cast<float*>(image.pixels.data()));
-    lit_image += frame / static_cast<float>(kLitFrames);
+  // Dimmer while the board clips (the header says why).
+  std::optional<std::vector<cv::Point2f>> camera;  // the last take's corners that found the board
+  for (int take = 0; take <= kMaxLitRetakes; ++take) {
+    const float level = take == 0 ? 1.0f : out.lit_level * kLitLevelStep;
+    auto lit = CaptureLit(rig, owner, scripted_pose, d, level);
+    if (!lit.ok()) return lit.status();
+    auto corners = scan::FindBoardCorners(lit->mean, options.board);
+    if (!corners.ok()) {
+      if (corners.status().code() == core::StatusCode::kInvalidArgument) return corners.status();
+      if (!camera) out.failure = corners.status().message();
+      break;  // a dimmer take that loses the board keeps the brighter one
+    }
+    camera = std::move(*corners);
+    out.lit_level = level;
+    out.lit_saturated_pixels = SaturatedAroundBoard(*lit, *camera, options.board);
+    if (out.lit_saturated_pixels == 0) break;
   }
-  auto camera = scan::FindBoardCorners(lit_image, options.board);
-  if (!camera.ok()) {
-    if (camera.status().code() == core::StatusCode::kInvalidArgument) return camera.status();
-    out.failure = camera.status().message();
-    return out;
-  }
+  if (!camera) return out;
   out.camera_corners = static_cast<int>(camera->size());
 
   SLTUNE_RETURN_IF_ERROR(step("columns"));

@@ -4,6 +4,12 @@
 // (scan/calibration.h), and compared with the scene file's camera and
 // projector. Targets: focal lengths within 0.5%, baseline within 1 mm,
 // reprojection RMS under 0.3 px, with at most 10 poses.
+// And no bias (issue 30, docs/calibration.md "Corner bias"): every pose's
+// camera corners against the board's true projection, their mean signed error
+// under 0.01 px (a saturated lit image and SB's own corners were off by up to
+// 0.04 px per pose), the focal lengths within 0.03% (were +0.10%) and the
+// calibration's share of a scan's depth error (the simulator's own columns of
+// the objects scene triangulated through the fit) under 0.3 mm (was 1.6 mm).
 #include <cmath>
 #include <cstdio>
 
@@ -14,7 +20,10 @@
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/virtual_rig.h"
 #include "sltune/scan/calibration.h"
+#include "sltune/devices/sim/evaluation_truth.h"
 #include "sltune/scan/calibration_json.h"
+#include "sltune/scan/depth_score.h"
+#include "sltune/scan/triangulation.h"
 
 namespace sltune::devices {
 namespace {
@@ -55,7 +64,64 @@ double RotationErrorDeg(const cv::Matx33d& a, const cv::Matx33d& b) {
   return std::acos(c) * 180.0 / CV_PI;
 }
 
-void CalibratesWithinTargets(const std::string& preset) {
+// The board's inner corners at scripted pose `pose`, projected through the
+// scene's camera, in the texture's order (x fastest).
+std::vector<cv::Point2d> TrueCameraCorners(const sim::Scene& scene, int pose) {
+  const sim::Object& board = scene.objects.at(0);
+  const sim::Texture& chess = board.material.albedo;
+  const sim::ObjectPose& placed = board.poses.at(static_cast<std::size_t>(pose));
+  const cv::Matx33d r = Rotation(placed.rotation_deg);
+  const sim::CameraModel& c = scene.camera;
+  std::vector<cv::Point2d> corners;
+  for (int j = 1; j < chess.squares[1]; ++j)
+    for (int i = 1; i < chess.squares[0]; ++i) {
+      const cv::Vec3d p = r * cv::Vec3d((i - 0.5 * chess.squares[0]) * chess.square,
+                                        (j - 0.5 * chess.squares[1]) * chess.square, 0.0) +
+                          cv::Vec3d(placed.center[0], placed.center[1], placed.center[2]);
+      corners.emplace_back(c.fx * p[0] / p[2] + c.cx.value_or((c.width - 1) / 2.0),
+                           c.fy * p[1] / p[2] + c.cy.value_or((c.height - 1) / 2.0));
+    }
+  return corners;
+}
+
+// The mean signed error of `found` against the nearest true corner, and its RMS.
+struct CornerBias {
+  cv::Point2d mean;
+  double rms = 0;
+};
+
+CornerBias BiasOf(const std::vector<cv::Point2f>& found, const std::vector<cv::Point2d>& truth) {
+  CornerBias bias;
+  for (const cv::Point2f& corner : found) {
+    cv::Point2d nearest = truth.front();
+    for (const cv::Point2d& t : truth)
+      if (cv::norm(cv::Point2d(corner) - t) < cv::norm(cv::Point2d(corner) - nearest)) nearest = t;
+    const cv::Point2d error = cv::Point2d(corner) - nearest;
+    bias.mean += error;
+    bias.rms += error.dot(error);
+  }
+  bias.mean *= 1.0 / static_cast<double>(found.size());
+  bias.rms = std::sqrt(bias.rms / static_cast<double>(found.size()));
+  return bias;
+}
+
+// The calibration's share of a scan's error: the simulator's own columns of
+// `objects` (no decoding error) triangulated through `calibration`, median
+// |depth error| in mm (as sltune-scanning-report's "calibration's share").
+double DepthShareMm(const scan::Calibration& calibration, const std::string& objects) {
+  auto rig = CreateRig("sim:" + objects);
+  EXPECT_TRUE(rig.ok()) << rig.status().ToString();
+  if (!rig.ok()) return 1e9;
+  auto truth = sim::ValidTruthOf(**rig);
+  EXPECT_TRUE(truth.ok()) << truth.status().ToString();
+  if (!truth.ok()) return 1e9;
+  auto depth = scan::Triangulate(calibration, truth->column, truth->width, truth->height);
+  EXPECT_TRUE(depth.ok()) << depth.status().ToString();
+  if (!depth.ok()) return 1e9;
+  return scan::ScoreDepth(depth->depth_m, truth->depth).median_abs_error_mm;
+}
+
+void CalibratesWithinTargets(const std::string& preset, const std::string& objects) {
   auto rig = CreateRig("sim:" + preset);
   ASSERT_TRUE(rig.ok()) << rig.status().ToString();
   const RigDescription d = (*rig)->Describe();
@@ -63,6 +129,8 @@ void CalibratesWithinTargets(const std::string& preset) {
   ASSERT_GE(d.scripted_poses, 1);
   ASSERT_LE(d.scripted_poses, 10) << "the target is 10 poses or fewer";
   ASSERT_TRUE((*rig)->Acquire("test").ok());
+  auto scene = sim::SceneOf(**rig);
+  ASSERT_TRUE(scene.ok());
   CalibrationCaptureOptions options;
   std::vector<scan::PoseObservation> poses;
   for (int pose = 0; pose < d.scripted_poses; ++pose) {
@@ -70,13 +138,18 @@ void CalibratesWithinTargets(const std::string& preset) {
     ASSERT_TRUE(captured.ok()) << captured.status().ToString();
     ASSERT_TRUE(captured->found) << preset << " pose " << pose << ": " << captured->failure;
     EXPECT_EQ(captured->camera_corners, options.board.corner_count());
+    EXPECT_EQ(captured->lit_saturated_pixels, 0) << "pose " << pose << ": the lit image clips the board";
+    const CornerBias bias = BiasOf(captured->observation.camera, TrueCameraCorners(*scene, pose));
+    std::printf("[ %s pose %d ] lit level %.3f; camera corners' mean error (%+.4f, %+.4f) px, rms %.4f px\n",
+                preset.c_str(), pose, captured->lit_level, bias.mean.x, bias.mean.y, bias.rms);
+    EXPECT_LT(std::abs(bias.mean.x), 0.01) << "pose " << pose;
+    EXPECT_LT(std::abs(bias.mean.y), 0.01) << "pose " << pose;
+    EXPECT_LT(bias.rms, 0.02) << "pose " << pose;
     poses.push_back(captured->observation);
   }
   auto calibration = scan::Calibrate(poses, options.board, {d.camera_width, d.camera_height},
                                      {d.projector_columns, d.projector_rows});
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
-  auto scene = sim::SceneOf(**rig);
-  ASSERT_TRUE(scene.ok());
   const TrueGeometry truth = TruthOfScene(*scene);
   const scan::DeviceIntrinsics& camera = calibration->camera;
   const scan::DeviceIntrinsics& projector = calibration->projector;
@@ -96,6 +169,20 @@ void CalibratesWithinTargets(const std::string& preset) {
   EXPECT_NEAR(projector.fx(), truth.projector(0, 0), 0.005 * truth.projector(0, 0));
   EXPECT_NEAR(projector.fy(), truth.projector(1, 1), 0.005 * truth.projector(1, 1));
   EXPECT_NEAR(calibration->baseline_m(), true_baseline, 1e-3);
+  // No bias: the noise of these corners (about 0.005 px) leaves the focal
+  // lengths within about 0.02% and the principal points within 0.3 px.
+  EXPECT_NEAR(camera.fx(), truth.camera(0, 0), 3e-4 * truth.camera(0, 0));
+  EXPECT_NEAR(camera.fy(), truth.camera(1, 1), 3e-4 * truth.camera(1, 1));
+  EXPECT_NEAR(projector.fx(), truth.projector(0, 0), 3e-4 * truth.projector(0, 0));
+  EXPECT_NEAR(projector.fy(), truth.projector(1, 1), 3e-4 * truth.projector(1, 1));
+  EXPECT_NEAR(camera.cx(), truth.camera(0, 2), 0.5);
+  EXPECT_NEAR(camera.cy(), truth.camera(1, 2), 0.5);
+  EXPECT_NEAR(projector.cx(), truth.projector(0, 2), 0.5);
+  EXPECT_NEAR(projector.cy(), truth.projector(1, 2), 0.5);
+  const double share_mm = DepthShareMm(*calibration, objects);
+  std::printf("[ %s ] the calibration's share of %s's depth error: median %.3f mm\n", preset.c_str(),
+              objects.c_str(), share_mm);
+  EXPECT_LT(share_mm, 0.3) << "issue 30's goal on the default rig";
   EXPECT_LT(camera.rms_px, 0.3);
   EXPECT_LT(projector.rms_px, 0.3);
   EXPECT_LT(calibration->stereo_rms_px, 0.3);
@@ -106,8 +193,8 @@ void CalibratesWithinTargets(const std::string& preset) {
   EXPECT_EQ(reread->T, calibration->T);
 }
 
-TEST(CalibrationSimTest, CalibMeetsTheTargets) { CalibratesWithinTargets("calib"); }
-TEST(CalibrationSimTest, CalibRealMeetsTheTargets) { CalibratesWithinTargets("calib_real"); }
+TEST(CalibrationSimTest, CalibMeetsTheTargets) { CalibratesWithinTargets("calib", "objects"); }
+TEST(CalibrationSimTest, CalibRealMeetsTheTargets) { CalibratesWithinTargets("calib_real", "objects_real"); }
 
 TEST(CalibrationSimTest, NoBoardIsARefusedPoseNotAnError) {
   auto rig = CreateRig("sim:objects");

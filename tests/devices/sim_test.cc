@@ -382,6 +382,24 @@ TEST(SimEffects, EachEffectChangesTheImageOnlyWhenSwitchedOn) {
          };
          EXPECT_LT(roughness(w[0]), 0.5 * roughness(b[0]));
        }},
+      {"texture samples", [](Scene& s) { s.camera.texture_samples = 1; }, [](Scene& s) { s.camera.texture_samples = 4; },
+       [](const auto& b, const auto& w, const SimTruth& t) {
+         // The albedo averaged over each pixel's area: less pixel-to-pixel
+         // contrast, the same mean level.
+         auto roughness = [](const CameraImage& img) {
+           double s = 0;
+           for (int y = 10; y < kH - 10; ++y)
+             for (int x = 10; x < kW - 11; ++x) {
+               const std::size_t i = static_cast<std::size_t>(y) * kW + x;
+               s += std::abs(img.pixels[i + 1] - img.pixels[i]);
+             }
+           return s;
+         };
+         EXPECT_LT(roughness(w[0]), 0.9 * roughness(b[0]));
+         double mb = 0, mw = 0;
+         for (std::size_t i = 0; i < t.valid.size(); ++i) mb += b[0].pixels[i], mw += w[0].pixels[i];
+         EXPECT_NEAR(mw / mb, 1.0, 0.02);
+       }},
       {"indirect light", [](Scene& s) { s.objects[0].material.indirect = 0.0; },
        [](Scene& s) { s.objects[0].material.indirect = 0.5; },
        [](const auto& b, const auto& w, const SimTruth& t) {
@@ -713,6 +731,8 @@ TEST(SimScene, BadSceneFilesAreRefusedWithPathAndField) {
       {"texture.json", R"({"objects": [{"type": "plane", "material": {"albedo": {"type": "random", "high": 2}}}]})",
        "objects[0].material.albedo.high must be in"},
       {"black.json", R"({"projector": {"black_level": 1}, "objects": [{"type": "plane"}]})", "projector.black_level must be in [0, 1)"},
+      {"samples.json", R"({"camera": {"texture_samples": 0}, "objects": [{"type": "plane"}]})",
+       "camera.texture_samples must be in [1, 8], got 0"},
       {"mesh.json", R"({"objects": [{"type": "mesh", "path": "missing.obj"}]})", "missing.obj"},
   };
   for (const Bad& b : cases) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <string>
 
+#include "corner_model.h"
 #include "sltune/core/range_check.h"
 
 namespace sltune::scan {
@@ -92,6 +93,15 @@ core::StatusOr<std::vector<cv::Point2f>> FindBoardCorners(const cv::Mat& image, 
     auto refined = RefineOnEnlargedBoard(image, board, corners);
     if (!refined.ok()) return refined.status();
     corners = std::move(*refined);
+    // SB's corners start the fit of each corner's model (corner_model.h),
+    // which removes their tilt- and light-dependent bias.
+    cv::Mat values;
+    if (image.type() == CV_32FC1) {
+      values = image;
+    } else {
+      image.convertTo(values, CV_32F, 1.0 / 255.0);
+    }
+    internal::RefineCornersByModel(values, board, corners);
   }
   if (!found || static_cast<int>(corners.size()) != board.corner_count()) {
     return core::NotFound("no " + std::to_string(board.inner_columns) + " x " + std::to_string(board.inner_rows) +

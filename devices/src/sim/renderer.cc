@@ -142,6 +142,31 @@ inline float Finish(float m, const FinishParams& fp, FastRng& rng, const Ziggura
   return static_cast<float>(static_cast<int>(m * fp.qmax + 0.5f)) * fp.inv_qmax;
 }
 
+// The albedo a ray sees at `p` on the object it hit, in [0, 1].
+double AlbedoOf(const Scene& placed, const World& world, const std::vector<std::uint64_t>& tex_seed, const Hit& hit,
+                V3 p) {
+  const Object& obj = placed.objects[static_cast<std::size_t>(hit.object)];
+  return std::clamp(AlbedoAt(obj.material.albedo, world.object_poses[static_cast<std::size_t>(hit.object)].ToLocal(p),
+                             tex_seed[static_cast<std::size_t>(hit.object)]),
+                    0.0, 1.0);
+}
+
+// The albedo over pixel (x, y)'s area: the mean of texture_samples^2 rays on
+// an even grid over it (0 where a ray hits nothing).
+double AreaAlbedo(const Scene& placed, const World& world, const std::vector<std::uint64_t>& tex_seed,
+                  const CameraModel& cam, int x, int y, double cx, double cy) {
+  const int n = cam.texture_samples;
+  double sum = 0.0;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const double sx = x + (i + 0.5) / n - 0.5, sy = y + (j + 0.5) / n - 0.5;
+      const V3 dir((sx - cx) / cam.fx, (sy - cy) / cam.fy, 1.0);
+      Hit hit;
+      if (world.Intersect({V3(), dir}, 1e-9, &hit)) sum += AlbedoOf(placed, world, tex_seed, hit, dir * hit.t);
+    }
+  return sum / (n * n);
+}
+
 }  // namespace
 
 core::StatusOr<std::unique_ptr<Renderer>> Renderer::Create(const Scene& scene) {
@@ -251,8 +276,9 @@ void Renderer::BuildStatic(const Scene& placed, const World& world, StaticFrame*
         const V3 p = dir * hit.t;
         truth.depth[i] = static_cast<float>(p.z);
         const Object& obj = placed.objects[hit.object];
-        const double albedo = std::clamp(
-            AlbedoAt(obj.material.albedo, world.object_poses[hit.object].ToLocal(p), tex_seed[hit.object]), 0.0, 1.0);
+        const double albedo = cam.texture_samples > 1
+                                  ? AreaAlbedo(placed, world, tex_seed, cam, x, y, cx, cy)
+                                  : AlbedoOf(placed, world, tex_seed, hit, p);
         const double r2 = ((x - cx) / cam.fx) * ((x - cx) / cam.fx) + ((y - cy) / cam.fy) * ((y - cy) / cam.fy);
         const double cos2 = 1.0 / (1.0 + r2);
         const double vig = 1.0 - cam.vignetting * (1.0 - cos2 * cos2);

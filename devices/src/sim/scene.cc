@@ -349,6 +349,7 @@ core::Status ReadCamera(const json& j, CameraModel* c) {
   f.Double("read_noise", &c->read_noise);
   f.Double("lens_blur", &c->lens_blur);
   f.Double("vignetting", &c->vignetting);
+  f.Int("texture_samples", &c->texture_samples);
   return f.Done("camera");
 }
 
@@ -395,6 +396,7 @@ core::Status Scene::Check() const {
   SLTUNE_RETURN_IF_ERROR(InRange("camera.read_noise", c.read_noise, 0, 1e6));
   SLTUNE_RETURN_IF_ERROR(InRange("camera.lens_blur", c.lens_blur, 0, 50));
   SLTUNE_RETURN_IF_ERROR(InRange("camera.vignetting", c.vignetting, 0, 1));
+  SLTUNE_RETURN_IF_ERROR(InRange("camera.texture_samples", c.texture_samples, 1, 8));
 
   const ProjectorModel& p = projector;
   SLTUNE_RETURN_IF_ERROR(InRange("projector.columns", p.columns, core::kMinColumns, core::kMaxColumns));

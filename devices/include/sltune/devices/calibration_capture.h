@@ -21,6 +21,8 @@
 
 namespace sltune::devices {
 
+inline constexpr int kMaxLitRetakes = 8;  // 0.9^8 = 0.43 of full white at the last
+
 struct CalibrationCaptureOptions {
   scan::BoardSpec board;
   scan::ProjectorCornerOptions projector_corners;
@@ -37,6 +39,11 @@ struct CapturedPose {
   std::string failure;          // why not, when !found
   int camera_corners = 0;       // corners found in the lit image (0: board not found)
   long long decoded_pixels = 0; // pixels with a cross-validated column and row
+  // The white level of the lit image's frames (1 = full white) and the pixels
+  // around the board still at full scale in some frame of it (0 unless even
+  // the lowest level saturates): see CaptureCalibrationPose.
+  float lit_level = 1.0f;
+  long long lit_saturated_pixels = 0;
   scan::PoseObservation observation;  // when found
 };
 
@@ -45,6 +52,11 @@ struct CapturedPose {
 // that error (a client that went away, a daemon that stops).
 using PoseProgress = std::function<core::Status(std::string_view phase)>;
 
+// The lit image is taken again at a lower white level (x 0.9, at most
+// kMaxLitRetakes times) while a pixel around the found board is at full scale
+// in any of its frames: a clipped white square skews every corner finder
+// (measured on sim:calib, where full white clips up to half the board at
+// 0.72-0.85 m: both focal lengths +0.10%, docs/calibration.md "Corner bias").
 // The rig must be acquired by `owner` and support row patterns
 // (RigDescription::supports_rows). Errors: the rig's (capture failures) and
 // FAILED_PRECONDITION for a rig without rows, naming it.

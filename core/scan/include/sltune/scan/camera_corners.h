@@ -33,6 +33,13 @@ namespace sltune::scan {
 // first try and finds boards the quick search misses. Facing boards come out
 // at 0.02 px rms, 0.05 px worst; tilted ones at 0.04-0.10 px rms, up to 0.29 px
 // worst (the detector's corner model is symmetric, perspective skews it).
+// Then each corner is refined by fitting a model of the image around it (an
+// X-junction through a local affine map under a linear light gradient): on
+// the same boards facing ones come out exact and tilted ones at 0.006-0.08 px
+// RMS; on the virtual rig's calibration poses it removes SB's per-pose bias
+// of up to 0.04 px, which had put both focal lengths 0.05% long
+// (docs/calibration.md, "Corner bias"). Clipped pixels are censored, but a
+// lit image that clips the board still costs accuracy: expose below full scale.
 core::StatusOr<std::vector<cv::Point2f>> FindBoardCorners(const cv::Mat& image, const BoardSpec& board);
 
 }  // namespace sltune::scan

@@ -112,6 +112,11 @@ struct CameraModel {
   double read_noise = 0.0;        // Gaussian read noise, electrons rms, [0, 1e6]
   double lens_blur = 0.0;         // Gaussian lens blur sigma (pixels), [0, 50]
   double vignetting = 0.0;        // 0 = none, 1 = full cos^4 fall-off, [0, 1]
+  // The albedo is averaged over texture_samples^2 rays spread evenly over the
+  // pixel's area, as a sensor integrates its pixel; 1 = the pixel centre's
+  // ray only (point sampling, which aliases texture edges). Depth, the
+  // projector coordinate and the lighting stay the centre ray's. [1, 8].
+  int texture_samples = 1;
 };
 
 struct ProjectorModel {
