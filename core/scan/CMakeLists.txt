@@ -2,7 +2,8 @@
 # of a decoded column map into metric 3D, and the byte encodings of what a scan
 # gives (PLY, depth PNG and .npy, Open3D intrinsics, a preview). Pure
 # computation like core: no file I/O (encoders return bytes), no threads of its
-# own. Every calibration algorithm is OpenCV calib3d's. docs/calibration.md.
+# own. Every calibration algorithm is OpenCV calib3d's but the camera corners' model fit
+# (src/corner_model.h). docs/calibration.md.
 # It needs only the base of core (status, range checks, ParallelFor), not its
 # computation: the CLI, which uses its file encoders, links no more than that.
 
