@@ -6,6 +6,7 @@
 // decoder's spec and parameters, and the code's facts.
 #include "report.h"
 #include "sltune/report/files.h"
+#include "sltune/report/numbers.h"
 
 namespace sltune::scanning_report {
 namespace {
@@ -35,6 +36,9 @@ void SaveCode(const std::filesystem::path& dir, const Code& code) {
             {"params", std::vector<float>(code.nn.params().begin(), code.nn.params().end())},
             {"tuning_seconds", code.tuning_seconds},
             {"decoder_seconds", code.decoder_seconds},
+            {"tuned_at", report::UtcDate(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                             std::chrono::system_clock::now().time_since_epoch())
+                                             .count())},
             {"info", code.info}};
   Require(report::MakeDirectories(dir / "codes"), "codes directory");
   Require(report::WriteTextFile(CodeFile(dir, code.file), j.dump()), "write code " + code.name);
@@ -62,6 +66,7 @@ Code LoadCode(const std::filesystem::path& dir, const std::string& file) {
     code.tuning_seconds = j.at("tuning_seconds").get<double>();
     code.decoder_seconds = j.at("decoder_seconds").get<double>();
     code.info = j.at("info");
+    code.info["tuned_at"] = j.value("tuned_at", std::string("at an unrecorded time"));
   } catch (const json::exception& e) {
     Refuse(path, e.what());
   }

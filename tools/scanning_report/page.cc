@@ -301,15 +301,26 @@ std::string GoalsParagraph(const RigRun& r) {
   const ScanResult& tuned = r.scans.at("auto-tuned").at("zncc-nn5");
   s << ". Points more than 10 mm off, auto-tuned with its own decoder: " << OffShare(tuned)
     << " of the valid pixels; Gray K = 12";
-  bool first = true;
+  bool first = true, missed = false;
   for (const ClassicScan& c : r.classic) {
     if (c.code != "Gray" || c.num_patterns != 12) continue;
     const double a = OffFraction(tuned), b = OffFraction(c.result);
     s << (first ? " " : "; ") << "with " << DecoderLabel(c.decoder) << ": " << OffShare(c.result) << " (goal "
       << (a <= b ? "met" : "not met, by " + report::Printed("%.2f", 100 * (a - b)) + " points") << ")";
     first = false;
+    missed = missed || a > b;
   }
   s << ". ";
+  const ScanResult::Outliers& o = tuned.outliers;
+  if (missed && o.count > 0)
+    s << "Where the auto-tuned code's are: " << o.in_patches << " of its " << o.count
+      << " lie in patches (a pixel and a 4-neighbour both off, so the window's median is as wrong as they are "
+         "and the neighbourhood check keeps them), " << o.at_commonest << " were decoded to one column ("
+      << o.commonest_column << "), and their median point depth is " << Fixed(o.point_depth_m, 3)
+      << " m where the surface lies at " << Fixed(o.true_depth_m, 3)
+      << " m: four images leave some columns whose code is close to what a dim pixel of a distant "
+         "surface reads, twelve Gray images none; a depth range that excludes what the scene cannot hold "
+         "(`--min-depth`, `--max-depth`) removes such points where it is known. ";
   if (r.names.key == "default") {
     const double share = r.calibration.report["true_columns_triangulated"]["fitted"]["median_abs_error_mm"].get<double>();
     s << "The calibration's share (the simulator's columns through it): " << Fixed(share, 2)
@@ -335,7 +346,7 @@ std::string ResultsTable(const RigRun& r) {
       rows.push_back({c.name, dec, Fixed(x.score.median_abs_error_mm, 2),
                       report::Percent(x.within_1mm_of_valid()),
                       report::Percent(x.within_half_percent_of_valid()), std::to_string(n.points),
-                      std::to_string(x.score.points_off_truth), std::to_string(x.score.beyond_10mm),
+                      std::to_string(x.score.points_off_truth), OffShare(x),
                       LeftOut(n),
                       Fixed(x.seconds, 2), Fixed(x.median_column_error, 2)});
     }

@@ -123,6 +123,15 @@ struct ScanResult {
   double within_1_column = 0;  // fraction of the scored pixels (undecided = not within)
   double seconds = 0, capture_s = 0, decode_s = 0, triangulate_s = 0, ply_s = 0;
   long long ply_bytes = 0;
+  // The points more than 10 mm off: where they are and what they were
+  // decoded to, for the page's account of them (OutlierFacts in runs.cc).
+  struct Outliers {
+    long long count = 0;
+    long long in_patches = 0;        // with a 4-neighbour that is one too
+    double point_depth_m = 0, true_depth_m = 0;  // medians
+    int commonest_column = -1;       // the decoded column most of them share (rounded)
+    long long at_commonest = 0;
+  } outliers;
   std::vector<float> error_mm;       // |depth - truth| (mm) where both exist, NaN otherwise
   std::vector<std::uint8_t> scored;  // 1 where the simulator marks the pixel valid
   std::string preview_png;           // RenderCloudPreview, for ZNCC-NN_5 only

@@ -79,6 +79,36 @@ double Median(std::vector<double> v) {
   return *mid;
 }
 
+// The points more than 10 mm off in a w-wide scan with `error_mm` (NaN: no
+// point or no truth): their number, how many lie in patches, their depth
+// against the truth's, and the column most of them were decoded to.
+ScanResult::Outliers OutlierFacts(const std::vector<float>& error_mm, const std::vector<float>& depth_m,
+                                  const std::vector<float>& truth_depth, const std::vector<float>& columns,
+                                  int width) {
+  ScanResult::Outliers o;
+  auto off = [&](std::size_t i) { return std::isfinite(error_mm[i]) && error_mm[i] > 10.0f; };
+  std::vector<double> point_depth, true_depth;
+  std::map<int, long long> by_column;
+  const std::size_t n = error_mm.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!off(i)) continue;
+    ++o.count;
+    const std::size_t x = i % static_cast<std::size_t>(width);
+    const bool patch = (x > 0 && off(i - 1)) || (x + 1 < static_cast<std::size_t>(width) && off(i + 1)) ||
+                       (i >= static_cast<std::size_t>(width) && off(i - width)) ||
+                       (i + width < n && off(i + width));
+    o.in_patches += patch;
+    point_depth.push_back(depth_m[i]);
+    true_depth.push_back(truth_depth[i]);
+    if (std::isfinite(columns[i])) ++by_column[static_cast<int>(std::lround(columns[i]))];
+  }
+  o.point_depth_m = Median(std::move(point_depth));
+  o.true_depth_m = Median(std::move(true_depth));
+  for (const auto& [column, count] : by_column)
+    if (count > o.at_commonest) o.commonest_column = column, o.at_commonest = count;
+  return o;
+}
+
 ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const Code& code,
                 const std::string& dec_name, const core::ColumnDecoder& decoder,
                 const std::vector<float>& truth_depth, const std::vector<float>& truth_column,
@@ -127,6 +157,7 @@ ScanResult Scan(RigHandle& objects, const scan::Calibration& calibration, const 
     r.within_1mm += e <= 1e-3;
     r.within_half_percent += e <= 0.005 * t;
   }
+  r.outliers = OutlierFacts(r.error_mm, depth.depth_m, truth_depth, columns, objects.system->width());
   {
     std::vector<double> column_errors;
     long long within = 0, scored = 0;
@@ -164,6 +195,12 @@ json ScanJson(const ScanResult& r) {
           {"points", c.points},
           {"points_on_never_lit_pixels", r.score.points_off_truth},
           {"points_beyond_10mm", r.score.beyond_10mm},
+          {"points_beyond_10mm_facts",
+           {{"in_patches", r.outliers.in_patches},
+            {"median_point_depth_m", std::isfinite(r.outliers.point_depth_m) ? json(r.outliers.point_depth_m) : json()},
+            {"median_true_depth_m", std::isfinite(r.outliers.true_depth_m) ? json(r.outliers.true_depth_m) : json()},
+            {"commonest_column", r.outliers.commonest_column},
+            {"at_commonest_column", r.outliers.at_commonest}}},
           {"median_abs_column_error",
            std::isfinite(r.median_column_error) ? json(r.median_column_error) : json()},
           {"within_1_column_of_valid", r.within_1_column},
@@ -362,7 +399,9 @@ RigRun RunRig(const RigNames& names, const Settings& settings, const std::filesy
   if (!settings.codes_from.empty()) {
     for (const char* file : {"autotuned", "mps16", "hamiltonian", "alacarte"})
       run.codes.push_back(LoadCode(settings.codes_from / names.key, file));
-    run.codes_source = "read from `" + settings.codes_from.string() + "` (`--codes-from`)";
+    run.codes_source = "tuned by an earlier run of this program (" +
+                       run.codes.front().info.value("tuned_at", std::string("at an unrecorded time")) +
+                       ") and read back from its scratch folder (`--codes-from`)";
   } else {
     run.codes_source = "tuned in this run";
     TuneCodes(names, settings, scratch, &run);
