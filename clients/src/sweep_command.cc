@@ -43,6 +43,8 @@ void PrintPlan(const PlanOptions& options) {
     points.push_back(point);
   }
   out["points"] = points;
+  // The reference codes belong to slice 0 (each evaluated once, no session).
+  if (slice && slice->index != sltune::sweep::kReferenceSlice) out.erase("references");
   const std::string text = out.dump(2) + "\n";
   if (options.out.empty())
     std::fputs(text.c_str(), stdout);
@@ -140,16 +142,16 @@ void AddSweepCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
       "--slice", run_options->slice,
       "i/n: run the sessions g with g % n == i (and all their points); default 0/1 = everything");
   run->add_option("-o,--out", run_options->out,
-                  "directory for plan.json, slice.json, points/*.json (default ./sweep-out)");
+                  "directory for plan.json, slice.json, points/*.json, references/*.json "
+                  "(default ./sweep-out)");
   run->add_option("--parallel", run_options->parallel,
                   "sessions in flight at once, [1, 64] (a private daemon gets it as "
                   "max_running_virtual); default 2");
   run->add_option("--decode-repeats", run_options->decode_repeats,
                   "evaluations per point, the decode time being their minimum, [1, 20]; default 1");
   run->add_option("--only", run_options->only,
-                  "point ids: run only the sessions holding them, in this order (slice.json is "
-                  "left to the slice's "
-                  "own run)")
+                  "point or reference ids: run only the sessions holding those points and those "
+                  "references, in this order (slice.json is left to the slice's own run)")
       ->delimiter(',');
   run->callback([globals, run_options] { RunSweep(*globals, *run_options); });
 
@@ -169,8 +171,10 @@ void AddSweepCommand(CLI::App& app, const std::shared_ptr<GlobalOptions>& global
     if (const auto parent = std::filesystem::path(*merge_out).parent_path(); !parent.empty())
       MakeDirectory(parent);
     WriteFile(*merge_out, merged.dump(2) + "\n");
-    std::printf("Merged %zu slice(s): %zu points, %zu missing -> %s\n", merged["slices"].size(),
-                merged["points"].size(), merged["missing"].size(), merge_out->c_str());
+    std::printf("Merged %zu slice(s): %zu points, %zu missing; %zu reference codes, %zu missing -> %s\n",
+                merged["slices"].size(), merged["points"].size(), merged["missing"].size(),
+                merged["references"].size(), merged["missing_references"].size(),
+                merge_out->c_str());
   });
 
   auto report_options = std::make_shared<ReportOptions>();

@@ -4,7 +4,9 @@
 // the client keeps at most --parallel sessions in flight, watches each to the
 // end (fetching the checkpoints its points need as they are written: the
 // daemon keeps only the newest few), then evaluates every point of the group
-// on the test rig with Evaluate and writes its result file.
+// on the test rig with Evaluate and writes its result file. Slice 0 also
+// evaluates the plan's reference codes (Evaluate with PatternSource.code,
+// no session), before any session, each once: a rerun skips those written.
 #include <unistd.h>
 
 #include <algorithm>
@@ -55,6 +57,11 @@ json PatternContrast(const v1::PatternSet& patterns) {
           {"p95", quantile(0.95)},
           {"max", v.back()},
           {"std", std::sqrt(std::max(0.0, sum2 / n - mean * mean))}};
+}
+
+std::filesystem::path ReferencePath(const std::filesystem::path& out,
+                                    const sltune::sweep::Reference& reference) {
+  return out / sltune::sweep::kReferencesDir / (reference.id + ".json");
 }
 
 double Now() {
@@ -110,6 +117,28 @@ class Runner {
     return failures_;
   }
 
+  // Evaluates the references not yet written (indices into Plan::references),
+  // one after another; a failure is counted like a group's.
+  void RunReferences(const std::vector<int>& references) {
+    for (std::size_t n = 0; n < references.size(); ++n) {
+      if (TerminationUnderway()) return;
+      const sltune::sweep::Reference& reference =
+          plan_.references[static_cast<std::size_t>(references[n])];
+      const std::string tag = "[reference " + std::to_string(n + 1) + "/" +
+                              std::to_string(references.size()) + "] " + reference.id;
+      try {
+        if (std::filesystem::exists(ReferencePath(options_.out, reference)))
+          Say(tag + ": done before, skipped");
+        else
+          WriteReference(reference, tag);
+      } catch (const CommandError& e) {
+        Fail(tag, e.code(), e.what());
+      } catch (const std::exception& e) {
+        Fail(tag, ExitCode::kServerError, e.what());
+      }
+    }
+  }
+
   const std::string& first_error() const { return first_error_; }
   ExitCode first_code() const { return first_code_; }
 
@@ -161,7 +190,7 @@ class Runner {
   }
 
   std::filesystem::path ResultPath(const sltune::sweep::Point& point) const {
-    return options_.out / "points" / (point.id + ".json");
+    return options_.out / sltune::sweep::kPointsDir / (point.id + ".json");
   }
 
   v1::PatternSet GetPatterns(const std::string& id, const std::string& checkpoint) {
@@ -218,6 +247,12 @@ class Runner {
     *request.mutable_decoder()->mutable_weights() = decoder;
     request.mutable_options()->set_min_column(min_column);
     request.mutable_options()->set_max_column(max_column);
+    return EvaluateRepeated(request);
+  }
+
+  // The request of one evaluation on the test rig, repeated --decode-repeats
+  // times: the least decode time of the repeats is kept.
+  v1::EvaluateResponse EvaluateRepeated(const v1::EvaluateRequest& request) {
     v1::EvaluateResponse best;
     for (int r = 0; r < std::max(1, options_.decode_repeats); ++r) {
       auto context = connection_.NewContext(0);
@@ -227,6 +262,49 @@ class Runner {
       if (r == 0 || response.decode_s() < best.decode_s()) best = response;
     }
     return best;
+  }
+
+  // A reference code scored as it is: its K captures per scan are its whole
+  // cost (nothing is tuned), recorded as its captures.
+  void WriteReference(const sltune::sweep::Reference& reference, const std::string& tag) {
+    v1::EvaluateRequest request;
+    request.set_rig(PrivateDaemon::AbsoluteRigSpec(plan_.test_rig));
+    request.mutable_patterns()->set_code(reference.code);
+    request.mutable_patterns()->set_num_patterns(reference.num_patterns);
+    if (!reference.decoder.empty()) request.mutable_decoder()->set_spec(reference.decoder);
+    const v1::EvaluateResponse result = EvaluateRepeated(request);
+    const int k = result.patterns().num_patterns();
+    const json out = {
+        {"id", reference.id},
+        {"code", reference.code},
+        {"requested_num_patterns", reference.num_patterns},
+        {"requested_decoder", reference.decoder},
+        {"slice", slice_.ToString()},
+        {"plan_hash", plan_.hash},
+        {"test_rig", plan_.test_rig},
+        {"num_patterns", k},
+        {"decoder", result.decoder().kind()},
+        {"metrics", MetricsJson(result.metrics())},
+        {"truth", result.truth()},
+        {"cost",
+         {{"captures_per_scan", k},
+          {"capture_rate_hz", plan_.capture_rate_hz},
+          {"scan_rig_time_s", static_cast<double>(k) / plan_.capture_rate_hz},
+          {"decode_s_per_frame", result.decode_s()},
+          {"eval_capture_s", result.capture_s()},
+          {"decode_repeats", std::max(1, options_.decode_repeats)}}},
+        {"patterns_contrast", PatternContrast(result.patterns())},
+        {"finished_unix_ms", UnixMs()},
+    };
+    WriteFile(ReferencePath(options_.out, reference), out.dump(2) + "\n");
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "%s K = %d, decoder %s: %.1f%% no error, %.1f%% within 1, mean %.2f columns; "
+                  "decode %.3f s/frame",
+                  reference.code.c_str(), k, result.decoder().kind().c_str(),
+                  100 * result.metrics().exact(), 100 * result.metrics().within1(),
+                  result.metrics().mean_abs_error(), result.decode_s());
+    Say(tag + ": " + line);
   }
 
   void RunGroup(int group_index, const std::string& tag) {
@@ -417,7 +495,10 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
 
   // The output directory belongs to one plan and one slice.
   const auto plan_path = options.out / "plan.json", slice_path = options.out / "slice.json";
-  MakeDirectory(options.out / "points");
+  MakeDirectory(options.out / sltune::sweep::kPointsDir);
+  const bool holds_references = slice.index == sltune::sweep::kReferenceSlice;
+  if (holds_references && !plan.references.empty())
+    MakeDirectory(options.out / sltune::sweep::kReferencesDir);
   if (std::filesystem::exists(plan_path)) {
     const Plan existing = ValueOrThrow(
         sltune::sweep::ParsePlan(ParseJsonText(ReadFile(plan_path), plan_path.string()),
@@ -440,13 +521,26 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   json point_ids = json::array();
   for (int g = 0; g < static_cast<int>(plan.groups.size()); ++g)
     if (slice.Holds(g)) groups.push_back(g);
+  std::vector<int> references;  // indices into plan.references that this run evaluates
+  if (holds_references)
+    for (int r = 0; r < static_cast<int>(plan.references.size()); ++r) references.push_back(r);
   const bool partial = !options.only.empty();
   if (partial) {
     std::vector<int> chosen;
+    references.clear();
     for (const std::string& id : options.only) {
+      if (const int r = plan.FindReference(id); r >= 0) {
+        if (!holds_references)
+          throw CommandError(ExitCode::kUsage, "--only: reference \"" + id +
+                                                   "\" is run by slice 0/n, not " +
+                                                   slice.ToString());
+        references.push_back(r);
+        continue;
+      }
       const int p = plan.FindPoint(id);
       if (p < 0)
-        throw CommandError(ExitCode::kUsage, "--only: no point \"" + id + "\" in the plan");
+        throw CommandError(ExitCode::kUsage,
+                           "--only: no point or reference \"" + id + "\" in the plan");
       const int g = plan.points[static_cast<std::size_t>(p)].group;
       if (!slice.Holds(g))
         throw CommandError(ExitCode::kUsage,
@@ -457,6 +551,9 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   }
   for (int p : plan.PointsOf(slice))
     point_ids.push_back(plan.points[static_cast<std::size_t>(p)].id);
+  json reference_ids = json::array();
+  if (holds_references)
+    for (const sltune::sweep::Reference& r : plan.references) reference_ids.push_back(r.id);
   const long long started = UnixMs();
   json earlier_runs = json::array();  // a resumed slice keeps the wall time of its earlier runs
   if (std::filesystem::exists(slice_path)) {
@@ -468,6 +565,7 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
                      {"plan_hash", plan.hash},
                      {"slice", slice.ToString()},
                      {"points", point_ids},
+                     {"references", reference_ids},
                      {"parallel", options.parallel},
                      {"started_unix_ms", started},
                      {"complete", false},
@@ -497,28 +595,33 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
         connection_options.server.c_str());
   }
   std::printf(
-      "Sweep %s (%s): slice %s, %zu of %zu sessions, %zu of %zu points, %d in flight; results in "
-      "%s\n",
+      "Sweep %s (%s): slice %s, %zu of %zu sessions, %zu of %zu points, %zu of %zu reference "
+      "codes, %d in flight; results in %s\n",
       plan.name.c_str(), plan.hash.c_str(), slice.ToString().c_str(), groups.size(),
-      plan.groups.size(), point_ids.size(), plan.points.size(), options.parallel,
-      options.out.string().c_str());
+      plan.groups.size(), point_ids.size(), plan.points.size(), references.size(),
+      plan.references.size(), options.parallel, options.out.string().c_str());
   std::fflush(stdout);
   const double t0 = Now();
   Runner runner(plan, options, slice, *connection);
+  runner.RunReferences(references);
   const int failures = runner.Run(groups);
   const double wall = Now() - t0;
-  int done = 0;
+  int done = 0, references_done = 0;
   for (int p : plan.PointsOf(slice))
-    if (std::filesystem::exists(options.out / "points" /
+    if (std::filesystem::exists(options.out / sltune::sweep::kPointsDir /
                                 (plan.points[static_cast<std::size_t>(p)].id + ".json")))
       ++done;
+  if (holds_references)
+    for (const sltune::sweep::Reference& r : plan.references)
+      if (std::filesystem::exists(ReferencePath(options.out, r))) ++references_done;
   if (partial) {
     std::printf("Ran %zu session(s) of slice %s (--only) in %s.\n", groups.size(),
                 slice.ToString().c_str(), FormatDuration(Now() - t0).c_str());
     if (failures > 0)
       throw CommandError(
           runner.first_code(),
-          std::to_string(failures) + " session(s) failed; first: " + runner.first_error());
+          std::to_string(failures) + " session(s) or reference(s) failed; first: " +
+              runner.first_error());
     return;
   }
   slice_json["finished_unix_ms"] = UnixMs();
@@ -531,14 +634,17 @@ void RunSweep(const GlobalOptions& globals, const RunOptions& options) {
   for (const json& run : earlier_runs) total_wall += run.value("wall_s", 0.0);
   slice_json["runs"] = earlier_runs;
   slice_json["wall_s"] = total_wall;
-  slice_json["complete"] = done == static_cast<int>(point_ids.size());
+  slice_json["complete"] = done == static_cast<int>(point_ids.size()) &&
+                          references_done == static_cast<int>(reference_ids.size());
   WriteFile(slice_path, slice_json.dump(2) + "\n");
-  std::printf("Slice %s: %d of %zu points done in %s.\n", slice.ToString().c_str(), done,
-              point_ids.size(), FormatDuration(wall).c_str());
+  std::printf("Slice %s: %d of %zu points", slice.ToString().c_str(), done, point_ids.size());
+  if (!reference_ids.empty())
+    std::printf(" and %d of %zu references", references_done, reference_ids.size());
+  std::printf(" done in %s.\n", FormatDuration(wall).c_str());
   if (failures > 0)
     throw CommandError(runner.first_code(), std::to_string(failures) +
-                                                " session(s) failed (rerun to retry them; done "
-                                                "points are kept); first: " +
+                                                " session(s) or reference(s) failed (rerun to retry "
+                                                "them; done points are kept); first: " +
                                                 runner.first_error());
 }
 

@@ -73,6 +73,14 @@ TEST(SweepPlanTest, DefaultPlanSharesTheBaseAndSlicesPartitionIt) {
   EXPECT_EQ(plan.points[static_cast<std::size_t>(plan.FindPoint("iterations=1000"))].checkpoint,
             -1);  // the end
   EXPECT_LT(plan.groups.size(), plan.points.size());
+  // The classic codes at their own K (issue 30): one evaluation each, no session.
+  ASSERT_EQ(plan.references.size(), 2u);
+  EXPECT_EQ(plan.references[0].code, "gray");
+  EXPECT_EQ(plan.references[1].code, "gray-ps");
+  for (const auto& r : plan.references) {
+    EXPECT_EQ(r.num_patterns, 0) << r.id;
+    EXPECT_EQ(r.decoder, "") << r.id;  // gray-ps: the daemon's default is its own decoder
+  }
 
   for (int n = 1; n <= 5; ++n) {
     std::multiset<std::string> seen;

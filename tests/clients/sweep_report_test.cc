@@ -5,6 +5,7 @@
 // the plan is checked against that plan.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -182,6 +183,56 @@ TEST(SweepReportTest, ThePagesFiguresAreItsLinks) {
   }
   EXPECT_EQ(report->figures.size(),
             6u);  // results.json and five plots (two families: the fronts too)
+}
+
+// The built-in plan's reference codes (gray, gray-ps): a row each in their
+// table with their K as captures, a finding against the base, and, merged
+// before one was written, the missing one named; a merge made before
+// references existed renders without the section.
+TEST(SweepReportTest, ReferenceCodesHaveTheirRowsAndFinding) {
+  json merged = SyntheticMerged(DefaultPlanJson(false));
+  const Plan plan = ParsePlan(merged.at("plan"), "merged").value();
+  ASSERT_EQ(plan.references.size(), 2u);
+  merged["references"] = json::array(
+      {{{"id", "gray-ps"},
+        {"code", "gray-ps"},
+        {"plan_hash", plan.hash},
+        {"num_patterns", 15},
+        {"decoder", "own"},
+        {"metrics", {{"exact", 0.975}, {"within1", 0.99}, {"mean_abs_error", 0.125}}},
+        {"cost", {{"captures_per_scan", 15}, {"scan_rig_time_s", 1.0}, {"decode_s_per_frame", 0.5}}},
+        {"patterns_contrast", {{"min", 0.0}, {"max", 1.0}, {"std", 0.25}}}}});
+  merged["missing_references"] = json::array({"gray"});
+  const core::StatusOr<Report> report = RenderReport(merged, DefaultReportPlaces());
+  ASSERT_TRUE(report.ok()) << report.status().message();
+  const std::string& page = report->markdown;
+  EXPECT_NE(page.find("## Reference codes\n"), std::string::npos) << page;
+  std::string row = LineStartingWith(page, "| `gray-ps` |");
+  row.erase(std::unique(row.begin(), row.end(), [](char a, char b) { return a == ' ' && b == ' '; }),
+            row.end());  // the table's padding
+  EXPECT_EQ(row, "| `gray-ps` | gray-ps | 15 | own | 97.5% | 99.0% | 0.12 | 1.0 s | 0.500 s | "
+                 "[0.00, 1.00], 0.25 |")
+      << page;
+  EXPECT_NE(page.find("1 reference code(s) have no result: `gray`."), std::string::npos) << page;
+  const std::string finding = LineStartingWith(page, "- **Reference codes**");
+  EXPECT_NE(finding.find("best `gray-ps` (gray-ps, K = 15) with 97.5% no error"),
+            std::string::npos)
+      << finding;
+  EXPECT_NE(page.find("2 reference codes)"), std::string::npos);
+  // Not among the points: no factor table or front lists it.
+  EXPECT_EQ(page.find("`gray-ps` (base)"), std::string::npos);
+  for (const auto& [name, bytes] : report->figures) {
+    if (name == "results.json") continue;
+    EXPECT_EQ(bytes.substr(1, 3), "PNG") << name;
+  }
+
+  json before = SyntheticMerged(DefaultPlanJson(false));
+  before.erase("references");
+  const core::StatusOr<Report> old = RenderReport(before, DefaultReportPlaces());
+  ASSERT_TRUE(old.ok()) << old.status().message();
+  EXPECT_EQ(old->markdown.find("## Reference codes"), std::string::npos);
+  before["references"] = "gray";
+  EXPECT_FALSE(RenderReport(before, DefaultReportPlaces()).ok());
 }
 
 TEST(SweepReportTest, TheDefaultFolderIsItsOwn) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "sltune/sweep/plan.h"
@@ -44,6 +45,60 @@ void ExpectTableShows(const std::vector<KeySchema>& keys, const std::vector<std:
 TEST(SweepSchemaTest, ThePageShowsEveryPlanKeyAsTheParserHasIt) {
   ExpectTableShows(PlanKeys(), TableRows(Page(), "## The plan"));
   ExpectTableShows(PointKeys(), TableRows(Page(), "## A point"));
+  ExpectTableShows(ReferenceKeys(), TableRows(Page(), "## A reference code"));
+}
+
+// A reference's keys, defaults and limits as ReferenceKeys() states them; a
+// bad entry is refused naming the file and the key.
+TEST(SweepSchemaTest, AReferenceIsReadAsTheSchemaSays) {
+  nlohmann::json plan = {{"format", kPlanFormat},
+                         {"version", kPlanVersion},
+                         {"points", {{{"id", "a"}, {"factor", "f"}, {"value", 1}}}},
+                         {"references", {{{"id", "gray-ps"}, {"code", "gray-ps"}}}}};
+  const Plan parsed = ParsePlan(plan, "p.json").value();
+  ASSERT_EQ(parsed.references.size(), 1u);
+  EXPECT_EQ(parsed.references[0].code, "gray-ps");
+  EXPECT_EQ(parsed.references[0].num_patterns, 0);  // the code's own K
+  EXPECT_EQ(parsed.references[0].decoder, "");      // the daemon's default
+  EXPECT_EQ(parsed.FindReference("gray-ps"), 0);
+  EXPECT_EQ(parsed.FindPoint("gray-ps"), -1);
+  // The canonical form keeps them, and reads back to the same hash.
+  const Plan again = ParsePlan(PlanToJson(parsed), "again").value();
+  EXPECT_EQ(again.hash, parsed.hash);
+  EXPECT_EQ(again.references.at(0).id, "gray-ps");
+  // A plan without references has the hash it had before they existed: no key in its canonical form.
+  nlohmann::json without = plan;
+  without.erase("references");
+  EXPECT_FALSE(PlanToJson(ParsePlan(without, "p").value()).contains("references"));
+  EXPECT_NE(ParsePlan(without, "p").value().hash, parsed.hash);
+
+  auto error = [&](const std::function<void(nlohmann::json&)>& change) {
+    nlohmann::json bad = plan;
+    change(bad);
+    const core::Status status = ParsePlan(bad, "p.json").status();
+    EXPECT_EQ(status.code(), core::StatusCode::kInvalidArgument);
+    return status.message();
+  };
+  std::string message = error([](auto& p) { p["references"][0]["colour"] = "red"; });
+  EXPECT_NE(message.find("p.json: references[0]: unknown field \"colour\""), std::string::npos)
+      << message;
+  message = error([](auto& p) { p["references"][0]["num_patterns"] = core::kMaxPatterns + 1; });
+  EXPECT_NE(message.find("p.json: references[0].num_patterns must be in " +
+                         kReferencePatternsRange.Text()),
+            std::string::npos)
+      << message;
+  message = error([](auto& p) { p["references"][0]["num_patterns"] = "15"; });
+  EXPECT_NE(message.find("p.json: references[0].num_patterns: wrong type"), std::string::npos)
+      << message;
+  message = error([](auto& p) { p["references"][0].erase("code"); });
+  EXPECT_NE(message.find("p.json: references[0].code: required"), std::string::npos) << message;
+  message = error([](auto& p) { p["references"][0]["id"] = "a"; });  // a point's id
+  EXPECT_NE(message.find("p.json: references[0].id: \"a\" is used twice"), std::string::npos)
+      << message;
+  message = error([](auto& p) { p["references"][0]["id"] = "../x"; });
+  EXPECT_NE(message.find("p.json: references[0].id: 1 to 64 of"), std::string::npos) << message;
+  message = error([](auto& p) { p["references"] = {{"code", "gray"}}; });
+  EXPECT_NE(message.find("p.json: references must be an array"), std::string::npos) << message;
 }
 
 TEST(SweepSchemaTest, TheSchemaIsWhatTheParserDoes) {
@@ -94,6 +149,8 @@ TEST(SweepSchemaTest, ThePagesExampleIsAPlan) {
       ParsePlan(nlohmann::json::parse(page.substr(start + 8, end - start - 8)), "example");
   ASSERT_TRUE(plan.ok()) << plan.status().message();
   EXPECT_EQ(plan->groups.size(), 4u);  // as the page says: three sessions and fast's
+  ASSERT_EQ(plan->references.size(), 1u);  // and one reference code, no session
+  EXPECT_EQ(plan->references[0].code, "gray-ps");
   EXPECT_EQ(plan->points[static_cast<std::size_t>(plan->FindPoint("iterations=200"))].group,
             plan->points[static_cast<std::size_t>(plan->FindPoint("iterations=1000"))].group);
 }

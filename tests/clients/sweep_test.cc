@@ -332,6 +332,100 @@ TEST_F(SweepEndToEndTest, TwoSlicesMergeToTheUnslicedRunAndMergeRefusesBadSlices
   }
 }
 
+// Reference codes (issue 30): slice 0 evaluates each once on the test rig (no
+// session) and writes DIR/references/ID.json; a rerun does not evaluate them
+// again; another slice does not run them; merge and report carry their rows;
+// a code the daemon refuses fails the run naming the field.
+TEST_F(SweepEndToEndTest, ReferenceCodesAreEvaluatedOnceAndReported) {
+  Daemon daemon(dir_.path());
+  std::string why;
+  ASSERT_TRUE(daemon.Start(&why)) << why;
+  const std::string server = daemon.socket_address();
+  json plan = TinyPlan("sim:" + (dir_.path() / "board.json").string());
+  plan["points"] = json::array({plan["points"][3], plan["points"][1]});  // iterations=0, K=4
+  ASSERT_EQ(plan["points"][0]["id"], "iterations=0");
+  plan["points"][1]["spec"] = {{"iterations", 2}};  // a second session, for slice 1/2
+  plan["references"] = json::array(
+      {{{"id", "gray"}, {"code", "gray"}},
+       {{"id", "gray-ps"}, {"code", "gray-ps"}, {"num_patterns", 0}, {"decoder", ""}},
+       {{"id", "mps16-zncc3"}, {"code", "mps16"}, {"num_patterns", 4}, {"decoder", "zncc3"}}});
+  const std::string plan_file = Dir("refs.json");
+  std::ofstream(plan_file) << plan.dump(2);
+
+  const CliResult run = Sweep(server, {"run", "--plan", plan_file, "--slice", "0/2", "--out",
+                                       Dir("r0")});
+  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+  EXPECT_NE(run.out.find("[reference 2/3] gray-ps: gray-ps K = "), std::string::npos) << run.out;
+  std::map<std::string, json> references;
+  for (const char* id : {"gray", "gray-ps", "mps16-zncc3"}) {
+    const std::string path = Dir("r0") + "/references/" + id + ".json";
+    ASSERT_TRUE(std::filesystem::exists(path)) << id << ": " << run.out;
+    references[id] = json::parse(ReadText(path));
+    const json& r = references[id];
+    EXPECT_EQ(r.at("id"), id);
+    EXPECT_GT(r.at("metrics").at("valid_pixels").get<long long>(), 0) << id;
+    EXPECT_GT(r.at("num_patterns").get<int>(), 0) << id;
+    EXPECT_EQ(r.at("cost").at("captures_per_scan"), r.at("num_patterns")) << id;
+    EXPECT_GT(r.at("cost").at("decode_s_per_frame").get<double>(), 0) << id;
+  }
+  // The codes' own K and decoders, as the daemon chose them: more patterns than a
+  // 4-pattern code (one bit each), gray-ps decoded by its phase.
+  EXPECT_GT(references["gray"].at("num_patterns").get<int>(), 4);
+  EXPECT_GT(references["gray-ps"].at("num_patterns"), references["gray"].at("num_patterns"));
+  EXPECT_EQ(references["gray-ps"].at("decoder"), "own");
+  EXPECT_EQ(references["mps16-zncc3"].at("num_patterns"), 4);
+  EXPECT_EQ(references["mps16-zncc3"].at("decoder"), "zncc3");
+  EXPECT_NE(references["gray-ps"].at("metrics"), references["gray"].at("metrics"));
+
+  // A rerun evaluates nothing again: each reference is skipped, its file as it was.
+  const CliResult again = Sweep(server, {"run", "--plan", plan_file, "--slice", "0/2", "--out",
+                                         Dir("r0")});
+  ASSERT_EQ(again.exit_code, 0) << again.out << again.err;
+  EXPECT_NE(again.out.find("[reference 1/3] gray: done before, skipped"), std::string::npos)
+      << again.out;
+  EXPECT_EQ(again.out.find("K = "), std::string::npos) << again.out;
+  for (const auto& [id, r] : references)
+    EXPECT_EQ(json::parse(ReadText(Dir("r0") + "/references/" + id + ".json")), r) << id;
+  // Slice 1/2 holds no reference.
+  const CliResult other = Sweep(server, {"run", "--plan", plan_file, "--slice", "1/2", "--out",
+                                         Dir("r1")});
+  ASSERT_EQ(other.exit_code, 0) << other.out << other.err;
+  EXPECT_FALSE(std::filesystem::exists(Dir("r1") + "/references"));
+  EXPECT_NE(other.out.find("0 of 3 reference codes"), std::string::npos) << other.out;
+
+  // Merged (plan order) and reported: a row per reference with its K.
+  CliResult merge = Sweep(server, {"merge", Dir("r1"), "-o", Dir("m.json")});
+  EXPECT_EQ(merge.exit_code, 4) << merge.out << merge.err;  // slice 0's points and references
+  merge = Sweep(server, {"merge", Dir("r0"), Dir("r1"), "-o", Dir("merged.json")});
+  ASSERT_EQ(merge.exit_code, 0) << merge.out << merge.err;
+  const json merged = json::parse(ReadText(Dir("merged.json")));
+  ASSERT_EQ(merged.at("references").size(), 3u);
+  EXPECT_EQ(merged["references"][1], references["gray-ps"]);
+  EXPECT_TRUE(merged.at("missing_references").empty());
+  const CliResult report =
+      Sweep(server, {"report", Dir("merged.json"), "--doc", Dir("doc/report.md")});
+  ASSERT_EQ(report.exit_code, 0) << report.out << report.err;
+  std::string doc = ReadText(Dir("doc/report.md"));
+  doc.erase(std::unique(doc.begin(), doc.end(), [](char a, char b) { return a == ' ' && b == ' '; }),
+            doc.end());  // the tables' padding
+  EXPECT_NE(doc.find("## Reference codes"), std::string::npos) << doc;
+  const std::string k = std::to_string(references["gray-ps"].at("num_patterns").get<int>());
+  EXPECT_NE(doc.find("| `gray-ps` | gray-ps | " + k + " | own | "), std::string::npos) << doc;
+  EXPECT_NE(doc.find("| `mps16-zncc3` | mps16 | 4 | zncc3 | "), std::string::npos) << doc;
+
+  // A code the daemon does not know: the run fails naming the field (--only runs it alone).
+  json bad = plan;
+  bad["references"] = json::array({{{"id", "nonsense"}, {"code", "nonsense"}}});
+  std::ofstream(Dir("bad.json")) << bad.dump(2);
+  const CliResult refused =
+      Sweep(server, {"run", "--plan", Dir("bad.json"), "--out", Dir("bad"), "--only", "nonsense"});
+  EXPECT_NE(refused.exit_code, 0);
+  EXPECT_NE(refused.err.find("nonsense failed"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("patterns.code must be one of"), std::string::npos) << refused.err;
+  EXPECT_FALSE(std::filesystem::exists(Dir("bad") + "/references/nonsense.json"));
+  EXPECT_FALSE(std::filesystem::exists(Dir("bad") + "/points/iterations=0.json"));  // --only
+}
+
 // A cluster's per-job TMPDIR can be deeper than a unix socket's path allows
 // (Slurm sites set it in a TaskProlog): the private daemon keeps its state
 // there but puts its socket in a short folder of /tmp, and removes both.

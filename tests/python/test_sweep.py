@@ -4,6 +4,7 @@ package's exceptions with the library's message; a rerun keeps the points done."
 
 import json
 import os
+import re
 
 import pytest
 
@@ -18,6 +19,7 @@ TINY_PLAN = {
         {"id": "end", "factor": "iterations", "value": 4, "spec": {}},
         {"id": "at2", "factor": "iterations", "value": 2, "spec": {}, "checkpoint": 2},
     ],
+    "references": [{"id": "gray-ps", "code": "gray-ps"}],
 }
 
 
@@ -39,6 +41,9 @@ def test_a_bad_plan_is_invalid_argument_naming_the_file_and_key(client, tmp_path
     path.write_text(json.dumps(bad))
     with pytest.raises(sltune.InvalidArgument, match=r"bad.json: points\[0\].checkpoint"):
         client.sweep_plan(str(path))
+    path.write_text(json.dumps(dict(TINY_PLAN, references=[{"id": "g", "code": "gray", "k": 12}])))
+    with pytest.raises(sltune.InvalidArgument, match=r'bad.json: references\[0\]: unknown field "k"'):
+        client.sweep_plan(str(path))
     with pytest.raises(sltune.InvalidArgument, match=r"iterations_scale must be in \(0, 100\], got 0$"):
         client.sweep_plan(iterations_scale=0)
 
@@ -50,16 +55,23 @@ def test_a_sweep_runs_merges_reports_and_resumes(client, tmp_path):
     results = client.sweep(str(out), str(plan), timeout=600)
     assert sorted(point["id"] for point in results.points) == ["at2", "end"]
     assert results.missing == []
+    assert [reference["id"] for reference in results.references] == ["gray-ps"]
+    assert results.missing_references == []
+    reference = results.references[0]
+    assert reference["decoder"] == "own" and reference["cost"]["captures_per_scan"] == reference["num_patterns"] > 0
     assert os.path.exists(results.path)
     sessions_after_first = len(client.sessions())
 
     again = client.sweep(str(out), str(plan), timeout=600)  # every point is done: nothing runs
     assert sorted(point["id"] for point in again.points) == ["at2", "end"]
     assert len(client.sessions()) == sessions_after_first
+    assert again.references == results.references  # not evaluated again: the same result file
 
     doc = tmp_path / "report" / "report.md"
     written = sltune.sweep_report(results.path, doc=str(doc))
     assert written == str(doc) and doc.read_text().startswith("#")
+    page = re.sub(" +", " ", doc.read_text())  # without the tables' padding
+    assert "| `gray-ps` | gray-ps | %d | own |" % reference["num_patterns"] in page
     assert any(name.endswith(".png") for name in os.listdir(doc.parent))
 
 

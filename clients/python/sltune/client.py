@@ -173,7 +173,7 @@ class Client:
               only: Optional[Sequence[str]] = None, timeout: Optional[float] = None) -> "_sweep.SweepResults":
         """Runs a slice of a sweep on this client's daemon (`sltune sweep run --out OUT`),
         then merges OUT (`sltune sweep merge --allow-missing`, into OUT/merged.json) and
-        returns its results. Resumable: a point whose result is in OUT is not run again.
+        returns its results. Resumable: a point or reference code whose result is in OUT is not run again.
         Pass the merged file to :func:`sltune.sweep_report` for the page and plots."""
         args = ["sweep", "run", "--out", os.fspath(out), "--parallel", str(parallel),
                 "--decode-repeats", str(decode_repeats), *_sweep.plan_args(plan, iterations_scale, slice)]

@@ -49,10 +49,14 @@ def run_cli(args: Sequence[str], call: str, timeout: Optional[float] = None) -> 
 class SweepResults:
     """A sweep's results as `sltune sweep merge` writes them (docs/tradeoffs.md):
     ``points`` one result per point done (its id, factor, value, spec, session,
-    metrics and costs), ``missing`` the ids of the points not done yet, ``path``
-    the merged file."""
+    metrics and costs), ``missing`` the ids of the points not done yet,
+    ``references`` one result per reference code of the plan done (its id, code,
+    K, decoder, metrics and its cost: one scan's K captures),
+    ``missing_references`` the ids of those not done yet, ``path`` the merged file."""
     points: list = field(default_factory=list)
     missing: list = field(default_factory=list)
+    references: list = field(default_factory=list)
+    missing_references: list = field(default_factory=list)
     path: str = ""
     raw: dict = field(default_factory=dict, repr=False)
 
@@ -60,8 +64,9 @@ class SweepResults:
     def load(cls, path: str) -> "SweepResults":
         with open(path, encoding="utf-8") as file:
             merged = json.load(file)
-        return cls(points=list(merged.get("points", [])), missing=list(merged.get("missing", [])), path=path,
-                   raw=merged)
+        return cls(points=list(merged.get("points", [])), missing=list(merged.get("missing", [])),
+                   references=list(merged.get("references", [])),
+                   missing_references=list(merged.get("missing_references", [])), path=path, raw=merged)
 
 
 def plan_args(plan: Optional[str], iterations_scale: float, slice_: str) -> list:

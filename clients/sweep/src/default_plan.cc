@@ -1,5 +1,5 @@
 // The built-in plan (plan.h's DefaultPlanJson): two schedule families around
-// the defaults, the points docs/tradeoffs.md reports.
+// the defaults, the points docs/tradeoffs.md reports, and two reference codes.
 #include <string>
 #include <tuple>
 #include <utility>
@@ -52,7 +52,8 @@ json DefaultPlanJson(bool with_presets) {
        "of the changes "
        "from the paper's schedule to balanced, one at a time and cumulative, each 300 iterations. "
        "Tuned on "
-       "sim:board, scored on sim:objects."},
+       "sim:board, scored on sim:objects. References (issue 30): the Gray code and Gray + phase "
+       "shift at their own K, untuned, on sim:objects."},
       {"train_rig", "sim:board"},
       {"test_rig", "sim:objects"},
       {"capture_rate_hz", 15},
@@ -163,6 +164,12 @@ json DefaultPlanJson(bool with_presets) {
       points.push_back(TunedPoint("ladder=" + id, "ladder", value, spec));
   }
   plan["points"] = points;
+  // Classic codes at their own K (N = 1024: gray 12, gray-ps 15, its own
+  // decoder): one evaluation each, no session.
+  plan["references"] = json::array({
+      {{"id", "gray"}, {"code", "gray"}, {"num_patterns", 0}, {"decoder", ""}},
+      {{"id", "gray-ps"}, {"code", "gray-ps"}, {"num_patterns", 0}, {"decoder", ""}},
+  });
   return plan;
 }
 

@@ -31,6 +31,8 @@ struct Merging {
   std::map<std::string, std::string> slice_dir;  // "i/n" -> dir
   std::map<std::string, std::string> point_dir;  // point id -> dir
   std::map<std::string, json> results;
+  std::map<std::string, std::string> reference_dir;  // reference id -> dir
+  std::map<std::string, json> reference_results;
   json slices = json::array();
 };
 
@@ -70,6 +72,30 @@ Status AddResult(const std::filesystem::path& file, const std::string& dir_name,
   return Status::Ok();
 }
 
+// A reference code's result (DIR/references/ID.json): of the plan, of slice kReferenceSlice.
+Status AddReference(const std::filesystem::path& file, const std::string& dir_name,
+                    const std::string& label, const Slice& slice, Merging* merging) {
+  core::StatusOr<json> result = ReadJsonFile(file);
+  if (!result.ok()) return result.status();
+  const Plan& plan = *merging->plan;
+  core::StatusOr<std::string> id = StringField(*result, "id", file.string());
+  if (!id.ok()) return id.status();
+  if (plan.FindReference(*id) < 0)
+    return InvalidArgument(file.string() + ": reference \"" + *id + "\" is not in the plan");
+  core::StatusOr<std::string> hash = StringField(*result, "plan_hash", file.string());
+  if (!hash.ok()) return hash.status();
+  if (*hash != plan.hash)
+    return InvalidArgument(file.string() + ": a result of another plan (" + *hash + ")");
+  if (slice.index != kReferenceSlice)
+    return InvalidArgument(file.string() + ": reference \"" + *id + "\" belongs to slice " +
+                           std::to_string(kReferenceSlice) + "/n, not " + label);
+  if (auto [it, inserted] = merging->reference_dir.emplace(*id, dir_name); !inserted)
+    return InvalidArgument("reference \"" + *id + "\" is in two slice directories: " +
+                           it->second + " and " + dir_name);
+  merging->reference_results[*id] = std::move(*result);
+  return Status::Ok();
+}
+
 Status AddSlice(const std::filesystem::path& dir, const SpecCheck& check_spec, Merging* merging) {
   const std::string name = dir.string();
   if (!std::filesystem::is_directory(dir))
@@ -101,7 +127,13 @@ Status AddSlice(const std::filesystem::path& dir, const SpecCheck& check_spec, M
   core::StatusOr<Slice> parsed = ParseSlice(*label, where + ": slice");
   if (!parsed.ok()) return parsed.status();
   merging->slices.push_back(*slice);
-  const auto points_dir = dir / "points";
+  if (const auto references_dir = dir / kReferencesDir; std::filesystem::is_directory(references_dir)) {
+    core::StatusOr<std::vector<std::filesystem::path>> files = ResultFiles(references_dir);
+    if (!files.ok()) return files.status();
+    for (const auto& file : *files)
+      SLTUNE_RETURN_IF_ERROR(AddReference(file, name, *label, *parsed, merging));
+  }
+  const auto points_dir = dir / kPointsDir;
   if (!std::filesystem::is_directory(points_dir)) return Status::Ok();
   core::StatusOr<std::vector<std::filesystem::path>> files = ResultFiles(points_dir);
   if (!files.ok()) return files.status();
@@ -144,8 +176,23 @@ core::StatusOr<json> MergeResults(const std::vector<std::filesystem::path>& dirs
                            std::to_string(plan.points.size()) + " points have no result (" +
                            FirstIds(missing) +
                            "): run the slices that hold them, or give --allow-missing");
+  json references = json::array(), missing_references = json::array();
+  for (const Reference& r : plan.references) {
+    if (auto it = merging.reference_results.find(r.id); it != merging.reference_results.end())
+      references.push_back(it->second);
+    else
+      missing_references.push_back(r.id);
+  }
+  if (!missing_references.empty() && !allow_missing)
+    return InvalidArgument("sweep merge: " + std::to_string(missing_references.size()) + " of " +
+                           std::to_string(plan.references.size()) +
+                           " reference codes have no result (" + FirstIds(missing_references) +
+                           "): run slice " + std::to_string(kReferenceSlice) +
+                           "/n, or give --allow-missing");
   merged["points"] = points;
   merged["missing"] = missing;
+  merged["references"] = references;
+  merged["missing_references"] = missing_references;
   return merged;
 }
 

@@ -8,6 +8,8 @@
 #include <map>
 #include <set>
 
+#include "sltune/core/shown.h"
+
 namespace sltune::sweep {
 namespace {
 
@@ -155,6 +157,42 @@ Status ReadPoint(const json& p, const std::string& where, double iterations_scal
   return Status::Ok();
 }
 
+// One entry of `references`.
+Status ReadReference(const json& r, const std::string& where, Reference* reference) {
+  if (!r.is_object()) return InvalidArgument(where + ": must be an object");
+  SLTUNE_RETURN_IF_ERROR(CheckKeys(r, ReferenceKeys(), where));
+  SLTUNE_RETURN_IF_ERROR(ReadKey(r, "id", &reference->id, where));
+  if (!ValidId(reference->id))
+    return InvalidArgument(where + ".id: 1 to " + std::to_string(kMaxIdLength) + " of " +
+                           kIdCharacters + ", not starting with '.', got " + core::Shown(reference->id));
+  SLTUNE_RETURN_IF_ERROR(ReadKey(r, "code", &reference->code, where));
+  if (reference->code.empty()) return InvalidArgument(where + ".code: required");
+  SLTUNE_RETURN_IF_ERROR(ReadKey(r, "num_patterns", &reference->num_patterns, where));
+  if (!kReferencePatternsRange.Contains(reference->num_patterns))
+    return InvalidArgument(where + ".num_patterns must be in " + kReferencePatternsRange.Text() +
+                           " (0 = the code's own K), got " +
+                           std::to_string(reference->num_patterns));
+  SLTUNE_RETURN_IF_ERROR(ReadKey(r, "decoder", &reference->decoder, where));
+  return Status::Ok();
+}
+
+Status ReadReferences(const json& in, const std::string& source, Plan* plan) {
+  json references = json::array();
+  SLTUNE_RETURN_IF_ERROR(ReadKey(in, "references", &references, source));
+  if (!references.is_array())
+    return InvalidArgument(source + ": references must be an array of reference codes");
+  for (std::size_t i = 0; i < references.size(); ++i) {
+    const std::string where = source + ": references[" + std::to_string(i) + "]";
+    Reference reference;
+    SLTUNE_RETURN_IF_ERROR(ReadReference(references[i], where, &reference));
+    if (plan->FindPoint(reference.id) >= 0 || plan->FindReference(reference.id) >= 0)
+      return InvalidArgument(where + ".id: \"" + reference.id +
+                             "\" is used twice (ids are unique among points and references)");
+    plan->references.push_back(std::move(reference));
+  }
+  return Status::Ok();
+}
+
 int SessionIterations(const json& spec) {
   if (spec.contains("iterations")) return spec["iterations"].get<int>();
   return spec.contains("preset") ? -1 : kDaemonDefaultIterations;
@@ -226,6 +264,12 @@ std::vector<int> Plan::PointsOf(const Slice& slice) const {
   return out;
 }
 
+int Plan::FindReference(const std::string& id) const {
+  for (int i = 0; i < static_cast<int>(references.size()); ++i)
+    if (references[static_cast<std::size_t>(i)].id == id) return i;
+  return -1;
+}
+
 int Plan::FindPoint(const std::string& id) const {
   for (int i = 0; i < static_cast<int>(points.size()); ++i)
     if (points[static_cast<std::size_t>(i)].id == id) return i;
@@ -271,6 +315,7 @@ core::StatusOr<Plan> ParsePlan(const json& in, const std::string& source, double
     plan.points.push_back(std::move(point));
   }
   for (Group& group : plan.groups) std::sort(group.checkpoints.begin(), group.checkpoints.end());
+  SLTUNE_RETURN_IF_ERROR(ReadReferences(in, source, &plan));
   plan.hash = Fnv1a64(PlanToJson(plan).dump());
   return plan;
 }
@@ -297,6 +342,16 @@ json PlanToJson(const Plan& plan) {
     points.push_back(point);
   }
   out["points"] = points;
+  // Only when there are any: a plan without references keeps the hash it had before they existed.
+  if (!plan.references.empty()) {
+    json references = json::array();
+    for (const Reference& r : plan.references)
+      references.push_back({{"id", r.id},
+                            {"code", r.code},
+                            {"num_patterns", r.num_patterns},
+                            {"decoder", r.decoder}});
+    out["references"] = references;
+  }
   return out;
 }
 

@@ -20,6 +20,7 @@ std::vector<KeySchema> PlanKeys() {
        "any (a record: the product of the --iterations-scale applied)"},
       {"base", "object", "{}", "TuningSpec fields (proto names)"},
       {"points", "array", "required", "a non-empty array of points"},
+      {"references", "array", "[]", "reference codes (ids unique among points and references)"},
   };
 }
 
@@ -37,6 +38,20 @@ std::vector<KeySchema> PointKeys() {
        "-1, or [1, the session's iterations]: a multiple of checkpoint_interval or the iterations"},
       {"min_column", "integer", "-1 (column 0)", "-1 or a column; min_column <= max_column"},
       {"max_column", "integer", "-1 (the last column)", "-1 or a column"},
+  };
+}
+
+std::vector<KeySchema> ReferenceKeys() {
+  return {
+      {"id", "string", "required",
+       "1 to " + std::to_string(kMaxIdLength) + " of " + kIdCharacters +
+           ", not starting with '.', unique"},
+      {"code", "string", "required",
+       "a PatternSource.code (`sltune eval --code`), not empty; the daemon checks it"},
+      {"num_patterns", "integer", "0 (the code's own K)",
+       kReferencePatternsRange.Text() + "; the daemon checks it against the code"},
+      {"decoder", "string", "\"\" (the daemon's default)",
+       "\"\" or a DecoderSource.spec: \"own\", \"zncc5\", ..."},
   };
 }
 

@@ -31,6 +31,7 @@ struct Page {
   const json& merged;
   Plan plan;
   std::vector<Row> rows;
+  std::vector<Row> references;  // the reference codes' results, untuned
   std::vector<std::string> factors, families;
   std::string link;  // from the page's folder to the figures' folder
   std::string rate;  // the plan's capture rate, "15"
@@ -70,10 +71,11 @@ std::vector<std::pair<std::string, std::string>> RenderFigures(const Page& page)
   figures.emplace_back("results.json", page.merged.dump(2) + "\n");
   figures.emplace_back(
       "accuracy_vs_captures.png",
-      ScatterPng(page.rows, page.factors, report_rows::CapturesCost, "captures during tuning",
+      ScatterPng(page.rows, page.references, page.factors, report_rows::CapturesCost,
+                 "captures during tuning",
                  "accuracy against captures (each point one setting; grey: Pareto front)"));
   figures.emplace_back("accuracy_vs_time.png",
-                       ScatterPng(page.rows, page.factors, report_rows::TimeCost,
+                       ScatterPng(page.rows, page.references, page.factors, report_rows::TimeCost,
                                   "tuning time: captures at " + page.rate + " Hz + compute (s)",
                                   "accuracy against tuning time on a " + page.rate +
                                       " Hz rig (grey: Pareto front)"));
@@ -183,7 +185,11 @@ std::string WhatWasMeasured(const Page& page) {
   std::string md = "## What was measured\n\n";
   md += "- **Plan** `" + plan.name + "` (`" + plan.hash + "`, " +
         std::to_string(plan.points.size()) + " points in " + std::to_string(plan.groups.size()) +
-        " sessions)" + (plan.description.empty() ? "" : ": " + plan.description) + "\n";
+        " sessions" +
+        (plan.references.empty()
+             ? std::string()
+             : ", and " + std::to_string(plan.references.size()) + " reference codes") +
+        ")" + (plan.description.empty() ? "" : ": " + plan.description) + "\n";
   md += report_text::BaseItem(plan, page.rows);
   md += report_text::FamilyItems(plan, page.rows);
   if (plan.iterations_scale != 1)
@@ -302,6 +308,21 @@ std::string Warnings(const std::vector<Row>& rows) {
   return md;
 }
 
+// The best reference code against the base (a tuned K-pattern set).
+std::string BestReference(const Page& page, const Row* base) {
+  const Row* best = nullptr;
+  for (const Row& r : page.references)
+    if (!best || r.exact > best->exact) best = &r;
+  if (!best) return "";
+  std::string line = "- **Reference codes** (untuned): best `" + best->id + "` (" + best->value +
+                     ", K = " + std::to_string(best->num_patterns) + ") with " +
+                     Percent(best->exact) + " no error";
+  if (base)
+    line += " (" + Printed("%+.1f", 100 * (best->exact - base->exact)) +
+            " points against the base, whose K is " + std::to_string(base->num_patterns) + ")";
+  return line + ".\n";
+}
+
 std::string Findings(const Page& page) {
   const Row* base = report_rows::BaseRow(page.rows);
   std::string md =
@@ -313,6 +334,7 @@ std::string Findings(const Page& page) {
           std::to_string(base->captures) + " captures (" + Seconds(base->rig_s) + " at " +
           page.rate + " Hz) and " + Seconds(base->compute_s) + " of compute.\n";
   for (const std::string& factor : page.factors) md += BestOfFactor(page, factor, base);
+  md += BestReference(page, base);
   if (base) md += SameStartCheck(page, *base);
   md += Warnings(page.rows);
   return md + "\n";
@@ -393,6 +415,35 @@ std::string Fronts(const Page& page) {
   return md + report::MarkdownTable(table) + "\n";
 }
 
+std::string ReferenceCodes(const Page& page) {
+  const json missing = page.merged.value("missing_references", json::array());
+  if (page.references.empty() && missing.empty()) return "";
+  std::string md =
+      "## Reference codes\n\nClassic codes evaluated as they are on `" + page.plan.test_rig +
+      "` (the plan's `references`: `Evaluate` with `PatternSource.code`, no session, nothing "
+      "tuned), with the same metrics as the points. Their cost is one scan's K captures (rig "
+      "time at " +
+      page.rate +
+      " Hz); a tuned point projects its own K per scan too, after its tuning's captures. In the "
+      "accuracy plots they are the black squares, outside the Pareto fronts.\n\n";
+  std::vector<std::vector<std::string>> table = {
+      {"reference", "code", "K (captures per scan)", "decoder", "no error", "within 1",
+       "mean error (columns)", "rig time / scan @ " + page.rate + " Hz", "decode / frame",
+       "patterns: range, std"}};
+  for (const Row& r : page.references)
+    table.push_back({"`" + r.id + "`", r.value, std::to_string(r.num_patterns), r.decoder,
+                     Percent(r.exact), Percent(r.within1), Printed("%.2f", r.mean_error),
+                     Seconds(r.rig_s), Printed("%.3f s", r.decode_s), ContrastText(r)});
+  if (table.size() > 1) md += report::MarkdownTable(table) + "\n";
+  if (!missing.empty()) {
+    md += "**Incomplete run:** " + std::to_string(missing.size()) +
+          " reference code(s) have no result:";
+    for (const auto& id : missing) md += " `" + id.get<std::string>() + "`";
+    md += ".\n\n";
+  }
+  return md;
+}
+
 std::string AccuracyAgainstCost(const Page& page) {
   std::string md = "## Accuracy against cost\n\n";
   md += "![accuracy against captures](" + page.link + "/accuracy_vs_captures.png)\n\n";
@@ -441,8 +492,8 @@ std::string Files(const Page& page,
                   const std::vector<std::pair<std::string, std::string>>& figures) {
   std::string md = "## Files\n\n- `" + page.link +
                    "/results.json`: every point's metrics, costs (with the phase "
-                   "times), session id, resolved spec and slice, and the plan (`sltune sweep "
-                   "merge` output).\n- ";
+                   "times), session id, resolved spec and slice, every reference code's metrics, "
+                   "and the plan (`sltune sweep merge` output).\n- ";
   std::string pictures;
   for (const auto& [name, bytes] : figures)
     if (name != "results.json")
@@ -466,11 +517,22 @@ core::StatusOr<Report> RenderReport(const json& merged, const ReportPlaces& plac
   if (!plan.ok()) return plan.status();
   core::StatusOr<std::vector<Row>> rows = report_rows::RowsOf(merged, *plan);
   if (!rows.ok()) return rows.status();
+  if ((merged.contains("references") && !merged["references"].is_array()) ||
+      (merged.contains("missing_references") && !merged["missing_references"].is_array()))
+    return core::InvalidArgument(
+        "sweep report: references and missing_references must be arrays in a merged file");
+  core::StatusOr<std::vector<Row>> references = report_rows::ReferenceRowsOf(merged);
+  if (!references.ok()) return references.status();
   const std::filesystem::path doc_dir =
       places.doc.parent_path().empty() ? "." : places.doc.parent_path();
-  Page page{
-      merged, std::move(*plan), std::move(*rows), {}, {}, RelativeLink(doc_dir, places.figures),
-      ""};
+  Page page{merged,
+            std::move(*plan),
+            std::move(*rows),
+            std::move(*references),
+            {},
+            {},
+            RelativeLink(doc_dir, places.figures),
+            ""};
   page.factors = report_rows::Factors(page.plan);
   page.families = report_rows::Families(page.rows);
   page.rate = Printed("%g", page.plan.capture_rate_hz);
@@ -478,7 +540,7 @@ core::StatusOr<Report> RenderReport(const json& merged, const ReportPlaces& plac
   report.figures = RenderFigures(page);
   report.markdown = Header(page) + Reproducing(page, places) + WhatWasMeasured(page) +
                     Missing(page) + Findings(page) + Ladder(page) + Fronts(page) +
-                    AccuracyAgainstCost(page) + OneFactorAtATime(page) +
+                    ReferenceCodes(page) + AccuracyAgainstCost(page) + OneFactorAtATime(page) +
                     Files(page, report.figures);
   return report;
 }

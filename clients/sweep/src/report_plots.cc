@@ -67,13 +67,14 @@ std::vector<std::string> IterationFactors(const std::vector<std::string>& factor
   return out;
 }
 
-std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::string>& factors,
-                       double (*cost)(const Row&), const std::string& x_label,
-                       const std::string& title) {
+std::string ScatterPng(const std::vector<Row>& rows, const std::vector<Row>& references,
+                       const std::vector<std::string>& factors, double (*cost)(const Row&),
+                       const std::string& x_label, const std::string& title) {
   cv::Mat canvas = ReportCanvas(1000, 620, title);
   std::vector<double> xs, ys;
-  for (const Row& r : rows)
-    if (cost(r) > 0) xs.push_back(cost(r)), ys.push_back(100 * r.exact);
+  for (const std::vector<Row>* set : {&rows, &references})
+    for (const Row& r : *set)
+      if (cost(r) > 0) xs.push_back(cost(r)), ys.push_back(100 * r.exact);
   const Axes axes = AccuracyAxes(xs, ys);
   axes.Draw(canvas, x_label + " (log scale)", kAccuracyLabel);
   const std::vector<int> front = report_rows::ParetoFront(rows, cost);
@@ -94,6 +95,12 @@ std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::stri
     const cv::Point p = axes.Map(cost(r), 100 * r.exact);
     Text(canvas, r.id, {p.x + 7, p.y - 6}, 0.36, kLabelGrey);
   }
+  for (const Row& r : references) {
+    if (!(cost(r) > 0)) continue;
+    const cv::Point p = axes.Map(cost(r), 100 * r.exact);
+    cv::rectangle(canvas, {p.x - 5, p.y - 5}, {p.x + 5, p.y + 5}, kBlack, -1, cv::LINE_AA);
+    Text(canvas, r.id, {p.x + 8, p.y + 4}, 0.36, kBlack);
+  }
   int y = 70;
   for (std::size_t f = 0; f < factors.size(); ++f, y += 22)
     LegendDot(canvas, y, SeriesColour(f), factors[f]);
@@ -103,6 +110,12 @@ std::string ScatterPng(const std::vector<Row>& rows, const std::vector<std::stri
     y += 22;
   }
   LegendLine(canvas, y, kFrameGrey, "Pareto front");
+  if (!references.empty()) {
+    y += 22;
+    cv::rectangle(canvas, {800, y - 9}, {810, y + 1}, kBlack, -1, cv::LINE_AA);
+    Text(canvas, "reference code, untuned:", {818, y}, kTextScale);
+    Text(canvas, "one scan's K captures", {818, y + 16}, kTextScale);
+  }
   return report::EncodePng(canvas);
 }
 

@@ -16,6 +16,16 @@ std::string ValueText(const json& value) {
   return value.dump();
 }
 
+// The result's patterns_contrast, when it was recorded.
+void ReadContrast(const json& r, Row* row) {
+  if (!r.contains("patterns_contrast") || !r["patterns_contrast"].contains("std")) return;
+  const json& contrast = r.at("patterns_contrast");
+  row->has_contrast = true;
+  row->pattern_min = contrast.value("min", 0.0);
+  row->pattern_max = contrast.value("max", 0.0);
+  row->pattern_std = contrast.value("std", 0.0);
+}
+
 Row ToRow(const json& r) {
   Row row;
   row.id = r.at("id").get<std::string>();
@@ -37,13 +47,7 @@ Row ToRow(const json& r) {
   row.family = r.value("family", "");
   row.state_reason = r.value("state_reason", "");
   row.resolved_spec = r.value("resolved_spec", json::object());
-  if (r.contains("patterns_contrast") && r["patterns_contrast"].contains("std")) {
-    const json& contrast = r.at("patterns_contrast");
-    row.has_contrast = true;
-    row.pattern_min = contrast.value("min", 0.0);
-    row.pattern_max = contrast.value("max", 0.0);
-    row.pattern_std = contrast.value("std", 0.0);
-  }
+  ReadContrast(r, &row);
   return row;
 }
 
@@ -71,6 +75,37 @@ core::StatusOr<std::vector<Row>> RowsOf(const json& merged, const Plan& plan) {
                                    r.value("id", "?") + "): " + e.what());
     }
     JoinPoint(plan, &rows.back());
+  }
+  return rows;
+}
+
+core::StatusOr<std::vector<Row>> ReferenceRowsOf(const json& merged) {
+  std::vector<Row> rows;
+  if (!merged.contains("references")) return rows;
+  for (const json& r : merged.at("references")) {
+    try {
+      Row row;
+      row.is_reference = true;
+      row.id = r.at("id").get<std::string>();
+      row.factor = "reference";
+      row.value = r.at("code").get<std::string>();
+      const json& m = r.at("metrics");
+      row.exact = m.value("exact", 0.0);
+      row.within1 = m.value("within1", 0.0);
+      row.mean_error = m.value("mean_abs_error", 0.0);
+      const json& c = r.at("cost");
+      row.captures = c.value("captures_per_scan", 0LL);
+      row.rig_s = c.value("scan_rig_time_s", 0.0);
+      row.decode_s = c.value("decode_s_per_frame", 0.0);
+      row.decoder = r.value("decoder", "");
+      row.num_patterns = r.value("num_patterns", 0);
+      ReadContrast(r, &row);
+      rows.push_back(std::move(row));
+    } catch (const json::exception& e) {
+      return core::InvalidArgument(
+          "sweep report: a reference result of the merged file is malformed (" +
+          (r.is_object() ? r.value("id", "?") : std::string("?")) + "): " + e.what());
+    }
   }
   return rows;
 }

@@ -27,6 +27,7 @@ struct Row {
   nlohmann::json
       resolved_spec;  // the session's TuningSpec as the daemon resolved it ({} when not recorded)
   // From the plan's point.
+  bool is_reference = false;  // a reference code (merged "references"): value = its code
   bool is_base = false;  // trained with the base spec itself, evaluated at the end, full window
   bool use_base = true;
   bool windowed = false;  // decoded with a column window
@@ -39,6 +40,11 @@ struct Row {
 
 // The results of `merged` in plan order, each joined with its point.
 core::StatusOr<std::vector<Row>> RowsOf(const nlohmann::json& merged, const Plan& plan);
+// The reference codes' results of `merged` ("references"; none in a merge made
+// before they existed), in plan order. Nothing was tuned: iterations and
+// compute are 0, captures are the K patterns of one scan and the rig time
+// theirs at the plan's capture rate.
+core::StatusOr<std::vector<Row>> ReferenceRowsOf(const nlohmann::json& merged);
 
 double CapturesCost(const Row& r);
 double TimeCost(const Row& r);

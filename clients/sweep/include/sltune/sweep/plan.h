@@ -54,6 +54,15 @@ struct Point {
   int group = -1;
 };
 
+// A reference: a classic code evaluated as it is on the test rig (Evaluate with
+// PatternSource.code; no session, no training), once, by slice kReferenceSlice.
+struct Reference {
+  std::string id;        // as a point's; names DIR/references/ID.json
+  std::string code;      // PatternSource.code: "gray", "gray-ps", "mps16", ...
+  int num_patterns = 0;  // K; 0 = the code's own (gray, gray-ps) or the daemon's default
+  std::string decoder;   // DecoderSource.spec; "" = the daemon's default for the code
+};
+
 struct Group {
   nlohmann::json spec;  // the session's TuningSpec (JSON, proto names)
   // Total iterations of the session (its spec, else the daemon's default);
@@ -74,12 +83,14 @@ struct Plan {
   double iterations_scale = 1;  // applied to every iteration count and checkpoint
   nlohmann::json base = nlohmann::json::object();
   std::vector<Point> points;
+  std::vector<Reference> references;
   // Derived.
   std::vector<Group> groups;
   std::string hash;  // "fnv1a64:HEX" of the canonical plan JSON
 
   std::vector<int> PointsOf(const Slice& slice) const;  // indices, plan order
   int FindPoint(const std::string& id) const;           // -1 when absent
+  int FindReference(const std::string& id) const;       // -1 when absent
 };
 
 // Checks that a point's effective spec is a TuningSpec (every field exists and

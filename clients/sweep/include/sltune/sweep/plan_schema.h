@@ -1,7 +1,7 @@
 // The keys of a sweep plan file, their types, defaults and allowed values: the
 // one place the parser (plan.cc) takes its defaults and limits from and that
 // docs/sweep-plans.md shows (tests/clients/sweep_schema_test.cc compares the
-// page's tables with PlanKeys() and PointKeys()).
+// page's tables with PlanKeys(), PointKeys() and ReferenceKeys()).
 #pragma once
 
 #include <string>
@@ -30,6 +30,13 @@ inline constexpr core::IntRange kSliceCountRange{1, 100000};
 // A point's id names its result file: 1 to 64 of these characters, not starting with '.'.
 inline constexpr int kMaxIdLength = 64;
 inline constexpr const char* kIdCharacters = "A-Z a-z 0-9 . _ = + -";
+// A reference's num_patterns: 0 (the code's own K, the daemon's default) or a K.
+inline constexpr core::IntRange kReferencePatternsRange{0, core::kMaxPatterns};
+// Reference codes run in this slice only (any --slice i/n with i = 0), once.
+inline constexpr int kReferenceSlice = 0;
+// Where `sweep run` writes a point's and a reference's result: DIR/SUBDIR/ID.json.
+inline constexpr const char* kPointsDir = "points";
+inline constexpr const char* kReferencesDir = "references";
 
 // One key of the file: what docs/sweep-plans.md's tables list.
 struct KeySchema {
@@ -43,5 +50,7 @@ struct KeySchema {
 std::vector<KeySchema> PlanKeys();
 // The keys of one entry of `points`.
 std::vector<KeySchema> PointKeys();
+// The keys of one entry of `references`: a classic code evaluated as it is.
+std::vector<KeySchema> ReferenceKeys();
 
 }  // namespace sltune::sweep
