@@ -69,14 +69,18 @@ std::vector<std::pair<std::string, std::string>> RenderFigures(const Page& page)
   using namespace report_plots;
   std::vector<std::pair<std::string, std::string>> figures;
   figures.emplace_back("results.json", page.merged.dump(2) + "\n");
+  // The reference codes' cost is not a tuning's: the axis says what theirs is.
+  const bool references = !page.references.empty();
   figures.emplace_back(
       "accuracy_vs_captures.png",
       ScatterPng(page.rows, page.references, page.factors, report_rows::CapturesCost,
-                 "captures during tuning",
+                 references ? "captures during tuning; references: one scan's K"
+                            : "captures during tuning",
                  "accuracy against captures (each point one setting; grey: Pareto front)"));
   figures.emplace_back("accuracy_vs_time.png",
                        ScatterPng(page.rows, page.references, page.factors, report_rows::TimeCost,
-                                  "tuning time: captures at " + page.rate + " Hz + compute (s)",
+                                  "tuning time: captures at " + page.rate + " Hz + compute (s)" +
+                                      (references ? "; references: one scan" : ""),
                                   "accuracy against tuning time on a " + page.rate +
                                       " Hz rig (grey: Pareto front)"));
   const std::vector<std::string> curves = IterationFactors(page.factors);
