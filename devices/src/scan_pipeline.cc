@@ -46,6 +46,17 @@ core::StatusOr<double> CheckColumnConsistency(const core::ConsistencyOptions& op
   return jump;
 }
 
+std::vector<float> ScanTexture(const std::vector<float>& white, const std::vector<float>& images,
+                               int num_patterns, std::size_t plane) {
+  return white.empty() ? MeanIntensity(images, num_patterns, plane) : white;
+}
+
+void CountRefusedPixels(long long unlit, long long inconsistent, scan::TriangulationCounts* counts) {
+  counts->unlit = unlit;
+  counts->inconsistent = inconsistent;
+  counts->undecided -= unlit + inconsistent;
+}
+
 core::ColumnDecodeOptions LitDecodeOptions(const core::ColumnDecodeOptions& options,
                                            const core::LitOptions& lit_options,
                                            const core::LitMeasurement& lit) {
@@ -107,15 +118,10 @@ core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
   auto depth = scan::Triangulate(calibration, checked, out.width, out.height, options.triangulation);
   if (!depth.ok()) return PrefixedStatus(depth.status(), "triangulation: ");
   out.depth = std::move(*depth);
-  // Triangulate saw the unlit and the inconsistent pixels as undecided (NaN columns).
-  out.depth.counts.unlit = out.lit.unlit;
-  out.depth.counts.inconsistent = inconsistent;
-  out.depth.counts.undecided -= out.lit.unlit + inconsistent;
+  CountRefusedPixels(out.lit.unlit, inconsistent, &out.depth.counts);
   const auto end = ScanClock::now();
-  out.intensity = options.lit.enabled
-                      ? out.white
-                      : MeanIntensity(out.images, out.num_patterns,
-                                      static_cast<std::size_t>(out.width) * out.height);
+  out.intensity =
+      ScanTexture(out.white, out.images, out.num_patterns, static_cast<std::size_t>(out.width) * out.height);
   out.timings = {ElapsedSeconds(capture_start, decode_start), ElapsedSeconds(decode_start, triangulate_start),
                  ElapsedSeconds(triangulate_start, end)};
   return out;

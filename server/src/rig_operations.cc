@@ -223,7 +223,7 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
                                  std::string(request.has_black_image() ? "black_image" : "white_image"));
   std::optional<core::LitMeasurement> lit;
   core::LitOptions lit_used;
-  std::vector<float> white_frame;  // the texture, when given
+  std::vector<float> white_frame;  // the texture when given (devices::ScanTexture)
   if (request.has_black_image()) {
     int bits = 0;
     auto black = FrameValues(request.black_image(), "black_image", width, height, &bits);
@@ -292,20 +292,12 @@ core::StatusOr<v1::DecodeResponse> RigOperationsImpl::Decode(const v1::DecodeReq
   }
   *response.mutable_subcolumn() = ToImage(width, height, *subcolumn);
   if (calibration) {
-    auto geometry = TriangulatedGeometry(*calibration, checked, width, height, *triangulation);
+    auto geometry = TriangulatedGeometry(*calibration, checked, width, height, *triangulation,
+                                         lit ? lit->unlit : 0, inconsistent);
     if (!geometry.ok()) return geometry.status();
     *response.mutable_geometry() = std::move(*geometry);
-    // Triangulate saw the unlit and the inconsistent pixels as undecided (NaN columns).
-    v1::ScanCounts* counts = response.mutable_geometry()->mutable_counts();
-    const long long unlit = lit ? lit->unlit : 0;
-    counts->set_unlit(unlit);
-    counts->set_inconsistent(inconsistent);
-    counts->set_undecided(counts->undecided() - unlit - inconsistent);
     response.set_max_column_jump(jump);
-    // The texture as a scan gives it: the white frame, else the captures' mean.
-    const std::vector<float> intensity =
-        lit ? white_frame : devices::MeanIntensity(data, k, plane);
-    *response.mutable_intensity() = ToImage(width, height, intensity);
+    *response.mutable_intensity() = ToImage(width, height, devices::ScanTexture(white_frame, data, k, plane));
   }
   return response;
 }

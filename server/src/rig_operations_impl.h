@@ -21,11 +21,14 @@
 namespace sltune::server {
 
 // A sub-column map turned into depth and points through a client's
-// calibration, which must be for the images' size (Decode and Scan).
+// calibration, which must be for the images' size (Decode), with the pixels
+// the lit mask and the neighbourhood check refused counted as theirs
+// (devices::CountRefusedPixels), as a scan counts them.
 core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
                                                       const std::vector<float>& column, int width,
                                                       int height,
-                                                      const scan::TriangulationOptions& options);
+                                                      const scan::TriangulationOptions& options,
+                                                      long long unlit, long long inconsistent);
 
 class RigOperationsImpl final : public RigOperations {
  public:

@@ -190,10 +190,12 @@ core::Status RigOperationsImpl::Calibrate(const v1::CalibrateRequest& request,
 
 core::StatusOr<v1::ScanGeometry> TriangulatedGeometry(const scan::Calibration& calibration,
                                                       const std::vector<float>& column, int width, int height,
-                                                      const scan::TriangulationOptions& options) {
+                                                      const scan::TriangulationOptions& options,
+                                                      long long unlit, long long inconsistent) {
   SLTUNE_RETURN_IF_ERROR(CheckCalibrationFitsImages(calibration, width, height));
   auto depth = scan::Triangulate(calibration, column, width, height, options);
   if (!depth.ok()) return WithPrefix(depth.status(), "triangulation: ");
+  devices::CountRefusedPixels(unlit, inconsistent, &depth->counts);
   return ToProto(*depth, calibration, width, height);
 }
 

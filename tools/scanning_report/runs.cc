@@ -347,22 +347,18 @@ std::vector<ClassicScan> ScanClassicCodes(RigHandle& objects, const scan::Calibr
   struct Entry {
     const char* name;
     const char* title;
-    int k_form;  // 0: without inverses, 1: with
+    bool with_inverses;
     const char* decoder;
   };
-  const Entry entries[] = {{"gray", "Gray", 0, "zncc"},       {"gray", "Gray", 0, "zncc5"},
-                           {"gray", "Gray", 1, "zncc"},       {"gray-ps", "Gray + phase shift", 0, "own"},
-                           {"gray-ps", "Gray + phase shift", 1, "own"}};
+  const Entry entries[] = {{"gray", "Gray", false, "zncc"},
+                           {"gray", "Gray", false, "zncc5"},
+                           {"gray", "Gray", true, "zncc"},
+                           {"gray-ps", "Gray + phase shift", false, "own"},
+                           {"gray-ps", "Gray + phase shift", true, "own"}};
   std::vector<ClassicScan> out;
   for (const Entry& e : entries) {
-    const core::OwnCode plain = Require(core::OwnCodeOfName(e.name, n, 0), e.name);
-    core::OwnCode code = plain;
-    if (e.k_form == 1) {
-      const int k_inverse = e.name == std::string("gray") ? 2 * plain.gray.num_bits()
-                                                           : plain.gray_phase_shift.steps +
-                                                                 2 * plain.gray_phase_shift.num_gray_bits();
-      code = Require(core::OwnCodeOfName(e.name, n, k_inverse), e.name);
-    }
+    core::OwnCode code = Require(core::OwnCodeOfName(e.name, n, 0), e.name);  // without inverses
+    if (e.with_inverses) code.gray.inverse = code.gray_phase_shift.inverse = true;  // MakeOwnCode checks it
     Code c;
     c.name = e.title;
     c.file = std::string(e.name) + "_k" + std::to_string(code.num_patterns());

@@ -143,6 +143,21 @@ Status AddSlice(const std::filesystem::path& dir, const SpecCheck& check_spec, M
 }
 
 // "a, b, c" of the first eight ids, then "...".
+// The results of `items` (the plan's points or references) in plan order,
+// and the ids of those without one.
+template <typename Item>
+void InPlanOrder(const std::vector<Item>& items, const std::map<std::string, json>& results, json* found,
+                 json* missing) {
+  *found = json::array();
+  *missing = json::array();
+  for (const Item& item : items) {
+    if (auto it = results.find(item.id); it != results.end())
+      found->push_back(it->second);
+    else
+      missing->push_back(item.id);
+  }
+}
+
 std::string FirstIds(const json& ids) {
   std::string list;
   for (std::size_t i = 0; i < ids.size() && i < 8; ++i)
@@ -164,25 +179,15 @@ core::StatusOr<json> MergeResults(const std::vector<std::filesystem::path>& dirs
                  {"plan", PlanToJson(plan)},
                  {"plan_hash", plan.hash},
                  {"slices", merging.slices}};
-  json points = json::array(), missing = json::array();
-  for (const Point& p : plan.points) {
-    if (auto it = merging.results.find(p.id); it != merging.results.end())
-      points.push_back(it->second);
-    else
-      missing.push_back(p.id);
-  }
+  json points, missing;
+  InPlanOrder(plan.points, merging.results, &points, &missing);
   if (!missing.empty() && !allow_missing)
     return InvalidArgument("sweep merge: " + std::to_string(missing.size()) + " of " +
                            std::to_string(plan.points.size()) + " points have no result (" +
                            FirstIds(missing) +
                            "): run the slices that hold them, or give --allow-missing");
-  json references = json::array(), missing_references = json::array();
-  for (const Reference& r : plan.references) {
-    if (auto it = merging.reference_results.find(r.id); it != merging.reference_results.end())
-      references.push_back(it->second);
-    else
-      missing_references.push_back(r.id);
-  }
+  json references, missing_references;
+  InPlanOrder(plan.references, merging.reference_results, &references, &missing_references);
   if (!missing_references.empty() && !allow_missing)
     return InvalidArgument("sweep merge: " + std::to_string(missing_references.size()) + " of " +
                            std::to_string(plan.references.size()) +

@@ -26,28 +26,34 @@ void ReadContrast(const json& r, Row* row) {
   row->pattern_std = contrast.value("std", 0.0);
 }
 
+// What a point's and a reference's result files share: the id, the
+// metrics, the decode time, the decoder and K, and the patterns' contrast.
+void ReadEvaluated(const json& r, Row* row) {
+  row->id = r.at("id").get<std::string>();
+  const json& m = r.at("metrics");
+  row->exact = m.value("exact", 0.0);
+  row->within1 = m.value("within1", 0.0);
+  row->mean_error = m.value("mean_abs_error", 0.0);
+  row->decode_s = r.at("cost").value("decode_s_per_frame", 0.0);
+  row->decoder = r.value("decoder", "");
+  row->num_patterns = r.value("num_patterns", 0);
+  ReadContrast(r, row);
+}
+
 Row ToRow(const json& r) {
   Row row;
-  row.id = r.at("id").get<std::string>();
+  ReadEvaluated(r, &row);
   row.factor = r.at("factor").get<std::string>();
   row.value = ValueText(r.at("value"));
   row.iterations = r.value("iterations", 0);
-  const json& m = r.at("metrics");
-  row.exact = m.value("exact", 0.0);
-  row.within1 = m.value("within1", 0.0);
-  row.mean_error = m.value("mean_abs_error", 0.0);
   const json& c = r.at("cost");
   row.captures = c.value("captures", 0LL);
   row.rig_s = c.value("rig_time_s", 0.0);
   row.compute_s = c.value("compute_s", 0.0);
-  row.decode_s = c.value("decode_s_per_frame", 0.0);
-  row.decoder = r.value("decoder", "");
-  row.num_patterns = r.value("num_patterns", 0);
   row.warning = r.value("warning", "");
   row.family = r.value("family", "");
   row.state_reason = r.value("state_reason", "");
   row.resolved_spec = r.value("resolved_spec", json::object());
-  ReadContrast(r, &row);
   return row;
 }
 
@@ -85,21 +91,13 @@ core::StatusOr<std::vector<Row>> ReferenceRowsOf(const json& merged) {
   for (const json& r : merged.at("references")) {
     try {
       Row row;
+      ReadEvaluated(r, &row);
       row.is_reference = true;
-      row.id = r.at("id").get<std::string>();
       row.factor = "reference";
       row.value = r.at("code").get<std::string>();
-      const json& m = r.at("metrics");
-      row.exact = m.value("exact", 0.0);
-      row.within1 = m.value("within1", 0.0);
-      row.mean_error = m.value("mean_abs_error", 0.0);
       const json& c = r.at("cost");
       row.captures = c.value("captures_per_scan", 0LL);
       row.rig_s = c.value("scan_rig_time_s", 0.0);
-      row.decode_s = c.value("decode_s_per_frame", 0.0);
-      row.decoder = r.value("decoder", "");
-      row.num_patterns = r.value("num_patterns", 0);
-      ReadContrast(r, &row);
       rows.push_back(std::move(row));
     } catch (const json::exception& e) {
       return core::InvalidArgument(

@@ -77,10 +77,19 @@ core::StatusOr<RigScan> ScanThroughRig(core::ImagingSystem& system,
                                        const scan::Calibration& calibration,
                                        const ScanOptions& options = {});
 
-// The mean over the K planes of `images` (K x plane values): each pixel's
-// intensity in a scan's cloud.
+// The mean over the K planes of `images` (K x plane values).
 std::vector<float> MeanIntensity(const std::vector<float>& images, int num_patterns,
                                  std::size_t plane);
+
+// A scan's texture, the points' grey: its white frame when the lit check took
+// one (non-empty), else the mean of its K captures.
+std::vector<float> ScanTexture(const std::vector<float>& white, const std::vector<float>& images,
+                               int num_patterns, std::size_t plane);
+
+// Triangulate counts every NaN column undecided: moves the pixels the lit
+// mask (`unlit`) and the neighbourhood check (`inconsistent`) refused into
+// their own counts.
+void CountRefusedPixels(long long unlit, long long inconsistent, scan::TriangulationCounts* counts);
 
 // A rig's projector columns per camera pixel, as its calibration has it: the
 // projector's fx over the camera's (the column step between neighbouring
