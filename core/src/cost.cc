@@ -78,10 +78,15 @@ std::string CaptureCountNote(const SessionSpec& spec) {
     note += "adaptive probing: the Jacobian counts are the least, one every " + std::to_string(spec.jacobian_interval) +
             " iterations; it is re-measured sooner whenever the patterns move by " + FormatNumber(spec.jacobian_change) +
             " RMS";
-  if (spec.until_converged)
-    note += std::string(note.empty() ? "" : "; ") + "until_converged: the counts are the most; the session stops " +
-            "earlier once converged (window " + std::to_string(spec.convergence.window) + ", margin " +
-            FormatNumber(spec.convergence.margin) + ")";
+  if (spec.until_converged) {
+    const std::string cannot_stop = spec.UntilConvergedWarning();
+    note += std::string(note.empty() ? "" : "; ") +
+            (cannot_stop.empty() ? "until_converged: the counts are the most; the session stops earlier once "
+                                   "converged (window " +
+                                       std::to_string(spec.convergence.window) + ", margin " +
+                                       FormatNumber(spec.convergence.margin) + ")"
+                                 : "warning: " + cannot_stop);
+  }
   return note;
 }
 

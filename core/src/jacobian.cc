@@ -361,20 +361,25 @@ Status ChainImageGradient(const SparseJacobian& jacobian, std::span<const int> r
   return Status::Ok();
 }
 
-int MeasureColumnSupport(const SparseJacobian& jacobian, double fraction, int tile) {
+int MeasureColumnSupport(const SparseJacobian& jacobian, double fraction, int tile, double min_significance) {
   if (!CheckJacobianShape(jacobian).ok()) return 0;
   if (!(fraction > 1e-6)) fraction = 1e-6;  // NaN too
   fraction = std::min(fraction, 1.0 - 1e-6);
   tile = std::clamp(tile, 1, 256);
+  if (!(min_significance > 0.0)) min_significance = 0.0;  // NaN too
+  min_significance = std::min(min_significance, 100.0);
   const int width = jacobian.width, height = jacobian.height, b_count = jacobian.stride;
   const std::size_t pixels = jacobian.first.size();
   const int last_first = jacobian.num_columns - b_count;
   std::vector<int> supports;
-  std::vector<double> profile(static_cast<std::size_t>(b_count));
+  // Per entry b over the tile's pixels: the sum and the sum of squares of
+  // each pixel's sum_k J_k(b), in double.
+  std::vector<double> sum(static_cast<std::size_t>(b_count)), squares(static_cast<std::size_t>(b_count));
   for (int ty = 0; ty < height; ty += tile)
     for (int tx = 0; tx < width; tx += tile) {
       const int y1 = std::min(height, ty + tile), x1 = std::min(width, tx + tile);
-      std::fill(profile.begin(), profile.end(), 0.0);
+      std::fill(sum.begin(), sum.end(), 0.0);
+      std::fill(squares.begin(), squares.end(), 0.0);
       int with_data = 0;
       for (int y = ty; y < y1; ++y)
         for (int x = tx; x < x1; ++x) {
@@ -384,21 +389,32 @@ int MeasureColumnSupport(const SparseJacobian& jacobian, double fraction, int ti
           // correspondence: averaging them with centred ones would misalign.
           if (f < 0 || (tile > 1 && (f == 0 || f == last_first))) continue;
           ++with_data;
-          for (int k = 0; k < jacobian.num_patterns; ++k) {
-            const float* v = jacobian.values.data() + (static_cast<std::size_t>(k) * pixels + m) * b_count;
-            for (int b = 0; b < b_count; ++b) profile[static_cast<std::size_t>(b)] += v[b];
+          for (int b = 0; b < b_count; ++b) {
+            double entry = 0.0;
+            for (int k = 0; k < jacobian.num_patterns; ++k)
+              entry += jacobian.values[(static_cast<std::size_t>(k) * pixels + m) * b_count + b];
+            sum[static_cast<std::size_t>(b)] += entry;
+            squares[static_cast<std::size_t>(b)] += entry * entry;
           }
         }
       const int area = (y1 - ty) * (x1 - tx);
       if (with_data == 0 || 2 * with_data < area) continue;
       double largest = 0.0;
-      for (double& p : profile) {
-        p = std::abs(p);
-        largest = std::max(largest, p);
-      }
+      for (double s : sum) largest = std::max(largest, std::abs(s));
       if (!(largest > 0.0) || !std::isfinite(largest)) continue;
+      const bool test = min_significance > 0.0 && with_data > 1;
+      const double n = static_cast<double>(with_data);
       int support = 0;
-      for (double p : profile) support += p > fraction * largest;
+      for (std::size_t b = 0; b < sum.size(); ++b) {
+        const double magnitude = std::abs(sum[b]);
+        if (!(magnitude > fraction * largest)) continue;
+        if (test) {
+          // |mean| > z * sd / sqrt(n)  <=>  |sum|^2 > z^2 * n * var, var the unbiased spread.
+          const double variance = std::max(0.0, (squares[b] - sum[b] * sum[b] / n) / (n - 1.0));
+          if (!(magnitude * magnitude > min_significance * min_significance * n * variance)) continue;
+        }
+        ++support;
+      }
       supports.push_back(support);
     }
   if (supports.empty()) return 0;

@@ -120,6 +120,22 @@ Status SessionSpec::Check() const {
   return Status::Ok();
 }
 
+std::string SessionSpec::UntilConvergedWarning() const {
+  if (!until_converged || eval_interval <= 0 || iterations <= 0) return "";
+  // The last held-out evaluation that the rule sees (TuningJob::EvaluateHeldOut):
+  // a multiple of eval_interval below `iterations`, or the very last
+  // iteration when there is no refinement stage.
+  const int last = refinement_iterations == 0 ? iterations - 1 : ((iterations - 1) / eval_interval) * eval_interval;
+  if (last >= convergence.window) return "";
+  const int suggested = std::max(eval_interval, (iterations / 2 / eval_interval) * eval_interval);
+  return "until_converged cannot end this session early: " + TuningFieldNamed("convergence_window").Path() + " (" +
+         std::to_string(convergence.window) + ") needs a held-out evaluation at iteration " +
+         std::to_string(convergence.window) + " or later, and the last one before the end of the " +
+         std::to_string(iterations) + " iterations is at " + std::to_string(last) +
+         "; a window of at most " + std::to_string(last) + " (e.g. " + std::to_string(suggested) +
+         ") can stop it";
+}
+
 StatusOr<Penalty> MakeSessionPenalty(const SessionSpec& spec, const TextFileReader& reader) {
   if (spec.penalty == "table") {
     if (!spec.penalty_table) return InvalidArgument("session penalty \"table\" needs its penalty_table");

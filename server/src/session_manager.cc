@@ -367,6 +367,11 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   s->info.set_created_unix_ms(s->meta.created_unix_ms);
   s->info.set_checkpoint_interval(checkpoint_interval);
   s->info.set_last_checkpoint_iteration(-1);
+  // A spec that runs but cannot do what it asks is a warning, not a refusal.
+  if (const std::string warning = s->spec.UntilConvergedWarning(); !warning.empty()) {
+    spdlog::warn("session {}: {}", id, warning);
+    s->info.set_warning(warning);
+  }
   if (warm) {
     // Iteration 0 as a checkpoint: the worker restores it like any other, so
     // a restart before the first real checkpoint keeps the warm start.
@@ -385,6 +390,7 @@ core::StatusOr<v1::Session> SessionManagerImpl::Create(const v1::CreateSessionRe
   SetStateLocked(session, v1::SESSION_STATE_CREATED,
                  "created on rig " + session.meta.rig +
                      (warm ? ", warm start from " + warm->source : std::string()));
+  if (!session.info.warning().empty()) EmitWarning(session, session.info.warning());
   if (request.start()) {
     if (core::Status status = StartLocked(session, !request.wait_for_rig()); !status.ok())
       return status;

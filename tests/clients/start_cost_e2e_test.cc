@@ -109,6 +109,14 @@ TEST_F(StartCostTest, UntilConvergedAndWarmStartFlagsReachTheDaemon) {
   EXPECT_NE(converged.out.find("note: adaptive probing: the Jacobian counts are the least"), std::string::npos)
       << converged.out;
   EXPECT_NE(converged.out.find("until_converged: the counts are the most"), std::string::npos) << converged.out;
+  // The fast preset's 150 iterations cannot fill the default window of 200: the dry run says so.
+  const CliResult cannot_stop =
+      Cli({"start", "--rig", "sim:board", "--preset", "fast", "--until-converged", "--dry-run"});
+  ASSERT_EQ(cannot_stop.exit_code, 0) << cannot_stop.err;
+  EXPECT_NE(cannot_stop.out.find("note: warning: until_converged cannot end this session early: "
+                                 "spec.convergence_window (200) needs a held-out evaluation at iteration 200"),
+            std::string::npos)
+      << cannot_stop.out;
   const CliResult explicit_false = Cli({"--json", "start", "--rig", "sim:board", "--until-converged", "false", "--dry-run"});
   ASSERT_EQ(explicit_false.exit_code, 0) << explicit_false.err;
   EXPECT_FALSE(JsonOut(explicit_false)["resolved_spec"].value("until_converged", true));

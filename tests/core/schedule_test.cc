@@ -129,6 +129,49 @@ SessionSpec ScheduleSpec() {
   return spec;
 }
 
+// The warning's rule is the job's: a window the last evaluation before the
+// end cannot fill never stops the job, and one it just fills does.
+TEST(UntilConverged, AWindowTheIterationsCannotFillIsAWarningAndNeverStops) {
+  SessionSpec spec;
+  spec.until_converged = true;
+  spec.eval_interval = 50;
+  spec.iterations = 150;
+  spec.refinement_iterations = 0;
+  spec.convergence.window = 200;  // the fast preset's 150 iterations with the default window
+  const std::string warning = spec.UntilConvergedWarning();
+  EXPECT_EQ(warning.rfind("until_converged cannot end this session early: spec.convergence_window (200) needs a "
+                          "held-out evaluation at iteration 200 or later, and the last one before the end of the "
+                          "150 iterations is at 149; a window of at most 149 (e.g. 50) can stop it",
+                          0),
+            0u)
+      << warning;
+  spec.convergence.window = 149;
+  EXPECT_EQ(spec.UntilConvergedWarning(), "");
+  spec.refinement_iterations = 100;  // then the last evaluation the rule sees is 100, a multiple of 50
+  EXPECT_NE(spec.UntilConvergedWarning().find("is at 100; a window of at most 100"), std::string::npos);
+  spec.convergence.window = 100;
+  EXPECT_EQ(spec.UntilConvergedWarning(), "");
+  spec.until_converged = false;
+  spec.convergence.window = 1000;
+  EXPECT_EQ(spec.UntilConvergedWarning(), "");
+
+  PlaneSystem system(48, 10, 64);
+  for (int window : {8, 7}) {
+    SessionSpec small = ScheduleSpec();
+    small.iterations = 8;
+    small.eval_interval = 2;
+    small.holdout_fraction = 0.3;
+    small.until_converged = true;
+    small.convergence = {window, 1.0};  // no progress can exceed a margin of 100 points
+    const bool warned = !small.UntilConvergedWarning().empty();
+    EXPECT_EQ(warned, window == 8) << small.UntilConvergedWarning();
+    auto job = TuningJob::Create(small, system).value();
+    ASSERT_TRUE(job->Run().ok());
+    EXPECT_EQ(job->converged(), !warned) << "window " << window;
+    EXPECT_EQ(job->iteration(), 8);  // converged at its last iteration (7) or ran them all
+  }
+}
+
 TEST(UntilConverged, AJobStopsWhereTheRuleSaysAndACheckpointKeepsIt) {
   PlaneSystem system(48, 10, 64);
   SessionSpec spec = ScheduleSpec();

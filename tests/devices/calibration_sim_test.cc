@@ -314,9 +314,8 @@ void PrintErrors(const char* what, int set, const IntrinsicErrors& e) {
 // calibrations drawn from them are fitted three ways:
 //  - exact corners (the board projected through the scene's devices): exact,
 //    so the pipeline from the corners on adds nothing;
-//  - exact corners with independent noise (0.02 px, more than the found
-//    corners' RMS): every error takes both signs, so the fit itself leans
-//    nowhere;
+//  - exact corners with independent noise (0.02 px, three times the found
+//    corners' RMS): every error takes both signs;
 //  - the corners CaptureCalibrationPose found: the principal points' errors
 //    take both signs in each device and axis (what issue 30 asks). Their
 //    radial distortion leans barrel (printed; both devices' found corners
@@ -396,7 +395,7 @@ TEST(CalibrationSimTest, TheSignOfThePrincipalPointsErrorChangesWithThePoses) {
   for (std::size_t i = 0; i < kIntrinsicErrorNames.size(); ++i)
     EXPECT_TRUE(with_noise.BothSigns(i))
         << kIntrinsicErrorNames[i] << " with independent noise: one sign in " << kSets
-        << " sets, the fit leans";
+        << " sets";
   for (std::size_t i : {0, 1, 3, 4}) {
     EXPECT_TRUE(with_found.BothSigns(i))
         << kIntrinsicErrorNames[i] << ": one sign in " << kSets << " pose sets, a bias";

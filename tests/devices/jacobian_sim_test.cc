@@ -361,5 +361,54 @@ TEST(JacobianOnTheVirtualRig, OpticalGradientAgreesWithTheOracleGradient) {
   EXPECT_GE(cos_chain_d, 0.9);
 }
 
+// Issue 31: the column-support check must not chase noise. The board with a
+// 10-bit camera and 70 electrons of read noise (about 7 counts, as the rig of
+// issue 31 had); its true support is what the same measurement gives on the
+// same board without noise (4 columns). The plain 5% rule reads the noise as
+// support (6 at B = 7, 21 at B = 31); the significance test
+// (kColumnSupportSignificance standard errors over each 8 x 8 tile) gives the
+// noise-free support back at both strides.
+TEST(JacobianOnTheVirtualRig, ColumnSupportIsNotTheNoiseOfALoudCamera) {
+  auto scene = sim::LoadScene("board");
+  ASSERT_TRUE(scene.ok()) << scene.status().ToString();
+  sim::Scene loud = *scene, quiet = *scene;
+  loud.camera.bits = quiet.camera.bits = 10;
+  loud.camera.read_noise = 70.0;
+  quiet.camera.shot_noise = false;
+  quiet.camera.read_noise = 0.0;
+  auto loud_rig = sim::CreateVirtualRig(loud);
+  auto quiet_rig = sim::CreateVirtualRig(quiet);
+  ASSERT_TRUE(loud_rig.ok() && quiet_rig.ok());
+  ASSERT_TRUE((*loud_rig)->Acquire("support-test").ok() && (*quiet_rig)->Acquire("support-test").ok());
+  RigImagingSystem loud_system(**loud_rig, "support-test"), quiet_system(**quiet_rig, "support-test");
+  auto gt = core::AcquireGroundTruth(quiet_system, core::GroundTruthSpec::Default(quiet_system.num_columns()));
+  ASSERT_TRUE(gt.ok()) << gt.status().ToString();
+  core::RandomCodeSpec code;
+  code.num_patterns = kPatterns;
+  code.num_columns = quiet_system.num_columns();
+  code.band_limit = 0.5;
+  code.seed = 3;
+  const core::PatternSet patterns = core::MakeRandomBandLimited(code).value();
+  for (int stride : {7, 31}) {
+    core::JacobianSpec spec;
+    spec.stride = stride;
+    auto noise_free = core::AcquireJacobian(quiet_system, patterns, gt->column, spec);
+    auto noisy = core::AcquireJacobian(loud_system, patterns, gt->column, spec);
+    ASSERT_TRUE(noise_free.ok() && noisy.ok());
+    const int truth = core::MeasureColumnSupport(*noise_free);
+    const int plain_rule = core::MeasureColumnSupport(*noisy, 0.05, 8, 0.0);
+    const int tested = core::MeasureColumnSupport(*noisy);
+    std::printf("[support, B = %d] noise-free %d (plain rule %d); 7-count noise: plain 5%% rule %d, with the "
+                "significance test %d\n",
+                stride, truth, core::MeasureColumnSupport(*noise_free, 0.05, 8, 0.0), plain_rule, tested);
+    EXPECT_LT(truth, 7) << "the board's defocus is well inside B = 7";
+    // The plain rule reads the noise as support: two columns more at B = 7,
+    // most of the window at B = 31 (rig check would advise a stride of 22).
+    EXPECT_GE(plain_rule, stride == 7 ? truth + 2 : 15) << "the plain rule reads this noise as support";
+    EXPECT_LE(std::abs(tested - truth), 1) << "the test gives the noise-free support back";
+    EXPECT_LT(tested, 7);
+  }
+}
+
 }  // namespace
 }  // namespace sltune::devices

@@ -88,6 +88,17 @@ TEST_F(ScheduleSessionTest, UntilConvergedFinishesEarlyAndSaysWhy) {
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().message().rfind("spec.until_converged needs held-out evaluations", 0), 0u)
       << refused.status().message();
+  // A window the 60 iterations cannot fill runs, with a warning from its creation on.
+  request.mutable_spec()->set_eval_interval(4);
+  request.mutable_spec()->set_convergence_window(60);
+  request.set_start(false);
+  auto warned = manager_->Create(request);
+  ASSERT_TRUE(warned.ok()) << warned.status().ToString();
+  EXPECT_EQ(warned->warning().rfind("until_converged cannot end this session early: spec.convergence_window (60)", 0),
+            0u)
+      << warned->warning();
+  EXPECT_NE(warned->expected_cost().captures_note().find("warning: until_converged cannot end"), std::string::npos)
+      << warned->expected_cost().captures_note();
 }
 
 TEST_F(ScheduleSessionTest, AWarmStartTakesThePatternsAndDecoderAndRefusesMismatches) {

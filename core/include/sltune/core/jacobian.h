@@ -134,12 +134,26 @@ Status ChainImageGradient(const SparseJacobian& jacobian, std::span<const int> r
 // usable data on at least half their pixels).
 // Averaging the signed entries over a tile cancels the camera noise, which
 // per pixel is commonly above 5% of the largest entry, while the support
-// (defocus, blur) varies only slowly across the image. Returns the 99th
-// percentile over tiles (0 when none has data). Support >= B (it cannot exceed
-// B: wider responses fold back into the window) means the strided recovery is
-// no longer exact. fraction in (0, 1), tile in [1, 256]; out-of-range values
-// are clamped into those ranges.
-int MeasureColumnSupport(const SparseJacobian& jacobian, double fraction = 0.05, int tile = 8);
+// (defocus, blur) varies only slowly across the image. But on a noisy rig
+// the tile's mean of a pure-noise entry still clears 5% of the largest (7
+// counts of noise on a 10-bit camera made 4 true columns read as 29, issue
+// 31), so with tile > 1 an entry counts only when its tile mean is also
+// `min_significance` standard errors from 0 (the spread of that entry over
+// the tile's pixels / sqrt(pixels)): a significance test against the noise
+// the measurement carries anyway. At 4 standard errors a pure-noise entry
+// passes with probability 6e-5, so among 31 entries of a tile one passes in
+// about 0.2% of the tiles, below the 1% the 99th percentile ignores. The
+// spread also holds the response's own variation across the tile (pixels
+// see different sub-columns), which only makes the test stricter at the
+// support's faint edges. min_significance 0 is the plain 5% rule (tile = 1
+// always is: one pixel has no spread). Returns the 99th percentile over
+// tiles (0 when none has data). Support >= B (it cannot exceed B: wider
+// responses fold back into the window) means the strided recovery is no
+// longer exact. fraction in (0, 1), tile in [1, 256], min_significance in
+// [0, 100]; out-of-range values are clamped into those ranges.
+inline constexpr double kColumnSupportSignificance = 4.0;
+int MeasureColumnSupport(const SparseJacobian& jacobian, double fraction = 0.05, int tile = 8,
+                         double min_significance = kColumnSupportSignificance);
 
 // Auto stride (issue 4): acquires with spec.stride, measures the support and,
 // while it reaches the stride and the stride is below max_stride, acquires

@@ -114,6 +114,12 @@ struct SessionSpec {
   // (0, 1e+06], got -1"), as CheckTuningField writes them.
   Status Check() const;
   int total_iterations() const { return iterations + refinement_iterations; }
+  // "" unless until_converged can never end this session early: a stop at
+  // iteration i needs an evaluation at i - convergence.window or before (the
+  // first is at 0), so the last evaluation before the refinement stage must
+  // be at window or later. Then the warning says so and what would do (the
+  // dry run's note and the session's warning at its creation show it).
+  std::string UntilConvergedWarning() const;
 };
 
 // SessionSpec's number and bool fields by their row's name (tuning_fields.h),
