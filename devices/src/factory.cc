@@ -10,20 +10,18 @@
 namespace sltune::devices {
 
 core::StatusOr<std::unique_ptr<Rig>> CreateRig(std::string_view spec, const RigOpenOptions& options) {
-  constexpr std::string_view kSim = "sim:";
-  if (spec.starts_with(kSim)) {
-    const std::string_view what = spec.substr(kSim.size());
-    if (what.empty())
-      return core::InvalidArgument("rig spec 'sim:' names no scene: use sim:PRESET (" + sim::PresetNameList() +
-                                   ") or sim:PATH.json");
-    if (!options.checked) return sim::CreateVirtualRig(what);
+  if (spec.starts_with("sim:")) {
+    auto parsed = sim::ParseSimSpec(spec);
+    if (!parsed.ok()) return parsed.status();
+    const sim::VirtualRigOptions sim_options{parsed->rate_hz, options.cancellation};
+    if (!options.checked) return sim::CreateVirtualRig(parsed->scene, sim_options, std::string(spec));
     // From the bytes the opener checked: the path is not opened again.
-    auto scene = sim::ParseCheckedSceneFile(what, *options.checked);
+    auto scene = sim::ParseCheckedSceneFile(parsed->scene, *options.checked);
     if (!scene.ok()) return scene.status();
-    auto rig = sim::CreateVirtualRig(*scene, std::string(spec));
+    auto rig = sim::CreateVirtualRig(*scene, std::string(spec), sim_options);
     if (!rig.ok())
       return core::Status(rig.status().code(), "scene file " +
-                                                   core::Shown(what, core::kMaxShownRigSpecBytes) +
+                                                   core::Shown(parsed->scene, core::kMaxShownRigSpecBytes) +
                                                    ": " + rig.status().message());
     return rig;
   }

@@ -12,6 +12,7 @@
 #include "sltune/devices/hw/camera.h"
 #include "sltune/devices/hw/rig_spec.h"
 #include "sltune/devices/sim/scene.h"
+#include "sltune/devices/sim/virtual_rig.h"
 
 namespace sltune::server {
 namespace {
@@ -78,6 +79,11 @@ core::StatusOr<CheckedSource> AdmitRigSpec(const std::string& spec,
   if (!is_sim && !is_replay) return CheckedSource();  // a device, or a kind the factory refuses
   std::string path_text = spec.substr(spec.find(':') + 1);
   if (is_sim) {
+    // sim:SCENE?rate_hz=R: the scene is what comes before the options, as the
+    // factory reads it (one parser).
+    auto parsed = devices::sim::ParseSimSpec(spec);
+    if (!parsed.ok()) return parsed.status();
+    path_text = parsed->scene;
     const std::vector<std::string> presets = devices::sim::PresetNames();
     if (std::find(presets.begin(), presets.end(), path_text) != presets.end())
       return CheckedSource();

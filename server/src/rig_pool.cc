@@ -130,8 +130,10 @@ core::StatusOr<v1::RigInfo> DescribeSpec(const std::string& spec, const devices:
     return info;
   }
   if (info.is_virtual()) {
-    auto scene = checked ? devices::sim::ParseCheckedSceneFile(spec.substr(4), *checked)
-                         : devices::sim::LoadScene(spec.substr(4));
+    auto parsed = devices::sim::ParseSimSpec(spec);  // sim:SCENE[?rate_hz=R]
+    if (!parsed.ok()) return parsed.status();
+    auto scene = checked ? devices::sim::ParseCheckedSceneFile(parsed->scene, *checked)
+                         : devices::sim::LoadScene(parsed->scene);
     if (!scene.ok()) return scene.status();
     info.set_projector_columns(scene->projector.columns);
     info.set_projector_rows(scene->projector.rows);

@@ -7,7 +7,12 @@
 // the other on sim:board:
 //   demo     the session `sltune demo` starts (K = 4, ZNCC-NN_5, 300 iterations,
 //            learning rate 0.005 decayed every 100, held-out metrics every 50);
-//   default  the default tuning spec, 1000 iterations (the paper's schedule).
+//   default  the default tuning spec, 1000 iterations (the paper's schedule);
+//   demo_at_60hz  the demo's session on sim:board?rate_hz=60, a virtual rig
+//            whose captures take a 60 Hz camera's frame time (issue 31): its
+//            wall time against its captures' own time (captures / 60 Hz) is
+//            what the compute costs a real rig, today with no overlap. The
+//            same ratio at 15 Hz follows from the demo's compute per iteration.
 // From each session's own recorded history (IterationEvent.times, measured by
 // the job) it reports the seconds per iteration in each phase (capture,
 // Jacobian, ground truth, compute), over the whole session and over an early
@@ -16,16 +21,19 @@
 // late/early iteration-rate ratio, and the share of a 15 Hz rig's iteration
 // time that the compute takes (captures per iteration / 15 Hz, plus compute).
 //
-//   sltune_session_bench [--demo-iterations I] [--default-iterations J] [--window W]
+//   sltune_session_bench [--demo-iterations I] [--default-iterations J] [--window W] [--rate-hz R]
 //
 // Exits 1 when a session's late/early rate falls below kLateFloor (0.75: the
-// issue's 25%), or its compute rate alone below kComputeFloor; prints JSON.
+// issue's 25%), or its compute rate alone below kComputeFloor, or the 60 Hz
+// session's wall time exceeds kWallOverCapturesCeiling x its captures' time
+// (a collapse; issue 31's goal, 1.10, is reported beside it); prints JSON.
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -51,6 +59,11 @@ using json = nlohmann::json;
 constexpr double kLateFloor = 0.75;     // late / early iterations per second
 constexpr double kComputeFloor = 0.75;  // late / early compute rate
 constexpr double kRigRateHz = 15.0;     // a real projector-camera rig
+// The rate-limited session: wall / captures' time. Issue 31's goal is 1.10
+// (compute hidden behind the camera); without overlap it measures about
+// 1.6-1.9, so the ceiling catches a collapse, not the goal.
+constexpr double kWallOverCapturesGoal = 1.10;
+constexpr double kWallOverCapturesCeiling = 3.0;
 
 struct Iteration {
   int index = 0;
@@ -66,10 +79,11 @@ struct Iteration {
 
 // Runs one session to FINISHED and returns its iterations from the history.
 std::vector<Iteration> RunSession(SessionManager& manager, const std::string& name,
-                                  const v1::TuningSpec& spec, double* wall_s) {
+                                  const v1::TuningSpec& spec, double* wall_s,
+                                  const std::string& rig = "sim:board") {
   v1::CreateSessionRequest create;
   create.set_name(name);
-  create.set_rig("sim:board");
+  create.set_rig(rig);
   *create.mutable_spec() = spec;
   create.set_checkpoint_interval(
       50);  // as a daemon would: checkpoints are part of a session's cost
@@ -183,6 +197,7 @@ int main(int argc, char** argv) {
   // First, so that every thread this program starts inherits it (float_environment.h).
   sltune::core::FlushDenormals();
   int demo_iterations = 300, default_iterations = 1000, window = 50;
+  double rate_hz = 60.0;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     if (arg == "--demo-iterations")
@@ -191,9 +206,11 @@ int main(int argc, char** argv) {
       default_iterations = ParseInt(argc, argv, i);
     else if (arg == "--window")
       window = ParseInt(argc, argv, i);
+    else if (arg == "--rate-hz" && i + 1 < argc)
+      rate_hz = std::atof(argv[++i]);
     else
       Die("usage: sltune_session_bench [--demo-iterations I] [--default-iterations J] [--window "
-          "W]");
+          "W] [--rate-hz R (0: no rate-limited session)]");
   }
   // Windows of whole ground-truth periods (50) hold the same phases early and late.
   window = std::max(50, window / 50 * 50);
@@ -219,10 +236,38 @@ int main(int argc, char** argv) {
     auto its = RunSession(**manager, "demo", demo, &wall);
     sessions.push_back(Report("demo", its, demo_iterations, window, 50, wall, &failures));
 
+    const json demo_whole = sessions.back()["whole"];  // a copy: sessions grows
+
     v1::TuningSpec paper;
     paper.set_iterations(default_iterations);
     its = RunSession(**manager, "default", paper, &wall);
     sessions.push_back(Report("default", its, default_iterations, window, 50, wall, &failures));
+
+    if (rate_hz > 0) {
+      char rig[64];
+      std::snprintf(rig, sizeof(rig), "sim:board?rate_hz=%g", rate_hz);
+      its = RunSession(**manager, "demo_at_rate", demo, &wall, rig);
+      json r = Report("demo_at_rate", its, demo_iterations, window, 50, wall, &failures);
+      long long captures = 0;
+      for (const Iteration& it : its) captures += it.captures;
+      const double captures_s = static_cast<double>(captures) / rate_hz;
+      const double ratio = wall / captures_s;
+      // At 15 Hz, without overlap: the captures' time plus the compute the demo session measured.
+      const double per_it_15 = demo_whole["captures_per_iteration"].get<double>() / kRigRateHz;
+      const double compute_15 = demo_whole["seconds_per_iteration"]["compute"].get<double>();
+      r["rig"] = rig;
+      r["rate_hz"] = rate_hz;
+      r["captures"] = captures;
+      r["captures_s"] = captures_s;
+      r["wall_over_captures"] = ratio;
+      r["wall_over_captures_goal"] = kWallOverCapturesGoal;
+      r["goal_met"] = ratio <= kWallOverCapturesGoal;
+      r["wall_over_captures_at_15hz_from_demo"] = (per_it_15 + compute_15) / per_it_15;
+      if (!(ratio <= kWallOverCapturesCeiling))
+        failures.push_back("demo_at_rate: wall / captures' time " + std::to_string(ratio) + " > " +
+                           std::to_string(kWallOverCapturesCeiling));
+      sessions.push_back(r);
+    }
   }
   std::error_code ignored;
   std::filesystem::remove_all(dir, ignored);

@@ -21,7 +21,9 @@
 #include <string_view>
 #include <vector>
 
+#include "sltune/core/limits.h"
 #include "sltune/core/status.h"
+#include "sltune/devices/cancellation.h"
 #include "sltune/devices/rig.h"
 #include "sltune/devices/sim/scene.h"
 
@@ -54,11 +56,37 @@ core::StatusOr<SimTruth> TruthOf(const Rig& rig, int pose = -1);
 // The scene a virtual rig renders (FAILED_PRECONDITION for other rigs).
 core::StatusOr<Scene> SceneOf(const Rig& rig);
 
+// How the rig runs, beside what it renders (the scene).
+struct VirtualRigOptions {
+  // > 0: the camera's frame rate (Hz, kSimRateHzRange): a capture of F frames
+  // takes at least F / rate_hz seconds, rendering inside that time and the
+  // rest waited, as a real rig's camera would take them; 0 = as fast as it
+  // renders. Lets a benchmark measure what a session's compute costs a real
+  // rig (issue 31).
+  double rate_hz = 0;
+  // Ends those waits (the capture fails, FAILED_PRECONDITION with the reason).
+  std::shared_ptr<Cancellation> cancellation;
+};
+inline constexpr core::RealRange kSimRateHzRange{0.1, 1000};
+
+// A virtual rig's spec, "sim:SCENE[?rate_hz=R]": SCENE a preset name or the
+// path of a scene JSON file (the options follow its last '?'). The one parser
+// of it (the factory and the daemon's scene_dirs rule both call it).
+// INVALID_ARGUMENT names the field and its range, showing a short prefix.
+struct SimSpec {
+  std::string scene;
+  double rate_hz = 0;
+};
+core::StatusOr<SimSpec> ParseSimSpec(std::string_view spec);
+
 // Builds the rig: loads meshes, casts every camera ray and caches everything
 // static, so a capture pays only for radiometry and noise. `spec` goes into
 // RigDescription::spec ("" = "sim:" + scene.name).
-core::StatusOr<std::unique_ptr<Rig>> CreateVirtualRig(const Scene& scene, std::string spec = "");
-// A preset name (PresetNames()) or the path of a scene JSON file.
-core::StatusOr<std::unique_ptr<Rig>> CreateVirtualRig(std::string_view what);
+core::StatusOr<std::unique_ptr<Rig>> CreateVirtualRig(const Scene& scene, std::string spec = "",
+                                                      const VirtualRigOptions& options = {});
+// A preset name (PresetNames()) or the path of a scene JSON file; `spec` as
+// above ("" = "sim:" + what).
+core::StatusOr<std::unique_ptr<Rig>> CreateVirtualRig(std::string_view what, const VirtualRigOptions& options = {},
+                                                      std::string spec = "");
 
 }  // namespace sltune::devices::sim
