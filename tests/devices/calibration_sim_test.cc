@@ -394,8 +394,7 @@ TEST(CalibrationSimTest, TheSignOfThePrincipalPointsErrorChangesWithThePoses) {
   EXPECT_LT(exact_largest, 0.005) << "exact corners must calibrate exactly";
   for (std::size_t i = 0; i < kIntrinsicErrorNames.size(); ++i)
     EXPECT_TRUE(with_noise.BothSigns(i))
-        << kIntrinsicErrorNames[i] << " with independent noise: one sign in " << kSets
-        << " sets";
+        << kIntrinsicErrorNames[i] << " with independent noise: one sign in " << kSets << " sets";
   for (std::size_t i : {0, 1, 3, 4}) {
     EXPECT_TRUE(with_found.BothSigns(i))
         << kIntrinsicErrorNames[i] << ": one sign in " << kSets << " pose sets, a bias";

@@ -60,12 +60,15 @@ TEST(SimRate, TheSpecsOptionsAreParsedOnceAndBadOnesNamed) {
     EXPECT_EQ(rig.status().code(), core::StatusCode::kInvalidArgument) << spec;
     return rig.status().message();
   };
-  EXPECT_NE(message("sim:board?rate=60").find("field 'rate' is not an option of a virtual rig; its options: rate_hz"),
+  EXPECT_NE(message("sim:board?rate=60")
+                .find("field 'rate' is not an option of a virtual rig; its options: rate_hz"),
             std::string::npos);
-  EXPECT_NE(message("sim:board?rate_hz=0").find("field 'rate_hz' must be in [0.1, 1000], got 0"), std::string::npos)
+  EXPECT_NE(message("sim:board?rate_hz=0").find("field 'rate_hz' must be in [0.1, 1000], got 0"),
+            std::string::npos)
       << message("sim:board?rate_hz=0");
   EXPECT_NE(message("sim:board?rate_hz=1e9").find("[0.1, 1000]"), std::string::npos);
-  EXPECT_NE(message("sim:board?rate_hz=fast").find("field 'rate_hz': 'fast' is not a number"), std::string::npos);
+  EXPECT_NE(message("sim:board?rate_hz=fast").find("field 'rate_hz': 'fast' is not a number"),
+            std::string::npos);
   EXPECT_NE(message("sim:board?rate_hz=nan").find("rate_hz"), std::string::npos);
   EXPECT_NE(message("sim:?rate_hz=60").find("names no scene"), std::string::npos);
   // A long option is shown cut, not echoed whole.
@@ -82,14 +85,16 @@ TEST(SimRate, ACancellationEndsTheWait) {
   ASSERT_TRUE((*rig)->Acquire("rate-test").ok());
   const core::PatternSet patterns(20, (*rig)->Describe().projector_columns, 0.5f);
   const auto start = Clock::now();
-  auto capture = std::async(std::launch::async, [&] { return (*rig)->Capture("rate-test", patterns); });
+  auto capture =
+      std::async(std::launch::async, [&] { return (*rig)->Capture("rate-test", patterns); });
   cancellation->Cancel("the daemon is shutting down");
   auto result = capture.get();
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), core::StatusCode::kFailedPrecondition);
   EXPECT_NE(result.status().message().find("the daemon is shutting down"), std::string::npos)
       << result.status().message();
-  EXPECT_LT(SecondsSince(start), 10.0) << "the wait ended with the cancellation, not after its 20 frames";
+  EXPECT_LT(SecondsSince(start), 10.0)
+      << "the wait ended with the cancellation, not after its 20 frames";
 }
 
 }  // namespace
