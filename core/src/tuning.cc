@@ -127,12 +127,17 @@ std::string SessionSpec::UntilConvergedWarning() const {
   // iteration when there is no refinement stage.
   const int last = refinement_iterations == 0 ? iterations - 1 : ((iterations - 1) / eval_interval) * eval_interval;
   if (last >= convergence.window) return "";
+  const std::string why = "until_converged cannot end this session early: " +
+                          TuningFieldNamed("convergence_window").Path() + " (" + std::to_string(convergence.window) +
+                          ") needs a held-out evaluation at iteration " + std::to_string(convergence.window) +
+                          " or later, and the last one before the end of the " + std::to_string(iterations) +
+                          " iterations is at " + std::to_string(last);
+  // Check() keeps the window at eval_interval or more: below that, only more iterations help.
+  if (last < eval_interval)
+    return why + "; no window of at least eval_interval (" + std::to_string(eval_interval) +
+           ") can stop it: give it more iterations";
   const int suggested = std::max(eval_interval, (iterations / 2 / eval_interval) * eval_interval);
-  return "until_converged cannot end this session early: " + TuningFieldNamed("convergence_window").Path() + " (" +
-         std::to_string(convergence.window) + ") needs a held-out evaluation at iteration " +
-         std::to_string(convergence.window) + " or later, and the last one before the end of the " +
-         std::to_string(iterations) + " iterations is at " + std::to_string(last) +
-         "; a window of at most " + std::to_string(last) + " (e.g. " + std::to_string(suggested) +
+  return why + "; a window of at most " + std::to_string(last) + " (e.g. " + std::to_string(suggested) +
          ") can stop it";
 }
 

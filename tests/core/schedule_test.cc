@@ -151,6 +151,13 @@ TEST(UntilConverged, AWindowTheIterationsCannotFillIsAWarningAndNeverStops) {
   EXPECT_NE(spec.UntilConvergedWarning().find("is at 100; a window of at most 100"), std::string::npos);
   spec.convergence.window = 100;
   EXPECT_EQ(spec.UntilConvergedWarning(), "");
+  spec.iterations = 40;  // one evaluation (at 0) before the refinement: no window can stop it
+  spec.convergence.window = 50;
+  EXPECT_NE(spec.UntilConvergedWarning().find(
+                "is at 0; no window of at least eval_interval (50) can stop it: give it more iterations"),
+            std::string::npos)
+      << spec.UntilConvergedWarning();
+  spec.iterations = 150;
   spec.until_converged = false;
   spec.convergence.window = 1000;
   EXPECT_EQ(spec.UntilConvergedWarning(), "");
