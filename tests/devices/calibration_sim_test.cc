@@ -70,23 +70,29 @@ double RotationErrorDeg(const cv::Matx33d& a, const cv::Matx33d& b) {
   return std::acos(c) * 180.0 / CV_PI;
 }
 
-// The board's inner corners at scripted pose `pose`, projected through the
-// scene's camera, in the texture's order (x fastest).
-std::vector<cv::Point2d> TrueCameraCorners(const sim::Scene& scene, int pose) {
+// The board's inner corners at scripted pose `pose` in the camera frame (m),
+// in the texture's order (x fastest).
+std::vector<cv::Vec3d> BoardCornersInCamera(const sim::Scene& scene, int pose) {
   const sim::Object& board = scene.objects.at(0);
   const sim::Texture& chess = board.material.albedo;
   const sim::ObjectPose& placed = board.poses.at(static_cast<std::size_t>(pose));
   const cv::Matx33d r = Rotation(placed.rotation_deg);
+  std::vector<cv::Vec3d> corners;
+  for (int j = 1; j < chess.squares[1]; ++j)
+    for (int i = 1; i < chess.squares[0]; ++i)
+      corners.push_back(r * cv::Vec3d((i - 0.5 * chess.squares[0]) * chess.square,
+                                      (j - 0.5 * chess.squares[1]) * chess.square, 0.0) +
+                        cv::Vec3d(placed.center[0], placed.center[1], placed.center[2]));
+  return corners;
+}
+
+// Those corners projected through the scene's camera.
+std::vector<cv::Point2d> TrueCameraCorners(const sim::Scene& scene, int pose) {
   const sim::CameraModel& c = scene.camera;
   std::vector<cv::Point2d> corners;
-  for (int j = 1; j < chess.squares[1]; ++j)
-    for (int i = 1; i < chess.squares[0]; ++i) {
-      const cv::Vec3d p = r * cv::Vec3d((i - 0.5 * chess.squares[0]) * chess.square,
-                                        (j - 0.5 * chess.squares[1]) * chess.square, 0.0) +
-                          cv::Vec3d(placed.center[0], placed.center[1], placed.center[2]);
-      corners.emplace_back(c.fx * p[0] / p[2] + c.cx.value_or((c.width - 1) / 2.0),
-                           c.fy * p[1] / p[2] + c.cy.value_or((c.height - 1) / 2.0));
-    }
+  for (const cv::Vec3d& p : BoardCornersInCamera(scene, pose))
+    corners.emplace_back(c.fx * p[0] / p[2] + c.cx.value_or((c.width - 1) / 2.0),
+                         c.fy * p[1] / p[2] + c.cy.value_or((c.height - 1) / 2.0));
   return corners;
 }
 
@@ -236,23 +242,15 @@ sim::ObjectPose RandomBoardPose(const sim::Scene& scene, std::mt19937_64& random
   }
 }
 
-// The board's inner corners at `pose` seen by the scene's projector (its
-// frame: X_p = R X_c + T), in the texture's order: exact projector corners.
+// The same corners seen by the scene's projector (its frame: X_p = R X_c +
+// T): exact projector corners.
 std::vector<cv::Point2f> TrueProjectorCorners(const sim::Scene& scene, int pose,
                                               const TrueGeometry& truth) {
-  const sim::Object& board = scene.objects.at(0);
-  const sim::Texture& chess = board.material.albedo;
-  const sim::ObjectPose& placed = board.poses.at(static_cast<std::size_t>(pose));
-  const cv::Matx33d r = Rotation(placed.rotation_deg);
   std::vector<cv::Point2f> corners;
-  for (int j = 1; j < chess.squares[1]; ++j)
-    for (int i = 1; i < chess.squares[0]; ++i) {
-      const cv::Vec3d camera = r * cv::Vec3d((i - 0.5 * chess.squares[0]) * chess.square,
-                                             (j - 0.5 * chess.squares[1]) * chess.square, 0.0) +
-                               cv::Vec3d(placed.center[0], placed.center[1], placed.center[2]);
-      const cv::Vec3d p = truth.projector * (truth.R * camera + truth.T);
-      corners.emplace_back(static_cast<float>(p[0] / p[2]), static_cast<float>(p[1] / p[2]));
-    }
+  for (const cv::Vec3d& camera : BoardCornersInCamera(scene, pose)) {
+    const cv::Vec3d p = truth.projector * (truth.R * camera + truth.T);
+    corners.emplace_back(static_cast<float>(p[0] / p[2]), static_cast<float>(p[1] / p[2]));
+  }
   return corners;
 }
 
